@@ -1,0 +1,131 @@
+"""Small helpers every floor may use (floor 0: imports nothing from tractor_gym).
+
+One copy of each: the JSON-ready conversion, canonical JSON, atomic file writes, the git commit of
+the checkout, and the "did you mean" hint of error messages. Angle wrapping lives in
+:func:`tractor_gym.geometry.wrap_angle`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import functools
+import json
+import math
+import os
+import subprocess
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "canonical_json",
+    "did_you_mean",
+    "git_commit",
+    "to_plain",
+]
+
+
+def to_plain(obj: Any, nonfinite: str = "keep", where: str = "value") -> Any:
+    """A JSON-ready copy: mappings (and dataclass instances) to dicts with string keys, tuples and
+    arrays to lists, numpy scalars to Python.
+
+    Non-finite floats are kept (``nonfinite="keep"``), turned into ``None`` (``"none"``) or
+    rejected with a ValueError naming ``where`` (``"raise"``); other objects are kept (``"keep"``),
+    stringified (``"none"``) or rejected (``"raise"``).
+    """
+    if isinstance(obj, Mapping):
+        return {str(k): to_plain(v, nonfinite, where) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_plain(v, nonfinite, where) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_plain(obj.tolist(), nonfinite, where)
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        if math.isfinite(v) or nonfinite == "keep":
+            return v
+        if nonfinite == "none":
+            return None
+        raise ValueError(f"{where} holds a non-finite number: {obj!r}")
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return to_plain(dataclasses.asdict(obj), nonfinite, where)
+    if obj is None or isinstance(obj, (str, int)) or nonfinite == "keep":
+        return obj
+    if nonfinite == "none":
+        return str(obj)
+    raise ValueError(
+        f"{where} must be JSON-like (mappings, lists, numbers, strings), "
+        f"got {type(obj).__name__}: {obj!r}"
+    )
+
+
+def canonical_json(obj: Any, nonfinite: str = "none") -> str:
+    """Sorted-key, compact JSON of :func:`to_plain` (``obj``): the input of every content hash."""
+    return json.dumps(
+        to_plain(obj, nonfinite=nonfinite),
+        sort_keys=True,
+        separators=(",", ":"),
+        allow_nan=nonfinite == "keep",
+    )
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, *, fsync: bool = True) -> Path:
+    """Write ``data`` to ``path`` so that readers see the old file or the new one, never a part:
+    a temporary file in the same directory, flushed (and fsync'ed), then ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            if fsync:
+                os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str, *, fsync: bool = True) -> Path:
+    """:func:`atomic_write_bytes` of UTF-8 text."""
+    return atomic_write_bytes(path, text.encode("utf-8"), fsync=fsync)
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str:
+    """``git rev-parse HEAD`` of the checkout holding this package, else ``"unknown"``."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+            cwd=Path(__file__).resolve().parent,
+        )
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def did_you_mean(value: Any, options: Iterable[Any], cutoff: float = 0.6) -> str:
+    """``"; did you mean 'x'?"`` for the closest of ``options`` to ``value``, else ``""``.
+
+    The one hint format of every error message that rejects a name or key.
+    """
+    close = difflib.get_close_matches(str(value), [str(o) for o in options], n=1, cutoff=cutoff)
+    return f"; did you mean {close[0]!r}?" if close else ""
