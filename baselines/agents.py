@@ -44,6 +44,7 @@ import yaml
 from tractor_gym.control import pure_pursuit, stanley
 from tractor_gym.envs.tractor_avoid import ActionMapper
 from tractor_gym.geometry import ReferencePath
+from tractor_gym.utils import did_you_mean
 
 __all__ = [
     "BUILTIN_AGENTS",
@@ -100,10 +101,7 @@ def load_agent_params(name: str, defaults: Mapping[str, Any]) -> dict[str, Any]:
         params = data.get("params") or {}
         for key, val in params.items():
             if key not in defaults:
-                import difflib
-
-                close = difflib.get_close_matches(str(key), list(defaults), n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                hint = did_you_mean(key, defaults)
                 raise ValueError(f"{path}: unknown parameter {key!r}{hint}")
             out[key] = val
     return out
@@ -628,10 +626,7 @@ def make_agent(spec: str | Agent) -> Agent:
             except AttributeError:
                 pass
         return agent
-    import difflib
-
-    close = difflib.get_close_matches(spec, list(BUILTIN_AGENTS), n=1)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    hint = did_you_mean(spec, BUILTIN_AGENTS)
     raise ValueError(
         f"unknown agent {spec!r}{hint}; valid: {', '.join(BUILTIN_AGENTS)}, 'sb3:DIR' or "
         "'module:Class'"

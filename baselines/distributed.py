@@ -14,8 +14,8 @@ and training runs need their output directory on storage every node sees.
 
 Results are identical to a local run: a task evaluates a fixed chunk of the leaderboard's
 :class:`~baselines.evaluate.Task` s (one scenario index, every agent that still needs it) with the
-same code as the local backend (:func:`baselines.evaluate.prepare_run` on the driver,
-:func:`baselines.evaluate._work` in the worker), returns its records only when the whole chunk has
+same code as the local backend (:func:`baselines.evaluate.prepare_run` on the driver, a
+:class:`baselines.evaluate.EpisodeWorker` in the worker), returns its records only when the whole chunk has
 finished, and the driver merges them keyed by (agent, member, index) (:func:`merge_records`). A
 task that raises or whose worker dies is retried (``max_retries``, ``retry_exceptions``); a retry
 re-runs the whole chunk and only one attempt's records ever reach the driver, so an episode is
@@ -28,21 +28,22 @@ import contextlib
 import hashlib
 import math
 import os
+import pickle
 import sys
 import uuid
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluate import episode_key
+from baselines.evaluate import EpisodeWorker, episode_key, limit_threads
 
 __all__ = [
     "DEFAULT_RETRIES",
     "episode_key",
     "init_ray",
     "merge_records",
+    "ray_map",
     "run_episodes_ray",
-    "run_tasks",
     "train_seeds_ray",
 ]
 
@@ -81,7 +82,7 @@ def cluster_cpus() -> int:
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
 
 
-def run_tasks(
+def ray_map(
     fn: Callable[..., Any],
     arg_list: Sequence[tuple],
     *,
@@ -154,7 +155,7 @@ def merge_records(
 
 
 # ------------------------------------------------------------------------------ leaderboard
-_WORKER_RUN: dict[str, Any] = {}  # in a Ray worker: the digest of the run payload it holds
+_WORKER_RUN: dict[str, Any] = {}  # in a Ray worker: the run payload's digest and its worker
 
 
 @contextlib.contextmanager
@@ -171,22 +172,22 @@ def _in_dir(cwd: str | None):
 def _eval_chunk(payload: bytes, tasks: Sequence[Any], cwd: str | None = None) -> list[dict]:
     """Ray task: every episode of ``tasks`` (evaluate.Task) with the local backend's code; the
     records of the whole chunk, returned only when it has finished."""
-    # (``from baselines import evaluate`` would give the package's evaluate() function)
-    from baselines.evaluate import _WORKER, _init_worker, _work
-
     digest = hashlib.sha256(payload).hexdigest()
     with _in_dir(cwd):
         if _WORKER_RUN.get("digest") != digest:  # a new run: (re)build this worker's state
-            for env in (_WORKER.get("envs") or {}).values():
+            old = _WORKER_RUN.pop("worker", None)
+            if old is not None:
                 with contextlib.suppress(Exception):
-                    env.close()
-            _init_worker(payload)
+                    old.close()
+            limit_threads()
+            _WORKER_RUN["worker"] = EpisodeWorker(pickle.loads(payload))
             _WORKER_RUN["digest"] = digest
         if "torch" in sys.modules:
             sys.modules["torch"].set_num_threads(1)
+        worker: EpisodeWorker = _WORKER_RUN["worker"]
         records: list[dict] = []
         for task in tasks:
-            _work(task, records.append)
+            worker.run_task(task, records.append)
     return records
 
 
@@ -212,8 +213,6 @@ def run_episodes_ray(
     the chunk finishes. Returns the records sorted by (agent, member, index), exactly one per
     (task, agent key) pair. ``task_fn(payload, tasks, cwd)`` replaces the chunk function
     (tests inject faults with it)."""
-    import pickle
-
     tasks = list(tasks)
     if not tasks:
         return []
@@ -246,7 +245,7 @@ def run_episodes_ray(
                 on_record(rec)
         n_eps += len(recs)
 
-    results = run_tasks(
+    results = ray_map(
         task_fn or _eval_chunk,
         [(payload, chunk, cwd) for chunk in chunks],
         max_retries=max_retries,
@@ -279,14 +278,17 @@ def _resumable(out: Path, since: float) -> bool:
 
 
 def _train_one(
-    seed: int, out: str, common: dict[str, Any], token: str, cwd: str | None = None
+    seed: int,
+    out: str,
+    common: dict[str, Any],
+    token: str,
+    cwd: str | None,
+    train_fn: Callable[..., Any],
 ) -> str:
-    """Ray task: one training run, as ``train(seed=seed, out=out, **common)`` locally.
+    """Ray task: one training run, as ``train_fn(seed=seed, out=out, **common)`` locally.
 
     The first attempt starts afresh (like the local backend, even over an old run directory);
     a retry of the same job (``token``) resumes from this job's own latest checkpoint."""
-    from baselines.train_ppo import train
-
     kw = dict(common)
     kw["progress_bar"] = False
     run_dir = Path(out)
@@ -297,7 +299,7 @@ def _train_one(
         marker.write_text(token)
     resume = retry and _resumable(run_dir, marker.stat().st_mtime)
     with _in_dir(cwd):
-        path = train(seed=seed, out=out, resume=resume, **kw)
+        path = train_fn(seed=seed, out=out, resume=resume, **kw)
     marker.unlink(missing_ok=True)
     return str(path)
 
@@ -306,18 +308,22 @@ def train_seeds_ray(
     seeds: Sequence[int],
     root: Path,
     common: dict[str, Any],
+    train_fn: Callable[..., Any],
     *,
     max_retries: int = DEFAULT_RETRIES,
     progress: bool = True,
     task_fn: Callable[..., str] | None = None,
 ) -> list[str]:
-    """One PPO training run per seed as a Ray task: ``root/seed{N}``, same outputs as a local run.
+    """One training run per seed as a Ray task, ``train_fn(seed=, out=root/seed{N}, resume=,
+    **common)`` (the trainer passes its own :func:`baselines.train_ppo.train`, so this module
+    never imports the trainer): same outputs as a local run.
 
     Run directories must be on storage every worker sees (one machine, or a shared filesystem).
     A task is given ``common["threads"]`` CPUs (torch threads; default 1). A failed task is
     retried up to ``max_retries`` times; the retry resumes from the run's latest checkpoint (a
     resumed run continues the same timestep count, though not bit for bit the uninterrupted
-    one). ``task_fn(seed, out, common, token, cwd)`` replaces the task function (tests)."""
+    one). ``task_fn(seed, out, common, token, cwd, train_fn)`` replaces the task function
+    (tests). ``train_fn`` must be importable by the workers (a module-level function)."""
     init_ray()
     root = Path(root).resolve()
     common = dict(common)
@@ -325,9 +331,10 @@ def train_seeds_ray(
     if cfg is not None and not Path(cfg).is_absolute():
         common["config_path"] = str(Path(cfg).resolve())
     token = uuid.uuid4().hex
-    args = [(int(s), str(root / f"seed{s}"), common, token, os.getcwd()) for s in seeds]
+    cwd = os.getcwd()
+    args = [(int(s), str(root / f"seed{s}"), common, token, cwd, train_fn) for s in seeds]
     cpus = float(max(1, int(common.get("threads") or 1)))
-    return run_tasks(
+    return ray_map(
         task_fn or _train_one,
         args,
         desc="training seeds",

@@ -1,7 +1,11 @@
 """Evaluate agents on held-out scenarios: one record per episode (floor 6).
 
 :func:`evaluate` runs one agent; :func:`run_tasks` runs many (agent, scenario) episodes over one
-pool of worker processes (what the leaderboard and the tuner use). The evaluator
+pool of worker processes. This module is the one evaluation path of ``baselines``:
+:func:`run_episode` (one episode, what every caller runs), :class:`EpisodeWorker` (a worker's
+agents and environments, shared by the local pool and the Ray backend), :func:`run_tasks` (the
+leaderboard, ``tune``, the collision gallery) and :func:`parallel_map` (the one process pool,
+also used by ``reproduce_paper``). The evaluator
 
 - resets the environment with ``seed=index``: scenario ``index`` of the split, and the slip and
   sensor noise of that scenario (the env draws it from its own per-scenario stream), so every
@@ -17,28 +21,26 @@ its own environments and keeps ``torch`` to one thread.
 
 from __future__ import annotations
 
-import functools
 import hashlib
-import json
 import multiprocessing as mp
 import os
 import pickle
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from baselines.agents import Agent, make_agent
-from tractor_gym.scenario import to_plain
+from tractor_gym.utils import canonical_json, git_commit, to_plain
 
 __all__ = [
     "ENV_ID",
     "TIMING_FIELDS",
+    "EpisodeWorker",
+    "EvalRun",
     "Task",
     "canonical_json",
     "config_hash",
@@ -46,8 +48,14 @@ __all__ = [
     "episode_key",
     "evaluate",
     "git_commit",
+    "limit_threads",
+    "make_env",
+    "parallel_map",
+    "plain",
+    "prepare_run",
     "run_episode",
     "run_tasks",
+    "scenario_indices",
     "strip_info",
 ]
 
@@ -75,35 +83,15 @@ def strip_info(info: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _plain(obj: Any) -> Any:
-    """JSON-ready copy: numpy scalars and arrays to Python, NaN/inf floats to None."""
+def plain(obj: Any) -> Any:
+    """JSON-ready copy of a record field: numpy to Python, NaN/inf floats to None
+    (:func:`tractor_gym.utils.to_plain` with ``nonfinite="none"``)."""
     return to_plain(obj, nonfinite="none")
-
-
-def canonical_json(obj: Any) -> str:
-    return json.dumps(_plain(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
 def config_hash(config: Mapping[str, Any]) -> str:
     """sha256 (hex) of the canonical JSON of an environment config."""
     return hashlib.sha256(canonical_json(config).encode()).hexdigest()
-
-
-@functools.lru_cache(maxsize=1)
-def git_commit() -> str:
-    """``git rev-parse HEAD`` of the checkout holding this file, else "unknown"."""
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=10,
-            cwd=Path(__file__).resolve().parent,
-        )
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def effective_config(
@@ -168,22 +156,32 @@ def _scene(info: Mapping[str, Any]) -> dict[str, Any]:
         out["obstacles"] = [np.round(o.as_polygon(24), 3) for o in scen.obstacles]
         if scen.boundary is not None:
             out["boundary"] = np.round(np.asarray(scen.boundary, float), 3)
-    return _plain(out)
+    return plain(out)
 
 
 def run_episode(
-    env: Any, agent: Agent, index: int, record_trajectory: bool = False
+    env: Any,
+    agent: Agent,
+    index: int,
+    record_trajectory: bool = False,
+    options: Mapping[str, Any] | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One episode of scenario ``index``. Returns ``(result, reset_info_summary)`` where result
-    holds the episode metrics, the step count, the agent's compute time and (optionally) the
-    trajectory of the true rear-axle pose."""
+    """One episode: ``env.reset(seed=index, options=options)``, then the agent acts on the
+    stripped info (:func:`strip_info`) until the episode ends.
+
+    Returns ``(result, reset_meta)``: result holds the episode metrics, the step count, the
+    agent's compute time and (with ``record_trajectory``) the trajectory of the true rear-axle
+    pose and the scene; reset_meta the reset info's ``scenario_id``, ``strata``,
+    ``plan_status``, ``reference`` and ``scenario``."""
     t_start = time.perf_counter()
-    obs, info = env.reset(seed=int(index))
+    obs, info = env.reset(seed=int(index), options=None if options is None else dict(options))
     agent_info = strip_info(info)
     reset_meta = {
         "scenario_id": info.get("scenario_id"),
         "strata": info.get("strata"),
         "plan_status": info.get("plan_status"),
+        "reference": info.get("reference"),
+        "scenario": info.get("scenario"),
     }
     scene = _scene(info) if record_trajectory else None
     agent.reset(agent_info)
@@ -236,48 +234,64 @@ class Task:
 
 
 @dataclass
-class _Run:
+class EvalRun:
+    """What every worker of one run needs (from :func:`prepare_run`): the agents by key, their
+    environment configs and the constant fields of their records."""
+
     agents: dict[str, Agent]
     configs: dict[str, dict[str, Any]]
     meta: dict[str, dict[str, Any]] = field(default_factory=dict)  # per key: record fields
 
 
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(payload: bytes, queue: Any = None) -> None:
+def limit_threads() -> None:
+    """One BLAS/OpenMP (and torch) thread in this worker process: the workers share the CPUs."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("MKL_NUM_THREADS", "1")
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
-    run: _Run = pickle.loads(payload)
-    _WORKER.clear()
-    _WORKER["run"] = run
-    _WORKER["envs"] = {}
-    _WORKER["queue"] = queue
 
 
-def _env_for(key: str) -> Any:
-    run: _Run = _WORKER["run"]
-    cfg = run.configs[key]
-    h = canonical_json(cfg)
-    envs: dict[str, Any] = _WORKER["envs"]
-    if h not in envs:
-        envs[h] = make_env(cfg)
-    return envs[h]
+class EpisodeWorker:
+    """The state of one worker (a pool process, a Ray worker or this process): the run's agents
+    and one environment per distinct config, built on first use."""
+
+    def __init__(self, run: EvalRun):
+        self.run = run
+        self.envs: dict[str, Any] = {}
+
+    def env_for(self, key: str) -> Any:
+        cfg = self.run.configs[key]
+        h = canonical_json(cfg)
+        if h not in self.envs:
+            self.envs[h] = make_env(cfg)
+        return self.envs[h]
+
+    def run_task(self, task: Task, emit: Callable[[dict[str, Any]], None]) -> int:
+        """Run every agent of ``task``; each record goes to ``emit`` as soon as its episode
+        ends. Returns the number of records."""
+        for key in task.keys:
+            env = self.env_for(key)
+            result, reset_meta = run_episode(env, self.run.agents[key], task.index, task.trajectory)
+            emit(_record(self.run.meta[key], task.index, result, reset_meta))
+        return len(task.keys)
+
+    def close(self) -> None:
+        for env in self.envs.values():
+            env.close()
+        self.envs.clear()
 
 
-def _work(task: Task, emit: Callable[[dict[str, Any]], None] | None = None) -> int:
-    """Run every agent of ``task``; each record goes to ``emit`` (or the worker's queue) as
-    soon as its episode ends. Returns the number of records."""
-    run: _Run = _WORKER["run"]
-    if emit is None:
-        emit = _WORKER["queue"].put
-    for key in task.keys:
-        env = _env_for(key)
-        result, reset_meta = run_episode(env, run.agents[key], task.index, task.trajectory)
-        emit(_record(run.meta[key], task.index, result, reset_meta))
-    return len(task.keys)
+_POOL: dict[str, Any] = {}  # in a pool process of run_tasks: its EpisodeWorker and record queue
+
+
+def _init_pool_worker(payload: bytes, queue: Any) -> None:
+    limit_threads()
+    _POOL["worker"] = EpisodeWorker(pickle.loads(payload))
+    _POOL["queue"] = queue
+
+
+def _pool_task(task: Task) -> int:
+    return _POOL["worker"].run_task(task, _POOL["queue"].put)
 
 
 def _record(
@@ -289,18 +303,18 @@ def _record(
     rec: dict[str, Any] = dict(meta)
     rec["index"] = int(index)
     rec["scenario_id"] = reset_meta.get("scenario_id") or f"{meta['split']}/{index}"
-    rec["strata"] = _plain(reset_meta.get("strata") or {})
-    rec["plan_status"] = _plain(reset_meta.get("plan_status"))
+    rec["strata"] = plain(reset_meta.get("strata") or {})
+    rec["plan_status"] = plain(reset_meta.get("plan_status"))
     rec["steps"] = int(result["steps"])
     rec["terminated"] = bool(result["terminated"])
     rec["truncated"] = bool(result["truncated"])
     metrics = {k: v for k, v in result["metrics"].items() if k != "trajectory"}
-    rec["metrics"] = _plain(metrics)
+    rec["metrics"] = plain(metrics)
     rec["compute_ms_per_step"] = round(float(result["compute_ms_per_step"]), 6)
     rec["wall_time_s"] = round(float(result["wall_time_s"]), 6)
     if "trajectory" in result:
-        rec["trajectory"] = _plain(result["trajectory"])
-        rec["scene"] = _plain(result["scene"])
+        rec["trajectory"] = plain(result["trajectory"])
+        rec["scene"] = plain(result["scene"])
     return rec
 
 
@@ -310,7 +324,7 @@ def prepare_run(
     vehicle: str,
     realism: Any,
     env_extra: Mapping[str, Any] | None = None,
-) -> _Run:
+) -> EvalRun:
     """Configs and constant record fields of every agent key (builds one env per distinct
     config to read its resolved config and the split's content hash)."""
     import tractor_gym
@@ -337,19 +351,19 @@ def prepare_run(
             "member": str(getattr(agent, "member", "") or ""),
             "agent_version": str(getattr(agent, "version", "")),
             "agent_fingerprint": agent_fingerprint(agent),
-            "agent_params": _plain(agent.params() if hasattr(agent, "params") else {}),
+            "agent_params": plain(agent.params() if hasattr(agent, "params") else {}),
             "uses_map": bool(getattr(agent, "uses_map", False)),
             "git_commit": commit,
             "tractor_gym_version": tractor_gym.__version__,
             "env_id": ENV_ID,
-            "env_config": _plain(cfg),
+            "env_config": plain(cfg),
             "env_config_hash": chash,
             "split": split,
             "split_hash": shash,
             "vehicle": vehicle,
-            "realism": _plain(realism),
+            "realism": plain(realism),
         }
-    return _Run(dict(agents), configs, meta)
+    return EvalRun(dict(agents), configs, meta)
 
 
 def _mp_context() -> Any:
@@ -361,8 +375,40 @@ def _mp_context() -> Any:
     return mp.get_context("spawn")
 
 
+def parallel_map(
+    fn: Callable[[Any], Any],
+    items: Sequence[Any],
+    jobs: int = 1,
+    on_result: Callable[[Any], None] | None = None,
+    *,
+    initializer: Callable[..., None] = limit_threads,
+    initargs: tuple = (),
+) -> list[Any]:
+    """``fn(item)`` for every item, in this process (``jobs == 1`` or one item) or over ``jobs``
+    worker processes (``forkserver``, else ``spawn``; each runs ``initializer(*initargs)``
+    first); ``on_result`` is called here with each result as it arrives. Returns the results in
+    the order they finished. ``fn`` must be picklable (a module-level function)."""
+    results: list[Any] = []
+
+    def done(res: Any) -> None:
+        results.append(res)
+        if on_result is not None:
+            on_result(res)
+
+    jobs = max(1, int(jobs))
+    if jobs == 1 or len(items) <= 1:
+        for item in items:
+            done(fn(item))
+        return results
+    ctx = _mp_context()
+    with ctx.Pool(min(jobs, len(items)), initializer=initializer, initargs=initargs) as pool:
+        for res in pool.imap_unordered(fn, list(items), chunksize=1):
+            done(res)
+    return results
+
+
 def run_tasks(
-    run: _Run,
+    run: EvalRun,
     tasks: Sequence[Task],
     jobs: int = 1,
     progress: bool = True,
@@ -370,8 +416,9 @@ def run_tasks(
     desc: str = "episodes",
 ) -> list[dict[str, Any]]:
     """Run ``tasks`` in this process (``jobs == 1``) or over ``jobs`` worker processes;
-    ``on_record`` is called in this process with each record as soon as its episode ends.
-    Returns the records sorted by (agent, member, index)."""
+    ``on_record`` is called in this process with each record as soon as its episode ends
+    (workers stream records through a queue, not task by task). Returns the records sorted by
+    (agent, member, index)."""
     import queue as queue_mod
 
     jobs = max(1, int(jobs))
@@ -392,20 +439,22 @@ def run_tasks(
             m = rec.get("metrics") or {}
             bar.set_postfix_str(f"{rec['agent']} #{rec['index']} {m.get('termination')}")
 
-    payload = pickle.dumps(run)
+    worker = None
     try:
         if total == 0:
             pass
         elif jobs == 1 or len(tasks) == 1:
-            _init_worker(payload)
+            limit_threads()
+            worker = EpisodeWorker(pickle.loads(pickle.dumps(run)))
             for t in tasks:
-                _work(t, done)
+                worker.run_task(t, done)
         else:
             ctx = _mp_context()
             q = ctx.Queue()
             n_proc = min(jobs, len(tasks))
-            with ctx.Pool(n_proc, initializer=_init_worker, initargs=(payload, q)) as pool:
-                res = pool.map_async(_work, list(tasks), chunksize=1)
+            payload = pickle.dumps(run)
+            with ctx.Pool(n_proc, initializer=_init_pool_worker, initargs=(payload, q)) as pool:
+                res = pool.map_async(_pool_task, list(tasks), chunksize=1)
                 got = 0
                 while got < total:
                     try:
@@ -423,9 +472,8 @@ def run_tasks(
     finally:
         if bar is not None:
             bar.close()
-        for env in (_WORKER.get("envs") or {}).values():
-            env.close()
-        _WORKER.clear()
+        if worker is not None:
+            worker.close()
     records.sort(key=lambda r: (r["agent"], r["member"], r["index"]))
     return records
 
@@ -457,7 +505,7 @@ def evaluate(
     timing fields (:data:`TIMING_FIELDS`).
     """
     agent = make_agent(agent)
-    idx = _indices(split, episodes, indices)
+    idx = scenario_indices(split, episodes, indices)
     key = f"{agent.name}#{getattr(agent, 'member', '')}"
     run = prepare_run({key: agent}, split, vehicle, realism, env_config)
     traj = set(int(i) for i in trajectories)
@@ -465,7 +513,11 @@ def evaluate(
     return run_tasks(run, tasks, jobs, progress, on_record, desc=agent.name)
 
 
-def _indices(split: str, episodes: int | None, indices: Iterable[int] | None) -> list[int]:
+def scenario_indices(
+    split: str, episodes: int | None = None, indices: Iterable[int] | None = None
+) -> list[int]:
+    """The scenario indices to run: ``indices`` if given, else the first ``episodes`` of
+    ``split`` (default: all of a bounded split)."""
     from tractor_gym.generator import split_size
 
     if indices is not None:

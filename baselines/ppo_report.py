@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.leaderboard import episode_values, read_records
+from baselines.records import episode_values, read_records
 from baselines.stats import paired_bootstrap_diff, wilson_interval
 
 START, END = "<!-- PPO-REPORT:START -->", "<!-- PPO-REPORT:END -->"
@@ -122,7 +122,7 @@ def quality_bar(run_dir: Path, resamples: int = 2000, seed: int = 0) -> dict[str
 
 
 def _git() -> str:
-    from baselines.evaluate import git_commit
+    from tractor_gym.utils import git_commit
 
     return git_commit()[:7]
 

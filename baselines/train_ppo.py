@@ -24,7 +24,6 @@ import json
 import os
 import platform
 import re
-import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -33,6 +32,8 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit
 
 ENV_ID = "TractorAvoid-v0"
 FULL_ENV_ID = "tractor_gym:TractorAvoid-v0"
@@ -135,7 +136,6 @@ def _versions() -> dict[str, str]:
     import torch
 
     import tractor_gym
-    from baselines.evaluate import git_commit
 
     commit = git_commit()
     return {
@@ -150,16 +150,8 @@ def _versions() -> dict[str, str]:
     }
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def _atomic_copy(src: Path, dst: Path) -> None:
-    tmp = dst.with_name(f".{dst.name}.tmp")
-    shutil.copyfile(src, tmp)
-    os.replace(tmp, dst)
+    atomic_write_bytes(dst, Path(src).read_bytes())
 
 
 # ------------------------------------------------------------------------------------- callbacks
@@ -330,8 +322,8 @@ def train(
         "device": device,
         "threads": threads,
     }
-    _atomic_write(out / "config.yaml", yaml.safe_dump(record, sort_keys=False))
-    _atomic_write(out / "versions.json", json.dumps(_versions(), indent=2) + "\n")
+    atomic_write_text(out / "config.yaml", yaml.safe_dump(record, sort_keys=False))
+    atomic_write_text(out / "versions.json", json.dumps(_versions(), indent=2) + "\n")
 
     callbacks, eval_env = _callbacks(hp, env_id, out, seed, n, env_config)
     t0 = time.perf_counter()
@@ -363,7 +355,7 @@ def train(
     if (out / "train_stats.json").exists():
         prev = json.loads((out / "train_stats.json").read_text())
     stats["wall_s_total"] = round(prev.get("wall_s_total", 0.0) + wall, 1)
-    _atomic_write(out / "train_stats.json", json.dumps(stats, indent=2) + "\n")
+    atomic_write_text(out / "train_stats.json", json.dumps(stats, indent=2) + "\n")
     write_learning_curve(out)
     venv.close()
     if eval_env is not None:
@@ -452,7 +444,7 @@ def write_learning_curve(out: Path) -> None:
                 rows.append((int(t), "eval_success_rate", float(np.mean(succ[i])), float("nan")))
     rows.sort(key=lambda r: (r[0], r[1]))
     lines = ["timesteps,series,value,std"] + [f"{a},{b},{c:.6g},{d:.6g}" for a, b, c, d in rows]
-    _atomic_write(out / "learning_curve.csv", "\n".join(lines) + "\n")
+    atomic_write_text(out / "learning_curve.csv", "\n".join(lines) + "\n")
     try:
         import matplotlib
 
@@ -513,7 +505,7 @@ def summarize_seeds(root: Path, seeds: Sequence[int]) -> dict[str, Any]:
         "best_val_reward_mean": float(np.mean(vals)) if vals else None,
         "best_val_reward_sd": float(np.std(vals, ddof=1)) if len(vals) > 1 else None,
     }
-    _atomic_write(root / "seeds_summary.json", json.dumps(summary, indent=2) + "\n")
+    atomic_write_text(root / "seeds_summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 
@@ -568,7 +560,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.backend == "ray":
                 from baselines.distributed import train_seeds_ray
 
-                train_seeds_ray(seeds, root, common)
+                train_seeds_ray(seeds, root, common, train)
             else:
                 for s in seeds:
                     train(seed=s, out=root / f"seed{s}", **common)

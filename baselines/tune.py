@@ -35,9 +35,15 @@ import numpy as np
 import yaml
 
 from baselines import stats
-from baselines.agents import _DEFAULTS, agent_config_path, build_builtin, load_agent_params
-from baselines.evaluate import Task, _indices, git_commit, prepare_run, run_tasks
-from baselines.leaderboard import _atomic_write, episode_values
+from baselines.agents import (
+    agent_config_path,
+    build_builtin,
+    builtin_defaults,
+    load_agent_params,
+)
+from baselines.evaluate import Task, prepare_run, run_tasks, scenario_indices
+from baselines.records import episode_values
+from tractor_gym.utils import atomic_write_text, git_commit, to_plain
 
 __all__ = ["GRIDS", "main", "score_key", "tune"]
 
@@ -108,7 +114,7 @@ def score_key(score: Mapping[str, Any]) -> tuple[float, float, float]:
 def _points(spec: Mapping[str, Any]) -> list[dict[str, Any]]:
     fixed = dict(spec.get("fixed") or {})
     for source, keys in (spec.get("from") or {}).items():
-        tuned = load_agent_params(source, _DEFAULTS[source])
+        tuned = load_agent_params(source, builtin_defaults(source))
         fixed.update({k: tuned[k] for k in keys})
     grid = spec["grid"]
     names = list(grid)
@@ -158,7 +164,7 @@ def tune(
         a = build_builtin(name, p)
         a.member = f"grid{j:02d}"
         agents[f"{name}#{a.member}"] = a
-    idx = _indices(split, episodes, None)
+    idx = scenario_indices(split, episodes)
     t0 = time.perf_counter()
     run = prepare_run(agents, split, vehicle, realism)
     tasks = [Task(i, tuple(agents)) for i in idx]
@@ -206,22 +212,12 @@ def tune(
             f"realism {realism}, {wall:.0f} s with --jobs {jobs})\n"
             f"# Selection: {RULE}.\n"
         )
-        _atomic_write(
+        atomic_write_text(
             path,
-            header + yaml.safe_dump(_py(doc), sort_keys=False, width=100, default_flow_style=None),
+            header + yaml.safe_dump(to_plain(doc), sort_keys=False, width=100, default_flow_style=None),
         )
         print(f"wrote {path}", file=sys.stderr)
     return doc
-
-
-def _py(obj: Any) -> Any:
-    if isinstance(obj, Mapping):
-        return {str(k): _py(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_py(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -241,7 +241,7 @@ def test_ray_training_equals_local_and_survives_a_killed_worker(ray_local, tmp_p
     common = dict(timesteps=256, n_envs=2, config_path=str(cfg), argv=["--test"])
     marker_dir = str(tmp_path)
 
-    def die_once(seed, out, common, token, cwd=None):
+    def die_once(seed, out, common, token, cwd, train_fn):
         log = Path(marker_dir) / f"train_attempts_{seed}"
         marker = Path(out) / distributed._MARKER
         if marker.is_file():  # a retry: would this job's run be resumed?
@@ -252,20 +252,16 @@ def test_ray_training_equals_local_and_survives_a_killed_worker(ray_local, tmp_p
         with log.open("a") as fh:
             fh.write(f"{os.getpid()} {resumable}\n")
         if seed == 0 and len(log.read_text().splitlines()) == 1:
-            import importlib
-
-            tp = importlib.import_module("baselines.train_ppo")
-            real_train = tp.train
 
             def train_then_die(**kw):
-                real_train(**dict(kw, timesteps=128))
+                train_fn(**dict(kw, timesteps=128))
                 os._exit(1)  # the worker dies half-way through the run
 
-            tp.train = train_then_die  # (in this worker only, which dies)
-        return distributed._train_one(seed, out, common, token, cwd)
+            return distributed._train_one(seed, out, common, token, cwd, train_then_die)
+        return distributed._train_one(seed, out, common, token, cwd, train_fn)
 
     root = tmp_path / "ray"
-    distributed.train_seeds_ray([0, 1], root, common, progress=False, task_fn=die_once)
+    distributed.train_seeds_ray([0, 1], root, common, train, progress=False, task_fn=die_once)
     attempts0 = (tmp_path / "train_attempts_0").read_text().splitlines()
     assert [a.split()[1] for a in attempts0] == ["None", "True"]  # retried, and resumed
     assert len((tmp_path / "train_attempts_1").read_text().splitlines()) == 1

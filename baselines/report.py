@@ -1,0 +1,226 @@
+"""Leaderboard reports: the markdown of ``leaderboard.md`` and the terminal table, from a
+``summary.json`` document (floor 6)."""
+
+from __future__ import annotations
+
+import io
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from baselines.ranking import BOOTSTRAP_STRATUM
+from baselines.records import STRATA_KEYS
+
+__all__ = ["TABLE_HEADER", "leaderboard_markdown", "leaderboard_table", "print_table"]
+
+
+def _fmt(v: Any, nd: int = 1) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return f"{v:.{nd}f}"
+
+
+def _fmt_ci(d: Mapping[str, Any], key: str = "iqm", nd: int = 1) -> str:
+    ci = d.get("ci95") or [None, None]
+    return f"{_fmt(d.get(key), nd)} [{_fmt(ci[0], nd)}, {_fmt(ci[1], nd)}]"
+
+
+def _fmt_rate(d: Mapping[str, Any]) -> str:
+    ci = d.get("ci95") or [None, None]
+    pct = lambda x: "-" if x is None else f"{100 * x:.1f}"  # noqa: E731
+    return f"{d.get('k')}/{d.get('n')} = {pct(d.get('value'))} % [{pct(ci[0])}, {pct(ci[1])}]"
+
+
+TABLE_HEADER = (
+    "| rank | agent | map | collisions (95 % CI) | success (95 % CI) | detour RMSE IQM, cm "
+    "(95 % CI) | RMSE IQM, cm | max \\|e\\| IQM, cm | mean speed, m/s | min clearance, m "
+    "| P(better than paper) | ms/step |"
+)
+
+
+def leaderboard_table(summary: Mapping[str, Any]) -> str:
+    """The main table (markdown)."""
+    lines = [TABLE_HEADER, "|" + "---|" * 12]
+    for name in summary["order"]:
+        a = summary["agents"][name]
+        vs = a.get("vs_paper") or {}
+        poi = vs.get("probability_of_improvement")
+        label = name
+        if a.get("seeds"):
+            label += f" ({a['seeds']['n']} seeds)"
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    str(a["rank"]) + ("=" if a.get("tied_with") else ""),
+                    label,
+                    "yes" if a.get("uses_map") else "no",
+                    _fmt_rate(a["collision_rate"]),
+                    _fmt_rate(a["success_rate"]),
+                    _fmt_ci(a["detour_lateral_rmse_cm"]),
+                    _fmt(a["lateral_rmse_cm"]["iqm"]),
+                    _fmt(a["lateral_max_cm"]["iqm"]),
+                    _fmt(a["mean_speed_mps"]["mean"], 3),
+                    _fmt(a["min_clearance_m"]["mean"], 2),
+                    "-" if poi is None else f"{poi:.2f}",
+                    _fmt(a["compute_ms_per_step"]["mean"], 3),
+                ]
+            )
+            + " |"
+        )
+    return "\n".join(lines)
+
+
+def leaderboard_markdown(summary: Mapping[str, Any], plots: Sequence[str] = ()) -> str:
+    s = summary
+    out = io.StringIO()
+    w = out.write
+    w(f"# Leaderboard: {s['env_id']}, split `{s['split']}` ({s['episodes']} scenarios)\n\n")
+    w(f"- vehicle `{s['vehicle']}`, realism `{s['realism']}`, score version {s['score_version']}\n")
+    w(f"- split hash `{s['split_hash']}`\n")
+    w(f"- command: `{s['command']}`\n- created {s['created']}, git {s.get('git_commit')}\n")
+    w(f"- rule: {s['ranking_rule']}\n")
+    w(
+        f"- intervals: Wilson 95 % for rates; stratified ({BOOTSTRAP_STRATUM}) percentile "
+        f"bootstrap, {s['bootstrap']['resamples']} resamples, seed {s['bootstrap']['seed']}, "
+        "for IQMs and paired differences\n\n"
+    )
+    for msg in (s.get("skipped") or {}).values():
+        w(f"> {msg}\n\n")
+    w(leaderboard_table(s) + "\n\n")
+    w(
+        "`=` after a rank: tied with a neighbour (see `vs_above` in summary.json). "
+        "P(better than paper): probability that the agent's detour-window lateral RMSE is lower "
+        "than paper's on the same scenario.\n\n"
+    )
+    # comparisons with the row above
+    w("## Deciding comparisons (each agent against the one above it)\n\n")
+    w("| agent | vs | deciding metric | difference | 95 % CI | tie |\n|---|---|---|---|---|---|\n")
+    for name in s["order"]:
+        c = s["agents"][name].get("vs_above")
+        if not c:
+            continue
+        ci = c.get("ci95") or [None, None]
+        nd = 2 if c.get("deciding_metric") == "detour_lateral_rmse_cm" else 3
+        w(
+            f"| {name} | {c['agent_above']} | {c.get('deciding_metric') or '(all equal)'} "
+            f"({c.get('statistic') or '-'}) | {_fmt(c.get('diff'), nd)} | "
+            f"[{_fmt(ci[0], nd)}, {_fmt(ci[1], nd)}] | {'yes' if c['tie'] else 'no'} |\n"
+        )
+    w("\n")
+    # seeds
+    seeded = [n for n in s["order"] if s["agents"][n].get("seeds")]
+    if seeded:
+        w("## Spread across training seeds\n\n")
+        w(
+            "| agent | seed | collision rate | success rate | detour RMSE IQM, cm |\n"
+            "|---|---|---|---|---|\n"
+        )
+        for n in seeded:
+            sd = s["agents"][n]["seeds"]
+            for m, p in sd["per_seed"].items():
+                w(
+                    f"| {n} | {m} | {_fmt(p['collision_rate'], 3)} | {_fmt(p['success_rate'], 3)} "
+                    f"| {_fmt(p['detour_lateral_rmse_cm_iqm'])} |\n"
+                )
+            sp = sd["spread"]
+            w(
+                f"| {n} | min-max (sd) | {_fmt(sp['collision_rate']['min'], 3)}-"
+                f"{_fmt(sp['collision_rate']['max'], 3)} ({_fmt(sp['collision_rate']['sd'], 3)}) "
+                f"| {_fmt(sp['success_rate']['min'], 3)}-{_fmt(sp['success_rate']['max'], 3)} "
+                f"({_fmt(sp['success_rate']['sd'], 3)}) | "
+                f"{_fmt(sp['detour_lateral_rmse_cm_iqm']['min'])}-"
+                f"{_fmt(sp['detour_lateral_rmse_cm_iqm']['max'])} "
+                f"({_fmt(sp['detour_lateral_rmse_cm_iqm']['sd'])}) |\n"
+            )
+        w("\n")
+    # more metrics
+    w("## More metrics (mean; IQM for errors)\n\n")
+    w(
+        "| agent | detour mean \\|e\\| cm | detour max cm | detour p95 cm | heading RMS rad | "
+        "time to complete s | extra distance m | steering effort rad/s |\n"
+        "|---|---|---|---|---|---|---|---|\n"
+    )
+    for n in s["order"]:
+        a = s["agents"][n]
+        w(
+            f"| {n} | {_fmt(a['detour_lateral_mean_cm']['iqm'])} | "
+            f"{_fmt(a['detour_lateral_max_cm']['iqm'])} | {_fmt(a['detour_lateral_p95_cm']['iqm'])} "
+            f"| {_fmt(a['heading_error_rad']['mean'], 4)} | {_fmt(a['time_to_complete_s']['mean'])} "
+            f"| {_fmt(a['extra_distance_m']['mean'], 2)} | {_fmt(a['steering_effort']['mean'], 4)} |\n"
+        )
+    w("\n")
+    # strata
+    w("## Detour-window lateral RMSE IQM (cm) and collisions by stratum\n\n")
+    for key in STRATA_KEYS:
+        vals: list[str] = []
+        for n in s["order"]:
+            for v in s["agents"][n]["per_stratum"].get(key, {}):
+                if v not in vals:
+                    vals.append(v)
+        w(f"**{key}**\n\n| agent | " + " | ".join(f"{v}" for v in vals) + " |\n")
+        w("|---|" + "---|" * len(vals) + "\n")
+        for n in s["order"]:
+            ps = s["agents"][n]["per_stratum"].get(key, {})
+            cells = []
+            for v in vals:
+                g = ps.get(v)
+                if not g:
+                    cells.append("-")
+                    continue
+                c = g["collision_rate"]
+                cells.append(
+                    f"{_fmt(g['detour_lateral_rmse_cm']['iqm'])} ({c['k']}/{c['n']} coll.)"
+                )
+            w(f"| {n} | " + " | ".join(cells) + " |\n")
+        w("\n")
+    if plots:
+        w("## Plots\n\n")
+        for p in plots:
+            w(f"![{p}]({p})\n\n")
+    return out.getvalue()
+
+
+def print_table(summary: Mapping[str, Any]) -> None:
+    try:
+        if not sys.stdout.isatty():
+            raise ImportError
+        from rich.console import Console
+        from rich.table import Table
+    except ImportError:
+        print(leaderboard_table(summary))
+        for msg in (summary.get("skipped") or {}).values():
+            print(msg)
+        return
+    t = Table(title=f"{summary['env_id']} {summary['split']} ({summary['episodes']} scenarios)")
+    for col in (
+        "rank",
+        "agent",
+        "map",
+        "collisions",
+        "success",
+        "detour RMSE IQM cm",
+        "RMSE IQM cm",
+        "speed m/s",
+        "P(>paper)",
+    ):
+        t.add_column(col)
+    for name in summary["order"]:
+        a = summary["agents"][name]
+        poi = (a.get("vs_paper") or {}).get("probability_of_improvement")
+        t.add_row(
+            str(a["rank"]) + ("=" if a.get("tied_with") else ""),
+            name,
+            "yes" if a["uses_map"] else "no",
+            _fmt_rate(a["collision_rate"]),
+            _fmt_rate(a["success_rate"]),
+            _fmt_ci(a["detour_lateral_rmse_cm"]),
+            _fmt(a["lateral_rmse_cm"]["iqm"]),
+            _fmt(a["mean_speed_mps"]["mean"], 3),
+            "-" if poi is None else f"{poi:.2f}",
+        )
+    console = Console()
+    console.print(t)
+    for msg in (summary.get("skipped") or {}).values():
+        console.print(msg)
