@@ -21,7 +21,7 @@ input gives NaN statistics (never a silent number).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -259,3 +259,17 @@ def performance_profile(values: ArrayLike, thresholds: ArrayLike) -> np.ndarray:
         return np.full(t.shape, math.nan)
     xf = np.where(np.isfinite(x), x, np.inf)
     return (xf[None, :] < t[:, None]).mean(axis=1)
+
+
+def t_interval(values: Iterable[float], level: float = 0.95) -> tuple[float, float, float]:
+    """(mean, lo, hi): Student-t interval of the mean; NaN bounds for fewer than 2 values."""
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], float)
+    if x.size == 0:
+        return (math.nan, math.nan, math.nan)
+    mean = float(x.mean())
+    if x.size < 2:
+        return (mean, math.nan, math.nan)
+    from scipy import stats as sps
+
+    half = float(sps.t.ppf(0.5 + level / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    return (mean, mean - half, mean + half)

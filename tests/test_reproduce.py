@@ -129,3 +129,31 @@ def test_realism_names():
     assert a.dead_time_s > 0 and a.steer_tau_s > 0 and a.slip_bias_rad == 0.0
     with pytest.raises(ValueError, match="unknown name"):
         rp.realism_for("df2204", "lagg")
+
+
+def test_ideal_below_paper(study):
+    """The discussion's first claim: the kinematic model's error is below the paper's."""
+    s = study.summary["tractor-1.0"]["paper"]["ideal"]["lateral_mean_cm"]
+    assert s["mean"] < rp.SETTINGS["tractor-1.0"].paper["lateral_mean_cm"]
+    assert s["paper_scenario"] < rp.SETTINGS["tractor-1.0"].paper["lateral_mean_cm"]
+
+
+def test_discussion_numbers_come_from_the_presets(study):
+    from tractor_gym.vehicle import load_vehicle
+
+    text = study.markdown_path.read_text()
+    for v in ("df2204", "mobile-platform"):
+        p = load_vehicle(v)[0]
+        r = p.wheelbase_m / math.tan(p.max_steer_rad)
+        assert rp.min_turning_radius_m(v) == pytest.approx(r)
+        assert f"{r:.2f} m" in text
+    assert "DESIGN-NOTES" not in text
+
+
+def test_t_interval_lives_in_stats():
+    from baselines import stats
+
+    assert rp.t_interval is stats.t_interval
+    mean, lo, hi = stats.t_interval([1.0, 2.0, 3.0])
+    assert mean == 2.0 and lo == pytest.approx(2.0 - 4.302652729911275 / math.sqrt(3))
+    assert math.isnan(stats.t_interval([1.0])[1]) and math.isnan(stats.t_interval([])[0])
