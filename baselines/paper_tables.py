@@ -53,13 +53,11 @@ def _p(x: Any, unit: str = "") -> str:
     return f"{x:g}{unit}"
 
 
-def tables_markdown(study: Study, out_dir: Path) -> str:
-    """Every table of the report, with its caption, and the figure links (``out_dir``: where
-    the markdown goes; figure paths are relative to it)."""
+def _headline(study: Study, out_dir: Path) -> list[str]:
+    """The headline table: paper vs ours, ideal and realistic, per setting."""
     S = study.summary
     L: list[str] = []
     w = L.append
-    # ---- headline
     w("## Headline: paper vs ours\n")
     w(
         "| setting | paper mean abs(e) (cm) | ours ideal (cm) | ours realistic (cm) | "
@@ -109,8 +107,14 @@ def tables_markdown(study: Study, out_dir: Path) -> str:
             )
             + ".\n"
         )
+    return L
 
-    # ---- per-setting detail
+
+def _per_setting(study: Study, out_dir: Path) -> list[str]:
+    """Every quantity the paper reports, per setting."""
+    S = study.summary
+    L: list[str] = []
+    w = L.append
     w("## Per setting: every reported quantity\n")
     w(
         "Heading and steering ranges: the mean over the variants of each episode's minimum and "
@@ -145,8 +149,13 @@ def tables_markdown(study: Study, out_dir: Path) -> str:
                 f"{_rng(r[q]['paper_scenario'])} |"
             )
     w("")
+    return L
 
-    # ---- realism
+
+def _realism(study: Study, out_dir: Path) -> list[str]:
+    """The realistic presets of both vehicles, field by field."""
+    L: list[str] = []
+    w = L.append
     w("## Realism used\n")
     w(
         "`ideal`: the rear-axle kinematic bicycle of eq. 18-21 with nothing else (no dead time, "
@@ -167,8 +176,14 @@ def tables_markdown(study: Study, out_dir: Path) -> str:
             fa, fb = str(a), str(b)
         w(f"| `{f.name}` | {fa} | {fb} |")
     w("")
+    return L
 
-    # ---- per-effect
+
+def _effects(study: Study, out_dir: Path) -> list[str]:
+    """Mean abs(e) per realism effect, and one table per setting."""
+    S = study.summary
+    L: list[str] = []
+    w = L.append
     w("## Which effect contributes what\n")
     w(
         "Mean abs(e) over the variants (cm) of the `paper` agent with each effect alone; in "
@@ -210,8 +225,14 @@ def tables_markdown(study: Study, out_dir: Path) -> str:
                 + " |"
             )
         w("")
+    return L
 
-    # ---- extra agents
+
+def _other_agents(study: Study, out_dir: Path) -> list[str]:
+    """The other classical agents under ideal and realistic."""
+    S = study.summary
+    L: list[str] = []
+    w = L.append
     w("## The other classical agents\n")
     w(
         "Same scenarios, same noise, `ideal` and `realistic` only. Their parameters come from "
@@ -246,8 +267,13 @@ def tables_markdown(study: Study, out_dir: Path) -> str:
                 + " |"
             )
     w("")
+    return L
 
-    # ---- figures
+
+def _figures(study: Study, out_dir: Path) -> list[str]:
+    """The figure links and their caption."""
+    L: list[str] = []
+    w = L.append
     w("## Figures\n")
     for p in study.figures:
         rel = os.path.relpath(p, out_dir)
@@ -258,6 +284,13 @@ def tables_markdown(study: Study, out_dir: Path) -> str:
         "heading deviation, (d) front-wheel steering over time, `ideal` (blue, dashed) and "
         "`realistic` (red); dotted lines mark the paper's values. `sensitivity.png`: see below.\n"
     )
+    return L
+
+
+def _sensitivity(study: Study, out_dir: Path) -> list[str]:
+    """The look-ahead x speed map under realistic (empty without it)."""
+    L: list[str] = []
+    w = L.append
     g = study.sensitivity
     if g:
         w("## Sensitivity: look-ahead x speed under `realistic`\n")
@@ -292,6 +325,13 @@ def tables_markdown(study: Study, out_dir: Path) -> str:
                 + " |"
             )
         w("")
+    return L
+
+
+def _sweep(study: Study, out_dir: Path) -> list[str]:
+    """The actuator effects against speed (empty without the sweep)."""
+    L: list[str] = []
+    w = L.append
     if study.sweep:
         sw = study.sweep
         speeds = sorted({v for cells in sw.values() for v in cells})
@@ -316,4 +356,22 @@ def tables_markdown(study: Study, out_dir: Path) -> str:
                 row.append(txt)
             w(f"| {rl} | " + " | ".join(row) + " |")
         w("")
-    return "\n".join(L)
+    return L
+
+
+_SECTIONS = (
+    _headline,
+    _per_setting,
+    _realism,
+    _effects,
+    _other_agents,
+    _figures,
+    _sensitivity,
+    _sweep,
+)
+
+
+def tables_markdown(study: Study, out_dir: Path) -> str:
+    """Every table of the report, with its caption, and the figure links (``out_dir``: where
+    the markdown goes; figure paths are relative to it)."""
+    return "\n".join(line for section in _SECTIONS for line in section(study, out_dir))

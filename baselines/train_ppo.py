@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import copy
 import csv
+import io
 import json
 import os
 import platform
@@ -476,10 +477,10 @@ def write_learning_curve(out: Path) -> None:
         ax2.set_ylim(-0.02, 1.02)
         ax2.set_ylabel("val success rate", color="C2")
     fig.tight_layout()
-    tmp = out / ".learning_curve.png.tmp.png"
-    fig.savefig(tmp, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=110, format="png")
     plt.close(fig)
-    os.replace(tmp, out / "learning_curve.png")
+    atomic_write_bytes(out / "learning_curve.png", buf.getvalue())
 
 
 def summarize_seeds(root: Path, seeds: Sequence[int]) -> dict[str, Any]:

@@ -155,5 +155,6 @@ def test_t_interval_lives_in_stats():
 
     assert rp.t_interval is stats.t_interval
     mean, lo, hi = stats.t_interval([1.0, 2.0, 3.0])
-    assert mean == 2.0 and lo == pytest.approx(2.0 - 4.302652729911275 / math.sqrt(3))
+    half = 4.302652729911275 / math.sqrt(3)  # t(0.975, 2) x sd 1 / sqrt(3)
+    assert mean == 2.0 and lo == pytest.approx(2.0 - half) and hi == pytest.approx(2.0 + half)
     assert math.isnan(stats.t_interval([1.0])[1]) and math.isnan(stats.t_interval([])[0])
