@@ -30,8 +30,11 @@ __all__ = [
     "EFFECTS",
     "EXTRA_REALISMS",
     "FAMILIES",
+    "LATERAL_FRACTION",
+    "LONGITUDINAL_FRACTION",
     "METRICS",
     "PLATFORM_OVERALL",
+    "RADIUS_SCALE",
     "REALISMS",
     "REALISM_LABELS",
     "SETTINGS",
@@ -162,9 +165,9 @@ PLATFORM_OVERALL = {"mean_cm": 4.81, "sd_cm": 3.07}  # section 3.2, Fig. 14 (all
 # variant perturbations, as fractions of the work width (3 m tractor, 0.8 m platform) and of the
 # obstacle radius: the obstacle centre stays inside the working track, so the detour side is the
 # paper's (un-worked side).
-_RADIUS_SCALE = (0.6, 1.6)
-_LATERAL_FRACTION = 0.4 / 3.0
-_LONGITUDINAL_FRACTION = 2.0 / 3.0
+RADIUS_SCALE = (0.6, 1.6)
+LATERAL_FRACTION = 0.4 / 3.0
+LONGITUDINAL_FRACTION = 2.0 / 3.0
 
 # sensitivity grid (DF2204, `paper` family, realistic)
 SENS_LOOKAHEAD_WB = (0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)  # + the paper agent's own
@@ -190,9 +193,9 @@ def _perturb(base: Mapping[str, Any], rng: np.random.Generator) -> dict[str, Any
     w = float(base["work_width"])
     (circle,) = [o["circle"] for o in base["obstacles"]]
     cx, cy = (float(c) for c in circle["center"])
-    r = float(circle["radius"]) * rng.uniform(*_RADIUS_SCALE)
-    dy = rng.uniform(-1.0, 1.0) * _LATERAL_FRACTION * w
-    dx = rng.uniform(-1.0, 1.0) * _LONGITUDINAL_FRACTION * w
+    r = float(circle["radius"]) * rng.uniform(*RADIUS_SCALE)
+    dy = rng.uniform(-1.0, 1.0) * LATERAL_FRACTION * w
+    dx = rng.uniform(-1.0, 1.0) * LONGITUDINAL_FRACTION * w
     out["obstacles"] = [
         {"circle": {"center": [round(cx + dx, 3), round(cy + dy, 3)], "radius": round(r, 3)}}
     ]

@@ -40,9 +40,12 @@ from baselines.paper_figures import write_figures
 from baselines.paper_study import (
     AGENTS,
     EFFECTS,
+    LATERAL_FRACTION,
+    LONGITUDINAL_FRACTION,
     PLATFORM_OVERALL,
     QUICK_SENS_LOOKAHEAD_WB,
     QUICK_SENS_SPEEDS_MPS,
+    RADIUS_SCALE,
     REALISM_LABELS,
     REALISMS,
     SETTINGS,
@@ -136,8 +139,10 @@ def render_markdown(study: Study, command: str, out_dir: Path) -> str:
         "from `configs/agents/paper.yaml`: the fixed look-ahead best on `val` under `realistic` "
         "at the nominal speed, never fitted to the paper's errors). *variants*: mean over "
         f"{study.episodes} deterministic variants of the shipped scenario (obstacle radius x "
-        "U(0.6, 1.6), lateral offset up to +-0.4/3 and longitudinal offset up to +-2/3 of the work "
-        "width, noise seed = variant number) with a 95 % Student-t interval over the variants; "
+        f"U({RADIUS_SCALE[0]:g}, {RADIUS_SCALE[1]:g}), lateral offset up to "
+        f"+-{LATERAL_FRACTION:.3g} and longitudinal offset up to +-{LONGITUDINAL_FRACTION:.3g} of "
+        "the work width, noise seed = variant number) with a 95 % Student-t interval over the "
+        "variants; "
         "*shipped*: the shipped scenario itself (`paper` / `paper-platform`, noise seed 0).\n"
     )
     w(
