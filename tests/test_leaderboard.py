@@ -367,3 +367,13 @@ def test_ppo_seeds_are_pooled_with_spread(tmp_path, monkeypatch):
         ("seed1", 0),
         ("seed1", 1),
     ]
+
+
+def test_output_files_have_the_mode_of_a_plain_write(full4, tmp_path):
+    """The atomic writes keep the mode ``open(path, "w")`` would give (not mkstemp's 0600)."""
+    import os
+
+    (tmp_path / "plain").write_text("x")
+    want = os.stat(tmp_path / "plain").st_mode & 0o777
+    for name in ("episodes.jsonl", "episodes.csv", "run.json", "summary.json", "leaderboard.md"):
+        assert os.stat(full4 / name).st_mode & 0o777 == want, name

@@ -78,6 +78,13 @@ def canonical_json(obj: Any, nonfinite: str = "none") -> str:
     )
 
 
+def _new_file_mode() -> int:
+    """The mode ``open(path, "w")`` gives a new file: 0o666 less the process umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | Path, data: bytes, *, fsync: bool = True) -> Path:
     """Write ``data`` to ``path`` so that readers see the old file or the new one, never a part:
     a temporary file in the same directory, flushed (and fsync'ed), then ``os.replace``."""
@@ -85,6 +92,7 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, fsync: bool = True) -> 
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, _new_file_mode())  # mkstemp makes it 0600; a plain open() would not
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
