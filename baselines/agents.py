@@ -20,8 +20,12 @@ Built-in agents (parameters in ``configs/agents/<name>.yaml``, written by ``base
 - ``adaptive-pp``: velocity-scaled look-ahead ``L_d = clamp(v t_la, L_min, L_max)``.
 - ``rpp``: regulated pure pursuit (Macenski et al. 2023, Nav2).
 - ``stanley``: the Stanley controller through the ``steering`` action mode.
-- ``sb3:DIR``: a saved Stable-Baselines3 model (``DIR/model.zip`` + ``DIR/vecnormalize.pkl``).
-- ``module:Class``: any importable class implementing the interface.
+- ``sb3:DIR``: a saved Stable-Baselines3 model in the safe format of :mod:`baselines.sb3_io`
+  (``agent.json``, ``policy.npz``, ``vecnormalize.npz``: no code runs from DIR); SB3's pickled
+  ``model.zip`` + ``vecnormalize.pkl`` only with ``trust_pickles=True`` (runs code from DIR).
+- ``module:Class``: an importable class (not any callable) with ``name``, ``reset(info)`` and
+  ``act(obs, info)``, built without arguments (importing the module runs its code: the plugin
+  interface).
 
 Lengths in the YAML files are multiples of the wheelbase (``*_wb``) or of the minimum turning
 radius (``*_rmin``) and speeds multiples of the nominal speed (``*_ratio``), so the parameters
@@ -31,9 +35,7 @@ carry over to the other vehicle preset; time constants are in seconds.
 from __future__ import annotations
 
 import copy
-import importlib
 import math
-import pickle
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
@@ -435,7 +437,8 @@ class StanleyAgent(Agent):
 
 # ----------------------------------------------------------------------------------- learned
 class SB3Agent(Agent):
-    """A saved Stable-Baselines3 model: ``DIR/model.zip`` and ``DIR/vecnormalize.pkl``.
+    """A saved Stable-Baselines3 model: the safe files of :mod:`baselines.sb3_io`, or (only with
+    ``trust_pickles=True``, which runs code from DIR) ``DIR/model.zip`` + ``vecnormalize.pkl``.
 
     Deterministic actions; observations normalised with the saved VecNormalize statistics
     (``training=False``, ``norm_reward=False``); ``device="cpu"``, ``torch.set_num_threads(1)``.
@@ -446,16 +449,26 @@ class SB3Agent(Agent):
 
     uses_map = False
 
-    def __init__(self, path: str | Path, name: str | None = None, member: str = ""):
+    def __init__(
+        self,
+        path: str | Path,
+        name: str | None = None,
+        member: str = "",
+        trust_pickles: bool = False,
+    ):
+        from baselines import sb3_io
+
         self.path = Path(path)
-        if not (self.path / "model.zip").is_file():
-            raise ValueError(f"sb3 agent: {self.path / 'model.zip'} not found")
+        self.trust_pickles = bool(trust_pickles)
+        if not sb3_io.is_model_dir(self.path):
+            raise ValueError(f"sb3 agent: no agent.json + policy.npz or model.zip in {self.path}")
+        if not (sb3_io.is_safe_dir(self.path) or self.trust_pickles):
+            raise ValueError(sb3_io.untrusted_message(self.path))
         self.name = name or f"sb3:{self.path.name}"
         self.member = member
         self.env_config = self._read_env_config()
         self.algo = self._read_algo()
         self._model: Any = None
-        self._vecnorm: Any = None
         self.version = self._fingerprint()
 
     def _read_env_config(self) -> dict[str, Any]:
@@ -479,25 +492,19 @@ class SB3Agent(Agent):
         return "PPO"
 
     def _fingerprint(self) -> str:
-        import hashlib
+        from baselines import sb3_io
 
-        h = hashlib.sha256((self.path / "model.zip").read_bytes()).hexdigest()
-        return h[:12]
+        return sb3_io.fingerprint(self.path)
 
     def _load(self) -> None:
-        import stable_baselines3
         import torch
 
+        from baselines import sb3_io
+
         torch.set_num_threads(1)
-        cls = getattr(stable_baselines3, self.algo)
-        self._model = cls.load(str(self.path / "model.zip"), device="cpu")
-        vn_path = self.path / "vecnormalize.pkl"
-        if vn_path.is_file():
-            with vn_path.open("rb") as fh:
-                vn = pickle.load(fh)
-            vn.training = False
-            vn.norm_reward = False
-            self._vecnorm = vn
+        self._model = sb3_io.load_predictor(
+            self.path, self.algo, trust_pickles=self.trust_pickles
+        )
 
     def reset(self, info: dict) -> None:
         if self._model is None:
@@ -506,11 +513,7 @@ class SB3Agent(Agent):
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         if self._model is None:
             self._load()
-        o = np.asarray(obs, dtype=np.float32)
-        if self._vecnorm is not None:
-            o = np.asarray(self._vecnorm.normalize_obs(o), dtype=np.float32)
-        action, _ = self._model.predict(o, deterministic=True)
-        return np.asarray(action, dtype=np.float32)
+        return self._model.predict(obs)
 
     def params(self) -> dict[str, Any]:
         return {"path": str(self.path), "algo": self.algo, "model_sha256_12": self.version}
@@ -518,7 +521,6 @@ class SB3Agent(Agent):
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state["_model"] = None
-        state["_vecnorm"] = None
         return state
 
 
@@ -532,16 +534,18 @@ def resolve_models_dir(root: str | Path = PPO_MODELS_DIR) -> Path:
     return repo if repo.is_dir() else root
 
 
-def ppo_members(root: str | Path = PPO_MODELS_DIR) -> list[SB3Agent]:
-    """One :class:`SB3Agent` per ``root/seed*/`` that holds a ``model.zip`` (name ``ppo``)."""
+def ppo_members(root: str | Path = PPO_MODELS_DIR, trust_pickles: bool = False) -> list[SB3Agent]:
+    """One :class:`SB3Agent` per ``root/seed*/`` that holds a model (name ``ppo``)."""
+    from baselines import sb3_io
+
     root = resolve_models_dir(root)
     if not root.is_dir():
         return []
     dirs = sorted(
-        (d for d in root.glob("seed*") if (d / "model.zip").is_file()),
+        (d for d in root.glob("seed*") if sb3_io.is_model_dir(d)),
         key=lambda d: (len(d.name), d.name),
     )
-    return [SB3Agent(d, name="ppo", member=d.name) for d in dirs]
+    return [SB3Agent(d, name="ppo", member=d.name, trust_pickles=trust_pickles) for d in dirs]
 
 
 # ------------------------------------------------------------------------------------ factory
@@ -590,11 +594,11 @@ def build_builtin(name: str, params: Mapping[str, Any]) -> Agent:
     return agent
 
 
-def make_agent(spec: str | Agent) -> Agent:
+def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
     """An agent from a spec: a built-in name (``paper``, ``best-constant``, ``adaptive-pp``,
-    ``rpp``, ``stanley``), ``sb3:DIR`` or ``module:Class`` (imported and called without
-    arguments). An :class:`Agent` instance is returned as is. ``ppo`` is several agents (one per
-    seed): use :func:`ppo_members`."""
+    ``rpp``, ``stanley``), ``sb3:DIR`` (pickled legacy files only with ``trust_pickles``) or
+    ``module:Class`` (an agent class, see :mod:`baselines.plugins`). An :class:`Agent` instance
+    is returned as is. ``ppo`` is several agents (one per seed): use :func:`ppo_members`."""
     if isinstance(spec, Agent):
         return spec
     if not isinstance(spec, str) or not spec:
@@ -607,27 +611,11 @@ def make_agent(spec: str | Agent) -> Agent:
             "baselines.agents.ppo_members() or 'sb3:DIR' for one model"
         )
     if spec.startswith("sb3:"):
-        return SB3Agent(spec[4:])
+        return SB3Agent(spec[4:], trust_pickles=trust_pickles)
     if ":" in spec:
-        mod_name, _, cls_name = spec.partition(":")
-        try:
-            mod = importlib.import_module(mod_name)
-        except ImportError as exc:
-            raise ValueError(f"agent {spec!r}: cannot import module {mod_name!r}: {exc}") from exc
-        try:
-            obj = getattr(mod, cls_name)
-        except AttributeError:
-            raise ValueError(f"agent {spec!r}: module {mod_name!r} has no {cls_name!r}") from None
-        agent = obj() if callable(obj) else obj
-        for attr in ("reset", "act"):
-            if not callable(getattr(agent, attr, None)):
-                raise ValueError(f"agent {spec!r} has no {attr}() method")
-        if getattr(agent, "name", "agent") in ("agent", None, ""):
-            try:
-                agent.name = spec
-            except AttributeError:
-                pass
-        return agent
+        from baselines.plugins import load_plugin_agent
+
+        return load_plugin_agent(spec)
     import difflib
 
     close = difflib.get_close_matches(spec, list(BUILTIN_AGENTS), n=1)

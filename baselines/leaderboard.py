@@ -888,7 +888,9 @@ def _first_member(group: Sequence[Mapping], agent: str) -> str:
 # =============================================================================================
 # running
 # =============================================================================================
-def _resolve_agents(specs: Sequence[str]) -> tuple[list[tuple[str, Agent]], dict[str, str]]:
+def _resolve_agents(
+    specs: Sequence[str], trust_pickles: bool = False
+) -> tuple[list[tuple[str, Agent]], dict[str, str]]:
     """(key, agent) pairs for the specs (``ppo`` expands to one agent per seed) and the
     skipped specs with their messages."""
     out: list[tuple[str, Agent]] = []
@@ -896,13 +898,13 @@ def _resolve_agents(specs: Sequence[str]) -> tuple[list[tuple[str, Agent]], dict
     seen: set[str] = set()
     for spec in specs:
         if spec == "ppo":
-            members = ppo_members(PPO_MODELS_DIR)
+            members = ppo_members(PPO_MODELS_DIR, trust_pickles=trust_pickles)
             if not members:
                 skipped["ppo"] = f"ppo: no shipped models found in {PPO_MODELS_DIR} (skipped)"
                 continue
             agents: list[Agent] = list(members)
         else:
-            agents = [make_agent(spec)]
+            agents = [make_agent(spec, trust_pickles=trust_pickles)]
         for a in agents:
             key = f"{a.name}#{getattr(a, 'member', '')}"
             if key in seen:
@@ -962,8 +964,10 @@ def run_leaderboard(
     command: str | None = None,
     quiet: bool = False,
     backend: str = "local",
+    trust_pickles: bool = False,
 ) -> dict[str, Any]:
     """Run (or resume) a leaderboard and write every output file; returns the summary.
+    ``trust_pickles`` lets ``sb3:``/``ppo`` agents load SB3's pickles (runs code from them).
 
     ``backend``: ``"local"`` (this machine, ``jobs`` worker processes) or ``"ray"`` (Ray tasks
     on the cluster of ``RAY_ADDRESS`` or a local Ray instance, see :mod:`baselines.distributed`;
@@ -973,7 +977,7 @@ def run_leaderboard(
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    pairs, skipped = _resolve_agents(agents)
+    pairs, skipped = _resolve_agents(agents, trust_pickles)
     for msg in skipped.values():
         print(msg, file=sys.stderr if quiet else sys.stdout)
     all_idx = _indices(split, episodes, None)
@@ -1305,6 +1309,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gallery", type=int, default=6, help="scenarios in gallery.png (default 6)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--trust-pickles",
+        action="store_true",
+        help="load sb3:DIR / ppo models from SB3's pickled model.zip + vecnormalize.pkl; this "
+        "RUNS CODE from those files: only for directories you trust (default: safe files only)",
+    )
     return p
 
 
@@ -1365,6 +1375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             gallery=a.gallery,
             plots=not a.no_plots,
             progress=not a.no_progress,
+            trust_pickles=a.trust_pickles,
             command=command,
             backend=a.backend,
         )

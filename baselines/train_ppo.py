@@ -2,7 +2,8 @@
 
 rl-baselines3-zoo conventions: hyperparameters in ``configs/ppo.yaml`` keyed by env id; each run
 directory holds ``model.zip`` (the best model on the ``val`` evaluation), ``vecnormalize.pkl`` (its
-observation statistics), ``final_model.zip`` + ``final_vecnormalize.pkl``, ``config.yaml`` (the
+observation statistics), the same agent as ``agent.json`` + ``policy.npz`` + ``vecnormalize.npz``
+(the safe format of :mod:`baselines.sb3_io`, what ``sb3:DIR`` loads), ``final_model.zip`` + ``final_vecnormalize.pkl``, ``config.yaml`` (the
 exact hyperparameters and arguments), ``versions.json``, ``learning_curve.csv`` / ``.png``,
 ``evaluations.npz`` and ``checkpoints/`` (model + VecNormalize every ``checkpoint_freq`` steps).
 
@@ -357,6 +358,11 @@ def train(
         _atomic_copy(out / "final_model.zip", out / "model.zip")
         if norm:
             _atomic_copy(out / "final_vecnormalize.pkl", out / "vecnormalize.pkl")
+    # the same agent in the safe format (agent.json, policy.npz, vecnormalize.npz): sb3:DIR loads it
+    # without unpickling anything (we wrote these pickles ourselves, so reading them is safe)
+    from baselines import sb3_io
+
+    sb3_io.convert_legacy(out, n_check=0)
     fps = remaining / wall if wall > 0 else float("nan")
     stats = {"timesteps": int(model.num_timesteps), "wall_s": round(wall, 1), "fps": round(fps, 1)}
     prev = {}

@@ -343,6 +343,9 @@ def _tiny_ppo(path) -> None:
     model.save(str(path / "model.zip"))
     venv.save(str(path / "vecnormalize.pkl"))
     venv.close()
+    from baselines import sb3_io
+
+    sb3_io.convert_legacy(path, n_check=0)  # the safe files sb3:DIR loads, as train_ppo writes
 
 
 def test_ppo_seeds_are_pooled_with_spread(tmp_path, monkeypatch):

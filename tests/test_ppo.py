@@ -14,7 +14,7 @@ from baselines.agents import Agent
 from baselines.train_ppo import main, parse_seeds, train
 
 ROOT = Path(__file__).resolve().parent.parent
-SHIPPED = sorted((ROOT / "models" / "ppo" / "TractorAvoid-v0").glob("seed*/model.zip"))
+SHIPPED = sorted((ROOT / "models" / "ppo" / "TractorAvoid-v0").glob("seed*/agent.json"))
 
 TINY = {
     "n_steps": 64,

@@ -1,0 +1,254 @@
+"""Loading a learned agent runs no code from its directory (issue 13 item 5)."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from baselines import sb3_io
+from baselines.agents import SB3Agent, make_agent, ppo_members
+from baselines.leaderboard import build_parser
+
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED = sorted(
+    p for p in (ROOT / "models" / "ppo" / "TractorAvoid-v0").glob("seed*") if p.is_dir()
+)
+
+
+class _Marker:
+    """A pickle that, when loaded, writes a file (stands for arbitrary code)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (Path(self.path).write_text, ("pwned",))
+
+
+def _tiny_legacy(path: Path) -> None:
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(1)
+    venv = VecNormalize(make_vec_env("tractor_gym:TractorAvoid-v0", n_envs=1, seed=0))
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    path.mkdir(parents=True)
+    model.save(str(path / "model.zip"))
+    venv.save(str(path / "vecnormalize.pkl"))
+    venv.close()
+
+
+@pytest.fixture(scope="module")
+def legacy_dir(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("sb3") / "run"
+    _tiny_legacy(d)
+    return d
+
+
+def _poison_vecnormalize(d: Path, marker: Path) -> None:
+    (d / "vecnormalize.pkl").write_bytes(pickle.dumps(_Marker(marker)))
+
+
+def _poison_model_zip(d: Path, marker: Path) -> None:
+    """Replace a cloudpickled item of model.zip's ``data`` JSON with the marker pickle."""
+    import base64
+
+    src = d / "model.zip"
+    with zipfile.ZipFile(src) as z:
+        items = {n: z.read(n) for n in z.namelist()}
+    data = json.loads(items["data"])
+    data["policy_class"][":serialized:"] = base64.b64encode(
+        pickle.dumps(_Marker(marker))
+    ).decode()
+    items["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(src, "w") as z:
+        for n, b in items.items():
+            z.writestr(n, b)
+
+
+def test_converted_agent_acts_like_the_legacy_load(legacy_dir, tmp_path) -> None:
+    d = tmp_path / "run"
+    import shutil
+
+    shutil.copytree(legacy_dir, d)
+    res = sb3_io.convert_legacy(d, d / "check.npz", n_check=300)
+    assert res["n_observations"] == 300 and res["n_actions_differing"] == 0
+    legacy = sb3_io.load_legacy(d)
+    safe = sb3_io.load_safe(d)
+    obs = np.load(d / "check.npz")["obs"]
+    a_legacy = np.stack([legacy.predict(o) for o in obs])
+    a_safe = np.stack([safe.predict(o) for o in obs])
+    assert np.array_equal(a_legacy, a_safe)
+    assert np.ptp(a_safe, axis=0).max() > 0  # the observations do exercise the policy
+    # the statistics are the trained ones, not defaults
+    assert np.array_equal(safe.obs_mean, legacy.vecnorm.obs_rms.mean)
+    meta = json.loads((d / "agent.json").read_text())
+    assert meta["normalize"]["norm_reward"] is True and meta["normalize"]["clip_obs"] == 10.0
+    # after dropping the pickles, sb3:DIR still loads (safely) and acts the same
+    (d / "model.zip").unlink()
+    (d / "vecnormalize.pkl").unlink()
+    agent = make_agent(f"sb3:{d}")
+    assert np.array_equal(np.stack([agent.act(o, {}) for o in obs[:50]]), a_legacy[:50])
+    clone = pickle.loads(pickle.dumps(agent))
+    assert np.array_equal(clone.act(obs[0], {}), a_legacy[0])
+
+
+@pytest.mark.parametrize("poison", [_poison_vecnormalize, _poison_model_zip])
+def test_malicious_legacy_dir_runs_nothing_unless_trusted(legacy_dir, tmp_path, poison) -> None:
+    import shutil
+
+    d = tmp_path / "evil"
+    shutil.copytree(legacy_dir, d)
+    marker = tmp_path / "marker.txt"
+    poison(d, marker)
+    with pytest.raises(ValueError, match=r"run code when loaded.*--trust-pickles"):
+        make_agent(f"sb3:{d}")
+    with pytest.raises(ValueError, match="trust-pickles"):
+        sb3_io.load_predictor(d)
+    (tmp_path / "models").mkdir()
+    shutil.copytree(d, tmp_path / "models" / "seed0")
+    with pytest.raises(ValueError, match="run code"):
+        ppo_members(tmp_path / "models")
+    assert not marker.exists()
+    # the explicit opt-in does run it: that is what the flag says
+    agent = make_agent(f"sb3:{d}", trust_pickles=True)
+    obs = np.zeros(29, dtype=np.float32)
+    try:
+        agent.act(obs, {})
+    except Exception:  # the poisoned object is not a VecNormalize / class
+        pass
+    assert marker.read_text() == "pwned"
+
+
+def test_safe_dir_with_poisoned_leftovers_never_unpickles(legacy_dir, tmp_path) -> None:
+    import shutil
+
+    d = tmp_path / "mixed"
+    shutil.copytree(legacy_dir, d)
+    sb3_io.convert_legacy(d, n_check=0)
+    marker = tmp_path / "marker.txt"
+    _poison_vecnormalize(d, marker)
+    _poison_model_zip(d, marker)
+    agent = make_agent(f"sb3:{d}")
+    agent.reset({})
+    agent.act(np.zeros(29, dtype=np.float32), {})
+    assert not marker.exists()
+
+
+def test_safe_format_rejects_classes_outside_the_allow_list(legacy_dir, tmp_path) -> None:
+    import shutil
+
+    d = tmp_path / "bad"
+    shutil.copytree(legacy_dir, d)
+    sb3_io.convert_legacy(d, n_check=0)
+    meta = json.loads((d / "agent.json").read_text())
+    meta["policy_kwargs"]["activation_fn"] = {"class": "os.system"}
+    (d / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"os.system.*allow-list"):
+        sb3_io.load_safe(d)
+    meta["policy_kwargs"]["activation_fn"] = {"class": "torch.nn.Tanh"}
+    meta["policy_class"] = "builtins:eval"
+    (d / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="policy_class"):
+        sb3_io.load_safe(d)
+    # an object array (a pickle inside the npz) is refused by np.load(allow_pickle=False)
+    arrays = dict(np.load(d / "policy.npz"))
+    arrays["param/evil"] = np.array([_Marker(tmp_path / "m2")], dtype=object)
+    np.savez(d / "policy.npz", **arrays)
+    meta["policy_class"] = "ActorCriticPolicy"
+    (d / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="allow_pickle"):
+        sb3_io.load_safe(d)
+    assert not (tmp_path / "m2").exists()
+
+
+@pytest.mark.skipif(not SHIPPED, reason="no shipped models")
+@pytest.mark.parametrize("d", SHIPPED, ids=lambda p: p.name)
+def test_shipped_models_are_safe_and_act_as_the_legacy_load_did(d: Path) -> None:
+    """The shipped models hold no pickles; the observations and actions recorded by the legacy
+    load at conversion (safe_load_check.npz) are reproduced exactly."""
+    assert not (d / "model.zip").exists() and not (d / "vecnormalize.pkl").exists()
+    assert sb3_io.is_safe_dir(d)
+    check = np.load(d / "safe_load_check.npz", allow_pickle=False)
+    agent = SB3Agent(d)
+    got = np.stack([agent.act(o, {}) for o in check["obs"]])
+    assert len(got) >= 300
+    assert np.array_equal(got, check["actions"])
+
+
+def test_leaderboard_has_trust_pickles_flag() -> None:
+    p = build_parser()
+    assert p.parse_args([]).trust_pickles is False
+    assert p.parse_args(["--trust-pickles"]).trust_pickles is True
+    assert "RUNS CODE" in " ".join(p.format_help().split())
+
+
+# ------------------------------------------------------------------------------ module:Class
+class GoodAgent:
+    name = "good"
+
+    def reset(self, info):
+        pass
+
+    def act(self, obs, info):
+        return np.zeros(2, dtype=np.float32)
+
+
+class NoAct:
+    name = "x"
+
+    def reset(self, info):
+        pass
+
+
+class BadSignature:
+    name = "x"
+
+    def reset(self):
+        pass
+
+    def act(self, obs, info):
+        return None
+
+
+good_instance = GoodAgent()
+
+
+def test_plugin_accepts_an_agent_class() -> None:
+    a = make_agent("tests.test_sb3_io:GoodAgent")
+    assert type(a).__name__ == "GoodAgent" and a.name == "good"
+    assert np.array_equal(a.act(None, {}), np.zeros(2))
+
+
+@pytest.mark.parametrize(
+    ("spec", "match"),
+    [
+        ("os:system", r"os.system is a \w+, not a class"),
+        ("builtins:eval", "not a class"),
+        ("subprocess:run", "is a function, not a class"),
+        ("tests.test_sb3_io:good_instance", "not a class"),
+        ("tests.test_sb3_io:NoAct", "lacks act"),
+        ("tests.test_sb3_io:BadSignature", r"reset takes 0 argument"),
+        ("collections:OrderedDict", "lacks name, reset, act"),
+        ("no_such_module_xyz:A", "cannot import"),
+        ("os:", "expected 'module:Class'"),
+    ],
+)
+def test_plugin_refuses_anything_but_an_agent_class(spec, match, monkeypatch) -> None:
+    import os
+
+    called = []
+    monkeypatch.setattr(os, "system", lambda *a: called.append(a))
+    with pytest.raises(ValueError, match=match):
+        make_agent(spec)
+    assert not called
