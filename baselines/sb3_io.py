@@ -73,8 +73,10 @@ POLICY_CLASSES: dict[str, str] = {
 }
 # classes that may appear as constructor arguments (activation, optimiser, features extractor)
 SAFE_CLASSES: dict[str, str] = {
-    **{f"torch.nn.{n}": f"torch.nn:{n}" for n in
-       ("ReLU", "Tanh", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid", "Identity")},
+    **{
+        f"torch.nn.{n}": f"torch.nn:{n}"
+        for n in ("ReLU", "Tanh", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid", "Identity")
+    },
     "torch.optim.Adam": "torch.optim:Adam",
     "torch.optim.AdamW": "torch.optim:AdamW",
     "torch.optim.RMSprop": "torch.optim:RMSprop",
@@ -182,9 +184,7 @@ def save_safe(
         raise ValueError(f"sb3_io: policy class {type(policy).__name__} is not supported")
     arrays: dict[str, np.ndarray] = {}
     params = policy._get_constructor_parameters()
-    kwargs = {
-        k: _plain_arg(v, f"policy.{k}") for k, v in params.items() if k not in _SKIP_ARGS
-    }
+    kwargs = {k: _plain_arg(v, f"policy.{k}") for k, v in params.items() if k not in _SKIP_ARGS}
     for name, tensor in policy.state_dict().items():
         arrays[f"param/{name}"] = tensor.detach().cpu().numpy()
     meta: dict[str, Any] = {
@@ -324,8 +324,9 @@ def load_safe(path: str | Path) -> SafePolicy:
     policy = _import(POLICY_CLASSES[cls_name])(
         obs_space, act_space, lambda _progress: 0.0, **kwargs
     )
-    state = {k[len("param/"):]: torch.as_tensor(v) for k, v in arrays.items()
-             if k.startswith("param/")}
+    state = {
+        k[len("param/") :]: torch.as_tensor(v) for k, v in arrays.items() if k.startswith("param/")
+    }
     try:
         policy.load_state_dict(state, strict=True)
     except RuntimeError as exc:
@@ -408,8 +409,9 @@ def load_predictor(path: str | Path, algo: str = "PPO", *, trust_pickles: bool =
 
 
 # ------------------------------------------------------------------------------------ convert
-def check_observations(env_config: Mapping[str, Any], legacy: LegacyPolicy, n: int = 300,
-                       seed: int = 0) -> np.ndarray:
+def check_observations(
+    env_config: Mapping[str, Any], legacy: LegacyPolicy, n: int = 300, seed: int = 0
+) -> np.ndarray:
     """About ``n`` observations to compare two loads on: two thirds from the legacy agent's own
     rollouts on ``val`` scenarios, the rest drawn around (and beyond, to exercise clipping) the
     normalisation statistics."""
@@ -442,8 +444,9 @@ def check_observations(env_config: Mapping[str, Any], legacy: LegacyPolicy, n: i
     return np.concatenate([np.stack(obs_list), extra.astype(np.float32)]).astype(np.float32)
 
 
-def convert_legacy(path: str | Path, check_out: str | Path | None = None,
-                   n_check: int = 300) -> dict[str, Any]:
+def convert_legacy(
+    path: str | Path, check_out: str | Path | None = None, n_check: int = 300
+) -> dict[str, Any]:
     """Convert a trusted legacy directory to the safe format in place (the legacy files are
     kept; delete them yourself) and prove the two loads act identically on ``n_check``
     observations (0: no check). Returns the check's numbers; raises RuntimeError when any action

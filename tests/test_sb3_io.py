@@ -67,9 +67,7 @@ def _poison_model_zip(d: Path, marker: Path) -> None:
     with zipfile.ZipFile(src) as z:
         items = {n: z.read(n) for n in z.namelist()}
     data = json.loads(items["data"])
-    data["policy_class"][":serialized:"] = base64.b64encode(
-        pickle.dumps(_Marker(marker))
-    ).decode()
+    data["policy_class"][":serialized:"] = base64.b64encode(pickle.dumps(_Marker(marker))).decode()
     items["data"] = json.dumps(data).encode()
     with zipfile.ZipFile(src, "w") as z:
         for n, b in items.items():

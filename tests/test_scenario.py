@@ -88,7 +88,7 @@ def test_mission_csv_track(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"work_width": None}, "missing key scenario.work_width"),
+        ({"worked_side": None}, "missing key scenario.worked_side"),
         ({"obstacle": []}, "did you mean 'obstacles'"),
         ({"speed": float("nan")}, "speed must be finite"),
         ({"speed": -1.0}, "speed must be > 0"),

@@ -9,23 +9,28 @@ File schema (all lengths in m, speed in m/s)::
 
     name: paper                      # optional
     track: {start: [x, y], end: [x, y]}   # or {points: [[x, y], ...]} or {csv: mission.csv}
-    work_width: 3.0                  # implement working width = spacing of adjacent tracks
+    work_width: 3.0                  # implement working width (default: the vehicle's implement)
     worked_side: left                # side already worked, relative to the driving direction
     safety_margin: 0.5               # OFC outer layer (default 0.5)
-    obstacles:
+    obstacles:                       # default: none
       - circle: {center: [x, y], radius: r}
       - polygon: [[x, y], [x, y], [x, y], ...]
     boundary: [[x, y], ...]          # optional field polygon
-    vehicle: df2204                  # preset name or a mapping (see tractor_gym.vehicle)
-    speed: 1.0                       # nominal speed
+    vehicle: df2204                  # preset name or a mapping (default df2204)
+    speed: 1.0                       # nominal speed (default: the vehicle's nominal speed)
 
-Every error names the field and the value; unknown keys suggest the nearest valid one.
+The full reference is ``docs/scenarios.md``. Every error names the field and the value; unknown
+keys suggest the nearest valid one; input beyond a documented limit (:mod:`tractor_gym.limits`)
+is refused before any work. Coordinates far from zero (projected coordinates such as UTM) are
+translated to a local frame (``Scenario.origin``) so that float precision stays at the
+micrometre level; ``to_dict`` writes them back in the file's frame.
 """
 
 from __future__ import annotations
 
 import csv
 import difflib
+import io
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -42,7 +47,9 @@ from tractor_gym.geometry import (
     point_in_polygon,
     polygon_area,
     polygon_is_simple,
+    wrap_angle,
 )
+from tractor_gym.limits import LIMITS, LimitError, check_tree, parse_json, parse_yaml, read_bounded
 
 __all__ = [
     "Obstacle",
@@ -66,7 +73,11 @@ _TOP_KEYS = (
     "speed",
     "metadata",
 )
-_REQUIRED = ("track", "obstacles", "work_width", "worked_side", "vehicle", "speed")
+_REQUIRED = ("track", "worked_side")
+DEFAULT_VEHICLE = "df2204"
+LOCAL_FRAME_ABOVE_M = 1e5  # coordinates beyond this are moved to a local frame
+MAX_TRACK_TURN_DEG = 90.0  # between consecutive track segments
+MAX_SPEED_MPS = 20.0
 
 
 def check_keys(mapping: Mapping, valid: Sequence[str], where: str) -> None:
@@ -101,15 +112,33 @@ def _number(
     return v
 
 
+def _coord(value: Any, name: str) -> float:
+    v = _number(value, name)
+    if abs(v) > LIMITS.max_abs_coordinate_m:
+        raise LimitError(f"{name} = {v!r}", "max_abs_coordinate_m")
+    return v
+
+
 def _point(value: Any, name: str) -> tuple[float, float]:
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != 2:
-        raise ValueError(f"{name} must be a point [x, y], got {value!r}")
-    return _number(value[0], f"{name}[0]"), _number(value[1], f"{name}[1]")
+        raise ValueError(f"{name} must be a point [x, y], got {_short(value)}")
+    return _coord(value[0], f"{name}[0]"), _coord(value[1], f"{name}[1]")
 
 
-def _points(value: Any, name: str, min_points: int) -> np.ndarray:
+def _short(value: Any, n: int = 200) -> str:
+    text = repr(value) if not isinstance(value, (list, tuple, Mapping)) or len(value) < 50 else (
+        f"<{type(value).__name__} of {len(value)}>"
+    )
+    return text if len(text) <= n else text[:n] + "..."
+
+
+def _points(
+    value: Any, name: str, min_points: int, max_points: int | None = None, limit: str = ""
+) -> np.ndarray:
     if not isinstance(value, (list, tuple, np.ndarray)):
-        raise ValueError(f"{name} must be a list of [x, y] points, got {value!r}")
+        raise ValueError(f"{name} must be a list of [x, y] points, got {_short(value)}")
+    if max_points is not None and len(value) > max_points:
+        raise LimitError(f"{name}: {len(value)} points", limit)
     pts = np.array([_point(p, f"{name}[{i}]") for i, p in enumerate(value)], dtype=float)
     if len(pts) < min_points:
         raise ValueError(f"{name} needs at least {min_points} points, got {len(pts)}")
@@ -150,10 +179,12 @@ class Track:
         d = self.points[1] - self.points[0]
         return math.atan2(d[1], d[0])
 
-    def to_dict(self) -> dict:
+    def to_dict(self, offset: Sequence[float] | None = None) -> dict:
+        """The file form; ``offset`` (m) is added to the points (a scenario's local frame)."""
+        pts = self.points if offset is None else self.points + np.asarray(offset, dtype=float)
         if self.is_straight and self.heading is None and self.speed is None:
-            return {"start": self.points[0].tolist(), "end": self.points[1].tolist()}
-        out: dict[str, Any] = {"points": self.points.tolist()}
+            return {"start": pts[0].tolist(), "end": pts[1].tolist()}
+        out: dict[str, Any] = {"points": pts.tolist()}
         if self.heading is not None:
             out["heading"] = self.heading.tolist()
         if self.speed is not None:
@@ -182,25 +213,32 @@ def read_mission_csv(path: str | Path) -> Track:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"track.csv: file not found: {str(path)!r}")
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        cols = [c.strip() for c in (reader.fieldnames or [])]
-        for need in ("x", "y"):
-            if need not in cols:
-                raise ValueError(f"track.csv {str(path)!r}: missing column {need!r} (has {cols})")
-        rows = [{k.strip(): v for k, v in r.items()} for r in reader]
+    text = read_bounded(path, "track.csv")  # a UTF-8 byte-order mark is dropped
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    cols = [c.strip() for c in (reader.fieldnames or [])]
+    for need in ("x", "y"):
+        if need not in cols:
+            raise ValueError(f"track.csv {str(path)!r}: missing column {need!r} (has {cols})")
+    rows = []
+    for r in reader:
+        if len(rows) >= LIMITS.max_track_points:
+            raise LimitError(f"track.csv {str(path)!r}: more rows", "max_track_points")
+        rows.append({(k or "").strip(): v for k, v in r.items()})
 
-    def col(name: str) -> np.ndarray:
+    def col(name: str, lo: float | None = None, hi: float | None = None) -> np.ndarray:
         vals = []
         for i, r in enumerate(rows):
+            where = f"track.csv row {i + 2} column {name!r}"
             try:
                 v = float(r[name])
             except (TypeError, ValueError) as exc:
-                raise ValueError(
-                    f"track.csv row {i + 2} column {name!r}: not a number: {r[name]!r}"
-                ) from exc
+                raise ValueError(f"{where}: not a number: {r[name]!r}") from exc
             if not math.isfinite(v):
-                raise ValueError(f"track.csv row {i + 2} column {name!r}: not finite: {r[name]!r}")
+                raise ValueError(f"{where}: not finite: {r[name]!r}")
+            if name in ("x", "y") and abs(v) > LIMITS.max_abs_coordinate_m:
+                raise LimitError(f"{where} = {v!r}", "max_abs_coordinate_m")
+            if (lo is not None and v < lo) or (hi is not None and v > hi):
+                raise ValueError(f"{where}: must be in [{lo}, {hi}], got {v}")
             vals.append(v)
         return np.array(vals)
 
@@ -210,7 +248,7 @@ def read_mission_csv(path: str | Path) -> Track:
     return Track(
         pts,
         col("heading") if "heading" in cols else None,
-        col("speed") if "speed" in cols else None,
+        col("speed", 0.0, MAX_SPEED_MPS) if "speed" in cols else None,
     )
 
 
@@ -232,18 +270,30 @@ def write_mission_csv(track: Track, path: str | Path) -> None:
             w.writerow(row)
 
 
-def _track_from(value: Any, base_dir: Path | None) -> Track:
+def _track_from(value: Any, base_dir: Path | None) -> tuple[Track, Any]:
+    """The track as written (file frame) and a function naming point ``i`` in errors."""
     if not isinstance(value, Mapping):
-        raise ValueError(f"track must be a mapping with start/end, points or csv, got {value!r}")
+        raise ValueError(
+            f"track must be a mapping with start/end, points or csv, got {_short(value)}"
+        )
     check_keys(value, ("start", "end", "points", "csv", "heading", "speed"), "track")
     if "csv" in value:
         p = Path(str(value["csv"]))
         if not p.is_absolute() and base_dir is not None:
             p = base_dir / p
-        track = read_mission_csv(p)
-    elif "points" in value:
-        pts = _points(value["points"], "track.points", 2)
+        return read_mission_csv(p), lambda i: f"track.csv row {i + 2}"
+    if "points" in value:
+        pts = _points(value["points"], "track.points", 2, LIMITS.max_track_points,
+                      "max_track_points")
         heading = speed = None
+        for nm in ("heading", "speed"):
+            if nm in value:
+                raw = value[nm]
+                if not isinstance(raw, (list, tuple)) or len(raw) != len(pts):
+                    n = len(raw) if isinstance(raw, (list, tuple)) else _short(raw)
+                    raise ValueError(
+                        f"track.{nm} must be a list with one value per point ({len(pts)}), got {n}"
+                    )
         if "heading" in value:
             heading = np.array(
                 [_number(v, f"track.heading[{i}]") for i, v in enumerate(value["heading"])]
@@ -251,32 +301,64 @@ def _track_from(value: Any, base_dir: Path | None) -> Track:
         if "speed" in value:
             speed = np.array(
                 [
-                    _number(v, f"track.speed[{i}]", min_value=0.0)
+                    _number(v, f"track.speed[{i}]", min_value=0.0, max_value=MAX_SPEED_MPS)
                     for i, v in enumerate(value["speed"])
                 ]
             )
-        for nm, arr in (("heading", heading), ("speed", speed)):
-            if arr is not None and len(arr) != len(pts):
-                raise ValueError(
-                    f"track.{nm} must have one value per point ({len(pts)}), got {len(arr)}"
-                )
-        track = Track(pts, heading, speed)
-    else:
-        for need in ("start", "end"):
-            if need not in value:
-                raise ValueError(f"missing key track.{need} (or give track.points / track.csv)")
-        track = Track(
-            np.array([_point(value["start"], "track.start"), _point(value["end"], "track.end")])
-        )
-    seg = np.hypot(*np.diff(track.points, axis=0).T)
+        return Track(pts, heading, speed), lambda i: f"track.points[{i}]"
+    for need in ("start", "end"):
+        if need not in value:
+            raise ValueError(f"missing key track.{need} (or give track.points / track.csv)")
+    track = Track(
+        np.array([_point(value["start"], "track.start"), _point(value["end"], "track.end")])
+    )
+    return track, lambda i: "track.start" if i == 0 else "track.end"
+
+
+def _check_track(track: Track, label: Any) -> None:
+    """Geometry rules of a track (in the local frame): no zero-length segment, 1 m to
+    ``max_track_length_m`` long, turns of at most ``MAX_TRACK_TURN_DEG`` between segments, no
+    self-crossing, and headings (if given) along the driving direction."""
+    pts = track.points
+    d = np.diff(pts, axis=0)
+    seg = np.hypot(d[:, 0], d[:, 1])
     if np.any(seg < 1e-6):
         i = int(np.argmin(seg))
         raise ValueError(
-            f"track has a zero-length segment at point {i}: {track.points[i].tolist()}"
+            f"track has a zero-length segment at {label(i)} -> {label(i + 1)}: "
+            f"{pts[i].tolist()}"
         )
-    if track.length < 1.0:
-        raise ValueError(f"track length must be >= 1 m, got {track.length}")
-    return track
+    length = float(seg.sum())
+    if length < 1.0:
+        raise ValueError(f"track length must be >= 1 m, got {length}")
+    if length > LIMITS.max_track_length_m:
+        raise LimitError(f"track length {length:.1f} m", "max_track_length_m")
+    seg_heading = np.arctan2(d[:, 1], d[:, 0])
+    if len(seg) > 1:
+        turn = np.abs(wrap_angle(np.diff(seg_heading)))
+        i = int(np.argmax(turn))
+        if turn[i] > math.radians(MAX_TRACK_TURN_DEG):
+            raise ValueError(
+                f"{label(i + 1)} {pts[i + 1].tolist()}: the track turns by "
+                f"{math.degrees(turn[i]):.1f} deg there; at most {MAX_TRACK_TURN_DEG:g} deg "
+                "between consecutive segments (a field-work track runs A -> B and does not "
+                "turn back)"
+            )
+        if len(pts) > 3:
+            import shapely
+
+            if not shapely.LineString(pts).is_simple:
+                raise ValueError("track crosses itself (the track must be a simple polyline)")
+    if track.heading is not None:
+        along = np.append(seg_heading, seg_heading[-1])  # point i: its outgoing segment
+        off = np.abs(wrap_angle(track.heading - along))
+        i = int(np.argmax(off))
+        if off[i] > math.pi / 2:
+            raise ValueError(
+                f"{label(i)} heading {track.heading[i]:.6g} rad points against the driving "
+                f"direction ({along[i]:.6g} rad, from this point to the next): headings are in "
+                "rad, counter-clockwise from +x, along A -> B"
+            )
 
 
 # --------------------------------------------------------------------------------------------------
@@ -342,11 +424,18 @@ class Obstacle:
         py = a[:, 1] + t * ab[:, 1] - y
         return float(np.sqrt((px**2 + py**2).min()))
 
-    def to_dict(self) -> dict:
+    def to_dict(self, offset: Sequence[float] | None = None) -> dict:
+        """The file form; ``offset`` (m) is added to the coordinates (a local frame)."""
+        ox, oy = (0.0, 0.0) if offset is None else (float(offset[0]), float(offset[1]))
         if self.kind == "circle":
-            return {"circle": {"center": list(self.center or ()), "radius": self.radius}}
+            assert self.center is not None
+            c = [self.center[0] + ox, self.center[1] + oy] if offset is not None else list(
+                self.center
+            )
+            return {"circle": {"center": c, "radius": self.radius}}
         assert self.vertices is not None
-        return {"polygon": self.vertices.tolist()}
+        v = self.vertices if offset is None else self.vertices + np.array([ox, oy])
+        return {"polygon": v.tolist()}
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Obstacle):
@@ -354,11 +443,13 @@ class Obstacle:
         return self.to_dict() == other.to_dict()
 
 
-def _obstacle_from(value: Any, i: int) -> Obstacle:
+def _obstacle_from(value: Any, i: int, origin: np.ndarray) -> Obstacle:
+    """Obstacle ``i`` of the file, moved to the local frame (``origin`` subtracted)."""
     where = f"obstacles[{i}]"
     if not isinstance(value, Mapping) or len(value) != 1:
         raise ValueError(
-            f"{where} must be {{circle: {{center, radius}}}} or {{polygon: [...]}}, got {value!r}"
+            f"{where} must be {{circle: {{center, radius}}}} or {{polygon: [...]}}, "
+            f"got {_short(value)}"
         )
     check_keys(value, ("circle", "polygon"), where)
     if "circle" in value:
@@ -367,10 +458,16 @@ def _obstacle_from(value: Any, i: int) -> Obstacle:
         for need in ("center", "radius"):
             if need not in c:
                 raise ValueError(f"missing key {where}.circle.{need}")
-        center = _point(c["center"], f"{where}.circle.center")
-        radius = _number(c["radius"], f"{where}.circle.radius", min_value=0.0, strict=True)
+        center = np.array(_point(c["center"], f"{where}.circle.center")) - origin
+        radius = _number(
+            c["radius"], f"{where}.circle.radius", min_value=0.0, strict=True,
+            max_value=LIMITS.max_extent_m,
+        )
         return Obstacle.circle(center, radius)
-    pts = _points(value["polygon"], f"{where}.polygon", 3)
+    pts = _points(
+        value["polygon"], f"{where}.polygon", 3, LIMITS.max_polygon_vertices,
+        "max_polygon_vertices",
+    ) - origin
     if not polygon_is_simple(pts):
         raise ValueError(
             f"{where}.polygon is not a simple polygon (self-intersecting, repeated "
@@ -395,20 +492,24 @@ class Scenario:
     boundary: np.ndarray | None = None
     name: str = "scenario"
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    origin: tuple[float, float] = (0.0, 0.0)  # local frame: file coordinates = these + origin
 
     def to_dict(self) -> dict[str, Any]:
+        """The file form (coordinates in the file's frame: local + ``origin``)."""
+        off = self.origin if any(self.origin) else None
         out: dict[str, Any] = {
             "name": self.name,
-            "track": self.track.to_dict(),
+            "track": self.track.to_dict(off),
             "work_width": self.work_width,
             "worked_side": self.worked_side,
             "safety_margin": self.safety_margin,
-            "obstacles": [o.to_dict() for o in self.obstacles],
+            "obstacles": [o.to_dict(off) for o in self.obstacles],
             "vehicle": self.vehicle if isinstance(self.vehicle, str) else dict(self.vehicle),
             "speed": self.speed,
         }
         if self.boundary is not None:
-            out["boundary"] = self.boundary.tolist()
+            b = self.boundary if off is None else self.boundary + np.asarray(off)
+            out["boundary"] = b.tolist()
         if self.metadata:
             out["metadata"] = to_plain(self.metadata)
         return out
@@ -483,39 +584,72 @@ def scenario_from_mapping(data: Mapping[str, Any], base_dir: str | Path | None =
 
     ``base_dir`` resolves a relative ``track.csv`` path. Raises ``ValueError`` naming the field and
     the value for a missing or unknown key, a non-finite or out-of-range number, a self-intersecting
-    polygon, an unknown vehicle, or an obstacle covering the start pose.
+    polygon, an unknown vehicle, or an obstacle covering the start pose; a
+    :class:`~tractor_gym.limits.LimitError` (a ValueError) for input beyond a documented limit.
+    ``vehicle`` defaults to ``df2204``, ``speed`` to the vehicle's nominal speed, ``work_width`` to
+    its implement's width and ``obstacles`` to none.
     """
     check_keys(data, _TOP_KEYS, "scenario")
+    if data.get("metadata") is not None:
+        check_tree(
+            data["metadata"],
+            "metadata",
+            max_depth=LIMITS.max_nesting_depth,
+            max_nodes=LIMITS.max_metadata_nodes,
+            max_str_chars=LIMITS.max_metadata_bytes,
+            nodes_limit="max_metadata_nodes",
+        )
+    if isinstance(data.get("obstacles"), (list, tuple)):
+        _check_obstacle_counts(data["obstacles"])  # the specific limit before the generic one
+    check_tree(data, "scenario", max_depth=LIMITS.max_nesting_depth, max_nodes=LIMITS.max_nodes)
     for need in _REQUIRED:
         if need not in data:
             raise ValueError(f"missing key scenario.{need}")
-    track = _track_from(data["track"], Path(base_dir) if base_dir is not None else None)
-    obstacles_raw = data["obstacles"]
+    file_track, label = _track_from(
+        data["track"], Path(base_dir) if base_dir is not None else None
+    )
+    origin = _local_origin(file_track.start)
+    track = Track(file_track.points - origin, file_track.heading, file_track.speed)
+    _check_track(track, label)
+    obstacles_raw = data.get("obstacles") or []
     if not isinstance(obstacles_raw, (list, tuple)):
-        raise ValueError(f"obstacles must be a list, got {obstacles_raw!r}")
-    obstacles = tuple(_obstacle_from(o, i) for i, o in enumerate(obstacles_raw))
+        raise ValueError(f"obstacles must be a list, got {_short(obstacles_raw)}")
+    obstacles = tuple(_obstacle_from(o, i, origin) for i, o in enumerate(obstacles_raw))
+    vehicle = data.get("vehicle", DEFAULT_VEHICLE)
+    if not isinstance(vehicle, (str, Mapping)):
+        raise ValueError(f"vehicle must be a preset name or a mapping, got {_short(vehicle)}")
+    params = _load_vehicle(vehicle)
     work_width = _number(
-        data["work_width"], "work_width", min_value=0.0, strict=True, max_value=100.0
+        data.get("work_width", params.implement.width_m),
+        "work_width",
+        min_value=0.0,
+        strict=True,
+        max_value=100.0,
     )
     side = data["worked_side"]
     if side not in ("left", "right"):
-        raise ValueError(f"worked_side must be 'left' or 'right', got {side!r}")
+        raise ValueError(f"worked_side must be 'left' or 'right', got {_short(side)}")
     safety = _number(data.get("safety_margin", 0.5), "safety_margin", min_value=0.0, max_value=10.0)
-    speed = _number(data["speed"], "speed", min_value=0.0, strict=True, max_value=20.0)
+    speed = _number(
+        data.get("speed", params.nominal_speed_mps),
+        "speed",
+        min_value=0.0,
+        strict=True,
+        max_value=MAX_SPEED_MPS,
+    )
     boundary = None
     if data.get("boundary") is not None:
-        boundary = _points(data["boundary"], "boundary", 3)
+        boundary = _points(
+            data["boundary"], "boundary", 3, LIMITS.max_boundary_vertices, "max_boundary_vertices"
+        ) - origin
         if not polygon_is_simple(boundary):
-            raise ValueError(f"boundary is not a simple polygon: {boundary.tolist()}")
+            raise ValueError(f"boundary is not a simple polygon: {_short(boundary.tolist())}")
         if polygon_area(boundary) < 0:
             boundary = boundary[::-1].copy()
         for nm, p in (("start", track.start), ("end", track.end)):
             if not point_in_polygon(p, boundary):
-                raise ValueError(f"track.{nm} {p.tolist()} lies outside the boundary")
-    vehicle = data["vehicle"]
-    if not isinstance(vehicle, (str, Mapping)):
-        raise ValueError(f"vehicle must be a preset name or a mapping, got {vehicle!r}")
-    params = _load_vehicle(vehicle)
+                raise ValueError(f"track.{nm} {(p + origin).tolist()} lies outside the boundary")
+    _check_extent(track, obstacles, boundary)
     name = data.get("name", "scenario")
     if not isinstance(name, str):
         raise ValueError(f"name must be a string, got {name!r}")
@@ -533,9 +667,45 @@ def scenario_from_mapping(data: Mapping[str, Any], base_dir: str | Path | None =
         boundary,
         name,
         dict(metadata),
+        (float(origin[0]), float(origin[1])),
     )
     _check_start_clear(scen, params)
     return scen
+
+
+def _local_origin(start: np.ndarray) -> np.ndarray:
+    """(0, 0), or the track start rounded to 1 m when the file's coordinates are large."""
+    if float(np.abs(start).max()) <= LOCAL_FRAME_ABOVE_M:
+        return np.zeros(2)
+    return np.round(start)
+
+
+def _check_obstacle_counts(obstacles: Sequence[Any]) -> None:
+    if len(obstacles) > LIMITS.max_obstacles:
+        raise LimitError(f"obstacles: {len(obstacles)} obstacles", "max_obstacles")
+    total = 0
+    for o in obstacles:
+        poly = o.get("polygon") if isinstance(o, Mapping) else None
+        if isinstance(poly, (list, tuple)):
+            total += len(poly)
+    if total > LIMITS.max_total_polygon_vertices:
+        raise LimitError(f"obstacles: {total} polygon vertices", "max_total_polygon_vertices")
+
+
+def _check_extent(track: Track, obstacles: Sequence[Obstacle], boundary: np.ndarray | None) -> None:
+    """Every point within ``max_extent_m`` of the track start (local frame)."""
+    groups: list[tuple[str, np.ndarray]] = [("track", track.points)]
+    for i, o in enumerate(obstacles):
+        c = o.enclosing_circle
+        groups.append((f"obstacles[{i}]", np.array([c.center]) ))
+    if boundary is not None:
+        groups.append(("boundary", boundary))
+    for where, pts in groups:
+        dist = np.hypot(*(pts - track.start).T)
+        if dist.max() > LIMITS.max_extent_m:
+            raise LimitError(
+                f"{where}: a point {dist.max():.0f} m from the track start", "max_extent_m"
+            )
 
 
 def _load_vehicle(spec: str | Mapping[str, Any]):
@@ -579,23 +749,12 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"scenario file not found: {str(path)!r}")
-    text = path.read_text()
     suffix = path.suffix.lower()
-    try:
-        if suffix == ".json":
-            data = json.loads(text)
-        elif suffix in (".yaml", ".yml"):
-            import yaml
-
-            data = yaml.safe_load(text)
-        else:
-            raise ValueError(f"scenario file must end in .yaml, .yml or .json, got {str(path)!r}")
-    except (json.JSONDecodeError, ImportError) as exc:
-        raise ValueError(f"{str(path)!r}: cannot parse: {exc}") from exc
-    except Exception as exc:  # yaml.YAMLError without importing yaml at module level
-        if type(exc).__module__.startswith("yaml"):
-            raise ValueError(f"{str(path)!r}: cannot parse YAML: {exc}") from exc
-        raise
+    if suffix not in (".json", ".yaml", ".yml"):
+        raise ValueError(f"scenario file must end in .yaml, .yml or .json, got {str(path)!r}")
+    text = read_bounded(path, "scenario file")  # size limit before reading
+    where = repr(str(path))
+    data = parse_json(text, where) if suffix == ".json" else parse_yaml(text, where)
     if not isinstance(data, Mapping):
         raise ValueError(f"{str(path)!r}: top level must be a mapping, got {type(data).__name__}")
     data = dict(data)

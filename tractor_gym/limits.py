@@ -1,0 +1,257 @@
+"""Documented input limits and bounded parsing of scenario files (floor 0).
+
+A scenario file is data from anywhere: a few kilobytes must not cost minutes. Every limit below
+is checked before the work it bounds (the file size before the file is read, nesting before it
+is parsed, counts before elements are validated), and every error names the limit
+(``limits.<name> = <value>``) so a user knows what to change. The limits sit far above anything
+a field-work scenario needs (the generated splits use <= 3 obstacles, <= 9 vertices and <= 120 m
+tracks); they are documented with their reasons in ``docs/scenarios.md``.
+
+YAML is read with PyYAML's safe loader (libyaml when present; YAML 1.2 floats, so ``1e9`` is a
+number, not text) that additionally rejects
+aliases (``*name``: the "billion laughs" expansion bomb needs them and scenario files never do)
+and duplicate keys (PyYAML would silently keep the last). JSON rejects duplicate keys too.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "LIMITS",
+    "LimitError",
+    "Limits",
+    "check_tree",
+    "parse_json",
+    "parse_yaml",
+    "read_bounded",
+]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Upper bounds on scenario input (SI units). See ``docs/scenarios.md#limits``."""
+
+    max_file_bytes: int = 1_048_576  # scenario file or mission CSV (1 MiB)
+    max_nesting_depth: int = 32  # nested lists/mappings in a file or mapping
+    max_nodes: int = 200_000  # values (numbers, strings, lists, mappings) in a whole scenario
+    max_metadata_nodes: int = 10_000  # values under ``metadata``
+    max_metadata_bytes: int = 65_536  # characters of strings (keys and values) under ``metadata``
+    max_obstacles: int = 100
+    max_polygon_vertices: int = 64  # per obstacle polygon
+    max_total_polygon_vertices: int = 2_000  # over all obstacle polygons
+    max_boundary_vertices: int = 256
+    max_track_points: int = 20_000  # track.points or mission CSV rows
+    max_track_length_m: float = 5_000.0
+    max_abs_coordinate_m: float = 1e10  # any x or y in the file
+    max_extent_m: float = 20_000.0  # every point within this distance of the track start
+
+    def describe(self, name: str) -> str:
+        return f"limits.{name} = {getattr(self, name)}"
+
+
+LIMITS = Limits()
+_NAMES = {f.name for f in fields(Limits)}
+
+
+class LimitError(ValueError):
+    """Input exceeds a documented limit (a ValueError naming the limit)."""
+
+    def __init__(self, what: str, limit: str, limits: Limits = LIMITS) -> None:
+        assert limit in _NAMES, limit
+        self.limit = limit
+        super().__init__(f"{what} exceeds {limits.describe(limit)} (see docs/scenarios.md#limits)")
+
+
+# ------------------------------------------------------------------------------------ nesting
+_JSON_SKIP = re.compile(r'"(?:[^"\\]|\\.)*"')
+_YAML_SKIP = re.compile(r'"(?:[^"\\]|\\.)*"|\'(?:[^\']|\'\')*\'|(?:^|(?<=\s))#[^\n]*', re.M)
+_OPEN = np.zeros(256, dtype=np.int32)
+_OPEN[[ord("["), ord("{")]] = 1
+_OPEN[[ord("]"), ord("}")]] = -1
+
+
+def _bracket_depth(text: str, yaml: bool) -> int:
+    """Deepest ``[``/``{`` nesting outside quoted strings (and YAML comments), vectorised."""
+    stripped = (_YAML_SKIP if yaml else _JSON_SKIP).sub("", text)
+    codes = np.frombuffer(stripped.encode("utf-8", "replace"), dtype=np.uint8)
+    if codes.size == 0:
+        return 0
+    return int(np.cumsum(_OPEN[codes]).max(initial=0))
+
+
+def _check_text(text: str, where: str, yaml: bool, limits: Limits) -> None:
+    depth = _bracket_depth(text, yaml)
+    if depth > limits.max_nesting_depth:
+        raise LimitError(f"{where}: nesting depth {depth}", "max_nesting_depth", limits)
+
+
+def check_tree(
+    obj: Any,
+    where: str,
+    *,
+    max_depth: int,
+    max_nodes: int,
+    max_str_chars: int | None = None,
+    limits: Limits = LIMITS,
+    depth_limit: str = "max_nesting_depth",
+    nodes_limit: str = "max_nodes",
+    chars_limit: str = "max_metadata_bytes",
+) -> int:
+    """Walk ``obj`` (mappings and lists) without recursion and stop at the first limit exceeded:
+    depth, node count (shared references count every time they are met, so an expansion bomb
+    stops after ``max_nodes`` steps) and, optionally, the characters of all strings. Returns the
+    node count."""
+    stack: list[tuple[Any, int]] = [(obj, 1)]
+    nodes = 0
+    chars = 0
+    while stack:
+        node, depth = stack.pop()
+        nodes += 1
+        if nodes > max_nodes:
+            raise LimitError(f"{where}: more than {max_nodes} values", nodes_limit, limits)
+        if isinstance(node, str):
+            chars += len(node)
+        elif isinstance(node, Mapping) or isinstance(node, (list, tuple)):
+            if depth > max_depth:
+                raise LimitError(f"{where}: nesting depth > {max_depth}", depth_limit, limits)
+            if isinstance(node, Mapping):
+                for k, v in node.items():
+                    chars += len(k) if isinstance(k, str) else 0
+                    stack.append((v, depth + 1))
+            else:
+                stack.extend((v, depth + 1) for v in node)
+        if max_str_chars is not None and chars > max_str_chars:
+            raise LimitError(f"{where}: {chars}+ characters of text", chars_limit, limits)
+    return nodes
+
+
+# ------------------------------------------------------------------------------------ parsers
+@functools.cache
+def _yaml_loader():
+    import yaml
+
+    base = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+    class BoundedLoader(base):  # type: ignore[misc, valid-type]
+        """Safe loader without aliases and without duplicate keys."""
+
+        def construct_object(self, node, deep=False):
+            if node in self.constructed_objects or node in self.recursive_objects:
+                mark = node.start_mark
+                raise ValueError(
+                    f"YAML alias (*name) of the anchor (&name) at line {mark.line + 1}: "
+                    "aliases are not allowed in scenario files (they can expand a small file "
+                    "into a huge document)"
+                )
+            return super().construct_object(node, deep)
+
+        def construct_mapping(self, node, deep=False):
+            if isinstance(node, yaml.MappingNode):
+                seen: dict[tuple[str, str], int] = {}
+                for key_node, _value in node.value:
+                    if isinstance(key_node, yaml.ScalarNode):
+                        key = (key_node.tag, key_node.value)
+                        line = key_node.start_mark.line + 1
+                        if key in seen:
+                            raise ValueError(
+                                f"duplicate key {key_node.value!r} at line {line} (first at "
+                                f"line {seen[key]}): each key may appear once"
+                            )
+                        seen[key] = line
+            return super().construct_mapping(node, deep)
+
+    # YAML 1.2 floats: PyYAML (YAML 1.1) reads 1e9 or 1E-3 as strings
+    BoundedLoader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(
+            r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+            |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+            |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+            |[-+]?\.(?:inf|Inf|INF)
+            |\.(?:nan|NaN|NAN))$""",
+            re.X,
+        ),
+        list("-+0123456789."),
+    )
+    return BoundedLoader
+
+
+def parse_yaml(text: str, where: str, limits: Limits = LIMITS) -> Any:
+    """Parse YAML text within the limits (size, nesting; no aliases, no duplicate keys)."""
+    import yaml
+
+    _check_size(text, where, limits)
+    _check_text(text, where, True, limits)
+    loader = _yaml_loader()(text)
+    try:
+        data = loader.get_single_data()
+    except RecursionError:
+        raise LimitError(f"{where}: nesting", "max_nesting_depth", limits) from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{where}: cannot parse YAML: {exc}") from exc
+    finally:
+        loader.dispose()
+    check_tree(
+        data, where, max_depth=limits.max_nesting_depth, max_nodes=limits.max_nodes, limits=limits
+    )
+    return data
+
+
+def _no_duplicates(where: str):
+    def hook(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in pairs:
+            if k in out:
+                raise ValueError(f"{where}: duplicate key {k!r}: each key may appear once")
+            out[k] = v
+        return out
+
+    return hook
+
+
+def parse_json(text: str, where: str, limits: Limits = LIMITS) -> Any:
+    """Parse JSON text within the limits (size, nesting; no duplicate keys)."""
+    _check_size(text, where, limits)
+    _check_text(text, where, False, limits)
+    try:
+        data = json.loads(text, object_pairs_hook=_no_duplicates(where))
+    except RecursionError:
+        raise LimitError(f"{where}: nesting", "max_nesting_depth", limits) from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{where}: cannot parse JSON: {exc}") from exc
+    check_tree(
+        data, where, max_depth=limits.max_nesting_depth, max_nodes=limits.max_nodes, limits=limits
+    )
+    return data
+
+
+def _check_size(text: str, where: str, limits: Limits) -> None:
+    if len(text) > limits.max_file_bytes:
+        raise LimitError(f"{where}: {len(text)} characters", "max_file_bytes", limits)
+
+
+def read_bounded(path: Any, where: str, limits: Limits = LIMITS) -> str:
+    """Read a UTF-8 text file (a leading byte-order mark is dropped), refusing files larger
+    than ``max_file_bytes`` before reading them."""
+    from pathlib import Path
+
+    p = Path(path)
+    size = p.stat().st_size
+    if size > limits.max_file_bytes:
+        raise LimitError(f"{where} {str(p)!r}: {size} bytes", "max_file_bytes", limits)
+    with p.open("rb") as fh:
+        raw = fh.read(limits.max_file_bytes + 1)  # the file may grow between stat and read
+    if len(raw) > limits.max_file_bytes:
+        raise LimitError(f"{where} {str(p)!r}: more bytes", "max_file_bytes", limits)
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{where} {str(p)!r}: not UTF-8 text: {exc}") from exc
