@@ -287,7 +287,7 @@ def test_far_coordinates_are_moved_to_a_local_frame(tmp_path, ox, oy) -> None:
     the origin; the file's coordinates come back from to_dict and save."""
     near = scenario_from_mapping(NEAR)
     far = scenario_from_mapping(_far(NEAR, ox, oy))
-    assert far.origin == (round(ox), round(oy))
+    assert far.origin == (math.floor(ox), math.floor(oy))
     np.testing.assert_allclose(
         far.track.points, near.track.points - (far.origin - np.array([ox, oy])), atol=1e-6
     )

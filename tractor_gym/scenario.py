@@ -674,10 +674,10 @@ def scenario_from_mapping(data: Mapping[str, Any], base_dir: str | Path | None =
 
 
 def _local_origin(start: np.ndarray) -> np.ndarray:
-    """(0, 0), or the track start rounded to 1 m when the file's coordinates are large."""
+    """(0, 0), or the track start rounded down to 1 m when the file's coordinates are large."""
     if float(np.abs(start).max()) <= LOCAL_FRAME_ABOVE_M:
         return np.zeros(2)
-    return np.round(start)
+    return np.floor(start)
 
 
 def _check_obstacle_counts(obstacles: Sequence[Any]) -> None:
