@@ -510,9 +510,12 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(d) / "safe_load_check.npz" if args.keep_check else None
         try:
             res = convert_legacy(d, out, args.observations)
-        except (ValueError, RuntimeError, OSError) as exc:
+        except RuntimeError as exc:  # the two loads disagree
             print(f"error: {exc}", file=sys.stderr)
             return 1
+        except (ValueError, OSError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         print(json.dumps(res))
     return 0
 

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tractor_gym.limits import LIMITS, LimitError, check_tree, parse_json, parse_yaml
+from tractor_gym.limits import LIMITS, LimitError, Limits, check_tree, parse_json, parse_yaml
 from tractor_gym.scenario import load_scenario, read_mission_csv, scenario_from_mapping
 
 BASE = "track: {start: [0, 0], end: [60, 0]}\nworked_side: left\n"
@@ -175,7 +175,8 @@ def test_check_tree_counts_every_value(tree) -> None:
     with pytest.raises(LimitError):
         check_tree(tree, "t", max_depth=100, max_nodes=n - 1)
     # JSON text of the tree parses to the same tree within the limits
-    assert parse_json(json.dumps(tree), "t") == tree
+    deep_ok = Limits(max_nesting_depth=200)  # the generated trees may nest deeper than 32
+    assert parse_json(json.dumps(tree), "t", deep_ok) == tree
 
 
 # ------------------------------------------------------------------------------------- item 7

@@ -250,3 +250,55 @@ def test_plugin_refuses_anything_but_an_agent_class(spec, match, monkeypatch) ->
     with pytest.raises(ValueError, match=match):
         make_agent(spec)
     assert not called
+
+
+@pytest.mark.parametrize("algo", ["SAC", "TD3", "A2C"])
+def test_other_algorithms_round_trip_exactly(tmp_path, algo) -> None:
+    import stable_baselines3
+    import torch
+    from stable_baselines3.common.env_util import make_vec_env
+
+    torch.set_num_threads(1)
+    cls = getattr(stable_baselines3, algo)
+    venv = make_vec_env("tractor_gym:TractorAvoid-v0", n_envs=1, seed=0)
+    kw = {"n_steps": 8} if algo == "A2C" else {"learning_starts": 10, "buffer_size": 1000}
+    model = cls("MlpPolicy", venv, seed=0, device="cpu", **kw)
+    model.learn(40)
+    sb3_io.save_safe(model.policy, tmp_path, algo=algo)
+    safe = sb3_io.load_safe(tmp_path)
+    assert type(safe.policy) is type(model.policy)
+    obs = np.random.default_rng(0).normal(size=(100, 29)).astype(np.float32)
+    want = np.stack([model.predict(o, deterministic=True)[0] for o in obs])
+    assert np.array_equal(np.stack([safe.predict(o) for o in obs]), want)
+    venv.close()
+
+
+def test_leaderboard_cli_refuses_pickles_unless_trusted(legacy_dir, tmp_path, capsys) -> None:
+    import shutil
+
+    from baselines.leaderboard import main
+
+    quick = [
+        "--episodes",
+        "1",
+        "--split",
+        "val",
+        "--resamples",
+        "100",
+        "--no-progress",
+        "--no-plots",
+    ]
+    evil = tmp_path / "evil"
+    shutil.copytree(legacy_dir, evil)
+    marker = tmp_path / "marker.txt"
+    _poison_vecnormalize(evil, marker)
+    assert main(["--agents", f"sb3:{evil}", "--out", str(tmp_path / "lb1"), *quick]) == 2
+    err = capsys.readouterr().err
+    assert "run code when loaded" in err and "--trust-pickles" in err
+    assert not marker.exists()
+    # a clean legacy directory runs with the explicit flag
+    out = tmp_path / "lb2"
+    args = ["--agents", f"sb3:{legacy_dir}", "--out", str(out), "--trust-pickles", *quick]
+    assert main(args) == 0
+    recs = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert len(recs) == 1 and recs[0]["agent"] == f"sb3:{legacy_dir.name}"
