@@ -109,25 +109,34 @@ def check_tree(
     depth, node count (shared references count every time they are met, so an expansion bomb
     stops after ``max_nodes`` steps) and, optionally, the characters of all strings. Returns the
     node count."""
+    if max_nodes < 1:
+        raise LimitError(f"{where}: more than {max_nodes} values", nodes_limit, limits)
     stack: list[tuple[Any, int]] = [(obj, 1)]
-    nodes = 0
-    chars = 0
+    nodes = 1
+    chars = len(obj) if isinstance(obj, str) else 0
     while stack:
         node, depth = stack.pop()
-        nodes += 1
+        if type(node) is dict or (type(node) not in (list, tuple) and isinstance(node, Mapping)):
+            values: Any = node.values()
+            if max_str_chars is not None:
+                chars += sum(len(k) for k in node if isinstance(k, str))
+        elif isinstance(node, (list, tuple)):
+            values = node
+        else:
+            continue
+        if depth > max_depth:
+            raise LimitError(f"{where}: nesting depth > {max_depth}", depth_limit, limits)
+        nodes += len(values)
         if nodes > max_nodes:
             raise LimitError(f"{where}: more than {max_nodes} values", nodes_limit, limits)
-        if isinstance(node, str):
-            chars += len(node)
-        elif isinstance(node, Mapping) or isinstance(node, (list, tuple)):
-            if depth > max_depth:
-                raise LimitError(f"{where}: nesting depth > {max_depth}", depth_limit, limits)
-            if isinstance(node, Mapping):
-                for k, v in node.items():
-                    chars += len(k) if isinstance(k, str) else 0
-                    stack.append((v, depth + 1))
-            else:
-                stack.extend((v, depth + 1) for v in node)
+        for v in values:
+            t = type(v)
+            if t is dict or t is list or t is tuple:
+                stack.append((v, depth + 1))
+            elif t is str or isinstance(v, str):
+                chars += len(v)
+            elif isinstance(v, (Mapping, list, tuple)):
+                stack.append((v, depth + 1))
         if max_str_chars is not None and chars > max_str_chars:
             raise LimitError(f"{where}: {chars}+ characters of text", chars_limit, limits)
     return nodes

@@ -696,8 +696,8 @@ def _check_extent(track: Track, obstacles: Sequence[Obstacle], boundary: np.ndar
     """Every point within ``max_extent_m`` of the track start (local frame)."""
     groups: list[tuple[str, np.ndarray]] = [("track", track.points)]
     for i, o in enumerate(obstacles):
-        c = o.enclosing_circle
-        groups.append((f"obstacles[{i}]", np.array([c.center]) ))
+        pts = o.vertices if o.vertices is not None else np.array([o.center], dtype=float)
+        groups.append((f"obstacles[{i}]", pts))
     if boundary is not None:
         groups.append(("boundary", boundary))
     for where, pts in groups:
