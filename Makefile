@@ -1,6 +1,7 @@
 # tractor-gym: one command to set up and run the main job, one to set up and run the tests.
 #   make leaderboard   # venv + install + the leaderboard of the shipped agents on the test split
 #   make test          # venv + install + the default test suite
+#   make test-zoo      # + the zoo extra, then the rl-zoo3 route (tests marked zoo)
 # Override: PYTHON=python3.11  VENV=.venv  TORCH_SPEC="torch==2.13.0" (e.g. a CUDA build for a GPU box)
 PYTHON ?= python3
 VENV ?= .venv
@@ -10,7 +11,7 @@ PY = $(VENV)/bin/python
 LEADERBOARD_ARGS ?= --jobs 2
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-slow test-ray leaderboard demo lint bench clean
+.PHONY: setup test test-slow test-ray test-zoo leaderboard demo lint bench clean
 
 setup: $(VENV)/.tractor-gym-installed
 
@@ -30,6 +31,10 @@ test-slow: setup
 test-ray: setup
 	$(PIP) install --quiet -c constraints.txt -e ".[distributed]"
 	$(PY) -m pytest -m ray -p no:xdist $(PYTEST_ARGS)
+
+test-zoo: setup
+	$(PIP) install --quiet -c constraints.txt -e ".[zoo]"
+	$(PY) -m pytest -m zoo -p no:xdist $(PYTEST_ARGS)
 
 leaderboard: setup
 	$(PY) -m baselines.leaderboard $(LEADERBOARD_ARGS)
