@@ -334,6 +334,10 @@ def train(
     _atomic_write(out / "versions.json", json.dumps(_versions(), indent=2) + "\n")
 
     callbacks, eval_env = _callbacks(hp, env_id, out, seed, n, env_config)
+    if not progress_bar:  # --no-progress: progress lines at intervals instead of the bar
+        from baselines.progress import with_progress_lines
+
+        callbacks = with_progress_lines(callbacks, total_timesteps=total)
     t0 = time.perf_counter()
     remaining = max(0, total - done)
     if remaining > 0:
@@ -540,7 +544,11 @@ def build_parser() -> argparse.ArgumentParser:
         default="local",
         help="with --seeds: run seeds one after another, or as Ray tasks",
     )
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar: print progress lines (timesteps, fps, evaluations) instead",
+    )
     return p
 
 
