@@ -601,6 +601,10 @@ def make_agent(spec: str | Agent) -> Agent:
         raise ValueError(f"agent spec must be a non-empty string, got {spec!r}")
     if spec in _DEFAULTS:
         return build_builtin(spec, load_agent_params(spec, _DEFAULTS[spec]))
+    if spec in ("pp-dc", "mpc", "mpc-truth"):  # baselines.model_based imports this module
+        from baselines.model_based import make_model_based
+
+        return make_model_based(spec)
     if spec == "ppo":
         raise ValueError(
             "'ppo' stands for every seed in models/ppo/TractorAvoid-v0: use "

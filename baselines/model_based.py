@@ -20,6 +20,7 @@ Parameters: ``configs/agents/<name>.yaml`` (``mpc-truth`` reads ``mpc.yaml``'s).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -28,7 +29,7 @@ import numpy as np
 
 from baselines.agents import Agent, action_mapper_from, load_agent_params
 from tractor_gym.control import pure_pursuit
-from tractor_gym.estimation import CourseFilter, FilterParams
+from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier
 from tractor_gym.geometry import ReferencePath, wrap_angle
 from tractor_gym.mpc import ActuatorModel, MPCWeights, PathMPC, SteeringPredictor
 from tractor_gym.vehicle import load_vehicle
@@ -95,17 +96,39 @@ def _reference(info: Mapping[str, Any]) -> ReferencePath:
 
 class _SteeringBase(Agent):
     """Shared episode state: the action mapper, the reference, the nominal model, the replica
-    chain, the filter and the sensed readings of the current step."""
+    chain, the filter, the steering-chain identifier and the sensed readings of the step.
+
+    With ``identify`` the replica chain (and the MPC) switch, at most every ``reidentify_s``, to
+    the dead time, lag and rate limit that :class:`SteeringIdentifier` finds in the exactly
+    sensed steering angle (the nominal values until the steering has moved enough)."""
 
     uses_map = True
     env_config: ClassVar[dict[str, Any]] = {"action_type": "steering"}
     privileged: ClassVar[bool] = False
 
-    def __init__(self, speed_ratio: float = 1.0, filter_meas_sigma_m: float = 0.004):
+    def __init__(
+        self,
+        speed_ratio: float = 1.0,
+        filter_meas_sigma_m: float = 0.004,
+        identify: bool = True,
+        reidentify_s: float = 1.0,
+    ):
         self.speed_ratio = float(speed_ratio)
         self.filter_meas_sigma_m = float(filter_meas_sigma_m)
+        self.identify = bool(identify)
+        self.reidentify_s = float(reidentify_s)
         if not (math.isfinite(self.speed_ratio) and self.speed_ratio > 0):
             raise ValueError(f"speed_ratio must be finite and > 0, got {speed_ratio!r}")
+        if not (math.isfinite(self.reidentify_s) and self.reidentify_s > 0):
+            raise ValueError(f"reidentify_s must be finite and > 0, got {reidentify_s!r}")
+
+    def _base_params(self) -> dict[str, Any]:
+        return {
+            "speed_ratio": self.speed_ratio,
+            "filter_meas_sigma_m": self.filter_meas_sigma_m,
+            "identify": self.identify,
+            "reidentify_s": self.reidentify_s,
+        }
 
     def reset(self, info: dict) -> None:
         self.codec = action_mapper_from(info)
@@ -113,6 +136,7 @@ class _SteeringBase(Agent):
             raise ValueError(f"{self.name} needs action_type 'steering', got {self.codec.kind!r}")
         self.path = _reference(info)
         self.model, fp = self._model_for(info)
+        self.nominal_model = self.model
         fp = FilterParams(
             walk_sigma_rad=fp.walk_sigma_rad,
             gnss_sigma_m=fp.gnss_sigma_m,
@@ -131,12 +155,27 @@ class _SteeringBase(Agent):
         self.t_prev = 0.0
         self.k = 0
         self.s_hint: float | None = None
+        m = self.model
+        self.ident: SteeringIdentifier | None = None
+        if self._identifies(info):
+            self.ident = SteeringIdentifier(
+                (m.dead_time_s, m.steer_tau_s, m.steer_rate_max_rps),
+                m.physics_dt_s,
+                m.control_dt_s,
+            )
+            self.ident.reset(self.steer)
+        self._every = max(1, round(self.reidentify_s / m.control_dt_s))
+        self.model_changes = 0
 
     def _model_for(self, info: Mapping[str, Any]) -> tuple[ActuatorModel, FilterParams]:
         return nominal_parameters(info)
 
+    def _identifies(self, info: Mapping[str, Any]) -> bool:
+        return self.identify
+
     def _observe(self, info: Mapping[str, Any]) -> None:
-        """Read this step's sensed pose, speed and steering and advance the filter."""
+        """Read this step's sensed pose, speed and steering; advance the filter and the
+        identifier."""
         if self.k > 0:
             self.speed = float(info["speed_mps"])
             self.steer = float(info["steer_rad"])
@@ -146,7 +185,28 @@ class _SteeringBase(Agent):
             dt = t - self.t_prev
             self.t_prev = t
             self.kf.step(dt, self.speed, self.steer, self.sensed[0], self.sensed[1])
+        self._after_observe()
         self.k += 1
+
+    def _after_observe(self) -> None:
+        ident = self.ident
+        if ident is None:
+            return
+        if self.k > 0:
+            ident.observe(self.steer)
+        if self.k == 0 or self.k % self._every:
+            return
+        d, tau, rate = ident.best()
+        m = self.model
+        if (d, tau, rate) == (m.dead_time_s, m.steer_tau_s, m.steer_rate_max_rps):
+            return
+        self.model = dataclasses.replace(m, dead_time_s=d, steer_tau_s=tau, steer_rate_max_rps=rate)
+        self.predictor = self.predictor.retarget(self.model)
+        self._on_model_change()
+        self.model_changes += 1
+
+    def _on_model_change(self) -> None:
+        """Hook: the steering model changed (the MPC rebuilds its QP)."""
 
     def _state(self) -> tuple[float, float, float]:
         """Position and course the controller starts from."""
@@ -157,11 +217,13 @@ class _SteeringBase(Agent):
         m = self.model.max_steer_rad
         u = min(max(float(steer_cmd), -m), m)
         self.predictor.push(u)
+        if self.ident is not None:
+            self.ident.push(u)
         return self.codec.to_action(u, self.v_cmd)
 
 
 class PredictivePursuitAgent(_SteeringBase):
-    """``pp-dc``: pure pursuit from the pose predicted over the nominal dead time + lag."""
+    """``pp-dc``: pure pursuit from the pose predicted over the dead time + lag."""
 
     name = "pp-dc"
     version = "1"
@@ -172,8 +234,10 @@ class PredictivePursuitAgent(_SteeringBase):
         speed_ratio: float = 1.0,
         use_filter: bool = False,
         filter_meas_sigma_m: float = 0.004,
+        identify: bool = True,
+        reidentify_s: float = 1.0,
     ):
-        super().__init__(speed_ratio, filter_meas_sigma_m)
+        super().__init__(speed_ratio, filter_meas_sigma_m, identify, reidentify_s)
         self.lookahead_wb = float(lookahead_wb)
         self.use_filter = bool(use_filter)
         if not (math.isfinite(self.lookahead_wb) and self.lookahead_wb > 0):
@@ -182,9 +246,8 @@ class PredictivePursuitAgent(_SteeringBase):
     def params(self) -> dict[str, Any]:
         return {
             "lookahead_wb": self.lookahead_wb,
-            "speed_ratio": self.speed_ratio,
             "use_filter": self.use_filter,
-            "filter_meas_sigma_m": self.filter_meas_sigma_m,
+            **self._base_params(),
         }
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
@@ -211,7 +274,7 @@ class PredictivePursuitAgent(_SteeringBase):
 
 
 class MPCAgent(_SteeringBase):
-    """``mpc``: Kalman filter + Smith predictor + linear MPC on OSQP (see the module docstring)."""
+    """``mpc``: Kalman filter + steering identification + Smith predictor + linear MPC (OSQP)."""
 
     name = "mpc"
     version = "1"
@@ -227,8 +290,10 @@ class MPCAgent(_SteeringBase):
         horizon_steps: int = 30,
         rate_margin: float = 1.0,
         filter_meas_sigma_m: float = 0.004,
+        identify: bool = True,
+        reidentify_s: float = 1.0,
     ):
-        super().__init__(speed_ratio, filter_meas_sigma_m)
+        super().__init__(speed_ratio, filter_meas_sigma_m, identify, reidentify_s)
         self.weights = MPCWeights(
             q_e=float(q_e),
             q_psi=float(q_psi),
@@ -243,7 +308,6 @@ class MPCAgent(_SteeringBase):
     def params(self) -> dict[str, Any]:
         w = self.weights
         return {
-            "speed_ratio": self.speed_ratio,
             "q_e": w.q_e,
             "q_psi": w.q_psi,
             "r_u": w.r_u,
@@ -251,7 +315,7 @@ class MPCAgent(_SteeringBase):
             "terminal": w.terminal,
             "horizon_steps": w.horizon_steps,
             "rate_margin": w.rate_margin,
-            "filter_meas_sigma_m": self.filter_meas_sigma_m,
+            **self._base_params(),
         }
 
     def reset(self, info: dict) -> None:
@@ -261,11 +325,17 @@ class MPCAgent(_SteeringBase):
         self._offsets = self.v_cmd * self.model.control_dt_s * (np.arange(n) + 0.5)
         self._ref_s = np.asarray(self.path.s)
         self._ref_k = np.asarray(self.path.curvature)
+        self._failures_before = 0
+
+    def _on_model_change(self) -> None:
+        if self._mpc is not None:
+            self._failures_before += self._mpc.failures
+        self._mpc = PathMPC(self.model, self.v_cmd, self.weights)
 
     @property
     def solver_failures(self) -> int:
         """Control steps of this episode whose OSQP status was not "solved"."""
-        return 0 if self._mpc is None else self._mpc.failures
+        return 0 if self._mpc is None else self._failures_before + self._mpc.failures
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         self._observe(info)
@@ -309,6 +379,9 @@ class TruthMPCAgent(MPCAgent):
             )
         return model, fp
 
+    def _identifies(self, info: Mapping[str, Any]) -> bool:
+        return self.identify and not isinstance(info.get("true_conditions"), Mapping)
+
     def reset(self, info: dict) -> None:
         super().reset(info)
         scen = info["scenario"]
@@ -332,6 +405,7 @@ class TruthMPCAgent(MPCAgent):
                 mid = h0 + 0.5 * float(wrap_angle(h1 - h0))
                 self.course_offset = float(wrap_angle(math.atan2(y1 - y0, x1 - x0) - mid))
             self.true_pose = (x1, y1, h1)
+        self._after_observe()
         self.k += 1
 
     def _state(self) -> tuple[float, float, float]:

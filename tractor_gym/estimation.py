@@ -29,7 +29,7 @@ import numpy as np
 
 from tractor_gym.geometry import wrap_angle
 
-__all__ = ["CourseFilter", "FilterParams"]
+__all__ = ["CourseFilter", "FilterParams", "SteeringIdentifier"]
 
 
 @dataclass(frozen=True)
@@ -197,3 +197,115 @@ class CourseFilter:
         """:meth:`predict` then :meth:`update`."""
         self.predict(dt_s, speed_mps, steer_rad)
         self.update(x_meas_m, y_meas_m)
+
+
+class SteeringIdentifier:
+    """Identifies the steering chain (dead time, lag, rate limit) from the exactly sensed steering
+    angle: a bank of candidate chains on a grid, each predicting the angle one control step ahead
+    from the last reading and the commands already sent (the chain's only state is the angle and
+    its dead-time FIFO of commands, both known), scored by the exponentially forgotten sum of
+    squared prediction errors.
+
+    :meth:`best` returns the nominal parameters until the steering has moved enough to tell the
+    candidates apart (``min_score_rad2``) and a candidate explains it clearly better than the
+    nominal one (``ratio``); ties go to the candidate nearest the nominal values.
+    """
+
+    def __init__(
+        self,
+        nominal: tuple[float, float, float],
+        physics_dt_s: float = 0.01,
+        control_dt_s: float = 0.1,
+        dead_times_s: tuple[float, ...] = (
+            0.1,
+            0.13,
+            0.16,
+            0.19,
+            0.22,
+            0.25,
+            0.28,
+            0.31,
+            0.34,
+            0.37,
+            0.4,
+        ),
+        taus_s: tuple[float, ...] = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8),
+        rates_rps: tuple[float, ...] = (0.25, 0.32, 0.4, 0.5, 0.6),
+        forgetting: float = 0.995,
+        ratio: float = 0.5,
+        min_score_rad2: float = 1e-6,
+    ):
+        if not (0.0 < forgetting <= 1.0):
+            raise ValueError(f"forgetting must be in (0, 1], got {forgetting!r}")
+        self.physics_dt_s = float(physics_dt_s)
+        self.substeps = round(control_dt_s / physics_dt_s)
+        d0, t0, r0 = (float(v) for v in nominal)
+        grid = [
+            (d, t, r)
+            for d in sorted({*dead_times_s, d0})
+            for t in sorted({*taus_s, t0})
+            for r in sorted({*rates_rps, r0})
+        ]
+        arr = np.array(grid)
+        self.candidates = arr
+        self._nd = np.rint(arr[:, 0] / physics_dt_s).astype(int)
+        self._nd_values, self._nd_index = np.unique(self._nd, return_inverse=True)
+        tau = arr[:, 1]
+        self._g = np.where(tau > 0, 1.0 - np.exp(-physics_dt_s / np.maximum(tau, 1e-12)), 1.0)
+        self._rs = arr[:, 2] * physics_dt_s
+        self._nominal_i = int(
+            np.flatnonzero((arr[:, 0] == d0) & (arr[:, 1] == t0) & (arr[:, 2] == r0))[0]
+        )
+        span = np.ptp(arr, axis=0)
+        span[span == 0] = 1.0
+        self._dist = np.sqrt((((arr - arr[self._nominal_i]) / span) ** 2).sum(axis=1))
+        self.forgetting = float(forgetting)
+        self.ratio = float(ratio)
+        self.min_score_rad2 = float(min_score_rad2)
+        n_hist = int(np.ceil(self._nd_values.max() / self.substeps)) + 2
+        self._n_hist = n_hist
+        self.reset(0.0)
+
+    def reset(self, steer_rad: float) -> None:
+        """Start of an episode: the FIFO holds the reset steering angle."""
+        self._cmds: list[float] = [float(steer_rad)] * self._n_hist  # oldest first
+        self._delta = float(steer_rad)
+        self.scores = np.zeros(len(self.candidates))
+        self.steps = 0
+
+    def push(self, command_rad: float) -> None:
+        """The command sent this control step (before the plant applies it)."""
+        self._cmds.append(float(command_rad))
+        del self._cmds[0]
+
+    def observe(self, steer_rad: float) -> None:
+        """The steering angle read one control step after the last :meth:`push`."""
+        ns = self.substeps
+        cmds = self._cmds
+        n = len(cmds)
+        # lag input of substep j for a dead time of nd physics steps: the command sent
+        # ceil((nd - j) / ns) control steps before the last one (0 = the last one)
+        table = np.empty((len(self._nd_values), ns))
+        for a, nd in enumerate(self._nd_values):
+            for j in range(ns):
+                back = -((j - int(nd)) // ns)  # control steps before the last interval
+                table[a, j] = cmds[n - 1 - back] if back < n else cmds[0]
+        u = table[self._nd_index]
+        d = np.full(len(self.candidates), self._delta)
+        g, rs = self._g, self._rs
+        for j in range(ns):
+            d += np.clip((u[:, j] - d) * g, -rs, rs)
+        err = float(steer_rad) - d
+        self.scores = self.forgetting * self.scores + err * err
+        self._delta = float(steer_rad)
+        self.steps += 1
+
+    def best(self) -> tuple[float, float, float]:
+        """(dead time s, lag s, rate limit rad/s) that explain the readings best (see above)."""
+        nom = self.scores[self._nominal_i]
+        if nom < self.min_score_rad2:
+            return tuple(float(v) for v in self.candidates[self._nominal_i])  # type: ignore[return-value]
+        i = int(np.argmin(self.scores * (1.0 + 1e-3 * self._dist)))
+        if self.scores[i] > self.ratio * nom:
+            i = self._nominal_i
+        return tuple(float(v) for v in self.candidates[i])  # type: ignore[return-value]

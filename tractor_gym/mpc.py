@@ -126,6 +126,13 @@ class SteeringPredictor:
         """Record the command sent at this control step."""
         self._cmds.append(float(command_rad))
 
+    def retarget(self, model: ActuatorModel) -> SteeringPredictor:
+        """A predictor for another model that keeps the commands already sent."""
+        out = SteeringPredictor(model, self._cmds[0])
+        for u in self._cmds:
+            out.push(u)
+        return out
+
     def last_command(self) -> float:
         return self._cmds[-1]
 
@@ -354,7 +361,7 @@ class PathMPC:
         lo[3 : 3 + 3 * n] = dyn
         hi[3 : 3 + 3 * n] = dyn
         self._solver.update(q=q, l=lo, u=hi)
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)
         self.solves += 1
         self.last_status = str(res.info.status)
         if self.last_status != "solved":
