@@ -328,9 +328,13 @@ class MPCAgent(_SteeringBase):
         self._failures_before = 0
 
     def _on_model_change(self) -> None:
-        if self._mpc is not None:
-            self._failures_before += self._mpc.failures
-        self._mpc = PathMPC(self.model, self.v_cmd, self.weights)
+        mpc = self._mpc
+        assert mpc is not None
+        m, old = self.model, mpc.model
+        if (m.steer_tau_s, m.steer_rate_max_rps) != (old.steer_tau_s, old.steer_rate_max_rps):
+            self._failures_before += mpc.failures
+            mpc.set_model(m)  # in place; a dead-time change is the predictor's alone
+            self._failures_before -= mpc.failures
 
     @property
     def solver_failures(self) -> int:

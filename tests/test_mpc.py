@@ -167,3 +167,21 @@ def test_validation():
     mpc = PathMPC(_model(), 1.0)
     with pytest.raises(ValueError, match="delta_ff"):
         mpc.solve(0.0, 0.0, 0.0, np.zeros(3), 0.0)
+
+
+def test_set_model_equals_a_fresh_setup():
+    a = PathMPC(_model(0.25, 0.5, 0.4), 1.2, eps=1e-6)
+    b = PathMPC(_model(0.25, 0.5, 0.4), 1.2, eps=1e-6)
+    dff = np.linspace(0.0, 0.08, a.n)
+    a.solve(0.02, 0.0, 0.0, dff, 0.0)
+    new = _model(0.4, 0.8, 0.25)
+    a.set_model(new)
+    fresh = PathMPC(new, 1.2, eps=1e-6)
+    a.solve(0.05, -0.01, 0.03, dff, 0.02)
+    fresh.solve(0.05, -0.01, 0.03, dff, 0.02)
+    b.solve(0.05, -0.01, 0.03, dff, 0.02)
+    assert np.max(np.abs(a.predicted() - fresh.predicted())) < 1e-4
+    assert np.allclose(a.Ad, fresh.Ad) and a.model == new
+    assert np.max(np.abs(b.predicted() - fresh.predicted())) > 0.01  # the model change matters
+    with pytest.raises(ValueError, match="steering chain"):
+        a.set_model(dataclasses.replace(new, wheelbase_m=2.0))

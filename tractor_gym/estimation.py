@@ -249,7 +249,7 @@ class SteeringIdentifier:
         arr = np.array(grid)
         self.candidates = arr
         self._nd = np.rint(arr[:, 0] / physics_dt_s).astype(int)
-        self._nd_values, self._nd_index = np.unique(self._nd, return_inverse=True)
+        self._nd_values = np.unique(self._nd)
         tau = arr[:, 1]
         self._g = np.where(tau > 0, 1.0 - np.exp(-physics_dt_s / np.maximum(tau, 1e-12)), 1.0)
         self._rs = arr[:, 2] * physics_dt_s
@@ -264,6 +264,12 @@ class SteeringIdentifier:
         self.min_score_rad2 = float(min_score_rad2)
         n_hist = int(np.ceil(self._nd_values.max() / self.substeps)) + 2
         self._n_hist = n_hist
+        # lag input of substep j for a dead time of nd physics steps: the command sent
+        # -floor((j - nd) / ns) control steps before the last one (0 = the last one)
+        ns = self.substeps
+        back = np.array([[-((j - int(nd)) // ns) for j in range(ns)] for nd in self._nd])
+        self._input_index = np.ascontiguousarray(np.maximum(n_hist - 1 - back, 0).T)
+        self._neg_rs = -self._rs
         self.reset(0.0)
 
     def reset(self, steer_rad: float) -> None:
@@ -280,21 +286,11 @@ class SteeringIdentifier:
 
     def observe(self, steer_rad: float) -> None:
         """The steering angle read one control step after the last :meth:`push`."""
-        ns = self.substeps
-        cmds = self._cmds
-        n = len(cmds)
-        # lag input of substep j for a dead time of nd physics steps: the command sent
-        # ceil((nd - j) / ns) control steps before the last one (0 = the last one)
-        table = np.empty((len(self._nd_values), ns))
-        for a, nd in enumerate(self._nd_values):
-            for j in range(ns):
-                back = -((j - int(nd)) // ns)  # control steps before the last interval
-                table[a, j] = cmds[n - 1 - back] if back < n else cmds[0]
-        u = table[self._nd_index]
         d = np.full(len(self.candidates), self._delta)
-        g, rs = self._g, self._rs
-        for j in range(ns):
-            d += np.clip((u[:, j] - d) * g, -rs, rs)
+        u = np.asarray(self._cmds)[self._input_index]  # (substeps, candidates)
+        g, rs, neg = self._g, self._rs, self._neg_rs
+        for j in range(self.substeps):
+            d += np.minimum(np.maximum((u[j] - d) * g, neg), rs)
         err = float(steer_rad) - d
         self.scores = self.forgetting * self.scores + err * err
         self._delta = float(steer_rad)

@@ -284,6 +284,41 @@ class PathMPC:
             vals.append(-2.0 * rdu)
         self._P = sp.csc_matrix((vals, (rows, cols)), shape=(nz, nz))
         # ---- constraints
+        self._r_rate = 3 + 3 * n
+        self._r_box = self._r_rate + n
+        m_rows = self._r_box + n
+        self._A = self._constraints(ad, bd)
+        self._l = np.zeros(m_rows)
+        self._u = np.zeros(m_rows)
+        self._set_band(model)
+        self._l[self._r_box :] = -model.max_steer_rad
+        self._u[self._r_box :] = model.max_steer_rad
+        self._q = np.zeros(nz)
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            self._P,
+            self._q,
+            self._A,
+            self._l,
+            self._u,
+            verbose=False,
+            eps_abs=eps,
+            eps_rel=eps,
+            max_iter=max_iter,
+            polishing=False,
+            warm_starting=True,
+        )
+        self._eps, self._max_iter = eps, max_iter
+        self.failures = 0
+        self.solves = 0
+        self.last_status = ""
+        self._plan: np.ndarray | None = None
+        self._plan_i = 0
+
+    def _constraints(self, ad: np.ndarray, bd: np.ndarray) -> sp.csc_matrix:
+        """The constraint matrix for the scaled dynamics ``(ad, bd)`` (fixed sparsity)."""
+        n, nx = self.n, self._nx
+        sx, su = self._sx, self._su
         a_rows, a_cols, a_vals = [], [], []
 
         def put(r: int, c: int, v: float) -> None:
@@ -301,42 +336,44 @@ class PathMPC:
                 for k in range(3):
                     put(r0 + i, 3 * j + k, -ad[i, k])
                 put(r0 + i, nx + j, -bd[i])
-        r_rate = 3 + 3 * n
         for j in range(n):
-            put(r_rate + j, nx + j, su)
-            put(r_rate + j, 3 * j + 2, -sx[2])
-        r_box = r_rate + n
+            put(self._r_rate + j, nx + j, su)
+            put(self._r_rate + j, 3 * j + 2, -sx[2])
         for j in range(n):
-            put(r_box + j, nx + j, su)
-        m_rows = r_box + n
-        self._A = sp.csc_matrix((a_vals, (a_rows, a_cols)), shape=(m_rows, nz))
-        band = model.linear_band_rad * w.rate_margin
-        self._l = np.zeros(m_rows)
-        self._u = np.zeros(m_rows)
-        self._l[r_rate:r_box] = -band
-        self._u[r_rate:r_box] = band
-        self._l[r_box:] = -model.max_steer_rad
-        self._u[r_box:] = model.max_steer_rad
-        self._q = np.zeros(nz)
-        self._solver = osqp.OSQP()
-        self._solver.setup(
-            self._P,
-            self._q,
-            self._A,
-            self._l,
-            self._u,
-            verbose=False,
-            eps_abs=eps,
-            eps_rel=eps,
-            max_iter=max_iter,
-            polishing=False,
-            warm_starting=True,
+            put(self._r_box + j, nx + j, su)
+        return sp.csc_matrix((a_vals, (a_rows, a_cols)), shape=(self._r_box + n, nx + n))
+
+    def _set_band(self, model: ActuatorModel) -> None:
+        band = model.linear_band_rad * self.weights.rate_margin
+        self._l[self._r_rate : self._r_box] = -band
+        self._u[self._r_rate : self._r_box] = band
+
+    def set_model(self, model: ActuatorModel) -> None:
+        """Switch to another steering model (lag and rate limit; the dead time is the
+        predictor's): the matrix values are updated in place (one refactorisation, no setup)."""
+        if (model.wheelbase_m, model.max_steer_rad, model.control_dt_s) != (
+            self.model.wheelbase_m,
+            self.model.max_steer_rad,
+            self.model.control_dt_s,
+        ):
+            raise ValueError("set_model may change only the steering chain, not the vehicle")
+        Ad, Bd, Ed = discretise(
+            self.speed_mps, model.wheelbase_m, model.steer_tau_s, model.control_dt_s
         )
-        self.failures = 0
-        self.solves = 0
-        self.last_status = ""
-        self._plan: np.ndarray | None = None
-        self._plan_i = 0
+        sx, su = self._sx, self._su
+        A = self._constraints(Ad * sx[None, :] / sx[:, None], Bd * su / sx)
+        same = np.array_equal(A.indptr, self._A.indptr) and np.array_equal(
+            A.indices, self._A.indices
+        )
+        if not same:  # a lag of 0 changes the sparsity: rebuild from scratch
+            self.__init__(model, self.speed_mps, self.weights, self._eps, self._max_iter)
+            return
+        self.model = model
+        self.Ad, self.Bd, self.Ed = Ad, Bd, Ed
+        self._ed_s = Ed / sx
+        self._A = A
+        self._set_band(model)
+        self._solver.update(Ax=A.data, l=self._l, u=self._u)
 
     def solve(
         self, e_m: float, psi_rad: float, steer_rad: float, delta_ff: np.ndarray, u_prev: float
