@@ -4,9 +4,9 @@ All three drive the ``steering`` action mode at a constant ``speed_ratio`` x the
 nominal speed and know the vehicle only through its *nominal* data-sheet parameters
 (:func:`nominal_parameters`: dead time, steering lag, rate limit, GNSS noise):
 
-- ``pp-dc``: pure pursuit from the pose predicted over the nominal dead time and steering lag
-  (the replica actuator chain of :class:`tractor_gym.mpc.SteeringPredictor`) on the sensed pose,
-  or (``use_filter: true``) on the Kalman filter's position and course;
+- ``pp-dc``: pure pursuit from the pose predicted over the dead time and steering lag (the
+  replica actuator chain of :class:`tractor_gym.mpc.SteeringPredictor`, nominal until identified)
+  on the sensed pose, or (``use_filter: true``) on the Kalman filter's position and course;
 - ``mpc``: :class:`tractor_gym.estimation.CourseFilter` (position, course offset = slip, GNSS
   drift) + the Smith predictor + :class:`tractor_gym.mpc.PathMPC` (OSQP);
 - ``mpc-truth``: the same MPC fed the true pose (``info["true_pose"]``), the true course (from

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import multiprocessing as mp
 import time
 
@@ -33,9 +34,19 @@ from tractor_gym.conditions import draw_conditions
 _ENVS: dict = {}
 
 
-def _episode(task: tuple[str, str, int, str]) -> dict:
-    name, split, index, conditions = task
-    agent = make_agent(name)
+def _make(label: str, params: dict) -> object:
+    name = label.split("@")[0]
+    over = params.get(label) or {}
+    if over:
+        from baselines.model_based import make_model_based
+
+        return make_model_based(name, **over)
+    return make_agent(name)
+
+
+def _episode(task: tuple[str, str, int, str, dict]) -> dict:
+    label, split, index, conditions, params = task
+    agent = _make(label, params)
     cfg = effective_config(agent, split, "df2204", "realistic")
     key = repr(sorted(cfg.items()))
     env = _ENVS.get(key) or _ENVS.setdefault(key, make_env(cfg))
@@ -66,7 +77,7 @@ def _episode(task: tuple[str, str, int, str]) -> dict:
             break
     m = info["episode_metrics"]
     return {
-        "agent": name,
+        "agent": label,
         "index": index,
         "detour_rmse_cm": m["detour_lateral_rmse_cm"],
         "collision": bool(m["collision"]),
@@ -86,10 +97,17 @@ def main() -> None:
     ap.add_argument("--indices", default="0:40")
     ap.add_argument("--conditions", choices=("realistic", "field"), default="realistic")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument(
+        "--params",
+        default="{}",
+        help='JSON overrides per agent label, e.g. \'{"mpc@soft": {"r_du": 8000}}\' (a label '
+        "is a model-based agent's name, optionally with @tag)",
+    )
     args = ap.parse_args()
+    params = json.loads(args.params)
     lo, hi = (int(v) for v in args.indices.split(":"))
     names = [a.strip() for a in args.agents.split(",") if a.strip()]
-    tasks = [(n, args.split, i, args.conditions) for i in range(lo, hi) for n in names]
+    tasks = [(n, args.split, i, args.conditions, params) for i in range(lo, hi) for n in names]
     t0 = time.perf_counter()
     if args.jobs > 1:
         with mp.get_context("forkserver").Pool(args.jobs) as pool:
@@ -102,7 +120,7 @@ def main() -> None:
         f"{wall:.0f} s with --jobs {args.jobs}"
     )
     print(
-        f"{'agent':<14}{'IQM cm':>8}{'x first':>9}{'coll':>6}{'succ':>6}"
+        f"{'agent':<22}{'IQM cm':>8}{'x first':>9}{'coll':>6}{'succ':>6}"
         f"{'ms mean':>9}{'ms p99':>8}{'cpu mean':>9}{'cpu p99':>8}{'fails':>7}{'re-id':>7}"
     )
     first = None
@@ -113,14 +131,14 @@ def main() -> None:
         ms = np.concatenate([r["times_ms"] for r in rs])
         cpu = np.concatenate([r["cpu_ms"] for r in rs])
         print(
-            f"{n:<14}{q:>8.3f}{q / first:>9.3f}{sum(r['collision'] for r in rs):>6d}"
+            f"{n:<22}{q:>8.3f}{q / first:>9.3f}{sum(r['collision'] for r in rs):>6d}"
             f"{sum(r['success'] for r in rs):>6d}{ms.mean():>9.3f}{np.percentile(ms, 99):>8.3f}"
             f"{cpu.mean():>9.3f}{np.percentile(cpu, 99):>8.3f}"
             f"{sum(r['solver_failures'] for r in rs):>7d}{sum(r['model_changes'] for r in rs):>7d}"
         )
         bad = [(r["index"], r["termination"]) for r in rs if r["termination"] != "success"]
         if bad:
-            print(f"{'':<14}not successful: {bad}")
+            print(f"{'':<22}not successful: {bad}")
 
 
 if __name__ == "__main__":

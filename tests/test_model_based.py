@@ -159,10 +159,15 @@ def test_without_identification_the_slowest_chain_is_not_held():
     assert np.max(np.abs(e[t > 15])) > 0.3
 
 
-def test_pp_dc_stable_at_the_longest_dead_time():
-    r = _realism(dead_time_s=DISTRIBUTIONS["dead_time_s"].high, steer_tau_s=0.8)
-    t, e, _ = _drive(make_model_based("pp-dc"), r, _sine(), 120.0, y0=0.5)
-    assert np.sqrt(np.mean(e[t > 30] ** 2)) < 0.25
+@pytest.mark.parametrize("tau,rate", [(0.8, 0.4), (0.8, 0.25), (0.2, 0.6)])
+def test_pp_dc_stable_at_the_longest_dead_time(tau, rate):
+    """Started on the path (as in the env), the shipped look-ahead follows the sine at the
+    distribution's longest dead time (0.15 L does not: 0.8 m RMS at lag 0.2 s)."""
+    r = _realism(
+        dead_time_s=DISTRIBUTIONS["dead_time_s"].high, steer_tau_s=tau, steer_rate_max_rps=rate
+    )
+    t, e, _ = _drive(make_model_based("pp-dc"), r, _sine(), 120.0)
+    assert np.sqrt(np.mean(e[t > 30] ** 2)) < 0.15
 
 
 class _Guard(dict):

@@ -125,7 +125,7 @@ def _dense_solution(mpc: PathMPC, x0, dff, u_prev) -> np.ndarray:
 
 def test_osqp_solution_matches_a_dense_solve():
     model = _model(rate=math.inf)  # no rate band: only the equality-constrained QP
-    mpc = PathMPC(model, 1.0, MPCWeights(horizon_steps=20), eps=1e-5)
+    mpc = PathMPC(model, 1.0, MPCWeights(horizon_steps=20), eps=1e-5, max_iter=50000)
     dff = np.linspace(0.0, 0.1, 20)
     x0 = (0.03, -0.01, 0.02)
     u0 = mpc.solve(*x0, dff, 0.01)
@@ -170,16 +170,17 @@ def test_validation():
 
 
 def test_set_model_equals_a_fresh_setup():
-    a = PathMPC(_model(0.25, 0.5, 0.4), 1.2, eps=1e-6)
-    b = PathMPC(_model(0.25, 0.5, 0.4), 1.2, eps=1e-6)
+    a = PathMPC(_model(0.25, 0.5, 0.4), 1.2, eps=1e-6, max_iter=50000)
+    b = PathMPC(_model(0.25, 0.5, 0.4), 1.2, eps=1e-6, max_iter=50000)
     dff = np.linspace(0.0, 0.08, a.n)
     a.solve(0.02, 0.0, 0.0, dff, 0.0)
     new = _model(0.4, 0.8, 0.25)
     a.set_model(new)
-    fresh = PathMPC(new, 1.2, eps=1e-6)
+    fresh = PathMPC(new, 1.2, eps=1e-6, max_iter=50000)
     a.solve(0.05, -0.01, 0.03, dff, 0.02)
     fresh.solve(0.05, -0.01, 0.03, dff, 0.02)
     b.solve(0.05, -0.01, 0.03, dff, 0.02)
+    assert a.last_status == fresh.last_status == b.last_status == "solved"
     assert np.max(np.abs(a.predicted() - fresh.predicted())) < 1e-4
     assert np.allclose(a.Ad, fresh.Ad) and a.model == new
     assert np.max(np.abs(b.predicted() - fresh.predicted())) > 0.01  # the model change matters

@@ -244,8 +244,8 @@ class PathMPC:
         model: ActuatorModel,
         speed_mps: float,
         weights: MPCWeights | None = None,
-        eps: float = 1e-3,
-        max_iter: int = 4000,
+        eps: float = 1e-2,
+        max_iter: int = 1000,
     ):
         self.model = model
         self.weights = w = weights if weights is not None else MPCWeights()
@@ -310,6 +310,7 @@ class PathMPC:
         )
         self._eps, self._max_iter = eps, max_iter
         self.failures = 0
+        self.failed_statuses: dict[str, int] = {}  # status -> count, for reports
         self.solves = 0
         self.last_status = ""
         self._plan: np.ndarray | None = None
@@ -403,6 +404,9 @@ class PathMPC:
         self.last_status = str(res.info.status)
         if self.last_status != "solved":
             self.failures += 1
+            self.failed_statuses[self.last_status] = (
+                self.failed_statuses.get(self.last_status, 0) + 1
+            )
             if self._plan is not None and self._plan_i + 1 < n:
                 self._plan_i += 1
                 return float(self._plan[self._plan_i])
