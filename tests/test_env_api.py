@@ -234,7 +234,7 @@ def test_non_finite_action_raises_and_out_of_range_is_clipped_and_counted():
     _, _, _, _, info = env.step(np.array([0.0, 0.0], dtype=np.float32))
     assert info["action_clipped"] is False
     env.step(np.array([0.0, -7.0], dtype=np.float32))
-    assert env._actions_clipped == 2
+    assert env.recorder.actions_clipped == 2
 
 
 def test_action_mapper_round_trip_and_ranges():
@@ -278,7 +278,7 @@ def test_reset_info_and_step_info_keys():
         assert key in info, key
     assert set(info["reference"]) == {"x", "y", "heading", "curvature", "s"}
     assert info["plan_status"] == "ok" and info["vehicle"] == "df2204"
-    a = env.action_mapper.to_action(1.0 * env._L, 1.0)
+    a = env.action_mapper.to_action(1.0 * env.params.wheelbase_m, 1.0)
     while True:
         _obs, r, te, tr, info = env.step(a)
         for key in (
@@ -337,7 +337,7 @@ def test_reset_info_and_step_info_keys():
 def test_env_time_limit_truncates_with_metrics():
     env = TractorAvoidEnv(config={"time_limit_factor": 1.05})
     env.reset(seed=0, options=PAPER)
-    slow = env.action_mapper.to_action(2.0 * env._L, 0.5)
+    slow = env.action_mapper.to_action(2.0 * env.params.wheelbase_m, 0.5)
     while True:
         _, _, te, tr, info = env.step(slow)
         if te or tr:

@@ -6,13 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from tractor_gym import generator
 from tractor_gym.envs.fuzz import fuzz
-from tractor_gym.envs.tractor_avoid import TractorAvoidEnv, _FastPath
-from tractor_gym.geometry import ReferencePath
+from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
 FREE = {  # an obstacle-free 60 m job
     "name": "free",
@@ -58,7 +55,7 @@ def test_ideal_constant_steering_traces_the_kinematic_circle():
             xs.append(info["true_pose"][0])
             ys.append(info["true_pose"][1])
     radius = _fit_circle(np.array(xs), np.array(ys))
-    expected = env._L / math.tan(d_cmd)
+    expected = env.params.wheelbase_m / math.tan(d_cmd)
     assert radius == pytest.approx(expected, rel=1e-3)
 
 
@@ -67,7 +64,7 @@ def test_realistic_pure_pursuit_completes_paper():
     Measured: mean ~6 cm, RMSE ~8 cm, max ~16-22 cm (seed-dependent noise/slip)."""
     env = TractorAvoidEnv()
     env.reset(seed=0, options={"scenario": "paper"})
-    act = env.action_mapper.to_action(1.0 * env._L, env._v_nom)
+    act = env.action_mapper.to_action(1.0 * env.params.wheelbase_m, env.nominal_speed_mps)
     while True:
         _, _, te, tr, info = env.step(act)
         if te or tr:
@@ -106,7 +103,7 @@ def test_straight_drive_reports_first_contact_on_time():
     last = infos[-1]
     assert last["collision"] is True and last["termination"] == "collision"
     assert costs[-1] == 1.0 and all(c == 0.0 for c in costs[:-1])
-    front = env._params.body.length_m - env._params.body.rear_overhang_m
+    front = env.params.body.length_m - env.params.body.rear_overhang_m
     t_contact = (cx - r - front) / 1.0  # rear axle starts at x=0 at 1 m/s, no acceleration
     assert abs(last["collision_time_s"] - t_contact) <= 0.01 + 1e-9
     assert last["collision_target"] == "obstacle" and last["collision_index"] == 0
@@ -217,29 +214,6 @@ def test_redraw_stats_and_infeasible_user_scenario():
         env.reset(options={"scenario": blocked})
 
 
-# ------------------------------------------------------------------------------------ fast path
-_PATH = ReferencePath.from_samples(
-    *(lambda s: (s, 3.0 * np.sin(s / 6.0)))(np.linspace(0.0, 60.0, 1201))
-)
-_FAST = _FastPath(_PATH)
-
-
-@settings(max_examples=60, deadline=None)
-@given(st.floats(2.0, 55.0), st.floats(-2.0, 2.0), st.floats(0.5, 12.0))
-def test_fast_projection_and_goal_point_match_reference_path(s, off, ld):
-    x, y, h = _PATH.pose_at(s)
-    px, py = x - off * math.sin(h), y + off * math.cos(h)
-    ref = _PATH.project(px, py)
-    hint = max(0, ref.index - 5)
-    fs, flat, fh, _, _fi = _FAST.project(px, py, hint)
-    assert fs == pytest.approx(ref.s, abs=1e-9)
-    assert flat == pytest.approx(ref.lateral_error, abs=1e-9)
-    assert fh == pytest.approx(ref.path_heading, abs=1e-9)
-    gx, gy, _ = _PATH.goal_point(ref.s, ld, mode="euclidean", from_xy=(px, py))
-    fx, fy = _FAST.goal_point(ref.s, ld, px, py)
-    assert (fx, fy) == pytest.approx((gx, gy), abs=1e-9)
-
-
 def test_short_fuzz_run():
     out = fuzz(3000, seed=1, max_episode_steps=300)
     assert out["counts"]["steps"] == 3000
@@ -256,8 +230,8 @@ def test_closed_form_clearance_matches_pymunk():
             _, _, te, tr, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
             if not info["collision"]:
                 x, y, h = info["true_pose"]
-                env._world.set_pose(x, y, h)
-                exact = env._world.clearance(include_boundary=False)
+                env.sim.world.set_pose(x, y, h)
+                exact = env.sim.world.clearance(include_boundary=False)
                 assert info["min_clearance_m"] == pytest.approx(exact, abs=1e-9)
                 checked += 1
             if te or tr:
@@ -297,7 +271,7 @@ def test_sweep_prefilter_never_misses_a_contact(terminal):
         out = []
         for i in (0, 1, 2, 3, 4, 5, 6, 7):
             env.reset(seed=i)
-            env._force_sweep = force
+            env.sim.sweep_every_step = force
             held = rng.uniform(-1, 1, 2).astype(np.float32)
             while True:
                 if rng.random() < 0.1:

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from tractor_gym.geometry import (
     ReferencePath,
+    box_point_distance,
     min_enclosing_circle,
     point_in_polygon,
     polygon_area,
@@ -171,3 +172,37 @@ def test_polygons() -> None:
     assert point_in_polygon((2, 1), square)  # boundary counts as inside
     moved = transform_points(np.array([[1.0, 0.0]]), 1.0, 2.0, math.pi / 2)
     assert moved[0] == pytest.approx([1.0, 3.0])
+
+
+# ------------------------------------------------------------------------------------ per-step queries
+_WAVY = ReferencePath.from_samples(
+    *(lambda s: (s, 3.0 * np.sin(s / 6.0)))(np.linspace(0.0, 60.0, 1201))
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(2.0, 55.0), st.floats(-2.0, 2.0), st.floats(0.5, 12.0))
+def test_hinted_projection_and_goal_point_match_the_numpy_ones(s, off, ld):
+    x, y, h = _WAVY.pose_at(s)
+    px, py = x - off * math.sin(h), y + off * math.cos(h)
+    ref = _WAVY.project(px, py)
+    hint = max(0, ref.index - 5)
+    fs, flat, fh, _, _fi = _WAVY.project_near(px, py, hint)
+    assert fs == pytest.approx(ref.s, abs=1e-9)
+    assert flat == pytest.approx(ref.lateral_error, abs=1e-9)
+    assert fh == pytest.approx(ref.path_heading, abs=1e-9)
+    gx, gy, _ = _WAVY.goal_point(ref.s, ld, mode="euclidean", from_xy=(px, py))
+    fx, fy = _WAVY.goal_point_near(ref.s, ld, px, py)
+    assert (fx, fy) == pytest.approx((gx, gy), abs=1e-9)
+
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))
+def test_box_point_distance_scalar_and_array_agree_with_the_closed_form(qx, qy):
+    box = (-1.0, 2.0, -0.5, 0.5)
+    cx, cy = min(max(qx, -1.0), 2.0), min(max(qy, -0.5), 0.5)  # the nearest point of the box
+    want = math.hypot(qx - cx, qy - cy)
+    assert box_point_distance(qx, qy, box) == pytest.approx(want, abs=1e-12)
+    arr = box_point_distance(np.array([qx, 0.0]), np.array([qy, 0.0]), box)
+    assert arr[0] == pytest.approx(want, abs=1e-12) and arr[1] == 0.0

@@ -42,7 +42,7 @@ import numpy as np
 import pymunk
 from numpy.typing import ArrayLike
 
-from tractor_gym.geometry import polygon_area
+from tractor_gym.geometry import box_point_distance, polygon_area
 from tractor_gym.scenario import Obstacle, Scenario
 from tractor_gym.vehicle import VehicleParams
 
@@ -187,6 +187,7 @@ class CollisionWorld:
         self._target: dict[pymunk.Shape, tuple[str, int]] = {}
         # obstacles: coarse (enclosing) circles and per-piece prefilter circles
         self._obs_circles: list[tuple[float, float, float]] = []
+        self._obs_is_circle: list[bool] = [obs.kind == "circle" for obs in scenario.obstacles]
         self._obs_pieces: list[list[_Piece]] = []
         for i, obs in enumerate(scenario.obstacles):
             enc = obs.enclosing_circle
@@ -222,6 +223,10 @@ class CollisionWorld:
                  "implement": vehicle_params.implement.polygon(self.work_width_m)}
         self._parts: list[tuple[str, pymunk.Poly, pymunk.Poly]] = []
         self._boxes: list[tuple[float, float, float, float, bool]] = []
+        self._rects: list[tuple[float, float, float, float]] = []  # (x0, x1, y0, y1) per part
+        self._corners = [(float(px), float(py)) for p in polys.values() for px, py in p]
+        #: radius (m) of the circle about the rear axle that holds both parts
+        self.vehicle_radius_m = max(math.hypot(px, py) for px, py in self._corners)
         lo = np.min(np.vstack(list(polys.values())), axis=0)
         hi = np.max(np.vstack(list(polys.values())), axis=0)
         for name, poly in polys.items():
@@ -236,6 +241,7 @@ class CollisionWorld:
             is_box = abs(abs(polygon_area(poly)) - (x1 - x0) * (y1 - y0)) <= 1e-9 * max(
                 1.0, (x1 - x0) * (y1 - y0))
             self._boxes.append((x0, x1, y0, y1, is_box))
+            self._rects.append((x0, x1, y0, y1))
         # union bounding circle of both parts in the rear-axle frame
         self._ucx, self._ucy = map(float, (lo + hi) / 2.0)
         self._ur = float(np.hypot(*(hi - lo)) / 2.0)
@@ -372,17 +378,15 @@ class CollisionWorld:
             self.set_pose(*last)
             return None
         boxes = self._boxes
+        rects = self._rects
         for i, (x, y, h) in enumerate(rows):
             c, s = math.cos(h), math.sin(h)
             maybe = False
             for p in near:
                 dx, dy = p.cx - x, p.cy - y
                 lx, ly = c * dx + s * dy, c * dy - s * dx
-                rr = p.r * p.r
-                for bx0, bx1, by0, by1, _ in boxes:
-                    ex = bx0 - lx if lx < bx0 else (lx - bx1 if lx > bx1 else 0.0)
-                    ey = by0 - ly if ly < by0 else (ly - by1 if ly > by1 else 0.0)
-                    if ex * ex + ey * ey <= rr:
+                for rect in rects:
+                    if box_point_distance(lx, ly, rect) <= p.r:
                         maybe = True
                         break
                 if maybe:
@@ -408,6 +412,85 @@ class CollisionWorld:
                     return i
         self.set_pose(*last)
         return None
+
+    # ------------------------------------------------------------------ per-step shortcuts
+    def obstacle_clearance(self, x: float, y: float, heading: float) -> tuple[float, float]:
+        """(clearance, gap lower bound) of the vehicle at pose (x, y, heading) to the obstacles.
+
+        ``clearance`` is :meth:`clearance` without the boundary (m, capped at
+        ``clearance_range_m``): closed form for circles (point-box distance in the vehicle frame
+        minus the radius), pymunk for a polygon whose enclosing circle could beat the best so far.
+        ``gap`` is the least distance from the parts to an obstacle's enclosing circle (exact for
+        circles, a lower bound for polygons): the input of :meth:`could_touch`. Moves the world
+        to the pose only when pymunk is asked.
+        """
+        best = self.clearance_range_m
+        gap_lb = math.inf
+        c, s = math.cos(heading), math.sin(heading)
+        need_world = False
+        rects = self._rects
+        for (cx, cy, r), is_circle in zip(self._obs_circles, self._obs_is_circle, strict=True):
+            dx, dy = cx - x, cy - y
+            lx, ly = c * dx + s * dy, c * dy - s * dx
+            d = math.inf
+            for rect in rects:
+                dd = box_point_distance(lx, ly, rect)
+                if dd < d:
+                    d = dd
+            d -= r
+            if d < gap_lb:
+                gap_lb = d
+            if is_circle:
+                if d < best:
+                    best = d if d > 0.0 else 0.0
+            elif d < best:
+                need_world = True
+        if need_world:
+            self.set_pose(x, y, heading)
+            best = min(best, float(self.clearance(include_boundary=False)))
+        return best, gap_lb
+
+    def could_touch(
+        self, x: float, y: float, heading: float, move_m: float, obstacle_gap_m: float
+    ) -> bool:
+        """False only if no contact is possible while every vehicle point moves at most
+        ``move_m`` (m) from pose (x, y, heading).
+
+        Obstacles: ``obstacle_gap_m`` (the gap of :meth:`obstacle_clearance` at this pose, 0 after a
+        contact). Boundary edges: a lower bound on the footprint-segment distance is the larger of
+        (rear-axle-to-segment distance - vehicle radius) and, when all footprint corners lie on one
+        side of the edge's line, their least distance to the line. Either gap > ``move_m`` rules
+        contact out.
+        """
+        D = move_m
+        if obstacle_gap_m <= D:
+            return True
+        world_corners = None
+        reach = self.vehicle_radius_m + D
+        for ax, ay, bx, by, nx, ny in self._edges:
+            ex, ey = bx - ax, by - ay
+            t = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            dx, dy = ax + t * ex - x, ay + t * ey - y
+            if dx * dx + dy * dy > reach * reach:
+                continue
+            if world_corners is None:
+                c, s = math.cos(heading), math.sin(heading)
+                world_corners = [
+                    (x + c * px - s * py, y + s * px + c * py) for px, py in self._corners
+                ]
+            lo = math.inf
+            hi = -math.inf
+            for cx, cy in world_corners:
+                sd = (cx - ax) * nx + (cy - ay) * ny
+                if sd < lo:
+                    lo = sd
+                if sd > hi:
+                    hi = sd
+            if lo > D or hi < -D:
+                continue
+            return True
+        return False
 
     # ------------------------------------------------------------------ pickling
     def __getstate__(self) -> dict[str, Any]:

@@ -105,6 +105,7 @@ __all__ = [
     "SPLITS",
     "SPLIT_CODE",
     "STRATA_KEYS",
+    "check_index",
     "generate",
     "iter_split",
     "noise_seed",
@@ -155,7 +156,9 @@ def split_size(split: str) -> int | None:
     return SPLITS[_check_split(split)]
 
 
-def _check_index(split: str, index: Any, name: str = "index") -> int:
+def check_index(split: str, index: Any, name: str = "index") -> int:
+    """``index`` as an int if it is a valid scenario index of ``split``; else a ValueError naming
+    ``name`` (e.g. ``"seed"``) and the valid range."""
     if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
         raise ValueError(f"{name} must be an integer, got {index!r}")
     index = int(index)
@@ -176,7 +179,7 @@ def noise_seed(split: str, index: int) -> int:
     given scenario. Use as ``np.random.default_rng(noise_seed(split, index))``.
     """
     split = _check_split(split)
-    index = _check_index(split, index)
+    index = check_index(split, index)
     ss = np.random.SeedSequence([SPLIT_CODE[split], index, NOISE_TAG])
     return int(ss.generate_state(1, dtype=np.uint64)[0])
 
@@ -280,7 +283,7 @@ def generate(split: str, index: int, vehicle: str = "df2204", attempt: int = 0) 
     out-of-range index (naming the valid range), a negative attempt or an unknown vehicle.
     """
     split = _check_split(split)
-    index = _check_index(split, index)
+    index = check_index(split, index)
     if isinstance(attempt, bool) or not isinstance(attempt, (int, np.integer)) or attempt < 0:
         raise ValueError(f"attempt must be an integer >= 0, got {attempt!r}")
     attempt = int(attempt)

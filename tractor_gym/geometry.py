@@ -12,6 +12,7 @@ heading so that controllers stay well defined at the goal.
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 from collections.abc import Sequence
@@ -24,6 +25,7 @@ __all__ = [
     "Circle",
     "Projection",
     "ReferencePath",
+    "box_point_distance",
     "min_enclosing_circle",
     "point_in_polygon",
     "polygon_area",
@@ -38,6 +40,25 @@ def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     if isinstance(angle, np.ndarray):
         return (angle + np.pi) % (2.0 * np.pi) - np.pi
     return (float(angle) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def box_point_distance(
+    qx: float | np.ndarray, qy: float | np.ndarray, box: tuple[float, float, float, float]
+) -> float | np.ndarray:
+    """Distance (m) from point(s) (qx, qy) to the axis-aligned box ``(x0, x1, y0, y1)``, 0 inside.
+
+    The one rectangle-circle formula: a circle of radius r centred at q (in the rectangle's frame)
+    lies ``box_point_distance(q) - r`` from the rectangle. Floats give a float (pure Python, the
+    per-step hot path), arrays an array.
+    """
+    x0, x1, y0, y1 = box
+    if isinstance(qx, float) and isinstance(qy, float):
+        ex = x0 - qx if qx < x0 else (qx - x1 if qx > x1 else 0.0)
+        ey = y0 - qy if qy < y0 else (qy - y1 if qy > y1 else 0.0)
+        return math.sqrt(ex * ex + ey * ey)
+    ex = np.maximum(np.maximum(x0 - qx, qx - x1), 0.0)
+    ey = np.maximum(np.maximum(y0 - qy, qy - y1), 0.0)
+    return np.hypot(ex, ey)
 
 
 def _finite_points(points: ArrayLike, name: str, min_points: int = 1) -> np.ndarray:
@@ -447,6 +468,155 @@ class ReferencePath:
             out[k] = p.lateral_error
             hint = p.s
         return out
+
+    # ---------------------------------------------------------------- per-step (scalar) queries
+    # numpy's per-call overhead dominates on one-point queries: these twins of project and the
+    # Euclidean goal_point run on Python lists (built on first use) with the same formulas.
+    _HINT_WINDOW = 3  # segments searched either side of the hint before following the minimum
+
+    def _lists(self) -> tuple[list[float], ...]:
+        try:
+            return self._py  # type: ignore[attr-defined,has-type]
+        except AttributeError:
+            py = tuple(
+                a.tolist()
+                for a in (self.x, self.y, self.s, self.heading, self.curvature, self._tx,
+                          self._ty, self._seg_len)
+            )
+            object.__setattr__(self, "_py", py)
+            return py
+
+    def project_near(
+        self, x: float, y: float, index_hint: int
+    ) -> tuple[float, float, float, float, int]:
+        """:meth:`project` as a tuple (s, lateral error, path heading, curvature, segment index),
+        searching around segment ``index_hint`` (the previous index): +-3 segments, extended
+        while the minimum sits at the window's edge. Agrees with :meth:`project` to rounding when
+        both find the same segment."""
+        X, Y, S, H, K, TX, TY, LN = self._lists()
+        n = len(LN)
+        w = self._HINT_WINDOW
+        lo = index_hint - w if index_hint > w else 0
+        hi = index_hint + w + 1
+        if hi > n:
+            hi = n
+        best = math.inf
+        bj = lo
+        for j in range(lo, hi):
+            px, py = x - X[j], y - Y[j]
+            t = px * TX[j] + py * TY[j]
+            lj = LN[j]
+            t = 0.0 if t < 0.0 else (lj if t > lj else t)
+            ex, ey = px - t * TX[j], py - t * TY[j]
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best, bj = d2, j
+        while bj == hi - 1 and hi < n:  # minimum at the forward edge: keep going
+            j = hi
+            px, py = x - X[j], y - Y[j]
+            t = px * TX[j] + py * TY[j]
+            lj = LN[j]
+            t = 0.0 if t < 0.0 else (lj if t > lj else t)
+            ex, ey = px - t * TX[j], py - t * TY[j]
+            d2 = ex * ex + ey * ey
+            hi += 1
+            if d2 < best:
+                best, bj = d2, j
+        while bj == lo and lo > 0:  # ... or at the backward edge
+            j = lo - 1
+            px, py = x - X[j], y - Y[j]
+            t = px * TX[j] + py * TY[j]
+            lj = LN[j]
+            t = 0.0 if t < 0.0 else (lj if t > lj else t)
+            ex, ey = px - t * TX[j], py - t * TY[j]
+            d2 = ex * ex + ey * ey
+            lo -= 1
+            if d2 <= best:
+                best, bj = d2, j
+            else:
+                break
+        i = bj
+        px, py = x - X[i], y - Y[i]
+        along = px * TX[i] + py * TY[i]
+        lj = LN[i]
+        if (i == 0 and along < 0.0) or (i == n - 1 and along > lj):
+            tj = along
+        else:
+            tj = 0.0 if along < 0.0 else (lj if along > lj else along)
+        s = S[i] + tj
+        lateral = TX[i] * py - TY[i] * px
+        frac = tj / lj
+        frac = 0.0 if frac < 0.0 else (1.0 if frac > 1.0 else frac)
+        heading = H[i] + frac * (H[i + 1] - H[i])
+        curv = K[i] + frac * (K[i + 1] - K[i])
+        if s < 0.0 or s > S[-1]:
+            curv = 0.0
+        return s, lateral, heading, curv, i
+
+    def position_at(self, s: float) -> tuple[float, float]:
+        """(x, y) at arc length ``s`` (linear between samples, straight beyond the ends)."""
+        X, Y, S, H = self._lists()[:4]
+        length = S[-1]
+        if s <= 0.0:
+            h = H[0]
+            return X[0] + s * math.cos(h), Y[0] + s * math.sin(h)
+        if s >= length:
+            h = H[-1]
+            d = s - length
+            return X[-1] + d * math.cos(h), Y[-1] + d * math.sin(h)
+        j = bisect.bisect_right(S, s) - 1
+        f = (s - S[j]) / (S[j + 1] - S[j])
+        return X[j] + f * (X[j + 1] - X[j]), Y[j] + f * (Y[j + 1] - Y[j])
+
+    def goal_point_near(
+        self, s: float, lookahead_m: float, vx: float, vy: float
+    ) -> tuple[float, float]:
+        """(x, y) of ``goal_point(s, lookahead_m, "euclidean", (vx, vy))``; skips the samples that
+        provably lie inside the look-ahead circle (arc distance < L_d - distance to the point at
+        ``s``)."""
+        X, Y, S, H = self._lists()[:4]
+        length = S[-1]
+        ld = lookahead_m
+        L2 = ld * ld
+        px, py = self.position_at(s)
+        d0 = math.hypot(px - vx, py - vy)
+        if d0 * d0 >= L2:
+            return self.position_at(s + ld)
+        n = len(S)
+        s0 = s if s > 0.0 else 0.0
+        i0 = bisect.bisect_right(S, s0)
+        i1 = bisect.bisect_right(S, s + 3.0 * ld)
+        # samples with s_j - s < ld - d0 are strictly inside the circle: skip them
+        skip = bisect.bisect_left(S, s + (ld - d0) - 1e-9, i0) - 1
+        j = skip if skip > i0 else i0
+        last = i1 if i1 < n - 1 else n - 1
+        while j <= last:
+            dx, dy = X[j] - vx, Y[j] - vy
+            if dx * dx + dy * dy >= L2:
+                if j == i0:
+                    ax, ay = self.position_at(s0)
+                else:
+                    ax, ay = X[j - 1], Y[j - 1]
+                bx, by = X[j], Y[j]
+                t = _circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
+                if t is not None:
+                    return ax + t * (bx - ax), ay + t * (by - ay)
+                break
+            j += 1
+        # beyond the sampled end: the straight extension
+        ex, ey, eh = X[-1], Y[-1], H[-1]
+        ux, uy = math.cos(eh), math.sin(eh)
+        base = (s if s > length else length) - length
+        ax, ay = ex + base * ux, ey + base * uy
+        wx, wy = ax - vx, ay - vy
+        b = wx * ux + wy * uy
+        c = wx * wx + wy * wy - L2
+        disc = b * b - c
+        if disc >= 0.0:
+            t = -b + math.sqrt(disc)
+            if t >= 0.0:
+                return ax + t * ux, ay + t * uy
+        return self.position_at(s + ld)
 
     # ---------------------------------------------------------------- goal point
     def goal_point(

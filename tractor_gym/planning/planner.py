@@ -36,10 +36,11 @@ from typing import Any
 
 import numpy as np
 
-from tractor_gym.geometry import ReferencePath
+from tractor_gym.geometry import ReferencePath, box_point_distance
 from tractor_gym.planning.minsnap import MinSnapSettings, minimum_snap
 from tractor_gym.planning.ofc import OFC, obstacle_feature_circles, side_name, with_side
 from tractor_gym.planning.tangent import InitialPath, initial_path
+from tractor_gym.utils import to_plain
 
 __all__ = ["Detour", "Plan", "PlannerConfig", "plan", "verify_path"]
 
@@ -181,7 +182,7 @@ class Detour:
             "side": side_name(self.side),
             "ofc_indices": [int(i) for i in self.ofc_indices],
             "initial": self.initial.to_dict(),
-            "qp": _jsonable(self.qp),
+            "qp": to_plain(self.qp, nonfinite="none"),
             "knots": self.knots.tolist(),
         }
 
@@ -220,28 +221,11 @@ class Plan:
             "samples": {k: getattr(ref, k).tolist() for k in ("x", "y", "heading", "curvature",
                                                               "s")},
             "detour_windows": [[float(a), float(b)] for a, b in self.detour_windows],
-            "diagnostics": _jsonable(self.diagnostics),
+            "diagnostics": to_plain(self.diagnostics, nonfinite="none"),
             "ofcs": [o.to_dict() for o in self.ofcs],
             "detours": [d.to_dict() for d in self.detours],
             "config": self.config.to_dict(),
         }
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    return obj
 
 
 # ----------------------------------------------------------------------------------------------
@@ -293,14 +277,11 @@ def _sample_distances(x: np.ndarray, y: np.ndarray, heading: np.ndarray, idx: np
 
     rect = _rect_of(local)
     if obs.kind == "circle" and rect is not None:
-        x0, x1, y0, y1 = rect
         cx, cy = obs.center
         dx, dy = cx - x[idx], cy - y[idx]
         c, s = np.cos(heading[idx]), np.sin(heading[idx])
         qx, qy = c * dx + s * dy, -s * dx + c * dy
-        ex = np.maximum(np.maximum(x0 - qx, qx - x1), 0.0)
-        ey = np.maximum(np.maximum(y0 - qy, qy - y1), 0.0)
-        return np.hypot(ex, ey) - float(obs.radius)
+        return box_point_distance(qx, qy, rect) - float(obs.radius)
     polys = shapely.polygons(fp[idx])
     if obs.kind == "circle":
         return shapely.distance(polys, shapely.Point(*obs.center)) - obs.radius

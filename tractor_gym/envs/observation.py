@@ -1,0 +1,153 @@
+"""TractorAvoid-v0 observation: the field layout and the encoder of one episode.
+
+Every field is computed from sensed data (the true pose is never observed), normalised and
+clipped to its bound; see the table in :class:`~tractor_gym.envs.tractor_avoid.TractorAvoidEnv`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from tractor_gym.envs.config import default_config
+from tractor_gym.geometry import ReferencePath, wrap_angle
+from tractor_gym.vehicle import Measurement, VehicleParams
+
+__all__ = ["CURVATURE_GRID_M", "OBSERVATION_FIELDS", "ObservationEncoder", "observation_fields"]
+
+_HALF_PI = 0.5 * math.pi
+CURVATURE_GRID_M = 0.05  # spacing (m) of the curvature look-up table of the agent's reference
+
+
+def observation_fields(obs_cfg: Mapping[str, Any] | Any) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """(names, low, high) of the observation vector for ``config["observation"]``."""
+    if not isinstance(obs_cfg, Mapping):
+        obs_cfg = dataclasses.asdict(obs_cfg)
+    names = [
+        "lateral_error",  # sensed lateral error / max_lateral_error_m       [-1, 1]
+        "heading_error",  # sensed heading error / (pi/2)                    [-1, 1]
+        "speed",  # speed / vehicle max speed                                [0, 1]
+        "steer",  # steering angle / max_steer                               [-1, 1]
+        "steer_cmd",  # last steering command / max_steer                    [-1, 1]
+        "last_action_0",  # previous action (clipped)                        [-1, 1]
+        "last_action_1",
+    ]
+    names += [f"curvature_{d:g}L" for d in obs_cfg["curvature_lookahead_wheelbases"]]
+    for i in range(obs_cfg["n_obstacles"]):
+        names += [
+            f"obstacle{i}_dx",
+            f"obstacle{i}_dy",
+            f"obstacle{i}_radius",
+            f"obstacle{i}_present",
+        ]
+    names += ["detour_start", "detour_end", "progress"]
+    low = np.full(len(names), -1.0, dtype=np.float32)
+    high = np.ones(len(names), dtype=np.float32)
+    for i, nm in enumerate(names):
+        if nm in ("speed", "detour_start", "detour_end", "progress") or nm.endswith(
+            ("_radius", "_present")
+        ):
+            low[i] = 0.0
+    return names, low, high
+
+
+#: Observation field names of the default configuration (index = position in the vector).
+OBSERVATION_FIELDS: tuple[str, ...] = tuple(observation_fields(default_config()["observation"])[0])
+
+
+class ObservationEncoder:
+    """Builds the observation vector of one episode (picklable).
+
+    ``agent_ref`` is the agent's reference extended past its end, ``agent_length_m`` the length
+    of the unextended one; ``windows`` the detour windows in its arc length; ``obstacles`` the
+    (cx, cy, r) enclosing circles of the map's obstacles.
+    """
+
+    def __init__(
+        self,
+        obs_cfg: Any,
+        params: VehicleParams,
+        max_lateral_error_m: float,
+        agent_ref: ReferencePath,
+        agent_length_m: float,
+        windows: Sequence[tuple[float, float]],
+        obstacles: Sequence[tuple[float, float, float]],
+    ) -> None:
+        _, low, high = observation_fields(obs_cfg)
+        self._low = low.astype(float).tolist()
+        self._high = high.astype(float).tolist()
+        L = params.wheelbase_m
+        self._max_lat = max_lateral_error_m
+        self._v_max = params.max_speed_mps
+        self._max_steer = params.max_steer_rad
+        self._agent_len = agent_length_m
+        # curvature look-up table (x R_min, clipped) on a uniform grid of the extended path
+        n_grid = int(agent_ref.length / CURVATURE_GRID_M) + 2
+        grid_s = np.arange(n_grid) * CURVATURE_GRID_M
+        kap = agent_ref.interpolate(grid_s)["curvature"] * params.min_turning_radius_m
+        self._curv_grid = np.clip(kap, -1.0, 1.0).tolist()
+        self._curv_offsets = [d * L for d in obs_cfg.curvature_lookahead_wheelbases]
+        self._windows = tuple(windows)
+        self._obstacles = list(obstacles)
+        self._n_obs = obs_cfg.n_obstacles
+        self._obs_range = obs_cfg.obstacle_range_wheelbases * L
+        self._detour_range = obs_cfg.detour_range_wheelbases * L
+
+    def encode(
+        self,
+        meas: Measurement,
+        sensed: tuple[float, ...],
+        steer_cmd_rad: float,
+        last_action: Sequence[float],
+    ) -> np.ndarray:
+        """The observation for sensed state ``meas`` whose projection on the agent's reference is
+        ``sensed`` = (s, lateral error, path heading, ...), after command ``steer_cmd_rad`` and
+        (clipped) action ``last_action``."""
+        m = meas
+        s, lat, path_h = sensed[0], sensed[1], sensed[2]
+        vals = [
+            lat / self._max_lat,
+            wrap_angle(m.heading_rad - path_h) / _HALF_PI,
+            m.speed_mps / self._v_max,
+            m.steer_rad / self._max_steer,
+            steer_cmd_rad / self._max_steer,
+            last_action[0],
+            last_action[1],
+        ]
+        grid = self._curv_grid
+        ng = len(grid) - 1
+        for d in self._curv_offsets:
+            i = int((s + d) / CURVATURE_GRID_M + 0.5)
+            vals.append(
+                grid[0 if i < 0 else (ng if i > ng else i)] if s + d <= self._agent_len else 0.0
+            )
+        if self._n_obs:
+            c, sn = math.cos(m.heading_rad), math.sin(m.heading_rad)
+            rng = self._obs_range
+            near = []
+            for cx, cy, r in self._obstacles:
+                dx, dy = cx - m.x_m, cy - m.y_m
+                gap = math.hypot(dx, dy) - r
+                if gap <= rng:
+                    near.append((gap, c * dx + sn * dy, c * dy - sn * dx, r))
+            near.sort()
+            for i in range(self._n_obs):
+                if i < len(near):
+                    _, lx, ly, r = near[i]
+                    vals += [lx / rng, ly / rng, r / rng, 1.0]
+                else:
+                    vals += [0.0, 0.0, 0.0, 0.0]
+        d0, d1 = 1.0, 1.0
+        for a, b in self._windows:
+            if b > s:
+                d0 = max(a - s, 0.0) / self._detour_range
+                d1 = (b - s) / self._detour_range
+                break
+        vals += [d0, d1, s / self._agent_len]
+        lo, hi = self._low, self._high
+        out = [lo[i] if v < lo[i] else (hi[i] if v > hi[i] else v) for i, v in enumerate(vals)]
+        return np.array(out, dtype=np.float32)
