@@ -51,9 +51,9 @@ def _planner_config(pairs: Sequence[str]) -> Any:
 
 
 def _write_json_atomic(data: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    from tractor_gym.utils import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
 
 
 def summary(plan: Any, name: str = "") -> str:

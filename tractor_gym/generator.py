@@ -80,7 +80,6 @@ the vehicle's own R_min, the speed its nominal speed, and ``safety_margin = max(
 
 from __future__ import annotations
 
-import difflib
 import functools
 import hashlib
 import itertools
@@ -93,7 +92,8 @@ from typing import Any
 import numpy as np
 
 from tractor_gym.geometry import min_enclosing_circle, polygon_is_simple
-from tractor_gym.scenario import Scenario, scenario_from_mapping, to_plain
+from tractor_gym.scenario import Scenario, scenario_from_mapping
+from tractor_gym.utils import did_you_mean, to_plain
 from tractor_gym.vehicle import VehicleParams, load_vehicle
 
 __all__ = [
@@ -145,8 +145,7 @@ _ROUND = 6  # decimals (1e-6 m) of every generated coordinate
 # --------------------------------------------------------------------------------------------------
 def _check_split(split: Any) -> str:
     if not isinstance(split, str) or split not in SPLITS:
-        close = difflib.get_close_matches(str(split), list(SPLITS), n=1, cutoff=0.0)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = did_you_mean(split, SPLITS, cutoff=0.0)
         raise ValueError(f"split must be one of {list(SPLITS)}, got {split!r}{hint}")
     return split
 

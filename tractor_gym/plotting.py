@@ -9,7 +9,6 @@ matplotlib is only imported when a figure is made; no pyplot state is touched (A
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -96,10 +95,12 @@ def plan_figure(plan: Any, scenario: Any = None, title: str | None = None) -> An
 
 
 def save_plan_figure(plan: Any, path: str | Path, scenario: Any = None, dpi: int = 110) -> Path:
-    """Write the figure as PNG, atomically (temporary file, then ``os.replace``)."""
-    path = Path(path)
+    """Write the figure as PNG, atomically (``tractor_gym.utils.atomic_write_bytes``)."""
+    import io
+
+    from tractor_gym.utils import atomic_write_bytes
+
     fig = plan_figure(plan, scenario)
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, format="png", dpi=dpi)
-    os.replace(tmp, path)
-    return path
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return atomic_write_bytes(path, buf.getvalue())

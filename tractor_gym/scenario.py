@@ -25,7 +25,6 @@ Every error names the field and the value; unknown keys suggest the nearest vali
 from __future__ import annotations
 
 import csv
-import difflib
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -42,6 +41,11 @@ from tractor_gym.geometry import (
     point_in_polygon,
     polygon_area,
     polygon_is_simple,
+)
+from tractor_gym.utils import (  # to_plain: re-exported here
+    atomic_write_text,
+    did_you_mean,
+    to_plain,
 )
 
 __all__ = [
@@ -75,8 +79,7 @@ def check_keys(mapping: Mapping, valid: Sequence[str], where: str) -> None:
         raise ValueError(f"{where} must be a mapping, got {type(mapping).__name__}: {mapping!r}")
     for key in mapping:
         if key not in valid:
-            close = difflib.get_close_matches(str(key), list(valid), n=1, cutoff=0.5)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {sorted(valid)}"
+            hint = did_you_mean(key, valid, cutoff=0.5) or f"; valid keys: {sorted(valid)}"
             raise ValueError(f"unknown key {where}.{key}{hint}")
 
 
@@ -417,10 +420,7 @@ class Scenario:
         """Write YAML (``.yaml``/``.yml``) or JSON (``.json``), atomically."""
         path = Path(path)
         text = _dump(self.to_dict(), path.suffix.lower(), path)
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
-        return path
+        return atomic_write_text(path, text)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Scenario):
@@ -436,36 +436,6 @@ class Scenario:
     def work_direction(self) -> np.ndarray:
         d = self.track.end - self.track.start
         return d / np.linalg.norm(d)
-
-
-def to_plain(obj: Any, nonfinite: str = "keep", where: str = "value") -> Any:
-    """A JSON-ready copy: mappings to dicts with string keys, tuples and arrays to lists, numpy
-    scalars to Python. Non-finite floats are kept (``nonfinite="keep"``), turned into ``None``
-    (``"none"``) or rejected with a ValueError naming ``where`` (``"raise"``); other objects are
-    kept (``"keep"``), stringified (``"none"``) or rejected (``"raise"``)."""
-    if isinstance(obj, Mapping):
-        return {str(k): to_plain(v, nonfinite, where) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_plain(v, nonfinite, where) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_plain(obj.tolist(), nonfinite, where)
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        if math.isfinite(v) or nonfinite == "keep":
-            return v
-        if nonfinite == "none":
-            return None
-        raise ValueError(f"{where} holds a non-finite number: {obj!r}")
-    if obj is None or isinstance(obj, (str, int)) or nonfinite == "keep":
-        return obj
-    if nonfinite == "none":
-        return str(obj)
-    raise ValueError(f"{where} must be JSON-like (mappings, lists, numbers, strings), "
-                     f"got {type(obj).__name__}: {obj!r}")
 
 
 def _dump(data: dict, suffix: str, path: Path) -> str:
@@ -610,7 +580,6 @@ def builtin_scenario_path(name: str) -> Path:
     p = config_dir() / "scenarios" / f"{name}.yaml"
     if not p.is_file():
         valid = sorted(q.stem for q in (config_dir() / "scenarios").glob("*.yaml"))
-        close = difflib.get_close_matches(name, valid, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = did_you_mean(name, valid)
         raise ValueError(f"unknown scenario {name!r}{hint} (shipped: {valid})")
     return p

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import difflib
 import functools
 import math
 from collections.abc import Mapping
@@ -42,6 +41,9 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from tractor_gym.geometry import wrap_angle
+from tractor_gym.utils import did_you_mean
 
 __all__ = [
     "Footprint",
@@ -94,8 +96,7 @@ def _check_keys(where: str, mapping: Mapping, allowed: set[str], required: set[s
         raise ValueError(f"{where} must be a mapping, got {mapping!r}")
     for key in mapping:
         if key not in allowed:
-            close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(key, sorted(allowed))
             raise ValueError(
                 f"{where}: unknown key {key!r}{hint}; valid keys: {', '.join(sorted(allowed))}"
             )
@@ -323,8 +324,7 @@ class Realism:
         antenna offset).  The integrator is kept.
         """
         if effect not in _EFFECT_GROUPS:
-            close = difflib.get_close_matches(str(effect), list(_EFFECT_GROUPS), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(effect, list(_EFFECT_GROUPS))
             raise ValueError(
                 f"with_only effect: unknown effect {effect!r}{hint}; "
                 f"valid: {', '.join(_EFFECT_GROUPS)}"
@@ -423,8 +423,7 @@ def _read_preset(name: str) -> dict:
 def _read_preset_cached(name: str) -> dict:
     names = vehicle_names()
     if name not in names:
-        close = difflib.get_close_matches(name, names, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(name, names)
         raise ValueError(f"vehicle: unknown preset {name!r}{hint}; valid: {', '.join(names)}")
     data = yaml.safe_load((_config_dir() / f"{name}.yaml").read_text(encoding="utf-8"))
     if not isinstance(data, dict):
@@ -528,8 +527,7 @@ def realism_from(spec: str | Mapping | Realism, presets: Mapping[str, Realism]) 
         return spec
     if isinstance(spec, str):
         if spec not in presets:
-            close = difflib.get_close_matches(spec, list(presets), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(spec, list(presets))
             raise ValueError(f"realism: unknown preset {spec!r}{hint}; valid: {', '.join(presets)}")
         return presets[spec]
     if not isinstance(spec, Mapping):
@@ -565,10 +563,6 @@ class Measurement:
     heading_rad: float
     speed_mps: float
     steer_rad: float
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % _TWO_PI - math.pi
 
 
 @dataclass
@@ -648,7 +642,7 @@ class Tractor:
             s1, s2 = rng.integers(0, 2**63 - 1, size=2)
             self._slip_rng = np.random.default_rng(int(s1))
             self._sensor_rng = np.random.default_rng(int(s2))
-        self._x, self._y, self._phi = x, y, _wrap(heading)
+        self._x, self._y, self._phi = x, y, wrap_angle(heading)
         self._delta, self._v = steer, speed
         self._walk = 0.0
         self._k = 0
@@ -848,7 +842,7 @@ class Tractor:
         return Measurement(
             x_m=ax - (cn * ox - sn * oy),
             y_m=ay - (sn * ox + cn * oy),
-            heading_rad=_wrap(ph),
+            heading_rad=wrap_angle(ph),
             speed_mps=self._v,
             steer_rad=self._delta,
         )

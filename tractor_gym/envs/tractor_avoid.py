@@ -11,9 +11,7 @@ config dict and its typed form), :mod:`~tractor_gym.envs.actions` (action mappin
 from __future__ import annotations
 
 import json
-from collections import OrderedDict
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -22,7 +20,6 @@ import numpy as np
 from gymnasium import spaces
 
 from tractor_gym import generator
-from tractor_gym.collision import CollisionWorld
 from tractor_gym.envs.actions import ActionMapper, parse_action
 from tractor_gym.envs.config import (
     SPACE_KEYS,
@@ -40,16 +37,10 @@ from tractor_gym.envs.observation import (
     observation_fields,
 )
 from tractor_gym.envs.rewards import RewardFunction, episode_end
+from tractor_gym.envs.scenarios import ScenarioEntry, ScenarioSource, key_json
 from tractor_gym.envs.simulator import EpisodeSimulator
 from tractor_gym.geometry import ReferencePath
-from tractor_gym.scenario import (
-    Scenario,
-    builtin_scenario_path,
-    load_scenario,
-    scenario_from_mapping,
-)
-from tractor_gym.utils import canonical_json
-from tractor_gym.vehicle import Realism, VehicleParams, load_vehicle, realism_from
+from tractor_gym.vehicle import realism_from
 
 __all__ = [
     "OBSERVATION_FIELDS",
@@ -61,9 +52,6 @@ __all__ = [
     "validate_config",
 ]
 
-_CLEARANCE_RANGE_M = 10.0  # min_clearance_m is capped here (CollisionWorld.clearance_range_m)
-_MAX_REDRAWS = 50  # draws of a generated scenario before giving up on a feasible plan
-_FILE_CACHE_SIZE = 32  # scenario files kept parsed per env
 # The agent's reference is extended straight past its end by the longest look-ahead plus this
 # many wheelbases, so pure pursuit and the curvature look-ahead stay defined at the goal.
 _EXTENSION_WHEELBASES = 2.0
@@ -73,24 +61,6 @@ _MIN_LOOKAHEAD_WHEELBASES = 4.0
 # Sampling step (m) of a plan attribute that is a curve (has .sample()) but not a ReferencePath.
 _SAMPLE_STEP_M = 0.05
 _RESET_OPTIONS = ("config", "split", "index", "scenario")
-
-
-def _key_json(obj: Any) -> str:
-    """Canonical JSON of a config value (cache keys, space-key comparison)."""
-    return canonical_json(obj, nonfinite="keep")
-
-
-# ==================================================================================================
-# per-scenario data (cached per env instance)
-# ==================================================================================================
-@dataclass
-class _Entry:
-    scenario: Scenario
-    plan: Any
-    world: CollisionWorld
-    params: VehicleParams
-    presets: dict[str, Realism]
-    attempts: int
 
 
 def _as_reference(obj: Any, name: str) -> ReferencePath:
@@ -224,11 +194,7 @@ class TractorAvoidEnv(gym.Env):
         self.env_config = EnvConfig.from_valid(self.config)
         self._split: str = self.config["split"]
         self._next_index: dict[str, int] = {s: 0 for s in generator.SPLITS}
-        self._cache: OrderedDict[tuple, _Entry] = OrderedDict()
-        self._vehicles: dict[str, tuple[VehicleParams, dict[str, Realism]]] = {}
-        self._files: dict[tuple[str, int], Scenario] = {}
-        self.redraw_stats: dict[str, int] = {}
-        self.redraw_total = 0
+        self.scenarios = ScenarioSource()
 
         names, low, high = observation_fields(self.config["observation"])
         self.observation_fields: tuple[str, ...] = tuple(names)
@@ -253,7 +219,7 @@ class TractorAvoidEnv(gym.Env):
         """Merge ``config`` into the current configuration (takes effect at the next reset)."""
         new = self._merged(self.config, config)
         for key in SPACE_KEYS:
-            if _key_json(new[key]) != _key_json(self.config[key]):
+            if key_json(new[key]) != key_json(self.config[key]):
                 raise ValueError(
                     f"config {key} cannot change after construction (it would change the "
                     f"spaces): {self.config[key]!r} -> {new[key]!r}; make a new env instead"
@@ -263,108 +229,8 @@ class TractorAvoidEnv(gym.Env):
         self._split = new["split"]
 
     # ------------------------------------------------------------------------------- scenarios
-    def _vehicle(self, spec: str | Mapping) -> tuple[VehicleParams, dict[str, Realism]]:
-        key = _key_json(spec)
-        hit = self._vehicles.get(key)
-        if hit is None:
-            hit = self._vehicles[key] = load_vehicle(spec)
-        return hit
-
-    def _cache_put(self, key: tuple, entry: _Entry) -> None:
-        self._cache[key] = entry
-        self._cache.move_to_end(key)
-        while len(self._cache) > self.config["plan_cache_size"]:
-            self._cache.popitem(last=False)
-
-    def _build(self, scenario: Scenario, pcfg: Any) -> tuple[Any, _Entry | None]:
-        from tractor_gym.planning.planner import plan as make_plan
-
-        params, presets = self._vehicle(scenario.vehicle)
-        result = make_plan(scenario, None, pcfg)
-        if result.status != "ok":
-            return result, None
-        world = CollisionWorld(scenario, params, scenario.work_width, _CLEARANCE_RANGE_M)
-        return result, _Entry(scenario, result, world, params, presets, 0)
-
-    def _generated(self, split: str, index: int) -> _Entry:
-        vspec = self.config["vehicle"]
-        pcfg = self.env_config.planner_config()
-        key = ("gen", split, index, _key_json(vspec), repr(pcfg))
-        hit = self._cache.get(key)
-        if hit is not None:
-            self._cache.move_to_end(key)
-            return hit
-        base = vspec if isinstance(vspec, str) else str(vspec.get("base", "df2204"))
-        for attempt in range(_MAX_REDRAWS):
-            scen = generator.generate(split, index, base, attempt)
-            if not isinstance(vspec, str):
-                scen = scen.with_vehicle(vspec)
-            result, entry = self._build(scen, pcfg)
-            if entry is not None:
-                entry.attempts = attempt
-                self._cache_put(key, entry)
-                return entry
-            try:
-                stratum = "|".join(f"{k}={v}" for k, v in generator.strata(scen).items())
-            except ValueError:
-                stratum = "unknown"
-            self.redraw_stats[stratum] = self.redraw_stats.get(stratum, 0) + 1
-            self.redraw_total += 1
-        raise RuntimeError(
-            f"scenario {split}/{index}: the planner found no feasible plan in {_MAX_REDRAWS} "
-            f"draws (last reason: {getattr(result, 'reason', '?')})"
-        )
-
-    def _load_file(self, path: Path) -> Scenario:
-        """load_scenario with a small cache keyed by (resolved path, mtime)."""
-        try:
-            key = (str(path.resolve()), path.stat().st_mtime_ns)
-        except OSError:
-            return load_scenario(path)  # raises the scenario module's ValueError
-        hit = self._files.get(key)
-        if hit is None:
-            hit = load_scenario(path)
-            if len(self._files) >= _FILE_CACHE_SIZE:
-                self._files.pop(next(iter(self._files)))
-            self._files[key] = hit
-        return hit
-
-    def _user(self, spec: Any) -> tuple[_Entry, str]:
-        if isinstance(spec, Scenario):
-            scen = spec
-        elif isinstance(spec, Mapping):
-            scen = scenario_from_mapping(spec)
-        elif isinstance(spec, (str, Path)):
-            text = str(spec)
-            p = Path(text)
-            if not (p.suffix.lower() in (".yaml", ".yml", ".json") or p.is_file()):
-                p = builtin_scenario_path(text)
-            scen = self._load_file(p)
-        else:
-            raise ValueError(
-                f"options['scenario'] must be a path, a mapping, a Scenario, a shipped name or "
-                f"an id like 'test/17', got {spec!r}"
-            )
-        vspec = self.config["vehicle"]
-        if _key_json(scen.vehicle) != _key_json(vspec):
-            scen = scen.with_vehicle(vspec)
-        pcfg = self.env_config.planner_config()
-        key = ("user", _key_json(scen.to_dict()), repr(pcfg))
-        hit = self._cache.get(key)
-        if hit is not None:
-            self._cache.move_to_end(key)
-            return hit, scen.name
-        result, entry = self._build(scen, pcfg)
-        if entry is None:
-            raise ValueError(
-                f"scenario {scen.name!r} is infeasible for the planner: "
-                f"{getattr(result, 'reason', 'no reason given')}"
-            )
-        self._cache_put(key, entry)
-        return entry, scen.name
-
     def _select(self, seed: int | None, options: Mapping[str, Any]) -> tuple[
-        _Entry, np.random.Generator, str | None, int | None, str
+        ScenarioEntry, np.random.Generator, str | None, int | None, str
     ]:
         """(entry, noise stream, split, index, scenario id) chosen by the reset arguments."""
         split: str | None = self._split
@@ -375,7 +241,10 @@ class TractorAvoidEnv(gym.Env):
             if sp in generator.SPLITS and ix.isdigit():
                 split, index, scen_spec = sp, int(ix), None
         if scen_spec is not None:
-            entry, scen_name = self._user(scen_spec)
+            entry, scen_name = self.scenarios.user(
+                scen_spec, self.config["vehicle"], self.env_config.planner_config(),
+                self.config["plan_cache_size"],
+            )
             if seed is not None:
                 noise_rng = np.random.default_rng(seed)
             else:
@@ -396,7 +265,10 @@ class TractorAvoidEnv(gym.Env):
         index = generator.check_index(split, index, "index" if seed is None else "seed")
         if size is not None:
             self._next_index[split] = (index + 1) % size
-        entry = self._generated(split, index)
+        entry = self.scenarios.generated(
+            split, index, self.config["vehicle"], self.env_config.planner_config(),
+            self.config["plan_cache_size"],
+        )
         noise_rng = np.random.default_rng(generator.noise_seed(split, index))
         scenario_id = str(entry.scenario.metadata.get("scenario_id", f"{split}/{index}"))
         return entry, noise_rng, split, index, scenario_id
@@ -428,7 +300,7 @@ class TractorAvoidEnv(gym.Env):
             self.render()
         return obs, info
 
-    def _setup_episode(self, entry: _Entry, noise_rng: np.random.Generator) -> None:
+    def _setup_episode(self, entry: ScenarioEntry, noise_rng: np.random.Generator) -> None:
         """Build the episode's parts: paths, simulator, encoder, reward, recorder."""
         cfg = self.env_config
         scen, plan, params = entry.scenario, entry.plan, entry.params
@@ -527,7 +399,7 @@ class TractorAvoidEnv(gym.Env):
         )
         self._episode_ready = True
 
-    def _reset_info(self, entry: _Entry, split: str | None, index: int | None, sid: str) -> dict:
+    def _reset_info(self, entry: ScenarioEntry, split: str | None, index: int | None, sid: str) -> dict:
         scen = entry.scenario
         ref = self._agent_ref
         try:
@@ -683,6 +555,15 @@ class TractorAvoidEnv(gym.Env):
         return info
 
     # ------------------------------------------------------------------------------- misc
+    @property
+    def redraw_stats(self) -> dict[str, int]:
+        """Redraws of infeasible generated scenarios, by stratum."""
+        return self.scenarios.redraw_stats
+
+    @property
+    def redraw_total(self) -> int:
+        return self.scenarios.redraw_total
+
     def split_hash(self, split: str) -> str:
         """Content hash of a bounded split for this env's vehicle and result-relevant config."""
         vspec = self.config["vehicle"]
@@ -692,7 +573,7 @@ class TractorAvoidEnv(gym.Env):
             for k, v in self.config.items()
             if k not in ("split", "plan_cache_size", "record_trajectory")
         }
-        extra = json.loads(_key_json(extra))
+        extra = json.loads(key_json(extra))
         extra["env_id"] = "TractorAvoid-v0"
         return generator.split_hash(split, name, extra)
 
@@ -740,8 +621,7 @@ class TractorAvoidEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         # keep only the current scenario's cache entry (plans can be large)
-        cur = getattr(self, "_entry", None)
-        state["_cache"] = OrderedDict((k, v) for k, v in self._cache.items() if v is cur)
+        state["scenarios"] = self.scenarios.keep_only(getattr(self, "_entry", None))
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:

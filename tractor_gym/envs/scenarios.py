@@ -1,0 +1,173 @@
+"""TractorAvoid-v0 scenarios and their verified plans, cached per env instance.
+
+:class:`ScenarioSource` turns a generated ``(split, index)`` or a user scenario (file, mapping,
+shipped name, :class:`~tractor_gym.scenario.Scenario`) into a :class:`ScenarioEntry`: the
+scenario, its plan, its collision world and the vehicle. Generated scenarios the planner cannot
+solve are redrawn (``attempt`` 1, 2, ...) and counted by stratum.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tractor_gym import generator
+from tractor_gym.collision import CollisionWorld
+from tractor_gym.scenario import (
+    Scenario,
+    builtin_scenario_path,
+    load_scenario,
+    scenario_from_mapping,
+)
+from tractor_gym.utils import canonical_json
+from tractor_gym.vehicle import Realism, VehicleParams, load_vehicle
+
+__all__ = ["ScenarioEntry", "ScenarioSource", "key_json"]
+
+CLEARANCE_RANGE_M = 10.0  # min_clearance_m is capped here (CollisionWorld.clearance_range_m)
+_MAX_REDRAWS = 50  # draws of a generated scenario before giving up on a feasible plan
+_FILE_CACHE_SIZE = 32  # scenario files kept parsed
+
+
+def key_json(obj: Any) -> str:
+    """Canonical JSON of a config value (cache keys, config comparisons)."""
+    return canonical_json(obj, nonfinite="keep")
+
+
+@dataclass
+class ScenarioEntry:
+    """A scenario with its verified plan, collision world and vehicle (``attempts``: redraws)."""
+
+    scenario: Scenario
+    plan: Any
+    world: CollisionWorld
+    params: VehicleParams
+    presets: dict[str, Realism]
+    attempts: int
+
+
+class ScenarioSource:
+    """Scenarios and plans behind an LRU cache of ``cache_size`` entries (picklable)."""
+
+    def __init__(self) -> None:
+        self._cache: OrderedDict[tuple, ScenarioEntry] = OrderedDict()
+        self._vehicles: dict[str, tuple[VehicleParams, dict[str, Realism]]] = {}
+        self._files: dict[tuple[str, int], Scenario] = {}
+        self.redraw_stats: dict[str, int] = {}
+        self.redraw_total = 0
+
+    def keep_only(self, entry: ScenarioEntry | None) -> ScenarioSource:
+        """A shallow copy whose cache holds only ``entry`` (for pickling: plans can be large)."""
+        out = ScenarioSource.__new__(ScenarioSource)
+        out.__dict__.update(self.__dict__)
+        out._cache = OrderedDict((k, v) for k, v in self._cache.items() if v is entry)
+        return out
+
+    def _vehicle(self, spec: str | Mapping) -> tuple[VehicleParams, dict[str, Realism]]:
+        key = key_json(spec)
+        hit = self._vehicles.get(key)
+        if hit is None:
+            hit = self._vehicles[key] = load_vehicle(spec)
+        return hit
+
+    def _get(self, key: tuple) -> ScenarioEntry | None:
+        hit = self._cache.get(key)
+        if hit is not None:
+            self._cache.move_to_end(key)
+        return hit
+
+    def _put(self, key: tuple, entry: ScenarioEntry, cache_size: int) -> None:
+        self._cache[key] = entry
+        self._cache.move_to_end(key)
+        while len(self._cache) > cache_size:
+            self._cache.popitem(last=False)
+
+    def _build(self, scenario: Scenario, pcfg: Any) -> tuple[Any, ScenarioEntry | None]:
+        from tractor_gym.planning.planner import plan as make_plan
+
+        params, presets = self._vehicle(scenario.vehicle)
+        result = make_plan(scenario, None, pcfg)
+        if result.status != "ok":
+            return result, None
+        world = CollisionWorld(scenario, params, scenario.work_width, CLEARANCE_RANGE_M)
+        return result, ScenarioEntry(scenario, result, world, params, presets, 0)
+
+    def generated(
+        self, split: str, index: int, vspec: str | Mapping, pcfg: Any, cache_size: int
+    ) -> ScenarioEntry:
+        """Scenario ``index`` of ``split`` for vehicle ``vspec``, planned with ``pcfg``."""
+        key = ("gen", split, index, key_json(vspec), repr(pcfg))
+        hit = self._get(key)
+        if hit is not None:
+            return hit
+        base = vspec if isinstance(vspec, str) else str(vspec.get("base", "df2204"))
+        for attempt in range(_MAX_REDRAWS):
+            scen = generator.generate(split, index, base, attempt)
+            if not isinstance(vspec, str):
+                scen = scen.with_vehicle(vspec)
+            result, entry = self._build(scen, pcfg)
+            if entry is not None:
+                entry.attempts = attempt
+                self._put(key, entry, cache_size)
+                return entry
+            try:
+                stratum = "|".join(f"{k}={v}" for k, v in generator.strata(scen).items())
+            except ValueError:
+                stratum = "unknown"
+            self.redraw_stats[stratum] = self.redraw_stats.get(stratum, 0) + 1
+            self.redraw_total += 1
+        raise RuntimeError(
+            f"scenario {split}/{index}: the planner found no feasible plan in {_MAX_REDRAWS} "
+            f"draws (last reason: {getattr(result, 'reason', '?')})"
+        )
+
+    def _load_file(self, path: Path) -> Scenario:
+        """load_scenario with a small cache keyed by (resolved path, mtime)."""
+        try:
+            key = (str(path.resolve()), path.stat().st_mtime_ns)
+        except OSError:
+            return load_scenario(path)  # raises the scenario module's ValueError
+        hit = self._files.get(key)
+        if hit is None:
+            hit = load_scenario(path)
+            if len(self._files) >= _FILE_CACHE_SIZE:
+                self._files.pop(next(iter(self._files)))
+            self._files[key] = hit
+        return hit
+
+    def user(
+        self, spec: Any, vspec: str | Mapping, pcfg: Any, cache_size: int
+    ) -> tuple[ScenarioEntry, str]:
+        """(entry, scenario name) of a user scenario (path, mapping, Scenario, shipped name)."""
+        if isinstance(spec, Scenario):
+            scen = spec
+        elif isinstance(spec, Mapping):
+            scen = scenario_from_mapping(spec)
+        elif isinstance(spec, (str, Path)):
+            text = str(spec)
+            p = Path(text)
+            if not (p.suffix.lower() in (".yaml", ".yml", ".json") or p.is_file()):
+                p = builtin_scenario_path(text)
+            scen = self._load_file(p)
+        else:
+            raise ValueError(
+                f"options['scenario'] must be a path, a mapping, a Scenario, a shipped name or "
+                f"an id like 'test/17', got {spec!r}"
+            )
+        if key_json(scen.vehicle) != key_json(vspec):
+            scen = scen.with_vehicle(vspec)
+        key = ("user", key_json(scen.to_dict()), repr(pcfg))
+        hit = self._get(key)
+        if hit is not None:
+            return hit, scen.name
+        result, entry = self._build(scen, pcfg)
+        if entry is None:
+            raise ValueError(
+                f"scenario {scen.name!r} is infeasible for the planner: "
+                f"{getattr(result, 'reason', 'no reason given')}"
+            )
+        self._put(key, entry, cache_size)
+        return entry, scen.name
