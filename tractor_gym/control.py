@@ -13,6 +13,8 @@ from tractor_gym.geometry import ReferencePath, wrap_angle
 
 __all__ = ["PursuitCommand", "pure_pursuit", "pure_pursuit_steer", "stanley"]
 
+_HALF_PI = 0.5 * math.pi  # |bearing| from which the goal is behind: full lock
+
 
 @dataclass(frozen=True)
 class PursuitCommand:
@@ -50,11 +52,15 @@ def pure_pursuit_steer(
     if chord < 1e-9:
         return 0.0, 0.0, 0.0
     alpha = float(wrap_angle(math.atan2(dy, dx) - heading))
-    if abs(alpha) >= math.pi / 2.0:
+    if abs(alpha) >= _HALF_PI:
         delta = math.copysign(max_steer_rad, alpha)
     else:
         delta = math.atan2(2.0 * wheelbase_m * math.sin(alpha), chord)
-    return max(-max_steer_rad, min(max_steer_rad, delta)), chord, alpha
+    if delta > max_steer_rad:
+        delta = max_steer_rad
+    elif delta < -max_steer_rad:
+        delta = -max_steer_rad
+    return delta, chord, alpha
 
 
 def pure_pursuit(

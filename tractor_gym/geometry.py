@@ -35,11 +35,17 @@ __all__ = [
 ]
 
 
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
 def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     """Wrap an angle (rad) to [-pi, pi)."""
+    if type(angle) is float:  # the per-step case first
+        return (angle + _PI) % _TWO_PI - _PI
     if isinstance(angle, np.ndarray):
         return (angle + np.pi) % (2.0 * np.pi) - np.pi
-    return (float(angle) + math.pi) % (2.0 * math.pi) - math.pi
+    return (float(angle) + _PI) % _TWO_PI - _PI
 
 
 def box_point_distance(
@@ -52,7 +58,7 @@ def box_point_distance(
     per-step hot path), arrays an array.
     """
     x0, x1, y0, y1 = box
-    if isinstance(qx, float) and isinstance(qy, float):
+    if type(qx) is float and type(qy) is float:
         ex = x0 - qx if qx < x0 else (qx - x1 if qx > x1 else 0.0)
         ey = y0 - qy if qy < y0 else (qy - y1 if qy > y1 else 0.0)
         return math.sqrt(ex * ex + ey * ey)
@@ -493,7 +499,10 @@ class ReferencePath:
         searching around segment ``index_hint`` (the previous index): +-3 segments, extended
         while the minimum sits at the window's edge. Agrees with :meth:`project` to rounding when
         both find the same segment."""
-        X, Y, S, H, K, TX, TY, LN = self._lists()
+        try:
+            X, Y, S, H, K, TX, TY, LN = self._py  # type: ignore[attr-defined]
+        except AttributeError:
+            X, Y, S, H, K, TX, TY, LN = self._lists()
         n = len(LN)
         w = self._HINT_WINDOW
         lo = index_hint - w if index_hint > w else 0
@@ -556,17 +565,7 @@ class ReferencePath:
     def position_at(self, s: float) -> tuple[float, float]:
         """(x, y) at arc length ``s`` (linear between samples, straight beyond the ends)."""
         X, Y, S, H = self._lists()[:4]
-        length = S[-1]
-        if s <= 0.0:
-            h = H[0]
-            return X[0] + s * math.cos(h), Y[0] + s * math.sin(h)
-        if s >= length:
-            h = H[-1]
-            d = s - length
-            return X[-1] + d * math.cos(h), Y[-1] + d * math.sin(h)
-        j = bisect.bisect_right(S, s) - 1
-        f = (s - S[j]) / (S[j + 1] - S[j])
-        return X[j] + f * (X[j + 1] - X[j]), Y[j] + f * (Y[j + 1] - Y[j])
+        return _position(s, X, Y, S, H)
 
     def goal_point_near(
         self, s: float, lookahead_m: float, vx: float, vy: float
@@ -574,14 +573,17 @@ class ReferencePath:
         """(x, y) of ``goal_point(s, lookahead_m, "euclidean", (vx, vy))``; skips the samples that
         provably lie inside the look-ahead circle (arc distance < L_d - distance to the point at
         ``s``)."""
-        X, Y, S, H = self._lists()[:4]
+        try:
+            X, Y, S, H, _, _, _, _ = self._py  # type: ignore[attr-defined]
+        except AttributeError:
+            X, Y, S, H, _, _, _, _ = self._lists()
         length = S[-1]
         ld = lookahead_m
         L2 = ld * ld
-        px, py = self.position_at(s)
+        px, py = _position(s, X, Y, S, H)
         d0 = math.hypot(px - vx, py - vy)
         if d0 * d0 >= L2:
-            return self.position_at(s + ld)
+            return _position(s + ld, X, Y, S, H)
         n = len(S)
         s0 = s if s > 0.0 else 0.0
         i0 = bisect.bisect_right(S, s0)
@@ -594,7 +596,7 @@ class ReferencePath:
             dx, dy = X[j] - vx, Y[j] - vy
             if dx * dx + dy * dy >= L2:
                 if j == i0:
-                    ax, ay = self.position_at(s0)
+                    ax, ay = _position(s0, X, Y, S, H)
                 else:
                     ax, ay = X[j - 1], Y[j - 1]
                 bx, by = X[j], Y[j]
@@ -616,7 +618,7 @@ class ReferencePath:
             t = -b + math.sqrt(disc)
             if t >= 0.0:
                 return ax + t * ux, ay + t * uy
-        return self.position_at(s + ld)
+        return _position(s + ld, X, Y, S, H)
 
     # ---------------------------------------------------------------- goal point
     def goal_point(
@@ -727,6 +729,24 @@ class ReferencePath:
         for k, v in state.items():
             object.__setattr__(self, k, np.array(v))
         self.__post_init__()
+
+
+def _position(
+    s: float, X: list[float], Y: list[float], S: list[float], H: list[float]
+) -> tuple[float, float]:
+    """(x, y) at arc length s of the sampled path (X, Y, S, H): linear between samples, straight
+    beyond the ends."""
+    length = S[-1]
+    if s <= 0.0:
+        h = H[0]
+        return X[0] + s * math.cos(h), Y[0] + s * math.sin(h)
+    if s >= length:
+        h = H[-1]
+        d = s - length
+        return X[-1] + d * math.cos(h), Y[-1] + d * math.sin(h)
+    j = bisect.bisect_right(S, s) - 1
+    f = (s - S[j]) / (S[j + 1] - S[j])
+    return X[j] + f * (X[j + 1] - X[j]), Y[j] + f * (Y[j + 1] - Y[j])
 
 
 def _circle_segment_exit(

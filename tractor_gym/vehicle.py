@@ -60,6 +60,9 @@ __all__ = [
 
 _TWO_PI = 2.0 * math.pi
 _NORMAL_BLOCK = 1024  # slip-walk normals drawn per block (keeps per-step numpy calls out of step_n)
+# sensor-noise normals drawn per block (3 per reading; a Generator's normals drawn in blocks are
+# the same sequence as drawn 3 at a time)
+_SENSOR_BLOCK = 3 * 256
 
 
 # --------------------------------------------------------------------------------------------
@@ -650,6 +653,8 @@ class Tractor:
         self._fifo_i = 0
         self._normals: list[float] = []
         self._normal_i = 0
+        self._sensor_normals: list[float] = []
+        self._sensor_i = 0
         self._noise = _Noise()
         if (r.gnss_sigma_m > 0 or r.heading_sigma_rad > 0) and self._sensor_rng is not None:
             w = self._sensor_rng.standard_normal(3)
@@ -706,7 +711,9 @@ class Tractor:
             raise ValueError(f"step steer_cmd must be finite, got {steer_cmd!r}")
         if not math.isfinite(vc):
             raise ValueError(f"step speed_cmd must be finite, got {speed_cmd!r}")
-        if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
+        if (type(n) is not int and (
+            not isinstance(n, (int, np.integer)) or isinstance(n, bool)
+        )) or n < 1:
             raise ValueError(f"step_n n must be an integer >= 1, got {n!r}")
         ms = self._max_steer
         if sc > ms:
@@ -819,13 +826,20 @@ class Tractor:
         if self._sensor_rng is None:
             raise RuntimeError("Tractor: realism has sensor noise; call reset(..., rng=...) first")
         elapsed = (self._k - nz.k) * self.physics_dt_s
-        w = self._sensor_rng.standard_normal(3).tolist()
+        i = self._sensor_i
+        w = self._sensor_normals
+        if i >= len(w):
+            w = self._sensor_normals = self._sensor_rng.standard_normal(_SENSOR_BLOCK).tolist()
+            i = 0
+        self._sensor_i = i + 3
+        w0, w1, w2 = w[i], w[i + 1], w[i + 2]
         ag = math.exp(-elapsed / r.gnss_tau_s) if r.gnss_tau_s > 0 else 0.0
         ah = math.exp(-elapsed / r.heading_tau_s) if r.heading_tau_s > 0 else 0.0
         bg = r.gnss_sigma_m * math.sqrt(1.0 - ag * ag)
         bh = r.heading_sigma_rad * math.sqrt(1.0 - ah * ah)
-        self._noise = nz = _Noise(
-            ag * nz.ex + bg * w[0], ag * nz.ey + bg * w[1], ah * nz.eh + bh * w[2], self._k
+        # in place: the reading's errors are copied into each Measurement
+        nz.ex, nz.ey, nz.eh, nz.k = (
+            ag * nz.ex + bg * w0, ag * nz.ey + bg * w1, ah * nz.eh + bh * w2, self._k
         )
         return nz
 

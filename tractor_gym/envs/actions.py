@@ -35,7 +35,8 @@ def parse_action(action: Any) -> tuple[float, float, bool]:
     a0, a1 = float(a0), float(a1)
     if not (math.isfinite(a0) and math.isfinite(a1)):
         raise ValueError(f"action must be finite, got [{a0}, {a1}]")
-    c0, c1 = _clip_unit(a0), _clip_unit(a1)
+    c0 = -1.0 if a0 < -1.0 else (1.0 if a0 > 1.0 else a0)
+    c1 = -1.0 if a1 < -1.0 else (1.0 if a1 > 1.0 else a1)
     return c0, c1, (c0 != a0 or c1 != a1)
 
 

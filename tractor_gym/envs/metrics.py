@@ -102,19 +102,26 @@ class EpisodeRecorder:
         self,
         t: float,
         pose: tuple[float, float, float],
-        lateral_error_m: float,
-        heading_error_rad: float,
-        steer_rad: float,
+        step: Any,
         in_detour: bool,
     ) -> None:
+        """Add control step ``step`` (an ``EpisodeSimulator`` StepOutcome) ending at time ``t``
+        (s) at true ``pose``; ``in_detour``: whether it ended inside a detour window."""
+        self.path_length_m += step.step_length_m
+        if step.collided:
+            self.collisions += 1
+            if self.first_collision_t is None:
+                self.first_collision_t = step.contact_time_s
+        if step.clearance_m < self.min_clearance_m:
+            self.min_clearance_m = step.clearance_m
         x, y, h = pose
         self.t.append(t)
         self.x.append(x)
         self.y.append(y)
         self.heading.append(h)
-        self.lateral_error.append(lateral_error_m)
-        self.heading_error.append(heading_error_rad)
-        self.steer.append(steer_rad)
+        self.lateral_error.append(step.lateral_error_m)
+        self.heading_error.append(step.heading_error_rad)
+        self.steer.append(step.state.steer_rad)
         self.in_detour.append(in_detour)
 
     def metrics(

@@ -77,9 +77,7 @@ class ObservationEncoder:
         windows: Sequence[tuple[float, float]],
         obstacles: Sequence[tuple[float, float, float]],
     ) -> None:
-        _, low, high = observation_fields(obs_cfg)
-        self._low = low.astype(float).tolist()
-        self._high = high.astype(float).tolist()
+        _, self._low, self._high = observation_fields(obs_cfg)
         L = params.wheelbase_m
         self._max_lat = max_lateral_error_m
         self._v_max = params.max_speed_mps
@@ -148,6 +146,8 @@ class ObservationEncoder:
                 d1 = (b - s) / self._detour_range
                 break
         vals += [d0, d1, s / self._agent_len]
-        lo, hi = self._low, self._high
-        out = [lo[i] if v < lo[i] else (hi[i] if v > hi[i] else v) for i, v in enumerate(vals)]
-        return np.array(out, dtype=np.float32)
+        # clipping after the float32 cast equals casting the clipped value (the bounds are exact
+        # in float32 and rounding is monotonic)
+        out = np.array(vals, dtype=np.float32)
+        np.maximum(out, self._low, out=out)
+        return np.minimum(out, self._high, out=out)

@@ -117,15 +117,14 @@ class EpisodeSimulator:
         return steer, (gx, gy)
 
     # ------------------------------------------------------------------------------- physics
-    def _substeps(self, steer_cmd: float, speed_cmd: float) -> tuple[VehicleState, bool, bool,
-                                                                     float | None, int | None]:
-        """Run the substeps of one control step: (last state, collided, boundary, time, index)."""
+    def _swept_substeps(
+        self, steer_cmd: float, speed_cmd: float
+    ) -> tuple[VehicleState, bool, bool, float | None, int | None]:
+        """The substeps of one control step, each checked for contact: (last state, collided,
+        boundary, contact time, contact index)."""
         tr = self.tractor
         t0 = self.time_s
         dt = self.physics_dt_s
-        if not (self._sweep_next or self.sweep_every_step):
-            self._in_contact = None
-            return tr.step_n(steer_cmd, speed_cmd, self.n_substeps), False, False, None, None
         poses = []
         for _ in range(self.n_substeps):
             st = tr.step_n(steer_cmd, speed_cmd, 1)
@@ -159,7 +158,15 @@ class EpisodeSimulator:
     def step(self, steer_cmd: float, speed_cmd: float) -> StepOutcome:
         """Hold ``steer_cmd`` (rad) and ``speed_cmd`` (m/s) for one control step."""
         x0, y0, _ = self.pose
-        st, collided, boundary, contact_t, contact_index = self._substeps(steer_cmd, speed_cmd)
+        if self._sweep_next or self.sweep_every_step:
+            st, collided, boundary, contact_t, contact_index = self._swept_substeps(
+                steer_cmd, speed_cmd
+            )
+        else:  # no contact is possible during this step
+            self._in_contact = None
+            st = self.tractor.step_n(steer_cmd, speed_cmd, self.n_substeps)
+            collided = boundary = False
+            contact_t = contact_index = None
         self.steps += 1
         self.time_s = self.steps * self.control_dt_s
         x, y, h = st.x_m, st.y_m, st.heading_rad

@@ -36,7 +36,7 @@ from tractor_gym.envs.observation import (
     ObservationEncoder,
     observation_fields,
 )
-from tractor_gym.envs.rewards import RewardFunction, episode_end
+from tractor_gym.envs.rewards import EpisodeRules
 from tractor_gym.envs.scenarios import ScenarioEntry, ScenarioSource, key_json
 from tractor_gym.envs.simulator import EpisodeSimulator
 from tractor_gym.geometry import ReferencePath
@@ -371,15 +371,14 @@ class TractorAvoidEnv(gym.Env):
         )
         sim = self.sim
 
-        # nominal duration and time limit
+        # nominal duration, time limit, reward
         self._true_len = true_ref.length
-        self._max_lat = max_lat
         self._t_nominal = self._true_len / v_nom
-        self._t_limit = cfg.time_limit_factor * self._t_nominal
-        self._reward = RewardFunction(
-            cfg.reward, self._true_len, max_lat, sim.control_dt_s, self._t_nominal,
+        self._rules = EpisodeRules(
+            cfg, self._true_len, max_lat, sim.control_dt_s, v_nom, self._t_nominal,
             params.max_steer_rad,
         )
+        self._t_limit = self._rules.time_limit_s
 
         # episode state
         self._done = False
@@ -449,14 +448,13 @@ class TractorAvoidEnv(gym.Env):
         a0, a1, clipped = parse_action(action)
         first, v_cmd = self.action_mapper.map_unit(a0, a1)
         steer_cmd = self._apply_action(first, clipped)
-        out = self.sim.step(steer_cmd, v_cmd)
+        sim = self.sim
+        out = sim.step(steer_cmd, v_cmd)
         self._last_action = [a0, a1]
-        self._record(out)
-        end = self._episode_end(out)
-        reward, terms = self._reward(
-            out.progress_m, out.lateral_error_m, out.step_length_m, steer_cmd - self._prev_cmd,
-            out.collided, end.termination, end.success,
-        )
+        rec = self.recorder
+        rec.record(sim.time_s, sim.pose, out, self._in_window(out.s_true_m))
+        end = self._rules.end(out, rec.collisions, rec.path_length_m, sim.time_s)
+        reward, terms = self._rules.reward(out, steer_cmd - self._prev_cmd, end)
         info = self._step_info(out, end, terms, first, v_cmd, clipped)
         obs = self._observe()
         if self.render_mode == "human":
@@ -474,36 +472,6 @@ class TractorAvoidEnv(gym.Env):
         self._prev_cmd = self._steer_cmd
         self._steer_cmd = steer_cmd
         return steer_cmd
-
-    def _record(self, out: Any) -> None:
-        rec = self.recorder
-        rec.path_length_m += out.step_length_m
-        if out.collided:
-            rec.collisions += 1
-            if rec.first_collision_t is None:
-                rec.first_collision_t = out.contact_time_s
-        if out.clearance_m < rec.min_clearance_m:
-            rec.min_clearance_m = out.clearance_m
-        rec.record(
-            self.sim.time_s, self.sim.pose, out.lateral_error_m, out.heading_error_rad,
-            out.state.steer_rad, self._in_window(out.s_true_m),
-        )
-
-    def _episode_end(self, out: Any) -> Any:
-        t = self.sim.time_s
-        rec = self.recorder
-        return episode_end(
-            collided=out.collided,
-            boundary_hit=out.boundary_hit,
-            collision_terminal=self.env_config.collision_terminal,
-            off_path=abs(out.lateral_error_m) > self._max_lat,
-            reached_end=out.s_true_m >= self._true_len - self.env_config.end_tolerance_m,
-            no_collisions=rec.collisions == 0,
-            fast_enough=rec.path_length_m / t
-            >= self.env_config.success_min_speed_ratio * self.nominal_speed_mps,
-            time_s=t,
-            time_limit_s=self._t_limit,
-        )
 
     def _step_info(
         self, out: Any, end: Any, terms: dict, first: float, v_cmd: float, clipped: bool
