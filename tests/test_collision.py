@@ -237,3 +237,46 @@ def test_bad_input() -> None:
         CollisionWorld(sc, "df2204")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="rows of"):
         CollisionWorld(sc, DF).sweep([[0.0, 1.0]])
+
+
+# ------------------------------------------------------------------------------------ per-step
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(-15, 42), y=st.floats(-25, 27), h=st.floats(-math.pi, math.pi))
+def test_obstacle_clearance_matches_pymunk_and_bounds_the_gap(x: float, y: float, h: float) -> None:
+    """The closed-form per-step clearance equals pymunk's (obstacles only, capped at the range);
+    the gap to the enclosing circles never exceeds it."""
+    clear, gap = WORLD.obstacle_clearance(x, y, h)
+    WORLD.set_pose(x, y, h)
+    exact = WORLD.clearance(include_boundary=False)
+    assert clear == pytest.approx(exact, abs=1e-9)
+    assert gap <= max(clear, 0.0) + 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(-15, 42), y=st.floats(-25, 27), h=st.floats(-math.pi, math.pi),
+       move=st.floats(0.05, 1.5), seed=st.integers(0, 2**16))
+def test_could_touch_false_means_no_contact_within_the_move(
+        x: float, y: float, h: float, move: float, seed: int) -> None:
+    """If could_touch says no, no pose whose every vehicle point moved at most ``move`` from
+    (x, y, h) touches anything (obstacles or boundary)."""
+    _, gap = WORLD.obstacle_clearance(x, y, h)
+    if WORLD.could_touch(x, y, h, move, gap):
+        return
+    rng = np.random.default_rng(seed)
+    r = WORLD.vehicle_radius_m
+    for _ in range(20):
+        dh = rng.uniform(-1.0, 1.0) * move / (2.0 * r)  # rotation moves points <= r |dh|
+        t = rng.uniform(0.0, 1.0) * (move - r * abs(dh))
+        a = rng.uniform(-math.pi, math.pi)
+        WORLD.set_pose(x + t * math.cos(a), y + t * math.sin(a), h + dh)
+        assert WORLD.query() is None
+
+
+def test_could_touch_true_near_an_obstacle_and_a_boundary_edge() -> None:
+    x, y, h = 10.0 - 6.0, 5.0, 0.0  # body front 4.8 m ahead: 1.2 m - 1.3 m from the circle
+    _, gap = WORLD.obstacle_clearance(x, y, h)
+    assert gap < 0.0 and WORLD.could_touch(x, y, h, 0.1, gap)
+    x, y = -30.0, -50.0 + 2.0  # 2 m above the bottom edge, heading along it
+    _, gap = WORLD.obstacle_clearance(x, y, h)
+    assert WORLD.could_touch(x, y, h, 1.0, gap)
+    assert not WORLD.could_touch(-30.0, -20.0, 0.0, 0.5, math.inf)

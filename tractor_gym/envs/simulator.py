@@ -20,8 +20,8 @@ from tractor_gym.vehicle import Measurement, Realism, Tractor, VehicleParams, Ve
 
 __all__ = ["EpisodeSimulator", "StepOutcome"]
 
-# Added to the most any vehicle point moves in a control step before the sweep prefilter trusts
-# a gap: covers rounding and the one-substep lag of the speed/steering lags.
+# Slack (m) added to the most any vehicle point can move in a control step, so that rounding in
+# the pose and distance arithmetic cannot make the sweep prefilter skip a contact.
 _SWEEP_MARGIN_M = 0.05
 
 
