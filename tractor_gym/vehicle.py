@@ -853,12 +853,12 @@ class Tractor:
         ay = self._y + s * ox + c * oy + nz.ey
         ph = phi + nz.eh  # noisy heading
         cn, sn = math.cos(ph), math.sin(ph)
-        return Measurement(
-            x_m=ax - (cn * ox - sn * oy),
-            y_m=ay - (sn * ox + cn * oy),
-            heading_rad=wrap_angle(ph),
-            speed_mps=self._v,
-            steer_rad=self._delta,
+        return Measurement(  # x_m, y_m, heading_rad, speed_mps, steer_rad
+            ax - (cn * ox - sn * oy),
+            ay - (sn * ox + cn * oy),
+            wrap_angle(ph),
+            self._v,
+            self._delta,
         )
 
     def __repr__(self) -> str:
