@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ActionMapper", "ArrayBundle", "TractorAvoidEnv", "default_config"]
+__all__ = ["ActionMapper", "ArrayBundle", "EnvConfig", "TractorAvoidEnv", "default_config"]
 
 
 def __getattr__(name: str) -> Any:

@@ -21,6 +21,7 @@ __all__ = ["CURVATURE_GRID_M", "OBSERVATION_FIELDS", "ObservationEncoder", "obse
 
 _HALF_PI = 0.5 * math.pi
 CURVATURE_GRID_M = 0.05  # spacing (m) of the curvature look-up table of the agent's reference
+_GRID = CURVATURE_GRID_M
 
 
 def observation_fields(obs_cfg: Mapping[str, Any] | Any) -> tuple[list[str], np.ndarray, np.ndarray]:
@@ -118,11 +119,11 @@ class ObservationEncoder:
         ]
         grid = self._curv_grid
         ng = len(grid) - 1
+        length = self._agent_len
         for d in self._curv_offsets:
-            i = int((s + d) / CURVATURE_GRID_M + 0.5)
-            vals.append(
-                grid[0 if i < 0 else (ng if i > ng else i)] if s + d <= self._agent_len else 0.0
-            )
+            sd = s + d
+            i = int(sd / _GRID + 0.5)
+            vals.append(grid[0 if i < 0 else (ng if i > ng else i)] if sd <= length else 0.0)
         if self._n_obs:
             c, sn = math.cos(m.heading_rad), math.sin(m.heading_rad)
             rng = self._obs_range

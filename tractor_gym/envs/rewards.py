@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from dataclasses import dataclass
+from typing import Any
 
 from tractor_gym.envs.config import EnvConfig
 
@@ -14,7 +15,10 @@ REWARD_TERMS = ("progress", "lateral", "time", "comfort", "collision", "off_path
 _TIME_EPS_S = 1e-9
 
 
-class EpisodeEnd(NamedTuple):
+@dataclass(slots=True)
+class EpisodeEnd:
+    """How a step ends the episode (read-only by convention; built every step)."""
+
     terminated: bool
     truncated: bool
     termination: str | None  # success, end_failed, collision, boundary, off_path, time_limit

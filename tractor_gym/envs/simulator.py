@@ -9,7 +9,7 @@ sensed pose on the agent's reference. It holds no reward or observation logic. P
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,8 +25,10 @@ __all__ = ["EpisodeSimulator", "StepOutcome"]
 _SWEEP_MARGIN_M = 0.05
 
 
-class StepOutcome(NamedTuple):
-    """What one control step did (true state, contact, truth on the verified path)."""
+@dataclass(slots=True)
+class StepOutcome:
+    """What one control step did (true state, contact, truth on the verified path); read-only by
+    convention (slots, not frozen: it is built every step)."""
 
     state: VehicleState
     step_length_m: float  # straight-line distance of the rear axle over the step
@@ -106,15 +108,14 @@ class EpisodeSimulator:
         self._sweep_next = world.could_touch(st.x_m, st.y_m, st.heading_rad, self.step_reach_m, gap)
 
     # ------------------------------------------------------------------------------- commands
-    def pursuit_steer(self, lookahead_m: float) -> tuple[float, tuple[float, float]]:
-        """Pure-pursuit steering command (rad) from the sensed pose to the Euclidean goal point
-        ``lookahead_m`` ahead on the agent's reference, and that point."""
+    def pursuit_steer(self, lookahead_m: float) -> tuple[float, float, float]:
+        """(steering command rad, goal x, goal y): pure pursuit from the sensed pose to the
+        Euclidean goal point ``lookahead_m`` ahead on the agent's reference."""
         m = self.measurement
-        gx, gy = self.agent_ref.goal_point_near(self.sensed[0], lookahead_m, m.x_m, m.y_m)
-        steer, _, _ = pure_pursuit_steer(
-            m.x_m, m.y_m, m.heading_rad, gx, gy, self._L, self._max_steer
-        )
-        return steer, (gx, gy)
+        x, y = m.x_m, m.y_m
+        gx, gy = self.agent_ref.goal_point_near(self.sensed[0], lookahead_m, x, y)
+        steer = pure_pursuit_steer(x, y, m.heading_rad, gx, gy, self._L, self._max_steer)[0]
+        return steer, gx, gy
 
     # ------------------------------------------------------------------------------- physics
     def _swept_substeps(

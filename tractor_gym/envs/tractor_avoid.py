@@ -78,6 +78,33 @@ def _as_reference(obj: Any, name: str) -> ReferencePath:
     raise ValueError(f"plan.{name} cannot be used as a reference path: {type(obj).__name__}")
 
 
+def _agent_reference(kind: str, plan: Any, scen: Any, true_ref: ReferencePath) -> ReferencePath:
+    """The agent's reference of config ``reference``: the verified path, the initial
+    (shortest-tangent) path or the straight track."""
+    if kind == "minsnap":
+        return true_ref
+    if kind == "initial":
+        return _as_reference(plan.initial, "initial")
+    track = getattr(plan, "track", None)
+    return track if isinstance(track, ReferencePath) else scen.track.path(CURVATURE_GRID_M)
+
+
+def _windows_on(
+    agent: ReferencePath, true_ref: ReferencePath, windows: tuple[tuple[float, float], ...]
+) -> tuple[tuple[float, float], ...]:
+    """Detour windows given in the verified path's arc length, mapped onto ``agent``."""
+    if agent is true_ref:
+        return windows
+    wins = []
+    for a, b in windows:
+        ax, ay, _ = true_ref.pose_at(a)
+        bx, by, _ = true_ref.pose_at(b)
+        sa = agent.project(ax, ay).s
+        sb = agent.project(bx, by).s
+        wins.append((float(min(sa, sb)), float(max(sa, sb))))
+    return tuple(wins)
+
+
 # ==================================================================================================
 # the environment
 # ==================================================================================================
@@ -316,13 +343,7 @@ class TractorAvoidEnv(gym.Env):
 
         # paths: the verified min-snap path (truth) and the agent's reference
         true_ref = _as_reference(plan.reference, "reference")
-        if cfg.reference == "minsnap":
-            agent = true_ref
-        elif cfg.reference == "initial":
-            agent = _as_reference(plan.initial, "initial")
-        else:
-            track = getattr(plan, "track", None)
-            agent = track if isinstance(track, ReferencePath) else scen.track.path(CURVATURE_GRID_M)
+        agent = _agent_reference(cfg.reference, plan, scen, true_ref)
         self._agent_ref = agent
         la_max = _MIN_LOOKAHEAD_WHEELBASES * L
         if self._pursuit:
@@ -331,17 +352,7 @@ class TractorAvoidEnv(gym.Env):
 
         # detour windows: in the verified path's arc length, mapped onto the agent's reference
         self._windows_true = tuple((float(a), float(b)) for a, b in plan.detour_windows)
-        if agent is true_ref:
-            self._windows_agent = self._windows_true
-        else:
-            wins = []
-            for a, b in self._windows_true:
-                ax, ay, _ = true_ref.pose_at(a)
-                bx, by, _ = true_ref.pose_at(b)
-                sa = agent.project(ax, ay).s
-                sb = agent.project(bx, by).s
-                wins.append((float(min(sa, sb)), float(max(sa, sb))))
-            self._windows_agent = tuple(wins)
+        self._windows_agent = _windows_on(agent, true_ref, self._windows_true)
 
         circles = [
             (
@@ -466,7 +477,8 @@ class TractorAvoidEnv(gym.Env):
         if clipped:
             self.recorder.actions_clipped += 1
         if self._pursuit:
-            steer_cmd, self._lookahead_pt = self.sim.pursuit_steer(first)
+            steer_cmd, gx, gy = self.sim.pursuit_steer(first)
+            self._lookahead_pt = (gx, gy)
         else:
             steer_cmd = first
         self._prev_cmd = self._steer_cmd
