@@ -655,6 +655,8 @@ class Tractor:
         self._normal_i = 0
         self._sensor_normals: list[float] = []
         self._sensor_i = 0
+        # Gauss-Markov coefficients of the last reading interval: (elapsed s, ag, ah, bg, bh)
+        self._noise_coef: tuple[float, ...] = (-1.0, 0.0, 0.0, 0.0, 0.0)
         self._noise = _Noise()
         if (r.gnss_sigma_m > 0 or r.heading_sigma_rad > 0) and self._sensor_rng is not None:
             w = self._sensor_rng.standard_normal(3)
@@ -833,10 +835,15 @@ class Tractor:
             i = 0
         self._sensor_i = i + 3
         w0, w1, w2 = w[i], w[i + 1], w[i + 2]
-        ag = math.exp(-elapsed / r.gnss_tau_s) if r.gnss_tau_s > 0 else 0.0
-        ah = math.exp(-elapsed / r.heading_tau_s) if r.heading_tau_s > 0 else 0.0
-        bg = r.gnss_sigma_m * math.sqrt(1.0 - ag * ag)
-        bh = r.heading_sigma_rad * math.sqrt(1.0 - ah * ah)
+        coef = self._noise_coef
+        if coef[0] == elapsed:  # the usual case: readings a fixed number of steps apart
+            ag, ah, bg, bh = coef[1:]
+        else:
+            ag = math.exp(-elapsed / r.gnss_tau_s) if r.gnss_tau_s > 0 else 0.0
+            ah = math.exp(-elapsed / r.heading_tau_s) if r.heading_tau_s > 0 else 0.0
+            bg = r.gnss_sigma_m * math.sqrt(1.0 - ag * ag)
+            bh = r.heading_sigma_rad * math.sqrt(1.0 - ah * ah)
+            self._noise_coef = (elapsed, ag, ah, bg, bh)
         # in place: the reading's errors are copied into each Measurement
         nz.ex, nz.ey, nz.eh, nz.k = (
             ag * nz.ex + bg * w0, ag * nz.ey + bg * w1, ah * nz.eh + bh * w2, self._k
