@@ -80,7 +80,6 @@ the vehicle's own R_min, the speed its nominal speed, and ``safety_margin = max(
 
 from __future__ import annotations
 
-import difflib
 import functools
 import hashlib
 import itertools
@@ -93,7 +92,8 @@ from typing import Any
 import numpy as np
 
 from tractor_gym.geometry import min_enclosing_circle, polygon_is_simple
-from tractor_gym.scenario import Scenario, scenario_from_mapping, to_plain
+from tractor_gym.scenario import Scenario, scenario_from_mapping
+from tractor_gym.utils import did_you_mean, to_plain
 from tractor_gym.vehicle import VehicleParams, load_vehicle
 
 __all__ = [
@@ -105,6 +105,7 @@ __all__ = [
     "SPLITS",
     "SPLIT_CODE",
     "STRATA_KEYS",
+    "check_index",
     "generate",
     "iter_split",
     "noise_seed",
@@ -144,8 +145,7 @@ _ROUND = 6  # decimals (1e-6 m) of every generated coordinate
 # --------------------------------------------------------------------------------------------------
 def _check_split(split: Any) -> str:
     if not isinstance(split, str) or split not in SPLITS:
-        close = difflib.get_close_matches(str(split), list(SPLITS), n=1, cutoff=0.0)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = did_you_mean(split, SPLITS, cutoff=0.0)
         raise ValueError(f"split must be one of {list(SPLITS)}, got {split!r}{hint}")
     return split
 
@@ -155,7 +155,9 @@ def split_size(split: str) -> int | None:
     return SPLITS[_check_split(split)]
 
 
-def _check_index(split: str, index: Any, name: str = "index") -> int:
+def check_index(split: str, index: Any, name: str = "index") -> int:
+    """``index`` as an int if it is a valid scenario index of ``split``; else a ValueError naming
+    ``name`` (e.g. ``"seed"``) and the valid range."""
     if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
         raise ValueError(f"{name} must be an integer, got {index!r}")
     index = int(index)
@@ -176,7 +178,7 @@ def noise_seed(split: str, index: int) -> int:
     given scenario. Use as ``np.random.default_rng(noise_seed(split, index))``.
     """
     split = _check_split(split)
-    index = _check_index(split, index)
+    index = check_index(split, index)
     ss = np.random.SeedSequence([SPLIT_CODE[split], index, NOISE_TAG])
     return int(ss.generate_state(1, dtype=np.uint64)[0])
 
@@ -280,7 +282,7 @@ def generate(split: str, index: int, vehicle: str = "df2204", attempt: int = 0) 
     out-of-range index (naming the valid range), a negative attempt or an unknown vehicle.
     """
     split = _check_split(split)
-    index = _check_index(split, index)
+    index = check_index(split, index)
     if isinstance(attempt, bool) or not isinstance(attempt, (int, np.integer)) or attempt < 0:
         raise ValueError(f"attempt must be an integer >= 0, got {attempt!r}")
     attempt = int(attempt)

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import difflib
 import functools
 import math
 from collections.abc import Mapping
@@ -42,6 +41,9 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from tractor_gym.geometry import wrap_angle
+from tractor_gym.utils import did_you_mean
 
 __all__ = [
     "Footprint",
@@ -58,6 +60,9 @@ __all__ = [
 
 _TWO_PI = 2.0 * math.pi
 _NORMAL_BLOCK = 1024  # slip-walk normals drawn per block (keeps per-step numpy calls out of step_n)
+# sensor-noise normals drawn per block (3 per reading; a Generator's normals drawn in blocks are
+# the same sequence as drawn 3 at a time)
+_SENSOR_BLOCK = 3 * 256
 
 
 # --------------------------------------------------------------------------------------------
@@ -94,8 +99,7 @@ def _check_keys(where: str, mapping: Mapping, allowed: set[str], required: set[s
         raise ValueError(f"{where} must be a mapping, got {mapping!r}")
     for key in mapping:
         if key not in allowed:
-            close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(key, sorted(allowed))
             raise ValueError(
                 f"{where}: unknown key {key!r}{hint}; valid keys: {', '.join(sorted(allowed))}"
             )
@@ -323,8 +327,7 @@ class Realism:
         antenna offset).  The integrator is kept.
         """
         if effect not in _EFFECT_GROUPS:
-            close = difflib.get_close_matches(str(effect), list(_EFFECT_GROUPS), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(effect, list(_EFFECT_GROUPS))
             raise ValueError(
                 f"with_only effect: unknown effect {effect!r}{hint}; "
                 f"valid: {', '.join(_EFFECT_GROUPS)}"
@@ -423,8 +426,7 @@ def _read_preset(name: str) -> dict:
 def _read_preset_cached(name: str) -> dict:
     names = vehicle_names()
     if name not in names:
-        close = difflib.get_close_matches(name, names, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(name, names)
         raise ValueError(f"vehicle: unknown preset {name!r}{hint}; valid: {', '.join(names)}")
     data = yaml.safe_load((_config_dir() / f"{name}.yaml").read_text(encoding="utf-8"))
     if not isinstance(data, dict):
@@ -528,8 +530,7 @@ def realism_from(spec: str | Mapping | Realism, presets: Mapping[str, Realism]) 
         return spec
     if isinstance(spec, str):
         if spec not in presets:
-            close = difflib.get_close_matches(spec, list(presets), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(spec, list(presets))
             raise ValueError(f"realism: unknown preset {spec!r}{hint}; valid: {', '.join(presets)}")
         return presets[spec]
     if not isinstance(spec, Mapping):
@@ -565,10 +566,6 @@ class Measurement:
     heading_rad: float
     speed_mps: float
     steer_rad: float
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % _TWO_PI - math.pi
 
 
 @dataclass
@@ -648,7 +645,7 @@ class Tractor:
             s1, s2 = rng.integers(0, 2**63 - 1, size=2)
             self._slip_rng = np.random.default_rng(int(s1))
             self._sensor_rng = np.random.default_rng(int(s2))
-        self._x, self._y, self._phi = x, y, _wrap(heading)
+        self._x, self._y, self._phi = x, y, wrap_angle(heading)
         self._delta, self._v = steer, speed
         self._walk = 0.0
         self._k = 0
@@ -656,6 +653,10 @@ class Tractor:
         self._fifo_i = 0
         self._normals: list[float] = []
         self._normal_i = 0
+        self._sensor_normals: list[float] = []
+        self._sensor_i = 0
+        # Gauss-Markov coefficients of the last reading interval: (elapsed s, ag, ah, bg, bh)
+        self._noise_coef: tuple[float, ...] = (-1.0, 0.0, 0.0, 0.0, 0.0)
         self._noise = _Noise()
         if (r.gnss_sigma_m > 0 or r.heading_sigma_rad > 0) and self._sensor_rng is not None:
             w = self._sensor_rng.standard_normal(3)
@@ -712,7 +713,9 @@ class Tractor:
             raise ValueError(f"step steer_cmd must be finite, got {steer_cmd!r}")
         if not math.isfinite(vc):
             raise ValueError(f"step speed_cmd must be finite, got {speed_cmd!r}")
-        if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
+        if (type(n) is not int and (
+            not isinstance(n, (int, np.integer)) or isinstance(n, bool)
+        )) or n < 1:
             raise ValueError(f"step_n n must be an integer >= 1, got {n!r}")
         ms = self._max_steer
         if sc > ms:
@@ -825,13 +828,25 @@ class Tractor:
         if self._sensor_rng is None:
             raise RuntimeError("Tractor: realism has sensor noise; call reset(..., rng=...) first")
         elapsed = (self._k - nz.k) * self.physics_dt_s
-        w = self._sensor_rng.standard_normal(3).tolist()
-        ag = math.exp(-elapsed / r.gnss_tau_s) if r.gnss_tau_s > 0 else 0.0
-        ah = math.exp(-elapsed / r.heading_tau_s) if r.heading_tau_s > 0 else 0.0
-        bg = r.gnss_sigma_m * math.sqrt(1.0 - ag * ag)
-        bh = r.heading_sigma_rad * math.sqrt(1.0 - ah * ah)
-        self._noise = nz = _Noise(
-            ag * nz.ex + bg * w[0], ag * nz.ey + bg * w[1], ah * nz.eh + bh * w[2], self._k
+        i = self._sensor_i
+        w = self._sensor_normals
+        if i >= len(w):
+            w = self._sensor_normals = self._sensor_rng.standard_normal(_SENSOR_BLOCK).tolist()
+            i = 0
+        self._sensor_i = i + 3
+        w0, w1, w2 = w[i], w[i + 1], w[i + 2]
+        coef = self._noise_coef
+        if coef[0] == elapsed:  # the usual case: readings a fixed number of steps apart
+            ag, ah, bg, bh = coef[1:]
+        else:
+            ag = math.exp(-elapsed / r.gnss_tau_s) if r.gnss_tau_s > 0 else 0.0
+            ah = math.exp(-elapsed / r.heading_tau_s) if r.heading_tau_s > 0 else 0.0
+            bg = r.gnss_sigma_m * math.sqrt(1.0 - ag * ag)
+            bh = r.heading_sigma_rad * math.sqrt(1.0 - ah * ah)
+            self._noise_coef = (elapsed, ag, ah, bg, bh)
+        # in place: the reading's errors are copied into each Measurement
+        nz.ex, nz.ey, nz.eh, nz.k = (
+            ag * nz.ex + bg * w0, ag * nz.ey + bg * w1, ah * nz.eh + bh * w2, self._k
         )
         return nz
 
@@ -845,12 +860,12 @@ class Tractor:
         ay = self._y + s * ox + c * oy + nz.ey
         ph = phi + nz.eh  # noisy heading
         cn, sn = math.cos(ph), math.sin(ph)
-        return Measurement(
-            x_m=ax - (cn * ox - sn * oy),
-            y_m=ay - (sn * ox + cn * oy),
-            heading_rad=_wrap(ph),
-            speed_mps=self._v,
-            steer_rad=self._delta,
+        return Measurement(  # x_m, y_m, heading_rad, speed_mps, steer_rad
+            ax - (cn * ox - sn * oy),
+            ay - (sn * ox + cn * oy),
+            wrap_angle(ph),
+            self._v,
+            self._delta,
         )
 
     def __repr__(self) -> str:
