@@ -92,3 +92,90 @@ def test_subprocess_no_traceback(tmp_path):
                           env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert proc.returncode == 2
     assert "obstacles[0].circle.radius" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# --- exit codes: 0 ok, 1 infeasible / failed episode, 2 bad input or usage, 3 internal error ---
+def test_exit_code_table_is_documented(capsys):
+    from tractor_gym.cli import EXIT_CODES
+
+    assert sorted(EXIT_CODES) == [0, 1, 2, 3]
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "exit status" in out and "3 internal error" in out and "2 bad input" in out
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["plan", "paper", "--bogus-flag"], "unrecognized arguments"),
+    (["plan"], "scenario"),
+    (["demo", "paper", "--speed", "fast"], "invalid float"),
+])
+def test_argparse_errors_exit_2(capsys, argv, needle):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+
+
+def test_unwritable_outputs_fail_before_planning(tmp_path, capsys):
+    missing = tmp_path / "no" / "such" / "dir"
+    assert main(["plan", "paper", "--out", str(missing / "plan.json")]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "does not exist" in err and "Traceback" not in err
+    assert main(["plan", "paper", "--plot", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--plot" in err and "is a directory" in err
+    assert main(["demo", "paper", "--video", str(missing / "v.mp4")]) == 2
+    assert "--video" in capsys.readouterr().err
+    assert not missing.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_scenario_that_is_a_directory_exits_2(tmp_path, capsys):
+    assert main(["plan", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "is a directory" in err and "Traceback" not in err
+
+
+def test_internal_error_exits_3_with_traceback_file(monkeypatch, capsys):
+    def boom(args):
+        raise RuntimeError("planner exploded")
+
+    help_text, configure, _run = COMMANDS["plan"]
+    monkeypatch.setitem(COMMANDS, "plan", (help_text, configure, boom))
+    assert main(["plan", "paper"]) == 3
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    assert "internal error" in err and "RuntimeError: planner exploded" in err
+    path = Path(err.split("traceback in ", 1)[1].split(";", 1)[0])
+    try:
+        text = path.read_text()
+        assert "Traceback (most recent call last)" in text and "planner exploded" in text
+        assert "in boom" in text
+    finally:
+        path.unlink()
+
+
+def test_user_errors_never_exit_3(monkeypatch, capsys):
+    """ValueError and OSError raised by a command are the user's input: exit 2, no file."""
+    for exc in (ValueError("bad key 'x'"), FileNotFoundError(2, "No such file", "a.yaml")):
+        def run(args, exc=exc):
+            raise exc
+
+        help_text, configure, _run = COMMANDS["plan"]
+        monkeypatch.setitem(COMMANDS, "plan", (help_text, configure, run))
+        assert main(["plan", "paper"]) == 2
+        err = capsys.readouterr().err
+        assert "internal error" not in err and "Traceback" not in err and "error:" in err
+
+
+def test_demo_reports_how_the_episode_ended(capsys):
+    assert main(["demo", "paper"]) == 0
+    out = capsys.readouterr().out
+    assert "episode ended: success" in out and "plan success" not in out
+    assert "collisions 0" in out
+
+
+def test_demo_failed_episode_exits_1(capsys):
+    """Half the nominal speed: the end is reached too slowly for a success (score rule 1.0)."""
+    assert main(["demo", "paper", "--speed", "0.5"]) == 1
+    out = capsys.readouterr().out
+    assert "episode ended: " in out and "episode ended: success" not in out

@@ -2,8 +2,11 @@
 
 Subcommands live in :data:`COMMANDS` (name -> (configure, run)): adding one is one ``configure``
 function (adds its arguments to a subparser) and one ``run`` function (returns the exit code).
-Exit codes: 0 success, 1 the plan is infeasible, 2 bad input (a ``ValueError`` from validation:
-its message goes to stderr, never a traceback).
+
+Exit codes (:data:`EXIT_CODES`), one meaning each: 0 success; 1 the plan is infeasible, or the
+demo's episode did not end in success; 2 bad input or usage (a ``ValueError`` from validation, a
+missing or unwritable file, an argparse error: one line on stderr, never a traceback); 3 an
+internal error (a bug): ``main`` prints one line naming the file where the traceback was written.
 """
 
 from __future__ import annotations
@@ -12,11 +15,22 @@ import argparse
 import json
 import os
 import sys
+import tempfile
+import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["COMMANDS", "build_parser", "main", "resolve_scenario"]
+__all__ = ["COMMANDS", "EXIT_CODES", "build_parser", "main", "resolve_scenario"]
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
+#: exit status -> meaning (also printed by ``tractor-gym --help``)
+EXIT_CODES: dict[int, str] = {
+    EXIT_OK: "success",
+    EXIT_FAILED: "the plan is infeasible / the demo episode did not end in success",
+    EXIT_USAGE: "bad input or usage (the message says which; no traceback)",
+    EXIT_INTERNAL: "internal error: one line, and the file holding the traceback",
+}
 
 
 def resolve_scenario(spec: str) -> Any:
@@ -24,6 +38,8 @@ def resolve_scenario(spec: str) -> Any:
     from tractor_gym.scenario import builtin_scenario_path, load_scenario
 
     p = Path(spec)
+    if p.is_dir():
+        raise ValueError(f"scenario {spec!r} is a directory; give a .yaml/.yml/.json file")
     if p.exists() or p.suffix or os.sep in spec or "/" in spec:
         return load_scenario(p)
     return load_scenario(builtin_scenario_path(spec))
@@ -51,9 +67,21 @@ def _planner_config(pairs: Sequence[str]) -> Any:
 
 
 def _write_json_atomic(data: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    from tractor_gym.utils import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
+
+
+def _check_output(flag: str, path: Path | None) -> None:
+    """Fail before any work when ``path`` cannot be written: its folder is missing or it names
+    a folder."""
+    if path is None:
+        return
+    if path.is_dir():
+        raise ValueError(f"{flag} {str(path)!r} is a directory; give a file name")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ValueError(f"{flag} {str(path)!r}: folder {str(parent)!r} does not exist")
 
 
 def summary(plan: Any, name: str = "") -> str:
@@ -121,6 +149,8 @@ def _configure_plan(p: argparse.ArgumentParser) -> None:
 def _run_plan(args: argparse.Namespace) -> int:
     from tractor_gym.planning.planner import plan
 
+    _check_output("--out", args.out)
+    _check_output("--plot", args.plot)
     scenario = resolve_scenario(args.scenario)
     config = _planner_config(args.set)
     result = plan(scenario, vehicle=args.vehicle, config=config)
@@ -132,7 +162,7 @@ def _run_plan(args: argparse.Namespace) -> int:
         save_plan_figure(result, args.plot, scenario)
     if not args.quiet or result.status != "ok":
         print(summary(result, scenario.name))
-    return 0 if result.status == "ok" else 1
+    return EXIT_OK if result.status == "ok" else EXIT_FAILED
 
 
 def _configure_demo(p: argparse.ArgumentParser) -> None:
@@ -173,12 +203,24 @@ def _paper_lookahead_wb(default: float = 0.5) -> float:
     return float((data.get("params") or {}).get("lookahead_wb", default))
 
 
+#: the env's ``termination`` -> how the demo reports the episode's end
+_ENDINGS = {
+    "success": "success",
+    "collision": "collision",
+    "boundary": "collision (field boundary)",
+    "off_path": "off path",
+    "time_limit": "time limit",
+    "end_failed": "end reached, not a success (too slow)",
+}
+
+
 def _run_demo(args: argparse.Namespace) -> int:
     """Plan the scenario, drive it with pure pursuit at a fixed look-ahead, print the errors."""
     import gymnasium as gym
 
     import tractor_gym  # noqa: F401  (registers the env)
 
+    _check_output("--video", args.video)
     scenario = resolve_scenario(args.scenario)
     vehicle = args.vehicle or (scenario.vehicle if isinstance(scenario.vehicle, str) else "df2204")
     render = "rgb_array" if args.video is not None else None
@@ -199,9 +241,8 @@ def _run_demo(args: argparse.Namespace) -> int:
         if terminated or truncated:
             break
     m = info["episode_metrics"]
-    print(
-        f"{scenario.name}: vehicle {vehicle}, realism {args.realism}, plan {m.get('termination')}"
-    )
+    ended = _ENDINGS.get(str(m.get("termination")), str(m.get("termination")))
+    print(f"{scenario.name}: vehicle {vehicle}, realism {args.realism}, episode ended: {ended}")
     print(
         f"  look-ahead {args.lookahead:g} wheelbases, speed {speed:g} m/s, "
         f"{m['duration_s']:.1f} s, collisions {m['collisions']}"
@@ -223,7 +264,7 @@ def _run_demo(args: argparse.Namespace) -> int:
         )
         print(f"  video: {args.video}")
     env.close()
-    return 0 if m.get("success") else 1
+    return EXIT_OK if m.get("success") else EXIT_FAILED
 
 
 Configure = Callable[[argparse.ArgumentParser], None]
@@ -246,7 +287,10 @@ COMMANDS: dict[str, tuple[str, Configure, Run]] = {
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="tractor-gym", description="tractor-gym: obstacle-avoidance benchmark tools"
+        prog="tractor-gym",
+        description="tractor-gym: obstacle-avoidance benchmark tools",
+        epilog="exit status:\n" + "\n".join(f"  {k} {v}" for k, v in EXIT_CODES.items()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (help_text, configure, run) in COMMANDS.items():
@@ -256,24 +300,44 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _write_traceback(exc: BaseException) -> str:
+    """Write ``exc``'s traceback to a new file in the temporary folder; return its path."""
+    fd, name = tempfile.mkstemp(prefix="tractor-gym-error-", suffix=".txt")
+    with os.fdopen(fd, "w") as fh:
+        fh.write("".join(traceback.format_exception(exc)))
+    return name
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit code (0 ok, 1 infeasible plan, 2 bad input)."""
+    """Entry point; returns the exit code (:data:`EXIT_CODES`: 0 ok, 1 infeasible plan or failed
+    demo episode, 2 bad input or usage, 3 internal error)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse usage errors (code 2) and --help (code 0)
-        return int(exc.code or 0)
+        return EXIT_USAGE if exc.code not in (0, None) else EXIT_OK
     if getattr(args, "_run", None) is None:
         parser.print_help(sys.stderr)
-        return 2
+        return EXIT_USAGE
+    prog = f"tractor-gym {args.command}"
     try:
         return int(args._run(args))
-    except ValueError as exc:
-        print(f"tractor-gym {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"tractor-gym {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except (ValueError, OSError) as exc:  # the user's input or files: the message is enough
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: one line here, the traceback in a file
+        try:
+            where = f"traceback in {_write_traceback(exc)}"
+        except OSError as err:  # pragma: no cover - no writable temporary folder
+            where = f"(could not write the traceback: {err})"
+        print(
+            f"{prog}: internal error: {type(exc).__name__}: {exc} - {where}; please report it",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover
