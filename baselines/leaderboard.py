@@ -380,6 +380,7 @@ def collision_gallery(
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m baselines.leaderboard",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         description="Evaluate agents on the held-out TractorAvoid-v0 scenarios and rank them "
         "(safety first: collisions, then successes, then detour-window lateral RMSE IQM). "
         "Subcommands: 'merge OUT SHARD_DIR...' merges --shard outputs; 'gallery OUT' draws the "
@@ -388,30 +389,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--agents",
         default=",".join(BUILTIN_AGENTS),
-        help="comma list: built-in names, 'sb3:DIR' or 'module:Class' "
-        f"(default: {','.join(BUILTIN_AGENTS)})",
+        help="comma list: built-in names, 'sb3:DIR' or 'module:Class'",
     )
-    p.add_argument("--split", default="test", help="val or test (default test)")
+    p.add_argument("--split", default="test", help="held-out split: val (100) or test (200)")
     p.add_argument(
         "--episodes",
         type=int,
         default=None,
-        help="only the first N scenarios of the split (default: all)",
+        help="only the first N scenarios of the split; None = all",
     )
-    p.add_argument("--vehicle", default="df2204")
+    p.add_argument("--vehicle", default="df2204", help="vehicle preset (configs/vehicles/)")
     p.add_argument(
         "--realism", default="realistic", help="'realistic', 'ideal' or a JSON mapping of overrides"
     )
-    p.add_argument("--out", default=str(DEFAULT_OUT))
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--out", default=str(DEFAULT_OUT), help="run directory for the results")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes")
     p.add_argument(
         "--backend",
         choices=["local", "ray"],
         default="local",
         help="local: this machine (--jobs processes); ray: Ray tasks on the cluster of "
-        "RAY_ADDRESS, else a local Ray instance (default local)",
+        "RAY_ADDRESS, else a local Ray instance",
     )
-    p.add_argument("--shard", default=None, help="i/n: only scenarios with index %% n == i")
+    p.add_argument(
+        "--shard", default=None, help="i/n: only scenarios with index %% n == i; None = all"
+    )
     p.add_argument(
         "--resume",
         action="store_true",
@@ -422,16 +424,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--resamples",
         type=int,
         default=stats.DEFAULT_RESAMPLES,
-        help=f"bootstrap resamples (default {stats.DEFAULT_RESAMPLES})",
+        help="bootstrap resamples (confidence intervals, paired rank ties)",
     )
-    p.add_argument("--gallery", type=int, default=6, help="scenarios in gallery.png (default 6)")
-    p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--gallery", type=int, default=6, help="scenarios in gallery.png")
+    p.add_argument(
+        "--no-plots", action="store_true", help="skip profile.png, strata.png, gallery.png"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--trust-pickles",
         action="store_true",
         help="load sb3:DIR / ppo models from SB3's pickled model.zip + vecnormalize.pkl; this "
-        "RUNS CODE from those files: only for directories you trust (default: safe files only)",
+        "RUNS CODE from those files: only for directories you trust; off = safe files only",
     )
     return p
 
@@ -440,10 +444,11 @@ def _merge_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m baselines.leaderboard merge",
         description="Merge the outputs of --shard runs.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("out")
-    p.add_argument("shards", nargs="+")
-    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("out", help="run directory for the merged results")
+    p.add_argument("shards", nargs="+", help="the --out directories of the shard runs")
+    p.add_argument("--no-plots", action="store_true", help="skip the plots")
     return p
 
 
@@ -464,11 +469,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 prog="python -m baselines.leaderboard gallery",
                 description="Draw every agent's trajectory on the scenarios where some agent "
                 "collided (or on --indices): OUT/gallery_collisions.png.",
+                formatter_class=argparse.ArgumentDefaultsHelpFormatter,
             )
-            g.add_argument("out")
+            g.add_argument("out", help="the run directory of a leaderboard run")
             g.add_argument("--indices", default=None, help="comma list of scenario indices")
-            g.add_argument("--max", type=int, default=6)
-            g.add_argument("--jobs", type=int, default=1)
+            g.add_argument("--max", type=int, default=6, help="most scenarios drawn")
+            g.add_argument("--jobs", type=int, default=1, help="worker processes")
             a = g.parse_args(argv[1:])
             idx = None if a.indices is None else [int(x) for x in a.indices.split(",") if x]
             drawn = collision_gallery(a.out, idx, a.max, a.jobs)

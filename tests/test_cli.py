@@ -179,3 +179,24 @@ def test_demo_failed_episode_exits_1(capsys):
     assert main(["demo", "paper", "--speed", "0.5"]) == 1
     out = capsys.readouterr().out
     assert "episode ended: " in out and "episode ended: success" not in out
+
+
+def test_leaderboard_help_has_every_flag_and_its_default(capsys):
+    from baselines.leaderboard import build_parser
+    from baselines.leaderboard import main as lb_main
+
+    parser = build_parser()
+    for action in parser._actions:
+        assert action.help, f"{action.option_strings or action.dest} has no help text"
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args(["--help"])
+    assert exc.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for needle in ("--jobs JOBS worker processes (default: 1)", "(default: test)",
+                   "(default: results/leaderboard)", "(default: 2000)", "(default: 6)"):
+        assert needle in text, needle
+    for sub in (["merge", "--help"], ["gallery", "--help"]):
+        with pytest.raises(SystemExit):
+            lb_main(sub)
+        text = capsys.readouterr().out
+        assert "(default:" in text and "positional arguments" in text
