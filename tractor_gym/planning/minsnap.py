@@ -96,6 +96,7 @@ __all__ = [
     "MinSnapQP",
     "MinSnapResult",
     "MinSnapSettings",
+    "PolynomialBasis",
     "build_qp",
     "densify",
     "minimum_snap",
@@ -255,6 +256,54 @@ def snap_cost_matrix(degree: int, derivative: int = 4) -> np.ndarray:
     return q
 
 
+@dataclass(frozen=True, eq=False)
+class PolynomialBasis:
+    """Constants of one polynomial degree that every QP build would otherwise recompute.
+
+    ``M`` (Bezier -> monomial), the upper-triangle entries of the Bezier snap block ``M'QM`` in
+    CSC order for one segment (``cost_rows`` within the segment's 2(n+1) variables, ``cost_vals``,
+    ``cost_counts`` per column), the Bezier rows of ``d^r/dtau^r`` at tau = 0 and 1
+    (``end_rows[end, r]``) and the monomial rows of ``d^r/dtau^r``, r = 0, 1, 2, on the dense
+    check grid (``check_tau``, ``check_rows``). Immutable arrays: an object that plans many QPs
+    (the planner) builds one and passes it to :func:`minimum_snap` (``basis=``); the function
+    builds its own otherwise. It carries no solver state, so results never depend on it.
+    """
+
+    degree: int
+    check_points: int
+    M: np.ndarray
+    cost_rows: np.ndarray
+    cost_vals: np.ndarray
+    cost_counts: np.ndarray
+    end_rows: np.ndarray
+    check_tau: np.ndarray
+    check_rows: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+    @classmethod
+    def of(cls, degree: int, check_points: int = 64) -> PolynomialBasis:
+        n = int(degree)
+        n1 = n + 1
+        M = _bernstein_to_monomial(n)
+        q = M.T @ snap_cost_matrix(n, 4) @ M
+        tiny = 1e-12 * np.abs(q).max()
+        rows, vals, counts = [], [], []
+        for col in range(2 * n1):  # variable (j, d) = 2 j + d of one segment, column order
+            l, d = divmod(col, 2)
+            js = [j for j in range(l + 1) if abs(q[j, l]) > tiny]
+            rows += [2 * j + d for j in js]
+            vals += [q[j, l] for j in js]
+            counts.append(len(js))
+        ends = np.stack([np.stack([_basis(np.array(e, float), n, r) @ M for r in range(n1)])
+                         for e in (0.0, 1.0)])
+        tau = np.linspace(0.0, 1.0, int(check_points))
+        arrays = [M, np.array(rows, dtype=np.int64), np.array(vals), np.array(counts), ends, tau]
+        check = tuple(_basis(tau, n, r) for r in range(3))
+        for arr in (*arrays, *check):
+            arr.setflags(write=False)
+        return cls(n, int(check_points), arrays[0], arrays[1], arrays[2], arrays[3], arrays[4],
+                   arrays[5], check)
+
+
 def densify(points: np.ndarray, spacing_m: float) -> np.ndarray:
     """Eq. 7 as a sample count: ``n = ceil(L / r) + 1`` evenly spaced points per polyline segment.
 
@@ -353,7 +402,8 @@ class MinSnapResult:
     iterations: int
     refinements: int
     solve_time_ms: float
-    setup_time_ms: float
+    build_time_ms: float
+    check_time_ms: float
     n_variables: int
     n_constraints: int
     objective: float
@@ -534,6 +584,7 @@ class _Problem:
         lateral_bounds: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None,
         settings: MinSnapSettings,
         fix_interior: bool,
+        basis: PolynomialBasis | None = None,
     ) -> None:
         if not isinstance(settings, MinSnapSettings):
             raise ValueError(f"settings must be a MinSnapSettings, got {type(settings).__name__}")
@@ -613,7 +664,14 @@ class _Problem:
 
         # QP variables: Bezier control points (deviation from the chord's), better conditioned
         # than monomial coefficients; results are converted back (c = M b per segment)
-        self.M = _bernstein_to_monomial(self.n)
+        if basis is None:
+            basis = PolynomialBasis.of(self.n, settings.check_points_per_segment)
+        elif basis.degree != self.n or basis.check_points != settings.check_points_per_segment:
+            raise ValueError(
+                f"basis is for degree {basis.degree} / {basis.check_points} check points, the "
+                f"settings ask for {self.n} / {settings.check_points_per_segment}")
+        self.basis = basis
+        self.M = basis.M
         self.ncoef = self.k * (self.n + 1) * 2
         frac = np.arange(self.n + 1) / self.n
         off = knots[:-1, None, :] + frac[None, :, None] * (knots[1:] - knots[:-1])[:, None, :]
@@ -621,101 +679,80 @@ class _Problem:
         self.Tref = float(np.median(self.T))
         self.P = self._cost()
         self.Aeq, self.beq = self._equalities()
+        self.shift = np.zeros(0)
 
     # -- cost -----------------------------------------------------------------------------
     def _cost(self) -> sp.csc_matrix:
-        n1 = self.n + 1
-        q = self.M.T @ snap_cost_matrix(self.n, 4) @ self.M
-        jj, ll = np.triu_indices(n1)
-        nz = np.abs(q[jj, ll]) > 1e-12 * np.abs(q).max()
-        jj, ll, qv = jj[nz], ll[nz], q[jj, ll][nz]
+        """Block-diagonal snap cost: the constant Bezier block of :class:`PolynomialBasis` per
+        segment and coordinate, weighted by ``T^-7``; written straight into CSC arrays."""
+        b = self.basis
         w = 2.0 * self.st.cost_scale * (self.T / self.Tref) ** -7.0  # OSQP minimises 1/2 z'Pz
-        seg = np.arange(self.k)[:, None, None]
-        d = np.arange(2)[None, None, :]
-        rows = (seg * n1 + jj[None, :, None]) * 2 + d
-        cols = (seg * n1 + ll[None, :, None]) * 2 + d
-        vals = w[:, None, None] * qv[None, :, None] * np.ones((1, 1, 2))
-        P = sp.coo_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(self.ncoef,) * 2)
+        width = 2 * (self.n + 1)
+        rows = (np.arange(self.k)[:, None] * width + b.cost_rows[None, :]).ravel()
+        vals = (w[:, None] * b.cost_vals[None, :]).ravel()
+        counts = np.tile(b.cost_counts, self.k)
+        indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         # true objective = sum T^-7 c'Qc = (1/2 z'Pz) * objective_weight
         self.objective_weight = self.Tref**-7.0 / self.st.cost_scale
-        return P.tocsc()
-
-    # -- rows helper ---------------------------------------------------------------------------
-    def _rows_for(self, seg: np.ndarray, tau: np.ndarray, r: int, w: np.ndarray,
-                  scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Entries of rows ``scale * w . d^r/dtau^r r_seg(tau)``; returns (cols, vals) (m, 2(n+1))."""
-        n1 = self.n + 1
-        b = _basis(tau, self.n, r) @ self.M  # (m, n+1), in the Bezier variables
-        vals = scale[:, None, None] * b[:, :, None] * w[:, None, :]
-        cols = (seg[:, None, None] * n1 + np.arange(n1)[None, :, None]) * 2 + np.arange(2)
-        return cols.reshape(len(seg), -1), vals.reshape(len(seg), -1)
+        return sp.csc_matrix((vals, rows, indptr), shape=(self.ncoef,) * 2)
 
     # -- equalities (eq. 4-6) ----------------------------------------------------------------
     def _equalities(self) -> tuple[sp.csr_matrix, np.ndarray]:
-        k, T = self.k, self.T
-        cols_l: list[np.ndarray] = []
-        vals_l: list[np.ndarray] = []
-        rhs_l: list[np.ndarray] = []
-        e = np.eye(2)
-
-        def add(seg: np.ndarray, tau: np.ndarray, r: int, scale: np.ndarray, rhs: np.ndarray,
-                seg2: np.ndarray | None = None, tau2: np.ndarray | None = None,
-                scale2: np.ndarray | None = None) -> None:
-            # one row per (entry, dim): x rows then y rows
-            m = len(seg)
-            w = np.repeat(e, m, axis=0)
-            c1, v1 = self._rows_for(np.tile(seg, 2), np.tile(tau, 2), r, w, np.tile(scale, 2))
-            if seg2 is not None:
-                c2, v2 = self._rows_for(np.tile(seg2, 2), np.tile(tau2, 2), r, w,
-                                        -np.tile(scale2, 2))
-                c1, v1 = np.hstack([c1, c2]), np.hstack([v1, v2])
-            cols_l.append(c1)
-            vals_l.append(v1)
-            rhs_l.append(rhs.T.ravel())
-
-        one = np.ones(1)
-        # positions of the ends
-        add(np.array([0]), np.zeros(1), 0, one, self.knots[:1])
-        add(np.array([k - 1]), np.ones(1), 0, one, self.knots[-1:])
-        if self.t0 is not None:
-            add(np.array([0]), np.zeros(1), 1, one / T[0], self.t0[None, :])
+        """Eq. 4-6 rows, vectorised: each row is ``scale * d^r/dtau^r`` of one coordinate of one
+        segment at tau = 0 or 1 (minus the same of the next segment for continuity)."""
+        k, T, n1 = self.k, self.T, self.n + 1
+        ends = self.basis.end_rows  # (2, n1 (r), n1): Bezier rows of d^r/dtau^r at tau = 0, 1
+        specs: list[tuple] = []  # (seg, end, r, scale, rhs (m, 2), seg2, end2, scale2)
+        one, zero, last = np.ones(1), np.zeros(1, dtype=int), np.array([k - 1])
+        specs.append((zero, 0, 0, one, self.knots[:1], None, 0, None))
+        specs.append((last, 1, 0, one, self.knots[-1:], None, 0, None))
+        for tan, seg, end, t_len in ((self.t0, zero, 0, T[0]), (self.t1, last, 1, T[-1])):
+            if tan is None:
+                continue
+            specs.append((seg, end, 1, one / t_len, tan[None, :], None, 0, None))
             for r in range(2, _BOUNDARY_DERIVATIVES + 1):
-                add(np.array([0]), np.zeros(1), r, one, np.zeros((1, 2)))
-        if self.t1 is not None:
-            add(np.array([k - 1]), np.ones(1), 1, one / T[-1], self.t1[None, :])
-            for r in range(2, _BOUNDARY_DERIVATIVES + 1):
-                add(np.array([k - 1]), np.ones(1), r, one, np.zeros((1, 2)))
+                specs.append((seg, end, r, one, np.zeros((1, 2)), None, 0, None))
         if k > 1:
             left = np.arange(k - 1)
             right = left + 1
             tbar = 0.5 * (T[left] + T[right])
             for r in range(self.st.continuity + 1):
-                add(left, np.ones(k - 1), r, (tbar / T[left]) ** r, np.zeros((k - 1, 2)),
-                    right, np.zeros(k - 1), (tbar / T[right]) ** r)
+                specs.append((left, 1, r, (tbar / T[left]) ** r, np.zeros((k - 1, 2)),
+                              right, 0, (tbar / T[right]) ** r))
             if self.fix_interior:
-                add(right, np.zeros(k - 1), 0, np.ones(k - 1), self.knots[1:-1])
-        # row groups have different widths (boundary vs continuity): COO per group
-        r_idx, c_idx, v_idx = [], [], []
+                specs.append((right, 0, 0, np.ones(k - 1), self.knots[1:-1], None, 0, None))
+        r_idx, c_idx, v_idx, rhs = [], [], [], []
         row0 = 0
-        for c, v in zip(cols_l, vals_l):
-            m = c.shape[0]
-            r_idx.append(np.repeat(np.arange(row0, row0 + m), c.shape[1]))
-            c_idx.append(c.ravel())
-            v_idx.append(v.ravel())
-            row0 += m
+        jn = np.arange(n1)
+        for seg, end, r, scale, b, seg2, end2, scale2 in specs:
+            m = len(seg)
+            for d in range(2):  # x rows, then y rows
+                rows = row0 + d * m + np.arange(m)
+                cols = (seg[:, None] * n1 + jn) * 2 + d
+                vals = scale[:, None] * ends[end, r][None, :]
+                if seg2 is not None:
+                    cols = np.hstack([cols, (seg2[:, None] * n1 + jn) * 2 + d])
+                    vals = np.hstack([vals, -scale2[:, None] * ends[end2, r][None, :]])
+                r_idx.append(np.repeat(rows, cols.shape[1]))
+                c_idx.append(cols.ravel())
+                v_idx.append(vals.ravel())
+            rhs.append(b.T.ravel())
+            row0 += 2 * m
         A = sp.coo_matrix(
             (np.concatenate(v_idx), (np.concatenate(r_idx), np.concatenate(c_idx))),
             shape=(row0, self.ncoef),
         ).tocsr()
-        b = np.concatenate(rhs_l) - A @ self.offset
-        return A, b
+        beq = np.concatenate(rhs) - A @ self.offset
+        return A, beq
 
     # -- samples -------------------------------------------------------------------------------
     def initial_samples(self) -> tuple[np.ndarray, np.ndarray]:
         L = np.diff(self.S)
         m = np.maximum(1, np.ceil(L / self.st.sample_spacing_m - 1e-9).astype(int))
-        seg = np.concatenate([np.full(c, i) for i, c in enumerate(m)] + [np.array([self.k - 1])])
-        tau = np.concatenate([np.arange(c) / c for c in m] + [np.ones(1)])
+        seg = np.concatenate([np.repeat(np.arange(self.k), m), [self.k - 1]])
+        start = np.concatenate([[0], np.cumsum(m)[:-1]])
+        local = np.arange(int(m.sum())) - np.repeat(start, m)
+        tau = np.concatenate([local / np.repeat(m, m), [1.0]])
         return seg, tau
 
     def sample_s(self, seg: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -741,91 +778,103 @@ class _Problem:
             raise ValueError("lateral_bounds must return non-negative, non-NaN (right_m, left_m)")
         return right, left
 
+    def _sample_bounds(self, m: int, pos: np.ndarray, tan: np.ndarray, nor: np.ndarray,
+                       rho: np.ndarray, lat: tuple[np.ndarray, np.ndarray]
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Lower / upper bounds (m, rows_per_sample) of the per-sample rows (see sample_rows)."""
+        lo, hi = [], []
+        if self.axis and self.has_corridor:
+            lo_xy, hi_xy = lat
+            for d in range(2):
+                lo.append(pos[:, d] + lo_xy[:, d])
+                hi.append(pos[:, d] + hi_xy[:, d])
+        elif not self.axis:
+            if self.has_lat:
+                base = nor[:, 0] * pos[:, 0] + nor[:, 1] * pos[:, 1]
+                lo.append(base + lat[0])
+                hi.append(base + lat[1])
+            if self.has_lon:
+                base = tan[:, 0] * pos[:, 0] + tan[:, 1] * pos[:, 1]
+                hs = float(self.st.corridor_half_size_m)
+                lo.append(base - hs)
+                hi.append(base + hs)
+        if self.sound:
+            lo.append(np.full(m, self.st.speed_floor))
+            hi.append(np.full(m, np.inf))
+            h = rho * self.poly_factor
+            if not self.aux_per_sample:
+                lo += [-h] * self.half_poly
+                hi += [h] * self.half_poly
+            lo += [np.zeros(m)] * self.aux_per_sample
+            hi += [np.zeros(m)] * self.aux_per_sample
+            if self.aux_per_sample:
+                lo += [-h] * self.half_poly
+                hi += [h] * self.half_poly
+        return np.stack(lo, axis=1), np.stack(hi, axis=1)
+
     def sample_rows(self, seg: np.ndarray, tau: np.ndarray, rho: np.ndarray,
                     lat: tuple[np.ndarray, np.ndarray], row0: int
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """COO entries and bounds of the per-sample rows, sample-major.
+        """COO entries and bounds of the per-sample rows, sample-major (vectorised).
 
         ``lat`` = (lower, upper) of the first corridor row(s): lateral offset (path) or x/y offset
         (axis, arrays of shape (m, 2)).  ``rho`` = |r''| bound per sample (sound curvature).
+        Per sample, in order: corridor rows, then (sound) the speed row, the polygon rows on the
+        coefficients or the two ``r'' - a = 0`` rows and the polygon rows on ``a``.
         """
         m = len(seg)
         R = self.rows_per_sample
         if m == 0 or R == 0:
             z = np.zeros(0)
             return z.astype(int), z.astype(int), z, z, z
+        n1 = self.n + 1
         s = self.sample_s(seg, tau)
         pos, tan = self.ref.frame(s)
         nor = np.stack([-tan[:, 1], tan[:, 0]], axis=1)
-        one = np.ones(m)
-        blocks_c, blocks_v, lo, hi = [], [], [], []
+        lo, hi = self._sample_bounds(m, pos, tan, nor, rho, lat)
+        cols_c = (seg[:, None, None] * n1 + np.arange(n1)[None, :, None]) * 2 + np.arange(2)
+        cols_c = cols_c.reshape(m, 2 * n1)  # the coefficients of each sample's segment
+        need = {0} if self.has_corridor else set()
+        if self.sound:
+            need |= {1, 2}
+        bm = {r: _basis(tau, self.n, r) @ self.M for r in sorted(need)}  # (m, n1) each
+
+        def on_coef(b: np.ndarray, w: np.ndarray) -> np.ndarray:  # (m, n1) x (m, 2) -> (m, 2n1)
+            return (b[:, :, None] * w[:, None, :]).reshape(m, 2 * n1)
+
+        blocks: list[tuple[np.ndarray, np.ndarray]] = []  # (cols (m, w), vals (m, w))
         if self.axis and self.has_corridor:
-            lo_xy, hi_xy = lat
             for d in range(2):
                 w = np.zeros((m, 2))
                 w[:, d] = 1.0
-                c, v = self._rows_for(seg, tau, 0, w, one)
-                blocks_c.append(c)
-                blocks_v.append(v)
-                lo.append(pos[:, d] + lo_xy[:, d])
-                hi.append(pos[:, d] + hi_xy[:, d])
+                blocks.append((cols_c, on_coef(bm[0], w)))
         elif not self.axis:
             if self.has_lat:
-                c, v = self._rows_for(seg, tau, 0, nor, one)
-                base = np.einsum("md,md->m", nor, pos)
-                blocks_c.append(c)
-                blocks_v.append(v)
-                lo.append(base + lat[0])
-                hi.append(base + lat[1])
+                blocks.append((cols_c, on_coef(bm[0], nor)))
             if self.has_lon:
-                c, v = self._rows_for(seg, tau, 0, tan, one)
-                base = np.einsum("md,md->m", tan, pos)
-                hs = float(self.st.corridor_half_size_m)
-                blocks_c.append(c)
-                blocks_v.append(v)
-                lo.append(base - hs)
-                hi.append(base + hs)
+                blocks.append((cols_c, on_coef(bm[0], tan)))
         if self.sound:
             T = self.T[seg]
-            c, v = self._rows_for(seg, tau, 1, tan, 1.0 / T)
-            blocks_c.append(c)
-            blocks_v.append(v)
-            lo.append(np.full(m, self.st.speed_floor))
-            hi.append(np.full(m, np.inf))
-            if not self.aux_per_sample:  # polygon rows directly on the coefficients
-                h = rho * self.poly_factor
+            blocks.append((cols_c, on_coef(bm[1] / T[:, None], tan)))
+            b2 = bm[2] / (T**2)[:, None]
+            if not self.aux_per_sample:
                 for a in self.poly_normals:
-                    c, v = self._rows_for(seg, tau, 2, np.broadcast_to(a, (m, 2)), 1.0 / T**2)
-                    blocks_c.append(c)
-                    blocks_v.append(v)
-                    lo.append(-h)
-                    hi.append(h)
+                    blocks.append((cols_c, on_coef(b2, np.broadcast_to(a, (m, 2)))))
             aux = self.ncoef + 2 * np.arange(m)[:, None] + np.arange(2)[None, :]  # (m, 2)
             for d in range(self.aux_per_sample):  # T^-2 d2/dtau2 r_d(tau_j) - a_jd = 0
-                w = np.zeros((m, 2))
-                w[:, d] = 1.0
-                c, v = self._rows_for(seg, tau, 2, w, 1.0 / T**2)
-                blocks_c.append(np.hstack([c, aux[:, d:d + 1]]))
-                blocks_v.append(np.hstack([v, -np.ones((m, 1))]))
-                lo.append(np.zeros(m))
-                hi.append(np.zeros(m))
-            h = rho * self.poly_factor
-            for a in self.poly_normals if self.aux_per_sample else ():
-                blocks_c.append(aux)
-                blocks_v.append(np.broadcast_to(a, (m, 2)))
-                lo.append(-h)
-                hi.append(h)
-        width = max(c.shape[1] for c in blocks_c)
-        C = np.zeros((m, len(blocks_c), width), dtype=np.int64)
-        V = np.zeros((m, len(blocks_c), width))
-        for q, (c, v) in enumerate(zip(blocks_c, blocks_v)):
-            C[:, q, : c.shape[1]] = c
-            V[:, q, : v.shape[1]] = v
-        rows = row0 + np.arange(m * R).reshape(m, R)
-        rows = np.broadcast_to(rows[:, :, None], C.shape)
-        l = np.stack(lo, axis=1).ravel()
-        u = np.stack(hi, axis=1).ravel()
-        return rows.ravel(), C.ravel(), V.ravel(), l, u
+                cols_d = np.hstack([cols_c.reshape(m, n1, 2)[:, :, d], aux[:, d:d + 1]])
+                blocks.append((cols_d, np.hstack([b2, -np.ones((m, 1))])))
+            if self.aux_per_sample:
+                for a in self.poly_normals:
+                    blocks.append((aux, np.broadcast_to(a, (m, 2))))
+        rows_l, cols_l, vals_l = [], [], []
+        base = row0 + R * np.arange(m)
+        for q, (c, v) in enumerate(blocks):
+            rows_l.append(np.repeat(base + q, c.shape[1]))
+            cols_l.append(c.ravel())
+            vals_l.append(np.ascontiguousarray(v).ravel())
+        return (np.concatenate(rows_l), np.concatenate(cols_l), np.concatenate(vals_l),
+                lo.ravel(), hi.ravel())
 
     def paper_rows(self, seg: np.ndarray, tau: np.ndarray, row0: int
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -868,7 +917,8 @@ class _Problem:
 
     def assemble(self, seg: np.ndarray, tau: np.ndarray, rho: np.ndarray,
                  lat: tuple[np.ndarray, np.ndarray]) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
-        """OSQP ``A, l, u`` for the sample set; equality rows first, then sample-major rows."""
+        """OSQP ``A, l, u`` for the sample set; equality rows first, then sample-major rows.
+        One COO -> CSC conversion; exact zeros dropped (the pattern is never updated in place)."""
         n_eq = self.Aeq.shape[0]
         N = self.n_total(len(seg))
         r1, c1, v1, l1, u1 = self.sample_rows(seg, tau, rho, lat, 0)
@@ -883,13 +933,17 @@ class _Problem:
         rows_a = np.concatenate(rows)
         cols_a = np.concatenate(cols)
         vals_a = np.concatenate(vals)
-        keep = vals_a != 0.0  # padding and exact zeros (the pattern is never updated in place)
+        keep = vals_a != 0.0
+        rows_a, cols_a, vals_a = rows_a[keep], cols_a[keep], vals_a[keep]
         m_ineq = sum(len(x) for x in ls)
-        Ain = sp.coo_matrix((vals_a[keep], (rows_a[keep], cols_a[keep])),
-                            shape=(m_ineq, N)).tocsr()
-        self.shift = Ain[:, : self.ncoef] @ self.offset
-        Aeq = sp.csr_matrix((self.Aeq.data, self.Aeq.indices, self.Aeq.indptr), shape=(n_eq, N))
-        A = sp.vstack([Aeq, Ain], format="csc")
+        on_coef = cols_a < self.ncoef
+        self.shift = np.bincount(rows_a[on_coef], weights=vals_a[on_coef]
+                                 * self.offset[cols_a[on_coef]], minlength=m_ineq)
+        eq = self.Aeq.tocoo()
+        A = sp.coo_matrix(
+            (np.concatenate([eq.data, vals_a]),
+             (np.concatenate([eq.row, rows_a + n_eq]), np.concatenate([eq.col, cols_a]))),
+            shape=(n_eq + m_ineq, N)).tocsc()
         l = np.concatenate([self.beq, np.concatenate(ls) - self.shift])
         u = np.concatenate([self.beq, np.concatenate(us) - self.shift])
         return A, l, u
@@ -897,9 +951,11 @@ class _Problem:
     def bounds_only(self, seg: np.ndarray, tau: np.ndarray, rho: np.ndarray,
                     lat: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """New ``l, u`` for the same rows as the last :meth:`assemble` (no paper rows)."""
-        _, _, _, l1, u1 = self.sample_rows(seg, tau, rho, lat, 0)
-        l = np.concatenate([self.beq, l1 - self.shift])
-        u = np.concatenate([self.beq, u1 - self.shift])
+        pos, tan = self.ref.frame(self.sample_s(seg, tau))
+        nor = np.stack([-tan[:, 1], tan[:, 0]], axis=1)
+        lo, hi = self._sample_bounds(len(seg), pos, tan, nor, rho, lat)
+        l = np.concatenate([self.beq, lo.ravel() - self.shift])
+        u = np.concatenate([self.beq, hi.ravel() - self.shift])
         return l, u
 
     def aux_values(self, zc: np.ndarray, seg: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -923,17 +979,18 @@ class _Problem:
         """Minimum-norm correction ``z - A'(AA')^-1 (Az - b)`` onto the equalities."""
         import scipy.sparse.linalg as spla
 
-        Aeq = self.Aeq.tocsr()
+        Aeq = self.Aeq
         if Aeq.shape[0] == 0:
             return lambda z: z
-        AAt = (Aeq @ Aeq.T).tocsc()
+        AeqT = Aeq.T.tocsr()
+        AAt = (Aeq @ AeqT).tocsc()
         try:
             lu = spla.splu(AAt)
             if not np.all(np.isfinite(lu.solve(np.ones(AAt.shape[0])))):
                 raise RuntimeError("singular")
 
             def proj(z: np.ndarray) -> np.ndarray:
-                return z - Aeq.T @ lu.solve(Aeq @ z - self.beq)
+                return z - AeqT @ lu.solve(Aeq @ z - self.beq)
 
             return proj
         except RuntimeError:  # redundant equalities: least squares
@@ -948,12 +1005,12 @@ class _Problem:
     def check(self, coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact curvature and corridor violation on a dense grid: (tau (C,), kappa (k, C), viol)."""
         C = self.st.check_points_per_segment
-        tau = np.linspace(0.0, 1.0, C)
-        b0, b1, b2 = (_basis(tau, self.n, r) for r in range(3))
+        tau = self.basis.check_tau
+        b0, b1, b2 = self.basis.check_rows  # (C, n1) monomial rows of d^r/dtau^r, r = 0, 1, 2
         p = np.einsum("cj,kjd->kcd", b0, coeffs)
         v = np.einsum("cj,kjd->kcd", b1, coeffs) / self.T[:, None, None]
         a = np.einsum("cj,kjd->kcd", b2, coeffs) / self.T[:, None, None] ** 2
-        spd = np.linalg.norm(v, axis=2)
+        spd = np.sqrt(v[..., 0] ** 2 + v[..., 1] ** 2)
         cross = np.abs(v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0])
         with np.errstate(divide="ignore", invalid="ignore"):
             kappa = np.where(spd > 1e-12, cross / np.maximum(spd, 1e-300) ** 3, np.inf)
@@ -966,14 +1023,13 @@ class _Problem:
             if self.axis:
                 viol = np.max(np.abs(dp) - hs, axis=2)
             else:
-                nor = np.stack([-tan[..., 1], tan[..., 0]], axis=-1)
                 if self.has_lat:
-                    lat = np.einsum("kcd,kcd->kc", dp, nor)
+                    lat = dp[..., 1] * tan[..., 0] - dp[..., 0] * tan[..., 1]
                     right, left = self.corridor_bounds(s.ravel())
                     right, left = right.reshape(s.shape), left.reshape(s.shape)
                     viol = np.maximum(lat - left, -right - lat)
                 if self.has_lon:
-                    lon = np.abs(np.einsum("kcd,kcd->kc", dp, tan)) - hs
+                    lon = np.abs(dp[..., 0] * tan[..., 0] + dp[..., 1] * tan[..., 1]) - hs
                     viol = np.maximum(viol, lon)
             viol = np.maximum(viol, 0.0)
         return tau, kappa, viol
@@ -1020,10 +1076,11 @@ def build_qp(
     lateral_bounds: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
     settings: MinSnapSettings = MinSnapSettings(),
     fix_interior: bool = False,
+    basis: PolynomialBasis | None = None,
 ) -> MinSnapQP:
     """The QP :func:`minimum_snap` solves first (before any refinement), for other backends."""
     pb = _Problem(waypoints, durations, start_tangent, end_tangent, reference, lateral_bounds,
-                  settings, fix_interior)
+                  settings, fix_interior, basis)
     seg, tau = pb.initial_samples()
     rho, lat = _initial_bounds(pb, seg, tau)
     A, l, u = pb.assemble(seg, tau, rho, lat)
@@ -1061,6 +1118,7 @@ def minimum_snap(
     settings: MinSnapSettings = MinSnapSettings(),
     warm_start: MinSnapResult | np.ndarray | None = None,
     fix_interior: bool = False,
+    basis: PolynomialBasis | None = None,
 ) -> MinSnapResult:
     """Minimum-snap path through / near ``waypoints`` (see the module docstring).
 
@@ -1072,24 +1130,28 @@ def minimum_snap(
     lateral_bounds: ``f(s) -> (right_m, left_m)`` allowed offsets in the path frame.
     warm_start: a previous result (or its coefficients) of the same shape.
     fix_interior: pin the interior knots (classic min-snap through waypoints).
+    basis: the degree's constants (:class:`PolynomialBasis`), reused by a caller that solves many.
     Raises ValueError on bad input; solver trouble is reported in ``status``, never raised.
+    Timings: ``build_time_ms`` (problem, rows, OSQP set-up / update), ``solve_time_ms`` (OSQP),
+    ``check_time_ms`` (projection onto the equalities, dense checks, refinement bookkeeping).
     """
     t_start = time.perf_counter()
     pb = _Problem(waypoints, durations, start_tangent, end_tangent, reference, lateral_bounds,
-                  settings, fix_interior)
+                  settings, fix_interior, basis)
     st = settings
     shape = (pb.k, pb.n + 1, 2)
     warm = _coefficients_from(warm_start, shape)
     seg, tau = pb.initial_samples()
     rho, lat = _initial_bounds(pb, seg, tau)
-    project = pb.projector()
+    project: Callable[[np.ndarray], np.ndarray] | None = None
     opts = dict(
         eps_abs=st.eps_abs, eps_rel=st.eps_rel, max_iter=st.max_iter, polishing=False,
         warm_starting=True, verbose=False, scaling=st.osqp_scaling, rho=st.osqp_rho,
         alpha=st.osqp_alpha,
     )
-    setup_s = time.perf_counter() - t_start
+    build_s = time.perf_counter() - t_start
     solve_s = 0.0
+    check_s = 0.0
     iterations = 0
     zc_prev = None if warm is None else pb.from_monomial(warm)
     y_prev: np.ndarray | None = None
@@ -1104,7 +1166,8 @@ def minimum_snap(
                ) -> MinSnapResult:
         return MinSnapResult(
             status=status, coefficients=coeffs, durations=pb.T.copy(), iterations=iterations,
-            refinements=refinements, solve_time_ms=1e3 * solve_s, setup_time_ms=1e3 * setup_s,
+            refinements=refinements, solve_time_ms=1e3 * solve_s, build_time_ms=1e3 * build_s,
+            check_time_ms=1e3 * check_s,
             n_variables=pb.n_total(len(seg)), n_constraints=n_con, objective=obj,
             max_curvature=kmax_found, max_corridor_violation_m=viol,
             reference_arclength=pb.S.copy(), n_samples=len(seg), equality_residual=eq_res,
@@ -1130,7 +1193,7 @@ def minimum_snap(
             l, u = pb.bounds_only(seg, tau, rho, lat)
             solver.update(l=l, u=u)
         t1 = time.perf_counter()
-        setup_s += t1 - t0
+        build_s += t1 - t0
         res = solver.solve(raise_error=False)
         solve_s += time.perf_counter() - t1
         iterations += int(res.info.iter)
@@ -1141,6 +1204,8 @@ def minimum_snap(
             return result(f"osqp: {res.info.status}", math.inf, math.inf, math.inf, math.inf)
         t2 = time.perf_counter()
         x = np.array(res.x, dtype=float)
+        if project is None:
+            project = pb.projector()
         zc = project(x[: pb.ncoef])
         coeffs = pb.to_monomial(zc)
         eq_res = float(np.max(np.abs(pb.Aeq @ zc - pb.beq))) if pb.Aeq.shape[0] else 0.0
@@ -1152,7 +1217,7 @@ def minimum_snap(
         curv_bad = kmax_lim is not None and kap_found > kmax_lim
         corr_bad = viol_found > st.corridor_tolerance_m
         last = dict(kap=kap_found, viol=viol_found, obj=obj, eq=eq_res)
-        setup_s += time.perf_counter() - t2
+        check_s += time.perf_counter() - t2
         if not curv_bad and not corr_bad:
             return result("solved", kap_found, viol_found, obj, eq_res)
         if pb.paper or round_ == st.max_refinements:
@@ -1200,7 +1265,7 @@ def minimum_snap(
             need_setup = True
         elif changed_bounds:
             need_setup = False
-        setup_s += time.perf_counter() - t3
+        check_s += time.perf_counter() - t3
         if not new_seg and not changed_bounds:  # nothing left to tighten: stop honestly
             break
 

@@ -755,7 +755,8 @@ class _Planner:
         if res is not None:
             qp.update(iterations=res.iterations, refinements=res.refinements,
                       n_variables=res.n_variables, n_constraints=res.n_constraints,
-                      solve_time_ms=res.solve_time_ms, setup_time_ms=res.setup_time_ms,
+                      build_time_ms=res.build_time_ms, solve_time_ms=res.solve_time_ms,
+                      check_time_ms=res.check_time_ms,
                       objective=res.objective, max_curvature=res.max_curvature,
                       max_corridor_violation_m=res.max_corridor_violation_m)
             if res.ok:
@@ -976,8 +977,9 @@ class _Planner:
             "qp_constraints": int(tot("n_constraints")),
             "qp_iterations": int(tot("iterations")),
             "qp_refinements": int(tot("refinements")),
+            "qp_build_time_ms": tot("build_time_ms"),
             "solve_time_ms": tot("solve_time_ms"),
-            "setup_time_ms": tot("setup_time_ms"),
+            "qp_check_time_ms": tot("check_time_ms"),
             "rounded": rounded,
             "ofc_inflation_m": [float(e) for e in self.infl],
             "retries": int(self.retries),
