@@ -1,72 +1,232 @@
-"""Planner benchmark: scenario file -> verified plan, median over repeats, with a breakdown.
+"""Planner benchmark, measured side by side against an older commit in the same run (issue 14).
 
-Run: ``PYTHONPATH=. python benchmarks/bench_planner.py [--repeats 30] [--scenario paper]``
+Run: ``PYTHONPATH=. python benchmarks/bench_planner.py [--ref REF] [--rounds 3] [--n 500]``
 
-Columns: the median wall time of ``load_scenario`` + ``plan`` (file -> verified plan), and the
-medians of the planner's own stage timings (OFC + tangent geometry, the minimum-snap QP call
-(setup + OSQP solve + refinements), verification, other = sampling / assembly / bookkeeping).
-The baseline row ("eq. 7 knots") uses knots every 0.5 m (eq. 7 read literally, the corridor
-radius r as knot spacing) instead of ``knot_spacing_m=2.0``; the ratio is measured side by side in
-the same process.
+``--ref`` (default: the merge base of HEAD and ``main``) is extracted with ``git archive`` into a
+temporary directory; each round runs the same worker (this file, ``--worker``) once with
+``PYTHONPATH`` = that tree and once with the current tree, in alternating order, so both see the
+same machine load. Printed, every row as new / old:
+
+* ``paper``: the paper scenario, file -> verified plan (``load_scenario`` + ``plan``), median over
+  ``--repeats`` runs per round (pooled over rounds);
+* ``set p50 / p95 / p99 / max``: per-scenario wall time of ``plan`` on the fixed seeded set
+  (``benchmarks/planner_scenarios.py``: ``--n`` random scenarios, 1-4 circles / polygons near a
+  60 m track, both vehicle presets, 30 % with a field boundary), all results ok or not; each
+  scenario's time is its median over the rounds;
+* ``train reset CPU``: ``TractorAvoid-v0`` ``reset`` on ``train`` (a new scenario planned each
+  time), CPU time (``time.process_time``), median over ``--resets`` seeds;
+* status counts on the set: ok, infeasible, "no feasible side", and the scenarios that were "no
+  feasible side" on the old tree and are ok now (recovered by gentler detours);
+* the detour attempts used (``diagnostics["detour_attempts"]``, new tree only).
+
+``--profile-tail`` also profiles (cProfile, current tree) the slowest 5 % of the set.
+Absolute times depend on the machine and its load; quote the ratios. Nothing is asserted.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
+import cProfile
+import io
+import json
+import os
+import pstats
 import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
+from pathlib import Path
 
-from tractor_gym.planning.planner import PlannerConfig, plan
-from tractor_gym.scenario import builtin_scenario_path, load_scenario
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+TARGETS = {"paper": 0.55, "set p95": 0.4, "set p99": 0.5, "train reset CPU": 0.3}
 
 
-def bench(name: str, cfg: PlannerConfig, repeats: int) -> dict[str, float]:
-    path = builtin_scenario_path(name)
-    plan(load_scenario(path), config=cfg)  # warm-up (imports, caches)
-    rows: dict[str, list[float]] = {k: [] for k in ("total", "ofc_tangent_ms", "qp_ms",
-                                                     "verify_ms", "other", "solve_time_ms")}
-    status = ""
-    for _ in range(repeats):
+# ----------------------------------------------------------------------------------------------
+# worker: runs under PYTHONPATH=<tree>, imports only public names present in old and new trees
+# ----------------------------------------------------------------------------------------------
+def _worker(task: str, n: int, repeats: int) -> dict:
+    sys.path.insert(0, str(HERE))
+    from planner_scenarios import scenario_set
+
+    from tractor_gym.planning import plan
+    from tractor_gym.scenario import builtin_scenario_path, load_scenario, scenario_from_mapping
+
+    if task == "paper":
+        path = builtin_scenario_path("paper")
+        plan(load_scenario(path))  # warm-up (imports, caches)
+        out = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            p = plan(load_scenario(path))
+            out.append(1e3 * (time.perf_counter() - t0))
+        return {"times_ms": out, "status": p.status,
+                "min_clearance_m": p.diagnostics.get("min_clearance_m")}
+    if task == "set":
+        data = scenario_set(n)
+        plan(scenario_from_mapping(data[0]))  # warm-up
+        rows = []
+        for d in data:
+            sc = scenario_from_mapping(d)
+            t0 = time.perf_counter()
+            p = plan(sc)
+            ms = 1e3 * (time.perf_counter() - t0)
+            rows.append({"ms": ms, "status": p.status, "reason": p.reason[:300],
+                         "attempts": p.diagnostics.get("detour_attempts"),
+                         "retries": p.diagnostics.get("retries")})
+        return {"rows": rows}
+    if task == "reset":
+        import gymnasium as gym
+
+        import tractor_gym  # noqa: F401  (registers TractorAvoid-v0)
+
+        env = gym.make("TractorAvoid-v0", config={"split": "train"})
+        env.reset(seed=0)
+        out = []
+        for i in range(repeats):
+            t0 = time.process_time()
+            env.reset(seed=1000 + i)
+            out.append(1e3 * (time.process_time() - t0))
+        env.close()
+        return {"cpu_ms": out}
+    raise ValueError(f"unknown task {task!r}")
+
+
+def _run_worker(tree: Path, task: str, n: int, repeats: int) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONHASHSEED="0")
+    with tempfile.NamedTemporaryFile("r", suffix=".json") as fh:
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", task,
+                        "--n", str(n), "--repeats", str(repeats), "--json", fh.name],
+                       check=True, env=env, cwd=tempfile.gettempdir())
+        return json.load(open(fh.name))
+
+
+def _extract(ref: str, dest: Path) -> str:
+    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", ref], check=True,
+                         capture_output=True, text=True).stdout.strip()
+    blob = subprocess.run(["git", "-C", str(ROOT), "archive", ref, "tractor_gym", "configs"],
+                          check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
+        tar.extractall(dest, filter="data")
+    return sha
+
+
+def _default_ref() -> str:
+    return subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"], check=True,
+                          capture_output=True, text=True).stdout.strip()
+
+
+def _pct(values: list[float], q: float) -> float:
+    xs = sorted(values)
+    k = (len(xs) - 1) * q / 100.0
+    lo = int(k)
+    hi = min(lo + 1, len(xs) - 1)
+    return xs[lo] + (xs[hi] - xs[lo]) * (k - lo)
+
+
+def _profile_tail(n: int) -> None:
+    sys.path.insert(0, str(HERE))
+    from planner_scenarios import scenario_set
+
+    from tractor_gym.planning import plan
+    from tractor_gym.scenario import scenario_from_mapping
+
+    scs = [scenario_from_mapping(d) for d in scenario_set(n)]
+    plan(scs[0])
+    times = []
+    for i, sc in enumerate(scs):
         t0 = time.perf_counter()
-        p = plan(load_scenario(path), config=cfg)
-        total = 1e3 * (time.perf_counter() - t0)
-        d = p.diagnostics
-        status = p.status
-        rows["total"].append(total)
-        for k in ("ofc_tangent_ms", "qp_ms", "verify_ms", "solve_time_ms"):
-            rows[k].append(d[k])
-        rows["other"].append(total - d["ofc_tangent_ms"] - d["qp_ms"] - d["verify_ms"])
-    out = {k: statistics.median(v) for k, v in rows.items()}
-    out["status"] = status  # type: ignore[assignment]
-    out["qp_vars"] = p.diagnostics["qp_variables"]
-    return out
+        plan(sc)
+        times.append((time.perf_counter() - t0, i))
+    slow = [i for _, i in sorted(times, reverse=True)[: max(1, n // 20)]]
+    prof = cProfile.Profile()
+    prof.enable()
+    for i in slow:
+        plan(scs[i])
+    prof.disable()
+    buf = io.StringIO()
+    pstats.Stats(prof, stream=buf).sort_stats("cumulative").print_stats(30)
+    print(f"\nslowest 5 % of the set (current tree): scenarios {sorted(slow)}")
+    print(buf.getvalue())
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=30)
-    ap.add_argument("--scenario", action="append", default=None)
+    ap.add_argument("--ref", default=None, help="older commit (default: merge base with main)")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--n", type=int, default=500, help="scenarios in the seeded set")
+    ap.add_argument("--repeats", type=int, default=30, help="paper-scenario plans per round")
+    ap.add_argument("--resets", type=int, default=40, help="train resets per round")
+    ap.add_argument("--profile-tail", action="store_true")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--json", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    names = args.scenario or ["paper", "paper-platform"]
-    configs = [
-        ("default", PlannerConfig()),
-        ("rounding=tangent", PlannerConfig(rounding="tangent")),
-        ("eq. 7 knots (0.5 m)", PlannerConfig(knot_spacing_m=0.5)),
-    ]
-    head = (f"{'scenario':<15} {'config':<21} {'status':<7} {'total ms':>8} {'ofc+tan':>8} "
-            f"{'QP':>7} {'(osqp)':>7} {'verify':>7} {'other':>7} {'QP vars':>7} {'ratio':>6}")
-    print(head)
-    print("-" * len(head))
-    for name in names:
-        base = None
-        for label, cfg in configs:
-            r = bench(name, cfg, args.repeats)
-            base = base or r["total"]
-            print(f"{name:<15} {label:<21} {r['status']:<7} {r['total']:8.2f} "
-                  f"{r['ofc_tangent_ms']:8.2f} {r['qp_ms']:7.2f} {r['solve_time_ms']:7.2f} "
-                  f"{r['verify_ms']:7.2f} {r['other']:7.2f} {int(r['qp_vars']):7d} "
-                  f"{r['total'] / base:6.2f}")
-    print(f"\nmedians of {args.repeats} runs; 'ratio' = total / the default config's total")
+    if args.worker:
+        out = _worker(args.worker, args.n, args.repeats)
+        Path(args.json).write_text(json.dumps(out))
+        return
+
+    ref = args.ref or _default_ref()
+    with tempfile.TemporaryDirectory() as tmp:
+        old_tree = Path(tmp)
+        sha = _extract(ref, old_tree)
+        trees = {"old": old_tree, "new": ROOT}
+        res: dict[str, dict[str, list]] = {k: collections.defaultdict(list) for k in trees}
+        for rnd in range(args.rounds):
+            order = ("old", "new") if rnd % 2 == 0 else ("new", "old")
+            for name in order:
+                tree = trees[name]
+                p = _run_worker(tree, "paper", 0, args.repeats)
+                res[name]["paper"] += p["times_ms"]
+                res[name]["paper_status"] = [p["status"], p["min_clearance_m"]]
+                s = _run_worker(tree, "set", args.n, 0)
+                res[name]["set_rounds"].append(s["rows"])
+                r = _run_worker(tree, "reset", 0, args.resets)
+                res[name]["reset"] += r["cpu_ms"]
+            print(f"round {rnd + 1}/{args.rounds} done", file=sys.stderr)
+
+    def per_scenario(name: str) -> list[float]:
+        rounds = res[name]["set_rounds"]
+        return [statistics.median(r[i]["ms"] for r in rounds) for i in range(len(rounds[0]))]
+
+    table = []
+    for name in ("old", "new"):
+        ps = per_scenario(name)
+        table.append({
+            "paper": statistics.median(res[name]["paper"]),
+            "set p50": _pct(ps, 50), "set p95": _pct(ps, 95), "set p99": _pct(ps, 99),
+            "set max": max(ps), "train reset CPU": statistics.median(res[name]["reset"]),
+        })
+    old, new = table
+    print(f"\nplanner benchmark: new = working tree, old = {ref[:12]} ({sha}); {args.rounds} "
+          f"interleaved rounds, {args.n} seeded scenarios, {args.repeats} paper plans and "
+          f"{args.resets} train resets per round")
+    print(f"{'measure':<22} {'old ms':>9} {'new ms':>9} {'new/old':>8} {'target':>8}")
+    for key in old:
+        ratio = new[key] / old[key]
+        tgt = f"<= {TARGETS[key]}" if key in TARGETS else ""
+        print(f"{key:<22} {old[key]:9.2f} {new[key]:9.2f} {ratio:8.3f} {tgt:>8}")
+    print(f"paper plan: old {res['old']['paper_status']}, new {res['new']['paper_status']} "
+          "(status, min clearance m)")
+
+    rows_old, rows_new = res["old"]["set_rounds"][0], res["new"]["set_rounds"][0]
+    for name, rows in (("old", rows_old), ("new", rows_new)):
+        c = collections.Counter(r["status"] for r in rows)
+        nfs = sum("no feasible side" in r["reason"] for r in rows)
+        print(f"{name}: {dict(c)}, 'no feasible side' {nfs}")
+    was = [i for i, r in enumerate(rows_old) if "no feasible side" in r["reason"]]
+    rec = [i for i in was if rows_new[i]["status"] == "ok"]
+    lost = [i for i, (a, b) in enumerate(zip(rows_old, rows_new))
+            if a["status"] == "ok" and b["status"] != "ok"]
+    print(f"recovered 'no feasible side' -> ok: {len(rec)} of {len(was)}; ok -> not ok: "
+          f"{len(lost)} {lost[:20]}")
+    att = collections.Counter(str(r.get("attempts")) for r in rows_new if r["status"] == "ok")
+    print(f"detour attempts used by ok plans (new): {dict(att)}")
+    if args.profile_tail:
+        _profile_tail(args.n)
 
 
 if __name__ == "__main__":
