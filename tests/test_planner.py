@@ -266,3 +266,63 @@ def test_every_val_scenario_plans_ok_without_redraw() -> None:
 
     bad = [i for i in range(100) if not plan(generate("val", i)).ok]
     assert bad == []
+
+
+# ----------------------------------------------------------------------------------------------
+def dense_clearance(p: Plan, sc) -> list[float]:
+    """Independent: every reference pose's body and implement polygons, and the convex hull of
+    each consecutive pair (the swept area), against each obstacle's true shape (shapely only)."""
+    veh = load_vehicle(sc.vehicle)[0]
+    ref = p.reference
+    x, y, h = ref.x, ref.y, ref.heading
+    c, sn = np.cos(h)[:, None], np.sin(h)[:, None]
+    geoms = []
+    for sh in (veh.body.polygon(), veh.implement.polygon(sc.work_width)):
+        wx = x[:, None] + c * sh[None, :, 0] - sn * sh[None, :, 1]
+        wy = y[:, None] + sn * sh[None, :, 0] + c * sh[None, :, 1]
+        polys = shapely.polygons(np.stack([wx, wy], axis=2))
+        geoms += [polys, shapely.convex_hull(shapely.union(polys[:-1], polys[1:]))]
+    out = []
+    for obs in sc.obstacles:
+        if obs.kind == "circle":
+            geom, r = shapely.Point(obs.center), obs.radius
+        else:
+            geom, r = shapely.Polygon(obs.vertices), 0.0
+        out.append(max(min(float(np.min(shapely.distance(g, geom))) for g in geoms) - r, 0.0))
+    return out
+
+
+@settings(max_examples=12, deadline=None)
+@given(obs=st.lists(st.tuples(st.floats(20.0, 40.0), st.floats(-9.0, 9.0),
+                              st.one_of(st.floats(0.1, 2.5),
+                                        st.just([[-1.0, -0.6], [1.2, -0.5], [0.4, 1.1]]))),
+                    min_size=1, max_size=3),
+       heading=st.floats(-math.pi, math.pi), vehicle=st.sampled_from(["df2204",
+                                                                      "mobile-platform"]))
+def test_reported_clearance_is_the_true_minimum(obs, heading, vehicle):
+    """Issue 13.9: the reported clearance is the swept footprint's true distance to each obstacle,
+    however large (a prefilter once skipped every pose more than 1 m away)."""
+    scale = 1.0 if vehicle == "df2204" else 0.3
+    obs = [(s * scale, d * scale,
+            shape * scale if np.isscalar(shape) else (np.asarray(shape) * scale).tolist())
+           for s, d, shape in obs]
+    try:
+        sc = make_scenario(obs, heading=heading, vehicle=vehicle, length=60.0 * scale,
+                           work_width=3.0 if vehicle == "df2204" else 0.8,
+                           safety=0.5 if vehicle == "df2204" else 0.2)
+    except ValueError:
+        assume(False)
+    p = plan(sc)
+    event(p.status)
+    assume(p.status == "ok")  # an infeasible plan's reference is the track, not verified
+    reported = p.diagnostics["min_clearance_per_obstacle_m"]
+    assert reported == pytest.approx(dense_clearance(p, sc), abs=1e-9)
+    assert p.diagnostics["min_clearance_m"] == pytest.approx(min(reported), abs=1e-12)
+
+
+def test_paper_clearance_is_the_body_corner_pass():
+    """The paper scenario's body corner passes the tree at 2.345 m (not 2.599 m: issue 13.9)."""
+    sc = load_scenario(builtin_scenario_path("paper"))
+    p = plan(sc)
+    assert p.diagnostics["min_clearance_m"] == pytest.approx(dense_clearance(p, sc)[0], abs=1e-9)
+    assert p.diagnostics["min_clearance_m"] == pytest.approx(2.345, abs=0.005)

@@ -307,6 +307,84 @@ def _sample_distances(x: np.ndarray, y: np.ndarray, heading: np.ndarray, idx: np
     return shapely.distance(polys, shapely.Polygon(obs.vertices))
 
 
+def _convex_ccw(poly: np.ndarray) -> bool:
+    """True if the closed polygon (V, 2), counter-clockwise, is strictly convex."""
+    e = np.roll(poly, -1, axis=0) - poly
+    cross = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
+    return bool(np.all(cross > 0))
+
+
+def _pair_hulls(fp: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Convex hulls (shapely) of the footprints at poses i and i + 1, for i in ``idx``: the area
+    swept between the samples, up to the arc sagitta."""
+    import shapely
+
+    j = np.minimum(idx + 1, len(fp) - 1)
+    return shapely.convex_hull(shapely.multipoints(np.concatenate([fp[idx], fp[j]], axis=1)))
+
+
+def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
+                     reach: list[float], boundary: np.ndarray) -> tuple[float, float | None]:
+    """Least distance of the swept footprint to the field boundary (negative: how far it leaves)
+    and the arc length of the first pose pair that leaves (None if none). Exact on the swept
+    hulls: for a convex field in closed form over the footprint vertices (every hull vertex is
+    one, and an affine distance to an edge line is least at a vertex), else with shapely on the
+    pose pairs whose lower bound (axle distance - reach - step) could hold the minimum."""
+    import shapely
+
+    poly_pts = np.asarray(boundary, dtype=float)
+    area2 = float(np.sum(poly_pts[:, 0] * np.roll(poly_pts[:, 1], -1)
+                         - np.roll(poly_pts[:, 0], -1) * poly_pts[:, 1]))
+    ccw = poly_pts if area2 > 0 else poly_pts[::-1]
+    poly = shapely.Polygon(ccw)
+    n = len(pts)
+    if _convex_ccw(ccw):
+        e = np.roll(ccw, -1, axis=0) - ccw
+        inward = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(*e.T)[:, None]
+        off = np.einsum("ed,ed->e", inward, ccw)
+        margin, exit_i = math.inf, None
+        outside_v = []
+        for fp in fps:
+            sd = np.min(fp @ inward.T - off, axis=2)  # (N, V): signed distance, inside > 0
+            margin = min(margin, float(np.min(sd)))
+            out_pose = np.nonzero(np.min(sd, axis=1) < 0)[0]
+            if len(out_pose):
+                first = max(int(out_pose[0]) - 1, 0)  # the pair (i - 1, i) leaves already
+                exit_i = first if exit_i is None else min(exit_i, first)
+                outside_v.append(fp[sd < 0])
+        if exit_i is None:
+            return margin, None
+        v = np.concatenate(outside_v)
+        far = float(np.max(shapely.distance(shapely.points(v), poly.exterior)))
+        return -max(far, 1e-9), float(s[exit_i])
+    ring = poly.exterior
+    shapely.prepare(poly)
+    d_pts = shapely.distance(shapely.points(pts), ring)
+    inside = shapely.contains_xy(poly, pts[:, 0], pts[:, 1])
+    step = np.concatenate([np.hypot(*np.diff(pts, axis=0).T), [0.0]])
+    d_pair = np.minimum(d_pts, np.concatenate([d_pts[1:], d_pts[-1:]])) - step
+    in_pair = inside & np.concatenate([inside[1:], inside[-1:]])
+    margin, exit_s = math.inf, None
+    for fp, rch in zip(fps, reach):
+        lb = np.where(in_pair, d_pair - rch, -math.inf)
+        probe = np.argsort(lb, kind="stable")[:3]
+        upper = float(np.min(shapely.distance(_pair_hulls(fp, probe), ring)))
+        risky = np.nonzero(lb <= upper)[0]
+        hull = _pair_hulls(fp, risky)
+        covered = shapely.covered_by(hull, poly)
+        if np.all(covered):
+            margin = min(margin, float(np.min(shapely.distance(hull, ring))))
+            continue
+        bad = risky[~covered]
+        exit_s = float(s[bad[0]]) if exit_s is None else min(exit_s, float(s[bad[0]]))
+        v = np.concatenate([fp[bad], fp[np.minimum(bad + 1, n - 1)]]).reshape(-1, 2)
+        outside = ~shapely.contains_xy(poly, v[:, 0], v[:, 1])
+        far = (float(np.max(shapely.distance(shapely.points(v[outside]), ring)))
+               if np.any(outside) else 0.0)
+        margin = min(margin, -max(far, 1e-9))
+    return margin, exit_s
+
+
 def verify_path(
     x: np.ndarray,
     y: np.ndarray,
@@ -319,14 +397,18 @@ def verify_path(
 ) -> dict[str, Any]:
     """Swept-footprint distances of a sampled rear-axle path.
 
-    ``shapes``: footprint polygons (V, 2) in the rear-axle frame (body, implement). Distances are
-    computed at every pose (exactly: rectangle-to-circle in closed form, shapely otherwise); then
-    consecutive poses that could hold the minimum (their distance minus the largest vertex
-    displacement between them does not exceed the sampled minimum) are joined by the convex hull
-    of their two footprints - the swept area between the samples, up to a negligible arc sagitta -
-    and the minimum is taken over those hulls too. Returns ``clearance_m`` per obstacle (distance
-    of the swept footprint to the obstacle's true shape, 0 if it touches), ``clearance_s`` (arc
-    length where it is smallest) and, with a boundary, ``boundary_margin_m`` (least distance of
+    ``shapes``: footprint polygons (V, 2) in the rear-axle frame (body, implement). For each
+    obstacle and shape, a pose's distance is bounded below by its axle's distance to the
+    obstacle's enclosing circle minus the radius and the shape's reach; distances are computed
+    exactly (rectangle-to-circle in closed form, shapely otherwise) at every pose whose bound does
+    not exceed an exact distance found near the closest pose (plus the largest vertex step), so the
+    sampled minimum is exact. Then consecutive poses that could hold the minimum (their distance,
+    or its bound, minus the largest vertex displacement between them does not exceed it) are
+    joined by the convex hull of their two footprints - the swept area between the samples, up to
+    a negligible arc sagitta - and the minimum is taken over those hulls too. Returns
+    ``clearance_m`` per obstacle (distance of the swept footprint to the obstacle's true shape, 0
+    if it touches; the true minimum, whatever its size), ``clearance_s`` (arc length where it is
+    smallest), ``clearance_signed_m`` and, with a boundary, ``boundary_margin_m`` (least distance of
     the swept footprint to the boundary, negative if it leaves) and ``boundary_exit_s``.
     """
     import shapely
@@ -335,34 +417,32 @@ def verify_path(
     n = len(x)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))]) if s is None else s
     locals_ = [np.asarray(sh, dtype=float) for sh in shapes]
-    reach = max(float(np.max(np.hypot(*sh.T))) for sh in locals_)
+    reach = [float(np.max(np.hypot(*sh.T))) for sh in locals_]
     pts = np.column_stack([x, y])
     out: dict[str, Any] = {"clearance_m": [], "clearance_s": [], "clearance_signed_m": []}
     fps = [_world_footprints(x, y, heading, sh) for sh in locals_]
     # largest vertex displacement from pose i to i+1, per shape
     disp = [np.max(np.hypot(*(fp[1:] - fp[:-1]).transpose(2, 0, 1)), axis=1) if n > 1
             else np.zeros(0) for fp in fps]
-
-    def hulls(fp: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        """Swept hull geometries for pose pairs (i, i+1), i in idx."""
-        j = np.minimum(idx + 1, n - 1)
-        return shapely.convex_hull(shapely.multipoints(np.concatenate([fp[idx], fp[j]], axis=1)))
+    all_poses = np.arange(n)
 
     for obs in obstacles:
         circ = obs.enclosing_circle
         cen = np.asarray(circ.center, dtype=float)
-        dist_c = np.hypot(*(pts - cen).T)
-        near = np.nonzero(dist_c < circ.radius + reach + 1.0)[0]
-        if len(near) == 0:
-            near = np.argsort(dist_c, kind="stable")[:3]
+        dist_c = np.hypot(pts[:, 0] - cen[0], pts[:, 1] - cen[1]) - float(circ.radius)
         geom = (shapely.Point(float(cen[0]), float(cen[1])) if obs.kind == "circle"
                 else shapely.Polygon(obs.vertices))
         rad = float(obs.radius) if obs.kind == "circle" else 0.0
         best, best_s, signed = math.inf, 0.0, math.inf
-        for sh, fp, dp in zip(locals_, fps, disp):
-            d = np.full(n, np.inf)
+        for sh, fp, dp, rch in zip(locals_, fps, disp, reach):
+            lb = dist_c - rch  # the footprint lies within `rch` of the axle
+            step = float(np.max(dp)) if len(dp) else 0.0
+            probe = np.argsort(lb, kind="stable")[:3]
+            upper = float(np.min(_sample_distances(x, y, heading, probe, sh, fp, obs)))
+            near = np.nonzero(lb <= max(upper, 0.0) + step)[0]
+            d = lb.copy()  # a lower bound where not computed (> the minimum + step there)
             d[near] = _sample_distances(x, y, heading, near, sh, fp, obs)
-            k = int(np.argmin(d))
+            k = int(near[np.argmin(d[near])])
             signed = min(signed, float(d[k]))
             d = np.maximum(d, 0.0)
             dmin = float(d[k])
@@ -370,9 +450,9 @@ def verify_path(
                 best, best_s = dmin, float(s[k])
             if n > 1:
                 pair = np.minimum(d[:-1], d[1:]) - dp
-                cand = np.nonzero(pair <= dmin + 1e-12)[0]
+                cand = all_poses[:-1][pair <= dmin + 1e-12]
                 if len(cand):
-                    hd = np.maximum(shapely.distance(hulls(fp, cand), geom) - rad, 0.0)
+                    hd = np.maximum(shapely.distance(_pair_hulls(fp, cand), geom) - rad, 0.0)
                     kk = int(np.argmin(hd))
                     if hd[kk] < best:
                         best, best_s = float(hd[kk]), float(s[cand[kk]])
@@ -380,33 +460,8 @@ def verify_path(
         out["clearance_signed_m"].append(min(signed, best))
         out["clearance_s"].append(best_s)
     if boundary is not None:
-        poly = shapely.Polygon(boundary)
-        ring = poly.exterior
-        shapely.prepare(poly)
-        d_pts = shapely.distance(shapely.points(pts), ring)
-        inside_pts = shapely.contains_xy(poly, x, y)
-        risky = np.nonzero(~inside_pts | (d_pts < reach + 0.5))[0]
-        # poses far inside: the footprint (within ``reach`` of the axle) cannot touch the boundary
-        safe = np.setdiff1d(np.arange(n), risky)
-        margin = float(np.min(d_pts[safe])) - reach if len(safe) else math.inf
-        exit_s = None
-        if len(risky):
-            for fp in fps:
-                hull = hulls(fp, risky)
-                covered = shapely.covered_by(hull, poly)
-                d = shapely.distance(hull, ring)
-                if np.all(covered):
-                    margin = min(margin, float(np.min(d)))
-                    continue
-                bad = risky[~covered]
-                exit_s = float(s[bad[0]]) if exit_s is None else min(exit_s, float(s[bad[0]]))
-                v = np.concatenate([fp[bad], fp[np.minimum(bad + 1, n - 1)]]).reshape(-1, 2)
-                outside = ~shapely.contains_xy(poly, v[:, 0], v[:, 1])
-                far = (float(np.max(shapely.distance(shapely.points(v[outside]), ring)))
-                       if np.any(outside) else 0.0)
-                margin = min(margin, -max(far, 1e-9))
-        out["boundary_margin_m"] = margin
-        out["boundary_exit_s"] = exit_s
+        out["boundary_margin_m"], out["boundary_exit_s"] = _boundary_margin(pts, s, fps, reach,
+                                                                            boundary)
     return out
 
 
