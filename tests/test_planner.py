@@ -326,3 +326,29 @@ def test_paper_clearance_is_the_body_corner_pass():
     p = plan(sc)
     assert p.diagnostics["min_clearance_m"] == pytest.approx(dense_clearance(p, sc)[0], abs=1e-9)
     assert p.diagnostics["min_clearance_m"] == pytest.approx(2.345, abs=0.005)
+
+
+def test_gentler_detour_where_the_tightest_leaves_the_boundary():
+    """Issue 14: DF2204, 3 m implement, a tree on the centre line, the field boundary 1.9 m right
+    of the track. The tightest (R_min) detour leaves the field on both sides; a gentler left one
+    (larger entry / exit radii) fits, and the plan says which attempt it used."""
+    field = [(-10, -1.9), (70, -1.9), (70, 15), (-10, 15)]
+    sc = make_scenario([(30.0, 0.0, 0.5)], boundary=field, start=(0.0, 0.0))
+    tight = plan(sc, config=PlannerConfig(gentler_detours=False))
+    assert tight.status == "infeasible" and "no feasible side" in tight.reason
+    assert "left" in tight.reason and "right" in tight.reason
+    cfg = PlannerConfig()
+    p = plan(sc, config=cfg)
+    assert p.status == "ok", p.reason
+    assert p.ofcs[0].side == 1 and "gentler detour" in p.ofcs[0].side_reason
+    independent_checks(p, sc, cfg)
+    d = p.diagnostics
+    assert d["detour_attempts"][0] > 0
+    assert d["detour_turn_radius_m"][0] > 1.4 * d["r_min_m"]
+    assert p.detours[0].initial.turn_radius == pytest.approx(d["detour_turn_radius_m"][0])
+    assert 0.0 <= d["boundary_margin_m"] < 0.4  # it fits, narrowly
+    # where the tightest fits, it is still the one used (attempt 0, R_min)
+    wide = [(-10, -4.0), (70, -4.0), (70, 15), (-10, 15)]
+    q = plan(make_scenario([(30.0, 0.0, 0.5)], boundary=wide, start=(0.0, 0.0)))
+    assert q.ok and q.diagnostics["detour_attempts"] == [0]
+    assert q.diagnostics["detour_turn_radius_m"] == [pytest.approx(q.diagnostics["r_min_m"])]

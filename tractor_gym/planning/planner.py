@@ -45,6 +45,29 @@ __all__ = ["Detour", "Plan", "PlannerConfig", "plan", "verify_path"]
 
 _FRAMES = ("path", "axis")
 _KNOT_FACTORS = (1.0, 0.75, 1.5)  # knot spacings tried when a QP fails
+# A failing OFC is inflated by GAIN x the clearance deficit + EXTRA: the re-planned path moves as
+# well, so inflating by the deficit alone often falls short again; EXTRA keeps a tiny deficit
+# from moving the path by less than the verification can resolve.
+_INFLATION_GAIN = 1.5
+_INFLATION_EXTRA_M = 0.1
+# shapely reports any overlap of a polygon footprint as distance 0, so its depth is unknown: the
+# inflation then assumes this much (about the footprint's step between two 5 cm samples x 6)
+_UNKNOWN_OVERLAP_DEPTH_M = 0.3
+# the QP aims a hair below K_max so that the 5 cm verification, denser than the QP's own curvature
+# check points, cannot find a 1e-6 excess between them
+_QP_CURVATURE_FACTOR = 1.0 - 5e-4
+# steeper departure angles tried when the detour would start before A or end past B (a steeper
+# tangent shortens the detour window)
+_STEEPER_DEPARTURES_DEG = (60.0, 75.0, 90.0)
+# Gentler detours tried, in order, when the tightest one (R_min arcs at max_departure_deg) leaves
+# the field boundary on both sides: (entry / exit arc radius / R_min, departure-angle bound in deg,
+# None = max_departure_deg); the first repeats the tightest, judged on its exact footprint instead
+# of one widened by the corridor. A larger radius swings a rear-mounted implement and the body's
+# front overhang less far out of the turn (the nose swing on the return arc ~ overhang^2 / 2R); a
+# shallower departure turns less far.
+_GENTLER_DETOURS: tuple[tuple[float, float | None], ...] = (
+    (1.0, None), (1.5, None), (2.0, None), (3.0, None), (4.0, None), (6.0, None), (8.0, None),
+    (4.0, 20.0))
 _ROUNDING = ("concentric", "tangent")
 
 
@@ -74,6 +97,9 @@ class PlannerConfig:
     group_gap_m: detours closer than this (approaches included) are merged into one.
     window_margin_m: detour windows extend this far before G and after I.
     max_retries: re-solves with a tighter obstacle-side corridor after a failed clearance check.
+    gentler_detours: when the tightest detour (R_min arcs) leaves the field boundary on both
+        sides, try gentler ones (larger entry / exit radii, shallower departures) before giving up;
+        False keeps the paper's tightest detour only.
     qp_eps: OSQP's absolute and relative tolerance. 1e-4 halves the solve time against 1e-5 at an
         objective error near 1e-5 (DESIGN-NOTES section 2); corridor and curvature are verified
         densely on the result either way, so a looser tolerance can never pass a bad path.
@@ -94,6 +120,7 @@ class PlannerConfig:
     window_margin_m: float = 5.0
     max_retries: int = 5
     qp_eps: float = 1e-4
+    gentler_detours: bool = True
 
     def __post_init__(self) -> None:
         def pos(name: str, upper: float = math.inf, strict: bool = True) -> None:
@@ -127,6 +154,9 @@ class PlannerConfig:
             raise ValueError(f"planner.rounding must be one of {_ROUNDING}, got {self.rounding!r}")
         if not isinstance(self.degree, int) or isinstance(self.degree, bool) or self.degree < 5:
             raise ValueError(f"planner.degree must be an int >= 5, got {self.degree!r}")
+        if not isinstance(self.gentler_detours, bool):
+            raise ValueError(f"planner.gentler_detours must be true or false, got "
+                             f"{self.gentler_detours!r}")
         if not isinstance(self.max_retries, int) or self.max_retries < 0:
             raise ValueError(f"planner.max_retries must be an int >= 0, got {self.max_retries!r}")
 
@@ -478,6 +508,8 @@ class _Group:
     side: int = 1
     reason: str = ""
     path: InitialPath | None = None
+    attempt: int = 0  # index into _Planner._attempts() of the detour used
+    exact: bool = False  # accepted on its exact footprint (the verification judges the boundary)
 
 
 @functools.lru_cache(maxsize=16)
@@ -544,6 +576,7 @@ class _Planner:
         self.retries = 0
         self.qp_failed = False
         self.knot_try = 0
+        self.exact_floor = 0  # first gentler attempt the exact-footprint ladder may use
         self.forced: set[int] = set()
         self.part_s: list[tuple[float, float]] = []
         self.part_s_total = 0.0
@@ -595,10 +628,18 @@ class _Planner:
                 self.knot_try += 1
                 continue
             if not short:
+                # a gentler detour accepted on its exact footprint whose optimised path leaves
+                # the boundary: walk on to the next gentler attempt
+                exact = [g.attempt for g in groups if g.exact]
+                margin = checks.get("boundary_margin_m")
+                if (exact and margin is not None and margin < 0
+                        and max(exact) + 1 < len(self._attempts())):
+                    self.exact_floor = max(exact) + 1
+                    continue
                 break
             grouped = {i for g in groups for i in g.members}
             for j, deficit in short.items():
-                self.infl[j] += 1.5 * deficit + 0.1
+                self.infl[j] += _INFLATION_GAIN * deficit + _INFLATION_EXTRA_M
                 if j not in grouped:  # a detour's swinging body touched an obstacle off the
                     self.forced.add(j)  # track: wrap it with the nearest detour from now on
             self._set_geometry()
@@ -676,39 +717,78 @@ class _Planner:
         return side, (f"group {members}: smaller excursion on the {side_name(side)} "
                       f"({exc[side]:.2f} m vs {exc[-side]:.2f} m)")
 
-    def _solve_group(self, g: _Group) -> None:
-        pref, why = self._preferred(g.members)
-        failures = []
-        for side in (pref, -pref):
-            try:
-                path = self._fit(g.members, side)
-            except _Infeasible as exc:
-                failures.append(f"{side_name(side)}: {exc}")
-                continue
-            msg = self._boundary_problem(path)
-            if msg:
-                failures.append(f"{side_name(side)}: {msg}")
-                continue
-            g.side, g.path = side, path
-            g.reason = why if side == pref else (
-                f"{why}; that side is closed ({failures[0]}), passing on the {side_name(side)}")
-            return
-        raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(failures))
+    def _attempts(self) -> list[tuple[float, float]]:
+        """(turn radius m, departure bound rad) per detour attempt: the tightest first, then the
+        gentler ones of ``_GENTLER_DETOURS`` (if ``gentler_detours``)."""
+        base = math.radians(self.cfg.max_departure_deg)
+        out = [(self.R, base)]
+        if self.cfg.gentler_detours:
+            for factor, deg in _GENTLER_DETOURS:
+                out.append((self.R * factor, base if deg is None else min(base, math.radians(deg))))
+        return out
 
-    def _fit(self, members: list[int], side: int) -> InitialPath:
-        """Initial path that fits on the track, steepening the tangents if it would leave A..B."""
+    def _solve_group(self, g: _Group) -> None:
+        """Side and initial path of a group: the tightest detour on the preferred side, then on
+        the other; if the field boundary closes both, gentler detours (larger entry / exit radii,
+        shallower departures) in the same order. Each is first checked with its footprint widened
+        by the corridor half size (the optimised path may move that far); if the boundary closes
+        every one that way, the ladder is walked again from ``self.exact_floor`` with the exact
+        footprint (``g.exact``), leaving the optimised path's boundary to the verification, which
+        moves on to the next attempt if it fails (see :meth:`run`)."""
+        pref, why = self._preferred(g.members)
+        failures: list[str] = []
+        attempts = self._attempts()
+        ladder = [(0, self.cfg.corridor_half_size_m)]
+        if self.cfg.gentler_detours and self.sc.boundary is not None:
+            ladder += [(k, 0.0) for k in range(self.exact_floor, len(attempts))]
+        for attempt, widen in ladder:
+            radius, theta = attempts[attempt]
+            closed = 0
+            for side in (pref, -pref):
+                try:
+                    path = self._fit(g.members, side, radius, theta)
+                except _Infeasible as exc:
+                    if attempt == 0 and widen:
+                        failures.append(f"{side_name(side)}: {exc}")
+                    continue
+                msg = self._boundary_problem(path, widen)
+                if msg:
+                    closed += 1
+                    if attempt == 0 and widen:
+                        failures.append(f"{side_name(side)}: {msg}")
+                    continue
+                g.side, g.path, g.attempt, g.exact = side, path, attempt, not widen
+                g.reason = why if side == pref else (
+                    f"{why}; that side is closed ({failures[0]}), passing on the "
+                    f"{side_name(side)}")
+                if attempt:
+                    g.reason += (f"; gentler detour (attempt {attempt}: turn radius "
+                                 f"{radius:.2f} m, departure <= {math.degrees(theta):.0f} deg)")
+                return
+            if closed == 0:  # nothing the boundary closed: a gentler (longer) one cannot help
+                break
+        tried = ""
+        if len(attempts) > 1 and failures and all("boundary" in f for f in failures):
+            tried = (f"; gentler detours (turn radius up to {attempts[-1][0]:.2f} m, departure "
+                     f"down to {math.degrees(attempts[-1][1]):.0f} deg) do not fit either")
+        raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: "
+                          + "; ".join(failures) + tried)
+
+    def _fit(self, members: list[int], side: int, radius: float, base: float) -> InitialPath:
+        """Initial path with entry / exit arcs of ``radius`` and departure bound ``base`` (rad)
+        that fits on the track, steepening the tangents if it would leave A..B."""
         group = [self.geo[i] for i in members]
         reach = [side * o.offset_m + o.outer_radius for o in group]
         if max(reach) <= 1e-9:
             raise _Infeasible("the group does not reach the track from this side")
-        base = math.radians(self.cfg.max_departure_deg)
-        angles = sorted({base, *[a for a in (math.radians(60), math.radians(75), math.pi / 2)
+        angles = sorted({base, *[a for a in (math.radians(v) for v in _STEEPER_DEPARTURES_DEG)
                                  if a > base]})
         th_in = th_out = base
         path = None
         for _ in range(2 * len(angles)):
             path = initial_path(self.A, self.h, group, side, self.R, max_departure_rad=th_in,
-                                max_return_rad=th_out, rounding=self.cfg.rounding)
+                                max_return_rad=th_out, rounding=self.cfg.rounding,
+                                turn_radius=radius)
             bad_in, bad_out = path.s_G < -1e-9, path.s_I > self.L + 1e-9
             if not (bad_in or bad_out):
                 return path
@@ -723,18 +803,18 @@ class _Planner:
                  f"past B (s_I = {path.s_I:.2f} m > track length {self.L:.2f} m)")
         raise _Infeasible(f"the detour around obstacle(s) {members} would leave the track {where}")
 
-    def _boundary_problem(self, path: InitialPath) -> str:
+    def _boundary_problem(self, path: InitialPath, grow: float) -> str:
+        """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
+        boundary ("" if it does not)."""
         if self.sc.boundary is None:
             return ""
         smp = path.sample(0.25)
-        # the optimiser may move outward by the corridor half size: check a widened footprint
-        grow = self.cfg.corridor_half_size_m
         wide = [np.column_stack([sh[:, 0], sh[:, 1] + np.sign(sh[:, 1]) * grow])
                 for sh in self.shapes]
         res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], wide,
                           boundary=self.sc.boundary, s=smp.s)
         if res["boundary_margin_m"] < 0:
-            return (f"the detour's footprint (+{grow} m corridor) leaves the field boundary by "
+            return (f"the detour's footprint (+{grow:g} m corridor) leaves the field boundary by "
                     f"{-res['boundary_margin_m']:.3f} m")
         return ""
 
@@ -789,7 +869,7 @@ class _Planner:
         st = MinSnapSettings(degree=cfg.degree, continuity=3, sample_spacing_m=cfg.sample_spacing_m,
                              corridor_frame=cfg.corridor_frame,
                              corridor_half_size_m=cfg.corridor_half_size_m,
-                             curvature_max=self.kmax * (1.0 - 5e-4),
+                             curvature_max=self.kmax * _QP_CURVATURE_FACTOR,
                              eps_abs=cfg.qp_eps, eps_rel=cfg.qp_eps)
         tq = time.perf_counter()
         try:
@@ -930,7 +1010,8 @@ class _Planner:
                                               res["clearance_signed_m"])):
             if c < cfg.clearance_min_m - 1e-9:
                 # the inflation that should clear it: the deficit, the overlap depth included
-                short[j] = cfg.clearance_min_m - sg if sg < 0 or c > 0 else cfg.clearance_min_m + 0.3
+                short[j] = (cfg.clearance_min_m - sg if sg < 0 or c > 0
+                            else cfg.clearance_min_m + _UNKNOWN_OVERLAP_DEPTH_M)
                 fails.append(f"clearance check failed: obstacle {j} swept-footprint clearance "
                              f"{c:.3f} m < clearance_min_m {cfg.clearance_min_m} m at s = "
                              f"{s_at:.2f} m")
@@ -1038,6 +1119,9 @@ class _Planner:
             "rounded": rounded,
             "ofc_inflation_m": [float(e) for e in self.infl],
             "retries": int(self.retries),
+            "detour_attempts": [int(g.attempt) for g in groups if g.path is not None],
+            "detour_turn_radius_m": [float(g.path.turn_radius) for g in groups
+                                     if g.path is not None],
             "forced_into_detour": sorted(int(j) for j in self.forced),
             **self.timing,
             "total_time_ms": 1e3 * (time.perf_counter() - self.t0),

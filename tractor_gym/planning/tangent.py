@@ -151,6 +151,7 @@ class InitialPath:
     group_indices: tuple[int, ...]
     rounded: tuple[bool, ...]
     rounding: str
+    turn_radius: float = math.nan
 
     @property
     def extra_length(self) -> float:
@@ -191,6 +192,7 @@ class InitialPath:
             "s_I": self.s_I,
             "side": side_name(self.side),
             "r_min": self.r_min,
+            "turn_radius": self.turn_radius,
             "departure_rad": self.departure_rad,
             "return_rad": self.return_rad,
             "wrap_centers": self.wrap_centers.tolist(),
@@ -387,6 +389,7 @@ def initial_path(
     max_departure_rad: float = math.pi / 4,
     max_return_rad: float | None = None,
     rounding: str = "concentric",
+    turn_radius: float | None = None,
 ) -> InitialPath:
     """Shortest-tangent detour G-H-E-F-J-I around one OFC or a group (their convex hull).
 
@@ -396,7 +399,10 @@ def initial_path(
     straight tangents and the track (0, pi/2]. ``rounding``: ``"concentric"`` (the paper: an OFC
     smaller than R_min is replaced by the concentric circle of radius R_min) or ``"tangent"`` (the
     circle of radius R_min touching the OFC's far side from inside: it still contains the OFC but
-    the detour is only as wide as the OFC).
+    the detour is only as wide as the OFC). ``turn_radius`` (>= ``r_min``, default ``r_min``) is
+    the radius of the entry and exit arcs G-H and J-I: a larger one gives a gentler detour (a
+    rear-mounted implement swings less far out of the turn); the OFCs are still rounded to
+    ``r_min``.
 
     Raises ValueError for bad arguments or an OFC group that does not reach the track on that side.
     """
@@ -406,6 +412,9 @@ def initial_path(
         raise ValueError(f"r_min must be > 0, got {r_min}")
     if rounding not in _ROUNDING:
         raise ValueError(f"rounding must be one of {_ROUNDING}, got {rounding!r}")
+    Rt = float(r_min if turn_radius is None else turn_radius)
+    if not (math.isfinite(Rt) and Rt >= r_min):
+        raise ValueError(f"turn_radius must be finite and >= r_min ({r_min}), got {turn_radius}")
     theta_in = float(max_departure_rad)
     theta_out = float(max_return_rad if max_return_rad is not None else max_departure_rad)
     for nm, v in (("max_departure_rad", theta_in), ("max_return_rad", theta_out)):
@@ -440,9 +449,9 @@ def initial_path(
     use = use[_prune_nested(loc[use], rad[use])]
     c, r = loc[use], rad[use]
 
-    ent = _entry(c, r, R, theta_in)
+    ent = _entry(c, r, Rt, theta_in)
     cm = c * np.array([-1.0, 1.0])  # exit = mirrored entry
-    ex_m = _entry(cm, r, R, theta_out)
+    ex_m = _entry(cm, r, Rt, theta_out)
     flip = np.array([-1.0, 1.0])
     th2 = ex_m.theta
     o2, i_pt, j_pt, f_pt = ex_m.o1 * flip, ex_m.g * flip, ex_m.h * flip, ex_m.e * flip
@@ -483,7 +492,7 @@ def initial_path(
                 (kind, role, np.asarray(start, float), heading, length, curv, centre, radius)
             )
 
-    add("arc", "entry_arc", ent.g, 0.0, R * th1, 1.0 / R, ent.o1, R)
+    add("arc", "entry_arc", ent.g, 0.0, Rt * th1, 1.0 / Rt, ent.o1, Rt)
     add("line", "entry_line", ent.h, th1, ent.ell, 0.0)
     for idx, (k, p_in, p_out) in enumerate(seq):
         start = c[k] + r[k] * _n(p_in)
@@ -494,7 +503,7 @@ def initial_path(
             t2 = c[k2] + r[k2] * _n(p_out)
             add("line", "wrap_line", t1, p_out, float(_u(p_out) @ (t2 - t1)), 0.0)
     add("line", "exit_line", f_pt, -th2, exit_ell, 0.0)
-    add("arc", "exit_arc", j_pt, -th2, R * th2, 1.0 / R, o2, R)
+    add("arc", "exit_arc", j_pt, -th2, Rt * th2, 1.0 / Rt, o2, Rt)
 
     def world(p: np.ndarray) -> np.ndarray:
         x, y = float(p[0]), side * float(p[1])
@@ -551,4 +560,5 @@ def initial_path(
         group_indices=tuple(int(o.obstacle_index) for o in group),
         rounded=tuple(bool(rounded_all[i]) for i in gi),
         rounding=rounding,
+        turn_radius=Rt,
     )
