@@ -486,14 +486,15 @@ class MinSnapResult:
                 break
             counts = np.where(too_long, counts * 2, counts)
         u_knots = np.concatenate([[0.0], np.cumsum(T)])
-        u = np.concatenate(
-            [u_knots[i] + t[:-1] * T[i] for i, t in enumerate(taus)] + [u_knots[-1:]]
-        )
+        seg_all = np.concatenate([seg_of, [k - 1]])
+        tau_all = np.concatenate([ta, [1.0]])
+        u = np.concatenate([u_knots[seg_of] + ta * T[seg_of], u_knots[-1:]])
         s = np.concatenate([[0.0], np.cumsum(ds)])
-        p = self.evaluate(u)
-        v = self.evaluate(u, 1)
-        a = self.evaluate(u, 2)
-        spd = np.linalg.norm(v, axis=1)
+        cs = c[seg_all]  # evaluated per (segment, tau) directly, as evaluate(u) would
+        p = np.einsum("mj,mjd->md", _basis(tau_all, n, 0), cs)
+        v = np.einsum("mj,mjd->md", _basis(tau_all, n, 1), cs) / T[seg_all][:, None]
+        a = np.einsum("mj,mjd->md", _basis(tau_all, n, 2), cs) / (T[seg_all] ** 2)[:, None]
+        spd = np.hypot(v[:, 0], v[:, 1])
         curv = (v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / np.maximum(spd, 1e-300) ** 3
         return {
             "u": u,
@@ -585,6 +586,7 @@ class _Problem:
         settings: MinSnapSettings,
         fix_interior: bool,
         basis: PolynomialBasis | None = None,
+        knot_arclength: object = None,
     ) -> None:
         if not isinstance(settings, MinSnapSettings):
             raise ValueError(f"settings must be a MinSnapSettings, got {type(settings).__name__}")
@@ -607,7 +609,14 @@ class _Problem:
         else:
             ref_pts = _as_points("reference", reference, 2)
             self.ref = _Reference.from_points(ref_pts)
-            S, dist = self.ref.project_monotone(knots)
+            if knot_arclength is None:
+                S, dist = self.ref.project_monotone(knots)
+            else:
+                S = np.asarray(knot_arclength, dtype=float).ravel()
+                if S.shape != (len(knots),) or not np.all(np.isfinite(S)):
+                    raise ValueError(f"knot_arclength must be {len(knots)} finite arc lengths, "
+                                     f"got shape {S.shape}")
+                dist = np.hypot(*(self.ref.frame(S)[0] - knots).T)
             worst = int(np.argmax(dist))
             if dist[worst] > settings.knot_tolerance_m:
                 raise ValueError(
@@ -1119,6 +1128,7 @@ def minimum_snap(
     warm_start: MinSnapResult | np.ndarray | None = None,
     fix_interior: bool = False,
     basis: PolynomialBasis | None = None,
+    knot_arclength: np.ndarray | None = None,
 ) -> MinSnapResult:
     """Minimum-snap path through / near ``waypoints`` (see the module docstring).
 
@@ -1131,13 +1141,15 @@ def minimum_snap(
     warm_start: a previous result (or its coefficients) of the same shape.
     fix_interior: pin the interior knots (classic min-snap through waypoints).
     basis: the degree's constants (:class:`PolynomialBasis`), reused by a caller that solves many.
+    knot_arclength: (N,) arc lengths of the knots along ``reference`` when the caller knows them
+        (skips the projection; still checked against ``knot_tolerance_m``).
     Raises ValueError on bad input; solver trouble is reported in ``status``, never raised.
     Timings: ``build_time_ms`` (problem, rows, OSQP set-up / update), ``solve_time_ms`` (OSQP),
     ``check_time_ms`` (projection onto the equalities, dense checks, refinement bookkeeping).
     """
     t_start = time.perf_counter()
     pb = _Problem(waypoints, durations, start_tangent, end_tangent, reference, lateral_bounds,
-                  settings, fix_interior, basis)
+                  settings, fix_interior, basis, knot_arclength)
     st = settings
     shape = (pb.k, pb.n + 1, 2)
     warm = _coefficients_from(warm_start, shape)

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from tractor_gym.geometry import ReferencePath
-from tractor_gym.planning.minsnap import MinSnapSettings, minimum_snap
+from tractor_gym.planning.minsnap import MinSnapSettings, PolynomialBasis, minimum_snap
 from tractor_gym.planning.ofc import OFC, obstacle_feature_circles, side_name, with_side
 from tractor_gym.planning.tangent import InitialPath, initial_path
 
@@ -366,7 +366,6 @@ def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
     area2 = float(np.sum(poly_pts[:, 0] * np.roll(poly_pts[:, 1], -1)
                          - np.roll(poly_pts[:, 0], -1) * poly_pts[:, 1]))
     ccw = poly_pts if area2 > 0 else poly_pts[::-1]
-    poly = shapely.Polygon(ccw)
     n = len(pts)
     if _convex_ccw(ccw):
         e = np.roll(ccw, -1, axis=0) - ccw
@@ -385,8 +384,9 @@ def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
         if exit_i is None:
             return margin, None
         v = np.concatenate(outside_v)
-        far = float(np.max(shapely.distance(shapely.points(v), poly.exterior)))
+        far = float(np.max(shapely.distance(shapely.points(v), shapely.LinearRing(ccw))))
         return -max(far, 1e-9), float(s[exit_i])
+    poly = shapely.Polygon(ccw)
     ring = poly.exterior
     shapely.prepare(poly)
     d_pts = shapely.distance(shapely.points(pts), ring)
@@ -576,6 +576,7 @@ class _Planner:
         self.retries = 0
         self.qp_failed = False
         self.knot_try = 0
+        self.basis: PolynomialBasis | None = None  # built by the first QP, reused by the rest
         self.exact_floor = 0  # first gentler attempt the exact-footprint ladder may use
         self.forced: set[int] = set()
         self.part_s: list[tuple[float, float]] = []
@@ -872,9 +873,12 @@ class _Planner:
                              curvature_max=self.kmax * _QP_CURVATURE_FACTOR,
                              eps_abs=cfg.qp_eps, eps_rel=cfg.qp_eps)
         tq = time.perf_counter()
+        if self.basis is None:
+            self.basis = PolynomialBasis.of(cfg.degree, st.check_points_per_segment)
         try:
             res = minimum_snap(knots, start_tangent=self.t, end_tangent=self.t, reference=ref_pts,
-                               lateral_bounds=bounds, settings=st)
+                               lateral_bounds=bounds, settings=st, basis=self.basis,
+                               knot_arclength=sk)
             status = res.status
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             res, status = None, f"error: {exc}"

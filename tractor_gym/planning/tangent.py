@@ -271,23 +271,42 @@ def _entry_at(c: np.ndarray, r: np.ndarray, R: float, theta: float) -> _Entry:
     return _Entry(theta, k, o1, np.array([x1, 0.0]), h, e, float(_u(theta) @ (e - h)))
 
 
+def _ell_k(c: np.ndarray, r: np.ndarray, R: float, theta: float, tol: float
+           ) -> tuple[float, int]:
+    """Straight-part length ``ell`` and contact circle ``k`` of :func:`_entry_at` (scalar math,
+    for the bisection)."""
+    ct, st = math.cos(theta), math.sin(theta)
+    sup = c[:, 1] * ct - c[:, 0] * st + r
+    k = int(np.argmax(sup))
+    m = float(sup[k])
+    tie = np.nonzero(sup >= m - tol)[0]
+    if len(tie) > 1:
+        k = int(tie[np.argmax(c[tie, 0] * ct + c[tie, 1] * st)])
+    x1 = -(m + R * (1.0 - ct)) / st
+    hx, hy = x1 + R * st, R - R * ct  # H = O1 - R n(theta)
+    ex, ey = c[k, 0] - r[k] * st, c[k, 1] + r[k] * ct  # E = c_k + r_k n(theta)
+    return ct * (ex - hx) + st * (ey - hy), k
+
+
 def _entry(c: np.ndarray, r: np.ndarray, R: float, theta_max: float) -> _Entry:
     """Entry G-H-E of the detour around circles (c, r) with departure angle <= theta_max."""
     ent = _entry_at(c, r, R, theta_max)
     if ent.ell >= 0.0:
         return ent
     # shallow detour: the straight part vanishes before theta_max; find the contact circle at the
-    # critical angle by bisection on ell(theta) (decreasing), then solve it in closed form
+    # critical angle by bisection on ell(theta) (decreasing), then solve it in closed form (one
+    # circle: it is the contact, no bisection needed)
     lo, hi = 1e-9, theta_max
-    for _ in range(80):
+    tol = _TIE_REL * _scale(c, r)
+    for _ in range(80 if len(c) > 1 else 0):
         mid = 0.5 * (lo + hi)
-        if _entry_at(c, r, R, mid).ell >= 0.0:
+        if _ell_k(c, r, R, mid, tol)[0] >= 0.0:
             lo = mid
         else:
             hi = mid
         if hi - lo < 1e-13:
             break
-    k_lo, k_hi = _entry_at(c, r, R, lo).k, _entry_at(c, r, R, hi).k
+    k_lo, k_hi = _ell_k(c, r, R, lo, tol)[1], _ell_k(c, r, R, hi, tol)[1]
     if k_lo != k_hi:
         # ell jumps where the contact switches (the line becomes the outer tangent of two
         # circles, k_hi met first): O1 touches that hull edge between them; the path joins it
