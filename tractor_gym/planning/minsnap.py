@@ -139,6 +139,7 @@ class MinSnapSettings:
     osqp_scaling: int = 0
     osqp_rho: float = 3e-3
     osqp_alpha: float = 1.8
+    osqp_check_termination: int = 25
     acceleration_variables: bool = True
 
     def __post_init__(self) -> None:
@@ -191,6 +192,8 @@ class MinSnapSettings:
         need(finite_pos(self.osqp_rho), "osqp_rho", "finite and > 0", self.osqp_rho)
         need(finite_pos(self.osqp_alpha) and self.osqp_alpha < 2, "osqp_alpha", "in (0, 2)",
              self.osqp_alpha)
+        need(is_int(self.osqp_check_termination) and self.osqp_check_termination >= 1,
+             "osqp_check_termination", "an int >= 1", self.osqp_check_termination)
         if self.curvature_method not in _CURVATURE_METHODS:
             raise _bad_choice("settings.curvature_method", self.curvature_method,
                               _CURVATURE_METHODS)
@@ -1159,7 +1162,7 @@ def minimum_snap(
     opts = dict(
         eps_abs=st.eps_abs, eps_rel=st.eps_rel, max_iter=st.max_iter, polishing=False,
         warm_starting=True, verbose=False, scaling=st.osqp_scaling, rho=st.osqp_rho,
-        alpha=st.osqp_alpha,
+        alpha=st.osqp_alpha, check_termination=st.osqp_check_termination,
     )
     build_s = time.perf_counter() - t_start
     solve_s = 0.0
