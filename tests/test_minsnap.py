@@ -486,3 +486,16 @@ def test_result_pickles_and_evaluate_validates():
         res.evaluate(res.length_parameter + 1.0)
     with pytest.raises(ValueError, match="derivative"):
         res.evaluate(0.0, derivative=99)
+
+
+def test_iteration_budget_is_a_reported_failure():
+    ref = np.column_stack([np.linspace(0, 20, 401), 1.5 * np.sin(np.linspace(0, np.pi, 401))])
+    knots = ref[::40]
+    st = MinSnapSettings(curvature_max=0.3)
+    full = minimum_snap(knots, reference=ref, settings=st, start_tangent=[1, 0.5],
+                        end_tangent=[1, -0.5])
+    assert full.ok and full.iterations > 10
+    cut = minimum_snap(knots, reference=ref, settings=st, start_tangent=[1, 0.5],
+                       end_tangent=[1, -0.5], iteration_budget=10)
+    assert not cut.ok and cut.iterations <= 10
+    assert "maximum iterations" in cut.status or "iteration budget" in cut.status

@@ -352,3 +352,16 @@ def test_gentler_detour_where_the_tightest_leaves_the_boundary():
     q = plan(make_scenario([(30.0, 0.0, 0.5)], boundary=wide, start=(0.0, 0.0)))
     assert q.ok and q.diagnostics["detour_attempts"] == [0]
     assert q.diagnostics["detour_turn_radius_m"] == [pytest.approx(q.diagnostics["r_min_m"])]
+
+
+def test_iteration_budget_ends_in_a_reported_failure():
+    """The tail is bounded by work (OSQP iterations over the whole plan), never the clock: a spent
+    budget is an infeasible plan that says so, never an unverified one."""
+    sc = load_scenario(builtin_scenario_path("paper"))
+    p = plan(sc, config=PlannerConfig(max_qp_iterations=30))
+    assert p.status == "infeasible"
+    assert "iteration budget" in p.reason and "max_qp_iterations = 30" in p.reason
+    assert p.diagnostics["qp_iterations"] <= 30
+    assert plan(sc).diagnostics["qp_iterations"] < PlannerConfig().max_qp_iterations
+    with pytest.raises(ValueError, match="max_qp_iterations"):
+        PlannerConfig(max_qp_iterations=0)

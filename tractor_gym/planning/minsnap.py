@@ -1132,6 +1132,7 @@ def minimum_snap(
     fix_interior: bool = False,
     basis: PolynomialBasis | None = None,
     knot_arclength: np.ndarray | None = None,
+    iteration_budget: int | None = None,
 ) -> MinSnapResult:
     """Minimum-snap path through / near ``waypoints`` (see the module docstring).
 
@@ -1146,6 +1147,8 @@ def minimum_snap(
     basis: the degree's constants (:class:`PolynomialBasis`), reused by a caller that solves many.
     knot_arclength: (N,) arc lengths of the knots along ``reference`` when the caller knows them
         (skips the projection; still checked against ``knot_tolerance_m``).
+    iteration_budget: most OSQP iterations over all refinement rounds (each solve also stops at
+        ``settings.max_iter``); spent, the status says so (a failure, never an unchecked result).
     Raises ValueError on bad input; solver trouble is reported in ``status``, never raised.
     Timings: ``build_time_ms`` (problem, rows, OSQP set-up / update), ``solve_time_ms`` (OSQP),
     ``check_time_ms`` (projection onto the equalities, dense checks, refinement bookkeeping).
@@ -1192,12 +1195,18 @@ def minimum_snap(
     kmax_lim = None if pb.kmax is None else pb.kmax * (1.0 + st.curvature_tolerance)
     for round_ in range(st.max_refinements + 1):
         refinements = round_
+        left = st.max_iter if iteration_budget is None else min(st.max_iter,
+                                                                iteration_budget - iterations)
+        if left <= 0:
+            return result(f"iteration budget exhausted: {iterations} OSQP iterations spent of "
+                          f"{iteration_budget}", math.inf, math.inf, math.inf, math.inf)
         t0 = time.perf_counter()
         if need_setup:
             A, l, u = pb.assemble(seg, tau, rho, lat)
             n_con = int(A.shape[0])
             solver = osqp.OSQP()
-            solver.setup(pb.padded_P(len(seg)), np.zeros(A.shape[1]), A, l, u, **opts)
+            solver.setup(pb.padded_P(len(seg)), np.zeros(A.shape[1]), A, l, u,
+                         **{**opts, "max_iter": left})
             if zc_prev is not None:
                 x0 = np.concatenate([zc_prev, pb.aux_values(zc_prev, seg, tau)])
                 if y_prev is not None and len(y_prev) == n_con:
@@ -1207,6 +1216,7 @@ def minimum_snap(
         else:
             l, u = pb.bounds_only(seg, tau, rho, lat)
             solver.update(l=l, u=u)
+            solver.update_settings(max_iter=left)
         t1 = time.perf_counter()
         build_s += t1 - t0
         res = solver.solve(raise_error=False)

@@ -100,6 +100,10 @@ class PlannerConfig:
     gentler_detours: when the tightest detour (R_min arcs) leaves the field boundary on both
         sides, try gentler ones (larger entry / exit radii, shallower departures) before giving up;
         False keeps the paper's tightest detour only.
+    max_qp_iterations: OSQP iterations one plan may spend over all its QPs (detours, refinements,
+        knot spacings, retries); spent, the plan is infeasible and says so. The seeded benchmark
+        set's plans need at most ~1,000: this only bounds pathological cases, by work done, not by
+        the clock (results must not depend on the machine).
     qp_eps: OSQP's absolute and relative tolerance. 1e-4 halves the solve time against 1e-5 at an
         objective error near 1e-5 (DESIGN-NOTES section 2); corridor and curvature are verified
         densely on the result either way, so a looser tolerance can never pass a bad path.
@@ -121,6 +125,7 @@ class PlannerConfig:
     max_retries: int = 5
     qp_eps: float = 1e-4
     gentler_detours: bool = True
+    max_qp_iterations: int = 10000
 
     def __post_init__(self) -> None:
         def pos(name: str, upper: float = math.inf, strict: bool = True) -> None:
@@ -157,6 +162,10 @@ class PlannerConfig:
         if not isinstance(self.gentler_detours, bool):
             raise ValueError(f"planner.gentler_detours must be true or false, got "
                              f"{self.gentler_detours!r}")
+        if (not isinstance(self.max_qp_iterations, int) or isinstance(self.max_qp_iterations, bool)
+                or self.max_qp_iterations < 1):
+            raise ValueError(f"planner.max_qp_iterations must be an int >= 1, got "
+                             f"{self.max_qp_iterations!r}")
         if not isinstance(self.max_retries, int) or self.max_retries < 0:
             raise ValueError(f"planner.max_retries must be an int >= 0, got {self.max_retries!r}")
 
@@ -576,6 +585,7 @@ class _Planner:
         self.retries = 0
         self.qp_failed = False
         self.knot_try = 0
+        self.qp_iterations = 0  # spent over the whole plan (max_qp_iterations)
         self.basis: PolynomialBasis | None = None  # built by the first QP, reused by the rest
         self.exact_floor = 0  # first gentler attempt the exact-footprint ladder may use
         self.forced: set[int] = set()
@@ -624,7 +634,8 @@ class _Planner:
             if not reason or attempt == cfg.max_retries:
                 break
             if self.qp_failed:  # another knot spacing (a different QP) before giving up
-                if self.knot_try + 1 >= len(_KNOT_FACTORS):
+                if (self.knot_try + 1 >= len(_KNOT_FACTORS)
+                        or self.qp_iterations >= cfg.max_qp_iterations):
                     break
                 self.knot_try += 1
                 continue
@@ -645,6 +656,9 @@ class _Planner:
                     self.forced.add(j)  # track: wrap it with the nearest detour from now on
             self._set_geometry()
         self.retries = attempt
+        if reason and self.qp_iterations >= cfg.max_qp_iterations:
+            reason += (f"; OSQP iteration budget spent ({self.qp_iterations} of "
+                       f"max_qp_iterations = {cfg.max_qp_iterations})")
         return self._finish(groups, detours, initial, ref, reason, checks)
 
     # ------------------------------------------------------------------ grouping and sides
@@ -878,7 +892,9 @@ class _Planner:
         try:
             res = minimum_snap(knots, start_tangent=self.t, end_tangent=self.t, reference=ref_pts,
                                lateral_bounds=bounds, settings=st, basis=self.basis,
-                               knot_arclength=sk)
+                               knot_arclength=sk,
+                               iteration_budget=cfg.max_qp_iterations - self.qp_iterations)
+            self.qp_iterations += res.iterations
             status = res.status
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             res, status = None, f"error: {exc}"
