@@ -91,6 +91,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 import osqp
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 __all__ = [
     "MinSnapQP",
@@ -374,6 +375,11 @@ class _Reference:
         rel2 = (np.sum(knots**2, axis=1)[:, None] - 2.0 * knots @ a.T
                 + np.sum(a**2, axis=1)[None, :])
         d2 = np.maximum(rel2 - 2.0 * t * ks + t**2 * seglen**2, 0.0)
+        rows = np.arange(len(knots))
+        j_all = np.argmin(d2, axis=1)
+        s_all = s_cand[rows, j_all]
+        if np.all(np.diff(s_all) >= -1e-12):  # the nearest points are in order already
+            return s_all, np.sqrt(d2[rows, j_all])
         s_out = np.empty(len(knots))
         dist = np.empty(len(knots))
         s_prev = -np.inf
@@ -711,50 +717,53 @@ class _Problem:
     # -- equalities (eq. 4-6) ----------------------------------------------------------------
     def _equalities(self) -> tuple[sp.csr_matrix, np.ndarray]:
         """Eq. 4-6 rows, vectorised: each row is ``scale * d^r/dtau^r`` of one coordinate of one
-        segment at tau = 0 or 1 (minus the same of the next segment for continuity)."""
+        segment at tau = 0 or 1 (minus the same of the next segment for continuity). Row order:
+        end positions, start / end derivatives, continuity per order, pinned knots; within a
+        group the x rows, then the y rows. Exact zeros are not stored."""
         k, T, n1 = self.k, self.T, self.n + 1
-        ends = self.basis.end_rows  # (2, n1 (r), n1): Bezier rows of d^r/dtau^r at tau = 0, 1
-        specs: list[tuple] = []  # (seg, end, r, scale, rhs (m, 2), seg2, end2, scale2)
-        one, zero, last = np.ones(1), np.zeros(1, dtype=int), np.array([k - 1])
-        specs.append((zero, 0, 0, one, self.knots[:1], None, 0, None))
-        specs.append((last, 1, 0, one, self.knots[-1:], None, 0, None))
+        groups: list[tuple] = []  # (seg, end, r, scale, rhs (m, 2), seg2, end2, scale2)
+        one, zero, last, none = np.ones(1), np.zeros(1, dtype=int), np.array([k - 1]), None
+        groups.append((zero, 0, 0, one, self.knots[:1], none, 0, none))
+        groups.append((last, 1, 0, one, self.knots[-1:], none, 0, none))
         for tan, seg, end, t_len in ((self.t0, zero, 0, T[0]), (self.t1, last, 1, T[-1])):
             if tan is None:
                 continue
-            specs.append((seg, end, 1, one / t_len, tan[None, :], None, 0, None))
+            groups.append((seg, end, 1, one / t_len, tan[None, :], none, 0, none))
             for r in range(2, _BOUNDARY_DERIVATIVES + 1):
-                specs.append((seg, end, r, one, np.zeros((1, 2)), None, 0, None))
+                groups.append((seg, end, r, one, np.zeros((1, 2)), none, 0, none))
         if k > 1:
             left = np.arange(k - 1)
             right = left + 1
             tbar = 0.5 * (T[left] + T[right])
             for r in range(self.st.continuity + 1):
-                specs.append((left, 1, r, (tbar / T[left]) ** r, np.zeros((k - 1, 2)),
-                              right, 0, (tbar / T[right]) ** r))
+                groups.append((left, 1, r, (tbar / T[left]) ** r, np.zeros((k - 1, 2)),
+                               right, 0, (tbar / T[right]) ** r))
             if self.fix_interior:
-                specs.append((right, 0, 0, np.ones(k - 1), self.knots[1:-1], None, 0, None))
-        r_idx, c_idx, v_idx, rhs = [], [], [], []
-        row0 = 0
+                groups.append((right, 0, 0, np.ones(k - 1), self.knots[1:-1], none, 0, none))
+
+        def per_row(values: list[np.ndarray]) -> np.ndarray:  # each group: x rows, then y rows
+            return np.concatenate([np.tile(v, 2) for v in values])
+
+        seg1 = per_row([g[0] for g in groups])
+        end1 = per_row([np.full(len(g[0]), g[1]) for g in groups])
+        rr = per_row([np.full(len(g[0]), g[2]) for g in groups])
+        sc1 = per_row([g[3] for g in groups])
+        dim = np.concatenate([np.repeat([0, 1], len(g[0])) for g in groups])
+        two = [g[5] is not None for g in groups]
+        seg2 = per_row([g[5] if g[5] is not None else g[0] for g in groups])
+        end2 = per_row([np.full(len(g[0]), g[6]) for g in groups])
+        sc2 = per_row([-g[7] if g[7] is not None else np.zeros(len(g[0])) for g in groups])
+        has2 = per_row([np.full(len(g[0]), t) for g, t in zip(groups, two)])
+        rhs = np.concatenate([g[4].T.ravel() for g in groups])
+        ends = self.basis.end_rows  # (2, n1 (r), n1)
         jn = np.arange(n1)
-        for seg, end, r, scale, b, seg2, end2, scale2 in specs:
-            m = len(seg)
-            for d in range(2):  # x rows, then y rows
-                rows = row0 + d * m + np.arange(m)
-                cols = (seg[:, None] * n1 + jn) * 2 + d
-                vals = scale[:, None] * ends[end, r][None, :]
-                if seg2 is not None:
-                    cols = np.hstack([cols, (seg2[:, None] * n1 + jn) * 2 + d])
-                    vals = np.hstack([vals, -scale2[:, None] * ends[end2, r][None, :]])
-                r_idx.append(np.repeat(rows, cols.shape[1]))
-                c_idx.append(cols.ravel())
-                v_idx.append(vals.ravel())
-            rhs.append(b.T.ravel())
-            row0 += 2 * m
-        A = sp.coo_matrix(
-            (np.concatenate(v_idx), (np.concatenate(r_idx), np.concatenate(c_idx))),
-            shape=(row0, self.ncoef),
-        ).tocsr()
-        beq = np.concatenate(rhs) - A @ self.offset
+        cols = np.hstack([(seg1[:, None] * n1 + jn) * 2 + dim[:, None],
+                          (seg2[:, None] * n1 + jn) * 2 + dim[:, None]])
+        vals = np.hstack([sc1[:, None] * ends[end1, rr], (sc2 * has2)[:, None] * ends[end2, rr]])
+        rows = np.broadcast_to(np.arange(len(seg1))[:, None], cols.shape)
+        keep = vals != 0.0
+        A = sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(len(seg1), self.ncoef))
+        beq = rhs - A @ self.offset
         return A, beq
 
     # -- samples -------------------------------------------------------------------------------
@@ -989,8 +998,6 @@ class _Problem:
     # -- projection on the equalities ---------------------------------------------------------
     def projector(self) -> Callable[[np.ndarray], np.ndarray]:
         """Minimum-norm correction ``z - A'(AA')^-1 (Az - b)`` onto the equalities."""
-        import scipy.sparse.linalg as spla
-
         Aeq = self.Aeq
         if Aeq.shape[0] == 0:
             return lambda z: z
