@@ -73,6 +73,13 @@ QP (eq. 15-17)
       ``cost_scale``; OSQP runs without Ruiz scaling, ``rho`` / ``alpha`` as in the settings, and
       polishing off.  These were picked by a sweep over detours (30-60 deg, 10-40 segments): Ruiz
       scaling tripled the iterations, and larger cost scales were slower, not more accurate.
+      ``osqp_rho = 1.5e-3`` with a termination check every 10 iterations was chosen on the plans
+      of 250 scenarios (200 of the benchmark's seeded set, 50 val; the same 227 plans ok):
+      total OSQP iterations 37,930 against 43,325 for the former ``rho = 3e-3`` / every 25;
+      ``rho`` 1e-3 / 3e-4 gave 42,050 / 44,775, and 1e-2 / 3e-2 / 1e-1 gave 65,925 / 81,275 /
+      80,500 (a larger rho, which helps a default-settings OSQP, is slower with this scaling);
+      ``alpha`` 1.6 / 1.7 / 1.9 did not help.  Checking every 5 iterations saves 4 % more
+      iterations but pays for twice the residual evaluations.
     - Any OSQP status but "solved" is reported as a failure.  The equalities are then satisfied
       exactly by a minimum-norm projection of the OSQP point (its ~1e-5 residuals would show as
       jerk jumps at the knots); every check runs on the projected coefficients.
@@ -138,9 +145,9 @@ class MinSnapSettings:
     curvature_tolerance: float = 1e-6
     knot_tolerance_m: float = 1e-3
     osqp_scaling: int = 0
-    osqp_rho: float = 3e-3
+    osqp_rho: float = 1.5e-3
     osqp_alpha: float = 1.8
-    osqp_check_termination: int = 25
+    osqp_check_termination: int = 10
     acceleration_variables: bool = True
 
     def __post_init__(self) -> None:
