@@ -304,8 +304,10 @@ class PolynomialBasis:
             rows += [2 * j + d for j in js]
             vals += [q[j, l] for j in js]
             counts.append(len(js))
-        ends = np.stack([np.stack([_basis(np.array(e, float), n, r) @ M for r in range(n1)])
-                         for e in (0.0, 1.0)])
+        # d^r/dtau^r tau^j is r! at tau = 0 for j = r only, and j!/(j-r)! at tau = 1
+        fact = np.array([math.factorial(r) for r in range(n1)], dtype=float)
+        ends = np.stack([fact[:, None] * M,
+                         np.stack([_falling(n, r) for r in range(n1)]) @ M])
         tau = np.linspace(0.0, 1.0, int(check_points))
         arrays = [M, np.array(rows, dtype=np.int64), np.array(vals), np.array(counts), ends, tau]
         check = tuple(_basis(tau, n, r) for r in range(3))
@@ -749,7 +751,7 @@ class _Problem:
                 groups.append((right, 0, 0, np.ones(k - 1), self.knots[1:-1], none, 0, none))
 
         def per_row(values: list[np.ndarray]) -> np.ndarray:  # each group: x rows, then y rows
-            return np.concatenate([np.tile(v, 2) for v in values])
+            return np.concatenate([w for v in values for w in (v, v)])
 
         seg1 = per_row([g[0] for g in groups])
         end1 = per_row([np.full(len(g[0]), g[1]) for g in groups])
