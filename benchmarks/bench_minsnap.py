@@ -169,7 +169,7 @@ def main(argv=None) -> None:
     warm_same, warm_tight, warm_status = [], [], set()
     for _ in range(args.repeats):
         for lo, hi, out in ((qp.l, qp.u, warm_same), (l2, u2, warm_tight)):
-            solver = osqp.OSQP()
+            solver = osqp.OSQP(algebra="builtin")
             solver.setup(qp.P, np.zeros(qp.P.shape[0]), qp.A, qp.l, qp.u, **opts)
             solver.solve(raise_error=False)
             t = time.perf_counter()

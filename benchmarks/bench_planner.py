@@ -42,7 +42,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-TARGETS = {"paper": 0.55, "set p95": 0.4, "set p99": 0.5, "train reset CPU": 0.3}
+TARGETS = {"paper": 0.55, "set p95": 0.4, "set p99": 0.5, "train reset": 0.3}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -58,12 +58,13 @@ def _worker(task: str, n: int, repeats: int) -> dict:
     if task == "paper":
         path = builtin_scenario_path("paper")
         plan(load_scenario(path))  # warm-up (imports, caches)
-        out = []
+        out, cpu = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             p = plan(load_scenario(path))
+            cpu.append(1e3 * (time.process_time() - c0))
             out.append(1e3 * (time.perf_counter() - t0))
-        return {"times_ms": out, "status": p.status,
+        return {"times_ms": out, "cpu_ms": cpu, "status": p.status,
                 "min_clearance_m": p.diagnostics.get("min_clearance_m")}
     if task == "set":
         data = scenario_set(n)
@@ -71,10 +72,11 @@ def _worker(task: str, n: int, repeats: int) -> dict:
         rows = []
         for d in data:
             sc = scenario_from_mapping(d)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             p = plan(sc)
+            cpu = 1e3 * (time.process_time() - c0)
             ms = 1e3 * (time.perf_counter() - t0)
-            rows.append({"ms": ms, "status": p.status, "reason": p.reason[:300],
+            rows.append({"ms": ms, "cpu_ms": cpu, "status": p.status, "reason": p.reason[:300],
                          "attempts": p.diagnostics.get("detour_attempts"),
                          "retries": p.diagnostics.get("retries")})
         return {"rows": rows}
@@ -160,6 +162,8 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=500, help="scenarios in the seeded set")
     ap.add_argument("--repeats", type=int, default=30, help="paper-scenario plans per round")
     ap.add_argument("--resets", type=int, default=40, help="train resets per round")
+    ap.add_argument("--only", nargs="*", default=["paper", "set", "reset"],
+                    choices=["paper", "set", "reset"])
     ap.add_argument("--profile-tail", action="store_true")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--json", default=None, help=argparse.SUPPRESS)
@@ -179,38 +183,53 @@ def main() -> None:
             order = ("old", "new") if rnd % 2 == 0 else ("new", "old")
             for name in order:
                 tree = trees[name]
-                p = _run_worker(tree, "paper", 0, args.repeats)
-                res[name]["paper"] += p["times_ms"]
-                res[name]["paper_status"] = [p["status"], p["min_clearance_m"]]
-                s = _run_worker(tree, "set", args.n, 0)
-                res[name]["set_rounds"].append(s["rows"])
-                r = _run_worker(tree, "reset", 0, args.resets)
-                res[name]["reset"] += r["cpu_ms"]
+                if "paper" in args.only:
+                    p = _run_worker(tree, "paper", 0, args.repeats)
+                    res[name]["paper"].append(statistics.median(p["times_ms"]))
+                    res[name]["paper_cpu"].append(statistics.median(p["cpu_ms"]))
+                    res[name]["paper_status"] = [p["status"], p["min_clearance_m"]]
+                if "set" in args.only:
+                    res[name]["set_rounds"].append(_run_worker(tree, "set", args.n, 0)["rows"])
+                if "reset" in args.only:
+                    r = _run_worker(tree, "reset", 0, args.resets)
+                    res[name]["reset"].append(statistics.median(r["cpu_ms"]))
             print(f"round {rnd + 1}/{args.rounds} done", file=sys.stderr)
 
-    def per_scenario(name: str) -> list[float]:
+    def per_scenario(name: str, key: str) -> list[float]:
         rounds = res[name]["set_rounds"]
-        return [statistics.median(r[i]["ms"] for r in rounds) for i in range(len(rounds[0]))]
+        return [min(r[i][key] for r in rounds) for i in range(len(rounds[0]))]
 
     table = []
     for name in ("old", "new"):
-        ps = per_scenario(name)
-        table.append({
-            "paper": statistics.median(res[name]["paper"]),
-            "set p50": _pct(ps, 50), "set p95": _pct(ps, 95), "set p99": _pct(ps, 99),
-            "set max": max(ps), "train reset CPU": statistics.median(res[name]["reset"]),
-        })
+        row: dict[str, float] = {}
+        if "paper" in args.only:
+            row["paper"] = min(res[name]["paper"])
+            row["paper CPU"] = min(res[name]["paper_cpu"])
+        if "set" in args.only:
+            for key, label in (("ms", "set"), ("cpu_ms", "set CPU")):
+                ps = per_scenario(name, key)
+                row.update({f"{label} p50": _pct(ps, 50), f"{label} p95": _pct(ps, 95),
+                            f"{label} p99": _pct(ps, 99), f"{label} max": max(ps)})
+        if "reset" in args.only:
+            row["train reset CPU"] = min(res[name]["reset"])
+        table.append(row)
     old, new = table
     print(f"\nplanner benchmark: new = working tree, old = {ref[:12]} ({sha}); {args.rounds} "
           f"interleaved rounds, {args.n} seeded scenarios, {args.repeats} paper plans and "
-          f"{args.resets} train resets per round")
+          f"{args.resets} train resets per round; per round the median (paper, resets), per "
+          f"scenario its time; the best round is kept (the least disturbed by other load)")
     print(f"{'measure':<22} {'old ms':>9} {'new ms':>9} {'new/old':>8} {'target':>8}")
     for key in old:
         ratio = new[key] / old[key]
-        tgt = f"<= {TARGETS[key]}" if key in TARGETS else ""
+        base = key.replace(" CPU", "")
+        tgt = f"<= {TARGETS[key]}" if key in TARGETS else (
+            f"<= {TARGETS[base]}" if base in TARGETS else "")
         print(f"{key:<22} {old[key]:9.2f} {new[key]:9.2f} {ratio:8.3f} {tgt:>8}")
-    print(f"paper plan: old {res['old']['paper_status']}, new {res['new']['paper_status']} "
-          "(status, min clearance m)")
+    if "paper" in args.only:
+        print(f"paper plan: old {res['old']['paper_status']}, new {res['new']['paper_status']} "
+              "(status, min clearance m)")
+    if "set" not in args.only:
+        return
 
     rows_old, rows_new = res["old"]["set_rounds"][0], res["new"]["set_rounds"][0]
     for name, rows in (("old", rows_old), ("new", rows_new)):

@@ -114,6 +114,9 @@ __all__ = [
 _CORRIDOR_FRAMES = ("path", "axis")
 _CURVATURE_METHODS = ("sound", "paper")
 _BOUNDARY_DERIVATIVES = 3  # eq. 4-5: velocity, acceleration, jerk
+# OSQP's linear-algebra backend, named: without it every solver object probes the CUDA and MKL
+# backends first (a failed import each time, ~0.5 ms), and results would depend on what is installed
+_OSQP_ALGEBRA = "builtin"
 
 
 def _bad_choice(name: str, value: object, options: tuple[str, ...]) -> ValueError:
@@ -1220,7 +1223,7 @@ def minimum_snap(
         if need_setup:
             A, l, u = pb.assemble(seg, tau, rho, lat)
             n_con = int(A.shape[0])
-            solver = osqp.OSQP()
+            solver = osqp.OSQP(algebra=_OSQP_ALGEBRA)
             solver.setup(pb.padded_P(len(seg)), np.zeros(A.shape[1]), A, l, u,
                          **{**opts, "max_iter": left})
             if zc_prev is not None:
