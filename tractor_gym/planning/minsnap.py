@@ -468,7 +468,7 @@ class MinSnapResult:
         seg = np.clip(np.searchsorted(knots_u, uu, side="right") - 1, 0, len(self.durations) - 1)
         tau = np.clip((uu - knots_u[seg]) / self.durations[seg], 0.0, 1.0)
         b = _basis(tau, n, derivative)  # (m, n+1)
-        vals = np.einsum("mj,mjd->md", b, self.coefficients[seg])
+        vals = (b[:, None, :] @ self.coefficients[seg])[:, 0, :]
         return vals * (self.durations[seg] ** (-float(derivative)))[:, None]
 
     def sample(self, spacing_m: float = 0.05) -> dict[str, np.ndarray]:
@@ -487,18 +487,18 @@ class MinSnapResult:
         n = n1 - 1
         T = self.durations
         grid = np.linspace(0.0, 1.0, 257)
-        speed = np.linalg.norm(np.einsum("gj,kjd->kgd", _basis(grid, n, 1), c), axis=2)
+        speed = np.linalg.norm(_basis(grid, n, 1) @ c, axis=2)  # (k, 257)
         vmax = speed.max(axis=1) / T  # per unit u
         counts = np.maximum(1, np.ceil(1.05 * vmax * T / spacing_m).astype(int))
         gl_x, gl_w = np.polynomial.legendre.leggauss(5)
         for _ in range(8):
-            taus = [np.linspace(0.0, 1.0, m + 1) for m in counts]
-            seg_of = np.concatenate([np.full(m, i) for i, m in enumerate(counts)])
-            ta = np.concatenate([t[:-1] for t in taus])
-            tb = np.concatenate([t[1:] for t in taus])
+            seg_of = np.repeat(np.arange(k), counts)
+            local = np.arange(len(seg_of)) - np.repeat(np.cumsum(counts) - counts, counts)
+            per = counts[seg_of].astype(float)
+            ta, tb = local / per, (local + 1) / per
             nodes = ta[:, None] + (tb - ta)[:, None] * (gl_x[None, :] + 1.0) / 2.0
             b1 = _basis(nodes, n, 1)  # (q, 5, n+1)
-            d = np.einsum("qgj,qjd->qgd", b1, c[seg_of])
+            d = b1 @ c[seg_of]  # (q, 5, 2)
             sp_ = np.linalg.norm(d, axis=2) / T[seg_of][:, None]
             ds = (tb - ta) * T[seg_of] / 2.0 * (sp_ @ gl_w)
             too_long = np.zeros(k, dtype=bool)
@@ -512,9 +512,9 @@ class MinSnapResult:
         u = np.concatenate([u_knots[seg_of] + ta * T[seg_of], u_knots[-1:]])
         s = np.concatenate([[0.0], np.cumsum(ds)])
         cs = c[seg_all]  # evaluated per (segment, tau) directly, as evaluate(u) would
-        p = np.einsum("mj,mjd->md", _basis(tau_all, n, 0), cs)
-        v = np.einsum("mj,mjd->md", _basis(tau_all, n, 1), cs) / T[seg_all][:, None]
-        a = np.einsum("mj,mjd->md", _basis(tau_all, n, 2), cs) / (T[seg_all] ** 2)[:, None]
+        p = (_basis(tau_all, n, 0)[:, None, :] @ cs)[:, 0, :]
+        v = (_basis(tau_all, n, 1)[:, None, :] @ cs)[:, 0, :] / T[seg_all][:, None]
+        a = (_basis(tau_all, n, 2)[:, None, :] @ cs)[:, 0, :] / (T[seg_all] ** 2)[:, None]
         spd = np.hypot(v[:, 0], v[:, 1])
         curv = (v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / np.maximum(spd, 1e-300) ** 3
         return {
@@ -557,7 +557,7 @@ class MinSnapQP:
     def coefficients(self, z: np.ndarray) -> np.ndarray:
         """Monomial coefficients (k, n+1, 2) in tau of a QP point z."""
         b = (self.offset + np.asarray(z, dtype=float)[: self.n_coef]).reshape(self.shape)
-        return np.einsum("ji,kid->kjd", self.bernstein_to_monomial, b)
+        return self.bernstein_to_monomial @ b
 
     def objective(self, z: np.ndarray) -> float:
         """True snap cost ``sum_i T_i^-7 c_i' Q c_i`` of a QP point z."""
@@ -997,11 +997,11 @@ class _Problem:
             return np.zeros(0)
         b = (self.offset + zc).reshape(self.k, self.n + 1, 2)
         b2 = _basis(tau, self.n, 2) @ self.M / self.T[seg][:, None] ** 2
-        return np.einsum("mj,mjd->md", b2, b[seg]).ravel()
+        return (b2[:, None, :] @ b[seg])[:, 0, :].ravel()
 
     def to_monomial(self, zc: np.ndarray) -> np.ndarray:
         b = (self.offset + zc).reshape(self.k, self.n + 1, 2)
-        return np.einsum("ji,kid->kjd", self.M, b)
+        return self.M @ b
 
     def from_monomial(self, coeffs: np.ndarray) -> np.ndarray:
         b = np.linalg.solve(self.M, coeffs.transpose(1, 0, 2).reshape(self.n + 1, -1))
@@ -1038,9 +1038,9 @@ class _Problem:
         C = self.st.check_points_per_segment
         tau = self.basis.check_tau
         b0, b1, b2 = self.basis.check_rows  # (C, n1) monomial rows of d^r/dtau^r, r = 0, 1, 2
-        p = np.einsum("cj,kjd->kcd", b0, coeffs)
-        v = np.einsum("cj,kjd->kcd", b1, coeffs) / self.T[:, None, None]
-        a = np.einsum("cj,kjd->kcd", b2, coeffs) / self.T[:, None, None] ** 2
+        p = b0 @ coeffs  # (k, C, 2)
+        v = (b1 @ coeffs) / self.T[:, None, None]
+        a = (b2 @ coeffs) / self.T[:, None, None] ** 2
         spd = np.sqrt(v[..., 0] ** 2 + v[..., 1] ** 2)
         cross = np.abs(v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0])
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -863,14 +863,13 @@ class _Planner:
 
         return bounds
 
-    def _detour(self, g: _Group, lo: float, hi: float) -> tuple[Detour, dict | None]:
+    def _detour(self, g: _Group, lo: float, hi: float, ref_pts: np.ndarray
+                ) -> tuple[Detour, dict | None]:
+        """The QP of one detour over ``ref_pts`` (the initial path from ``lo`` to ``hi`` along
+        the track, samples <= dense_spacing_m apart)."""
         cfg = self.cfg
         ip = g.path
         assert ip is not None
-        smp = ip.sample(cfg.dense_spacing_m)
-        pre = _straight(self.A + self.t * lo, ip.G, cfg.dense_spacing_m)[:-1]
-        post = _straight(ip.I, self.A + self.t * hi, cfg.dense_spacing_m)[1:]
-        ref_pts = np.vstack([pre, smp.points, post])
         ref = _path_from(ref_pts, np.zeros(len(ref_pts)), np.zeros(len(ref_pts)))
         ref_pts = ref.points
         spacing = cfg.knot_spacing_m * _KNOT_FACTORS[self.knot_try]
@@ -995,8 +994,8 @@ class _Planner:
             return [], self.track_path, self.track_path, reason, checks, short
         detours, parts, reason = [], [], ""
         self.qp_failed = False
-        for g, (lo, hi) in zip(groups, ranges):
-            det, smp = self._detour(g, lo, hi)
+        for g, (lo, hi), part in zip(groups, ranges, init_parts):
+            det, smp = self._detour(g, lo, hi, part[2])
             detours.append(det)
             if smp is None:
                 self.qp_failed = True
