@@ -162,6 +162,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=500, help="scenarios in the seeded set")
     ap.add_argument("--repeats", type=int, default=30, help="paper-scenario plans per round")
     ap.add_argument("--resets", type=int, default=40, help="train resets per round")
+    ap.add_argument("--new-ref", default=None, help="a commit instead of the working tree")
     ap.add_argument("--only", nargs="*", default=["paper", "set", "reset"],
                     choices=["paper", "set", "reset"])
     ap.add_argument("--profile-tail", action="store_true")
@@ -174,10 +175,14 @@ def main() -> None:
         return
 
     ref = args.ref or _default_ref()
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, tempfile.TemporaryDirectory() as tmp_new:
         old_tree = Path(tmp)
         sha = _extract(ref, old_tree)
-        trees = {"old": old_tree, "new": ROOT}
+        new_tree = ROOT
+        if args.new_ref:
+            new_tree = Path(tmp_new)
+            _extract(args.new_ref, new_tree)
+        trees = {"old": old_tree, "new": new_tree}
         res: dict[str, dict[str, list]] = {k: collections.defaultdict(list) for k in trees}
         for rnd in range(args.rounds):
             order = ("old", "new") if rnd % 2 == 0 else ("new", "old")
@@ -214,7 +219,7 @@ def main() -> None:
             row["train reset CPU"] = min(res[name]["reset"])
         table.append(row)
     old, new = table
-    print(f"\nplanner benchmark: new = working tree, old = {ref[:12]} ({sha}); {args.rounds} "
+    print(f"\nplanner benchmark: new = {args.new_ref or 'working tree'}, old = {ref[:12]} ({sha}); {args.rounds} "
           f"interleaved rounds, {args.n} seeded scenarios, {args.repeats} paper plans and "
           f"{args.resets} train resets per round; per round the median (paper, resets), per "
           f"scenario its time; the best round is kept (the least disturbed by other load)")
