@@ -31,16 +31,17 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def _worker(out: str, splits: list[str], shipped: bool, n_set: int) -> None:
+def _worker(out: str, splits: list[str], shipped: bool, n_set: int, eps: float | None) -> None:
     sys.path.insert(0, str(HERE))
     from tractor_gym.generator import generate, split_size
-    from tractor_gym.planning import plan
+    from tractor_gym.planning import PlannerConfig, plan
     from tractor_gym.scenario import builtin_scenario_path, load_scenario, scenario_from_mapping
 
     rows = {}
+    cfg = PlannerConfig() if eps is None else PlannerConfig(qp_eps=eps)
 
     def add(key: str, sc: object) -> None:
-        p = plan(sc)
+        p = plan(sc, config=cfg)
         d = p.diagnostics
         ref = p.reference
         rows[key] = {"status": p.status, "reason": p.reason,
@@ -63,11 +64,13 @@ def _worker(out: str, splits: list[str], shipped: bool, n_set: int) -> None:
     Path(out).write_bytes(pickle.dumps(rows))
 
 
-def _plans(tree: Path, args: argparse.Namespace) -> dict:
+def _plans(tree: Path, args: argparse.Namespace, eps: float | None = None) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
     with tempfile.NamedTemporaryFile(suffix=".pkl") as fh:
         cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", fh.name,
                "--splits", *args.splits, "--set", str(args.set)]
+        if eps is not None:
+            cmd += ["--eps", str(eps)]
         if not args.shipped:
             cmd.append("--no-shipped")
         subprocess.run(cmd, check=True, env=env, cwd=tempfile.gettempdir())
@@ -89,11 +92,15 @@ def main() -> int:
     ap.add_argument("--no-shipped", dest="shipped", action="store_false")
     ap.add_argument("--set", type=int, default=0, help="first N scenarios of the seeded set")
     ap.add_argument("--new-ref", default=None, help="a commit instead of the working tree")
+    ap.add_argument("--eps", type=float, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--new-eps", type=float, default=None,
+                    help="qp_eps of the new side (e.g. --new-ref REF --new-eps 1e-6 measures "
+                         "the solver tolerance's own effect)")
     ap.add_argument("--tol", type=float, default=1e-3, help="allowed path deviation (m)")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        _worker(args.worker, args.splits, args.shipped, args.set)
+        _worker(args.worker, args.splits, args.shipped, args.set, args.eps)
         return 0
     ref = args.ref or subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"],
                                      check=True, capture_output=True, text=True).stdout.strip()
@@ -106,7 +113,8 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory() as tmp_old, tempfile.TemporaryDirectory() as tmp_new:
         old = _plans(tree_of(ref, tmp_old), args)
-        new = _plans(ROOT if args.new_ref is None else tree_of(args.new_ref, tmp_new), args)
+        new = _plans(ROOT if args.new_ref is None else tree_of(args.new_ref, tmp_new), args,
+                     args.new_eps)
     bad = False
     groups = sorted({k.split("/")[0] for k in old})
     print(f"old = {ref[:12]}, new = {args.new_ref or 'working tree'}")
@@ -119,7 +127,7 @@ def main() -> int:
         dh = max((float(np.max(np.abs(np.interp(old[k]["s"], new[k]["s"], new[k]["heading"])
                                       - old[k]["heading"]))) for k in both), default=0.0)
         dext = max((abs(old[k]["extra"] - new[k]["extra"]) for k in both), default=0.0)
-        dclr = max((new[k]["clear"] - old[k]["clear"] for k in both), default=0.0)
+        dcl = [new[k]["clear"] - old[k]["clear"] for k in both]
         n_ok_old = sum(old[k]["status"] == "ok" for k in keys)
         n_ok_new = sum(new[k]["status"] == "ok" for k in keys)
         print(f"{grp}: {len(keys)} plans, ok old {n_ok_old} / new {n_ok_new}, status changed "
@@ -127,7 +135,8 @@ def main() -> int:
         if both:
             print(f"  ok in both ({len(both)}): max path deviation {dev[worst]:.2e} m ({worst}), "
                   f"heading at equal arc length {dh:.2e} rad, extra length {dext:.2e} m, reported "
-                  f"clearance new - old up to {dclr:+.3f} m (exact minimum now, issue 13.9)")
+                  f"clearance new - old in [{min(dcl):+.3f}, {max(dcl):+.3f}] m (the exact "
+                  f"minimum now, issue 13.9)")
         if grp != "set" and (changed or (dev and dev[worst] > args.tol)):
             bad = True
     return 1 if bad else 0
