@@ -1,25 +1,36 @@
-"""Benchmark of tractor_gym.planning.minsnap against a cvxpy formulation of the same QP.
+"""Benchmark of tractor_gym.planning.minsnap against a cvxpy formulation of the same QP and
+against an older commit's minsnap (issue 14).
 
-Run: ``python benchmarks/bench_minsnap.py [--repeats N] [--segments K]``.
+Run: ``PYTHONPATH=. python benchmarks/bench_minsnap.py [--repeats N] [--segments K] [--ref REF]``.
 
 The instance is a 6 m-radius detour (arc off the track, straight, round the obstacle, straight,
 arc back), ``K`` segments (default 20), corridor 0.5 m in the path frame, curvature_max = 0.15 1/m
 (sound rows: speed floor + inscribed polygon).  Printed (median over repeats, ms):
-  (a) ours: build + solve (``minimum_snap`` wall time, dense checks included)
+  (a) ours: build + solve (``minimum_snap`` wall time, dense checks included; cold: no warm
+      start, the degree's constant blocks (``PolynomialBasis``) built once as the planner does)
+  (a') the same call on ``--ref`` (default: the merge base with main; ``git archive`` into a
+      temporary directory, run in a subprocess, interleaved with ours), and the ratio
   (b) ours: OSQP solve only
   (c) ours: warm re-solve after ``update(l=, u=)`` (same bounds; and the corridor 1 cm narrower)
   (d) cvxpy: build + solve from scratch each repeat (OSQP at the same eps; Clarabel)
   (e) cvxpy: solver-only time (``problem.solver_stats.solve_time``)
-and the ratios cvxpy / ours and the relative objective difference.  Timings are noisy: compare
-the ratios, measured side by side.  Nothing is asserted.
+and the ratios cvxpy / ours and old / ours, and the relative objective differences.  Timings
+are noisy: compare the ratios, measured side by side.  Nothing is asserted.
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
+import io
+import json
 import math
+import os
 import statistics
+import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -27,9 +38,12 @@ from pathlib import Path
 import numpy as np
 import osqp
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+if not os.environ.get("BENCH_MINSNAP_TREE"):  # a worker imports the tree in PYTHONPATH instead
+    sys.path.insert(0, str(ROOT))
 
-from tractor_gym.planning.minsnap import (
+from tractor_gym.planning import minsnap as _minsnap  # noqa: E402
+from tractor_gym.planning.minsnap import (  # noqa: E402
     MinSnapSettings,
     build_qp,
     minimum_snap,
@@ -134,14 +148,71 @@ def median_ms(xs):
     return 1e3 * statistics.median(xs)
 
 
+def _call_kwargs(ref, settings):
+    """minimum_snap keywords of this tree (an older one may lack ``basis``)."""
+    kw = dict(start_tangent=[1.0, 0.0], end_tangent=[1.0, 0.0], reference=ref, settings=settings)
+    if "basis" in inspect.signature(minimum_snap).parameters:
+        kw["basis"] = _minsnap.PolynomialBasis.of(settings.degree,
+                                                  settings.check_points_per_segment)
+    return kw
+
+
+def _worker(segments: int, repeats: int) -> dict:
+    ref, knots, _, _ = instance(segments)
+    kw = _call_kwargs(ref, MinSnapSettings(curvature_max=0.15))
+    minimum_snap(knots, **kw)
+    wall, cpu = [], []
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        res = minimum_snap(knots, **kw)
+        cpu.append(time.process_time() - c)
+        wall.append(time.perf_counter() - t)
+    return {"wall": wall, "cpu": cpu, "objective": res.objective, "status": res.status,
+            "iterations": res.iterations}
+
+
+def _old_tree(ref: str, dest: str) -> Path:
+    blob = subprocess.run(["git", "-C", str(ROOT), "archive", ref, "tractor_gym", "configs"],
+                          check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
+        tar.extractall(dest, filter="data")
+    return Path(dest)
+
+
+def _run(tree: Path, segments: int, repeats: int) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree), BENCH_MINSNAP_TREE="1")
+    with tempfile.NamedTemporaryFile("r", suffix=".json") as fh:
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", fh.name,
+                        "--segments", str(segments), "--repeats", str(repeats)], check=True,
+                       env=env, cwd=tempfile.gettempdir())
+        return json.load(open(fh.name))
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=15)
     ap.add_argument("--segments", type=int, default=20)
+    ap.add_argument("--ref", default=None, help="older commit (default: merge base with main)")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved old / new rounds")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        Path(args.worker).write_text(json.dumps(_worker(args.segments, args.repeats)))
+        return
     ref, knots, s_ref, S = instance(args.segments)
     settings = MinSnapSettings(curvature_max=0.15)
-    kw = dict(start_tangent=[1.0, 0.0], end_tangent=[1.0, 0.0], reference=ref, settings=settings)
+    kw = _call_kwargs(ref, settings)
+    old_ref = args.ref or subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"],
+                                         check=True, capture_output=True,
+                                         text=True).stdout.strip()
+    with tempfile.TemporaryDirectory() as tmp:
+        old_tree = _old_tree(old_ref, tmp)
+        side = {"old": [], "new": []}
+        for rnd in range(args.rounds):
+            for name in (("old", "new") if rnd % 2 == 0 else ("new", "old")):
+                side[name].append(_run(old_tree if name == "old" else ROOT, args.segments,
+                                       args.repeats))
+    best = {k: min(v, key=lambda r: statistics.median(r["cpu"])) for k, v in side.items()}
 
     res = minimum_snap(knots, **kw)  # warm-up (imports, caches)
     wall, solve = [], []
@@ -180,6 +251,8 @@ def main(argv=None) -> None:
 
     rows = [
         ("(a) ours build+solve", median_ms(wall)),
+        ("(a') same, this tree, CPU (best round)", median_ms(best["new"]["cpu"])),
+        (f"(a') same, {old_ref[:10]}, CPU (best round)", median_ms(best["old"]["cpu"])),
         ("(b) ours OSQP solve only", median_ms(solve)),
         ("(c) ours warm re-solve, update() same bounds", median_ms(warm_same)),
         ("(c') ours warm re-solve, corridor 1 cm narrower", median_ms(warm_tight)),
@@ -210,7 +283,12 @@ def main(argv=None) -> None:
     for name, ms in rows:
         print(f"{name:44s} {ms:10.2f}")
     ours_total = rows[0][1]
-    ours_solve = rows[1][1]
+    ours_solve = rows[3][1]
+    o, nw = best["old"], best["new"]
+    print(f"\nold {old_ref[:10]} / this tree, minimum_snap CPU: "
+          f"{statistics.median(o['cpu']) / statistics.median(nw['cpu']):.2f}x "
+          f"(iterations {o['iterations']} / {nw['iterations']}, objective {o['objective']:.8g} / "
+          f"{nw['objective']:.8g}, status {o['status']!r} / {nw['status']!r})")
     for name, (tot, slv, val, stats) in cvx.items():
         print(f"\ncvxpy[{name}] status {sorted(stats)}: objective {val:.8g} vs ours "
               f"{res.objective:.8g} (relative difference {res.objective / val - 1:+.2e})")

@@ -1,7 +1,8 @@
 """Minimum-snap piecewise polynomials with corridor and sound curvature constraints (OSQP).
 
-Implements section 2.1.3 of Zhao et al. (the paper in ``shared/paper``), equation numbers as there,
-with the corrections listed in ``DESIGN-NOTES.md`` section 2.  Depends only on numpy, scipy, osqp.
+Implements section 2.1.3 of Zhao et al.'s tractor obstacle-avoidance planner (OFC, shortest tangent,
+minimum snap), equation numbers as in the paper, with the corrections stated below where they
+apply.  Depends only on numpy, scipy, osqp.
 
 Polynomial (eq. 1-3)
     The path is ``k`` polynomial segments of degree ``n`` (``settings.degree``, default 7) in 2-D.
@@ -44,7 +45,7 @@ Curvature (eq. 9-14)
     ``K_max <= 1 / R_min`` (eq. 9).  The paper bounds the second difference of the samples by a
     disc (eq. 14; a second-order cone, not a linear constraint).  That does *not* bound curvature:
     the optimiser bunches the samples (spacing fell to 0.81 ds on a 6 m detour) and the path peaked
-    at 0.238 1/m against 0.167 (DESIGN-NOTES).  Here (``curvature_method="sound"``) every sample
+    at 0.238 1/m against a 0.167 1/m limit).  Here (``curvature_method="sound"``) every sample
     gets ``t_ref . r'(u) >= speed_floor`` and ``r''(u)`` inside the regular polygon (``polygon_sides``)
     inscribed in the disc of radius ``K_max speed_floor^2``; then at the samples
     ``kappa = |r' x r''| / |r'|^3 <= |r''| / |r'|^2 <= K_max``.  All rows are linear.  Curvature is then

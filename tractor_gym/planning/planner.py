@@ -10,7 +10,10 @@
    A group passes on the un-worked side if any member's centre lies in the working track, otherwise
    on the side needing the smaller excursion; a side the field boundary closes is never taken.
 3. **Initial path** (Fig. 5): the shortest-tangent detour G-H-E-F-J-I around the group's OFCs
-   (:mod:`tractor_gym.planning.tangent`).
+   (:mod:`tractor_gym.planning.tangent`). If the field boundary closes both sides to the tightest
+   one (R_min arcs swing a rear-mounted implement and the body's front overhang outward), gentler
+   ones (larger entry / exit radii, shallower departures) are tried before "infeasible"; the
+   attempt used is reported (``diagnostics["detour_attempts"]``, ``["detour_turn_radius_m"]``).
 4. **Minimum snap** (section 2.1.3, eq. 1-17; :mod:`tractor_gym.planning.minsnap`): knots every
    ``knot_spacing_m`` along [G - approach, I + approach] of the initial path, boundary conditions
    eq. 4-5 on the track (unit tangent along the track, zero acceleration and jerk), continuity up
@@ -20,7 +23,13 @@
 5. **Verification** on the dense result (<= ``dense_spacing_m`` apart): exact curvature, swept
    footprint (body and implement, implement width = the scenario's work width) against each
    obstacle's *true* shape, field boundary, end poses. A plan failing any check is
-   ``"infeasible"`` with the check and the numbers in ``reason``; solver failures too.
+   ``"infeasible"`` with the check and the numbers in ``reason``; solver failures too, and a spent
+   OSQP iteration budget (``max_qp_iterations``: the tail is bounded by work, never the clock).
+   Every reported clearance is the true minimum over the swept footprint (:func:`verify_path`).
+
+A plan depends only on its scenario, vehicle and config: nothing is kept between calls (the
+degree's constant QP blocks, :class:`~tractor_gym.planning.minsnap.PolynomialBasis`, live in the
+per-call planner object; no warm start crosses plans).
 """
 
 from __future__ import annotations
@@ -81,8 +90,9 @@ class PlannerConfig:
     curvature_margin: K_max = curvature_margin / R_min (1.0 reproduces eq. 9 exactly; < 1 leaves
         steering reserve for tracking).
     clearance_min_m: least distance of the swept footprint to any obstacle's true shape.
-    knot_spacing_m: polynomial knots along the initial detour (DESIGN-NOTES section 2: separate
-        from the corridor-sample spacing; eq. 7's 0.5 m knots make the QP 5-10x slower).
+    knot_spacing_m: polynomial knots along the initial detour, separate from the corridor-sample
+        spacing (eq. 7's 0.5 m read as knot spacing makes the QP 5-10x slower; the constraints
+        keep eq. 7's density through ``sample_spacing_m``).
     sample_spacing_m: corridor and curvature samples along each segment (eq. 7's density, <= the
         corridor half size r).
     corridor_frame: "path" (box in the initial path's frame) or "axis" (eq. 8's axis-aligned box).
@@ -96,7 +106,8 @@ class PlannerConfig:
     rounding: "concentric" (the paper: small OFCs become circles of radius R_min) or "tangent".
     group_gap_m: detours closer than this (approaches included) are merged into one.
     window_margin_m: detour windows extend this far before G and after I.
-    max_retries: re-solves with a tighter obstacle-side corridor after a failed clearance check.
+    max_retries: re-plans after a failed check (clearance: the failing OFC inflated; QP failure:
+        another knot spacing; a gentler detour's boundary: the next gentler one).
     gentler_detours: when the tightest detour (R_min arcs) leaves the field boundary on both
         sides, try gentler ones (larger entry / exit radii, shallower departures) before giving up;
         False keeps the paper's tightest detour only.
@@ -104,9 +115,9 @@ class PlannerConfig:
         knot spacings, retries); spent, the plan is infeasible and says so. The seeded benchmark
         set's plans need at most ~1,000: this only bounds pathological cases, by work done, not by
         the clock (results must not depend on the machine).
-    qp_eps: OSQP's absolute and relative tolerance. 1e-4 halves the solve time against 1e-5 at an
-        objective error near 1e-5 (DESIGN-NOTES section 2); corridor and curvature are verified
-        densely on the result either way, so a looser tolerance can never pass a bad path.
+    qp_eps: OSQP's absolute and relative tolerance. 1e-4 halves the solve time against 1e-5 at a
+        relative objective error near 1e-5; corridor and curvature are verified densely on the
+        result either way, so a looser tolerance can never pass a bad path.
     """
 
     curvature_margin: float = 0.9
@@ -756,17 +767,27 @@ class _Planner:
         ladder = [(0, self.cfg.corridor_half_size_m)]
         if self.cfg.gentler_detours and self.sc.boundary is not None:
             ladder += [(k, 0.0) for k in range(self.exact_floor, len(attempts))]
+        tightest: dict[int, InitialPath] = {}
+        hopeless: set[int] = set()  # sides no gentler detour can open (see _apex_leaves)
         for attempt, widen in ladder:
             radius, theta = attempts[attempt]
             closed = 0
             for side in (pref, -pref):
+                if not widen and side in hopeless:
+                    closed += 1
+                    continue
                 try:
-                    path = self._fit(g.members, side, radius, theta)
+                    path = (tightest[side] if attempt == 0 and side in tightest
+                            else self._fit(g.members, side, radius, theta))
                 except _Infeasible as exc:
                     if attempt == 0 and widen:
                         failures.append(f"{side_name(side)}: {exc}")
                     continue
+                if attempt == 0:
+                    tightest[side] = path
                 msg = self._boundary_problem(path, widen)
+                if msg and widen and self._apex_leaves(path):
+                    hopeless.add(side)
                 if msg:
                     closed += 1
                     if attempt == 0 and widen:
@@ -788,6 +809,20 @@ class _Planner:
                      f"down to {math.degrees(attempts[-1][1]):.0f} deg) do not fit either")
         raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: "
                           + "; ".join(failures) + tried)
+
+    def _apex_leaves(self, path: InitialPath) -> bool:
+        """Whether the footprint at the detour's apex (the pose farthest from the track, on the
+        wrap around the OFCs, heading along the track) leaves the field boundary. Every detour
+        of any turn radius or departure angle passes that pose - the wrap circles are rounded to
+        R_min whatever the turn radius, and the hull's tangent turns from +theta to -theta through
+        the track direction - so then no gentler detour can fit on that side."""
+        if self.sc.boundary is None:
+            return False
+        smp = path.sample(0.25)
+        k = int(np.argmax(path.side * ((smp.points - self.A) @ self.nrm)))
+        res = verify_path(smp.points[k:k + 1, 0], smp.points[k:k + 1, 1], smp.heading[k:k + 1],
+                          [], self.shapes, boundary=self.sc.boundary)
+        return res["boundary_margin_m"] < 0
 
     def _fit(self, members: list[int], side: int, radius: float, base: float) -> InitialPath:
         """Initial path with entry / exit arcs of ``radius`` and departure bound ``base`` (rad)
