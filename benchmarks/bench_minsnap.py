@@ -7,7 +7,8 @@ The instance is a 6 m-radius detour (arc off the track, straight, round the obst
 arc back), ``K`` segments (default 20), corridor 0.5 m in the path frame, curvature_max = 0.15 1/m
 (sound rows: speed floor + inscribed polygon).  Printed (median over repeats, ms):
   (a) ours: build + solve (``minimum_snap`` wall time, dense checks included; cold: no warm
-      start, the degree's constant blocks (``PolynomialBasis``) built once as the planner does)
+      start; called as the planner calls it: the degree's constant blocks (``PolynomialBasis``)
+      built once and the knots' arc lengths passed, ``knot_arclength``)
   (a') the same call on ``--ref`` (default: the merge base with main; ``git archive`` into a
       temporary directory, run in a subprocess, interleaved with ours), and the ratio
   (b) ours: OSQP solve only
@@ -148,18 +149,22 @@ def median_ms(xs):
     return 1e3 * statistics.median(xs)
 
 
-def _call_kwargs(ref, settings):
-    """minimum_snap keywords of this tree (an older one may lack ``basis``)."""
+def _call_kwargs(ref, sk, settings):
+    """minimum_snap keywords as the planner calls it: the degree's constants built once and the
+    knots' arc lengths passed (an older tree lacks both and projects the knots itself)."""
     kw = dict(start_tangent=[1.0, 0.0], end_tangent=[1.0, 0.0], reference=ref, settings=settings)
-    if "basis" in inspect.signature(minimum_snap).parameters:
+    params = inspect.signature(minimum_snap).parameters
+    if "basis" in params:
         kw["basis"] = _minsnap.PolynomialBasis.of(settings.degree,
                                                   settings.check_points_per_segment)
+    if "knot_arclength" in params:
+        kw["knot_arclength"] = sk
     return kw
 
 
 def _worker(segments: int, repeats: int) -> dict:
-    ref, knots, _, _ = instance(segments)
-    kw = _call_kwargs(ref, MinSnapSettings(curvature_max=0.15))
+    ref, knots, _, sk = instance(segments)
+    kw = _call_kwargs(ref, sk, MinSnapSettings(curvature_max=0.15))
     minimum_snap(knots, **kw)
     wall, cpu = [], []
     for _ in range(repeats):
@@ -201,7 +206,7 @@ def main(argv=None) -> None:
         return
     ref, knots, s_ref, S = instance(args.segments)
     settings = MinSnapSettings(curvature_max=0.15)
-    kw = _call_kwargs(ref, settings)
+    kw = _call_kwargs(ref, S, settings)
     old_ref = args.ref or subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"],
                                          check=True, capture_output=True,
                                          text=True).stdout.strip()

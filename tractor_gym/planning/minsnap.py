@@ -754,25 +754,27 @@ class _Problem:
             if self.fix_interior:
                 groups.append((right, 0, 0, np.ones(k - 1), self.knots[1:-1], none, 0, none))
 
-        def per_row(values: list[np.ndarray]) -> np.ndarray:  # each group: x rows, then y rows
-            return np.concatenate([w for v in values for w in (v, v)])
-
-        seg1 = per_row([g[0] for g in groups])
-        end1 = per_row([np.full(len(g[0]), g[1]) for g in groups])
-        rr = per_row([np.full(len(g[0]), g[2]) for g in groups])
-        sc1 = per_row([g[3] for g in groups])
-        dim = np.concatenate([np.repeat([0, 1], len(g[0])) for g in groups])
-        two = [g[5] is not None for g in groups]
-        seg2 = per_row([g[5] if g[5] is not None else g[0] for g in groups])
-        end2 = per_row([np.full(len(g[0]), g[6]) for g in groups])
-        sc2 = per_row([-g[7] if g[7] is not None else np.zeros(len(g[0])) for g in groups])
-        has2 = per_row([np.full(len(g[0]), t) for g, t in zip(groups, two)])
-        rhs = np.concatenate([g[4].T.ravel() for g in groups])
+        # one tuple per row (each group: its x rows, then its y rows), then columns at once
+        spec: list[tuple[int, int, int, int, float, int, int, float]] = []
+        rhs_l = []
+        for seg, end, r, scale, rhs, seg2, end2, scale2 in groups:
+            seg_l, sc_l = seg.tolist(), scale.tolist()
+            seg2_l = seg_l if seg2 is None else seg2.tolist()
+            sc2_l = [0.0] * len(seg_l) if scale2 is None else (-scale2).tolist()
+            for d in (0, 1):
+                spec += [(a, end, r, d, b, c, end2, e)
+                         for a, b, c, e in zip(seg_l, sc_l, seg2_l, sc2_l)]
+            rhs_l.append(rhs.T.ravel())
+        ii = np.array([(a, end, r, d, c, e2) for a, end, r, d, _, c, e2, _ in spec], dtype=int)
+        ff = np.array([(b, e) for _, _, _, _, b, _, _, e in spec])
+        seg1, end1, rr, dim, seg2, end2 = ii.T
+        sc1, sc2 = ff.T
+        rhs = np.concatenate(rhs_l)
         ends = self.basis.end_rows  # (2, n1 (r), n1)
         jn = np.arange(n1)
         cols = np.hstack([(seg1[:, None] * n1 + jn) * 2 + dim[:, None],
                           (seg2[:, None] * n1 + jn) * 2 + dim[:, None]])
-        vals = np.hstack([sc1[:, None] * ends[end1, rr], (sc2 * has2)[:, None] * ends[end2, rr]])
+        vals = np.hstack([sc1[:, None] * ends[end1, rr], sc2[:, None] * ends[end2, rr]])
         rows = np.broadcast_to(np.arange(len(seg1))[:, None], cols.shape)
         keep = vals != 0.0
         A = sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(len(seg1), self.ncoef))
@@ -1109,10 +1111,11 @@ def build_qp(
     settings: MinSnapSettings = MinSnapSettings(),
     fix_interior: bool = False,
     basis: PolynomialBasis | None = None,
+    knot_arclength: np.ndarray | None = None,
 ) -> MinSnapQP:
     """The QP :func:`minimum_snap` solves first (before any refinement), for other backends."""
     pb = _Problem(waypoints, durations, start_tangent, end_tangent, reference, lateral_bounds,
-                  settings, fix_interior, basis)
+                  settings, fix_interior, basis, knot_arclength)
     seg, tau = pb.initial_samples()
     rho, lat = _initial_bounds(pb, seg, tau)
     A, l, u = pb.assemble(seg, tau, rho, lat)
