@@ -487,8 +487,18 @@ def verify_path(
         for sh, fp, dp, rch in zip(locals_, fps, disp, reach):
             lb = dist_c - rch  # the footprint lies within `rch` of the axle
             step = float(np.max(dp)) if len(dp) else 0.0
+            # an upper bound on the minimum without shapely: footprint vertices and edge
+            # midpoints of the 3 closest poses against the obstacle (circle: exact point
+            # distance; polygon: its nearest vertex)
             probe = np.argsort(lb, kind="stable")[:3]
-            upper = float(np.min(_sample_distances(x, y, heading, probe, sh, fp, obs)))
+            fpp = fp[probe]
+            cand = np.concatenate([fpp, 0.5 * (fpp + np.roll(fpp, -1, axis=1))], axis=1)
+            cand = cand.reshape(-1, 2)
+            if obs.kind == "circle":
+                upper = float(np.min(np.hypot(*(cand - cen).T))) - rad
+            else:
+                vv = np.asarray(obs.vertices, dtype=float)
+                upper = float(np.sqrt(np.min(np.sum((cand[:, None, :] - vv[None]) ** 2, axis=2))))
             near = np.nonzero(lb <= max(upper, 0.0) + step)[0]
             d = lb.copy()  # a lower bound where not computed (> the minimum + step there)
             d[near] = _sample_distances(x, y, heading, near, sh, fp, obs)
