@@ -294,3 +294,23 @@ def test_bad_arguments(kw, msg):
     extra = {k: v for k, v in kw.items() if k not in args}
     with pytest.raises(ValueError, match=msg):
         initial_path((0, 0), 0.0, _ofc(30, 0, 0, 3.0), args["side"], args["r_min"], **extra)
+
+
+def test_turn_radius_gives_a_gentler_c1_detour():
+    """A larger entry / exit radius (gentler detour): those arcs have that radius, the wrap keeps
+    the R_min rounding, junctions stay C1, and the detour is longer and starts earlier."""
+    ofc = _ofc(30.0, 0.0, 0.0, 2.5)
+    tight = initial_path((0.0, 0.0), 0.0, ofc, 1, 5.0)
+    gentle = initial_path((0.0, 0.0), 0.0, ofc, 1, 5.0, turn_radius=15.0)
+    assert gentle.turn_radius == 15.0 and tight.turn_radius == 5.0
+    for seg in gentle.segments:
+        if seg.role in ("entry_arc", "exit_arc"):
+            assert seg.radius == pytest.approx(15.0)
+        if seg.role == "wrap_arc":
+            assert seg.radius == pytest.approx(5.0)  # the OFC (outer 2.5 m) rounded to R_min
+    for a, b in zip(gentle.segments[:-1], gentle.segments[1:]):
+        assert np.allclose(a.end, b.start, atol=1e-9)
+        assert abs(a.heading_end - b.heading_start) < 1e-9
+    assert gentle.s_G < tight.s_G and gentle.length > tight.length
+    with pytest.raises(ValueError, match="turn_radius"):
+        initial_path((0.0, 0.0), 0.0, ofc, 1, 5.0, turn_radius=4.0)

@@ -24,6 +24,10 @@ them: the departure angle (default 45 deg) is that bound. For the window it yiel
 shortest forward path with curvature <= 1 / R_min that keeps out of the circles (Dubins-type
 arc-line-arc-line-arc through exact tangencies); tests compare it against perturbed variants.
 
+Gentler detours: ``turn_radius`` (>= R_min) replaces R_min as the radius of the entry and exit arcs
+G-H and J-I only (the OFCs are still rounded to R_min); the planner uses it when the tightest detour
+leaves the field boundary. The construction is the same with the larger radius.
+
 Every junction is C1 (position and heading continuous to ~1e-12); curvature jumps at junctions
 (the minimum-snap stage smooths them).
 """
