@@ -113,8 +113,10 @@ class PlannerConfig:
         False keeps the paper's tightest detour only.
     max_qp_iterations: OSQP iterations one plan may spend over all its QPs (detours, refinements,
         knot spacings, retries); spent, the plan is infeasible and says so. The seeded benchmark
-        set's plans need at most ~1,000: this only bounds pathological cases, by work done, not by
-        the clock (results must not depend on the machine).
+        set's plans need at most ~1,000 at ``qp_eps`` 1e-4 (about 13,000 at 1e-6): this only
+        bounds pathological cases (before it, up to 20,000 per solve x 9 refinement rounds x 3
+        knot spacings x 6 retries), by work done, not by the clock (results must not depend on
+        the machine).
     qp_eps: OSQP's absolute and relative tolerance. 1e-4 halves the solve time against 1e-5 at a
         relative objective error near 1e-5; corridor and curvature are verified densely on the
         result either way, so a looser tolerance can never pass a bad path.
@@ -136,7 +138,7 @@ class PlannerConfig:
     max_retries: int = 5
     qp_eps: float = 1e-4
     gentler_detours: bool = True
-    max_qp_iterations: int = 10000
+    max_qp_iterations: int = 50000
 
     def __post_init__(self) -> None:
         def pos(name: str, upper: float = math.inf, strict: bool = True) -> None:
