@@ -511,7 +511,11 @@ def verify_path(
             if dmin < best:
                 best, best_s = dmin, float(s[k])
             if n > 1:
-                pair = np.minimum(d[:-1], d[1:]) - dp
+                # a hull point is within b D of footprint i and (1 - b) D of footprint i + 1
+                # (D = the largest vertex step, b its weight on i + 1), so its distance is at
+                # least max(d_i - b D, d_i+1 - (1 - b) D) >= this, for any b and any shape
+                lo_, hi_ = np.minimum(d[:-1], d[1:]), np.maximum(d[:-1], d[1:])
+                pair = np.where(hi_ - lo_ <= dp, 0.5 * (lo_ + hi_ - dp), lo_)
                 cand = all_poses[:-1][pair <= dmin + 1e-12]
                 if len(cand):
                     hd = np.maximum(shapely.distance(_pair_hulls(fp, cand), geom) - rad, 0.0)
@@ -917,12 +921,15 @@ class _Planner:
         cfg = self.cfg
         ip = g.path
         assert ip is not None
-        ref = _path_from(ref_pts, np.zeros(len(ref_pts)), np.zeros(len(ref_pts)))
-        ref_pts = ref.points
+        step = np.hypot(*np.diff(ref_pts, axis=0).T)
+        ref_pts = ref_pts[np.concatenate([[True], step > 1e-9])]  # as _path_from keeps them
+        ref_s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref_pts, axis=0).T))])
+        ref_len = float(ref_s[-1])
         spacing = cfg.knot_spacing_m * _KNOT_FACTORS[self.knot_try]
-        n = max(2, math.ceil(ref.length / spacing - 1e-9))
-        sk = np.linspace(0.0, ref.length, n + 1)
-        knots = np.column_stack([np.interp(sk, ref.s, ref.x), np.interp(sk, ref.s, ref.y)])
+        n = max(2, math.ceil(ref_len / spacing - 1e-9))
+        sk = np.linspace(0.0, ref_len, n + 1)
+        knots = np.column_stack([np.interp(sk, ref_s, ref_pts[:, 0]),
+                                 np.interp(sk, ref_s, ref_pts[:, 1])])
         knots[0], knots[-1] = ref_pts[0], ref_pts[-1]
         bounds = self._bounds_fn(ref_pts)
         # the QP aims a hair below K_max so that the 5 cm verification, denser than its own
@@ -945,10 +952,11 @@ class _Planner:
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             res, status = None, f"error: {exc}"
         self.timing["qp_ms"] += 1e3 * (time.perf_counter() - tq)
-        cs = np.linspace(0.0, ref.length, max(2, math.ceil(ref.length / cfg.sample_spacing_m)) + 1)
+        cs = np.linspace(0.0, ref_len, max(2, math.ceil(ref_len / cfg.sample_spacing_m)) + 1)
         right, left = bounds(cs)
-        cp = np.column_stack([np.interp(cs, ref.s, ref.x), np.interp(cs, ref.s, ref.y)])
-        i = np.clip(np.searchsorted(ref.s, cs, side="right") - 1, 0, len(ref.s) - 2)
+        cp = np.column_stack([np.interp(cs, ref_s, ref_pts[:, 0]),
+                              np.interp(cs, ref_s, ref_pts[:, 1])])
+        i = np.clip(np.searchsorted(ref_s, cs, side="right") - 1, 0, len(ref_s) - 2)
         tv = ref_pts[i + 1] - ref_pts[i]
         tv /= np.hypot(*tv.T)[:, None]
         qp = {"status": status, "n_knots": len(knots), "knot_spacing_m": spacing}
