@@ -10,7 +10,9 @@ and once with this one, and prints per group: status changes, and for plans ok i
 largest deviation of the reference paths (symmetric: every sample's distance to the other path's
 polyline), of the end headings, and the differences of the reported extra length and clearance.
 Exit status 1 if a status changed on val / test / shipped (their tightest detours fit, so the
-gentler-detour ladder must not change them) or a path moved by more than ``--tol`` m.
+gentler-detour ladder must not change them) or a path moved by more than ``--tol`` m (default
+0.2 m: the solver tolerance's own scale, measured with ``--new-ref REF --new-eps 1e-6``: the
+previous commit's 1e-4 plans lie up to 0.37 m (val) / 0.16 m (test) from its 1e-6 plans).
 """
 
 from __future__ import annotations
@@ -96,7 +98,9 @@ def main() -> int:
     ap.add_argument("--new-eps", type=float, default=None,
                     help="qp_eps of the new side (e.g. --new-ref REF --new-eps 1e-6 measures "
                          "the solver tolerance's own effect)")
-    ap.add_argument("--tol", type=float, default=1e-3, help="allowed path deviation (m)")
+    ap.add_argument("--tol", type=float, default=0.2,
+                    help="allowed path deviation (m); qp_eps 1e-4 itself moves the previous "
+                         "commit's val plans by up to 0.37 m against qp_eps 1e-6")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
