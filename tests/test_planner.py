@@ -266,3 +266,102 @@ def test_every_val_scenario_plans_ok_without_redraw() -> None:
 
     bad = [i for i in range(100) if not plan(generate("val", i)).ok]
     assert bad == []
+
+
+# ----------------------------------------------------------------------------------------------
+def dense_clearance(p: Plan, sc) -> list[float]:
+    """Independent: every reference pose's body and implement polygons, and the convex hull of
+    each consecutive pair (the swept area), against each obstacle's true shape (shapely only)."""
+    veh = load_vehicle(sc.vehicle)[0]
+    ref = p.reference
+    x, y, h = ref.x, ref.y, ref.heading
+    c, sn = np.cos(h)[:, None], np.sin(h)[:, None]
+    geoms = []
+    for sh in (veh.body.polygon(), veh.implement.polygon(sc.work_width)):
+        wx = x[:, None] + c * sh[None, :, 0] - sn * sh[None, :, 1]
+        wy = y[:, None] + sn * sh[None, :, 0] + c * sh[None, :, 1]
+        polys = shapely.polygons(np.stack([wx, wy], axis=2))
+        geoms += [polys, shapely.convex_hull(shapely.union(polys[:-1], polys[1:]))]
+    out = []
+    for obs in sc.obstacles:
+        if obs.kind == "circle":
+            geom, r = shapely.Point(obs.center), obs.radius
+        else:
+            geom, r = shapely.Polygon(obs.vertices), 0.0
+        out.append(max(min(float(np.min(shapely.distance(g, geom))) for g in geoms) - r, 0.0))
+    return out
+
+
+@settings(max_examples=12, deadline=None)
+@given(obs=st.lists(st.tuples(st.floats(20.0, 40.0), st.floats(-9.0, 9.0),
+                              st.one_of(st.floats(0.1, 2.5),
+                                        st.just([[-1.0, -0.6], [1.2, -0.5], [0.4, 1.1]]))),
+                    min_size=1, max_size=3),
+       heading=st.floats(-math.pi, math.pi), vehicle=st.sampled_from(["df2204",
+                                                                      "mobile-platform"]))
+def test_reported_clearance_is_the_true_minimum(obs, heading, vehicle):
+    """Issue 13.9: the reported clearance is the swept footprint's true distance to each obstacle,
+    however large (a prefilter once skipped every pose more than 1 m away)."""
+    scale = 1.0 if vehicle == "df2204" else 0.3
+    obs = [(s * scale, d * scale,
+            shape * scale if np.isscalar(shape) else (np.asarray(shape) * scale).tolist())
+           for s, d, shape in obs]
+    try:
+        sc = make_scenario(obs, heading=heading, vehicle=vehicle, length=60.0 * scale,
+                           work_width=3.0 if vehicle == "df2204" else 0.8,
+                           safety=0.5 if vehicle == "df2204" else 0.2)
+    except ValueError:
+        assume(False)
+    p = plan(sc)
+    event(p.status)
+    assume(p.status == "ok")  # an infeasible plan's reference is the track, not verified
+    reported = p.diagnostics["min_clearance_per_obstacle_m"]
+    assert reported == pytest.approx(dense_clearance(p, sc), abs=1e-9)
+    assert p.diagnostics["min_clearance_m"] == pytest.approx(min(reported), abs=1e-12)
+
+
+def test_paper_clearance_is_the_body_corner_pass():
+    """The paper scenario's body corner passes the tree at 2.345 m (not 2.599 m: issue 13.9)."""
+    sc = load_scenario(builtin_scenario_path("paper"))
+    p = plan(sc)
+    assert p.diagnostics["min_clearance_m"] == pytest.approx(dense_clearance(p, sc)[0], abs=1e-9)
+    assert p.diagnostics["min_clearance_m"] == pytest.approx(2.345, abs=0.005)
+
+
+def test_gentler_detour_where_the_tightest_leaves_the_boundary():
+    """Issue 14: DF2204, 3 m implement, a tree on the centre line, the field boundary 1.9 m right
+    of the track. The tightest (R_min) detour leaves the field on both sides; a gentler left one
+    (larger entry / exit radii) fits, and the plan says which attempt it used."""
+    field = [(-10, -1.9), (70, -1.9), (70, 15), (-10, 15)]
+    sc = make_scenario([(30.0, 0.0, 0.5)], boundary=field, start=(0.0, 0.0))
+    tight = plan(sc, config=PlannerConfig(gentler_detours=False))
+    assert tight.status == "infeasible" and "no feasible side" in tight.reason
+    assert "left" in tight.reason and "right" in tight.reason
+    cfg = PlannerConfig()
+    p = plan(sc, config=cfg)
+    assert p.status == "ok", p.reason
+    assert p.ofcs[0].side == 1 and "gentler detour" in p.ofcs[0].side_reason
+    independent_checks(p, sc, cfg)
+    d = p.diagnostics
+    assert d["detour_attempts"][0] > 0
+    assert d["detour_turn_radius_m"][0] > 1.4 * d["r_min_m"]
+    assert p.detours[0].initial.turn_radius == pytest.approx(d["detour_turn_radius_m"][0])
+    assert 0.0 <= d["boundary_margin_m"] < 0.4  # it fits, narrowly
+    # where the tightest fits, it is still the one used (attempt 0, R_min)
+    wide = [(-10, -4.0), (70, -4.0), (70, 15), (-10, 15)]
+    q = plan(make_scenario([(30.0, 0.0, 0.5)], boundary=wide, start=(0.0, 0.0)))
+    assert q.ok and q.diagnostics["detour_attempts"] == [0]
+    assert q.diagnostics["detour_turn_radius_m"] == [pytest.approx(q.diagnostics["r_min_m"])]
+
+
+def test_iteration_budget_ends_in_a_reported_failure():
+    """The tail is bounded by work (OSQP iterations over the whole plan), never the clock: a spent
+    budget is an infeasible plan that says so, never an unverified one."""
+    sc = load_scenario(builtin_scenario_path("paper"))
+    p = plan(sc, config=PlannerConfig(max_qp_iterations=30))
+    assert p.status == "infeasible"
+    assert "iteration budget" in p.reason and "max_qp_iterations = 30" in p.reason
+    assert p.diagnostics["qp_iterations"] <= 30
+    assert plan(sc).diagnostics["qp_iterations"] < PlannerConfig().max_qp_iterations
+    with pytest.raises(ValueError, match="max_qp_iterations"):
+        PlannerConfig(max_qp_iterations=0)

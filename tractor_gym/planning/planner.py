@@ -10,7 +10,10 @@
    A group passes on the un-worked side if any member's centre lies in the working track, otherwise
    on the side needing the smaller excursion; a side the field boundary closes is never taken.
 3. **Initial path** (Fig. 5): the shortest-tangent detour G-H-E-F-J-I around the group's OFCs
-   (:mod:`tractor_gym.planning.tangent`).
+   (:mod:`tractor_gym.planning.tangent`). If the field boundary closes both sides to the tightest
+   one (R_min arcs swing a rear-mounted implement and the body's front overhang outward), gentler
+   ones (larger entry / exit radii, shallower departures) are tried before "infeasible"; the
+   attempt used is reported (``diagnostics["detour_attempts"]``, ``["detour_turn_radius_m"]``).
 4. **Minimum snap** (section 2.1.3, eq. 1-17; :mod:`tractor_gym.planning.minsnap`): knots every
    ``knot_spacing_m`` along [G - approach, I + approach] of the initial path, boundary conditions
    eq. 4-5 on the track (unit tangent along the track, zero acceleration and jerk), continuity up
@@ -20,7 +23,13 @@
 5. **Verification** on the dense result (<= ``dense_spacing_m`` apart): exact curvature, swept
    footprint (body and implement, implement width = the scenario's work width) against each
    obstacle's *true* shape, field boundary, end poses. A plan failing any check is
-   ``"infeasible"`` with the check and the numbers in ``reason``; solver failures too.
+   ``"infeasible"`` with the check and the numbers in ``reason``; solver failures too, and a spent
+   OSQP iteration budget (``max_qp_iterations``: the tail is bounded by work, never the clock).
+   Every reported clearance is the true minimum over the swept footprint (:func:`verify_path`).
+
+A plan depends only on its scenario, vehicle and config: nothing is kept between calls (the
+degree's constant QP blocks, :class:`~tractor_gym.planning.minsnap.PolynomialBasis`, live in the
+per-call planner object; no warm start crosses plans).
 """
 
 from __future__ import annotations
@@ -37,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from tractor_gym.geometry import ReferencePath, box_point_distance
-from tractor_gym.planning.minsnap import MinSnapSettings, minimum_snap
+from tractor_gym.planning.minsnap import MinSnapSettings, PolynomialBasis, minimum_snap
 from tractor_gym.planning.ofc import OFC, obstacle_feature_circles, side_name, with_side
 from tractor_gym.planning.tangent import InitialPath, initial_path
 from tractor_gym.utils import to_plain
@@ -46,6 +55,29 @@ __all__ = ["Detour", "Plan", "PlannerConfig", "plan", "verify_path"]
 
 _FRAMES = ("path", "axis")
 _KNOT_FACTORS = (1.0, 0.75, 1.5)  # knot spacings tried when a QP fails
+# A failing OFC is inflated by GAIN x the clearance deficit + EXTRA: the re-planned path moves as
+# well, so inflating by the deficit alone often falls short again; EXTRA keeps a tiny deficit
+# from moving the path by less than the verification can resolve.
+_INFLATION_GAIN = 1.5
+_INFLATION_EXTRA_M = 0.1
+# shapely reports any overlap of a polygon footprint as distance 0, so its depth is unknown: the
+# inflation then assumes this much (about the footprint's step between two 5 cm samples x 6)
+_UNKNOWN_OVERLAP_DEPTH_M = 0.3
+# the QP aims a hair below K_max so that the 5 cm verification, denser than the QP's own curvature
+# check points, cannot find a 1e-6 excess between them
+_QP_CURVATURE_FACTOR = 1.0 - 5e-4
+# steeper departure angles tried when the detour would start before A or end past B (a steeper
+# tangent shortens the detour window)
+_STEEPER_DEPARTURES_DEG = (60.0, 75.0, 90.0)
+# Gentler detours tried, in order, when the tightest one (R_min arcs at max_departure_deg) leaves
+# the field boundary on both sides: (entry / exit arc radius / R_min, departure-angle bound in deg,
+# None = max_departure_deg); the first repeats the tightest, judged on its exact footprint instead
+# of one widened by the corridor. A larger radius swings a rear-mounted implement and the body's
+# front overhang less far out of the turn (the nose swing on the return arc ~ overhang^2 / 2R); a
+# shallower departure turns less far.
+_GENTLER_DETOURS: tuple[tuple[float, float | None], ...] = (
+    (1.0, None), (1.5, None), (2.0, None), (3.0, None), (4.0, None), (6.0, None), (8.0, None),
+    (4.0, 20.0))
 _ROUNDING = ("concentric", "tangent")
 
 
@@ -59,8 +91,9 @@ class PlannerConfig:
     curvature_margin: K_max = curvature_margin / R_min (1.0 reproduces eq. 9 exactly; < 1 leaves
         steering reserve for tracking).
     clearance_min_m: least distance of the swept footprint to any obstacle's true shape.
-    knot_spacing_m: polynomial knots along the initial detour (DESIGN-NOTES section 2: separate
-        from the corridor-sample spacing; eq. 7's 0.5 m knots make the QP 5-10x slower).
+    knot_spacing_m: polynomial knots along the initial detour, separate from the corridor-sample
+        spacing (eq. 7's 0.5 m read as knot spacing makes the QP 5-10x slower; the constraints
+        keep eq. 7's density through ``sample_spacing_m``).
     sample_spacing_m: corridor and curvature samples along each segment (eq. 7's density, <= the
         corridor half size r).
     corridor_frame: "path" (box in the initial path's frame) or "axis" (eq. 8's axis-aligned box).
@@ -74,10 +107,20 @@ class PlannerConfig:
     rounding: "concentric" (the paper: small OFCs become circles of radius R_min) or "tangent".
     group_gap_m: detours closer than this (approaches included) are merged into one.
     window_margin_m: detour windows extend this far before G and after I.
-    max_retries: re-solves with a tighter obstacle-side corridor after a failed clearance check.
-    qp_eps: OSQP's absolute and relative tolerance. 1e-4 halves the solve time against 1e-5 at an
-        objective error near 1e-5 (DESIGN-NOTES section 2); corridor and curvature are verified
-        densely on the result either way, so a looser tolerance can never pass a bad path.
+    max_retries: re-plans after a failed check (clearance: the failing OFC inflated; QP failure:
+        another knot spacing; a gentler detour's boundary: the next gentler one).
+    gentler_detours: when the tightest detour (R_min arcs) leaves the field boundary on both
+        sides, try gentler ones (larger entry / exit radii, shallower departures) before giving up;
+        False keeps the paper's tightest detour only.
+    max_qp_iterations: OSQP iterations one plan may spend over all its QPs (detours, refinements,
+        knot spacings, retries); spent, the plan is infeasible and says so. The seeded benchmark
+        set's plans need at most ~1,000 at ``qp_eps`` 1e-4 (about 13,000 at 1e-6): this only
+        bounds pathological cases (before it, up to 20,000 per solve x 9 refinement rounds x 3
+        knot spacings x 6 retries), by work done, not by the clock (results must not depend on
+        the machine).
+    qp_eps: OSQP's absolute and relative tolerance. 1e-4 halves the solve time against 1e-5 at a
+        relative objective error near 1e-5; corridor and curvature are verified densely on the
+        result either way, so a looser tolerance can never pass a bad path.
     """
 
     curvature_margin: float = 0.9
@@ -95,6 +138,8 @@ class PlannerConfig:
     window_margin_m: float = 5.0
     max_retries: int = 5
     qp_eps: float = 1e-4
+    gentler_detours: bool = True
+    max_qp_iterations: int = 50000
 
     def __post_init__(self) -> None:
         def pos(name: str, upper: float = math.inf, strict: bool = True) -> None:
@@ -128,6 +173,13 @@ class PlannerConfig:
             raise ValueError(f"planner.rounding must be one of {_ROUNDING}, got {self.rounding!r}")
         if not isinstance(self.degree, int) or isinstance(self.degree, bool) or self.degree < 5:
             raise ValueError(f"planner.degree must be an int >= 5, got {self.degree!r}")
+        if not isinstance(self.gentler_detours, bool):
+            raise ValueError(f"planner.gentler_detours must be true or false, got "
+                             f"{self.gentler_detours!r}")
+        if (not isinstance(self.max_qp_iterations, int) or isinstance(self.max_qp_iterations, bool)
+                or self.max_qp_iterations < 1):
+            raise ValueError(f"planner.max_qp_iterations must be an int >= 1, got "
+                             f"{self.max_qp_iterations!r}")
         if not isinstance(self.max_retries, int) or self.max_retries < 0:
             raise ValueError(f"planner.max_retries must be an int >= 0, got {self.max_retries!r}")
 
@@ -288,6 +340,84 @@ def _sample_distances(x: np.ndarray, y: np.ndarray, heading: np.ndarray, idx: np
     return shapely.distance(polys, shapely.Polygon(obs.vertices))
 
 
+def _convex_ccw(poly: np.ndarray) -> bool:
+    """True if the closed polygon (V, 2), counter-clockwise, is strictly convex."""
+    e = np.roll(poly, -1, axis=0) - poly
+    cross = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
+    return bool(np.all(cross > 0))
+
+
+def _pair_hulls(fp: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Convex hulls (shapely) of the footprints at poses i and i + 1, for i in ``idx``: the area
+    swept between the samples, up to the arc sagitta."""
+    import shapely
+
+    j = np.minimum(idx + 1, len(fp) - 1)
+    return shapely.convex_hull(shapely.multipoints(np.concatenate([fp[idx], fp[j]], axis=1)))
+
+
+def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
+                     reach: list[float], boundary: np.ndarray) -> tuple[float, float | None]:
+    """Least distance of the swept footprint to the field boundary (negative: how far it leaves)
+    and the arc length of the first pose pair that leaves (None if none). Exact on the swept
+    hulls: for a convex field in closed form over the footprint vertices (every hull vertex is
+    one, and an affine distance to an edge line is least at a vertex), else with shapely on the
+    pose pairs whose lower bound (axle distance - reach - step) could hold the minimum."""
+    import shapely
+
+    poly_pts = np.asarray(boundary, dtype=float)
+    area2 = float(np.sum(poly_pts[:, 0] * np.roll(poly_pts[:, 1], -1)
+                         - np.roll(poly_pts[:, 0], -1) * poly_pts[:, 1]))
+    ccw = poly_pts if area2 > 0 else poly_pts[::-1]
+    n = len(pts)
+    if _convex_ccw(ccw):
+        e = np.roll(ccw, -1, axis=0) - ccw
+        inward = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(*e.T)[:, None]
+        off = np.einsum("ed,ed->e", inward, ccw)
+        margin, exit_i = math.inf, None
+        outside_v = []
+        for fp in fps:
+            sd = np.min(fp @ inward.T - off, axis=2)  # (N, V): signed distance, inside > 0
+            margin = min(margin, float(np.min(sd)))
+            out_pose = np.nonzero(np.min(sd, axis=1) < 0)[0]
+            if len(out_pose):
+                first = max(int(out_pose[0]) - 1, 0)  # the pair (i - 1, i) leaves already
+                exit_i = first if exit_i is None else min(exit_i, first)
+                outside_v.append(fp[sd < 0])
+        if exit_i is None:
+            return margin, None
+        v = np.concatenate(outside_v)
+        far = float(np.max(shapely.distance(shapely.points(v), shapely.LinearRing(ccw))))
+        return -max(far, 1e-9), float(s[exit_i])
+    poly = shapely.Polygon(ccw)
+    ring = poly.exterior
+    shapely.prepare(poly)
+    d_pts = shapely.distance(shapely.points(pts), ring)
+    inside = shapely.contains_xy(poly, pts[:, 0], pts[:, 1])
+    step = np.concatenate([np.hypot(*np.diff(pts, axis=0).T), [0.0]])
+    d_pair = np.minimum(d_pts, np.concatenate([d_pts[1:], d_pts[-1:]])) - step
+    in_pair = inside & np.concatenate([inside[1:], inside[-1:]])
+    margin, exit_s = math.inf, None
+    for fp, rch in zip(fps, reach):
+        lb = np.where(in_pair, d_pair - rch, -math.inf)
+        probe = np.argsort(lb, kind="stable")[:3]
+        upper = float(np.min(shapely.distance(_pair_hulls(fp, probe), ring)))
+        risky = np.nonzero(lb <= upper)[0]
+        hull = _pair_hulls(fp, risky)
+        covered = shapely.covered_by(hull, poly)
+        if np.all(covered):
+            margin = min(margin, float(np.min(shapely.distance(hull, ring))))
+            continue
+        bad = risky[~covered]
+        exit_s = float(s[bad[0]]) if exit_s is None else min(exit_s, float(s[bad[0]]))
+        v = np.concatenate([fp[bad], fp[np.minimum(bad + 1, n - 1)]]).reshape(-1, 2)
+        outside = ~shapely.contains_xy(poly, v[:, 0], v[:, 1])
+        far = (float(np.max(shapely.distance(shapely.points(v[outside]), ring)))
+               if np.any(outside) else 0.0)
+        margin = min(margin, -max(far, 1e-9))
+    return margin, exit_s
+
+
 def verify_path(
     x: np.ndarray,
     y: np.ndarray,
@@ -300,14 +430,18 @@ def verify_path(
 ) -> dict[str, Any]:
     """Swept-footprint distances of a sampled rear-axle path.
 
-    ``shapes``: footprint polygons (V, 2) in the rear-axle frame (body, implement). Distances are
-    computed at every pose (exactly: rectangle-to-circle in closed form, shapely otherwise); then
-    consecutive poses that could hold the minimum (their distance minus the largest vertex
-    displacement between them does not exceed the sampled minimum) are joined by the convex hull
-    of their two footprints - the swept area between the samples, up to a negligible arc sagitta -
-    and the minimum is taken over those hulls too. Returns ``clearance_m`` per obstacle (distance
-    of the swept footprint to the obstacle's true shape, 0 if it touches), ``clearance_s`` (arc
-    length where it is smallest) and, with a boundary, ``boundary_margin_m`` (least distance of
+    ``shapes``: footprint polygons (V, 2) in the rear-axle frame (body, implement). For each
+    obstacle and shape, a pose's distance is bounded below by its axle's distance to the
+    obstacle's enclosing circle minus the radius and the shape's reach; distances are computed
+    exactly (rectangle-to-circle in closed form, shapely otherwise) at every pose whose bound does
+    not exceed an exact distance found near the closest pose (plus the largest vertex step), so the
+    sampled minimum is exact. Then consecutive poses that could hold the minimum (their distance,
+    or its bound, minus the largest vertex displacement between them does not exceed it) are
+    joined by the convex hull of their two footprints - the swept area between the samples, up to
+    a negligible arc sagitta - and the minimum is taken over those hulls too. Returns
+    ``clearance_m`` per obstacle (distance of the swept footprint to the obstacle's true shape, 0
+    if it touches; the true minimum, whatever its size), ``clearance_s`` (arc length where it is
+    smallest), ``clearance_signed_m`` and, with a boundary, ``boundary_margin_m`` (least distance of
     the swept footprint to the boundary, negative if it leaves) and ``boundary_exit_s``.
     """
     import shapely
@@ -316,44 +450,56 @@ def verify_path(
     n = len(x)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))]) if s is None else s
     locals_ = [np.asarray(sh, dtype=float) for sh in shapes]
-    reach = max(float(np.max(np.hypot(*sh.T))) for sh in locals_)
+    reach = [float(np.max(np.hypot(*sh.T))) for sh in locals_]
     pts = np.column_stack([x, y])
     out: dict[str, Any] = {"clearance_m": [], "clearance_s": [], "clearance_signed_m": []}
     fps = [_world_footprints(x, y, heading, sh) for sh in locals_]
     # largest vertex displacement from pose i to i+1, per shape
     disp = [np.max(np.hypot(*(fp[1:] - fp[:-1]).transpose(2, 0, 1)), axis=1) if n > 1
             else np.zeros(0) for fp in fps]
-
-    def hulls(fp: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        """Swept hull geometries for pose pairs (i, i+1), i in idx."""
-        j = np.minimum(idx + 1, n - 1)
-        return shapely.convex_hull(shapely.multipoints(np.concatenate([fp[idx], fp[j]], axis=1)))
+    all_poses = np.arange(n)
 
     for obs in obstacles:
         circ = obs.enclosing_circle
         cen = np.asarray(circ.center, dtype=float)
-        dist_c = np.hypot(*(pts - cen).T)
-        near = np.nonzero(dist_c < circ.radius + reach + 1.0)[0]
-        if len(near) == 0:
-            near = np.argsort(dist_c, kind="stable")[:3]
+        dist_c = np.hypot(pts[:, 0] - cen[0], pts[:, 1] - cen[1]) - float(circ.radius)
         geom = (shapely.Point(float(cen[0]), float(cen[1])) if obs.kind == "circle"
                 else shapely.Polygon(obs.vertices))
         rad = float(obs.radius) if obs.kind == "circle" else 0.0
         best, best_s, signed = math.inf, 0.0, math.inf
-        for sh, fp, dp in zip(locals_, fps, disp):
-            d = np.full(n, np.inf)
+        for sh, fp, dp, rch in zip(locals_, fps, disp, reach):
+            lb = dist_c - rch  # the footprint lies within `rch` of the axle
+            step = float(np.max(dp)) if len(dp) else 0.0
+            # an upper bound on the minimum without shapely: footprint vertices and edge
+            # midpoints of the 3 closest poses against the obstacle (circle: exact point
+            # distance; polygon: its nearest vertex)
+            probe = np.argsort(lb, kind="stable")[:3]
+            fpp = fp[probe]
+            cand = np.concatenate([fpp, 0.5 * (fpp + np.roll(fpp, -1, axis=1))], axis=1)
+            cand = cand.reshape(-1, 2)
+            if obs.kind == "circle":
+                upper = float(np.min(np.hypot(*(cand - cen).T))) - rad
+            else:
+                vv = np.asarray(obs.vertices, dtype=float)
+                upper = float(np.sqrt(np.min(np.sum((cand[:, None, :] - vv[None]) ** 2, axis=2))))
+            near = np.nonzero(lb <= max(upper, 0.0) + step)[0]
+            d = lb.copy()  # a lower bound where not computed (> the minimum + step there)
             d[near] = _sample_distances(x, y, heading, near, sh, fp, obs)
-            k = int(np.argmin(d))
+            k = int(near[np.argmin(d[near])])
             signed = min(signed, float(d[k]))
             d = np.maximum(d, 0.0)
             dmin = float(d[k])
             if dmin < best:
                 best, best_s = dmin, float(s[k])
             if n > 1:
-                pair = np.minimum(d[:-1], d[1:]) - dp
-                cand = np.nonzero(pair <= dmin + 1e-12)[0]
+                # a hull point is within b D of footprint i and (1 - b) D of footprint i + 1
+                # (D = the largest vertex step, b its weight on i + 1), so its distance is at
+                # least max(d_i - b D, d_i+1 - (1 - b) D) >= this, for any b and any shape
+                lo_, hi_ = np.minimum(d[:-1], d[1:]), np.maximum(d[:-1], d[1:])
+                pair = np.where(hi_ - lo_ <= dp, 0.5 * (lo_ + hi_ - dp), lo_)
+                cand = all_poses[:-1][pair <= dmin + 1e-12]
                 if len(cand):
-                    hd = np.maximum(shapely.distance(hulls(fp, cand), geom) - rad, 0.0)
+                    hd = np.maximum(shapely.distance(_pair_hulls(fp, cand), geom) - rad, 0.0)
                     kk = int(np.argmin(hd))
                     if hd[kk] < best:
                         best, best_s = float(hd[kk]), float(s[cand[kk]])
@@ -361,33 +507,8 @@ def verify_path(
         out["clearance_signed_m"].append(min(signed, best))
         out["clearance_s"].append(best_s)
     if boundary is not None:
-        poly = shapely.Polygon(boundary)
-        ring = poly.exterior
-        shapely.prepare(poly)
-        d_pts = shapely.distance(shapely.points(pts), ring)
-        inside_pts = shapely.contains_xy(poly, x, y)
-        risky = np.nonzero(~inside_pts | (d_pts < reach + 0.5))[0]
-        # poses far inside: the footprint (within ``reach`` of the axle) cannot touch the boundary
-        safe = np.setdiff1d(np.arange(n), risky)
-        margin = float(np.min(d_pts[safe])) - reach if len(safe) else math.inf
-        exit_s = None
-        if len(risky):
-            for fp in fps:
-                hull = hulls(fp, risky)
-                covered = shapely.covered_by(hull, poly)
-                d = shapely.distance(hull, ring)
-                if np.all(covered):
-                    margin = min(margin, float(np.min(d)))
-                    continue
-                bad = risky[~covered]
-                exit_s = float(s[bad[0]]) if exit_s is None else min(exit_s, float(s[bad[0]]))
-                v = np.concatenate([fp[bad], fp[np.minimum(bad + 1, n - 1)]]).reshape(-1, 2)
-                outside = ~shapely.contains_xy(poly, v[:, 0], v[:, 1])
-                far = (float(np.max(shapely.distance(shapely.points(v[outside]), ring)))
-                       if np.any(outside) else 0.0)
-                margin = min(margin, -max(far, 1e-9))
-        out["boundary_margin_m"] = margin
-        out["boundary_exit_s"] = exit_s
+        out["boundary_margin_m"], out["boundary_exit_s"] = _boundary_margin(pts, s, fps, reach,
+                                                                            boundary)
     return out
 
 
@@ -404,6 +525,8 @@ class _Group:
     side: int = 1
     reason: str = ""
     path: InitialPath | None = None
+    attempt: int = 0  # index into _Planner._attempts() of the detour used
+    exact: bool = False  # accepted on its exact footprint (the verification judges the boundary)
 
 
 @functools.lru_cache(maxsize=16)
@@ -470,6 +593,9 @@ class _Planner:
         self.retries = 0
         self.qp_failed = False
         self.knot_try = 0
+        self.qp_iterations = 0  # spent over the whole plan (max_qp_iterations)
+        self.basis: PolynomialBasis | None = None  # built by the first QP, reused by the rest
+        self.exact_floor = 0  # first gentler attempt the exact-footprint ladder may use
         self.forced: set[int] = set()
         self.part_s: list[tuple[float, float]] = []
         self.part_s_total = 0.0
@@ -516,19 +642,31 @@ class _Planner:
             if not reason or attempt == cfg.max_retries:
                 break
             if self.qp_failed:  # another knot spacing (a different QP) before giving up
-                if self.knot_try + 1 >= len(_KNOT_FACTORS):
+                if (self.knot_try + 1 >= len(_KNOT_FACTORS)
+                        or self.qp_iterations >= cfg.max_qp_iterations):
                     break
                 self.knot_try += 1
                 continue
             if not short:
+                # a gentler detour accepted on its exact footprint whose optimised path leaves
+                # the boundary: walk on to the next gentler attempt
+                exact = [g.attempt for g in groups if g.exact]
+                margin = checks.get("boundary_margin_m")
+                if (exact and margin is not None and margin < 0
+                        and max(exact) + 1 < len(self._attempts())):
+                    self.exact_floor = max(exact) + 1
+                    continue
                 break
             grouped = {i for g in groups for i in g.members}
             for j, deficit in short.items():
-                self.infl[j] += 1.5 * deficit + 0.1
+                self.infl[j] += _INFLATION_GAIN * deficit + _INFLATION_EXTRA_M
                 if j not in grouped:  # a detour's swinging body touched an obstacle off the
                     self.forced.add(j)  # track: wrap it with the nearest detour from now on
             self._set_geometry()
         self.retries = attempt
+        if reason and self.qp_iterations >= cfg.max_qp_iterations:
+            reason += (f"; OSQP iteration budget spent ({self.qp_iterations} of "
+                       f"max_qp_iterations = {cfg.max_qp_iterations})")
         return self._finish(groups, detours, initial, ref, reason, checks)
 
     # ------------------------------------------------------------------ grouping and sides
@@ -602,39 +740,102 @@ class _Planner:
         return side, (f"group {members}: smaller excursion on the {side_name(side)} "
                       f"({exc[side]:.2f} m vs {exc[-side]:.2f} m)")
 
-    def _solve_group(self, g: _Group) -> None:
-        pref, why = self._preferred(g.members)
-        failures = []
-        for side in (pref, -pref):
-            try:
-                path = self._fit(g.members, side)
-            except _Infeasible as exc:
-                failures.append(f"{side_name(side)}: {exc}")
-                continue
-            msg = self._boundary_problem(path)
-            if msg:
-                failures.append(f"{side_name(side)}: {msg}")
-                continue
-            g.side, g.path = side, path
-            g.reason = why if side == pref else (
-                f"{why}; that side is closed ({failures[0]}), passing on the {side_name(side)}")
-            return
-        raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(failures))
+    def _attempts(self) -> list[tuple[float, float]]:
+        """(turn radius m, departure bound rad) per detour attempt: the tightest first, then the
+        gentler ones of ``_GENTLER_DETOURS`` (if ``gentler_detours``)."""
+        base = math.radians(self.cfg.max_departure_deg)
+        out = [(self.R, base)]
+        if self.cfg.gentler_detours:
+            for factor, deg in _GENTLER_DETOURS:
+                out.append((self.R * factor, base if deg is None else min(base, math.radians(deg))))
+        return out
 
-    def _fit(self, members: list[int], side: int) -> InitialPath:
-        """Initial path that fits on the track, steepening the tangents if it would leave A..B."""
+    def _solve_group(self, g: _Group) -> None:
+        """Side and initial path of a group: the tightest detour on the preferred side, then on
+        the other; if the field boundary closes both, gentler detours (larger entry / exit radii,
+        shallower departures) in the same order. Each is first checked with its footprint widened
+        by the corridor half size (the optimised path may move that far); if the boundary closes
+        every one that way, the ladder is walked again from ``self.exact_floor`` with the exact
+        footprint (``g.exact``), leaving the optimised path's boundary to the verification, which
+        moves on to the next attempt if it fails (see :meth:`run`)."""
+        pref, why = self._preferred(g.members)
+        failures: list[str] = []
+        attempts = self._attempts()
+        ladder = [(0, self.cfg.corridor_half_size_m)]
+        if self.cfg.gentler_detours and self.sc.boundary is not None:
+            ladder += [(k, 0.0) for k in range(self.exact_floor, len(attempts))]
+        tightest: dict[int, InitialPath] = {}
+        hopeless: set[int] = set()  # sides no gentler detour can open (see _apex_leaves)
+        for attempt, widen in ladder:
+            radius, theta = attempts[attempt]
+            closed = 0
+            for side in (pref, -pref):
+                if not widen and side in hopeless:
+                    closed += 1
+                    continue
+                try:
+                    path = (tightest[side] if attempt == 0 and side in tightest
+                            else self._fit(g.members, side, radius, theta))
+                except _Infeasible as exc:
+                    if attempt == 0 and widen:
+                        failures.append(f"{side_name(side)}: {exc}")
+                    continue
+                if attempt == 0:
+                    tightest[side] = path
+                msg = self._boundary_problem(path, widen)
+                if msg and widen and self._apex_leaves(path):
+                    hopeless.add(side)
+                if msg:
+                    closed += 1
+                    if attempt == 0 and widen:
+                        failures.append(f"{side_name(side)}: {msg}")
+                    continue
+                g.side, g.path, g.attempt, g.exact = side, path, attempt, not widen
+                g.reason = why if side == pref else (
+                    f"{why}; that side is closed ({failures[0]}), passing on the "
+                    f"{side_name(side)}")
+                if attempt:
+                    g.reason += (f"; gentler detour (attempt {attempt}: turn radius "
+                                 f"{radius:.2f} m, departure <= {math.degrees(theta):.0f} deg)")
+                return
+            if closed == 0:  # nothing the boundary closed: a gentler (longer) one cannot help
+                break
+        tried = ""
+        if len(attempts) > 1 and failures and all("boundary" in f for f in failures):
+            tried = (f"; gentler detours (turn radius up to {attempts[-1][0]:.2f} m, departure "
+                     f"down to {math.degrees(attempts[-1][1]):.0f} deg) do not fit either")
+        raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: "
+                          + "; ".join(failures) + tried)
+
+    def _apex_leaves(self, path: InitialPath) -> bool:
+        """Whether the footprint at the detour's apex (the pose farthest from the track, on the
+        wrap around the OFCs, heading along the track) leaves the field boundary. Every detour
+        of any turn radius or departure angle passes that pose - the wrap circles are rounded to
+        R_min whatever the turn radius, and the hull's tangent turns from +theta to -theta through
+        the track direction - so then no gentler detour can fit on that side."""
+        if self.sc.boundary is None:
+            return False
+        smp = path.sample(0.25)
+        k = int(np.argmax(path.side * ((smp.points - self.A) @ self.nrm)))
+        res = verify_path(smp.points[k:k + 1, 0], smp.points[k:k + 1, 1], smp.heading[k:k + 1],
+                          [], self.shapes, boundary=self.sc.boundary)
+        return res["boundary_margin_m"] < 0
+
+    def _fit(self, members: list[int], side: int, radius: float, base: float) -> InitialPath:
+        """Initial path with entry / exit arcs of ``radius`` and departure bound ``base`` (rad)
+        that fits on the track, steepening the tangents if it would leave A..B."""
         group = [self.geo[i] for i in members]
         reach = [side * o.offset_m + o.outer_radius for o in group]
         if max(reach) <= 1e-9:
             raise _Infeasible("the group does not reach the track from this side")
-        base = math.radians(self.cfg.max_departure_deg)
-        angles = sorted({base, *[a for a in (math.radians(60), math.radians(75), math.pi / 2)
+        angles = sorted({base, *[a for a in (math.radians(v) for v in _STEEPER_DEPARTURES_DEG)
                                  if a > base]})
         th_in = th_out = base
         path = None
         for _ in range(2 * len(angles)):
             path = initial_path(self.A, self.h, group, side, self.R, max_departure_rad=th_in,
-                                max_return_rad=th_out, rounding=self.cfg.rounding)
+                                max_return_rad=th_out, rounding=self.cfg.rounding,
+                                turn_radius=radius)
             bad_in, bad_out = path.s_G < -1e-9, path.s_I > self.L + 1e-9
             if not (bad_in or bad_out):
                 return path
@@ -649,18 +850,18 @@ class _Planner:
                  f"past B (s_I = {path.s_I:.2f} m > track length {self.L:.2f} m)")
         raise _Infeasible(f"the detour around obstacle(s) {members} would leave the track {where}")
 
-    def _boundary_problem(self, path: InitialPath) -> str:
+    def _boundary_problem(self, path: InitialPath, grow: float) -> str:
+        """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
+        boundary ("" if it does not)."""
         if self.sc.boundary is None:
             return ""
         smp = path.sample(0.25)
-        # the optimiser may move outward by the corridor half size: check a widened footprint
-        grow = self.cfg.corridor_half_size_m
         wide = [np.column_stack([sh[:, 0], sh[:, 1] + np.sign(sh[:, 1]) * grow])
                 for sh in self.shapes]
         res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], wide,
                           boundary=self.sc.boundary, s=smp.s)
         if res["boundary_margin_m"] < 0:
-            return (f"the detour's footprint (+{grow} m corridor) leaves the field boundary by "
+            return (f"the detour's footprint (+{grow:g} m corridor) leaves the field boundary by "
                     f"{-res['boundary_margin_m']:.3f} m")
         return ""
 
@@ -694,20 +895,22 @@ class _Planner:
 
         return bounds
 
-    def _detour(self, g: _Group, lo: float, hi: float) -> tuple[Detour, dict | None]:
+    def _detour(self, g: _Group, lo: float, hi: float, ref_pts: np.ndarray
+                ) -> tuple[Detour, dict | None]:
+        """The QP of one detour over ``ref_pts`` (the initial path from ``lo`` to ``hi`` along
+        the track, samples <= dense_spacing_m apart)."""
         cfg = self.cfg
         ip = g.path
         assert ip is not None
-        smp = ip.sample(cfg.dense_spacing_m)
-        pre = _straight(self.A + self.t * lo, ip.G, cfg.dense_spacing_m)[:-1]
-        post = _straight(ip.I, self.A + self.t * hi, cfg.dense_spacing_m)[1:]
-        ref_pts = np.vstack([pre, smp.points, post])
-        ref = _path_from(ref_pts, np.zeros(len(ref_pts)), np.zeros(len(ref_pts)))
-        ref_pts = ref.points
+        step = np.hypot(*np.diff(ref_pts, axis=0).T)
+        ref_pts = ref_pts[np.concatenate([[True], step > 1e-9])]  # as _path_from keeps them
+        ref_s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref_pts, axis=0).T))])
+        ref_len = float(ref_s[-1])
         spacing = cfg.knot_spacing_m * _KNOT_FACTORS[self.knot_try]
-        n = max(2, math.ceil(ref.length / spacing - 1e-9))
-        sk = np.linspace(0.0, ref.length, n + 1)
-        knots = np.column_stack([np.interp(sk, ref.s, ref.x), np.interp(sk, ref.s, ref.y)])
+        n = max(2, math.ceil(ref_len / spacing - 1e-9))
+        sk = np.linspace(0.0, ref_len, n + 1)
+        knots = np.column_stack([np.interp(sk, ref_s, ref_pts[:, 0]),
+                                 np.interp(sk, ref_s, ref_pts[:, 1])])
         knots[0], knots[-1] = ref_pts[0], ref_pts[-1]
         bounds = self._bounds_fn(ref_pts)
         # the QP aims a hair below K_max so that the 5 cm verification, denser than its own
@@ -715,20 +918,26 @@ class _Planner:
         st = MinSnapSettings(degree=cfg.degree, continuity=3, sample_spacing_m=cfg.sample_spacing_m,
                              corridor_frame=cfg.corridor_frame,
                              corridor_half_size_m=cfg.corridor_half_size_m,
-                             curvature_max=self.kmax * (1.0 - 5e-4),
+                             curvature_max=self.kmax * _QP_CURVATURE_FACTOR,
                              eps_abs=cfg.qp_eps, eps_rel=cfg.qp_eps)
         tq = time.perf_counter()
+        if self.basis is None:
+            self.basis = PolynomialBasis.of(cfg.degree, st.check_points_per_segment)
         try:
             res = minimum_snap(knots, start_tangent=self.t, end_tangent=self.t, reference=ref_pts,
-                               lateral_bounds=bounds, settings=st)
+                               lateral_bounds=bounds, settings=st, basis=self.basis,
+                               knot_arclength=sk,
+                               iteration_budget=cfg.max_qp_iterations - self.qp_iterations)
+            self.qp_iterations += res.iterations
             status = res.status
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             res, status = None, f"error: {exc}"
         self.timing["qp_ms"] += 1e3 * (time.perf_counter() - tq)
-        cs = np.linspace(0.0, ref.length, max(2, math.ceil(ref.length / cfg.sample_spacing_m)) + 1)
+        cs = np.linspace(0.0, ref_len, max(2, math.ceil(ref_len / cfg.sample_spacing_m)) + 1)
         right, left = bounds(cs)
-        cp = np.column_stack([np.interp(cs, ref.s, ref.x), np.interp(cs, ref.s, ref.y)])
-        i = np.clip(np.searchsorted(ref.s, cs, side="right") - 1, 0, len(ref.s) - 2)
+        cp = np.column_stack([np.interp(cs, ref_s, ref_pts[:, 0]),
+                              np.interp(cs, ref_s, ref_pts[:, 1])])
+        i = np.clip(np.searchsorted(ref_s, cs, side="right") - 1, 0, len(ref_s) - 2)
         tv = ref_pts[i + 1] - ref_pts[i]
         tv /= np.hypot(*tv.T)[:, None]
         qp = {"status": status, "n_knots": len(knots), "knot_spacing_m": spacing}
@@ -736,7 +945,8 @@ class _Planner:
         if res is not None:
             qp.update(iterations=res.iterations, refinements=res.refinements,
                       n_variables=res.n_variables, n_constraints=res.n_constraints,
-                      solve_time_ms=res.solve_time_ms, setup_time_ms=res.setup_time_ms,
+                      build_time_ms=res.build_time_ms, solve_time_ms=res.solve_time_ms,
+                      check_time_ms=res.check_time_ms,
                       objective=res.objective, max_curvature=res.max_curvature,
                       max_corridor_violation_m=res.max_corridor_violation_m)
             if res.ok:
@@ -820,8 +1030,8 @@ class _Planner:
             return [], self.track_path, self.track_path, reason, checks, short
         detours, parts, reason = [], [], ""
         self.qp_failed = False
-        for g, (lo, hi) in zip(groups, ranges):
-            det, smp = self._detour(g, lo, hi)
+        for g, (lo, hi), part in zip(groups, ranges, init_parts):
+            det, smp = self._detour(g, lo, hi, part[2])
             detours.append(det)
             if smp is None:
                 self.qp_failed = True
@@ -855,7 +1065,8 @@ class _Planner:
                                               res["clearance_signed_m"])):
             if c < cfg.clearance_min_m - 1e-9:
                 # the inflation that should clear it: the deficit, the overlap depth included
-                short[j] = cfg.clearance_min_m - sg if sg < 0 or c > 0 else cfg.clearance_min_m + 0.3
+                short[j] = (cfg.clearance_min_m - sg if sg < 0 or c > 0
+                            else cfg.clearance_min_m + _UNKNOWN_OVERLAP_DEPTH_M)
                 fails.append(f"clearance check failed: obstacle {j} swept-footprint clearance "
                              f"{c:.3f} m < clearance_min_m {cfg.clearance_min_m} m at s = "
                              f"{s_at:.2f} m")
@@ -957,11 +1168,15 @@ class _Planner:
             "qp_constraints": int(tot("n_constraints")),
             "qp_iterations": int(tot("iterations")),
             "qp_refinements": int(tot("refinements")),
+            "qp_build_time_ms": tot("build_time_ms"),
             "solve_time_ms": tot("solve_time_ms"),
-            "setup_time_ms": tot("setup_time_ms"),
+            "qp_check_time_ms": tot("check_time_ms"),
             "rounded": rounded,
             "ofc_inflation_m": [float(e) for e in self.infl],
             "retries": int(self.retries),
+            "detour_attempts": [int(g.attempt) for g in groups if g.path is not None],
+            "detour_turn_radius_m": [float(g.path.turn_radius) for g in groups
+                                     if g.path is not None],
             "forced_into_detour": sorted(int(j) for j in self.forced),
             **self.timing,
             "total_time_ms": 1e3 * (time.perf_counter() - self.t0),

@@ -24,6 +24,10 @@ them: the departure angle (default 45 deg) is that bound. For the window it yiel
 shortest forward path with curvature <= 1 / R_min that keeps out of the circles (Dubins-type
 arc-line-arc-line-arc through exact tangencies); tests compare it against perturbed variants.
 
+Gentler detours: ``turn_radius`` (>= R_min) replaces R_min as the radius of the entry and exit arcs
+G-H and J-I only (the OFCs are still rounded to R_min); the planner uses it when the tightest detour
+leaves the field boundary. The construction is the same with the larger radius.
+
 Every junction is C1 (position and heading continuous to ~1e-12); curvature jumps at junctions
 (the minimum-snap stage smooths them).
 """
@@ -151,6 +155,7 @@ class InitialPath:
     group_indices: tuple[int, ...]
     rounded: tuple[bool, ...]
     rounding: str
+    turn_radius: float = math.nan
 
     @property
     def extra_length(self) -> float:
@@ -191,6 +196,7 @@ class InitialPath:
             "s_I": self.s_I,
             "side": side_name(self.side),
             "r_min": self.r_min,
+            "turn_radius": self.turn_radius,
             "departure_rad": self.departure_rad,
             "return_rad": self.return_rad,
             "wrap_centers": self.wrap_centers.tolist(),
@@ -269,23 +275,42 @@ def _entry_at(c: np.ndarray, r: np.ndarray, R: float, theta: float) -> _Entry:
     return _Entry(theta, k, o1, np.array([x1, 0.0]), h, e, float(_u(theta) @ (e - h)))
 
 
+def _ell_k(c: np.ndarray, r: np.ndarray, R: float, theta: float, tol: float
+           ) -> tuple[float, int]:
+    """Straight-part length ``ell`` and contact circle ``k`` of :func:`_entry_at` (scalar math,
+    for the bisection)."""
+    ct, st = math.cos(theta), math.sin(theta)
+    sup = c[:, 1] * ct - c[:, 0] * st + r
+    k = int(np.argmax(sup))
+    m = float(sup[k])
+    tie = np.nonzero(sup >= m - tol)[0]
+    if len(tie) > 1:
+        k = int(tie[np.argmax(c[tie, 0] * ct + c[tie, 1] * st)])
+    x1 = -(m + R * (1.0 - ct)) / st
+    hx, hy = x1 + R * st, R - R * ct  # H = O1 - R n(theta)
+    ex, ey = c[k, 0] - r[k] * st, c[k, 1] + r[k] * ct  # E = c_k + r_k n(theta)
+    return ct * (ex - hx) + st * (ey - hy), k
+
+
 def _entry(c: np.ndarray, r: np.ndarray, R: float, theta_max: float) -> _Entry:
     """Entry G-H-E of the detour around circles (c, r) with departure angle <= theta_max."""
     ent = _entry_at(c, r, R, theta_max)
     if ent.ell >= 0.0:
         return ent
     # shallow detour: the straight part vanishes before theta_max; find the contact circle at the
-    # critical angle by bisection on ell(theta) (decreasing), then solve it in closed form
+    # critical angle by bisection on ell(theta) (decreasing), then solve it in closed form (one
+    # circle: it is the contact, no bisection needed)
     lo, hi = 1e-9, theta_max
-    for _ in range(80):
+    tol = _TIE_REL * _scale(c, r)
+    for _ in range(80 if len(c) > 1 else 0):
         mid = 0.5 * (lo + hi)
-        if _entry_at(c, r, R, mid).ell >= 0.0:
+        if _ell_k(c, r, R, mid, tol)[0] >= 0.0:
             lo = mid
         else:
             hi = mid
         if hi - lo < 1e-13:
             break
-    k_lo, k_hi = _entry_at(c, r, R, lo).k, _entry_at(c, r, R, hi).k
+    k_lo, k_hi = _ell_k(c, r, R, lo, tol)[1], _ell_k(c, r, R, hi, tol)[1]
     if k_lo != k_hi:
         # ell jumps where the contact switches (the line becomes the outer tangent of two
         # circles, k_hi met first): O1 touches that hull edge between them; the path joins it
@@ -387,6 +412,7 @@ def initial_path(
     max_departure_rad: float = math.pi / 4,
     max_return_rad: float | None = None,
     rounding: str = "concentric",
+    turn_radius: float | None = None,
 ) -> InitialPath:
     """Shortest-tangent detour G-H-E-F-J-I around one OFC or a group (their convex hull).
 
@@ -396,7 +422,10 @@ def initial_path(
     straight tangents and the track (0, pi/2]. ``rounding``: ``"concentric"`` (the paper: an OFC
     smaller than R_min is replaced by the concentric circle of radius R_min) or ``"tangent"`` (the
     circle of radius R_min touching the OFC's far side from inside: it still contains the OFC but
-    the detour is only as wide as the OFC).
+    the detour is only as wide as the OFC). ``turn_radius`` (>= ``r_min``, default ``r_min``) is
+    the radius of the entry and exit arcs G-H and J-I: a larger one gives a gentler detour (a
+    rear-mounted implement swings less far out of the turn); the OFCs are still rounded to
+    ``r_min``.
 
     Raises ValueError for bad arguments or an OFC group that does not reach the track on that side.
     """
@@ -406,6 +435,9 @@ def initial_path(
         raise ValueError(f"r_min must be > 0, got {r_min}")
     if rounding not in _ROUNDING:
         raise ValueError(f"rounding must be one of {_ROUNDING}, got {rounding!r}")
+    Rt = float(r_min if turn_radius is None else turn_radius)
+    if not (math.isfinite(Rt) and Rt >= r_min):
+        raise ValueError(f"turn_radius must be finite and >= r_min ({r_min}), got {turn_radius}")
     theta_in = float(max_departure_rad)
     theta_out = float(max_return_rad if max_return_rad is not None else max_departure_rad)
     for nm, v in (("max_departure_rad", theta_in), ("max_return_rad", theta_out)):
@@ -440,9 +472,9 @@ def initial_path(
     use = use[_prune_nested(loc[use], rad[use])]
     c, r = loc[use], rad[use]
 
-    ent = _entry(c, r, R, theta_in)
+    ent = _entry(c, r, Rt, theta_in)
     cm = c * np.array([-1.0, 1.0])  # exit = mirrored entry
-    ex_m = _entry(cm, r, R, theta_out)
+    ex_m = _entry(cm, r, Rt, theta_out)
     flip = np.array([-1.0, 1.0])
     th2 = ex_m.theta
     o2, i_pt, j_pt, f_pt = ex_m.o1 * flip, ex_m.g * flip, ex_m.h * flip, ex_m.e * flip
@@ -483,7 +515,7 @@ def initial_path(
                 (kind, role, np.asarray(start, float), heading, length, curv, centre, radius)
             )
 
-    add("arc", "entry_arc", ent.g, 0.0, R * th1, 1.0 / R, ent.o1, R)
+    add("arc", "entry_arc", ent.g, 0.0, Rt * th1, 1.0 / Rt, ent.o1, Rt)
     add("line", "entry_line", ent.h, th1, ent.ell, 0.0)
     for idx, (k, p_in, p_out) in enumerate(seq):
         start = c[k] + r[k] * _n(p_in)
@@ -494,7 +526,7 @@ def initial_path(
             t2 = c[k2] + r[k2] * _n(p_out)
             add("line", "wrap_line", t1, p_out, float(_u(p_out) @ (t2 - t1)), 0.0)
     add("line", "exit_line", f_pt, -th2, exit_ell, 0.0)
-    add("arc", "exit_arc", j_pt, -th2, R * th2, 1.0 / R, o2, R)
+    add("arc", "exit_arc", j_pt, -th2, Rt * th2, 1.0 / Rt, o2, Rt)
 
     def world(p: np.ndarray) -> np.ndarray:
         x, y = float(p[0]), side * float(p[1])
@@ -551,4 +583,5 @@ def initial_path(
         group_indices=tuple(int(o.obstacle_index) for o in group),
         rounded=tuple(bool(rounded_all[i]) for i in gi),
         rounding=rounding,
+        turn_radius=Rt,
     )
