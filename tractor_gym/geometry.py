@@ -606,18 +606,10 @@ class ReferencePath:
                 break
             j += 1
         # beyond the sampled end: the straight extension
-        ex, ey, eh = X[-1], Y[-1], H[-1]
-        ux, uy = math.cos(eh), math.sin(eh)
         base = (s if s > length else length) - length
-        ax, ay = ex + base * ux, ey + base * uy
-        wx, wy = ax - vx, ay - vy
-        b = wx * ux + wy * uy
-        c = wx * wx + wy * wy - L2
-        disc = b * b - c
-        if disc >= 0.0:
-            t = -b + math.sqrt(disc)
-            if t >= 0.0:
-                return ax + t * ux, ay + t * uy
+        hit = _extension_exit(X[-1], Y[-1], H[-1], base, vx, vy, L2)
+        if hit is not None:
+            return hit[0], hit[1]
         return _position(s + ld, X, Y, S, H)
 
     # ---------------------------------------------------------------- goal point
@@ -676,18 +668,10 @@ class ReferencePath:
                     return ax + t * (bx - ax), ay + t * (by - ay), sa + t * (sb - sa)
         # Beyond the sampled end (or too far away): intersect with the straight extension.
         ex, ey, eh = self.end_pose()
-        ux, uy = math.cos(eh), math.sin(eh)
         base = max(s, self.length) - self.length
-        ax, ay = ex + base * ux, ey + base * uy
-        # solve |a + t u - v|^2 = L^2 for the larger root t >= 0
-        wx, wy = ax - vx, ay - vy
-        b = wx * ux + wy * uy
-        c = wx * wx + wy * wy - L2
-        disc = b * b - c
-        if disc >= 0.0:
-            t = -b + math.sqrt(disc)
-            if t >= 0.0:
-                return ax + t * ux, ay + t * uy, self.length + base + t
+        hit = _extension_exit(ex, ey, eh, base, vx, vy, L2)
+        if hit is not None:
+            return hit[0], hit[1], self.length + base + hit[2]
         gx, gy, _ = self.pose_at(s + lookahead_m)
         return gx, gy, s + lookahead_m
 
@@ -747,6 +731,25 @@ def _position(
     j = bisect.bisect_right(S, s) - 1
     f = (s - S[j]) / (S[j + 1] - S[j])
     return X[j] + f * (X[j + 1] - X[j]), Y[j] + f * (Y[j + 1] - Y[j])
+
+
+def _extension_exit(
+    ex: float, ey: float, eh: float, base: float, vx: float, vy: float, L2: float
+) -> tuple[float, float, float] | None:
+    """Where the straight extension of a path (end pose (ex, ey, eh)), from ``base`` m beyond the
+    end, leaves the circle |p - v|^2 = L2: (x, y, t) with t >= 0 the distance along it, else None.
+    Solves |a + t u - v|^2 = L2 for the larger root."""
+    ux, uy = math.cos(eh), math.sin(eh)
+    ax, ay = ex + base * ux, ey + base * uy
+    wx, wy = ax - vx, ay - vy
+    b = wx * ux + wy * uy
+    c = wx * wx + wy * wy - L2
+    disc = b * b - c
+    if disc >= 0.0:
+        t = -b + math.sqrt(disc)
+        if t >= 0.0:
+            return ax + t * ux, ay + t * uy, t
+    return None
 
 
 def _circle_segment_exit(
