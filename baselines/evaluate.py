@@ -39,15 +39,19 @@ from tractor_gym.utils import canonical_json, git_commit, to_plain
 __all__ = [
     "ENV_ID",
     "TIMING_FIELDS",
+    "EpisodeError",
     "EpisodeWorker",
     "EvalRun",
     "Task",
     "canonical_json",
+    "check_jobs",
     "config_hash",
     "effective_config",
     "episode_key",
+    "error_record",
     "evaluate",
     "git_commit",
+    "is_error",
     "limit_threads",
     "make_env",
     "parallel_map",
@@ -56,6 +60,7 @@ __all__ = [
     "run_episode",
     "run_tasks",
     "scenario_indices",
+    "split_unpicklable",
     "strip_info",
 ]
 
@@ -159,6 +164,26 @@ def _scene(info: Mapping[str, Any]) -> dict[str, Any]:
     return plain(out)
 
 
+class EpisodeError(RuntimeError):
+    """An episode that an agent broke: its ``reset`` or ``act`` raised, or ``env.step`` rejected
+    the action it returned (NaN, None, wrong shape). The message names the agent, the scenario,
+    the step and the cause."""
+
+    def __init__(self, agent: Agent, index: int, phase: str, step: int, cause: BaseException):
+        self.agent = str(getattr(agent, "name", agent))
+        self.index = int(index)
+        self.phase = phase
+        what = {
+            "reset": "reset() raised",
+            "act": "act() raised",
+            "step": "env.step rejected the action returned by act()",
+        }[phase]
+        super().__init__(
+            f"agent {self.agent!r} on scenario index {self.index}, step {step}: {what}: "
+            f"{type(cause).__name__}: {cause}"
+        )
+
+
 def run_episode(
     env: Any,
     agent: Agent,
@@ -184,16 +209,25 @@ def run_episode(
         "scenario": info.get("scenario"),
     }
     scene = _scene(info) if record_trajectory else None
-    agent.reset(agent_info)
+    try:
+        agent.reset(agent_info)
+    except Exception as exc:
+        raise EpisodeError(agent, index, "reset", 0, exc) from exc
     act_s = 0.0
     steps = 0
     xs: list[float] = []
     ys: list[float] = []
     while True:
         t0 = time.perf_counter()
-        action = agent.act(obs, agent_info)
+        try:
+            action = agent.act(obs, agent_info)
+        except Exception as exc:
+            raise EpisodeError(agent, index, "act", steps, exc) from exc
         act_s += time.perf_counter() - t0
-        obs, _reward, terminated, truncated, info = env.step(action)
+        try:
+            obs, _reward, terminated, truncated, info = env.step(action)
+        except Exception as exc:
+            raise EpisodeError(agent, index, "step", steps, exc) from exc
         steps += 1
         if record_trajectory and "true_pose" in info:
             p = info["true_pose"]
@@ -270,8 +304,21 @@ class EpisodeWorker:
         """Run every agent of ``task``; each record goes to ``emit`` as soon as its episode
         ends. Returns the number of records."""
         for key in task.keys:
-            env = self.env_for(key)
-            result, reset_meta = run_episode(env, self.run.agents[key], task.index, task.trajectory)
+            try:
+                env = self.env_for(key)
+                result, reset_meta = run_episode(
+                    env, self.run.agents[key], task.index, task.trajectory
+                )
+            except EpisodeError as exc:
+                emit(error_record(self.run.meta[key], task.index, str(exc), exc.phase))
+                continue
+            except Exception as exc:  # any failure is the episode's record
+                msg = (
+                    f"agent {self.run.meta[key]['agent']!r} on scenario index {task.index}: "
+                    f"{type(exc).__name__}: {exc}"
+                )
+                emit(error_record(self.run.meta[key], task.index, msg, "episode"))
+                continue
             emit(_record(self.run.meta[key], task.index, result, reset_meta))
         return len(task.keys)
 
@@ -292,6 +339,22 @@ def _init_pool_worker(payload: bytes, queue: Any) -> None:
 
 def _pool_task(task: Task) -> int:
     return _POOL["worker"].run_task(task, _POOL["queue"].put)
+
+
+def error_record(meta: Mapping[str, Any], index: int, message: str, phase: str) -> dict[str, Any]:
+    """The record of an episode that failed: the agent's constant fields, the scenario and
+    ``error`` (``phase``: reset, act, step, episode, pickle or worker; ``message``). It has no
+    ``metrics``; the summary lists its agent as failed (docs/leaderboard.md)."""
+    rec: dict[str, Any] = dict(meta)
+    rec["index"] = int(index)
+    rec["scenario_id"] = f"{meta['split']}/{int(index)}"
+    rec["error"] = {"phase": phase, "message": str(message)}
+    return rec
+
+
+def is_error(rec: Mapping[str, Any]) -> bool:
+    """True for the record of a failed episode (:func:`error_record`)."""
+    return rec.get("error") is not None
 
 
 def _record(
@@ -375,6 +438,13 @@ def _mp_context() -> Any:
     return mp.get_context("spawn")
 
 
+def check_jobs(jobs: int) -> int:
+    """``jobs`` as a worker count: a ValueError for anything but an integer >= 1."""
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or int(jobs) < 1:
+        raise ValueError(f"jobs must be an integer >= 1 (worker processes), got {jobs!r}")
+    return int(jobs)
+
+
 def parallel_map(
     fn: Callable[[Any], Any],
     items: Sequence[Any],
@@ -387,7 +457,10 @@ def parallel_map(
     """``fn(item)`` for every item, in this process (``jobs == 1`` or one item) or over ``jobs``
     worker processes (``forkserver``, else ``spawn``; each runs ``initializer(*initargs)``
     first); ``on_result`` is called here with each result as it arrives. Returns the results in
-    the order they finished. ``fn`` must be picklable (a module-level function)."""
+    the order they finished. ``fn`` must be picklable (a module-level function). A worker that
+    dies raises ``concurrent.futures.process.BrokenProcessPool`` here (never a hang)."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
     results: list[Any] = []
 
     def done(res: Any) -> None:
@@ -395,16 +468,156 @@ def parallel_map(
         if on_result is not None:
             on_result(res)
 
-    jobs = max(1, int(jobs))
+    jobs = check_jobs(jobs)
     if jobs == 1 or len(items) <= 1:
         for item in items:
             done(fn(item))
         return results
-    ctx = _mp_context()
-    with ctx.Pool(min(jobs, len(items)), initializer=initializer, initargs=initargs) as pool:
-        for res in pool.imap_unordered(fn, list(items), chunksize=1):
-            done(res)
+    with ProcessPoolExecutor(
+        min(jobs, len(items)), mp_context=_mp_context(), initializer=initializer, initargs=initargs
+    ) as pool:
+        pending = {pool.submit(fn, item) for item in items}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                done(fut.result())
     return results
+
+
+def split_unpicklable(
+    run: EvalRun, tasks: Sequence[Task]
+) -> tuple[EvalRun, list[Task], list[dict[str, Any]]]:
+    """The run without the agents that cannot be pickled (every worker, and with ``jobs == 1``
+    every run, gets a pickled copy), the tasks without them, and an error record for each of
+    their episodes."""
+    bad: dict[str, str] = {}
+    for key, agent in run.agents.items():
+        try:
+            pickle.loads(pickle.dumps(agent))
+        except Exception as exc:  # any pickling failure is the agent's
+            bad[key] = (
+                f"agent {run.meta[key]['agent']!r} cannot be pickled (each worker, also with "
+                f"jobs=1, runs a pickled copy): {type(exc).__name__}: {exc}"
+            )
+    if not bad:
+        return run, list(tasks), []
+    errors = [
+        error_record(run.meta[k], t.index, bad[k], "pickle")
+        for t in tasks
+        for k in t.keys
+        if k in bad
+    ]
+    keep = EvalRun(
+        {k: a for k, a in run.agents.items() if k not in bad},
+        {k: c for k, c in run.configs.items() if k not in bad},
+        {k: m for k, m in run.meta.items() if k not in bad},
+    )
+    left = [
+        Task(t.index, ks, t.trajectory)
+        for t in tasks
+        if (ks := tuple(k for k in t.keys if k not in bad))
+    ]
+    return keep, left, errors
+
+
+#: How often a task whose worker died is run again (alone, in a fresh worker) before its
+#: episode is recorded as failed.
+WORKER_RETRIES = 1
+
+
+def _pool_generation(
+    payload: bytes, tasks: Sequence[Task], n_proc: int, got: Callable[[dict[str, Any]], None]
+) -> list[Task]:
+    """Run ``tasks`` over a fresh pool of ``n_proc`` workers, records to ``got``. Returns []
+    when every task finished, else the tasks that were running when a worker died (the pool
+    is then shut down; the caller re-runs what has no record)."""
+    import queue as queue_mod
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = _mp_context()
+    q = ctx.Queue()
+    pool = ProcessPoolExecutor(
+        n_proc, mp_context=ctx, initializer=_init_pool_worker, initargs=(payload, q)
+    )
+    futs = {pool.submit(_pool_task, t): t for t in tasks}
+    broken: list[Task] = []
+    try:
+        while True:
+            try:
+                got(q.get(timeout=0.1))
+                continue
+            except queue_mod.Empty:
+                pass
+            if all(f.done() for f in futs):
+                for f, t in futs.items():
+                    exc = f.exception()
+                    if isinstance(exc, BrokenProcessPool):
+                        broken.append(t)
+                    elif exc is not None:
+                        raise exc
+                break
+            if any(f.done() and isinstance(f.exception(), BrokenProcessPool) for f in futs):
+                broken = [t for f, t in futs.items() if not f.done() or f.exception() is not None]
+                break
+        while True:  # records already sent: drain them
+            try:
+                got(q.get(timeout=0.5 if not broken else 0.2))
+            except queue_mod.Empty:
+                break
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        q.close()
+    return broken
+
+
+def _run_pool(
+    run: EvalRun, tasks: Sequence[Task], jobs: int, done: Callable[[dict[str, Any]], None]
+) -> None:
+    """Tasks over ``jobs`` workers; a dead worker (os._exit, a segfault, the OOM killer) is
+    detected by the pool at once: the episodes it may have been running are re-run, one per
+    fresh worker, and an episode whose worker dies again is recorded as failed."""
+    payload = pickle.dumps(run)
+    have: set[tuple[int, str]] = set()
+    by_ident = {(m["agent"], m["member"]): k for k, m in run.meta.items()}
+
+    def got(rec: dict[str, Any]) -> None:
+        ident = (int(rec["index"]), by_ident[(rec["agent"], rec["member"])])
+        if ident in have:
+            return
+        have.add(ident)
+        done(rec)
+
+    def missing(ts: Sequence[Task]) -> list[Task]:
+        out = []
+        for t in ts:
+            ks = tuple(k for k in t.keys if (t.index, k) not in have)
+            if ks:
+                out.append(Task(t.index, ks, t.trajectory))
+        return out
+
+    todo = list(tasks)
+    while todo:
+        suspects = missing(_pool_generation(payload, todo, min(jobs, len(todo)), got))
+        suspect_ids = {(t.index, k) for t in suspects for k in t.keys}
+        for t in suspects:  # alone in a fresh worker each: an innocent neighbour just runs
+            for k in t.keys:
+                single = Task(t.index, (k,), t.trajectory)
+                for _attempt in range(WORKER_RETRIES):
+                    if not missing(_pool_generation(payload, [single], 1, got)):
+                        break
+                if (t.index, k) not in have:
+                    msg = (
+                        f"agent {run.meta[k]['agent']!r} on scenario index {t.index}: the worker "
+                        f"process died (os._exit, a crash or the OOM killer) while running the "
+                        f"episode, also when retried {WORKER_RETRIES}x alone in a fresh worker"
+                    )
+                    got(error_record(run.meta[k], t.index, msg, "worker"))
+        todo = [
+            Task(t.index, ks, t.trajectory)
+            for t in missing(todo)
+            if (ks := tuple(k for k in t.keys if (t.index, k) not in suspect_ids))
+        ]
 
 
 def run_tasks(
@@ -418,10 +631,12 @@ def run_tasks(
     """Run ``tasks`` in this process (``jobs == 1``) or over ``jobs`` worker processes;
     ``on_record`` is called in this process with each record as soon as its episode ends
     (workers stream records through a queue, not task by task). Returns the records sorted by
-    (agent, member, index)."""
-    import queue as queue_mod
+    (agent, member, index), one per (task, agent key).
 
-    jobs = max(1, int(jobs))
+    A failing episode (the agent raises, returns an action the env rejects, cannot be pickled,
+    or its worker process dies twice) gives an error record (:func:`error_record`) and the run
+    goes on."""
+    jobs = check_jobs(jobs)
     total = sum(len(t.keys) for t in tasks)
     records: list[dict[str, Any]] = []
     bar = None
@@ -437,11 +652,15 @@ def run_tasks(
         if bar is not None:
             bar.update(1)
             m = rec.get("metrics") or {}
-            bar.set_postfix_str(f"{rec['agent']} #{rec['index']} {m.get('termination')}")
+            status = "FAILED" if is_error(rec) else m.get("termination")
+            bar.set_postfix_str(f"{rec['agent']} #{rec['index']} {status}")
 
     worker = None
     try:
-        if total == 0:
+        run, tasks, errors = split_unpicklable(run, tasks)
+        for rec in errors:
+            done(rec)
+        if not tasks:
             pass
         elif jobs == 1 or len(tasks) == 1:
             limit_threads()
@@ -449,26 +668,7 @@ def run_tasks(
             for t in tasks:
                 worker.run_task(t, done)
         else:
-            ctx = _mp_context()
-            q = ctx.Queue()
-            n_proc = min(jobs, len(tasks))
-            payload = pickle.dumps(run)
-            with ctx.Pool(n_proc, initializer=_init_pool_worker, initargs=(payload, q)) as pool:
-                res = pool.map_async(_pool_task, list(tasks), chunksize=1)
-                got = 0
-                while got < total:
-                    try:
-                        rec = q.get(timeout=0.2)
-                    except queue_mod.Empty:
-                        if res.ready():
-                            res.get()  # re-raises a worker's exception
-                            while got < total:  # finished: drain what is left
-                                done(q.get(timeout=10.0))
-                                got += 1
-                        continue
-                    done(rec)
-                    got += 1
-                res.get()
+            _run_pool(run, tasks, jobs, done)
     finally:
         if bar is not None:
             bar.close()
@@ -523,11 +723,16 @@ def scenario_indices(
     if indices is not None:
         return [int(i) for i in indices]
     size = split_size(split)
+    if episodes is not None and int(episodes) < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
     if size is None:
         if episodes is None:
             raise ValueError(f"split {split!r} is unbounded: give episodes or indices")
         return list(range(int(episodes)))
-    n = size if episodes is None else min(int(episodes), size)
-    if n < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if episodes is not None and int(episodes) > size:
+        raise ValueError(
+            f"episodes={episodes} but split {split!r} has {size} scenarios: give at most {size} "
+            f"(or leave it out for all of them)"
+        )
+    n = size if episodes is None else int(episodes)
     return list(range(n))

@@ -41,7 +41,16 @@ from baselines.agents import (
     make_agent,
     ppo_members,
 )
-from baselines.evaluate import Task, plain, prepare_run, run_tasks, scenario_indices
+from baselines.evaluate import (
+    Task,
+    check_jobs,
+    is_error,
+    plain,
+    prepare_run,
+    run_tasks,
+    scenario_indices,
+    split_unpicklable,
+)
 from baselines.plots import plot_gallery, plot_profile, plot_strata
 from baselines.ranking import (
     BOOTSTRAP_STRATUM,
@@ -68,6 +77,7 @@ from baselines.records import (
     write_csv,
 )
 from baselines.report import TABLE_HEADER, leaderboard_markdown, leaderboard_table, print_table
+from baselines.rundir import EXIT_FAILED, EXIT_OK, RunDirError, claim, cli
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [
@@ -186,8 +196,11 @@ def run_leaderboard(
     quiet: bool = False,
     backend: str = "local",
     trust_pickles: bool = False,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run (or resume) a leaderboard and write every output file; returns the summary.
+    ``out`` is locked for the run (:mod:`baselines.rundir`); an existing run there needs
+    ``resume`` (same split, vehicle, realism, scenarios and shard) or ``overwrite``.
     ``trust_pickles`` lets ``sb3:``/``ppo`` agents load SB3's pickles (runs code from them).
 
     ``backend``: ``"local"`` (this machine, ``jobs`` worker processes) or ``"ray"`` (Ray tasks
@@ -195,9 +208,101 @@ def run_leaderboard(
     ``jobs`` is ignored). Both give the same records, up to the timing fields."""
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if backend == "local":
+        check_jobs(jobs)
     t0 = time.perf_counter()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    scenario_indices(split, episodes)  # bad input fails before anything is written
+    with claim(
+        out,
+        marker=RUN_MARKERS,
+        overwrite=overwrite,
+        resume=resume,
+        command=command,
+        what="leaderboard run",
+        clear=OUTPUT_FILES,
+    ):
+        summary = _run_leaderboard(
+            agents, split, episodes, vehicle, realism, out, jobs, shard, resume, seed,
+            resamples, gallery, plots, progress, command, quiet, backend, trust_pickles,
+        )  # fmt: skip
+    if not quiet:
+        print(f"wrote {out}/ in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return summary
+
+
+#: The files whose presence (non-empty) marks a leaderboard run directory.
+RUN_MARKERS = ("episodes.jsonl", "run.json")
+#: What ``--overwrite`` removes before the new run.
+OUTPUT_FILES = (
+    "episodes.jsonl",
+    "episodes.csv",
+    "run.json",
+    "summary.json",
+    "leaderboard.md",
+    "profile.png",
+    "strata.png",
+    "gallery.png",
+    "error.log",
+)
+#: run.json fields a ``--resume`` must match (they decide which episodes the run holds); the
+#: scenarios (``indices``) may grow (extend the run), never shrink.
+RESUME_FIELDS = ("split", "vehicle", "realism", "indices", "shard")
+
+
+def _check_resume(out: Path, run_info: Mapping[str, Any]) -> None:
+    """A RunDirError when the stored run (``OUT/run.json``) was started with other settings."""
+    path = out / "run.json"
+    if not path.is_file():
+        return
+    try:
+        prev = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return
+    for f in RESUME_FIELDS:
+        a, b = plain(prev.get(f)), plain(run_info.get(f))
+        if f == "indices" and set(a or []) <= set(b or []):
+            if set(a or []) < set(b or []):
+                print(
+                    f"--resume: extending the run in {out} from {len(a or [])} to "
+                    f"{len(b or [])} scenarios",
+                    file=sys.stderr,
+                )
+            continue
+        if a != b:
+            if f == "indices":
+                a = f"{len(a or [])} scenarios (episodes={prev.get('episodes')})"
+                b = (
+                    f"{len(b or [])} scenarios (episodes={run_info.get('episodes')}), which "
+                    "would drop scenarios of the run (--resume may extend a run, never narrow it)"
+                )
+            raise RunDirError(
+                f"--resume: {out} holds a run with {f} = {a}, this command asks for {b}; resume "
+                f"with the run's settings (its command: {prev.get('command')!r}), pass "
+                f"--overwrite to replace it, or choose another --out"
+            )
+
+
+def _run_leaderboard(
+    agents: Sequence[str],
+    split: str,
+    episodes: int | None,
+    vehicle: str,
+    realism: Any,
+    out: Path,
+    jobs: int,
+    shard: str | None,
+    resume: bool,
+    seed: int,
+    resamples: int,
+    gallery: int,
+    plots: bool,
+    progress: bool,
+    command: str | None,
+    quiet: bool,
+    backend: str,
+    trust_pickles: bool,
+) -> dict[str, Any]:
     pairs, skipped = _resolve_agents(agents, trust_pickles)
     for msg in skipped.values():
         print(msg, file=sys.stderr if quiet else sys.stdout)
@@ -217,7 +322,7 @@ def run_leaderboard(
     existing = read_records(jsonl, repair=True) if resume else []
     if not resume:
         atomic_write_text(jsonl, "")
-    done = {record_key(r) for r in existing}
+    done = {record_key(r) for r in existing if not is_error(r)}  # failed ones run again
 
     def wanted(key: str, index: int) -> bool:
         k = keys[key]
@@ -251,6 +356,8 @@ def run_leaderboard(
         "command": command,
         "split_hash": next(iter(keys.values()))["split_hash"] if keys else None,
     }
+    if resume:
+        _check_resume(out, run_info)
     atomic_write_text(out / "run.json", json.dumps(plain(run_info), indent=2) + "\n")
     n_todo = sum(len(t.keys) for t in tasks)
     if not quiet:
@@ -269,17 +376,16 @@ def run_leaderboard(
         if backend == "ray":
             from baselines.distributed import run_episodes_ray
 
+            run, tasks, errors = split_unpicklable(run, tasks)
+            for rec in errors:
+                append(rec)
             run_episodes_ray(run, tasks, progress=progress, on_record=append, desc="leaderboard")
         else:
             run_tasks(
                 run, tasks, jobs=jobs, progress=progress, on_record=append, desc="leaderboard"
             )
     records = read_records(jsonl)
-    summary = write_outputs(out, records, run_info, plots=plots, quiet=quiet)
-    wall = time.perf_counter() - t0
-    if not quiet:
-        print(f"wrote {out}/ in {wall:.1f} s", file=sys.stderr)
-    return summary
+    return write_outputs(out, records, run_info, plots=plots, quiet=quiet)
 
 
 def write_outputs(
@@ -301,6 +407,8 @@ def write_outputs(
     write_csv(out / "episodes.csv", cur)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
     made: list[str] = []
+    failed = summary.get("failed") or {}
+    cur = [r for r in cur if r["agent"] not in failed]  # plots: the ranked agents only
     if plots and cur:
         plot_profile(cur, summary["order"], out / "profile.png", int(run_info.get("seed") or 0))
         made.append("profile.png")
@@ -320,19 +428,27 @@ def merge(
     command: str | None = None,
     plots: bool = True,
     quiet: bool = False,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Merge shard outputs (``--shard i/n`` runs) into ``out``: the records of every shard, one
     summary over all of them (identical to a single run's, up to ``created``/``command`` and
-    timings)."""
+    timings). An existing run in ``out`` is replaced only with ``overwrite``."""
     out = Path(out)
     merged, run_info = merge_shards(shard_dirs)
     run_info["command"] = command
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(
-        out / "episodes.jsonl", "".join(json.dumps(r, allow_nan=False) + "\n" for r in merged)
-    )
-    atomic_write_text(out / "run.json", json.dumps(plain(run_info), indent=2) + "\n")
-    return write_outputs(out, merged, run_info, plots=plots, quiet=quiet)
+    with claim(
+        out,
+        marker=RUN_MARKERS,
+        overwrite=overwrite,
+        command=command,
+        what="leaderboard run",
+        clear=OUTPUT_FILES,
+    ):
+        atomic_write_text(
+            out / "episodes.jsonl", "".join(json.dumps(r, allow_nan=False) + "\n" for r in merged)
+        )
+        atomic_write_text(out / "run.json", json.dumps(plain(run_info), indent=2) + "\n")
+        return write_outputs(out, merged, run_info, plots=plots, quiet=quiet)
 
 
 def collision_gallery(
@@ -346,8 +462,12 @@ def collision_gallery(
     ``indices``) for every agent with trajectory recording, and draw them to ``OUT/name``.
     Returns the scenario indices drawn (empty: nothing to draw)."""
     out = Path(out)
+    if not (out / "run.json").is_file():
+        raise RunDirError(f"gallery: {out} is not a leaderboard run directory (no run.json)")
     info = json.loads((out / "run.json").read_text())
-    cur = current_records(read_records(out / "episodes.jsonl"), info)
+    cur = [
+        r for r in current_records(read_records(out / "episodes.jsonl"), info) if not is_error(r)
+    ]
     if indices is None:
         hit = sorted({int(r["index"]) for r in cur if episode_collision(r.get("metrics") or {})})
         indices = hit[:max_scenarios]
@@ -415,7 +535,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--resume",
         action="store_true",
-        help="keep OUT/episodes.jsonl and run only the missing episodes",
+        help="keep OUT/episodes.jsonl and run only the missing and the failed episodes (the "
+        "run's split, vehicle, realism, --episodes and --shard must match)",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing run in OUT (without it, or --resume, an existing run is "
+        "an error)",
     )
     p.add_argument("--seed", type=int, default=stats.DEFAULT_SEED, help="bootstrap seed")
     p.add_argument(
@@ -444,21 +571,30 @@ def _merge_parser() -> argparse.ArgumentParser:
     p.add_argument("out")
     p.add_argument("shards", nargs="+")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing run in OUT")
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The CLI; exit codes (docs/leaderboard.md): 0 ok, 1 some episodes failed, 2 bad input
+    or usage (e.g. OUT in use or holding a run), 3 internal error (traceback in OUT/error.log
+    or a temp file)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     command = (
         "python -m baselines.leaderboard " + shlex.join(argv)
         if argv
         else "python -m baselines.leaderboard"
     )
-    try:
+    where: dict[str, Any] = {}
+
+    def body() -> int:
         if argv and argv[0] == "merge":
             a = _merge_parser().parse_args(argv[1:])
-            merge(a.out, a.shards, command=command, plots=not a.no_plots)
-            return 0
+            where["out"] = a.out
+            summary = merge(
+                a.out, a.shards, command=command, plots=not a.no_plots, overwrite=a.overwrite
+            )
+            return _status(summary)
         if argv and argv[0] == "gallery":
             g = argparse.ArgumentParser(
                 prog="python -m baselines.leaderboard gallery",
@@ -473,12 +609,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             idx = None if a.indices is None else [int(x) for x in a.indices.split(",") if x]
             drawn = collision_gallery(a.out, idx, a.max, a.jobs)
             print(f"drew scenarios {drawn}" if drawn else "no collisions to draw")
-            return 0
+            return EXIT_OK
         a = build_parser().parse_args(argv)
+        where["out"] = a.out
         specs = [s.strip() for s in a.agents.split(",") if s.strip()]
         if not specs:
             raise ValueError("--agents is empty")
-        run_leaderboard(
+        summary = run_leaderboard(
             specs,
             split=a.split,
             episodes=a.episodes,
@@ -496,11 +633,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             trust_pickles=a.trust_pickles,
             command=command,
             backend=a.backend,
+            overwrite=a.overwrite,
         )
-        return 0
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return _status(summary)
+
+    return cli("leaderboard", body, lambda: where.get("out"))
+
+
+def _status(summary: Mapping[str, Any]) -> int:
+    """Exit 1 (with one line per failed agent on stderr) when some episodes failed."""
+    failed = summary.get("failed") or {}
+    for name, f in failed.items():
+        print(
+            f"leaderboard: {name}: {f['errors']} episodes failed (see summary.json 'failed'; "
+            "--resume re-runs them)",
+            file=sys.stderr,
+        )
+    return EXIT_FAILED if failed else EXIT_OK
 
 
 if __name__ == "__main__":

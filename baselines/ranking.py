@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from baselines import stats
-from baselines.evaluate import TIMING_FIELDS, plain
+from baselines.evaluate import TIMING_FIELDS, is_error, plain
 from baselines.records import CONTINUOUS_METRICS, STRATA_KEYS, STRATUM_ORDER, episode_values
 
 __all__ = [
@@ -23,6 +23,7 @@ __all__ = [
     "SCORE_VERSION",
     "Row",
     "comparable_summary",
+    "failed_agents",
     "rank_rows",
     "summarize",
 ]
@@ -181,9 +182,12 @@ def summarize(
 ) -> dict[str, Any]:
     """The ``summary.json`` document of a set of episode records (see docs/leaderboard.md)."""
     run = dict(run or {})
+    records = list(records)
+    failed = failed_agents(records)
     by_row: dict[str, list[dict]] = {}
     for r in records:
-        by_row.setdefault(r["agent"], []).append(dict(r))
+        if r["agent"] not in failed:
+            by_row.setdefault(r["agent"], []).append(dict(r))
     rows = {name: Row(name, recs) for name, recs in by_row.items()}
     rows = {k: v for k, v in rows.items() if v.indices}
     common = sorted(set.intersection(*(set(r.indices) for r in rows.values()))) if rows else []
@@ -236,9 +240,27 @@ def summarize(
             "paired_scenarios": len(common),
             "order": order,
             "skipped": run.get("skipped") or {},
+            "failed": failed,
             "agents": agents,
         }
     )
+
+
+def failed_agents(records: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The agents with failed episodes (error records): per agent the number of errors, of
+    episodes that ran, and up to three distinct messages. They are not ranked (their results
+    would cover fewer scenarios than the others'); ``--resume`` re-runs the failed episodes."""
+    out: dict[str, dict[str, Any]] = {}
+    for r in records:
+        e = out.setdefault(r["agent"], {"errors": 0, "episodes_ok": 0, "messages": []})
+        if is_error(r):
+            e["errors"] += 1
+            msg = str((r.get("error") or {}).get("message"))
+            if msg not in e["messages"] and len(e["messages"]) < 3:
+                e["messages"].append(msg)
+        else:
+            e["episodes_ok"] += 1
+    return {k: v for k, v in sorted(out.items()) if v["errors"]}
 
 
 RULE_TEXT = (

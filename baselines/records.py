@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluate import TIMING_FIELDS, episode_key, plain
+from baselines.evaluate import TIMING_FIELDS, episode_key, is_error, plain
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [
@@ -185,6 +185,8 @@ def write_csv(path: Path, records: Sequence[Mapping]) -> None:
         "git_commit",
         "tractor_gym_version",
     ]
+    if any(is_error(r) for r in records):
+        cols.append("error")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
@@ -202,6 +204,10 @@ def write_csv(path: Path, records: Sequence[Mapping]) -> None:
                 v = int(ev["success_rate"])
             elif c == "agent_params":
                 v = json.dumps(r.get("agent_params"), sort_keys=True)
+            elif c == "error":
+                v = (r.get("error") or {}).get("message")
+            elif is_error(r) and c in ("score_collision", "score_success"):
+                v = None
             elif c in m and c not in CSV_FIRST:
                 v = m[c]
             else:

@@ -69,7 +69,21 @@ def leaderboard_table(summary: Mapping[str, Any]) -> str:
             )
             + " |"
         )
+    for name, f in (summary.get("failed") or {}).items():
+        lines.append(
+            f"| - | {name} | FAILED: {f['errors']} of {f['errors'] + f['episodes_ok']} episodes "
+            "failed (not ranked, see below) |" + " |" * 9
+        )
     return "\n".join(lines)
+
+
+def failed_lines(summary: Mapping[str, Any]) -> list[str]:
+    """One line per failed agent (errors, and its first error message)."""
+    return [
+        f"FAILED {name}: {f['errors']} of {f['errors'] + f['episodes_ok']} episodes failed, not "
+        f"ranked (--resume re-runs them); first error: {f['messages'][0] if f['messages'] else '?'}"
+        for name, f in (summary.get("failed") or {}).items()
+    ]
 
 
 def leaderboard_markdown(summary: Mapping[str, Any], plots: Sequence[str] = ()) -> str:
@@ -89,6 +103,13 @@ def leaderboard_markdown(summary: Mapping[str, Any], plots: Sequence[str] = ()) 
     for msg in (s.get("skipped") or {}).values():
         w(f"> {msg}\n\n")
     w(leaderboard_table(s) + "\n\n")
+    if s.get("failed"):
+        w("## Failed agents (not ranked; `--resume` re-runs their failed episodes)\n\n")
+        for name, f in s["failed"].items():
+            w(f"- **{name}**: {f['errors']} of {f['errors'] + f['episodes_ok']} episodes failed\n")
+            for msg in f["messages"]:
+                w(f"  - `{msg}`\n")
+        w("\n")
     w(
         "`=` after a rank: tied with a neighbour (see `vs_above` in summary.json). "
         "P(better than paper): probability that the agent's detour-window lateral RMSE is lower "
@@ -192,6 +213,8 @@ def print_table(summary: Mapping[str, Any]) -> None:
         print(leaderboard_table(summary))
         for msg in (summary.get("skipped") or {}).values():
             print(msg)
+        for line in failed_lines(summary):
+            print(line)
         return
     t = Table(title=f"{summary['env_id']} {summary['split']} ({summary['episodes']} scenarios)")
     for col in (
@@ -220,7 +243,11 @@ def print_table(summary: Mapping[str, Any]) -> None:
             _fmt(a["mean_speed_mps"]["mean"], 3),
             "-" if poi is None else f"{poi:.2f}",
         )
+    for name, f in (summary.get("failed") or {}).items():
+        t.add_row("-", name, "", f"FAILED ({f['errors']} errors)", "", "", "", "", "")
     console = Console()
     console.print(t)
     for msg in (summary.get("skipped") or {}).values():
         console.print(msg)
+    for line in failed_lines(summary):
+        console.print(line, markup=False)

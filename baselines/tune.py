@@ -214,7 +214,8 @@ def tune(
         )
         atomic_write_text(
             path,
-            header + yaml.safe_dump(to_plain(doc), sort_keys=False, width=100, default_flow_style=None),
+            header
+            + yaml.safe_dump(to_plain(doc), sort_keys=False, width=100, default_flow_style=None),
         )
         print(f"wrote {path}", file=sys.stderr)
     return doc
