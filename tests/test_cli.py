@@ -30,16 +30,8 @@ def test_plan_builtin_writes_json_and_png(tmp_path, capsys):
 
 
 def test_plan_scenario_file_and_settings(tmp_path, capsys):
-    rc = main(
-        [
-            "plan",
-            str(ROOT / "configs/scenarios/paper-platform.yaml"),
-            "--set",
-            "rounding=tangent",
-            "--set",
-            "knot_spacing_m=1.5",
-        ]
-    )
+    rc = main(["plan", str(ROOT / "configs/scenarios/paper-platform.yaml"), "--set",
+               "rounding=tangent", "--set", "knot_spacing_m=1.5"])
     assert rc == 0
     assert "ok" in capsys.readouterr().out
 
@@ -60,13 +52,10 @@ speed: 1.0
 """
 
 
-@pytest.mark.parametrize(
-    "text,needle",
-    [
-        (GOOD.replace("speed: 1.0", "sped: 1.0"), "sped"),
-        (GOOD.replace("radius: 0.5", "radius: -0.5"), "radius"),
-    ],
-)
+@pytest.mark.parametrize("text,needle", [
+    (GOOD.replace("speed: 1.0", "sped: 1.0"), "sped"),
+    (GOOD.replace("radius: 0.5", "radius: -0.5"), "radius"),
+])
 def test_bad_file_exits_2_with_message(tmp_path, capsys, text, needle):
     rc = main(["plan", str(_write(tmp_path, text))])
     err = capsys.readouterr().err
@@ -98,12 +87,8 @@ def test_usage_errors_return_codes(capsys):
 
 def test_subprocess_no_traceback(tmp_path):
     bad = _write(tmp_path, GOOD.replace("radius: 0.5", "radius: -1"))
-    proc = subprocess.run(
-        [sys.executable, "-m", "tractor_gym.cli", "plan", str(bad)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
-    )
+    proc = subprocess.run([sys.executable, "-m", "tractor_gym.cli", "plan", str(bad)],
+                          capture_output=True, text=True, cwd=ROOT,
+                          env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert proc.returncode == 2
     assert "obstacles[0].circle.radius" in proc.stderr and "Traceback" not in proc.stderr

@@ -19,40 +19,27 @@ from tractor_gym.vehicle import load_vehicle
 DF, _ = load_vehicle("df2204")
 FRONT = DF.body.length_m - DF.body.rear_overhang_m  # 4.817 m ahead of the rear axle
 L_SHAPE = [[0, 0], [12, 0], [12, 3], [4, 3], [4, 14], [0, 14]]  # notch: x in (4, 12], y > 3
-STAR = [
-    [30 + 4 * r * math.cos(a), -12 + 4 * r * math.sin(a)]
-    for a, r in zip(
-        np.linspace(0, 2 * math.pi, 9, endpoint=False), [1, 0.45, 0.9, 0.5, 1, 0.4, 0.8, 0.55, 0.95]
-    )
-]
+STAR = [[30 + 4 * r * math.cos(a), -12 + 4 * r * math.sin(a)]
+        for a, r in zip(np.linspace(0, 2 * math.pi, 9, endpoint=False),
+                        [1, 0.45, 0.9, 0.5, 1, 0.4, 0.8, 0.55, 0.95])]
 
 
-def _scenario(
-    obstacles: list[dict], boundary=None, start=(-60.0, -40.0), end=(-60.0, 40.0)
-) -> Scenario:
-    d = {
-        "track": {"start": list(start), "end": list(end)},
-        "obstacles": obstacles,
-        "work_width": 3.0,
-        "worked_side": "left",
-        "vehicle": "df2204",
-        "speed": 1.0,
-    }
+def _scenario(obstacles: list[dict], boundary=None, start=(-60.0, -40.0),
+              end=(-60.0, 40.0)) -> Scenario:
+    d = {"track": {"start": list(start), "end": list(end)}, "obstacles": obstacles,
+         "work_width": 3.0, "worked_side": "left", "vehicle": "df2204", "speed": 1.0}
     if boundary is not None:
         d["boundary"] = boundary
     return scenario_from_mapping(d)
 
 
 def _parts(x: float, y: float, h: float, world: CollisionWorld) -> list[shapely.Polygon]:
-    return [
-        shapely.Polygon(transform_points(p, x, y, h))
-        for p in (DF.body.polygon(), DF.implement.polygon(world.work_width_m))
-    ]
+    return [shapely.Polygon(transform_points(p, x, y, h)) for p in
+            (DF.body.polygon(), DF.implement.polygon(world.work_width_m))]
 
 
-def _true_distance(
-    world: CollisionWorld, x: float, y: float, h: float, boundary: bool = True
-) -> float:
+def _true_distance(world: CollisionWorld, x: float, y: float, h: float,
+                   boundary: bool = True) -> float:
     parts = shapely.union_all(_parts(x, y, h, world))
     best = math.inf
     for o in world.scenario.obstacles:
@@ -72,21 +59,15 @@ def test_straight_into_circle_first_contact(heading: float) -> None:
     n = np.array([-u[1], u[0]])
     s_c, r = 40.003, 1.0
     centre = s_c * u + 0.7 * n  # in front of the front edge (|0.7| < half body width)
-    world = CollisionWorld(
-        _scenario(
-            [{"circle": {"center": centre.tolist(), "radius": r}}],
-            start=(-50 * u).tolist(),
-            end=(100 * u).tolist(),
-        ),
-        DF,
-    )
+    world = CollisionWorld(_scenario([{"circle": {"center": centre.tolist(), "radius": r}}],
+                                     start=(-50 * u).tolist(), end=(100 * u).tolist()), DF)
     s = np.arange(0.0, 38.0, 0.01)
     poses = np.column_stack([s * u[0], s * u[1], np.full(len(s), heading)])
     s_star = s_c - r - FRONT  # the front edge reaches the circle
     expected = int(np.argmax(s >= s_star))
     got = None
     for k in range(0, len(poses), 10):  # as the env: 10 physics substeps per control step
-        i = world.sweep(poses[k : k + 10])
+        i = world.sweep(poses[k:k + 10])
         if i is not None:
             got = k + i
             break
@@ -111,21 +92,14 @@ def test_implement_contact() -> None:
 def test_obstacle_clear_of_strip_never_collides() -> None:
     half = max(3.0, DF.body.width_m) / 2
     r = 1.2
-    world = CollisionWorld(
-        _scenario(
-            [
-                {"circle": {"center": [40.0, -(half + 3.0 + r)], "radius": r}},
-                {"polygon": [[60, half + 3], [63, half + 3], [63, half + 6], [60, half + 6]]},
-            ],
-            start=(0.0, 0.0),
-            end=(100.0, 0.0),
-        ),
-        DF,
-    )
+    world = CollisionWorld(_scenario(
+        [{"circle": {"center": [40.0, -(half + 3.0 + r)], "radius": r}},
+         {"polygon": [[60, half + 3], [63, half + 3], [63, half + 6], [60, half + 6]]}],
+        start=(0.0, 0.0), end=(100.0, 0.0)), DF)
     s = np.arange(0.0, 90.0, 0.01)
     poses = np.column_stack([s, np.zeros_like(s), np.zeros_like(s)])
     for k in range(0, len(poses), 10):
-        assert world.sweep(poses[k : k + 10]) is None
+        assert world.sweep(poses[k:k + 10]) is None
     world.set_pose(41.75, 0.0, 0.0)  # implement (the widest part) abeam the circle
     assert world.clearance() == pytest.approx(3.0, abs=1e-9)
     world.set_pose(62.0, 0.0, 0.0)
@@ -140,8 +114,7 @@ def test_non_convex_polygon_notch() -> None:
     assert world.query() is None
     assert world.clearance() == pytest.approx(0.1, abs=1e-9)
     assert shapely.convex_hull(shapely.Polygon(L_SHAPE)).intersects(
-        shapely.union_all(_parts(6.6, 8.5, 0.0, world))
-    )
+        shapely.union_all(_parts(6.6, 8.5, 0.0, world)))
     assert world.sweep([[6.6, 8.5, 0.0], [6.6, 8.6, 0.0]]) is None
     world.set_pose(6.4, 8.5, 0.0)  # implement's rear edge 0.1 m into the vertical arm
     c = world.query()
@@ -163,7 +136,7 @@ def test_boundary_contact() -> None:
     expected = int(np.argmax(x + FRONT >= 60.0))
     got = None
     for k in range(0, len(poses), 10):
-        i = world.sweep(poses[k : k + 10])
+        i = world.sweep(poses[k:k + 10])
         if i is not None:
             got = k + i
             break
@@ -172,22 +145,17 @@ def test_boundary_contact() -> None:
     assert c is not None and c.target == "boundary" and c.index == 1 and c.part == "body"
     world.set_pose(0.0, 60.0 - 1.5 + 0.02, math.pi)  # implement 2 cm over the top edge
     assert [(c.part, c.target, c.index) for c in world.query_all()] == [
-        ("implement", "boundary", 2)
-    ]
+        ("implement", "boundary", 2)]
     assert world.clearance(include_boundary=False) == world.clearance_range_m
 
 
 def _mixed_world() -> CollisionWorld:
     sc = _scenario(
-        [
-            {"circle": {"center": [10.0, 5.0], "radius": 1.3}},
-            {"polygon": L_SHAPE},
-            {"polygon": [[-10, 10], [-6, 9], [-5, 13], [-9, 14]]},
-            {"polygon": STAR},
-        ],
-        boundary=[[-90, -50], [45, -50], [45, 30], [-90, 30]],
-        end=(-60.0, 20.0),
-    )
+        [{"circle": {"center": [10.0, 5.0], "radius": 1.3}},
+         {"polygon": L_SHAPE},
+         {"polygon": [[-10, 10], [-6, 9], [-5, 13], [-9, 14]]},
+         {"polygon": STAR}],
+        boundary=[[-90, -50], [45, -50], [45, 30], [-90, 30]], end=(-60.0, 20.0))
     return CollisionWorld(sc, DF, clearance_range_m=30.0)
 
 

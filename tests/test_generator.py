@@ -152,9 +152,8 @@ def test_boundary_placement_blocks_one_side(test_split) -> None:
     params, _ = load_vehicle("df2204")
     r_min = params.min_turning_radius_m
     half = 1.5
-    reach = float(
-        np.max(np.hypot(*np.vstack([params.body.polygon(), params.implement.polygon(3.0)]).T))
-    )
+    reach = float(np.max(np.hypot(*np.vstack(
+        [params.body.polygon(), params.implement.polygon(3.0)]).T)))
     n_boundary = 0
     for s in test_split:
         if s.metadata["placement"] != "boundary":
@@ -176,13 +175,9 @@ def test_boundary_placement_blocks_one_side(test_split) -> None:
 
 
 def test_strata(test_split, val) -> None:
-    allowed = {
-        "n_obstacles": {"1", "2", "3"},
-        "placement": set(gen.PLACEMENTS),
-        "size": set(gen.SIZES),
-        "shape": set(gen.SHAPES),
-        "difficulty": set(gen.DIFFICULTIES),
-    }
+    allowed = {"n_obstacles": {"1", "2", "3"}, "placement": set(gen.PLACEMENTS),
+               "size": set(gen.SIZES), "shape": set(gen.SHAPES),
+               "difficulty": set(gen.DIFFICULTIES)}
     seen: dict[str, set[str]] = {k: set() for k in allowed}
     for s in test_split:
         st = gen.strata(s)
@@ -200,7 +195,8 @@ def test_strata(test_split, val) -> None:
     plain.pop("metadata")
     with pytest.raises(ValueError, match="no strata"):
         gen.strata(scenario_from_mapping(plain))
-    assert any(o.kind == "polygon" and not _convex(o.vertices) for s in val for o in s.obstacles)
+    assert any(o.kind == "polygon" and not _convex(o.vertices)
+               for s in val for o in s.obstacles)
 
 
 def _convex(v: np.ndarray) -> bool:
@@ -238,7 +234,8 @@ def test_mobile_platform_scaling() -> None:
             assert r <= 3.5 * k + 1e-6
             assert 20 * k - 1e-6 <= sp <= length - 20 * k + 1e-6
         r_mp.append(max(o.enclosing_circle.radius for o in s.obstacles))
-        r_df.append(max(o.enclosing_circle.radius for o in gen.generate("val", i).obstacles))
+        r_df.append(max(o.enclosing_circle.radius
+                        for o in gen.generate("val", i).obstacles))
     # same stream, same draws: obstacle sizes scale by k exactly (up to the 1e-6 m rounding)
     assert np.allclose(np.array(r_mp), k * np.array(r_df), atol=1e-5)
 

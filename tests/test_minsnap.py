@@ -45,15 +45,8 @@ def detour(radius=6.0, angle_deg=40.0, lead=4.0, mid=2.0):
     """Leave the track on a 6 m arc, straight, round the obstacle, straight, arc back."""
     a = radius * np.deg2rad(angle_deg)
     return lines_and_arcs(
-        [
-            (lead, 0),
-            (a, 1 / radius),
-            (mid, 0),
-            (2 * a, -1 / radius),
-            (mid, 0),
-            (a, 1 / radius),
-            (lead, 0),
-        ]
+        [(lead, 0), (a, 1 / radius), (mid, 0), (2 * a, -1 / radius), (mid, 0), (a, 1 / radius),
+         (lead, 0)]
     )
 
 
@@ -116,14 +109,14 @@ def closed_form_min_snap(knots, t0, t1, n=7, cont=3):
     n1 = n + 1
     H = np.zeros((k * n1, k * n1))
     for i in range(k):
-        H[i * n1 : (i + 1) * n1, i * n1 : (i + 1) * n1] = T[i] ** -7 * q
+        H[i * n1:(i + 1) * n1, i * n1:(i + 1) * n1] = T[i] ** -7 * q
     out = np.zeros((k, n1, 2))
     for d in range(2):
         rows, rhs = [], []
 
         def row(seg, r, tau, scale=1.0):
             a = np.zeros(k * n1)
-            a[seg * n1 : (seg + 1) * n1] = scale * mono_row(n, r, tau)
+            a[seg * n1:(seg + 1) * n1] = scale * mono_row(n, r, tau)
             return a
 
         rows += [row(0, 0, 0.0), row(k - 1, 0, 1.0)]
@@ -160,10 +153,7 @@ def test_fixed_interior_equals_closed_form_kkt(knots):
     t0, t1 = np.array([1.0, 0.0]), np.array([1.0, 0.0])
     ref_c, ref_obj = closed_form_min_snap(knots, t0, t1)
     res = minimum_snap(
-        knots,
-        start_tangent=t0,
-        end_tangent=t1,
-        fix_interior=True,
+        knots, start_tangent=t0, end_tangent=t1, fix_interior=True,
         settings=MinSnapSettings(corridor_half_size_m=math.inf),
     )
     assert res.ok, res.status
@@ -174,9 +164,8 @@ def test_fixed_interior_equals_closed_form_kkt(knots):
     U = np.r_[0, np.cumsum(res.durations)]
     seg = np.clip(np.searchsorted(U, u, side="right") - 1, 0, len(res.durations) - 1)
     tau = (u - U[seg]) / res.durations[seg]
-    theirs = np.array(
-        [[mono_row(7, 0, t) @ ref_c[i, :, d] for d in range(2)] for i, t in zip(seg, tau)]
-    )
+    theirs = np.array([[mono_row(7, 0, t) @ ref_c[i, :, d] for d in range(2)]
+                       for i, t in zip(seg, tau)])
     assert np.max(np.abs(ours - theirs)) < 1e-3
     np.testing.assert_allclose(res.evaluate(U[1:-1]), knots[1:-1], atol=1e-9)
 
@@ -196,17 +185,15 @@ def cvxpy_same_qp(knots, ref, settings, t0, t1):
     cx, cy = cp.Variable((k, n1)), cp.Variable((k, n1))
     q = snap_cost_matrix(n)
     L = np.linalg.cholesky(q[4:, 4:])
-    cost = sum(
-        T[i] ** -7 * (cp.sum_squares(L.T @ cx[i, 4:]) + cp.sum_squares(L.T @ cy[i, 4:]))
-        for i in range(k)
-    )
+    cost = sum(T[i] ** -7 * (cp.sum_squares(L.T @ cx[i, 4:]) + cp.sum_squares(L.T @ cy[i, 4:]))
+               for i in range(k))
     cons = []
 
     def at(i, r, tau):
         b = mono_row(n, r, tau) * T[i] ** -r
         return b @ cx[i], b @ cy[i]
 
-    for i, tau, p, t in ((0, 0.0, knots[0], t0), (k - 1, 1.0, knots[-1], t1)):
+    for (i, tau, p, t) in ((0, 0.0, knots[0], t0), (k - 1, 1.0, knots[-1], t1)):
         x, y = at(i, 0, tau)
         cons += [x == p[0], y == p[1]]
         x, y = at(i, 1, tau)
@@ -287,13 +274,8 @@ def test_boundary_conditions_and_continuity_hold():
     ref = detour(angle_deg=40.0)
     knots = knots_on(ref, 12)
     t = np.array([1.0, 0.0])
-    res = minimum_snap(
-        knots,
-        start_tangent=t,
-        end_tangent=t,
-        reference=ref,
-        settings=MinSnapSettings(curvature_max=K_DETOUR),
-    )
+    res = minimum_snap(knots, start_tangent=t, end_tangent=t, reference=ref,
+                       settings=MinSnapSettings(curvature_max=K_DETOUR))
     assert res.ok, res.status
     assert_boundary_and_continuity(res, knots, t, t)
     assert res.equality_residual < 1e-9
@@ -330,13 +312,8 @@ def test_detour_curvature_bounded_densely_and_corridor_held():
     t = np.array([1.0, 0.0])
     free = minimum_snap(knots, start_tangent=t, end_tangent=t, reference=ref)
     assert free.ok and free.max_curvature > K_DETOUR * 1.2  # the constraint matters here
-    res = minimum_snap(
-        knots,
-        start_tangent=t,
-        end_tangent=t,
-        reference=ref,
-        settings=MinSnapSettings(curvature_max=K_DETOUR),
-    )
+    res = minimum_snap(knots, start_tangent=t, end_tangent=t, reference=ref,
+                       settings=MinSnapSettings(curvature_max=K_DETOUR))
     assert res.ok, res.status
     assert res.max_curvature <= K_DETOUR * (1 + 1e-6)
     assert res.max_corridor_violation_m <= 1e-3
@@ -354,10 +331,7 @@ def test_paper_eq14_alone_does_not_bound_curvature():
     knots = knots_on(ref, 12)
     t = np.array([1.0, 0.0])
     res = minimum_snap(
-        knots,
-        start_tangent=t,
-        end_tangent=t,
-        reference=ref,
+        knots, start_tangent=t, end_tangent=t, reference=ref,
         settings=MinSnapSettings(curvature_max=K_DETOUR, curvature_method="paper"),
     )
     assert not res.ok
@@ -373,23 +347,12 @@ def test_lateral_bounds_and_axis_frame():
     def bounds(s):
         return np.full_like(s, 0.5), np.full_like(s, 0.1)  # 0.5 m right, 0.1 m left
 
-    res = minimum_snap(
-        knots,
-        start_tangent=t,
-        end_tangent=t,
-        reference=ref,
-        lateral_bounds=bounds,
-        settings=MinSnapSettings(curvature_max=K_DETOUR),
-    )
+    res = minimum_snap(knots, start_tangent=t, end_tangent=t, reference=ref,
+                       lateral_bounds=bounds, settings=MinSnapSettings(curvature_max=K_DETOUR))
     assert res.ok, res.status
     assert res.max_corridor_violation_m <= 1e-3
-    axis = minimum_snap(
-        knots,
-        start_tangent=t,
-        end_tangent=t,
-        reference=ref,
-        settings=MinSnapSettings(corridor_frame="axis"),
-    )
+    axis = minimum_snap(knots, start_tangent=t, end_tangent=t, reference=ref,
+                        settings=MinSnapSettings(corridor_frame="axis"))
     assert axis.ok, axis.status
 
 
@@ -400,9 +363,8 @@ def test_warm_start_and_refinement_report():
     s = MinSnapSettings(curvature_max=K_DETOUR)
     first = minimum_snap(knots, start_tangent=t, end_tangent=t, reference=ref, settings=s)
     assert first.ok, first.status
-    again = minimum_snap(
-        knots, start_tangent=t, end_tangent=t, reference=ref, settings=s, warm_start=first
-    )
+    again = minimum_snap(knots, start_tangent=t, end_tangent=t, reference=ref, settings=s,
+                         warm_start=first)
     assert again.ok
     assert again.objective == pytest.approx(first.objective, rel=1e-2)
     with pytest.raises(ValueError, match="warm_start"):
@@ -413,13 +375,8 @@ def test_impossible_curvature_is_reported_not_solved():
     ref = detour(angle_deg=45.0)
     knots = knots_on(ref, 8)
     t = np.array([1.0, 0.0])
-    res = minimum_snap(
-        knots,
-        start_tangent=t,
-        end_tangent=t,
-        reference=ref,
-        settings=MinSnapSettings(curvature_max=0.02, max_iter=4000),
-    )
+    res = minimum_snap(knots, start_tangent=t, end_tangent=t, reference=ref,
+                       settings=MinSnapSettings(curvature_max=0.02, max_iter=4000))
     assert not res.ok
     assert res.status.startswith("osqp:") or "not met" in res.status
     if not np.all(np.isfinite(res.coefficients)):
@@ -447,9 +404,8 @@ def test_random_paths_solve_or_report(curv, n_seg, h0, h1, kmax, fix):
     s = MinSnapSettings(curvature_max=kmax, max_iter=4000, max_refinements=4)
     t0 = np.array([np.cos(h0), np.sin(h0)])
     t1 = np.array([np.cos(h1), np.sin(h1)])
-    res = minimum_snap(
-        knots, start_tangent=t0, end_tangent=t1, reference=ref, settings=s, fix_interior=fix
-    )
+    res = minimum_snap(knots, start_tangent=t0, end_tangent=t1, reference=ref, settings=s,
+                       fix_interior=fix)
     assert isinstance(res, MinSnapResult)
     if res.ok:
         assert res.max_corridor_violation_m <= 1e-3
@@ -520,13 +476,8 @@ def test_settings_from_dict_suggests_key():
 def test_result_pickles_and_evaluate_validates():
     ref = detour(angle_deg=40.0)
     knots = knots_on(ref, 6)
-    res = minimum_snap(
-        knots,
-        start_tangent=[1, 0],
-        end_tangent=[1, 0],
-        reference=ref,
-        settings=MinSnapSettings(curvature_max=K_DETOUR),
-    )
+    res = minimum_snap(knots, start_tangent=[1, 0], end_tangent=[1, 0], reference=ref,
+                       settings=MinSnapSettings(curvature_max=K_DETOUR))
     back = pickle.loads(pickle.dumps(res))
     assert back.status == res.status
     np.testing.assert_array_equal(back.coefficients, res.coefficients)

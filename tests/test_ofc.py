@@ -19,11 +19,8 @@ def _ofcs(obstacles, heading=0.0, length=60.0, **kw):
 
 def _at(s, d, heading=0.0, r=0.5):
     a = np.array([1.0, -2.0])
-    c = (
-        a
-        + s * np.array([math.cos(heading), math.sin(heading)])
-        + d * np.array([-math.sin(heading), math.cos(heading)])
-    )
+    c = a + s * np.array([math.cos(heading), math.sin(heading)]) + d * np.array(
+        [-math.sin(heading), math.cos(heading)])
     return Obstacle.circle(c, r)
 
 
@@ -97,15 +94,10 @@ def test_with_side_and_names():
     assert d["side"] == "right" and d["inner_radius"] == pytest.approx(0.5)
 
 
-@pytest.mark.parametrize(
-    "kw,field",
-    [
-        ({"work_width": 0.0}, "work_width"),
-        ({"safety_margin": -1.0}, "safety_margin"),
-        ({"worked_side": "up"}, "worked_side"),
-        ({"clearance_m": -0.1}, "clearance_m"),
-    ],
-)
+@pytest.mark.parametrize("kw,field", [({"work_width": 0.0}, "work_width"),
+                                      ({"safety_margin": -1.0}, "safety_margin"),
+                                      ({"worked_side": "up"}, "worked_side"),
+                                      ({"clearance_m": -0.1}, "clearance_m")])
 def test_bad_arguments(kw, field):
     with pytest.raises(ValueError, match=field):
         _ofcs([_at(30, 0.0)], **kw)

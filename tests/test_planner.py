@@ -20,19 +20,8 @@ def _frame(start, heading):
     return np.asarray(start, float), t, np.array([-t[1], t[0]])
 
 
-def make_scenario(
-    obstacles,
-    *,
-    heading=0.0,
-    length=60.0,
-    start=(3.0, -4.0),
-    vehicle="df2204",
-    work_width=3.0,
-    worked_side="left",
-    safety=0.5,
-    boundary=None,
-    speed=1.0,
-):
+def make_scenario(obstacles, *, heading=0.0, length=60.0, start=(3.0, -4.0), vehicle="df2204",
+                  work_width=3.0, worked_side="left", safety=0.5, boundary=None, speed=1.0):
     """``obstacles``: [(s, d, radius)] circles or [(s, d, [[ds, dd], ...])] polygons, in the
     track frame (s along the track, d to its left); ``boundary`` likewise [(s, d), ...]."""
     a, t, n = _frame(start, heading)
@@ -43,15 +32,9 @@ def make_scenario(
             obs.append({"circle": {"center": c.tolist(), "radius": float(shape)}})
         else:
             obs.append({"polygon": [(c + p[0] * t + p[1] * n).tolist() for p in shape]})
-    data = {
-        "track": {"start": a.tolist(), "end": (a + length * t).tolist()},
-        "work_width": work_width,
-        "worked_side": worked_side,
-        "safety_margin": safety,
-        "obstacles": obs,
-        "vehicle": vehicle,
-        "speed": speed,
-    }
+    data = {"track": {"start": a.tolist(), "end": (a + length * t).tolist()},
+            "work_width": work_width, "worked_side": worked_side, "safety_margin": safety,
+            "obstacles": obs, "vehicle": vehicle, "speed": speed}
     if boundary is not None:
         data["boundary"] = [(a + s * t + d * n).tolist() for s, d in boundary]
     return scenario_from_mapping(data)
@@ -76,12 +59,10 @@ def independent_checks(p: Plan, sc, cfg: PlannerConfig):
     # curvature: the returned values, and a finite-difference estimate from the points alone
     assert np.max(np.abs(k)) <= kmax * (1 + 1e-6)
     q = 4
-    p0, p1, p2 = (np.column_stack([x, y])[i : len(x) - 2 * q + i : 1] for i in (0, q, 2 * q))
-    area2 = np.abs(
-        (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1])
-        - (p1[:, 1] - p0[:, 1]) * (p2[:, 0] - p0[:, 0])
-    )
-    lens = np.hypot(*(p1 - p0).T) * np.hypot(*(p2 - p1).T) * np.hypot(*(p2 - p0).T)
+    p0, p1, p2 = (np.column_stack([x, y])[i: len(x) - 2 * q + i: 1] for i in (0, q, 2 * q))
+    area2 = np.abs((p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1])
+                   - (p1[:, 1] - p0[:, 1]) * (p2[:, 0] - p0[:, 0]))
+    lens = (np.hypot(*(p1 - p0).T) * np.hypot(*(p2 - p1).T) * np.hypot(*(p2 - p0).T))
     menger = 2 * area2 / np.maximum(lens, 1e-300)
     assert np.max(menger) <= kmax * 1.01 + 1e-3
     # headings agree with the points
@@ -125,10 +106,9 @@ def _check(p, sc, cfg, record=True):
 obstacle = st.tuples(
     st.floats(22.0, 40.0),  # along the track
     st.floats(-5.0, 5.0),  # lateral offset
-    st.one_of(
-        st.floats(0.1, 3.0),  # a pole to a tree
-        st.lists(st.tuples(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0)), min_size=3, max_size=3),
-    ),
+    st.one_of(st.floats(0.1, 3.0),  # a pole to a tree
+              st.lists(st.tuples(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0)), min_size=3,
+                       max_size=3)),
 )
 
 
@@ -136,20 +116,14 @@ def _valid_polygon(shape):
     if np.isscalar(shape):
         return True
     pts = np.asarray(shape)
-    area = 0.5 * abs(
-        (pts[1, 0] - pts[0, 0]) * (pts[2, 1] - pts[0, 1])
-        - (pts[1, 1] - pts[0, 1]) * (pts[2, 0] - pts[0, 0])
-    )
+    area = 0.5 * abs((pts[1, 0] - pts[0, 0]) * (pts[2, 1] - pts[0, 1])
+                     - (pts[1, 1] - pts[0, 1]) * (pts[2, 0] - pts[0, 0]))
     return area > 0.05
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(
-    obs=st.lists(obstacle, min_size=1, max_size=2),
-    heading=st.floats(-math.pi, math.pi),
-    worked=st.sampled_from(["left", "right"]),
-    safety=st.sampled_from([0.0, 0.3, 0.5]),
-)
+@given(obs=st.lists(obstacle, min_size=1, max_size=2), heading=st.floats(-math.pi, math.pi),
+       worked=st.sampled_from(["left", "right"]), safety=st.sampled_from([0.0, 0.3, 0.5]))
 def test_random_layouts_tractor(obs, heading, worked, safety):
     assume(all(_valid_polygon(o[2]) for o in obs))
     try:
@@ -162,23 +136,12 @@ def test_random_layouts_tractor(obs, heading, worked, safety):
 
 
 @settings(max_examples=20, deadline=None)
-@given(
-    s=st.floats(7.0, 13.0),
-    d=st.floats(-1.5, 1.5),
-    r=st.floats(0.05, 1.0),
-    heading=st.floats(-math.pi, math.pi),
-    rounding=st.sampled_from(["concentric", "tangent"]),
-)
+@given(s=st.floats(7.0, 13.0), d=st.floats(-1.5, 1.5), r=st.floats(0.05, 1.0),
+       heading=st.floats(-math.pi, math.pi), rounding=st.sampled_from(["concentric", "tangent"]))
 def test_random_layouts_platform(s, d, r, heading, rounding):
     try:
-        sc = make_scenario(
-            [(s, d, r)],
-            heading=heading,
-            length=20.0,
-            vehicle="mobile-platform",
-            work_width=0.8,
-            safety=0.3,
-        )
+        sc = make_scenario([(s, d, r)], heading=heading, length=20.0, vehicle="mobile-platform",
+                           work_width=0.8, safety=0.3)
     except ValueError:
         assume(False)
     cfg = PlannerConfig(rounding=rounding)
@@ -270,21 +233,11 @@ def test_determinism_and_pickle():
 def test_curved_track():
     base = {"work_width": 3.0, "worked_side": "left", "vehicle": "df2204", "speed": 1.0}
     track = {"points": [[0, 0], [30, 0], [60, 10]]}
-    ok = plan(
-        scenario_from_mapping(
-            {**base, "track": track, "obstacles": [{"circle": {"center": [30, 8], "radius": 0.5}}]}
-        )
-    )
+    ok = plan(scenario_from_mapping({**base, "track": track, "obstacles": [
+        {"circle": {"center": [30, 8], "radius": 0.5}}]}))
     assert ok.status == "ok" and ok.detours == ()
-    bad = plan(
-        scenario_from_mapping(
-            {
-                **base,
-                "track": track,
-                "obstacles": [{"circle": {"center": [30, 0.5], "radius": 0.5}}],
-            }
-        )
-    )
+    bad = plan(scenario_from_mapping({**base, "track": track, "obstacles": [
+        {"circle": {"center": [30, 0.5], "radius": 0.5}}]}))
     assert bad.status == "infeasible" and "straight" in bad.reason
 
 
