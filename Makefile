@@ -1,5 +1,6 @@
 # tractor-gym: one command to set up and run the main job, one to set up and run the tests.
 #   make leaderboard   # venv + install + the leaderboard of the shipped agents on the test split
+#                      # (--resume: a second make continues or re-reports the run in results/)
 #   make test          # venv + install + the default test suite
 #   make test-zoo      # + the zoo extra, then the rl-zoo3 route (tests marked zoo)
 # Override: PYTHON=python3.11  VENV=.venv  TORCH_SPEC="torch==2.13.0" (e.g. a CUDA build for a GPU box)
@@ -8,7 +9,7 @@ VENV ?= .venv
 TORCH_SPEC ?= torch==2.13.0
 PIP = $(VENV)/bin/python -m pip
 PY = $(VENV)/bin/python
-LEADERBOARD_ARGS ?= --jobs 2
+LEADERBOARD_ARGS ?= --jobs 2 --resume
 PYTEST_ARGS ?=
 
 .PHONY: setup test test-slow test-ray test-zoo leaderboard demo lint bench clean

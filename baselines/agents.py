@@ -500,7 +500,9 @@ class SB3Agent(Agent):
         from baselines import sb3_io
 
         torch.set_num_threads(1)
-        self._model = sb3_io.load_predictor(self.path, self.algo, trust_pickles=self.trust_pickles)
+        self._model = sb3_io.load_predictor(
+            self.path, self.algo, trust_pickles=self.trust_pickles
+        )
 
     def reset(self, info: dict) -> None:
         if self._model is None:

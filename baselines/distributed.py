@@ -287,8 +287,9 @@ def _train_one(
 ) -> str:
     """Ray task: one training run, as ``train_fn(seed=seed, out=out, **common)`` locally.
 
-    The first attempt starts afresh (like the local backend, even over an old run directory);
-    a retry of the same job (``token``) resumes from this job's own latest checkpoint."""
+    The first attempt starts afresh like the local backend (over an old run directory only
+    with ``overwrite`` in ``common``); a retry of the same job (``token``) resumes from this
+    job's own latest checkpoint, or replaces its own partial output."""
     kw = dict(common)
     kw["progress_bar"] = False
     run_dir = Path(out)
@@ -298,6 +299,8 @@ def _train_one(
     if not retry:
         marker.write_text(token)
     resume = retry and _resumable(run_dir, marker.stat().st_mtime)
+    if retry and not resume:
+        kw["overwrite"] = True  # this job's own partial output
     with _in_dir(cwd):
         path = train_fn(seed=seed, out=out, resume=resume, **kw)
     marker.unlink(missing_ok=True)

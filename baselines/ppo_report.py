@@ -1,6 +1,7 @@
-"""Check the PPO quality bar on a leaderboard run and write the figures into ``docs/ppo.md``.
+"""Check the PPO quality bar on a leaderboard run and print it (``--update-docs``: write the
+figures into the tracked ``docs/ppo.md``; ``--doc FILE``: into another file).
 
-    python -m baselines.ppo_report [results/leaderboard] [--doc docs/ppo.md]
+    python -m baselines.ppo_report [results/leaderboard] [--update-docs | --doc FILE]
 
 The bar (pooled over the shipped seeds, on the run's split under its realism):
 
@@ -11,7 +12,7 @@ The bar (pooled over the shipped seeds, on the run's split under its realism):
    stratified bootstrap 95 % interval entirely below 0. Reported for the detour-window RMSE (the
    ranking metric) and the whole-track RMSE.
 
-Everything is computed from ``episodes.jsonl``; ``docs/ppo.md`` gets the generated section between
+Everything is computed from ``episodes.jsonl``; the document gets the generated section between
 the ``<!-- PPO-REPORT:START -->`` / ``END`` markers, with the command, commit and date.
 """
 
@@ -28,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from baselines.records import episode_values, read_records
+from baselines.rundir import LOCK_NAME, RunDirBusy, RunDirError, cli, lock_is_stale, read_lock
 from baselines.stats import paired_bootstrap_diff, wilson_interval
 
 START, END = "<!-- PPO-REPORT:START -->", "<!-- PPO-REPORT:END -->"
@@ -179,22 +181,49 @@ def write_into(doc: Path, section: str) -> None:
     tmp.replace(doc)
 
 
+DOCS_PPO = Path("docs/ppo.md")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m baselines.ppo_report")
     ap.add_argument("run_dir", nargs="?", default="results/leaderboard")
-    ap.add_argument("--doc", default="docs/ppo.md", help="write the section here ('' = print)")
+    ap.add_argument(
+        "--doc",
+        default=None,
+        help="also write the section into this markdown file (default: print only)",
+    )
+    ap.add_argument(
+        "--update-docs",
+        action="store_true",
+        help=f"write the section into the tracked {DOCS_PPO} (same as --doc {DOCS_PPO})",
+    )
     args = ap.parse_args(argv)
-    try:
-        bar = quality_bar(Path(args.run_dir))
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    cmd = "python -m baselines.ppo_report " + " ".join(argv if argv is not None else sys.argv[1:])
-    md = report_markdown(bar, cmd.strip())
-    print(md)
-    if args.doc:
-        write_into(Path(args.doc), md)
-    return 0
+    if args.update_docs and args.doc is not None:
+        ap.error("give --update-docs or --doc, not both")
+    doc = DOCS_PPO if args.update_docs else (Path(args.doc) if args.doc else None)
+
+    def body() -> int:
+        run_dir = Path(args.run_dir)
+        if not (run_dir / "episodes.jsonl").is_file():
+            raise RunDirError(f"{run_dir} is not a leaderboard run directory (no episodes.jsonl)")
+        held = read_lock(run_dir / LOCK_NAME)
+        if held and not lock_is_stale(held):  # never report a run in progress
+            raise RunDirBusy(
+                f"{run_dir} is being written by a run (host {held.get('host')}, pid "
+                f"{held.get('pid')}): report it when that run has finished"
+            )
+        bar = quality_bar(run_dir)
+        cmd = "python -m baselines.ppo_report " + " ".join(
+            argv if argv is not None else sys.argv[1:]
+        )
+        md = report_markdown(bar, cmd.strip())
+        print(md)
+        if doc is not None:
+            write_into(doc, md)
+            print(f"wrote the section into {doc}", file=sys.stderr)
+        return 0
+
+    return cli("ppo_report", body)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """Reproduce the paper's tracking results and attribute them to the realism effects (floor 6).
 
-``python -m baselines.reproduce_paper [--out DIR] [--episodes N] [--jobs J] [--settings ...]
-[--quick]`` runs the ``paper`` agent (pure pursuit with the look-ahead rule of
+``python -m baselines.reproduce_paper [--out DIR | --update-docs] [--overwrite] [--episodes N]
+[--jobs J] [--settings ...] [--quick]`` (``DIR`` default ``results/reproduction``;
+``--update-docs``: ``docs/``, the tracked ``docs/reproduction.md``) runs the ``paper`` agent (pure pursuit with the look-ahead rule of
 ``configs/agents/paper.yaml``, at the scenario's nominal speed) and the other classical agents on
 the paper's settings:
 
@@ -36,6 +37,7 @@ from pathlib import Path
 
 import yaml
 
+from baselines.evaluate import check_jobs
 from baselines.paper_figures import write_figures
 from baselines.paper_study import (
     AGENTS,
@@ -57,6 +59,7 @@ from baselines.paper_study import (
     summarise,
 )
 from baselines.paper_tables import tables_markdown
+from baselines.rundir import claim, cli
 from baselines.stats import t_interval
 from tractor_gym.utils import atomic_write_text, git_commit
 
@@ -83,8 +86,12 @@ __all__ = [
 ]
 
 
+DEFAULT_OUT = Path("results/reproduction")
+DOCS_OUT = Path("docs")
+
+
 def run_reproduction(
-    out_dir: str | Path | None = "docs",
+    out_dir: str | Path | None = DEFAULT_OUT,
     episodes: int = 10,
     jobs: int = 1,
     settings: Sequence[str] | None = None,
@@ -93,20 +100,31 @@ def run_reproduction(
     agents: Sequence[str] = AGENTS,
     sensitivity: bool = True,
     command: str | None = None,
+    overwrite: bool = False,
 ) -> Study:
     """Run the study (:func:`baselines.paper_study.run_study`); with ``out_dir`` write
-    ``reproduction.md`` and ``figures/*.png`` there (atomically).
+    ``reproduction.md`` and ``figures/*.png`` there (atomically). ``out_dir`` is locked while
+    the study runs; replacing an existing ``reproduction.md`` needs ``overwrite``.
 
     ``quick``: the sensitivity grid shrinks to 3 x 2 cells on the shipped scenario only and the
     figures are drawn at a lower resolution (for the tests)."""
     t0 = time.perf_counter()
-    study = run_study(episodes, jobs, settings, quick, progress, agents, sensitivity)
-    if out_dir is not None:
-        out = Path(out_dir)
+    if out_dir is None:
+        study = run_study(episodes, jobs, settings, quick, progress, agents, sensitivity)
+        study.wall_time_s = time.perf_counter() - t0
+        return study
+    cmd = command or "python -m baselines.reproduce_paper"
+    with claim(
+        out_dir,
+        marker=("reproduction.md",),
+        overwrite=overwrite,
+        command=cmd,
+        what="reproduction",
+    ) as out:
+        study = run_study(episodes, jobs, settings, quick, progress, agents, sensitivity)
         study.figures = write_figures(study, out / "figures", dpi=60 if quick else 110)
         study.wall_time_s = time.perf_counter() - t0
         study.markdown_path = out / "reproduction.md"
-        cmd = command or "python -m baselines.reproduce_paper"
         atomic_write_text(study.markdown_path, render_markdown(study, cmd, out))
     study.wall_time_s = time.perf_counter() - t0
     return study
@@ -269,7 +287,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m baselines.reproduce_paper",
         description="Reproduce the paper's tracking results (docs/reproduction.md + figures).",
     )
-    ap.add_argument("--out", default="docs", help="output directory (md here, PNGs in figures/)")
+    ap.add_argument(
+        "--out",
+        default=None,
+        help=f"output directory (md here, PNGs in figures/; default {DEFAULT_OUT})",
+    )
+    ap.add_argument(
+        "--update-docs",
+        action="store_true",
+        help=f"write into {DOCS_OUT}/ (the tracked docs/reproduction.md and docs/figures/)",
+    )
+    ap.add_argument(
+        "--overwrite", action="store_true", help="replace an existing reproduction.md in OUT"
+    )
     ap.add_argument(
         "--episodes",
         type=int,
@@ -294,22 +324,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     episodes = args.episodes if args.episodes is not None else (2 if args.quick else 10)
     command = " ".join(["python -m baselines.reproduce_paper", *argv])
-    study = run_reproduction(
-        out_dir=args.out,
-        episodes=episodes,
-        jobs=args.jobs,
-        settings=args.settings,
-        quick=args.quick,
-        progress=not args.no_progress,
-        sensitivity=not args.no_sensitivity,
-        command=command,
-    )
-    print(
-        f"wrote {study.markdown_path} and {len(study.figures)} figures in "
-        f"{study.wall_time_s:.1f} s",
-        file=sys.stderr,
-    )
-    return 0
+    if args.update_docs and args.out is not None:
+        ap.error("--update-docs writes into docs/: give it or --out, not both")
+    out = DOCS_OUT if args.update_docs else Path(args.out or DEFAULT_OUT)
+
+    def body() -> int:
+        check_jobs(args.jobs)
+        study = run_reproduction(
+            out_dir=out,
+            episodes=episodes,
+            jobs=args.jobs,
+            settings=args.settings,
+            quick=args.quick,
+            progress=not args.no_progress,
+            sensitivity=not args.no_sensitivity,
+            command=command,
+            overwrite=args.overwrite or args.update_docs,
+        )
+        print(
+            f"wrote {study.markdown_path} and {len(study.figures)} figures in "
+            f"{study.wall_time_s:.1f} s",
+            file=sys.stderr,
+        )
+        return 0
+
+    return cli("reproduce_paper", body, lambda: out)
 
 
 if __name__ == "__main__":

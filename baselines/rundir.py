@@ -114,9 +114,10 @@ class RunLock:
         command: str | None = None,
         heartbeat_s: float = HEARTBEAT_S,
         stale_after_s: float = STALE_AFTER_S,
+        name: str = LOCK_NAME,
     ):
         self.dir = Path(directory)
-        self.path = self.dir / LOCK_NAME
+        self.path = self.dir / name
         self.command = command
         self.heartbeat_s = float(heartbeat_s)
         self.stale_after_s = float(stale_after_s)
@@ -178,7 +179,7 @@ class RunLock:
             doc = read_lock(self.path)
             if doc is None or doc.get("token") != self._doc["token"]:
                 return  # taken over (we were judged stale) or removed: stop refreshing
-            tmp = self.path.with_name(f"{LOCK_NAME}.{os.getpid()}.tmp")
+            tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
             try:
                 tmp.write_text(self._content())
                 os.replace(tmp, self.path)

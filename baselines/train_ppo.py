@@ -26,6 +26,7 @@ import json
 import os
 import platform
 import re
+import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -35,6 +36,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from baselines.rundir import RunDirError, claim, cli
 from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit
 
 ENV_ID = "TractorAvoid-v0"
@@ -244,8 +246,64 @@ def train(
     config_path: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     argv: Sequence[str] | None = None,
+    overwrite: bool = False,
 ) -> Path:
-    """Train (or resume) one PPO run; returns the run directory."""
+    """Train (or resume) one PPO run; returns the run directory. ``out`` is locked while the
+    run trains (:mod:`baselines.rundir`); a directory that already holds a run
+    (``config.yaml``) needs ``resume`` or ``overwrite`` (its outputs are removed first)."""
+    cmd = "python -m baselines.train_ppo " + " ".join(argv or [])
+    with claim(
+        out,
+        marker=RUN_MARKERS,
+        overwrite=overwrite,
+        resume=resume,
+        command=cmd.strip(),
+        what="PPO run",
+        clear=RUN_FILES,
+    ) as run_dir:
+        if overwrite:
+            for sub in ("checkpoints", "monitor", "tb"):
+                shutil.rmtree(run_dir / sub, ignore_errors=True)
+        return _train(
+            seed, run_dir, timesteps, n_envs, env_id, resume, tensorboard, progress_bar, device,
+            threads, config_path, overrides, argv,
+        )  # fmt: skip
+
+
+#: The file that marks a PPO run directory, and what ``overwrite`` removes (with the
+#: checkpoints/, monitor/ and tb/ folders).
+RUN_MARKERS = ("config.yaml",)
+RUN_FILES = (
+    "config.yaml",
+    "versions.json",
+    "train_stats.json",
+    "model.zip",
+    "vecnormalize.pkl",
+    "final_model.zip",
+    "final_vecnormalize.pkl",
+    "best_model.zip",
+    "vecnormalize_best.pkl",
+    "evaluations.npz",
+    "learning_curve.csv",
+    "learning_curve.png",
+)
+
+
+def _train(
+    seed: int,
+    out: str | Path,
+    timesteps: int | None,
+    n_envs: int | None,
+    env_id: str,
+    resume: bool,
+    tensorboard: bool,
+    progress_bar: bool,
+    device: str,
+    threads: int,
+    config_path: str | Path | None,
+    overrides: dict[str, Any] | None,
+    argv: Sequence[str] | None,
+) -> Path:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
@@ -533,6 +591,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-envs", type=int, help="parallel envs (default: the YAML's)")
     p.add_argument("--out", help="run directory (default runs/ppo/<env>/seed<N>)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing run in OUT (without it an existing run is an error)",
+    )
     p.add_argument("--tensorboard", action="store_true", help="log to OUT/tb")
     p.add_argument("--config", help="hyperparameter YAML (default configs/ppo.yaml)")
     p.add_argument("--device", default="cpu")
@@ -565,13 +628,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         config_path=args.config,
         argv=argv_list,
     )
-    try:
+    where: dict[str, Any] = {}
+
+    def body() -> int:
         if args.resume:
+            where["out"] = args.resume
+            if not (Path(args.resume) / "config.yaml").is_file():
+                raise RunDirError(f"--resume {args.resume}: no PPO run there (no config.yaml)")
             train(out=args.resume, resume=True, **common)
             return 0
+        common["overwrite"] = args.overwrite
         if args.seeds:
             seeds = parse_seeds(args.seeds)
             root = Path(args.out or f"runs/ppo/{args.env_id}")
+            where["out"] = root
+            held = [root / f"seed{s}" for s in seeds if (root / f"seed{s}/config.yaml").is_file()]
+            if held and not args.overwrite:  # fail before any seed trains
+                raise RunDirError(
+                    f"{', '.join(map(str, held))} already hold PPO runs: pass --overwrite to "
+                    "replace them, --resume DIR to continue one, or choose another --out"
+                )
             if args.backend == "ray":
                 from baselines.distributed import train_seeds_ray
 
@@ -582,11 +658,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(json.dumps(summarize_seeds(root, seeds), indent=2))
             return 0
         out = args.out or f"runs/ppo/{args.env_id}/seed{args.seed}"
+        where["out"] = out
         train(seed=args.seed, out=out, **common)
         return 0
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+
+    return cli("train_ppo", body, lambda: where.get("out"))
 
 
 if __name__ == "__main__":

@@ -41,8 +41,9 @@ from baselines.agents import (
     builtin_defaults,
     load_agent_params,
 )
-from baselines.evaluate import Task, prepare_run, run_tasks, scenario_indices
+from baselines.evaluate import Task, is_error, prepare_run, run_tasks, scenario_indices
 from baselines.records import episode_values
+from baselines.rundir import EXIT_FAILED, EXIT_OK, RunDirError, RunLock, cli
 from tractor_gym.utils import atomic_write_text, git_commit, to_plain
 
 __all__ = ["GRIDS", "main", "score_key", "tune"]
@@ -150,8 +151,39 @@ def tune(
     write: bool = True,
     progress: bool = True,
     command: str | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
-    """Evaluate the grid of ``name`` on ``split`` and (with ``write``) store the winner."""
+    """Evaluate the grid of ``name`` on ``split`` and (with ``write``) store the winner in
+    ``configs/agents/<name>.yaml``: replacing an existing file needs ``overwrite``; the file is
+    locked (:class:`baselines.rundir.RunLock`) while the grid runs. Failed episodes raise
+    :class:`TuningFailed` (nothing is written)."""
+    if not write:
+        return _tune(name, episodes, split, jobs, realism, vehicle, False, progress, command)
+    path = agent_config_path(name)
+    if path.is_file() and not overwrite:
+        raise RunDirError(
+            f"{path} exists (tuned parameters, tracked by git): pass --overwrite to replace it, "
+            "or --dry-run to print the scores only"
+        )
+    with RunLock(path.parent, command, name=f".{path.stem}.lock"):
+        return _tune(name, episodes, split, jobs, realism, vehicle, True, progress, command)
+
+
+class TuningFailed(RuntimeError):
+    """Some episodes of the grid failed (error records): no winner is chosen (exit 1)."""
+
+
+def _tune(
+    name: str,
+    episodes: int | None,
+    split: str,
+    jobs: int,
+    realism: str | None,
+    vehicle: str,
+    write: bool,
+    progress: bool,
+    command: str | None,
+) -> dict[str, Any]:
     if name not in GRIDS:
         raise ValueError(f"no tuning grid for {name!r}; valid: {', '.join(GRIDS)}")
     if split == "test":
@@ -169,6 +201,12 @@ def tune(
     run = prepare_run(agents, split, vehicle, realism)
     tasks = [Task(i, tuple(agents)) for i in idx]
     recs = run_tasks(run, tasks, jobs=jobs, progress=progress, desc=f"tune {name}")
+    errors = [r for r in recs if is_error(r)]
+    if errors:
+        raise TuningFailed(
+            f"{len(errors)} of {len(recs)} episodes failed, nothing written; first: "
+            f"{errors[0]['error']['message']}"
+        )
     wall = time.perf_counter() - t0
     by_member: dict[str, list] = {}
     for r in recs:
@@ -232,22 +270,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--vehicle", default="df2204")
     p.add_argument("--dry-run", action="store_true", help="print the scores, write nothing")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the existing configs/agents/<agent>.yaml (tracked by git)",
+    )
     a = p.parse_args(argv)
-    try:
-        doc = tune(
-            a.agent,
-            a.episodes,
-            a.split,
-            a.jobs,
-            a.realism,
-            a.vehicle,
-            write=not a.dry_run,
-            progress=not a.no_progress,
-            command="python -m baselines.tune " + shlex.join(argv),
-        )
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+
+    def body() -> int:
+        try:
+            doc = tune(
+                a.agent,
+                a.episodes,
+                a.split,
+                a.jobs,
+                a.realism,
+                a.vehicle,
+                write=not a.dry_run,
+                progress=not a.no_progress,
+                command="python -m baselines.tune " + shlex.join(argv),
+                overwrite=a.overwrite,
+            )
+        except TuningFailed as exc:
+            print(f"tune: {exc}", file=sys.stderr)
+            return EXIT_FAILED
+        _print_scores(a.agent, doc)
+        return EXIT_OK
+
+    return cli("tune", body)
+
+
+def _print_scores(agent: str, doc: Mapping[str, Any]) -> None:
+    a = argparse.Namespace(agent=agent)
     t = doc["tuning"]
     keys = list(t["grid"])
     print(
@@ -271,7 +325,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             + mark
         )
     print(f"chosen: {doc['params']}")
-    return 0
 
 
 if __name__ == "__main__":
