@@ -120,3 +120,70 @@ def test_claim_same_process_twice_is_busy(tmp_path):
     with claim(tmp_path, marker=("x",)), pytest.raises(RunDirBusy):
         with claim(tmp_path, marker=("x",)):
             pass
+
+
+# ------------------------------------------------------------- the other commands' run dirs
+def test_tune_never_replaces_the_tracked_config_by_default(capsys):
+    from baselines.agents import agent_config_path
+    from baselines.tune import main as tune_main
+
+    path = agent_config_path("paper")
+    before = path.read_text()
+    assert tune_main(["paper", "--episodes", "1", "--no-progress"]) == 2
+    assert "pass --overwrite" in capsys.readouterr().err
+    assert path.read_text() == before
+    assert tune_main(["paper", "--episodes", "1000", "--dry-run", "--no-progress"]) == 2
+
+
+def test_train_ppo_refuses_an_existing_run(tmp_path, capsys):
+    from baselines.train_ppo import main as train_main
+
+    run = tmp_path / "seed0"
+    run.mkdir()
+    (run / "config.yaml").write_text("seed: 0\n")
+    assert train_main(["--out", str(run), "--timesteps", "64", "--no-progress"]) == 2
+    assert "already holds a PPO run" in capsys.readouterr().err
+    assert train_main(["--seeds", "0-1", "--out", str(tmp_path), "--no-progress"]) == 2
+    assert "seed0" in capsys.readouterr().err
+    assert (run / "config.yaml").read_text() == "seed: 0\n"
+    assert train_main(["--resume", str(tmp_path / "nothing"), "--no-progress"]) == 2
+
+
+def test_reproduce_paper_writes_results_not_docs_by_default(tmp_path, monkeypatch, capsys):
+    from baselines import reproduce_paper as rp
+
+    monkeypatch.chdir(tmp_path)
+    ap_default = rp.DEFAULT_OUT
+    assert ap_default == Path("results/reproduction")
+    out = tmp_path / "repro"
+    out.mkdir()
+    (out / "reproduction.md").write_text("an earlier study\n")
+    assert rp.main(["--out", str(out), "--settings", "sim-1.5", "--quick", "--no-progress"]) == 2
+    assert "pass --resume to continue it, --overwrite" in capsys.readouterr().err
+    assert (out / "reproduction.md").read_text() == "an earlier study\n"
+    assert rp.main(["--jobs", "0", "--no-progress"]) == 2
+    assert not (tmp_path / "docs").exists() and not (tmp_path / "results").exists()
+
+
+def test_ppo_report_does_not_touch_docs_by_default(tmp_path, capsys):
+    from baselines import ppo_report
+
+    assert ppo_report.DOCS_PPO == Path("docs/ppo.md")
+    assert ppo_report.main([str(tmp_path / "missing")]) == 2
+    assert "not a leaderboard run directory" in capsys.readouterr().err
+    run = tmp_path / "live"
+    run.mkdir()
+    (run / "episodes.jsonl").write_text("")
+    with RunLock(run):
+        assert ppo_report.main([str(run)]) == 2  # a run in progress
+    assert "being written by a run" in capsys.readouterr().err
+
+
+def test_merge_never_replaces_an_existing_run(run2, tmp_path, capsys):
+    before = (run2 / "episodes.jsonl").read_text()
+    assert main(["merge", str(run2), str(run2), "--no-plots"]) == 2
+    assert "already holds a leaderboard run" in capsys.readouterr().err
+    assert (run2 / "episodes.jsonl").read_text() == before
+    merged = tmp_path / "merged"
+    assert main(["merge", str(merged), str(run2), "--no-plots"]) == 0
+    assert main(["merge", str(merged), str(run2), "--no-plots", "--overwrite"]) == 0
