@@ -542,10 +542,18 @@ def _pool_generation(
     )
     futs = {pool.submit(_pool_task, t): t for t in tasks}
     broken: list[Task] = []
+    expected = sum(len(t.keys) for t in tasks)
+    n = 0
+
+    def take(timeout: float) -> None:
+        nonlocal n
+        got(q.get(timeout=timeout))
+        n += 1
+
     try:
         while True:
             try:
-                got(q.get(timeout=0.1))
+                take(0.1)
                 continue
             except queue_mod.Empty:
                 pass
@@ -560,9 +568,9 @@ def _pool_generation(
             if any(f.done() and isinstance(f.exception(), BrokenProcessPool) for f in futs):
                 broken = [t for f, t in futs.items() if not f.done() or f.exception() is not None]
                 break
-        while True:  # records already sent: drain them
+        while n < expected:  # records already sent: drain them (a lost one is re-run)
             try:
-                got(q.get(timeout=0.5 if not broken else 0.2))
+                take(10.0 if not broken else 0.5)
             except queue_mod.Empty:
                 break
     finally:

@@ -77,7 +77,7 @@ from baselines.records import (
     write_csv,
 )
 from baselines.report import TABLE_HEADER, leaderboard_markdown, leaderboard_table, print_table
-from baselines.rundir import EXIT_FAILED, EXIT_OK, RunDirError, claim, cli
+from baselines.rundir import EXIT_FAILED, EXIT_OK, RunDirError, RunLock, claim, cli
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [
@@ -488,9 +488,10 @@ def collision_gallery(
                 file=sys.stderr,
             )
     tasks = [Task(i, tuple(run.agents), True) for i in indices]
-    recs = run_tasks(run, tasks, jobs=jobs, progress=False)
-    order = [n for n in json.loads((out / "summary.json").read_text())["order"] if n in firsts]
-    plot_gallery(recs, order or list(firsts), out / name)
+    with RunLock(out, f"gallery {out}"):
+        recs = [r for r in run_tasks(run, tasks, jobs=jobs, progress=False) if not is_error(r)]
+        order = [n for n in json.loads((out / "summary.json").read_text())["order"] if n in firsts]
+        plot_gallery(recs, order or list(firsts), out / name)
     return indices
 
 

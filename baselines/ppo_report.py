@@ -48,6 +48,11 @@ def quality_bar(run_dir: Path, resamples: int = 2000, seed: int = 0) -> dict[str
     """The bar's figures from a leaderboard run directory (needs a ``ppo`` row)."""
     records = read_records(run_dir / "episodes.jsonl")
     summary = json.loads((run_dir / "summary.json").read_text())
+    if summary.get("failed"):
+        raise ValueError(
+            f"{run_dir}: the run has failed episodes ({', '.join(summary['failed'])}): re-run "
+            "them with the leaderboard's --resume first"
+        )
     agents = _by_agent(records)
     if "ppo" not in agents:
         raise ValueError(
