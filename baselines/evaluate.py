@@ -21,6 +21,7 @@ its own environments and keeps ``torch`` to one thread.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import multiprocessing as mp
 import os
@@ -530,7 +531,8 @@ def _pool_generation(
 ) -> list[Task]:
     """Run ``tasks`` over a fresh pool of ``n_proc`` workers, records to ``got``. Returns []
     when every task finished, else the tasks that were running when a worker died (the pool
-    is then shut down; the caller re-runs what has no record)."""
+    is then shut down; the caller re-runs what has no record: the suspects alone, the rest in
+    the next pool)."""
     import queue as queue_mod
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
@@ -550,24 +552,27 @@ def _pool_generation(
         got(q.get(timeout=timeout))
         n += 1
 
+    running: set[int] = set()  # ids of the tasks in the workers at the last look
+
+    def is_broken(f: Any) -> bool:
+        return f.done() and isinstance(f.exception(), BrokenProcessPool)
+
     try:
         while True:
-            try:
+            with contextlib.suppress(queue_mod.Empty):
                 take(0.1)
-                continue
-            except queue_mod.Empty:
-                pass
+            if any(is_broken(f) for f in futs):
+                # a dead worker fails every pending task: the suspects are those that were
+                # running (the others go back to the queue), else all of them
+                lost = [(f, t) for f, t in futs.items() if not f.done() or is_broken(f)]
+                broken = [t for f, t in lost if id(f) in running] or [t for _, t in lost]
+                break
             if all(f.done() for f in futs):
-                for f, t in futs.items():
-                    exc = f.exception()
-                    if isinstance(exc, BrokenProcessPool):
-                        broken.append(t)
-                    elif exc is not None:
-                        raise exc
+                for f in futs:
+                    if f.exception() is not None:
+                        raise f.exception()
                 break
-            if any(f.done() and isinstance(f.exception(), BrokenProcessPool) for f in futs):
-                broken = [t for f, t in futs.items() if not f.done() or f.exception() is not None]
-                break
+            running = {id(f) for f in futs if f.running()}
         while n < expected:  # records already sent: drain them (a lost one is re-run)
             try:
                 take(10.0 if not broken else 0.5)
@@ -606,7 +611,10 @@ def _run_pool(
 
     todo = list(tasks)
     while todo:
+        before = len(have)
         suspects = missing(_pool_generation(payload, todo, min(jobs, len(todo)), got))
+        if not suspects and len(have) == before:
+            suspects = missing(todo)  # no progress at all: run each alone (always ends)
         suspect_ids = {(t.index, k) for t in suspects for k in t.keys}
         for t in suspects:  # alone in a fresh worker each: an innocent neighbour just runs
             for k in t.keys:
@@ -670,7 +678,7 @@ def run_tasks(
             done(rec)
         if not tasks:
             pass
-        elif jobs == 1 or len(tasks) == 1:
+        elif jobs == 1:  # (with jobs >= 2 even one task runs in a worker: it may kill it)
             limit_threads()
             worker = EpisodeWorker(pickle.loads(pickle.dumps(run)))
             for t in tasks:
