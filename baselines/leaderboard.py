@@ -213,6 +213,7 @@ def run_leaderboard(
     t0 = time.perf_counter()
     out = Path(out)
     scenario_indices(split, episodes)  # bad input fails before anything is written
+    _parse_shard(shard)
     with claim(
         out,
         marker=RUN_MARKERS,
