@@ -1,0 +1,189 @@
+"""A run directory is owned by one runner at a time and an existing run is never replaced
+without --overwrite (baselines.rundir, the leaderboard and the other baselines CLIs)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from baselines import rundir
+from baselines.leaderboard import main, read_records
+from baselines.rundir import LOCK_NAME, RunDirBusy, RunLock, claim
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = ["--resamples", "100", "--no-progress", "--no-plots"]
+
+
+def _run(out: Path, *extra: str) -> int:
+    return main(["--agents", "paper", "--episodes", "2", "--out", str(out), *QUICK, *extra])
+
+
+@pytest.fixture()
+def run2(tmp_path):
+    out = tmp_path / "run"
+    assert _run(out) == 0
+    return out
+
+
+def _holder(out: Path) -> subprocess.Popen:
+    """Another process that holds the lock of ``out`` until killed."""
+    code = (
+        "import sys, time; from baselines.rundir import RunLock; "
+        f"RunLock({str(out)!r}, 'holder').acquire(); print('locked', flush=True); time.sleep(600)"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, env=env)
+    assert p.stdout.readline().strip() == "locked"
+    return p
+
+
+def test_second_runner_fails_at_once_and_first_records_stay(run2, capsys):
+    before = (run2 / "episodes.jsonl").read_text()
+    holder = _holder(run2)
+    try:
+        t0 = time.monotonic()
+        assert _run(run2, "--resume") == 2
+        assert _run(run2, "--overwrite") == 2
+        assert time.monotonic() - t0 < 30  # at once: no waiting for the lock
+        err = capsys.readouterr().err
+        assert "is in use by another run" in err and f"pid {holder.pid}" in err
+        assert (run2 / "episodes.jsonl").read_text() == before
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_stale_lock_after_kill_9_is_taken_over(run2, capsys):
+    holder = _holder(run2)
+    os.kill(holder.pid, signal.SIGKILL)
+    holder.wait()
+    assert (run2 / LOCK_NAME).exists()  # a crash leaves the lock behind
+    assert _run(run2, "--resume") == 0
+    assert "taking over the stale lock" in capsys.readouterr().err
+    assert not (run2 / LOCK_NAME).exists()  # released on exit
+
+
+def test_lock_of_another_host_is_judged_by_its_heartbeat(tmp_path):
+    lock = tmp_path / LOCK_NAME
+    doc = {"host": "other-node", "pid": 1, "token": "t", "heartbeat": time.time()}
+    lock.write_text(json.dumps(doc))
+    with pytest.raises(RunDirBusy, match="other-node"):
+        RunLock(tmp_path).acquire()
+    doc["heartbeat"] = time.time() - rundir.STALE_AFTER_S - 5  # its runner stopped beating
+    lock.write_text(json.dumps(doc))
+    with RunLock(tmp_path) as held:
+        assert json.loads(lock.read_text())["host"] == socket.gethostname()
+        assert json.loads(lock.read_text())["pid"] == os.getpid()
+        assert held.path == lock
+    assert not lock.exists()
+
+
+def test_heartbeat_is_refreshed_while_running(tmp_path):
+    with RunLock(tmp_path, heartbeat_s=0.05):
+        first = json.loads((tmp_path / LOCK_NAME).read_text())["heartbeat"]
+        deadline = time.monotonic() + 10
+        while json.loads((tmp_path / LOCK_NAME).read_text())["heartbeat"] == first:
+            assert time.monotonic() < deadline, "heartbeat never refreshed"
+            time.sleep(0.05)
+
+
+def test_existing_run_needs_resume_or_overwrite(run2, capsys):
+    before = read_records(run2 / "episodes.jsonl")
+    assert _run(run2) == 2  # a plain rerun would drop the records
+    assert "already holds a leaderboard run" in capsys.readouterr().err
+    assert read_records(run2 / "episodes.jsonl") == before
+    assert _run(run2, "--resume") == 0  # nothing to run
+    assert len(read_records(run2 / "episodes.jsonl")) == len(before)
+    assert _run(run2, "--overwrite") == 0
+    assert len(read_records(run2 / "episodes.jsonl")) == len(before)
+    assert _run(run2, "--overwrite", "--resume") == 2
+
+
+def test_resume_that_narrows_the_run_is_explained(run2, capsys):
+    argv = ["--agents", "paper", "--episodes", "1", "--out", str(run2), "--resume", *QUICK]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "would drop scenarios" in err and "--episodes 2" in err
+    assert main([*argv[: -len(QUICK) - 1], "--split", "val", "--resume", *QUICK]) == 2
+    assert "split" in capsys.readouterr().err
+
+
+def test_claim_same_process_twice_is_busy(tmp_path):
+    with claim(tmp_path, marker=("x",)), pytest.raises(RunDirBusy):
+        with claim(tmp_path, marker=("x",)):
+            pass
+
+
+# ------------------------------------------------------------- the other commands' run dirs
+def test_tune_never_replaces_the_tracked_config_by_default(capsys):
+    from baselines.agents import agent_config_path
+    from baselines.tune import main as tune_main
+
+    path = agent_config_path("paper")
+    before = path.read_text()
+    assert tune_main(["paper", "--episodes", "1", "--no-progress"]) == 2
+    assert "pass --overwrite" in capsys.readouterr().err
+    assert path.read_text() == before
+    assert tune_main(["paper", "--episodes", "1000", "--dry-run", "--no-progress"]) == 2
+
+
+def test_train_ppo_refuses_an_existing_run(tmp_path, capsys):
+    from baselines.train_ppo import main as train_main
+
+    run = tmp_path / "seed0"
+    run.mkdir()
+    (run / "config.yaml").write_text("seed: 0\n")
+    assert train_main(["--out", str(run), "--timesteps", "64", "--no-progress"]) == 2
+    assert "already holds a PPO run" in capsys.readouterr().err
+    assert train_main(["--seeds", "0-1", "--out", str(tmp_path), "--no-progress"]) == 2
+    assert "seed0" in capsys.readouterr().err
+    assert (run / "config.yaml").read_text() == "seed: 0\n"
+    assert train_main(["--resume", str(tmp_path / "nothing"), "--no-progress"]) == 2
+
+
+def test_reproduce_paper_writes_results_not_docs_by_default(tmp_path, monkeypatch, capsys):
+    from baselines import reproduce_paper as rp
+
+    monkeypatch.chdir(tmp_path)
+    ap_default = rp.DEFAULT_OUT
+    assert ap_default == Path("results/reproduction")
+    out = tmp_path / "repro"
+    out.mkdir()
+    (out / "reproduction.md").write_text("an earlier study\n")
+    assert rp.main(["--out", str(out), "--settings", "sim-1.5", "--quick", "--no-progress"]) == 2
+    assert "pass --resume to continue it, --overwrite" in capsys.readouterr().err
+    assert (out / "reproduction.md").read_text() == "an earlier study\n"
+    assert rp.main(["--jobs", "0", "--no-progress"]) == 2
+    assert not (tmp_path / "docs").exists() and not (tmp_path / "results").exists()
+
+
+def test_ppo_report_does_not_touch_docs_by_default(tmp_path, capsys):
+    from baselines import ppo_report
+
+    assert ppo_report.DOCS_PPO == Path("docs/ppo.md")
+    assert ppo_report.main([str(tmp_path / "missing")]) == 2
+    assert "not a leaderboard run directory" in capsys.readouterr().err
+    run = tmp_path / "live"
+    run.mkdir()
+    (run / "episodes.jsonl").write_text("")
+    with RunLock(run):
+        assert ppo_report.main([str(run)]) == 2  # a run in progress
+    assert "being written by a run" in capsys.readouterr().err
+
+
+def test_merge_never_replaces_an_existing_run(run2, tmp_path, capsys):
+    before = (run2 / "episodes.jsonl").read_text()
+    assert main(["merge", str(run2), str(run2), "--no-plots"]) == 2
+    assert "already holds a leaderboard run" in capsys.readouterr().err
+    assert (run2 / "episodes.jsonl").read_text() == before
+    merged = tmp_path / "merged"
+    assert main(["merge", str(merged), str(run2), "--no-plots"]) == 0
+    assert main(["merge", str(merged), str(run2), "--no-plots", "--overwrite"]) == 0
