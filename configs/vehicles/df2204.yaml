@@ -61,17 +61,17 @@ sources:
   realistic.integrator: "assumption: exact arc integration (zero-order hold over 0.01 s)"
   realistic.dead_time_s: >-
     assumption: hydraulic steering via a steering-wheel motor; the car-like lower bound from a
-    widely used driving simulator is 0.24 s (DESIGN-NOTES section 3); 25 physics steps of 0.01 s
+    widely used driving simulator is 0.24 s (its car presets); 25 physics steps of 0.01 s
   realistic.steer_tau_s: >-
     assumption: hydraulic steering is slower than the simulator's car-like 0.27 s lag
   realistic.steer_rate_max_rps: >-
     assumption: 0.4 rad/s (23 deg/s, 2.7 s lock to lock) against the car-like 5 rad/s of the
-    driving simulator (DESIGN-NOTES section 3)
+    driving simulator's car presets
   realistic.speed_tau_s: "assumption: CVT ratio changes are slow"
   realistic.accel_limit: "assumption: speed.max_accel_mps2 applies"
   realistic.slip_bias_deg: >-
     assumption: steady side slip of a tractor with a rear implement on soft soil or a side
-    slope; DESIGN-NOTES section 3: 2 deg of slip gives 7-19 cm of pure-pursuit offset
+    slope; 2 deg of slip gives a pure-pursuit offset of L_d tan(2 deg) = 7-19 cm at L_d 2-5.5 m
   realistic.slip_walk_sigma_deg: "assumption: soil changes along the track (deg per sqrt(s))"
   realistic.slip_max_deg: "assumption: the walk stays within +-2 deg of the bias"
   realistic.gnss_sigma_m: "Table 2: RTK positioning accuracy 1 cm (CGI-610)"

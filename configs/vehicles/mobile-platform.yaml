@@ -56,7 +56,7 @@ sources:
   realistic.integrator: "assumption: exact arc integration (zero-order hold over 0.01 s)"
   realistic.dead_time_s: >-
     assumption: electric steering, faster than the car-like 0.24 s of the driving simulator
-    presets (DESIGN-NOTES section 3); 10 physics steps of 0.01 s
+    presets; 10 physics steps of 0.01 s
   realistic.steer_tau_s: "assumption: electric steering servo, faster than the car-like 0.27 s"
   realistic.steer_rate_max_rps: "assumption: 1 rad/s servo (car-like bound: 5 rad/s)"
   realistic.speed_tau_s: "assumption: electric drive"
