@@ -42,6 +42,7 @@ __all__ = [
     "EpisodeWorker",
     "EvalRun",
     "Task",
+    "agent_info",
     "canonical_json",
     "config_hash",
     "effective_config",
@@ -80,6 +81,21 @@ def strip_info(info: Mapping[str, Any]) -> dict[str, Any]:
         if isinstance(val, Mapping) and any(str(k).startswith("true_") for k in val):
             val = strip_info(val)
         out[key] = val
+    return out
+
+
+def agent_info(info: Mapping[str, Any], agent: Agent) -> dict[str, Any]:
+    """What ``agent`` receives of ``info``: :func:`strip_info` for a normal agent; the whole info
+    plus ``true_conditions`` (a mapping of the flat ``true_<condition>`` keys) for an agent whose
+    class says ``privileged = True`` (a bound such as ``mpc-truth``, labelled as such)."""
+    if not getattr(agent, "privileged", False):
+        return strip_info(info)
+    out = {k: v for k, v in info.items() if k not in _HIDDEN_KEYS}
+    from tractor_gym.conditions import REALISM_FIELDS
+
+    true = {k: float(info[f"true_{k}"]) for k in REALISM_FIELDS if f"true_{k}" in info}
+    if true:
+        out["true_conditions"] = true
     return out
 
 
@@ -175,7 +191,7 @@ def run_episode(
     ``plan_status``, ``reference`` and ``scenario``."""
     t_start = time.perf_counter()
     obs, info = env.reset(seed=int(index), options=None if options is None else dict(options))
-    agent_info = strip_info(info)
+    a_info = agent_info(info, agent)
     reset_meta = {
         "scenario_id": info.get("scenario_id"),
         "strata": info.get("strata"),
@@ -184,14 +200,14 @@ def run_episode(
         "scenario": info.get("scenario"),
     }
     scene = _scene(info) if record_trajectory else None
-    agent.reset(agent_info)
+    agent.reset(a_info)
     act_s = 0.0
     steps = 0
     xs: list[float] = []
     ys: list[float] = []
     while True:
         t0 = time.perf_counter()
-        action = agent.act(obs, agent_info)
+        action = agent.act(obs, a_info)
         act_s += time.perf_counter() - t0
         obs, _reward, terminated, truncated, info = env.step(action)
         steps += 1
@@ -201,7 +217,7 @@ def run_episode(
             ys.append(round(float(p[1]), 3))
         if terminated or truncated:
             break
-        agent_info = strip_info(info)
+        a_info = agent_info(info, agent)
     metrics = info.get("episode_metrics")
     if metrics is None:
         raise RuntimeError(

@@ -28,6 +28,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from baselines.agents import Agent, action_mapper_from, load_agent_params
+from tractor_gym.conditions import REALISM_FIELDS
 from tractor_gym.control import pure_pursuit
 from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier
 from tractor_gym.geometry import ReferencePath, wrap_angle
@@ -43,35 +44,35 @@ __all__ = [
     "nominal_parameters",
 ]
 
-PHYSICS_DT_S = 0.01  # the env's default physics_hz = 100 (info gives no step sizes yet)
-CONTROL_DT_S = 0.1  # the env's default control_hz = 10
+PHYSICS_DT_S = 0.01  # the env's default physics_hz = 100 (for an info without physics_dt_s)
+CONTROL_DT_S = 0.1  # the env's default control_hz = 10 (for an info without control_dt_s)
 
 
 def nominal_parameters(info: Mapping[str, Any]) -> tuple[ActuatorModel, FilterParams]:
     """The vehicle's nominal actuator model and the filter's noise model, from the reset info.
 
-    The one place that knows where they come from: ``info["nominal_actuator"]`` (a mapping with
-    ``dead_time_s``, ``steer_tau_s``, ``steer_rate_max_rps`` and optionally ``gnss_sigma_m``,
-    ``gnss_tau_s``, ``slip_walk_sigma_rad``) when the env provides it, else the ``realistic``
-    preset of the vehicle the scenario names (its data sheet). Never the episode's conditions.
+    The one place that knows where they come from: the env's flat reset keys
+    ``nominal_dead_time_s``, ``nominal_steer_tau_s``, ``nominal_steer_rate_max_rps``,
+    ``nominal_gnss_sigma_m``, ``nominal_gnss_tau_s``, ``nominal_slip_walk_sigma_rad`` (the
+    vehicle's data sheet: its ``realistic`` preset) and ``physics_dt_s`` / ``control_dt_s``; a
+    mapping ``info["nominal_actuator"]`` (``dead_time_s``, ``steer_tau_s``,
+    ``steer_rate_max_rps``, optionally the noise keys) overrides them; for an info without them, the ``realistic`` preset of the vehicle the scenario names and the
+    default step sizes. Never the episode's conditions.
     """
-    nominal = info.get("nominal_actuator")
-    if isinstance(nominal, Mapping):
-        src = dict(nominal)
+    keys = ("dead_time_s", "steer_tau_s", "steer_rate_max_rps", "gnss_sigma_m", "gnss_tau_s",
+            "slip_walk_sigma_rad")
+    given = info.get("nominal_actuator")
+    if isinstance(given, Mapping):  # an explicit override (tests, other envs)
+        src = dict(given)
+    elif all(f"nominal_{k}" in info for k in keys):
+        src = {k: float(info[f"nominal_{k}"]) for k in keys}
     else:
         scen = info.get("scenario")
         spec = getattr(scen, "vehicle", None) or info.get("vehicle")
         if spec is None:
             raise ValueError("reset info names no vehicle ('scenario' or 'vehicle')")
         realistic = load_vehicle(spec)[1]["realistic"]
-        src = {
-            "dead_time_s": realistic.dead_time_s,
-            "steer_tau_s": realistic.steer_tau_s,
-            "steer_rate_max_rps": realistic.steer_rate_max_rps,
-            "gnss_sigma_m": realistic.gnss_sigma_m,
-            "gnss_tau_s": realistic.gnss_tau_s,
-            "slip_walk_sigma_rad": realistic.slip_walk_sigma_rad,
-        }
+        src = {k: getattr(realistic, k) for k in keys}
     model = ActuatorModel(
         wheelbase_m=float(info["wheelbase_m"]),
         max_steer_rad=float(info["max_steer_rad"]),
@@ -87,6 +88,17 @@ def nominal_parameters(info: Mapping[str, Any]) -> tuple[ActuatorModel, FilterPa
         gnss_tau_s=max(float(src.get("gnss_tau_s", 10.0)), 1e-2),
     )
     return model, fp
+
+
+def _true_conditions(info: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    """A privileged agent's true conditions: ``info["true_conditions"]``, else the env's flat
+    ``true_<condition>`` keys (None when the info has neither)."""
+    true = info.get("true_conditions")
+    if isinstance(true, Mapping):
+        return true
+    flat = {k[len("true_"):]: v for k, v in info.items()
+            if str(k).startswith("true_") and k[len("true_"):] in REALISM_FIELDS}
+    return flat or None
 
 
 def _reference(info: Mapping[str, Any]) -> ReferencePath:
@@ -370,7 +382,7 @@ class TruthMPCAgent(MPCAgent):
 
     def _model_for(self, info: Mapping[str, Any]) -> tuple[ActuatorModel, FilterParams]:
         model, fp = nominal_parameters(info)
-        true = info.get("true_conditions")
+        true = _true_conditions(info)
         if isinstance(true, Mapping):
             model = ActuatorModel(
                 wheelbase_m=model.wheelbase_m,
@@ -384,14 +396,14 @@ class TruthMPCAgent(MPCAgent):
         return model, fp
 
     def _identifies(self, info: Mapping[str, Any]) -> bool:
-        return self.identify and not isinstance(info.get("true_conditions"), Mapping)
+        return self.identify and _true_conditions(info) is None
 
     def reset(self, info: dict) -> None:
         super().reset(info)
         scen = info["scenario"]
         x0, y0 = (float(v) for v in scen.track.start)
         self.true_pose = (x0, y0, float(scen.track.start_heading()))
-        true = info.get("true_conditions")
+        true = _true_conditions(info)
         self.course_offset = (
             float(true.get("slip_bias_rad", 0.0)) if isinstance(true, Mapping) else 0.0
         )

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from tractor_gym import generator
+from tractor_gym.conditions import draw_conditions
 from tractor_gym.envs.fuzz import fuzz
 from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
@@ -152,7 +154,11 @@ def test_val_seed_selects_scenario_and_unseeded_resets_cycle():
     env = TractorAvoidEnv(config={"split": "val"})
     _, info = env.reset(seed=5)
     assert info["scenario_id"] == "val/5" and info["index"] == 5 and info["split"] == "val"
-    assert info["scenario"] == generator.generate("val", 5, "df2204", info["plan_attempts"])
+    # under the default "field" realism the job's speed is the scenario's drawn working speed
+    speed = draw_conditions("val", 5).nominal_speed_mps
+    expected = generator.generate("val", 5, "df2204", info["plan_attempts"])
+    assert info["scenario"] == dataclasses.replace(expected, speed=speed)
+    assert info["nominal_speed_mps"] == speed
     _, info = env.reset()
     assert info["scenario_id"] == "val/6"
     _, info = env.reset(seed=99)

@@ -40,6 +40,7 @@ __all__ = [
     "CONDITIONS_VERSION",
     "DISTRIBUTIONS",
     "LEVELS",
+    "REALISM_FIELDS",
     "Distribution",
     "FieldConditions",
     "conditions_seed",
@@ -146,8 +147,9 @@ LEVELS: Mapping[str, tuple[tuple[str, float], ...]] = MappingProxyType(
     }
 )
 
-# FieldConditions field -> Realism field (the same name for each drawn actuator/slip/RTK value)
-_REALISM_FIELDS = (
+#: the FieldConditions fields that are Realism fields (same name), i.e. every condition but the
+#: working speed; the env reports them as ``nominal_<name>`` and ``true_<name>`` info keys
+REALISM_FIELDS = (
     "slip_bias_rad",
     "slip_walk_sigma_rad",
     "dead_time_s",
@@ -196,7 +198,7 @@ class FieldConditions:
         """
         if not (math.isfinite(physics_dt_s) and physics_dt_s > 0):
             raise ValueError(f"physics_dt_s must be finite and > 0, got {physics_dt_s!r}")
-        out = {name: float(getattr(self, name)) for name in _REALISM_FIELDS}
+        out = {name: float(getattr(self, name)) for name in REALISM_FIELDS}
         out["dead_time_s"] = round(self.dead_time_s / physics_dt_s) * physics_dt_s
         return out
 
@@ -221,6 +223,17 @@ class FieldConditions:
     def to_dict(self) -> dict[str, float]:
         """Plain mapping of every field (what a record stores as ``true_conditions``)."""
         return {f.name: float(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_flat(cls, data: Mapping[str, Any], prefix: str = "true_") -> FieldConditions:
+        """From the env's flat keys (``info`` or ``episode_metrics``): ``<prefix><field>`` for
+        each of :data:`REALISM_FIELDS` and ``nominal_speed_mps``; missing keys raise ValueError."""
+        keys = {n: f"{prefix}{n}" for n in REALISM_FIELDS}
+        keys["nominal_speed_mps"] = "nominal_speed_mps"
+        missing = [k for k in keys.values() if k not in data]
+        if missing:
+            raise ValueError(f"conditions: missing key(s) {', '.join(missing)}")
+        return cls(**{n: float(data[k]) for n, k in keys.items()})
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> FieldConditions:

@@ -35,7 +35,7 @@ __all__ = [
 
 _DEFAULT_CONFIG: dict[str, Any] = {
     "vehicle": "df2204",
-    "realism": "realistic",
+    "realism": "field",
     "action_type": "pursuit",
     "reference": "minsnap",
     "split": "train",
@@ -189,7 +189,9 @@ def validate_config(cfg: Mapping[str, Any]) -> None:
         raise ValueError(f"config vehicle must be a preset name or a mapping, got {v!r}")
     r = cfg["realism"]
     if not isinstance(r, (str, Mapping, Realism)):
-        raise ValueError(f"config realism must be 'ideal', 'realistic' or a mapping, got {r!r}")
+        raise ValueError(
+            f"config realism must be 'field', 'ideal', 'realistic' or a mapping, got {r!r}"
+        )
     _choice(cfg, "action_type", ("pursuit", "steering"))
     _choice(cfg, "reference", ("minsnap", "initial", "track"))
     _choice(cfg, "split", tuple(generator.SPLITS))
@@ -236,6 +238,21 @@ def validate_config(cfg: Mapping[str, Any]) -> None:
     ac = cfg["action"]
     range_pair(ac, "lookahead_wheelbases", "action.", 0.0)
     range_pair(ac, "speed_nominal_ratio", "action.", 0.0)
+    _check_presets(v, r, 1.0 / phz)
+
+
+def _check_presets(vehicle: Any, realism: Any, physics_dt_s: float) -> None:
+    """The vehicle and realism presets exist (misspelt names get did-you-mean) and a realism
+    mapping's fields are valid, at construction rather than at the first reset."""
+    from tractor_gym.envs.scenarios import check_realism
+    from tractor_gym.vehicle import load_vehicle
+
+    try:
+        presets = load_vehicle(vehicle)[1]
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith("config ") else f"config {msg}") from None
+    check_realism(realism, presets, physics_dt_s)
 
 
 # ------------------------------------------------------------------------------------ typed form

@@ -8,6 +8,7 @@ solve are redrawn (``attempt`` 1, 2, ...) and counted by stratum.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -16,16 +17,31 @@ from typing import Any
 
 from tractor_gym import generator
 from tractor_gym.collision import CollisionWorld
+from tractor_gym.conditions import FieldConditions, draw_conditions
 from tractor_gym.scenario import (
     Scenario,
     builtin_scenario_path,
     load_scenario,
     scenario_from_mapping,
 )
-from tractor_gym.utils import canonical_json
-from tractor_gym.vehicle import Realism, VehicleParams, load_vehicle
+from tractor_gym.utils import canonical_json, did_you_mean
+from tractor_gym.vehicle import Realism, VehicleParams, load_vehicle, realism_from
 
-__all__ = ["ScenarioEntry", "ScenarioSource", "key_json"]
+__all__ = [
+    "REALISM_MODES",
+    "ScenarioEntry",
+    "ScenarioSource",
+    "episode_conditions",
+    "episode_realism",
+    "is_field",
+    "key_json",
+    "nominal_realism",
+    "realism_base",
+]
+
+#: the env's realism presets: ``field`` (per-scenario conditions over the vehicle's
+#: ``realistic`` preset, the default) and the vehicle file's ``ideal`` and ``realistic``
+REALISM_MODES = ("field", "ideal", "realistic")
 
 CLEARANCE_RANGE_M = 10.0  # min_clearance_m is capped here (CollisionWorld.clearance_range_m)
 _MAX_REDRAWS = 50  # draws of a generated scenario before giving up on a feasible plan
@@ -35,6 +51,73 @@ _FILE_CACHE_SIZE = 32  # scenario files kept parsed
 def key_json(obj: Any) -> str:
     """Canonical JSON of a config value (cache keys, config comparisons)."""
     return canonical_json(obj, nonfinite="keep")
+
+
+def realism_base(spec: str | Mapping | Realism) -> str | None:
+    """The preset a realism config names (a string, or a mapping's ``base``, default
+    ``realistic``); None for a :class:`Realism` instance."""
+    if isinstance(spec, Realism):
+        return None
+    if isinstance(spec, Mapping):
+        return str(spec.get("base", "realistic"))
+    return str(spec)
+
+
+def is_field(spec: str | Mapping | Realism) -> bool:
+    """True if the realism config is ``"field"`` or a mapping with ``base: field``."""
+    return realism_base(spec) == "field"
+
+
+def check_realism(spec: Any, presets: Mapping[str, Realism], physics_dt_s: float) -> None:
+    """ValueError (naming ``realism`` and the value, with did-you-mean) for a realism config that
+    is not a mode of :data:`REALISM_MODES`, a :class:`Realism`, or a mapping over one of them."""
+    base = realism_base(spec)
+    if base is not None and base not in REALISM_MODES:
+        where = "realism" if isinstance(spec, str) else "realism.base"
+        raise ValueError(
+            f"config {where} must be one of {list(REALISM_MODES)}, got {base!r}"
+            f"{did_you_mean(base, REALISM_MODES, cutoff=0.0)}"
+        )
+    try:
+        episode_realism(spec, presets, None, physics_dt_s).validate(physics_dt_s)
+    except ValueError as exc:
+        raise ValueError(f"config {exc}") from None
+
+
+def episode_conditions(split: str | None, index: int | None) -> FieldConditions | None:
+    """The field conditions of a generated scenario (None for a user scenario)."""
+    if split is None or index is None:
+        return None
+    return draw_conditions(split, index)
+
+
+def episode_realism(
+    spec: str | Mapping | Realism,
+    presets: Mapping[str, Realism],
+    conditions: FieldConditions | None,
+    physics_dt_s: float,
+) -> Realism:
+    """The realism of one episode: under ``field`` the scenario's conditions laid over the
+    vehicle's ``realistic`` preset (the preset itself when there are none: user scenarios),
+    then a mapping's overrides; otherwise :func:`tractor_gym.vehicle.realism_from`."""
+    if not is_field(spec):
+        return realism_from(spec, presets)
+    base = presets["realistic"]
+    if conditions is not None:
+        base = conditions.realism(base, physics_dt_s)
+    else:  # the preset, its dead time rounded to whole physics steps as the conditions' are
+        steps = round(base.dead_time_s / physics_dt_s)
+        base = dataclasses.replace(base, dead_time_s=steps * physics_dt_s)
+    if isinstance(spec, str):
+        return base
+    over = {k: v for k, v in dict(spec).items() if k != "base"}
+    return Realism.from_mapping(over, base=base, where="realism")
+
+
+def nominal_realism(presets: Mapping[str, Realism]) -> Realism:
+    """The vehicle's nominal (data-sheet) actuator and sensor parameters: its ``realistic``
+    preset, whatever the realism of the episode."""
+    return presets["realistic"]
 
 
 @dataclass

@@ -10,6 +10,7 @@ config dict and its typed form), :mod:`~tractor_gym.envs.actions` (action mappin
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Mapping
 from pathlib import Path
@@ -20,6 +21,7 @@ import numpy as np
 from gymnasium import spaces
 
 from tractor_gym import generator
+from tractor_gym.conditions import CONDITIONS_VERSION, REALISM_FIELDS
 from tractor_gym.envs.actions import ActionMapper, parse_action
 from tractor_gym.envs.config import (
     SPACE_KEYS,
@@ -37,12 +39,21 @@ from tractor_gym.envs.observation import (
     observation_fields,
 )
 from tractor_gym.envs.rewards import EpisodeRules
-from tractor_gym.envs.scenarios import ScenarioEntry, ScenarioSource, key_json
+from tractor_gym.envs.scenarios import (
+    ScenarioEntry,
+    ScenarioSource,
+    episode_conditions,
+    episode_realism,
+    is_field,
+    key_json,
+    nominal_realism,
+)
 from tractor_gym.envs.simulator import EpisodeSimulator
 from tractor_gym.geometry import ReferencePath
-from tractor_gym.vehicle import realism_from
 
 __all__ = [
+    "ENV_REVISION",
+    "NOMINAL_FIELDS",
     "OBSERVATION_FIELDS",
     "ActionMapper",
     "ArrayBundle",
@@ -51,6 +62,11 @@ __all__ = [
     "default_config",
     "validate_config",
 ]
+
+#: the vehicle's data-sheet values given at reset as ``nominal_<name>`` (the slip bias is not one)
+NOMINAL_FIELDS = tuple(k for k in REALISM_FIELDS if k != "slip_bias_rad")
+#: revision of TractorAvoid-v0's results (see the Version History); part of split_hash
+ENV_REVISION = 2
 
 # The agent's reference is extended straight past its end by the longest look-ahead plus this
 # many wheelbases, so pure pursuit and the curvature look-ahead stay defined at the goal.
@@ -61,6 +77,7 @@ _MIN_LOOKAHEAD_WHEELBASES = 4.0
 # Sampling step (m) of a plan attribute that is a curve (has .sample()) but not a ReferencePath.
 _SAMPLE_STEP_M = 0.05
 _RESET_OPTIONS = ("config", "split", "index", "scenario")
+
 
 
 def _as_reference(obj: Any, name: str) -> ReferencePath:
@@ -121,8 +138,12 @@ class TractorAvoidEnv(gym.Env):
     curvature limit and the obstacles) gives the reference path; the agent decides how to follow
     it. The vehicle is a rear-axle kinematic bicycle with steering dead time, first-order lag
     and rate limit, a speed lag and acceleration limit, side slip (bias + bounded random walk)
-    and Gauss-Markov GNSS/heading noise (preset ``realistic`` of the vehicle file), simulated at
-    ``physics_hz``; the agent acts at ``control_hz``. Lateral error does not depend on speed in
+    and Gauss-Markov GNSS/heading noise, simulated at ``physics_hz``; the agent acts at
+    ``control_hz``. Under the default realism ``"field"`` every scenario has its own conditions
+    (slip bias and walk, dead time, steering lag and rate limit, RTK sigma and drift time) and
+    working speed, drawn by :func:`tractor_gym.conditions.draw_conditions` from ``(split,
+    index)`` over the vehicle file's ``realistic`` preset; ``"realistic"`` and ``"ideal"`` are
+    the vehicle file's fixed presets. Lateral error does not depend on speed in
     a purely kinematic model; with these effects short look-aheads oscillate as speed grows and
     long ones cut corners, so the look-ahead and the speed both matter.
 
@@ -201,9 +222,18 @@ class TractorAvoidEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version. Any change that alters results (scenarios, dynamics, reward, default
-      config, observation or termination) bumps the id to ``TractorAvoid-v1``;
-      :meth:`split_hash` fingerprints a split together with the result-relevant config.
+    The id stays ``TractorAvoid-v0`` while the package is pre-1.0 (it is the id users were
+    given); a change that alters results raises :data:`ENV_REVISION`, which
+    :meth:`split_hash` includes with the result-relevant config (``docs/env.md``, Versioning).
+
+    * revision 1: initial version (realism ``realistic`` by default).
+    * revision 2 (2026-12-15): realism ``"field"`` is the default: each scenario carries its own
+      actuator, slip and RTK conditions and working speed, ``conditions.draw_conditions(split,
+      index)`` (``realistic`` and ``ideal`` stay); the reset info gains the vehicle's nominal
+      (data-sheet) parameters ``nominal_*``, ``physics_dt_s``, ``control_dt_s`` and the true
+      conditions ``true_*`` (also in ``episode_metrics``); :meth:`split_hash` adds
+      ``env_revision`` and, under ``field``, ``conditions_version``; misspelt vehicle or realism
+      presets raise at construction.
     """
 
 
@@ -317,7 +347,7 @@ class TractorAvoidEnv(gym.Env):
                 generator.split_size(sp)  # raises with a suggestion
             self._split = sp
         entry, noise_rng, split, index, scenario_id = self._select(seed, options)
-        self._setup_episode(entry, noise_rng)
+        self._setup_episode(entry, noise_rng, split, index)
         self._split_of_episode = split
         self._index_of_episode = index
         self._scenario_id = scenario_id
@@ -327,13 +357,30 @@ class TractorAvoidEnv(gym.Env):
             self.render()
         return obs, info
 
-    def _setup_episode(self, entry: ScenarioEntry, noise_rng: np.random.Generator) -> None:
-        """Build the episode's parts: paths, simulator, encoder, reward, recorder."""
+    def _setup_episode(
+        self,
+        entry: ScenarioEntry,
+        noise_rng: np.random.Generator,
+        split: str | None,
+        index: int | None,
+    ) -> None:
+        """Build the episode's parts: conditions, paths, simulator, encoder, reward, recorder."""
         cfg = self.env_config
         scen, plan, params = entry.scenario, entry.plan, entry.params
         self._entry = entry
         self.params = params
         L = params.wheelbase_m
+        physics_dt = 1.0 / cfg.physics_hz
+        # field conditions: a pure function of (split, index); under "field" they set the
+        # actuators, slip, RTK noise and the job's working speed (the scenario's speed)
+        field = is_field(cfg.realism)
+        self.conditions = episode_conditions(split, index) if field else None
+        self.realism = episode_realism(cfg.realism, entry.presets, self.conditions, physics_dt)
+        self.nominal_realism = nominal_realism(entry.presets)
+        if self.conditions is not None:
+            v_job = min(self.conditions.nominal_speed_mps, params.max_speed_mps)
+            scen = dataclasses.replace(scen, speed=v_job)
+        self.scenario = scen
         self.nominal_speed_mps = v_nom = float(scen.speed)
         self.action_mapper = ActionMapper.from_vehicle(
             params, v_nom, cfg.action_type, self.config["action"]
@@ -369,7 +416,7 @@ class TractorAvoidEnv(gym.Env):
         h0 = float(scen.track.start_heading())
         self.sim = EpisodeSimulator(
             params,
-            realism_from(cfg.realism, entry.presets),
+            self.realism,
             entry.world,
             true_ref,
             agent_ext,
@@ -410,7 +457,7 @@ class TractorAvoidEnv(gym.Env):
         self._episode_ready = True
 
     def _reset_info(self, entry: ScenarioEntry, split: str | None, index: int | None, sid: str) -> dict:
-        scen = entry.scenario
+        scen = self.scenario
         ref = self._agent_ref
         try:
             strata = generator.strata(scen)
@@ -437,7 +484,24 @@ class TractorAvoidEnv(gym.Env):
             "action_ranges": self.action_mapper.ranges if self.action_mapper else {},
             "sensed_pose": np.array([m.x_m, m.y_m, m.heading_rad]),
             "time_limit_s": self._t_limit,
+            **self._nominal_info(),
+            **self._true_conditions_info(),
         }
+
+    def _nominal_info(self) -> dict[str, Any]:
+        """The vehicle's nominal (data-sheet) parameters and the step sizes, flat numpy floats:
+        what a model-based agent may know. Never the episode's conditions."""
+        nom = self.nominal_realism
+        out = {f"nominal_{k}": np.float64(getattr(nom, k)) for k in NOMINAL_FIELDS}
+        out["physics_dt_s"] = np.float64(self.sim.physics_dt_s)
+        out["control_dt_s"] = np.float64(self.sim.control_dt_s)
+        return out
+
+    def _true_conditions_info(self) -> dict[str, Any]:
+        """The episode's true conditions (the realism in force), flat ``true_*`` numpy floats;
+        ``FieldConditions.from_flat`` rebuilds them with ``nominal_speed_mps``."""
+        r = self.realism
+        return {f"true_{k}": np.float64(getattr(r, k)) for k in REALISM_FIELDS}
 
     # ------------------------------------------------------------------------------- helpers
     def _in_window(self, s: float) -> bool:
@@ -532,6 +596,9 @@ class TractorAvoidEnv(gym.Env):
                 scenario_id=self._scenario_id,
                 trajectory=self.env_config.record_trajectory,
             )
+            info["episode_metrics"].update(
+                {k: float(v) for k, v in self._true_conditions_info().items()}
+            )
         return info
 
     # ------------------------------------------------------------------------------- misc
@@ -555,6 +622,9 @@ class TractorAvoidEnv(gym.Env):
         }
         extra = json.loads(key_json(extra))
         extra["env_id"] = "TractorAvoid-v0"
+        extra["env_revision"] = ENV_REVISION
+        if is_field(self.config["realism"]):
+            extra["conditions_version"] = CONDITIONS_VERSION
         return generator.split_hash(split, name, extra)
 
     def render(self):
