@@ -7,9 +7,10 @@ agents and environments, shared by the local pool and the Ray backend), :func:`r
 leaderboard, ``tune``, the collision gallery) and :func:`parallel_map` (the one process pool,
 also used by ``reproduce_paper``). The evaluator
 
-- resets the environment with ``seed=index``: scenario ``index`` of the split, and the slip and
-  sensor noise of that scenario (the env draws it from its own per-scenario stream), so every
-  agent meets the same scenarios and the same noise (paired evaluation);
+- resets the environment with ``options={"index": index}`` (and ``seed=index``): scenario
+  ``index`` of the split, with that scenario's conditions and slip and sensor noise (the env
+  draws them from their own per-scenario streams), so every agent meets the same scenarios,
+  conditions and noise (paired evaluation);
 - strips every ``true_*`` key and ``episode_metrics`` from ``info`` before an agent sees it (it
   reads them itself, for the metrics and the trajectory plots);
 - times the agent's ``act`` calls (``compute_ms_per_step``) and the episode (``wall_time_s``):
@@ -84,10 +85,18 @@ def strip_info(info: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def agent_info(info: Mapping[str, Any], agent: Agent) -> dict[str, Any]:
+def agent_info(info: Mapping[str, Any], agent: Agent, env: Any = None) -> dict[str, Any]:
     """What ``agent`` receives of ``info``: :func:`strip_info` for a normal agent; the whole info
     plus ``true_conditions`` (a mapping of the flat ``true_<condition>`` keys) for an agent whose
-    class says ``privileged = True`` (a bound such as ``mpc-truth``, labelled as such)."""
+    class says ``privileged = True`` (a bound such as ``mpc-truth``, labelled as such).
+
+    With ``env`` (at reset) the env's rich objects are added as agents have always received
+    them: ``scenario``, ``reference``, ``detour_windows``, ``action_ranges``, ``strata``
+    (``env.unwrapped.rich_info()``; the env's info itself holds only batchable values)."""
+    if env is not None:
+        rich = getattr(getattr(env, "unwrapped", env), "rich_info", None)
+        if callable(rich):
+            info = {**info, **rich()}
     if not getattr(agent, "privileged", False):
         return strip_info(info)
     out = {k: v for k, v in info.items() if k not in _HIDDEN_KEYS}
@@ -182,24 +191,29 @@ def run_episode(
     record_trajectory: bool = False,
     options: Mapping[str, Any] | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One episode: ``env.reset(seed=index, options=options)``, then the agent acts on the
-    stripped info (:func:`strip_info`) until the episode ends.
+    """One episode: ``env.reset(seed=index, options={"index": index, **options})`` (a user
+    ``options["scenario"]`` takes ``index`` as its noise seed only), then the agent acts on what
+    :func:`agent_info` gives it until the episode ends.
 
     Returns ``(result, reset_meta)``: result holds the episode metrics, the step count, the
     agent's compute time and (with ``record_trajectory``) the trajectory of the true rear-axle
     pose and the scene; reset_meta the reset info's ``scenario_id``, ``strata``,
     ``plan_status``, ``reference`` and ``scenario``."""
     t_start = time.perf_counter()
-    obs, info = env.reset(seed=int(index), options=None if options is None else dict(options))
-    a_info = agent_info(info, agent)
+    opts = dict(options or {})
+    if "scenario" not in opts:
+        opts.setdefault("index", int(index))  # explicit scenario selection
+    obs, info = env.reset(seed=int(index), options=opts)
+    a_info = agent_info(info, agent, env)
+    full = {**info, **{k: a_info[k] for k in ("strata", "reference", "scenario") if k in a_info}}
     reset_meta = {
-        "scenario_id": info.get("scenario_id"),
-        "strata": info.get("strata"),
-        "plan_status": info.get("plan_status"),
-        "reference": info.get("reference"),
-        "scenario": info.get("scenario"),
+        "scenario_id": None if "scenario_id" not in full else str(full["scenario_id"]),
+        "strata": full.get("strata"),
+        "plan_status": None if "plan_status" not in full else str(full["plan_status"]),
+        "reference": full.get("reference"),
+        "scenario": full.get("scenario"),
     }
-    scene = _scene(info) if record_trajectory else None
+    scene = _scene(full) if record_trajectory else None
     agent.reset(a_info)
     act_s = 0.0
     steps = 0

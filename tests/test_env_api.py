@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import tractor_gym
+from tractor_gym.envs.rewards import REWARD_TERMS
 from tractor_gym.envs.tractor_avoid import ActionMapper, TractorAvoidEnv
 
 PAPER = {"scenario": "paper"}
@@ -229,10 +229,10 @@ def test_non_finite_action_raises_and_out_of_range_is_clipped_and_counted():
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(3, dtype=np.float32))
     _, _, _, _, info = env.step(np.array([3.0, -0.5], dtype=np.float32))
-    assert info["action_clipped"] is True
+    assert bool(info["action_clipped"]) is True
     assert info["lookahead_m"] == pytest.approx(env.action_mapper.first_high)
     _, _, _, _, info = env.step(np.array([0.0, 0.0], dtype=np.float32))
-    assert info["action_clipped"] is False
+    assert bool(info["action_clipped"]) is False
     env.step(np.array([0.0, -7.0], dtype=np.float32))
     assert env.recorder.actions_clipped == 2
 
@@ -253,30 +253,39 @@ def test_action_mapper_round_trip_and_ranges():
     env = TractorAvoidEnv()
     _, info = env.reset(seed=0, options=PAPER)
     assert env.action_mapper == am
-    assert info["action_ranges"] == am.ranges
+    assert env.rich_info()["action_ranges"] == am.ranges
+    assert np.array_equal(info["action_physical_low"], [am.first_low, am.speed_low_mps])
+    assert np.array_equal(info["action_physical_high"], [am.first_high, am.speed_high_mps])
+    assert info["action_type"] == "pursuit"
 
 
 def test_reset_info_and_step_info_keys():
     env = TractorAvoidEnv(config={"record_trajectory": True})
     _, info = env.reset(seed=0, options=PAPER)
     for key in (
-        "scenario",
         "scenario_id",
         "split",
         "index",
-        "strata",
-        "reference",
-        "detour_windows",
+        "strata_placement",
+        "reference_kind",
+        "n_detour_windows",
         "plan_status",
         "vehicle",
         "wheelbase_m",
         "max_steer_rad",
         "nominal_speed_mps",
-        "action_ranges",
+        "action_physical_low",
         "sensed_pose",
+        "time_limit_s",
     ):
         assert key in info, key
-    assert set(info["reference"]) == {"x", "y", "heading", "curvature", "s"}
+    # user scenario: the generated-only values hold their sentinels
+    assert info["split"] == "" and info["index"] == -1 and info["strata_placement"] == ""
+    rich = env.rich_info()
+    assert set(rich["reference"]) == {"x", "y", "heading", "curvature", "s"}
+    assert rich["scenario"] is env.scenario and rich["reference"] is env.reference
+    assert rich["detour_windows"] == env.detour_windows and len(env.detour_windows) == 1
+    assert info["n_detour_windows"] == 1 and rich["strata"] == {}
     assert info["plan_status"] == "ok" and info["vehicle"] == "df2204"
     a = env.action_mapper.to_action(1.0 * env.params.wheelbase_m, 1.0)
     while True:
@@ -294,11 +303,11 @@ def test_reset_info_and_step_info_keys():
             "collision",
             "cost",
             "is_success",
-            "rewards",
+            "reward_progress",
             "action_clipped",
         ):
             assert key in info, key
-        assert sum(info["rewards"].values()) == pytest.approx(r)
+        assert sum(info[f"reward_{k}"] for k in REWARD_TERMS) == pytest.approx(r)
         if te or tr:
             break
     m = info["episode_metrics"]
@@ -347,8 +356,8 @@ def test_env_time_limit_truncates_with_metrics():
     assert not info["episode_metrics"]["success"]
 
 
-def test_registration_constants():
+def test_registration_has_no_external_time_limit():
     spec = gym.spec("TractorAvoid-v0")
-    assert spec.max_episode_steps == tractor_gym.MAX_EPISODE_STEPS
-    # the env's own limit (3 x nominal) comes first on the longest generated track (120 m + detour)
-    assert tractor_gym.MAX_EPISODE_STEPS * 0.1 >= 3.0 * 135.0 / 1.0
+    assert spec.max_episode_steps is None
+    env = gym.make("TractorAvoid-v0")
+    assert "TimeLimit" not in str(env)

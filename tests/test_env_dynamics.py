@@ -103,12 +103,15 @@ def test_straight_drive_reports_first_contact_on_time():
     cx, r = 30.0, 0.5
     env, costs, infos = _straight_into([{"circle": {"center": [cx, 0.0], "radius": r}}])
     last = infos[-1]
-    assert last["collision"] is True and last["termination"] == "collision"
+    assert bool(last["collision"]) is True and last["termination"] == "collision"
     assert costs[-1] == 1.0 and all(c == 0.0 for c in costs[:-1])
     front = env.params.body.length_m - env.params.body.rear_overhang_m
     t_contact = (cx - r - front) / 1.0  # rear axle starts at x=0 at 1 m/s, no acceleration
     assert abs(last["collision_time_s"] - t_contact) <= 0.01 + 1e-9
     assert last["collision_target"] == "obstacle" and last["collision_index"] == 0
+    # before the contact: the same keys with their no-value sentinels
+    assert infos[0]["collision_time_s"] == -1.0 and infos[0]["collision_index"] == -1
+    assert infos[0]["collision_target"] == "" and infos[0]["termination"] == ""
     assert last["episode_metrics"]["collisions"] == 1
     assert last["episode_metrics"]["first_collision_time_s"] == last["collision_time_s"]
 
@@ -157,15 +160,25 @@ def test_val_seed_selects_scenario_and_unseeded_resets_cycle():
     # under the default "field" realism the job's speed is the scenario's drawn working speed
     speed = draw_conditions("val", 5).nominal_speed_mps
     expected = generator.generate("val", 5, "df2204", info["plan_attempts"])
-    assert info["scenario"] == dataclasses.replace(expected, speed=speed)
+    assert env.scenario == dataclasses.replace(expected, speed=speed)
     assert info["nominal_speed_mps"] == speed
     _, info = env.reset()
     assert info["scenario_id"] == "val/6"
     _, info = env.reset(seed=99)
     _, info = env.reset()
     assert info["scenario_id"] == "val/0"
+    # a seed is a seed: any seed is valid and maps to scenario seed % N
+    _, info = env.reset(seed=100)
+    assert info["scenario_id"] == "val/0"
+    _, info = env.reset(seed=123_456)
+    assert info["scenario_id"] == "val/56" and info["index"] == 56
+    # the explicit form wins over the seed and checks its range
+    _, info = env.reset(seed=7, options={"index": 42})
+    assert info["scenario_id"] == "val/42"
+    with pytest.raises(ValueError, match=r"options\['index'\] 100 is out of range"):
+        env.reset(options={"index": 100})
     with pytest.raises(ValueError, match="out of range"):
-        env.reset(seed=100)
+        env.reset(options={"scenario": "val/100"})
     _, info = env.reset(options={"split": "test", "index": 17})
     assert info["scenario_id"] == "test/17"
     _, info = env.reset()
@@ -204,7 +217,7 @@ def test_train_scenarios_differ_from_val_and_test():
     for seed in range(4):
         _, info = env.reset(seed=seed)
         assert info["split"] == "train"
-        assert geom(info["scenario"]) not in held_out
+        assert geom(env.scenario) not in held_out
 
 
 def test_redraw_stats_and_infeasible_user_scenario():
@@ -283,7 +296,7 @@ def test_sweep_prefilter_never_misses_a_contact(terminal):
                 if rng.random() < 0.1:
                     held = rng.uniform(-1, 1, 2).astype(np.float32)
                 _, _, te, tr, info = env.step(held)
-                out.append((info["cost"], info.get("collision_time_s")))
+                out.append((info["cost"], info["collision_time_s"]))
                 if te or tr:
                     out.append(info["termination"])
                     break

@@ -31,7 +31,7 @@ def test_field_is_the_default_and_sets_each_scenarios_conditions():
         got = _true(info)
         assert got == pytest.approx(want, abs=1e-12)
         assert info["nominal_speed_mps"] == pytest.approx(cond.nominal_speed_mps)
-        assert info["scenario"].speed == pytest.approx(cond.nominal_speed_mps)
+        assert env.scenario.speed == pytest.approx(cond.nominal_speed_mps)
         assert env.unwrapped.conditions == cond
         assert FieldConditions.from_flat(info).dead_time_s == pytest.approx(want["dead_time_s"])
         seen.append(got)
@@ -115,7 +115,7 @@ def test_field_mapping_overrides_and_user_scenarios():
     _, info = env.reset(seed=0, options={"scenario": "paper"})
     assert env.conditions is None
     assert _true(info) == {k: getattr(PRESETS["realistic"], k) for k in REALISM_FIELDS}
-    assert info["nominal_speed_mps"] == pytest.approx(info["scenario"].speed)
+    assert info["nominal_speed_mps"] == pytest.approx(env.scenario.speed)
 
 
 def test_split_hash_depends_on_the_realism_mode():

@@ -195,6 +195,7 @@ def test_non_privileged_agents_never_read_true_keys(name):
     assert agent.privileged is False
     env = make_env(effective_config(agent, "val", "df2204", "realistic"))
     obs, info = env.reset(seed=2)
+    info = {**info, **env.rich_info()}  # the rich objects the evaluator adds
     info = dict(info, true_conditions={"dead_time_s": 0.4})
     agent.reset(_Guard(info))
     for _ in range(60):
@@ -211,6 +212,7 @@ def test_truth_agent_is_privileged_and_uses_the_true_conditions():
     assert isinstance(agent, TruthMPCAgent) and agent.privileged is True
     env = make_env(effective_config(agent, "val", "df2204", "realistic"))
     obs, info = env.reset(seed=0)
+    info = {**info, **env.rich_info()}  # the rich objects the evaluator adds
     agent.reset(dict(info, true_conditions={"dead_time_s": 0.37, "steer_tau_s": 0.3}))
     assert agent.model.dead_time_s == pytest.approx(0.37)
     assert agent.model.steer_tau_s == pytest.approx(0.3)
@@ -222,6 +224,7 @@ def test_truth_agent_is_privileged_and_uses_the_true_conditions():
 def test_nominal_parameters_come_from_the_preset_or_the_info():
     env = make_env(effective_config(MPCAgent(), "val", "df2204", "realistic"))
     _, info = env.reset(seed=0)
+    info = {**info, **env.rich_info()}  # the rich objects the evaluator adds
     model, fp = nominal_parameters(strip_info(info))
     real = PRESETS["realistic"]
     assert (model.dead_time_s, model.steer_tau_s, model.steer_rate_max_rps) == (
@@ -246,6 +249,7 @@ def test_registry_configs_and_pickle():
     agent = make_agent("mpc")
     env = make_env(effective_config(agent, "val", "df2204", "realistic"))
     obs, info = env.reset(seed=1)
+    info = {**info, **env.rich_info()}  # the rich objects the evaluator adds
     agent.reset(strip_info(info))
     agent.act(obs, strip_info(info))
     clone = pickle.loads(pickle.dumps(agent))  # the OSQP workspace is dropped, rebuilt on reset

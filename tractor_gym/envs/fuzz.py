@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from tractor_gym import generator
+from tractor_gym.envs.rewards import REWARD_TERMS
 
 __all__ = ["fuzz", "main"]
 
@@ -87,7 +88,8 @@ def fuzz(
             assert np.all(np.isfinite(obs)), f"non-finite observation {obs} ({combo})"
             assert obs in space, f"observation outside the space: {obs} ({combo})"
             assert math.isfinite(reward), f"non-finite reward {reward} ({combo})"
-            for k, val in info["rewards"].items():
+            for k in REWARD_TERMS:
+                val = info[f"reward_{k}"]
                 assert math.isfinite(val), f"non-finite reward term {k}={val} ({combo})"
             counts["collisions"] += int(info["collision"])
             counts["clipped"] += int(info["action_clipped"])

@@ -259,7 +259,16 @@ class TractorAvoidEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._renderer: Any = None
         self._episode_ready = False
+        self._done = False
+        self._final_metrics: dict[str, Any] = {}
         self.action_mapper: ActionMapper | None = None
+        # the episode's rich objects (see rich_info), set at every reset
+        self.scenario: Any = None
+        self.reference: ArrayBundle | None = None
+        self.detour_windows: tuple[tuple[float, float], ...] = ()
+        self.strata: dict[str, str] = {}
+        self.conditions: Any = None
+        self.realism: Any = None
 
     @staticmethod
     def default_config() -> dict[str, Any]:
@@ -309,17 +318,19 @@ class TractorAvoidEnv(gym.Env):
             return entry, noise_rng, None, None, f"user/{scen_name}"
         assert split is not None
         size = generator.split_size(split)
+        name = "scenario id index"
         if index is None and "index" in options:
-            index = options["index"]
+            index, name = options["index"], "options['index']"
         if index is None:
+            name = "index"
             if size is None:
                 pool = self.config["train_pool_size"]
                 index = int(self.np_random.integers(0, 2**31 - 1 if pool is None else pool))
             elif seed is not None:
-                index = seed
+                index = int(seed) % size  # a seed is a seed: any seed maps to a scenario
             else:
                 index = self._next_index[split]
-        index = generator.check_index(split, index, "index" if seed is None else "seed")
+        index = generator.check_index(split, index, name)
         if size is not None:
             self._next_index[split] = (index + 1) % size
         entry = self.scenarios.generated(
@@ -457,35 +468,60 @@ class TractorAvoidEnv(gym.Env):
         self._episode_ready = True
 
     def _reset_info(self, entry: ScenarioEntry, split: str | None, index: int | None, sid: str) -> dict:
+        """Flat reset info: numpy scalars (``np.str_`` for names) and fixed-shape arrays; the
+        same keys for every scenario (``""`` / -1 where a generated-only value is absent)."""
         scen = self.scenario
-        ref = self._agent_ref
         try:
             strata = generator.strata(scen)
         except ValueError:
             strata = {}
+        self.strata = strata
+        ref = self._agent_ref
+        self.reference = ArrayBundle(
+            {k: np.array(getattr(ref, k)) for k in ("x", "y", "heading", "curvature", "s")}
+        )
+        self.detour_windows = self._windows_agent
         m = self.sim.measurement
-        return {
-            "scenario": scen,
-            "scenario_id": sid,
-            "split": split,
-            "index": index,
-            "strata": strata,
-            "reference": ArrayBundle(
-                {k: np.array(getattr(ref, k)) for k in ("x", "y", "heading", "curvature", "s")}
-            ),
-            "reference_kind": self.config["reference"],
-            "detour_windows": self._windows_agent,
-            "plan_status": str(entry.plan.status),
-            "plan_attempts": entry.attempts,
-            "vehicle": self.params.name,
-            "wheelbase_m": self.params.wheelbase_m,
-            "max_steer_rad": self.params.max_steer_rad,
-            "nominal_speed_mps": self.nominal_speed_mps,
-            "action_ranges": self.action_mapper.ranges if self.action_mapper else {},
+        am = self.action_mapper
+        info: dict[str, Any] = {
+            "scenario_id": np.str_(sid),
+            "split": np.str_(split or ""),
+            "index": np.int64(-1 if index is None else index),
+            **{f"strata_{k}": np.str_(strata.get(k, "")) for k in generator.STRATA_KEYS},
+            "reference_kind": np.str_(self.config["reference"]),
+            "reference_length_m": np.float64(ref.length),
+            "n_detour_windows": np.int64(len(self._windows_agent)),
+            "plan_status": np.str_(entry.plan.status),
+            "plan_attempts": np.int64(entry.attempts),
+            "vehicle": np.str_(self.params.name),
+            "wheelbase_m": np.float64(self.params.wheelbase_m),
+            "max_steer_rad": np.float64(self.params.max_steer_rad),
+            "nominal_speed_mps": np.float64(self.nominal_speed_mps),
+            "action_type": np.str_(am.kind),
+            # physical value of action -1 / +1 per component: (look-ahead m | steering rad, m/s)
+            "action_physical_low": np.array([am.first_low, am.speed_low_mps]),
+            "action_physical_high": np.array([am.first_high, am.speed_high_mps]),
             "sensed_pose": np.array([m.x_m, m.y_m, m.heading_rad]),
-            "time_limit_s": self._t_limit,
+            "time_limit_s": np.float64(self._t_limit),
             **self._nominal_info(),
             **self._true_conditions_info(),
+        }
+        return info
+
+    def rich_info(self) -> dict[str, Any]:
+        """The episode's rich objects, kept out of the batchable info: ``scenario`` (the
+        :class:`~tractor_gym.scenario.Scenario`, at the job's speed), ``reference`` (ArrayBundle
+        of the agent reference's ``x, y, heading, curvature, s``), ``detour_windows`` (tuple of
+        ``(s0, s1)`` on it), ``action_ranges`` (dict of physical ranges), ``strata`` (dict;
+        ``{}`` for user scenarios). Also attributes of the env of the same names."""
+        if not self._episode_ready:
+            raise RuntimeError("call reset() before rich_info()")
+        return {
+            "scenario": self.scenario,
+            "reference": self.reference,
+            "detour_windows": self.detour_windows,
+            "action_ranges": self.action_mapper.ranges,
+            "strata": dict(self.strata),
         }
 
     def _nominal_info(self) -> dict[str, Any]:
@@ -552,54 +588,79 @@ class TractorAvoidEnv(gym.Env):
     def _step_info(
         self, out: Any, end: Any, terms: dict, first: float, v_cmd: float, clipped: bool
     ) -> dict[str, Any]:
+        """Flat step info: the same keys every step, numpy scalars and fixed-shape arrays (0,
+        -1 or ``""`` where no value exists; never NaN, so that seeded episodes compare equal);
+        ``episode_metrics`` (a dict) only at the end."""
         sim, st = self.sim, out.state
         meas = sim.measurement
-        info = {
-            "t_s": sim.time_s,
+        pursuit = self._pursuit
+        done = bool(end.terminated or end.truncated)
+        info: dict[str, Any] = {
+            "t_s": np.float64(sim.time_s),
             "true_pose": np.array(sim.pose),
-            "true_lateral_error": out.lateral_error_m,
-            "true_heading_error": out.heading_error_rad,
+            "true_lateral_error": np.float64(out.lateral_error_m),
+            "true_heading_error": np.float64(out.heading_error_rad),
             "sensed_pose": np.array([meas.x_m, meas.y_m, meas.heading_rad]),
-            "speed_mps": st.speed_mps,
-            "steer_rad": st.steer_rad,
-            "steer_cmd_rad": self._steer_cmd,
-            "target_speed_mps": v_cmd,
-            "progress": sim.s_progress_m / self._true_len,
-            "min_clearance_m": out.clearance_m,
-            "collision": out.collided,
-            "cost": 1.0 if out.collided else 0.0,
-            "is_success": end.success,
-            "rewards": terms,
-            "action_clipped": clipped,
+            "speed_mps": np.float64(st.speed_mps),
+            "steer_rad": np.float64(st.steer_rad),
+            "steer_cmd_rad": np.float64(self._steer_cmd),
+            "target_speed_mps": np.float64(v_cmd),
+            "lookahead_m": np.float64(first if pursuit else 0.0),
+            "lookahead_point": np.array(self._lookahead_pt if pursuit else (0.0, 0.0)),
+            "progress": np.float64(sim.s_progress_m / self._true_len),
+            "min_clearance_m": np.float64(out.clearance_m),
+            "collision": np.bool_(out.collided),
+            "cost": np.float64(1.0 if out.collided else 0.0),
+            "collision_time_s": np.float64(out.contact_time_s if out.collided else -1.0),
+            "collision_target": np.str_(
+                ("boundary" if out.boundary_hit else "obstacle") if out.collided else ""
+            ),
+            "collision_index": np.int64(
+                out.contact_index if out.collided and out.contact_index is not None else -1
+            ),
+            "is_success": np.bool_(end.success),
+            **{f"reward_{k}": np.float64(v) for k, v in terms.items()},
+            "action_clipped": np.bool_(clipped),
+            "termination": np.str_(end.termination if done else ""),
         }
-        if self._pursuit:
-            info["lookahead_m"] = first
-            info["lookahead_point"] = np.array(self._lookahead_pt)
-        if out.collided:
-            info["collision_time_s"] = out.contact_time_s
-            info["collision_target"] = "boundary" if out.boundary_hit else "obstacle"
-            if out.contact_index is not None:
-                info["collision_index"] = out.contact_index
-        if end.terminated or end.truncated:
+        if done:
             self._done = True
-            info["termination"] = end.termination
-            info["episode_metrics"] = self.recorder.metrics(
-                termination=end.termination,
-                reached_end=end.reached_end,
-                success=end.success,
-                duration_s=sim.time_s,
-                steps=sim.steps,
-                nominal_speed_mps=self.nominal_speed_mps,
-                nominal_duration_s=self._t_nominal,
-                track_length_m=float(self._entry.scenario.track.length),
-                reference_length_m=self._true_len,
-                scenario_id=self._scenario_id,
-                trajectory=self.env_config.record_trajectory,
+            self._final_metrics = self._metrics(
+                end.termination, end.reached_end, end.success
             )
-            info["episode_metrics"].update(
-                {k: float(v) for k, v in self._true_conditions_info().items()}
-            )
+            info["episode_metrics"] = dict(self._final_metrics)
         return info
+
+    def _metrics(self, termination: str, reached_end: bool, success: bool) -> dict[str, Any]:
+        sim = self.sim
+        out = self.recorder.metrics(
+            termination=termination,
+            reached_end=reached_end,
+            success=success,
+            duration_s=sim.time_s,
+            steps=sim.steps,
+            nominal_speed_mps=self.nominal_speed_mps,
+            nominal_duration_s=self._t_nominal,
+            track_length_m=float(self._entry.scenario.track.length),
+            reference_length_m=self._true_len,
+            scenario_id=self._scenario_id,
+            trajectory=self.env_config.record_trajectory,
+        )
+        out.update({k: float(v) for k, v in self._true_conditions_info().items()})
+        return out
+
+    def episode_metrics(self) -> dict[str, Any]:
+        """The episode's metrics: those of ``info["episode_metrics"]`` once the env ended the
+        episode; before that (e.g. a user's own, shorter ``TimeLimit`` cut it) the same keys
+        for the episode so far, with ``termination = "not_ended"`` and ``success = False``."""
+        if not self._episode_ready:
+            raise RuntimeError("call reset() before episode_metrics()")
+        if self._done:
+            return dict(self._final_metrics)
+        if self.sim.steps == 0:
+            raise RuntimeError("episode_metrics() needs at least one step")
+        reached = self.sim.s_progress_m >= self._true_len - self.env_config.end_tolerance_m
+        return self._metrics("not_ended", reached, False)
 
     # ------------------------------------------------------------------------------- misc
     @property
