@@ -180,13 +180,14 @@ def _callbacks(hp: dict, env_id: str, out: Path, seed: int, n_envs: int, env_con
     class FixedScenarioEvalCallback(EvalCallback):
         """EvalCallback that evaluates on the SAME val scenarios (indices 0..n-1) every time.
 
-        SB3 resets eval envs without a seed; the env then cycles through the split, so without
-        this each evaluation would see different scenarios and "best" would be noise."""
+        The explicit form: ``set_options({"index": 0})`` applies to the reset that SB3's
+        ``evaluate_policy`` starts with (scenario 0); its later resets carry no seed, so the env
+        moves to the next index (1, 2, ...). Without it each evaluation would see different
+        scenarios and "best" would be noise."""
 
         def _on_step(self) -> bool:
             if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
                 self.eval_env.set_options({"index": 0})
-                self.eval_env.reset()
             return super()._on_step()
 
     cbs = []

@@ -75,11 +75,11 @@ def _run_blocks(envs, seeds, per_env):
     """The documented whole-split recipe: env k starts at scenario seeds[k] and, resetting
     without a seed, moves to the next index; keep its first ``per_env`` episodes."""
     n = envs.num_envs
-    obs, info = envs.reset(seed=list(seeds))
+    _obs, info = envs.reset(seed=list(seeds))
     firsts = [str(s) for s in info["scenario_id"]]
     got: list[list[str]] = [[] for _ in range(n)]
     while any(len(g) < per_env for g in got):
-        obs, _, term, trunc, info = envs.step(np.stack([STEADY] * n))
+        _obs, _, term, trunc, info = envs.step(np.stack([STEADY] * n))
         for k in np.flatnonzero(term | trunc):
             if len(got[k]) < per_env:
                 # a dict info is batched key by key: episode_metrics[name][k]
@@ -122,7 +122,7 @@ def test_sb3_make_vec_env_with_large_seed_on_val():
 
 def test_time_limit_factor_must_exceed_one_and_ends_episodes_with_metrics():
     for bad in (1.0, 0.5):
-        with pytest.raises(ValueError, match="time_limit_factor must be > 1.0"):
+        with pytest.raises(ValueError, match=r"time_limit_factor must be > 1\.0"):
             gym.make(ID, config={"time_limit_factor": bad})
     env = gym.make(ID, config={"split": "val", "time_limit_factor": 1.1})
     _, info = env.reset(options={"index": 3})
@@ -154,3 +154,19 @@ def test_episode_metrics_for_users_who_wrap_their_own_time_limit():
     assert m["termination"] == "not_ended" and m["steps"] == 50 and not m["success"]
     assert m["duration_s"] == pytest.approx(5.0) and m["lateral_rmse_cm"] >= m["lateral_mean_cm"]
     assert "true_dead_time_s" in m
+
+
+def test_train_ppo_eval_env_meets_the_same_val_scenarios_every_evaluation():
+    from baselines.train_ppo import make_env
+
+    venv = make_env("TractorAvoid-v0", 1, 10_000, {"split": "val"}, "dummy")
+    try:
+        for _ in range(2):  # two evaluations: what FixedScenarioEvalCallback + evaluate_policy do
+            venv.set_options({"index": 0})
+            venv.reset()
+            ids = [str(venv.reset_infos[0]["scenario_id"])]
+            for _ in range(2):  # the unseeded resets between an evaluation's episodes
+                ids.append(str(venv.envs[0].reset()[1]["scenario_id"]))
+            assert ids == ["val/0", "val/1", "val/2"]
+    finally:
+        venv.close()

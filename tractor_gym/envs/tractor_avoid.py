@@ -210,15 +210,27 @@ class TractorAvoidEnv(gym.Env):
     length - end_tolerance_m), a collision (body or implement touching an obstacle's true shape,
     checked at every physics substep) when ``collision_terminal``, touching the field boundary,
     or |true lateral error| > max_lateral_error_m. ``truncated``: time > time_limit_factor x
-    nominal duration (and the registry's ``max_episode_steps`` as a backstop). Success = end
-    reached, no collision, mean speed >= success_min_speed_ratio x nominal.
+    nominal duration (``time_limit_factor`` > 1.0), the only time limit: the id is registered
+    without ``max_episode_steps``. Every end gives ``info["episode_metrics"]``;
+    :meth:`episode_metrics` gives them to users who cut episodes with their own limit. Success =
+    end reached, no collision, mean speed >= success_min_speed_ratio x nominal.
+
+    ## Info
+
+    Flat dicts of numpy scalars and fixed-shape arrays, the same keys every step (0, -1 or ``""``
+    where no value exists); ``episode_metrics`` (a dict, at the end) is the one exception. The rich
+    objects are attributes (``scenario``, ``reference``, ``detour_windows``, ``strata``,
+    ``action_mapper``) and :meth:`rich_info`. See ``docs/env.md``.
 
     ## Arguments
 
     ``gym.make("TractorAvoid-v0", config={...}, render_mode=None|"human"|"rgb_array")``; see
-    :meth:`default_config` for every key and ``docs/env.md``. ``reset(seed=i)`` selects
-    scenario i in ``val``/``test`` (unseeded resets cycle); ``reset(options={"split": ...,
-    "index": i, "scenario": path|mapping|name|"test/17", "config": {...}})``.
+    :meth:`default_config` for every key and ``docs/env.md``. Scenario selection is explicit:
+    ``reset(options={"index": i})`` or ``options={"scenario": "test/17"}``; any integer seed is
+    valid on every split and seeds ``np_random``; a seeded reset without an index selects
+    scenario ``seed % N`` of a bounded split (unseeded resets cycle; ``train`` draws from
+    ``np_random``). Other options: ``{"split": ..., "scenario": path|mapping|name, "config":
+    {...}}``.
 
     ## Version History
 
@@ -233,7 +245,9 @@ class TractorAvoidEnv(gym.Env):
       (data-sheet) parameters ``nominal_*``, ``physics_dt_s``, ``control_dt_s`` and the true
       conditions ``true_*`` (also in ``episode_metrics``); :meth:`split_hash` adds
       ``env_revision`` and, under ``field``, ``conditions_version``; misspelt vehicle or realism
-      presets raise at construction.
+      presets raise at construction; any seed is valid on every split (``seed % N``), with
+      explicit ``options={"index": i}``; flat, batchable info (rich objects via
+      :meth:`rich_info`); no external ``TimeLimit``; :meth:`episode_metrics`.
     """
 
 
