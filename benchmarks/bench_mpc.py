@@ -56,8 +56,8 @@ def _episode(task: tuple[str, str, int, str, dict]) -> dict:
         c = draw_conditions(split, index)
         # every field reset passes a realism mapping with the same keys (the env merges mappings)
         realism = {"base": "realistic", **c.realism_overrides()}
-        _, info0 = env.reset(seed=index, options={"config": {"realism": realism}})
-        scen = dataclasses.replace(info0["scenario"], speed=c.nominal_speed_mps)
+        env.reset(seed=index, options={"config": {"realism": realism}})
+        scen = dataclasses.replace(env.unwrapped.scenario, speed=c.nominal_speed_mps)
         obs, info = env.reset(
             seed=index, options={"scenario": scen, "config": {"realism": realism}}
         )
@@ -65,6 +65,7 @@ def _episode(task: tuple[str, str, int, str, dict]) -> dict:
     else:
         obs, info = env.reset(seed=index)
     see = (lambda i: {**i, **extra}) if priv else strip_info
+    info = {**info, **env.unwrapped.rich_info()}  # the rich objects an evaluator adds at reset
     agent.reset(see(info))
     times, cpu = [], []
     while True:

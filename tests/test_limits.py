@@ -299,12 +299,13 @@ def test_far_coordinates_are_moved_to_a_local_frame(tmp_path, ox, oy) -> None:
 
     def drive(scen) -> dict:
         from baselines.agents import make_agent
-        from baselines.evaluate import strip_info
+        from baselines.evaluate import agent_info, strip_info
 
         agent = make_agent("paper")
         env = gym.make("tractor_gym:TractorAvoid-v0", config=dict(agent.env_config))
         obs, info = env.reset(seed=0, options={"scenario": scen})
-        agent.reset(strip_info(info))
+        info = agent_info(info, agent, env)  # with the env's rich objects, as the evaluator
+        agent.reset(info)
         while True:
             obs, _r, term, trunc, info = env.step(agent.act(obs, strip_info(info)))
             if term or trunc:
