@@ -7,6 +7,8 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import tractor_gym  # noqa: F401  (registers the id)
 from tractor_gym.conditions import REALISM_FIELDS, FieldConditions, draw_conditions
@@ -138,3 +140,39 @@ def test_split_hash_depends_on_the_realism_mode():
 def test_misspelt_presets_rejected_at_make(config, match):
     with pytest.raises(ValueError, match=match):
         gym.make("TractorAvoid-v0", config=config)
+
+
+def test_evaluator_gives_true_conditions_only_to_privileged_agents():
+    from baselines.evaluate import agent_info, effective_config, make_env, run_episode
+    from baselines.model_based import make_model_based
+
+    mpc, truth = make_model_based("mpc"), make_model_based("mpc-truth")
+    env = make_env(effective_config(mpc, "val", "df2204", "field"))
+    _, info = env.reset(seed=9, options={"index": 9})
+    plain = agent_info(info, mpc, env)
+    assert not any(str(k).startswith("true_") for k in plain)
+    assert {"scenario", "reference", "detour_windows", "action_ranges", "strata"} <= set(plain)
+    assert plain["nominal_dead_time_s"] == PRESETS["realistic"].dead_time_s
+    priv = agent_info(info, truth, env)
+    cond = draw_conditions("val", 9)
+    assert priv["true_conditions"]["steer_tau_s"] == pytest.approx(cond.steer_tau_s)
+    assert "true_dead_time_s" in priv and "episode_metrics" not in priv
+    # the bound adopts the true actuator parameters through the evaluator
+    result, meta = run_episode(env, truth, 9)
+    assert meta["scenario_id"] == "val/9" and set(meta["strata"]) >= {"placement", "size"}
+    assert truth.model.steer_tau_s == pytest.approx(cond.steer_tau_s)
+    assert result["metrics"]["true_steer_tau_s"] == pytest.approx(cond.steer_tau_s)
+    result, _ = run_episode(env, mpc, 9)
+    assert mpc.nominal_model.steer_tau_s == PRESETS["realistic"].steer_tau_s
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(min_value=0, max_value=2**63 - 1))
+def test_any_seed_maps_to_scenario_seed_mod_n(seed):
+    env = _VAL_ENV
+    _, info = env.reset(seed=seed)
+    assert int(info["index"]) == seed % 100 and str(info["scenario_id"]) == f"val/{seed % 100}"
+    assert _true(info)["steer_tau_s"] == pytest.approx(draw_conditions("val", seed % 100).steer_tau_s)
+
+
+_VAL_ENV = TractorAvoidEnv(config={"split": "val"})

@@ -4,7 +4,7 @@
 
 Drives random actions (uniform in [-1, 1], the boundary values -1/0/+1, and out-of-range values
 that must be clipped) over many scenarios, both action modes, both vehicles and realism
-``ideal``/``realistic``. Asserts that nothing raises, that every observation is finite and inside
+``ideal``/``realistic``/``field``. Asserts that nothing raises, that every observation is finite and inside
 the observation space, and that rewards (and their named terms) are finite; prints steps/s and
 counts of episodes and terminations.
 """
@@ -26,7 +26,7 @@ from tractor_gym.envs.rewards import REWARD_TERMS
 __all__ = ["fuzz", "main"]
 
 VEHICLES = ("df2204", "mobile-platform")
-REALISMS = ("ideal", "realistic")
+REALISMS = ("ideal", "realistic", "field")
 
 
 def _action(rng: np.random.Generator, held: np.ndarray) -> np.ndarray:
