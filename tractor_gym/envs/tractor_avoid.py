@@ -10,6 +10,7 @@ config dict and its typed form), :mod:`~tractor_gym.envs.actions` (action mappin
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Mapping
 from pathlib import Path
@@ -20,6 +21,7 @@ import numpy as np
 from gymnasium import spaces
 
 from tractor_gym import generator
+from tractor_gym.conditions import CONDITIONS_VERSION, REALISM_FIELDS
 from tractor_gym.envs.actions import ActionMapper, parse_action
 from tractor_gym.envs.config import (
     SPACE_KEYS,
@@ -37,12 +39,21 @@ from tractor_gym.envs.observation import (
     observation_fields,
 )
 from tractor_gym.envs.rewards import EpisodeRules
-from tractor_gym.envs.scenarios import ScenarioEntry, ScenarioSource, key_json
+from tractor_gym.envs.scenarios import (
+    ScenarioEntry,
+    ScenarioSource,
+    episode_conditions,
+    episode_realism,
+    is_field,
+    key_json,
+    nominal_realism,
+)
 from tractor_gym.envs.simulator import EpisodeSimulator
 from tractor_gym.geometry import ReferencePath
-from tractor_gym.vehicle import realism_from
 
 __all__ = [
+    "ENV_REVISION",
+    "NOMINAL_FIELDS",
     "OBSERVATION_FIELDS",
     "ActionMapper",
     "ArrayBundle",
@@ -51,6 +62,11 @@ __all__ = [
     "default_config",
     "validate_config",
 ]
+
+#: the vehicle's data-sheet values given at reset as ``nominal_<name>`` (the slip bias is not one)
+NOMINAL_FIELDS = tuple(k for k in REALISM_FIELDS if k != "slip_bias_rad")
+#: revision of TractorAvoid-v0's results (see the Version History); part of split_hash
+ENV_REVISION = 2
 
 # The agent's reference is extended straight past its end by the longest look-ahead plus this
 # many wheelbases, so pure pursuit and the curvature look-ahead stay defined at the goal.
@@ -61,6 +77,7 @@ _MIN_LOOKAHEAD_WHEELBASES = 4.0
 # Sampling step (m) of a plan attribute that is a curve (has .sample()) but not a ReferencePath.
 _SAMPLE_STEP_M = 0.05
 _RESET_OPTIONS = ("config", "split", "index", "scenario")
+
 
 
 def _as_reference(obj: Any, name: str) -> ReferencePath:
@@ -121,8 +138,12 @@ class TractorAvoidEnv(gym.Env):
     curvature limit and the obstacles) gives the reference path; the agent decides how to follow
     it. The vehicle is a rear-axle kinematic bicycle with steering dead time, first-order lag
     and rate limit, a speed lag and acceleration limit, side slip (bias + bounded random walk)
-    and Gauss-Markov GNSS/heading noise (preset ``realistic`` of the vehicle file), simulated at
-    ``physics_hz``; the agent acts at ``control_hz``. Lateral error does not depend on speed in
+    and Gauss-Markov GNSS/heading noise, simulated at ``physics_hz``; the agent acts at
+    ``control_hz``. Under the default realism ``"field"`` every scenario has its own conditions
+    (slip bias and walk, dead time, steering lag and rate limit, RTK sigma and drift time) and
+    working speed, drawn by :func:`tractor_gym.conditions.draw_conditions` from ``(split,
+    index)`` over the vehicle file's ``realistic`` preset; ``"realistic"`` and ``"ideal"`` are
+    the vehicle file's fixed presets. Lateral error does not depend on speed in
     a purely kinematic model; with these effects short look-aheads oscillate as speed grows and
     long ones cut corners, so the look-ahead and the speed both matter.
 
@@ -189,21 +210,44 @@ class TractorAvoidEnv(gym.Env):
     length - end_tolerance_m), a collision (body or implement touching an obstacle's true shape,
     checked at every physics substep) when ``collision_terminal``, touching the field boundary,
     or |true lateral error| > max_lateral_error_m. ``truncated``: time > time_limit_factor x
-    nominal duration (and the registry's ``max_episode_steps`` as a backstop). Success = end
-    reached, no collision, mean speed >= success_min_speed_ratio x nominal.
+    nominal duration (``time_limit_factor`` > 1.0), the only time limit: the id is registered
+    without ``max_episode_steps``. Every end gives ``info["episode_metrics"]``;
+    :meth:`episode_metrics` gives them to users who cut episodes with their own limit. Success =
+    end reached, no collision, mean speed >= success_min_speed_ratio x nominal.
+
+    ## Info
+
+    Flat dicts of numpy scalars and fixed-shape arrays, the same keys every step (0, -1 or ``""``
+    where no value exists); ``episode_metrics`` (a dict, at the end) is the one exception. The rich
+    objects are attributes (``scenario``, ``reference``, ``detour_windows``, ``strata``,
+    ``action_mapper``) and :meth:`rich_info`. See ``docs/env.md``.
 
     ## Arguments
 
     ``gym.make("TractorAvoid-v0", config={...}, render_mode=None|"human"|"rgb_array")``; see
-    :meth:`default_config` for every key and ``docs/env.md``. ``reset(seed=i)`` selects
-    scenario i in ``val``/``test`` (unseeded resets cycle); ``reset(options={"split": ...,
-    "index": i, "scenario": path|mapping|name|"test/17", "config": {...}})``.
+    :meth:`default_config` for every key and ``docs/env.md``. Scenario selection is explicit:
+    ``reset(options={"index": i})`` or ``options={"scenario": "test/17"}``; any integer seed is
+    valid on every split and seeds ``np_random``; a seeded reset without an index selects
+    scenario ``seed % N`` of a bounded split (unseeded resets cycle; ``train`` draws from
+    ``np_random``). Other options: ``{"split": ..., "scenario": path|mapping|name, "config":
+    {...}}``.
 
     ## Version History
 
-    * v0: initial version. Any change that alters results (scenarios, dynamics, reward, default
-      config, observation or termination) bumps the id to ``TractorAvoid-v1``;
-      :meth:`split_hash` fingerprints a split together with the result-relevant config.
+    The id stays ``TractorAvoid-v0`` while the package is pre-1.0 (it is the id users were
+    given); a change that alters results raises :data:`ENV_REVISION`, which
+    :meth:`split_hash` includes with the result-relevant config (``docs/env.md``, Versioning).
+
+    * revision 1: initial version (realism ``realistic`` by default).
+    * revision 2 (2026-12-15): realism ``"field"`` is the default: each scenario carries its own
+      actuator, slip and RTK conditions and working speed, ``conditions.draw_conditions(split,
+      index)`` (``realistic`` and ``ideal`` stay); the reset info gains the vehicle's nominal
+      (data-sheet) parameters ``nominal_*``, ``physics_dt_s``, ``control_dt_s`` and the true
+      conditions ``true_*`` (also in ``episode_metrics``); :meth:`split_hash` adds
+      ``env_revision`` and, under ``field``, ``conditions_version``; misspelt vehicle or realism
+      presets raise at construction; any seed is valid on every split (``seed % N``), with
+      explicit ``options={"index": i}``; flat, batchable info (rich objects via
+      :meth:`rich_info`); no external ``TimeLimit``; :meth:`episode_metrics`.
     """
 
 
@@ -229,7 +273,16 @@ class TractorAvoidEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._renderer: Any = None
         self._episode_ready = False
+        self._done = False
+        self._final_metrics: dict[str, Any] = {}
         self.action_mapper: ActionMapper | None = None
+        # the episode's rich objects (see rich_info), set at every reset
+        self.scenario: Any = None
+        self.reference: ArrayBundle | None = None
+        self.detour_windows: tuple[tuple[float, float], ...] = ()
+        self.strata: dict[str, str] = {}
+        self.conditions: Any = None
+        self.realism: Any = None
 
     @staticmethod
     def default_config() -> dict[str, Any]:
@@ -279,17 +332,19 @@ class TractorAvoidEnv(gym.Env):
             return entry, noise_rng, None, None, f"user/{scen_name}"
         assert split is not None
         size = generator.split_size(split)
+        name = "scenario id index"
         if index is None and "index" in options:
-            index = options["index"]
+            index, name = options["index"], "options['index']"
         if index is None:
+            name = "index"
             if size is None:
                 pool = self.config["train_pool_size"]
                 index = int(self.np_random.integers(0, 2**31 - 1 if pool is None else pool))
             elif seed is not None:
-                index = seed
+                index = int(seed) % size  # a seed is a seed: any seed maps to a scenario
             else:
                 index = self._next_index[split]
-        index = generator.check_index(split, index, "index" if seed is None else "seed")
+        index = generator.check_index(split, index, name)
         if size is not None:
             self._next_index[split] = (index + 1) % size
         entry = self.scenarios.generated(
@@ -317,7 +372,7 @@ class TractorAvoidEnv(gym.Env):
                 generator.split_size(sp)  # raises with a suggestion
             self._split = sp
         entry, noise_rng, split, index, scenario_id = self._select(seed, options)
-        self._setup_episode(entry, noise_rng)
+        self._setup_episode(entry, noise_rng, split, index)
         self._split_of_episode = split
         self._index_of_episode = index
         self._scenario_id = scenario_id
@@ -327,13 +382,30 @@ class TractorAvoidEnv(gym.Env):
             self.render()
         return obs, info
 
-    def _setup_episode(self, entry: ScenarioEntry, noise_rng: np.random.Generator) -> None:
-        """Build the episode's parts: paths, simulator, encoder, reward, recorder."""
+    def _setup_episode(
+        self,
+        entry: ScenarioEntry,
+        noise_rng: np.random.Generator,
+        split: str | None,
+        index: int | None,
+    ) -> None:
+        """Build the episode's parts: conditions, paths, simulator, encoder, reward, recorder."""
         cfg = self.env_config
         scen, plan, params = entry.scenario, entry.plan, entry.params
         self._entry = entry
         self.params = params
         L = params.wheelbase_m
+        physics_dt = 1.0 / cfg.physics_hz
+        # field conditions: a pure function of (split, index); under "field" they set the
+        # actuators, slip, RTK noise and the job's working speed (the scenario's speed)
+        field = is_field(cfg.realism)
+        self.conditions = episode_conditions(split, index) if field else None
+        self.realism = episode_realism(cfg.realism, entry.presets, self.conditions, physics_dt)
+        self.nominal_realism = nominal_realism(entry.presets)
+        if self.conditions is not None:
+            v_job = min(self.conditions.nominal_speed_mps, params.max_speed_mps)
+            scen = dataclasses.replace(scen, speed=v_job)
+        self.scenario = scen
         self.nominal_speed_mps = v_nom = float(scen.speed)
         self.action_mapper = ActionMapper.from_vehicle(
             params, v_nom, cfg.action_type, self.config["action"]
@@ -369,7 +441,7 @@ class TractorAvoidEnv(gym.Env):
         h0 = float(scen.track.start_heading())
         self.sim = EpisodeSimulator(
             params,
-            realism_from(cfg.realism, entry.presets),
+            self.realism,
             entry.world,
             true_ref,
             agent_ext,
@@ -410,34 +482,76 @@ class TractorAvoidEnv(gym.Env):
         self._episode_ready = True
 
     def _reset_info(self, entry: ScenarioEntry, split: str | None, index: int | None, sid: str) -> dict:
-        scen = entry.scenario
-        ref = self._agent_ref
+        """Flat reset info: numpy scalars (``np.str_`` for names) and fixed-shape arrays; the
+        same keys for every scenario (``""`` / -1 where a generated-only value is absent)."""
+        scen = self.scenario
         try:
             strata = generator.strata(scen)
         except ValueError:
             strata = {}
+        self.strata = strata
+        ref = self._agent_ref
+        self.reference = ArrayBundle(
+            {k: np.array(getattr(ref, k)) for k in ("x", "y", "heading", "curvature", "s")}
+        )
+        self.detour_windows = self._windows_agent
         m = self.sim.measurement
-        return {
-            "scenario": scen,
-            "scenario_id": sid,
-            "split": split,
-            "index": index,
-            "strata": strata,
-            "reference": ArrayBundle(
-                {k: np.array(getattr(ref, k)) for k in ("x", "y", "heading", "curvature", "s")}
-            ),
-            "reference_kind": self.config["reference"],
-            "detour_windows": self._windows_agent,
-            "plan_status": str(entry.plan.status),
-            "plan_attempts": entry.attempts,
-            "vehicle": self.params.name,
-            "wheelbase_m": self.params.wheelbase_m,
-            "max_steer_rad": self.params.max_steer_rad,
-            "nominal_speed_mps": self.nominal_speed_mps,
-            "action_ranges": self.action_mapper.ranges if self.action_mapper else {},
+        am = self.action_mapper
+        info: dict[str, Any] = {
+            "scenario_id": np.str_(sid),
+            "split": np.str_(split or ""),
+            "index": np.int64(-1 if index is None else index),
+            **{f"strata_{k}": np.str_(strata.get(k, "")) for k in generator.STRATA_KEYS},
+            "reference_kind": np.str_(self.config["reference"]),
+            "reference_length_m": np.float64(ref.length),
+            "n_detour_windows": np.int64(len(self._windows_agent)),
+            "plan_status": np.str_(entry.plan.status),
+            "plan_attempts": np.int64(entry.attempts),
+            "vehicle": np.str_(self.params.name),
+            "wheelbase_m": np.float64(self.params.wheelbase_m),
+            "max_steer_rad": np.float64(self.params.max_steer_rad),
+            "nominal_speed_mps": np.float64(self.nominal_speed_mps),
+            "action_type": np.str_(am.kind),
+            # physical value of action -1 / +1 per component: (look-ahead m | steering rad, m/s)
+            "action_physical_low": np.array([am.first_low, am.speed_low_mps]),
+            "action_physical_high": np.array([am.first_high, am.speed_high_mps]),
             "sensed_pose": np.array([m.x_m, m.y_m, m.heading_rad]),
-            "time_limit_s": self._t_limit,
+            "time_limit_s": np.float64(self._t_limit),
+            **self._nominal_info(),
+            **self._true_conditions_info(),
         }
+        return info
+
+    def rich_info(self) -> dict[str, Any]:
+        """The episode's rich objects, kept out of the batchable info: ``scenario`` (the
+        :class:`~tractor_gym.scenario.Scenario`, at the job's speed), ``reference`` (ArrayBundle
+        of the agent reference's ``x, y, heading, curvature, s``), ``detour_windows`` (tuple of
+        ``(s0, s1)`` on it), ``action_ranges`` (dict of physical ranges), ``strata`` (dict;
+        ``{}`` for user scenarios). Also attributes of the env of the same names."""
+        if not self._episode_ready:
+            raise RuntimeError("call reset() before rich_info()")
+        return {
+            "scenario": self.scenario,
+            "reference": self.reference,
+            "detour_windows": self.detour_windows,
+            "action_ranges": self.action_mapper.ranges,
+            "strata": dict(self.strata),
+        }
+
+    def _nominal_info(self) -> dict[str, Any]:
+        """The vehicle's nominal (data-sheet) parameters and the step sizes, flat numpy floats:
+        what a model-based agent may know. Never the episode's conditions."""
+        nom = self.nominal_realism
+        out = {f"nominal_{k}": np.float64(getattr(nom, k)) for k in NOMINAL_FIELDS}
+        out["physics_dt_s"] = np.float64(self.sim.physics_dt_s)
+        out["control_dt_s"] = np.float64(self.sim.control_dt_s)
+        return out
+
+    def _true_conditions_info(self) -> dict[str, Any]:
+        """The episode's true conditions (the realism in force), flat ``true_*`` numpy floats;
+        ``FieldConditions.from_flat`` rebuilds them with ``nominal_speed_mps``."""
+        r = self.realism
+        return {f"true_{k}": np.float64(getattr(r, k)) for k in REALISM_FIELDS}
 
     # ------------------------------------------------------------------------------- helpers
     def _in_window(self, s: float) -> bool:
@@ -488,51 +602,79 @@ class TractorAvoidEnv(gym.Env):
     def _step_info(
         self, out: Any, end: Any, terms: dict, first: float, v_cmd: float, clipped: bool
     ) -> dict[str, Any]:
+        """Flat step info: the same keys every step, numpy scalars and fixed-shape arrays (0,
+        -1 or ``""`` where no value exists; never NaN, so that seeded episodes compare equal);
+        ``episode_metrics`` (a dict) only at the end."""
         sim, st = self.sim, out.state
         meas = sim.measurement
-        info = {
-            "t_s": sim.time_s,
+        pursuit = self._pursuit
+        done = bool(end.terminated or end.truncated)
+        info: dict[str, Any] = {
+            "t_s": np.float64(sim.time_s),
             "true_pose": np.array(sim.pose),
-            "true_lateral_error": out.lateral_error_m,
-            "true_heading_error": out.heading_error_rad,
+            "true_lateral_error": np.float64(out.lateral_error_m),
+            "true_heading_error": np.float64(out.heading_error_rad),
             "sensed_pose": np.array([meas.x_m, meas.y_m, meas.heading_rad]),
-            "speed_mps": st.speed_mps,
-            "steer_rad": st.steer_rad,
-            "steer_cmd_rad": self._steer_cmd,
-            "target_speed_mps": v_cmd,
-            "progress": sim.s_progress_m / self._true_len,
-            "min_clearance_m": out.clearance_m,
-            "collision": out.collided,
-            "cost": 1.0 if out.collided else 0.0,
-            "is_success": end.success,
-            "rewards": terms,
-            "action_clipped": clipped,
+            "speed_mps": np.float64(st.speed_mps),
+            "steer_rad": np.float64(st.steer_rad),
+            "steer_cmd_rad": np.float64(self._steer_cmd),
+            "target_speed_mps": np.float64(v_cmd),
+            "lookahead_m": np.float64(first if pursuit else 0.0),
+            "lookahead_point": np.array(self._lookahead_pt if pursuit else (0.0, 0.0)),
+            "progress": np.float64(sim.s_progress_m / self._true_len),
+            "min_clearance_m": np.float64(out.clearance_m),
+            "collision": np.bool_(out.collided),
+            "cost": np.float64(1.0 if out.collided else 0.0),
+            "collision_time_s": np.float64(out.contact_time_s if out.collided else -1.0),
+            "collision_target": np.str_(
+                ("boundary" if out.boundary_hit else "obstacle") if out.collided else ""
+            ),
+            "collision_index": np.int64(
+                out.contact_index if out.collided and out.contact_index is not None else -1
+            ),
+            "is_success": np.bool_(end.success),
+            **{f"reward_{k}": np.float64(v) for k, v in terms.items()},
+            "action_clipped": np.bool_(clipped),
+            "termination": np.str_(end.termination if done else ""),
         }
-        if self._pursuit:
-            info["lookahead_m"] = first
-            info["lookahead_point"] = np.array(self._lookahead_pt)
-        if out.collided:
-            info["collision_time_s"] = out.contact_time_s
-            info["collision_target"] = "boundary" if out.boundary_hit else "obstacle"
-            if out.contact_index is not None:
-                info["collision_index"] = out.contact_index
-        if end.terminated or end.truncated:
+        if done:
             self._done = True
-            info["termination"] = end.termination
-            info["episode_metrics"] = self.recorder.metrics(
-                termination=end.termination,
-                reached_end=end.reached_end,
-                success=end.success,
-                duration_s=sim.time_s,
-                steps=sim.steps,
-                nominal_speed_mps=self.nominal_speed_mps,
-                nominal_duration_s=self._t_nominal,
-                track_length_m=float(self._entry.scenario.track.length),
-                reference_length_m=self._true_len,
-                scenario_id=self._scenario_id,
-                trajectory=self.env_config.record_trajectory,
+            self._final_metrics = self._metrics(
+                end.termination, end.reached_end, end.success
             )
+            info["episode_metrics"] = dict(self._final_metrics)
         return info
+
+    def _metrics(self, termination: str, reached_end: bool, success: bool) -> dict[str, Any]:
+        sim = self.sim
+        out = self.recorder.metrics(
+            termination=termination,
+            reached_end=reached_end,
+            success=success,
+            duration_s=sim.time_s,
+            steps=sim.steps,
+            nominal_speed_mps=self.nominal_speed_mps,
+            nominal_duration_s=self._t_nominal,
+            track_length_m=float(self._entry.scenario.track.length),
+            reference_length_m=self._true_len,
+            scenario_id=self._scenario_id,
+            trajectory=self.env_config.record_trajectory,
+        )
+        out.update({k: float(v) for k, v in self._true_conditions_info().items()})
+        return out
+
+    def episode_metrics(self) -> dict[str, Any]:
+        """The episode's metrics: those of ``info["episode_metrics"]`` once the env ended the
+        episode; before that (e.g. a user's own, shorter ``TimeLimit`` cut it) the same keys
+        for the episode so far, with ``termination = "not_ended"`` and ``success = False``."""
+        if not self._episode_ready:
+            raise RuntimeError("call reset() before episode_metrics()")
+        if self._done:
+            return dict(self._final_metrics)
+        if self.sim.steps == 0:
+            raise RuntimeError("episode_metrics() needs at least one step")
+        reached = self.sim.s_progress_m >= self._true_len - self.env_config.end_tolerance_m
+        return self._metrics("not_ended", reached, False)
 
     # ------------------------------------------------------------------------------- misc
     @property
@@ -555,6 +697,9 @@ class TractorAvoidEnv(gym.Env):
         }
         extra = json.loads(key_json(extra))
         extra["env_id"] = "TractorAvoid-v0"
+        extra["env_revision"] = ENV_REVISION
+        if is_field(self.config["realism"]):
+            extra["conditions_version"] = CONDITIONS_VERSION
         return generator.split_hash(split, name, extra)
 
     def render(self):
