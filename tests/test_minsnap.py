@@ -460,6 +460,9 @@ def test_bad_input_raises_value_error(kwargs, match):
         (dict(curvature_method="papr"), "did you mean 'paper'"),
         (dict(polygon_sides=3), "polygon_sides"),
         (dict(eps_abs=0.0), "eps_abs"),
+        (dict(corridor_margin_round=-1), "corridor_margin_round"),
+        (dict(corridor_margin_round=1.5), "corridor_margin_round"),
+        (dict(osqp_check_dualgap=1), "osqp_check_dualgap"),
     ],
 )
 def test_bad_settings_raise_value_error(kwargs, match):

@@ -365,3 +365,42 @@ def test_iteration_budget_ends_in_a_reported_failure():
     assert plan(sc).diagnostics["qp_iterations"] < PlannerConfig().max_qp_iterations
     with pytest.raises(ValueError, match="max_qp_iterations"):
         PlannerConfig(max_qp_iterations=0)
+
+
+# seeded benchmark scenario 394 (benchmarks/planner_scenarios.py): its corridor refinement used to
+# cycle (one sample added per round, the violation staying at ~1.8 mm, the OSQP tolerance on
+# rows of ~50 m magnitude) until the QP failed and a second knot spacing was tried
+_CYCLING_CORRIDOR = {
+    "name": "bench-1414-394",
+    "track": {"start": [-1.335461397291727, -0.561738483717793],
+              "end": [-17.22378578227425, -58.419850691407134]},
+    "work_width": 0.8, "worked_side": "right", "safety_margin": 0.2,
+    "obstacles": [
+        {"polygon": [[-7.859528268329372, -20.995656102824416],
+                     [-7.114624515109336, -21.3715534831907],
+                     [-6.508548581575615, -20.96544341653374],
+                     [-7.180738463044067, -20.061060547022226]]},
+        {"polygon": [[-7.655809118533419, -26.828855347223847],
+                     [-6.486419401673606, -26.306088264008068],
+                     [-6.849926603926649, -25.4929506393047],
+                     [-8.019316320786462, -26.015717722520478]]},
+        {"circle": {"center": [-11.022343707966938, -37.533162474955496],
+                    "radius": 0.09833450676644728}}],
+    "vehicle": "mobile-platform", "speed": 1.0,
+}
+
+
+def test_corridor_refinement_converges_without_another_knot_spacing():
+    """A corridor still violated after a refinement round is tightened everywhere by the
+    violation found (minsnap ``corridor_margin_round``), so the QP converges in a few rounds at
+    the first knot spacing instead of cycling into a QP failure."""
+    cfg = PlannerConfig()
+    p = plan(scenario_from_mapping(_CYCLING_CORRIDOR), config=cfg)
+    assert p.status == "ok", p.reason
+    (det,) = p.detours
+    assert det.qp["status"] == "solved"
+    assert det.qp["knot_spacing_m"] == pytest.approx(cfg.knot_spacing_m)
+    assert det.qp["refinements"] <= 3
+    assert det.qp["max_corridor_violation_m"] <= 1e-3
+    assert p.diagnostics["qp_iterations"] < 1000  # 1,680 + 240 before
+    assert p.diagnostics["max_curvature"] <= p.diagnostics["curvature_limit"] * (1 + 1e-6)

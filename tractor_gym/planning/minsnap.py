@@ -52,7 +52,11 @@ Curvature (eq. 9-14)
     checked densely with the exact formula (``check_points_per_segment`` per segment); where it
     exceeds ``K_max`` samples are added there (new OSQP setup, warm-started) or, where a sample
     already sits, its polygon is shrunk (``update(u=...)``, same pattern), and the QP is re-solved,
-    up to ``max_refinements`` times.  The corridor is verified and refined the same way.  If either
+    up to ``max_refinements`` times.  The corridor is verified and refined the same way; from
+    refinement round ``corridor_margin_round`` (1) on, a corridor still violated is also tightened
+    everywhere (lateral and longitudinal, never past its middle) by the violation found + 0.1 mm:
+    OSQP's relative tolerance on rows of tens of metres leaves ~1-2 mm between samples, and adding
+    one sample per round there cycled (8 rounds, then a QP failure and another knot spacing).  If either
     is still violated the status says so.  ``curvature_method="paper"`` implements eq. 14 (second
     difference of consecutive samples in an inscribed polygon of radius ``ds^2 K_max``) for
     comparison; it is never refined and its result is only "solved" if the dense check passes.
@@ -80,7 +84,12 @@ QP (eq. 15-17)
       ``rho`` 1e-3 / 3e-4 gave 42,050 / 44,775, and 1e-2 / 3e-2 / 1e-1 gave 65,925 / 81,275 /
       80,500 (a larger rho, which helps a default-settings OSQP, is slower with this scaling);
       ``alpha`` 1.6 / 1.7 / 1.9 did not help.  Checking every 5 iterations saves 4 % more
-      iterations but pays for twice the residual evaluations.
+      iterations but pays for twice the residual evaluations.  OSQP 1.x's duality-gap
+      termination test (``check_dualgap``) is off (``osqp_check_dualgap``): on the first 150
+      plans of the seeded set 20,600 instead of 21,910 iterations, the same statuses, paths
+      within 5 cm (the verification is the judge).  Starting a refinement's re-setup from the
+      previous solve's rho estimate saved 9 % more but moved a test plan by 0.21 m (another
+      refinement path), so it is not done.
     - Any OSQP status but "solved" is reported as a failure.  The equalities are then satisfied
       exactly by a minimum-norm projection of the OSQP point (its ~1e-5 residuals would show as
       jerk jumps at the knots); every check runs on the projected coefficients.
@@ -152,6 +161,8 @@ class MinSnapSettings:
     osqp_rho: float = 1.5e-3
     osqp_alpha: float = 1.8
     osqp_check_termination: int = 10
+    osqp_check_dualgap: bool = False
+    corridor_margin_round: int = 1
     acceleration_variables: bool = True
 
     def __post_init__(self) -> None:
@@ -206,6 +217,10 @@ class MinSnapSettings:
              self.osqp_alpha)
         need(is_int(self.osqp_check_termination) and self.osqp_check_termination >= 1,
              "osqp_check_termination", "an int >= 1", self.osqp_check_termination)
+        need(isinstance(self.osqp_check_dualgap, bool), "osqp_check_dualgap", "a bool",
+             self.osqp_check_dualgap)
+        need(is_int(self.corridor_margin_round) and self.corridor_margin_round >= 0,
+             "corridor_margin_round", "an int >= 0", self.corridor_margin_round)
         if self.curvature_method not in _CURVATURE_METHODS:
             raise _bad_choice("settings.curvature_method", self.curvature_method,
                               _CURVATURE_METHODS)
@@ -613,6 +628,7 @@ class _Problem:
         if not isinstance(settings, MinSnapSettings):
             raise ValueError(f"settings must be a MinSnapSettings, got {type(settings).__name__}")
         self.st = settings
+        self.lon_margin_m = 0.0  # longitudinal corridor tightening of a refinement (minimum_snap)
         knots = _as_points("waypoints", waypoints, 2)
         steps = np.linalg.norm(np.diff(knots, axis=0), axis=1)
         if np.any(steps <= 1e-9):
@@ -831,7 +847,7 @@ class _Problem:
                 hi.append(base + lat[1])
             if self.has_lon:
                 base = tan[:, 0] * pos[:, 0] + tan[:, 1] * pos[:, 1]
-                hs = float(self.st.corridor_half_size_m)
+                hs = float(self.st.corridor_half_size_m) - self.lon_margin_m
                 lo.append(base - hs)
                 hi.append(base + hs)
         if self.sound:
@@ -1127,6 +1143,14 @@ def build_qp(
     )
 
 
+def _tighten(lat: tuple[np.ndarray, np.ndarray], margin_m: float
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Lateral bounds moved ``margin_m`` inwards on both sides (never past their middle)."""
+    lo, hi = lat
+    mid = 0.5 * (lo + hi)
+    return np.minimum(lo + margin_m, mid), np.maximum(hi - margin_m, mid)
+
+
 def _initial_bounds(pb: _Problem, seg: np.ndarray, tau: np.ndarray
                     ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
     m = len(seg)
@@ -1189,6 +1213,7 @@ def minimum_snap(
         eps_abs=st.eps_abs, eps_rel=st.eps_rel, max_iter=st.max_iter, polishing=False,
         warm_starting=True, verbose=False, scaling=st.osqp_scaling, rho=st.osqp_rho,
         alpha=st.osqp_alpha, check_termination=st.osqp_check_termination,
+        check_dualgap=int(st.osqp_check_dualgap),
     )
     build_s = time.perf_counter() - t_start
     solve_s = 0.0
@@ -1202,6 +1227,7 @@ def minimum_snap(
     refinements = 0
     last: dict[str, float] = {}
     coeffs = np.full(shape, np.nan)
+    margin_m = 0.0
 
     def result(status: str, kmax_found: float, viol: float, obj: float, eq_res: float
                ) -> MinSnapResult:
@@ -1301,10 +1327,18 @@ def minimum_snap(
                 changed_bounds = True
         zc_prev = zc
         y_prev = np.array(res.y, dtype=float)
+        if corr_bad and round_ >= st.corridor_margin_round:
+            step_m = viol_found + 1e-4
+            margin_m += step_m
+            lat = _tighten(lat, step_m)
+            pb.lon_margin_m = min(margin_m, 0.5 * st.corridor_half_size_m)
+            changed_bounds = True
         if new_seg:
             ns = np.asarray(new_seg, dtype=int)
             nt = np.asarray(new_tau, dtype=float)
             rho_new, lat_new = _initial_bounds(pb, ns, nt)
+            if margin_m > 0.0:
+                lat_new = _tighten(lat_new, margin_m)
             seg = np.concatenate([seg, ns])
             tau = np.concatenate([tau, nt])
             rho = np.concatenate([rho, rho_new])
