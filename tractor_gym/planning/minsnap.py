@@ -100,6 +100,7 @@ QP (eq. 15-17)
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -294,9 +295,10 @@ class PolynomialBasis:
     CSC order for one segment (``cost_rows`` within the segment's 2(n+1) variables, ``cost_vals``,
     ``cost_counts`` per column), the Bezier rows of ``d^r/dtau^r`` at tau = 0 and 1
     (``end_rows[end, r]``) and the monomial rows of ``d^r/dtau^r``, r = 0, 1, 2, on the dense
-    check grid (``check_tau``, ``check_rows``). Immutable arrays: an object that plans many QPs
-    (the planner) builds one and passes it to :func:`minimum_snap` (``basis=``); the function
-    builds its own otherwise. It carries no solver state, so results never depend on it.
+    check grid (``check_tau``, ``check_rows``). Immutable arrays, built once per (degree, check
+    points) and cached by :meth:`of` (0.3 ms a build): the planner passes it to
+    :func:`minimum_snap` (``basis=``), which fetches it otherwise. It carries no solver state, so
+    results never depend on it.
     """
 
     degree: int
@@ -311,6 +313,11 @@ class PolynomialBasis:
 
     @classmethod
     def of(cls, degree: int, check_points: int = 64) -> PolynomialBasis:
+        """The constants of ``degree`` (cached: immutable, a pure function of its arguments)."""
+        return _polynomial_basis(int(degree), int(check_points))
+
+    @classmethod
+    def _build(cls, degree: int, check_points: int) -> PolynomialBasis:
         n = int(degree)
         n1 = n + 1
         M = _bernstein_to_monomial(n)
@@ -334,6 +341,12 @@ class PolynomialBasis:
             arr.setflags(write=False)
         return cls(n, int(check_points), arrays[0], arrays[1], arrays[2], arrays[3], arrays[4],
                    arrays[5], check)
+
+
+@functools.lru_cache(maxsize=8)
+def _polynomial_basis(degree: int, check_points: int) -> PolynomialBasis:
+    # read-only arrays, no solver state: sharing them cannot make a plan depend on another
+    return PolynomialBasis._build(degree, check_points)
 
 
 def densify(points: np.ndarray, spacing_m: float) -> np.ndarray:
