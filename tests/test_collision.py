@@ -280,3 +280,11 @@ def test_could_touch_true_near_an_obstacle_and_a_boundary_edge() -> None:
     _, gap = WORLD.obstacle_clearance(x, y, h)
     assert WORLD.could_touch(x, y, h, 1.0, gap)
     assert not WORLD.could_touch(-30.0, -20.0, 0.0, 0.5, math.inf)
+
+
+def test_clearance_exact_where_edges_are_parallel() -> None:
+    # Chipmunk's penetration depth of the rounded implement against the L's lower piece read the
+    # whole range (clearance 0) here; the exact distance is 0.5 m.
+    WORLD.set_pose(15.0, -1.5, 0.0)
+    assert WORLD.clearance() == pytest.approx(_true_distance(WORLD, 15.0, -1.5, 0.0), abs=1e-9)
+    assert WORLD.clearance() == pytest.approx(0.5, abs=1e-9)

@@ -206,3 +206,30 @@ def test_box_point_distance_scalar_and_array_agree_with_the_closed_form(qx, qy):
     assert box_point_distance(qx, qy, box) == pytest.approx(want, abs=1e-12)
     arr = box_point_distance(np.array([qx, 0.0]), np.array([qy, 0.0]), box)
     assert arr[0] == pytest.approx(want, abs=1e-12) and arr[1] == 0.0
+
+
+def _convex(seed: int, n: int, cx: float, cy: float) -> list[tuple[float, float]]:
+    rng = np.random.default_rng(seed)
+    ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+    r = rng.uniform(0.5, 3.0)
+    return [(cx + r * np.cos(a), cy + r * np.sin(a)) for a in ang]
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 7), m=st.integers(1, 7),
+       dx=st.floats(-8, 8), dy=st.floats(-8, 8))
+def test_convex_distance_matches_shapely(seed: int, n: int, m: int, dx: float, dy: float) -> None:
+    import shapely
+
+    from tractor_gym.geometry import convex_distance
+
+    a, b = _convex(seed, n, 0.0, 0.0), _convex(seed + 1, m, dx, dy)
+
+    def geom(p: list[tuple[float, float]]):
+        if len(p) == 1:
+            return shapely.Point(p[0])
+        if len(p) == 2:
+            return shapely.LineString(p)
+        return shapely.Polygon(p)
+
+    assert convex_distance(a, b) == pytest.approx(geom(a).distance(geom(b)), abs=1e-9)

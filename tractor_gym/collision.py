@@ -42,7 +42,7 @@ import numpy as np
 import pymunk
 from numpy.typing import ArrayLike
 
-from tractor_gym.geometry import box_point_distance, polygon_area
+from tractor_gym.geometry import box_point_distance, convex_distance, polygon_area
 from tractor_gym.scenario import Obstacle, Scenario
 from tractor_gym.vehicle import VehicleParams
 
@@ -222,6 +222,7 @@ class CollisionWorld:
         polys = {"body": vehicle_params.body.polygon(),
                  "implement": vehicle_params.implement.polygon(self.work_width_m)}
         self._parts: list[tuple[str, pymunk.Poly, pymunk.Poly]] = []
+        self._part_vertices: list[list[tuple[float, float]]] = []  # rear-axle frame, per part
         self._boxes: list[tuple[float, float, float, float, bool]] = []
         self._rects: list[tuple[float, float, float, float]] = []  # (x0, x1, y0, y1) per part
         self._corners = [(float(px), float(py)) for p in polys.values() for px, py in p]
@@ -236,6 +237,7 @@ class CollisionWorld:
             shape.filter = rounded.filter = filt
             self.space.add(shape, rounded)
             self._parts.append((name, shape, rounded))
+            self._part_vertices.append(verts)
             x0, y0 = map(float, poly.min(axis=0))
             x1, y1 = map(float, poly.max(axis=0))
             is_box = abs(abs(polygon_area(poly)) - (x1 - x0) * (y1 - y0)) <= 1e-9 * max(
@@ -315,20 +317,26 @@ class CollisionWorld:
         """Minimum distance (m) from the body and implement to every obstacle (and the boundary
         segments if ``include_boundary``), 0 on contact, capped at ``clearance_range_m``.
 
-        Exact (Chipmunk's GJK closest points between the parts rounded by the range and each
-        convex piece, minus the range).
+        Chipmunk finds the pieces within the range (a query with the parts rounded by it); the
+        distance to each is exact (:func:`tractor_gym.geometry.convex_distance`: Chipmunk's
+        penetration depth of a rounded part is not exact for an edge parallel to a piece's edge).
         """
         self._sync()
-        rng = self.clearance_range_m
-        best = rng
-        for _, _, rounded in self._parts:
+        best = self.clearance_range_m
+        x, y, h = self._pose
+        c, s = math.cos(h), math.sin(h)
+        for (_, _, rounded), local in zip(self._parts, self._part_vertices, strict=True):
+            part = None
             for info in self.space.shape_query(rounded):
                 tgt = self._target.get(info.shape)
                 if tgt is None or (tgt[0] == "boundary" and not include_boundary):
                     continue
-                pen = max(abs(p.distance) for p in info.contact_point_set.points)
-                best = min(best, rng - pen)
-        return max(best, 0.0)
+                if part is None:
+                    part = [(x + c * px - s * py, y + s * px + c * py) for px, py in local]
+                d = _shape_distance(part, info.shape)
+                if d < best:
+                    best = d
+        return best
 
     # ------------------------------------------------------------------ swept test
     def sweep(self, poses: ArrayLike | Sequence[Sequence[float]]) -> int | None:
@@ -508,6 +516,16 @@ class CollisionWorld:
         x, y, h = self._pose
         return (f"CollisionWorld({self.scenario.name!r}, {self.vehicle_params.name!r}, "
                 f"{len(self.scenario.obstacles)} obstacles, pose=({x:.3f}, {y:.3f}, {h:.3f}))")
+
+
+def _shape_distance(part: list[tuple[float, float]], shape: pymunk.Shape) -> float:
+    """Exact distance (m) from a part's world polygon to a static obstacle or boundary shape."""
+    if isinstance(shape, pymunk.Circle):
+        o = shape.offset
+        return max(convex_distance(part, [(o.x, o.y)]) - shape.radius, 0.0)
+    if isinstance(shape, pymunk.Segment):
+        return convex_distance(part, [(shape.a.x, shape.a.y), (shape.b.x, shape.b.y)])
+    return convex_distance(part, [(v.x, v.y) for v in shape.get_vertices()])
 
 
 def _point_segment_dist(px: float, py: float,

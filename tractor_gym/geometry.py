@@ -67,6 +67,74 @@ def box_point_distance(
     return np.hypot(ex, ey)
 
 
+def convex_distance(
+    a: Sequence[tuple[float, float]], b: Sequence[tuple[float, float]]
+) -> float:
+    """Distance (m) between two convex polygons (vertex lists in either winding; a 2-vertex list
+    is a segment, a 1-vertex list a point), 0 when they touch or overlap.
+
+    Exact: separating-axis test on every edge normal for overlap, else the least vertex-to-edge
+    distance of either polygon to the other (pure Python: a handful of vertices per call).
+    """
+    if _convex_overlap(a, b):
+        return 0.0
+    best = math.inf
+    for p, q in ((a, b), (b, a)):
+        n = len(q)
+        for px, py in p:
+            for i in range(n if n > 2 else n - 1 if n == 2 else 0):
+                ax, ay = q[i]
+                bx, by = q[(i + 1) % n]
+                d = _segment_point_distance(ax, ay, bx, by, px, py)
+                if d < best:
+                    best = d
+    if best == math.inf:  # two points
+        (ax, ay), (bx, by) = a[0], b[0]
+        best = math.hypot(bx - ax, by - ay)
+    return best
+
+
+def _segment_point_distance(
+    ax: float, ay: float, bx: float, by: float, px: float, py: float
+) -> float:
+    dx, dy = bx - ax, by - ay
+    l2 = dx * dx + dy * dy
+    t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
+    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+    return math.hypot(ax + t * dx - px, ay + t * dy - py)
+
+
+def _convex_overlap(a: Sequence[tuple[float, float]], b: Sequence[tuple[float, float]]) -> bool:
+    """True unless some edge normal of ``a`` or ``b`` (or, for two segments/points, the normal of
+    the line joining them) separates the two convex sets; touching counts as overlap."""
+    axes: list[tuple[float, float]] = []
+    for poly in (a, b):
+        n = len(poly)
+        for i in range(n if n > 2 else n - 1):
+            (ax, ay), (bx, by) = poly[i], poly[(i + 1) % n]
+            axes.append((ay - by, bx - ax))
+            if n == 2:  # a segment is also separated along its own direction
+                axes.append((bx - ax, by - ay))
+    if not axes:
+        return a[0] == b[0]
+    for nx, ny in axes:
+        if nx == 0.0 and ny == 0.0:
+            continue
+        amin = amax = a[0][0] * nx + a[0][1] * ny
+        for x, y in a[1:]:
+            v = x * nx + y * ny
+            amin = v if v < amin else amin
+            amax = v if v > amax else amax
+        bmin = bmax = b[0][0] * nx + b[0][1] * ny
+        for x, y in b[1:]:
+            v = x * nx + y * ny
+            bmin = v if v < bmin else bmin
+            bmax = v if v > bmax else bmax
+        if amax < bmin or bmax < amin:
+            return False
+    return True
+
+
 def _finite_points(points: ArrayLike, name: str, min_points: int = 1) -> np.ndarray:
     arr = np.asarray(points, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 2:
