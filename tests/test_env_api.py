@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from tractor_gym.envs.rewards import REWARD_TERMS
+from tractor_gym.envs.rewards import REWARD_TERMS, TERMINATIONS
 from tractor_gym.envs.tractor_avoid import ActionMapper, TractorAvoidEnv
 
 PAPER = {"scenario": "paper"}
@@ -352,7 +352,8 @@ def test_env_time_limit_truncates_with_metrics():
         if te or tr:
             break
     assert tr and not te
-    assert info["termination"] == "time_limit"
+    assert info["episode_metrics"]["termination"] == "time_limit"
+    assert TERMINATIONS[int(info["termination_code"])] == "time_limit"
     assert not info["episode_metrics"]["success"]
 
 

@@ -11,6 +11,7 @@ import pytest
 from tractor_gym import generator
 from tractor_gym.conditions import draw_conditions
 from tractor_gym.envs.fuzz import fuzz
+from tractor_gym.envs.rewards import TERMINATIONS
 from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
 FREE = {  # an obstacle-free 60 m job
@@ -103,15 +104,16 @@ def test_straight_drive_reports_first_contact_on_time():
     cx, r = 30.0, 0.5
     env, costs, infos = _straight_into([{"circle": {"center": [cx, 0.0], "radius": r}}])
     last = infos[-1]
-    assert bool(last["collision"]) is True and last["termination"] == "collision"
+    assert bool(last["collision"]) is True and last["episode_metrics"]["termination"] == "collision"
     assert costs[-1] == 1.0 and all(c == 0.0 for c in costs[:-1])
     front = env.params.body.length_m - env.params.body.rear_overhang_m
     t_contact = (cx - r - front) / 1.0  # rear axle starts at x=0 at 1 m/s, no acceleration
     assert abs(last["collision_time_s"] - t_contact) <= 0.01 + 1e-9
-    assert last["collision_target"] == "obstacle" and last["collision_index"] == 0
+    assert not last["collision_boundary"] and last["collision_index"] == 0
+    assert TERMINATIONS[int(last["termination_code"])] == "collision"
     # before the contact: the same keys with their no-value sentinels
     assert infos[0]["collision_time_s"] == -1.0 and infos[0]["collision_index"] == -1
-    assert infos[0]["collision_target"] == "" and infos[0]["termination"] == ""
+    assert not infos[0]["collision_boundary"] and infos[0]["termination_code"] == 0
     assert last["episode_metrics"]["collisions"] == 1
     assert last["episode_metrics"]["first_collision_time_s"] == last["collision_time_s"]
 
@@ -149,7 +151,7 @@ def test_collision_not_terminal_counts_each_contact_once():
             break
     assert sum(costs) == 1  # driving through the pole: one contact
     assert info["episode_metrics"]["collisions"] == 1
-    assert info["termination"] == "end_failed" and not info["is_success"]
+    assert info["episode_metrics"]["termination"] == "end_failed" and not info["is_success"]
 
 
 # ------------------------------------------------------------------------------------ splits
@@ -298,7 +300,7 @@ def test_sweep_prefilter_never_misses_a_contact(terminal):
                 _, _, te, tr, info = env.step(held)
                 out.append((info["cost"], info["collision_time_s"]))
                 if te or tr:
-                    out.append(info["termination"])
+                    out.append(info["episode_metrics"]["termination"])
                     break
         results.append(out)
     assert results[0] == results[1]

@@ -69,6 +69,8 @@ def test_info_shape_rule_over_reset_and_many_steps():
                 assert all(
                     math.isfinite(v) for v in info.values() if isinstance(v, np.floating)
                 )
+                # numbers only: torchrl's GymEnv(num_envs=2) fails to stack string entries
+                assert not [k for k, v in info.items() if v.dtype.kind in "USO"]
 
 
 def _run_blocks(envs, seeds, per_env):
@@ -134,7 +136,7 @@ def test_time_limit_factor_must_exceed_one_and_ends_episodes_with_metrics():
         steps += 1
         if te or tr:
             break
-    assert tr and not te and info["termination"] == "time_limit"
+    assert tr and not te and info["episode_metrics"]["termination"] == "time_limit"
     m = info["episode_metrics"]
     assert m["termination"] == "time_limit" and not m["success"] and m["steps"] == steps
     assert m["duration_s"] == pytest.approx(steps * 0.1)
@@ -170,3 +172,19 @@ def test_train_ppo_eval_env_meets_the_same_val_scenarios_every_evaluation():
             assert ids == ["val/0", "val/1", "val/2"]
     finally:
         venv.close()
+
+
+def test_torchrl_batches_the_step_info():
+    """torchrl's GymEnv with two envs and its default info reader (skipped without torchrl)."""
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymEnv
+    from torchrl.envs.libs.gym import default_info_dict_reader
+
+    env = GymEnv("tractor_gym:TractorAvoid-v0", num_envs=2)
+    try:
+        env = env.set_info_dict_reader(default_info_dict_reader())
+        rollout = env.rollout(12)
+        assert tuple(rollout.batch_size) == (2, 12)
+        assert rollout["next", "true_lateral_error"].shape[:2] == (2, 12)
+    finally:
+        env.close()

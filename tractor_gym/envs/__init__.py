@@ -8,7 +8,14 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ActionMapper", "ArrayBundle", "EnvConfig", "TractorAvoidEnv", "default_config"]
+__all__ = [
+    "TERMINATIONS",
+    "ActionMapper",
+    "ArrayBundle",
+    "EnvConfig",
+    "TractorAvoidEnv",
+    "default_config",
+]
 
 
 def __getattr__(name: str) -> Any:

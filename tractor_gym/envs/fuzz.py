@@ -94,7 +94,7 @@ def fuzz(
             counts["collisions"] += int(info["collision"])
             counts["clipped"] += int(info["action_clipped"])
             if terminated or truncated:
-                counts[f"end_{info['termination']}"] += 1
+                counts[f"end_{info['episode_metrics']['termination']}"] += 1
                 break
             if done_steps >= steps:
                 break

@@ -15,6 +15,12 @@ REWARD_TERMS = ("progress", "lateral", "time", "comfort", "collision", "off_path
 _TIME_EPS_S = 1e-9
 
 
+#: ``info["termination_code"]``: index into this tuple (0 = the episode goes on).
+TERMINATIONS: tuple[str, ...] = (
+    "", "success", "end_failed", "collision", "boundary", "off_path", "time_limit"
+)
+
+
 @dataclass(slots=True)
 class EpisodeEnd:
     """How a step ends the episode (read-only by convention; built every step)."""

@@ -38,7 +38,7 @@ from tractor_gym.envs.observation import (
     ObservationEncoder,
     observation_fields,
 )
-from tractor_gym.envs.rewards import EpisodeRules
+from tractor_gym.envs.rewards import TERMINATIONS, EpisodeRules
 from tractor_gym.envs.scenarios import (
     ScenarioEntry,
     ScenarioSource,
@@ -55,6 +55,7 @@ __all__ = [
     "ENV_REVISION",
     "NOMINAL_FIELDS",
     "OBSERVATION_FIELDS",
+    "TERMINATIONS",
     "ActionMapper",
     "ArrayBundle",
     "EnvConfig",
@@ -602,9 +603,10 @@ class TractorAvoidEnv(gym.Env):
     def _step_info(
         self, out: Any, end: Any, terms: dict, first: float, v_cmd: float, clipped: bool
     ) -> dict[str, Any]:
-        """Flat step info: the same keys every step, numpy scalars and fixed-shape arrays (0,
-        -1 or ``""`` where no value exists; never NaN, so that seeded episodes compare equal);
-        ``episode_metrics`` (a dict) only at the end."""
+        """Flat step info: the same keys every step, numeric numpy scalars and fixed-shape
+        arrays (0 or -1 where no value exists; never NaN, so that seeded episodes compare equal;
+        no strings, which batching clients such as torchrl refuse); ``episode_metrics`` (a dict,
+        with the ``termination`` name) only at the end."""
         sim, st = self.sim, out.state
         meas = sim.measurement
         pursuit = self._pursuit
@@ -626,16 +628,14 @@ class TractorAvoidEnv(gym.Env):
             "collision": np.bool_(out.collided),
             "cost": np.float64(1.0 if out.collided else 0.0),
             "collision_time_s": np.float64(out.contact_time_s if out.collided else -1.0),
-            "collision_target": np.str_(
-                ("boundary" if out.boundary_hit else "obstacle") if out.collided else ""
-            ),
+            "collision_boundary": np.bool_(out.collided and out.boundary_hit),
             "collision_index": np.int64(
                 out.contact_index if out.collided and out.contact_index is not None else -1
             ),
             "is_success": np.bool_(end.success),
             **{f"reward_{k}": np.float64(v) for k, v in terms.items()},
             "action_clipped": np.bool_(clipped),
-            "termination": np.str_(end.termination if done else ""),
+            "termination_code": np.int64(TERMINATIONS.index(end.termination) if done else 0),
         }
         if done:
             self._done = True
