@@ -76,8 +76,8 @@ DISTRIBUTIONS: Mapping[str, Distribution] = MappingProxyType(
             0.0,
             3.0 * _DEG,
             "assumption: steady side slip of a tractor with a rear implement on soft soil or a "
-            "side slope; 0-3 deg either sign (the side of the slope); DESIGN-NOTES section 3: "
-            "2 deg already gives 7-19 cm of pure-pursuit offset, the 'realistic' preset has 1 deg",
+            "side slope; 0-3 deg either sign (the side of the slope); 2 deg already gives a "
+            "pure-pursuit offset of L_d tan(2 deg) = 7-19 cm at L_d 2-5.5 m; 'realistic' has 1 deg",
             signed=True,
         ),
         "slip_walk_sigma_rad": Distribution(
@@ -90,7 +90,7 @@ DISTRIBUTIONS: Mapping[str, Distribution] = MappingProxyType(
             0.1,
             0.4,
             "assumption: hydraulic steering via a steering-wheel motor; a widely used driving "
-            "simulator has 0.24 s for cars (DESIGN-NOTES section 3); cold oil or a heavy front "
+            "simulator has 0.24 s for cars (its car presets); cold oil or a heavy front "
             "load slows it (0.4 s), a well-tuned valve is faster (0.1 s); rounded to the physics "
             "step when applied",
         ),
@@ -98,7 +98,7 @@ DISTRIBUTIONS: Mapping[str, Distribution] = MappingProxyType(
             0.2,
             0.8,
             "assumption: first-order steering lag from the car-like 0.27 s of the driving "
-            "simulator (DESIGN-NOTES section 3) up to a slow hydraulic circuit (0.8 s); "
+            "simulator's car presets up to a slow hydraulic circuit (0.8 s); "
             "'realistic' has 0.5 s",
         ),
         "steer_rate_max_rps": Distribution(
