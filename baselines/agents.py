@@ -122,9 +122,13 @@ class Agent:
     uses_map: bool = False
     env_config: ClassVar[dict[str, Any]] = {}
     member: str = ""  # e.g. "seed0" for one training seed of a learned agent's row
+    #: ``True`` only for a bound fed the truth (``mpc-truth``): the evaluator then passes the
+    #: ``true_*`` info keys, and the leaderboard shows the row below the ranked agents, unranked.
+    privileged: ClassVar[bool] = False
 
     def reset(self, info: dict) -> None:  # pragma: no cover - trivial
-        """Called with the reset info (``true_*`` stripped) before the first ``act``."""
+        """Called with the reset info (``true_*`` stripped unless ``privileged``) before the
+        first ``act``."""
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         raise NotImplementedError
@@ -569,7 +573,17 @@ _DEFAULTS: dict[str, dict[str, Any]] = {
     },
     "stanley": {"gain": 1.0, "softening_mps": 0.5, "speed_ratio": 1.0},
 }
-BUILTIN_AGENTS = ("paper", "best-constant", "adaptive-pp", "rpp", "stanley", "ppo")
+BUILTIN_AGENTS = (
+    "paper",
+    "best-constant",
+    "adaptive-pp",
+    "rpp",
+    "stanley",
+    "pp-dc",
+    "mpc",
+    "mpc-truth",  # privileged: the bound row, shown below the ranked agents, never ranked
+    "ppo",
+)
 
 
 def builtin_defaults(name: str) -> dict[str, Any]:

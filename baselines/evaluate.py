@@ -11,7 +11,11 @@ also used by ``reproduce_paper``). The evaluator
   sensor noise of that scenario (the env draws it from its own per-scenario stream), so every
   agent meets the same scenarios and the same noise (paired evaluation);
 - strips every ``true_*`` key and ``episode_metrics`` from ``info`` before an agent sees it (it
-  reads them itself, for the metrics and the trajectory plots);
+  reads them itself, for the metrics and the trajectory plots), except for an agent whose class
+  sets ``privileged = True`` (a bound such as ``mpc-truth``, never an agent to rank): it gets the
+  full ``info`` but ``episode_metrics``, and its records say ``"privileged": true``;
+- records the scenario's true field conditions (reset ``info["true_conditions"]``) with every
+  episode (``true_conditions``), whatever the agent;
 - times the agent's ``act`` calls (``compute_ms_per_step``) and the episode (``wall_time_s``):
   the only fields of a record that differ between two runs of the same agent.
 
@@ -42,12 +46,14 @@ __all__ = [
     "EpisodeWorker",
     "EvalRun",
     "Task",
+    "agent_info",
     "canonical_json",
     "config_hash",
     "effective_config",
     "episode_key",
     "evaluate",
     "git_commit",
+    "is_privileged",
     "limit_threads",
     "make_env",
     "parallel_map",
@@ -81,6 +87,20 @@ def strip_info(info: Mapping[str, Any]) -> dict[str, Any]:
             val = strip_info(val)
         out[key] = val
     return out
+
+
+def is_privileged(agent: Any) -> bool:
+    """Whether ``agent`` is a privileged bound: its class (or instance) sets ``privileged = True``
+    explicitly (a truthy non-bool does not count)."""
+    return getattr(agent, "privileged", False) is True
+
+
+def agent_info(info: Mapping[str, Any], privileged: bool) -> dict[str, Any]:
+    """What an agent receives of ``info``: :func:`strip_info` for every agent; a privileged one
+    keeps the ``true_*`` keys (never ``episode_metrics``, the score)."""
+    if not privileged:
+        return strip_info(info)
+    return {k: v for k, v in info.items() if k not in _HIDDEN_KEYS}
 
 
 def plain(obj: Any) -> Any:
@@ -175,23 +195,25 @@ def run_episode(
     ``plan_status``, ``reference`` and ``scenario``."""
     t_start = time.perf_counter()
     obs, info = env.reset(seed=int(index), options=None if options is None else dict(options))
-    agent_info = strip_info(info)
+    privileged = is_privileged(agent)
+    seen = agent_info(info, privileged)
     reset_meta = {
         "scenario_id": info.get("scenario_id"),
         "strata": info.get("strata"),
         "plan_status": info.get("plan_status"),
         "reference": info.get("reference"),
         "scenario": info.get("scenario"),
+        "true_conditions": info.get("true_conditions"),
     }
     scene = _scene(info) if record_trajectory else None
-    agent.reset(agent_info)
+    agent.reset(seen)
     act_s = 0.0
     steps = 0
     xs: list[float] = []
     ys: list[float] = []
     while True:
         t0 = time.perf_counter()
-        action = agent.act(obs, agent_info)
+        action = agent.act(obs, seen)
         act_s += time.perf_counter() - t0
         obs, _reward, terminated, truncated, info = env.step(action)
         steps += 1
@@ -201,7 +223,7 @@ def run_episode(
             ys.append(round(float(p[1]), 3))
         if terminated or truncated:
             break
-        agent_info = strip_info(info)
+        seen = agent_info(info, privileged)
     metrics = info.get("episode_metrics")
     if metrics is None:
         raise RuntimeError(
@@ -305,6 +327,8 @@ def _record(
     rec["scenario_id"] = reset_meta.get("scenario_id") or f"{meta['split']}/{index}"
     rec["strata"] = plain(reset_meta.get("strata") or {})
     rec["plan_status"] = plain(reset_meta.get("plan_status"))
+    if reset_meta.get("true_conditions") is not None:
+        rec["true_conditions"] = plain(dict(reset_meta["true_conditions"]))
     rec["steps"] = int(result["steps"])
     rec["terminated"] = bool(result["terminated"])
     rec["truncated"] = bool(result["truncated"])
@@ -353,6 +377,7 @@ def prepare_run(
             "agent_fingerprint": agent_fingerprint(agent),
             "agent_params": plain(agent.params() if hasattr(agent, "params") else {}),
             "uses_map": bool(getattr(agent, "uses_map", False)),
+            "privileged": is_privileged(agent),
             "git_commit": commit,
             "tractor_gym_version": tractor_gym.__version__,
             "env_id": ENV_ID,

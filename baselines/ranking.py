@@ -1,4 +1,4 @@
-"""Leaderboard ranking (score rule 1.0): rows of agents, paired comparisons with stratified
+"""Leaderboard ranking (score rule 2.0): rows of agents, paired comparisons with stratified
 bootstrap intervals, ranks with ties, and the ``summary.json`` document (floor 6)."""
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from baselines import stats
+from baselines.breakdown import CONDITION_KEYS, LEVEL_ORDER, condition_levels, condition_spread
 from baselines.evaluate import TIMING_FIELDS, plain
 from baselines.records import CONTINUOUS_METRICS, STRATA_KEYS, STRATUM_ORDER, episode_values
 
@@ -27,7 +28,7 @@ __all__ = [
     "summarize",
 ]
 
-SCORE_VERSION = "1.0"
+SCORE_VERSION = "2.0"  # 2.0: success needs >= 0.95 x nominal speed (was 0.8)
 ENV_NAME = "TractorAvoid-v0"
 BOOTSTRAP_STRATUM = "difficulty"
 
@@ -55,7 +56,10 @@ class Row:
         self.by_member = by_member
         first = by_member[self.members[0]]
         self.uses_map = bool(first[self.indices[0]].get("uses_map")) if self.indices else False
+        #: a bound fed the truth (records say ``"privileged": true``): shown, never ranked
+        self.privileged = any(r.get("privileged") is True for r in recs)
         self.strata = {i: first[i].get("strata") or {} for i in self.indices}
+        self.conditions = {i: condition_levels(first[i]) for i in self.indices}
         self._values = {
             (m, i): episode_values(by_member[m][i]) for m in self.members for i in self.indices
         }
@@ -70,6 +74,10 @@ class Row:
     def labels(self, key: str, indices: Sequence[int] | None = None) -> list[str]:
         idx = self.indices if indices is None else indices
         return [str(self.strata.get(i, {}).get(key, "all")) for i in idx]
+
+    def condition_labels(self, key: str) -> list[str | None]:
+        """The level of condition ``key`` per scenario (None without conditions)."""
+        return [(self.conditions.get(i) or {}).get(key) for i in self.indices]
 
 
 def _rate(x: np.ndarray) -> dict[str, Any]:
@@ -189,15 +197,20 @@ def summarize(
     common = sorted(set.intersection(*(set(r.indices) for r in rows.values()))) if rows else []
     any_row = next(iter(rows.values()), None)
     strata_common = any_row.labels(BOOTSTRAP_STRATUM, common) if any_row else []
-    order, ranks, above = rank_rows(list(rows.values()), common, strata_common, resamples, seed)
+    ranked = [r for r in rows.values() if not r.privileged]
+    order, ranks, above = rank_rows(ranked, common, strata_common, resamples, seed)
+    # privileged rows (bounds fed the truth): below the ranked agents, by the same sort, unranked
+    bounds = [r.name for r in sorted((r for r in rows.values() if r.privileged),
+                                     key=lambda r: _sort_key(r, common))]
     first_rec = next((r for rs in by_row.values() for r in rs), {})
 
     agents: dict[str, Any] = {}
-    for name in order:
+    for name in [*order, *bounds]:
         row = rows[name]
         lab = row.labels(BOOTSTRAP_STRATUM)
         entry: dict[str, Any] = {
-            "rank": ranks[name],
+            "rank": ranks.get(name),
+            "privileged": row.privileged,
             "uses_map": row.uses_map,
             "n_episodes": len(row.indices) * len(row.members),
             "n_scenarios": len(row.indices),
@@ -212,10 +225,13 @@ def summarize(
             entry["seeds"] = _seed_spread(row, lab, resamples, seed)
         if "paper" in rows and name != "paper":
             entry["vs_paper"] = _vs(row, rows["paper"], common, strata_common, resamples, seed)
-        entry["tied_with"] = [o for o in order if o != name and ranks[o] == ranks[name]]
+        entry["tied_with"] = (
+            [] if row.privileged else [o for o in order if o != name and ranks[o] == ranks[name]]
+        )
         if name in above:
             entry["vs_above"] = above[name]
         entry["per_stratum"] = _per_stratum(row, resamples, seed)
+        entry["per_condition"] = _per_condition(row, resamples, seed)
         agents[name] = entry
 
     return plain(
@@ -235,6 +251,8 @@ def summarize(
             "bootstrap": {"resamples": resamples, "seed": seed, "strata": BOOTSTRAP_STRATUM},
             "paired_scenarios": len(common),
             "order": order,
+            "bounds": bounds,
+            "conditions": condition_spread(r for rs in by_row.values() for r in rs),
             "skipped": run.get("skipped") or {},
             "agents": agents,
         }
@@ -242,12 +260,13 @@ def summarize(
 
 
 RULE_TEXT = (
-    "score 1.0: an episode succeeds iff it reaches the end without collision at a mean speed "
-    ">= 0.8 x nominal; agents are ordered by collision rate (lower), then success rate "
+    "score 2.0: an episode succeeds iff it reaches the end without collision at a mean speed "
+    ">= 0.95 x the scenario's nominal speed; agents are ordered by collision rate (lower), then success rate "
     "(higher), then the IQM of the detour-window lateral RMSE (lower); an agent shares the rank "
     "of the agent above it when the stratified paired bootstrap 95 % interval of their "
     "difference on the deciding metric (the first of the three whose point estimates differ) "
-    "contains 0"
+    "contains 0; a privileged row (a bound fed the true state and conditions) is shown below "
+    "the ranked agents and never ranked"
 )
 
 
@@ -324,6 +343,33 @@ def _per_stratum(row: Row, resamples: int, seed: int) -> dict[str, Any]:
                 g[metric] = _continuous(row.matrix(metric, sel), None, resamples, seed)
             groups[val] = g
         out[key] = groups
+    return out
+
+
+def _group(row: Row, sel: Sequence[int], resamples: int, seed: int) -> dict[str, Any]:
+    g: dict[str, Any] = {
+        "n_scenarios": len(sel),
+        "collision_rate": _rate(row.matrix("collision_rate", sel)),
+        "success_rate": _rate(row.matrix("success_rate", sel)),
+    }
+    for metric in _STRATUM_METRICS:
+        g[metric] = _continuous(row.matrix(metric, sel), None, resamples, seed)
+    return g
+
+
+def _per_condition(row: Row, resamples: int, seed: int) -> dict[str, Any]:
+    """Per field condition and level (:func:`baselines.breakdown.condition_levels`): the same
+    statistics as per stratum; empty when the records carry no conditions."""
+    out: dict[str, Any] = {}
+    for key in CONDITION_KEYS:
+        labels = row.condition_labels(key)
+        if all(lab is None for lab in labels):
+            continue
+        out[key] = {
+            lev: _group(row, [i for i, lab in zip(row.indices, labels) if lab == lev], resamples, seed)
+            for lev in LEVEL_ORDER[key]
+            if lev in labels
+        }
     return out
 
 

@@ -29,7 +29,7 @@ __all__ = [
     "write_csv",
 ]
 
-SUCCESS_MIN_SPEED_RATIO = 0.8
+SUCCESS_MIN_SPEED_RATIO = 0.95  # score 2.0 (1.0: 0.8, which let agents drive 15-20 % slow)
 
 #: Continuous summary metrics -> the episode-metric keys they are read from (first present).
 CONTINUOUS_METRICS: dict[str, tuple[str, ...]] = {
@@ -65,7 +65,9 @@ def episode_collision(m: Mapping[str, Any]) -> bool:
 
 
 def episode_success(m: Mapping[str, Any]) -> bool:
-    """Score rule 1.0: end reached, no collision, mean speed >= 0.8 x nominal."""
+    """Score rule 2.0: end reached, no collision, mean speed >= 0.95 x the scenario's nominal
+    speed (``metrics["nominal_speed_mps"]``: under ``field`` conditions the drawn working speed);
+    slowing down for the detour stays possible within the mean."""
     nominal = m.get("nominal_speed_mps")
     speed = m.get("mean_speed_mps")
     if nominal is None or speed is None:

@@ -9,10 +9,21 @@ import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from baselines.breakdown import CONDITION_KEYS, CONDITION_UNITS, LEVEL_ORDER
 from baselines.ranking import BOOTSTRAP_STRATUM
 from baselines.records import STRATA_KEYS
 
-__all__ = ["TABLE_HEADER", "leaderboard_markdown", "leaderboard_table", "print_table"]
+__all__ = [
+    "BOUND_LABEL",
+    "TABLE_HEADER",
+    "conditions_markdown",
+    "leaderboard_markdown",
+    "leaderboard_table",
+    "print_table",
+]
+
+#: How a privileged row (a bound fed the truth) is labelled: in place of a rank, never ranked.
+BOUND_LABEL = "bound (sees the truth)"
 
 
 def _fmt(v: Any, nd: int = 1) -> str:
@@ -39,10 +50,21 @@ TABLE_HEADER = (
 )
 
 
+def _rank_cell(a: Mapping[str, Any]) -> str:
+    if a.get("privileged"):
+        return BOUND_LABEL
+    return str(a["rank"]) + ("=" if a.get("tied_with") else "")
+
+
+def _rows(summary: Mapping[str, Any]) -> list[str]:
+    """The ranked agents in order, then the bounds (privileged rows, never ranked)."""
+    return [*summary["order"], *(summary.get("bounds") or [])]
+
+
 def leaderboard_table(summary: Mapping[str, Any]) -> str:
-    """The main table (markdown)."""
+    """The main table (markdown): the ranked agents, then the bound rows below them."""
     lines = [TABLE_HEADER, "|" + "---|" * 12]
-    for name in summary["order"]:
+    for name in _rows(summary):
         a = summary["agents"][name]
         vs = a.get("vs_paper") or {}
         poi = vs.get("probability_of_improvement")
@@ -53,7 +75,7 @@ def leaderboard_table(summary: Mapping[str, Any]) -> str:
             "| "
             + " | ".join(
                 [
-                    str(a["rank"]) + ("=" if a.get("tied_with") else ""),
+                    _rank_cell(a),
                     label,
                     "yes" if a.get("uses_map") else "no",
                     _fmt_rate(a["collision_rate"]),
@@ -94,6 +116,12 @@ def leaderboard_markdown(summary: Mapping[str, Any], plots: Sequence[str] = ()) 
         "P(better than paper): probability that the agent's detour-window lateral RMSE is lower "
         "than paper's on the same scenario.\n\n"
     )
+    if s.get("bounds"):
+        w(
+            f"`{BOUND_LABEL}`: a privileged row, given the true state and the true conditions "
+            "(`true_*` info) by the evaluator; what the plant allows, not an agent: never "
+            "ranked.\n\n"
+        )
     # comparisons with the row above
     w("## Deciding comparisons (each agent against the one above it)\n\n")
     w("| agent | vs | deciding metric | difference | 95 % CI | tie |\n|---|---|---|---|---|---|\n")
@@ -142,7 +170,7 @@ def leaderboard_markdown(summary: Mapping[str, Any], plots: Sequence[str] = ()) 
         "time to complete s | extra distance m | steering effort rad/s |\n"
         "|---|---|---|---|---|---|---|---|\n"
     )
-    for n in s["order"]:
+    for n in _rows(s):
         a = s["agents"][n]
         w(
             f"| {n} | {_fmt(a['detour_lateral_mean_cm']['iqm'])} | "
@@ -155,13 +183,13 @@ def leaderboard_markdown(summary: Mapping[str, Any], plots: Sequence[str] = ()) 
     w("## Detour-window lateral RMSE IQM (cm) and collisions by stratum\n\n")
     for key in STRATA_KEYS:
         vals: list[str] = []
-        for n in s["order"]:
+        for n in _rows(s):
             for v in s["agents"][n]["per_stratum"].get(key, {}):
                 if v not in vals:
                     vals.append(v)
         w(f"**{key}**\n\n| agent | " + " | ".join(f"{v}" for v in vals) + " |\n")
         w("|---|" + "---|" * len(vals) + "\n")
-        for n in s["order"]:
+        for n in _rows(s):
             ps = s["agents"][n]["per_stratum"].get(key, {})
             cells = []
             for v in vals:
@@ -175,10 +203,60 @@ def leaderboard_markdown(summary: Mapping[str, Any], plots: Sequence[str] = ()) 
                 )
             w(f"| {n} | " + " | ".join(cells) + " |\n")
         w("\n")
+    w(conditions_markdown(s))
     if plots:
         w("## Plots\n\n")
         for p in plots:
             w(f"![{p}]({p})\n\n")
+    return out.getvalue()
+
+
+def conditions_markdown(summary: Mapping[str, Any]) -> str:
+    """The spread of each field condition over the run's scenarios and the per-condition
+    breakdown (detour RMSE IQM and collisions per level); empty without conditions."""
+    spread = (summary.get("conditions") or {}).get("conditions") or {}
+    if not spread:
+        return ""
+    out = io.StringIO()
+    w = out.write
+    n = summary["conditions"].get("n_scenarios")
+    w(f"## Field conditions over the {n} scenarios\n\n")
+    w("| condition | unit | min | p25 | median | p75 | max | scenarios per level |\n")
+    w("|---|---|---|---|---|---|---|---|\n")
+    for key in CONDITION_KEYS:
+        c = spread.get(key)
+        if not c:
+            continue
+        nd = 3 if CONDITION_UNITS[key][0] in ("s", "rad/s", "m/s") else 2
+        lev = ", ".join(f"{k} {v}" for k, v in c["levels"].items())
+        w(
+            f"| {key} | {c['unit']} | {_fmt(c['min'], nd)} | {_fmt(c['p25'], nd)} | "
+            f"{_fmt(c['median'], nd)} | {_fmt(c['p75'], nd)} | {_fmt(c['max'], nd)} | {lev} |\n"
+        )
+    w(
+        "\nThe slip bias is binned by its magnitude (levels: `tractor_gym.conditions.LEVELS`).\n\n"
+        "## Detour-window lateral RMSE IQM (cm) and collisions by field condition\n\n"
+    )
+    for key in CONDITION_KEYS:
+        if not any(key in (summary["agents"][a].get("per_condition") or {}) for a in _rows(summary)):
+            continue
+        levels = LEVEL_ORDER[key]
+        w(f"**{key}**\n\n| agent | " + " | ".join(levels) + " |\n")
+        w("|---|" + "---|" * len(levels) + "\n")
+        for name in _rows(summary):
+            pc = (summary["agents"][name].get("per_condition") or {}).get(key, {})
+            cells = []
+            for lev in levels:
+                g = pc.get(lev)
+                if not g:
+                    cells.append("-")
+                    continue
+                c = g["collision_rate"]
+                cells.append(
+                    f"{_fmt(g['detour_lateral_rmse_cm']['iqm'])} ({c['k']}/{c['n']} coll.)"
+                )
+            w(f"| {name} | " + " | ".join(cells) + " |\n")
+        w("\n")
     return out.getvalue()
 
 
@@ -206,11 +284,11 @@ def print_table(summary: Mapping[str, Any]) -> None:
         "P(>paper)",
     ):
         t.add_column(col)
-    for name in summary["order"]:
+    for name in _rows(summary):
         a = summary["agents"][name]
         poi = (a.get("vs_paper") or {}).get("probability_of_improvement")
         t.add_row(
-            str(a["rank"]) + ("=" if a.get("tied_with") else ""),
+            _rank_cell(a),
             name,
             "yes" if a["uses_map"] else "no",
             _fmt_rate(a["collision_rate"]),

@@ -2,14 +2,18 @@
 
 ::
 
-    python -m baselines.tune paper          # L_d grid (x wheelbase) under realistic, nominal speed
-    python -m baselines.tune best-constant  # (L_d, v) grid under realistic
-    python -m baselines.tune adaptive-pp    # t_la, L_min, L_max, v
+    python -m baselines.tune paper          # L_d grid (x wheelbase), nominal speed
+    python -m baselines.tune best-constant  # (L_d, v) grid
+    python -m baselines.tune adaptive-pp    # t_la, L_min, v
     python -m baselines.tune rpp            # speed, curvature regulation, obstacle slow-down
-    python -m baselines.tune stanley        # gain, softening
+    python -m baselines.tune stanley        # gain, v
+    python -m baselines.tune pp-dc          # L_d, v (model-based, baselines.model_based)
+    python -m baselines.tune mpc            # weights, v (mpc-truth reads the same parameters)
     python -m baselines.tune AGENT --episodes 50 --jobs 2 --dry-run
 
-Every grid point meets the same scenarios and noise (paired); the winner is chosen by the
+Every agent is tuned under the default ``field`` conditions (each val scenario with its own drawn
+actuators, slip, RTK and nominal working speed) with speed grids that can meet score 2.0's rule
+(mean speed >= 0.95 x nominal). Every grid point meets the same scenarios and noise (paired); the winner is chosen by the
 leaderboard's ranking rule on point estimates: fewest collisions, then most successes, then the
 lowest detour-window lateral-RMSE IQM (the first grid point wins exact ties). The result is
 written atomically to ``configs/agents/AGENT.yaml``: the parameters, the grid, every grid
@@ -36,6 +40,7 @@ import yaml
 
 from baselines import stats
 from baselines.agents import (
+    Agent,
     agent_config_path,
     build_builtin,
     builtin_defaults,
@@ -47,58 +52,80 @@ from tractor_gym.utils import atomic_write_text, git_commit, to_plain
 
 __all__ = ["GRIDS", "main", "score_key", "tune"]
 
-#: Per agent: realism it is tuned under, and the grid (parameter -> values).
+#: The realism every agent is tuned under: the env's default, each val scenario with its own drawn
+#: field conditions (tractor_gym.conditions) and nominal working speed.
+TUNE_REALISM = "field"
+#: Speed ratios that can meet score 2.0's rule (mean speed >= 0.95 x nominal): commanding exactly
+#: 0.95 gives a mean of only 0.9503-0.9511 x nominal (DESIGN-NOTES 7), so the grid starts at 0.96.
+SPEEDS = [0.96, 1.0]
+
+#: Per agent: realism it is tuned under, and the grid (parameter -> values). Grids are kept small
+#: (the machine has 2 shared cores): they span the region the earlier realistic tuning and the
+#: field prototype (DESIGN-NOTES 7: best constant 0.75 L at 0.95 v) found.
 GRIDS: dict[str, dict[str, Any]] = {
     "paper": {
-        # Not "the val optimum under ideal": without lag, dead time and slip the error grows with
-        # L_d^2, so that optimum is always the shortest look-ahead offered (0.2 L here), which
-        # diverges under the realistic actuators (measured: 40 % collisions on test). The paper's
-        # pipeline is run as a practitioner would deploy it: its speed (nominal), and the fixed
-        # look-ahead that is best on val under the default realism.
-        "realism": "realistic",
-        "grid": {"lookahead_wb": [0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0]},
+        # The paper's rule: its own speed (nominal) and the fixed look-ahead that is best on val
+        # under the default conditions. Not "the val optimum under ideal": without lag, dead time
+        # and slip the error grows with L_d^2, so that optimum is always the shortest look-ahead
+        # offered, which diverges under the actuators (measured: 40 % collisions on test).
+        "realism": TUNE_REALISM,
+        "grid": {"lookahead_wb": [0.4, 0.5, 0.6, 0.75, 1.0, 1.5]},
         "fixed": {"speed_ratio": 1.0},
         "note": "the paper gives no look-ahead: the fixed look-ahead that is best on val under "
-        "realistic at the scenario's nominal speed (the ideal-realism optimum is degenerate: "
-        "always the shortest look-ahead allowed, which diverges under lag and dead time)",
+        "the default (field) conditions at the scenario's nominal speed (the ideal-realism "
+        "optimum is degenerate: always the shortest look-ahead allowed, which diverges under lag "
+        "and dead time)",
     },
     "best-constant": {
-        "realism": "realistic",
-        "grid": {
-            "lookahead_wb": [0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.5],
-            "speed_ratio": [0.85, 1.0, 1.25],
-        },
+        "realism": TUNE_REALISM,
+        "grid": {"lookahead_wb": [0.4, 0.5, 0.6, 0.75, 1.0], "speed_ratio": SPEEDS},
         "fixed": {},
-        "note": "the best constant (look-ahead, speed) under realistic",
+        "note": "the best constant (look-ahead, speed) under the field conditions",
     },
     "adaptive-pp": {
-        "realism": "realistic",
-        "grid": {
-            "t_la_s": [0.5, 1.0, 1.5, 2.0],
-            "l_min_wb": [0.2, 0.3, 0.5],
-            "speed_ratio": [0.85, 1.0],
-        },
+        "realism": TUNE_REALISM,
+        "grid": {"t_la_s": [0.5, 1.0, 1.5], "l_min_wb": [0.3, 0.5], "speed_ratio": SPEEDS},
         "fixed": {"l_max_wb": 2.0},
         "note": "L_d = clamp(v t_la, L_min, L_max) with v the sensed speed",
     },
     "rpp": {
-        "realism": "realistic",
+        "realism": TUNE_REALISM,
+        # rpp slows down in curves and near obstacles: it needs more than 0.96 x nominal
+        # commanded for its mean to meet the rule
         "grid": {
-            "speed_ratio": [0.9, 1.0, 1.2],
-            "r_reg_rmin": [1.2, 2.0, 3.0],
-            "obstacle_min_ratio": [0.7, 1.0],
+            "speed_ratio": [1.0, 1.05, 1.1],
+            "r_reg_rmin": [2.0, 3.0],
+            "obstacle_min_ratio": [0.85, 1.0],
         },
         "fixed": {},
         "from": {"adaptive-pp": ("t_la_s", "l_min_wb", "l_max_wb")},
         "note": "look-ahead schedule from adaptive-pp; regulation tuned on top",
     },
     "stanley": {
-        "realism": "realistic",
-        "grid": {"gain": [0.1, 0.25, 0.5, 1.0, 2.0, 4.0], "softening_mps": [0.5, 1.5]},
-        "fixed": {"speed_ratio": 1.0},
-        "note": "Stanley in the steering action mode at the nominal speed",
+        "realism": TUNE_REALISM,
+        "grid": {"gain": [0.1, 0.25, 0.5, 1.0], "speed_ratio": SPEEDS},
+        "fixed": {"softening_mps": 0.5},
+        "note": "Stanley in the steering action mode",
+    },
+    "pp-dc": {
+        "realism": TUNE_REALISM,
+        # 0.15-0.2 L diverge at the distribution's corner (dead time 0.4 s, lag 0.2 s):
+        # tests/test_model_based.py
+        "grid": {"lookahead_wb": [0.25, 0.3, 0.4], "speed_ratio": SPEEDS},
+        "fixed": {},
+        "note": "pure pursuit on the pose predicted over the nominal (identified) dead time and "
+        "steering lag",
+    },
+    "mpc": {
+        "realism": TUNE_REALISM,
+        "grid": {"r_du": [500.0, 2000.0], "q_psi": [1000.0, 10000.0], "speed_ratio": SPEEDS},
+        "fixed": {},
+        "note": "Kalman filter + steering-chain identification + Smith predictor + linear MPC "
+        "(OSQP); mpc-truth (the privileged bound) reads the same parameters",
     },
 }
+#: Model-based agents (baselines.model_based), built with explicit parameters by the tuner.
+MODEL_BASED = ("pp-dc", "mpc")
 
 RULE = (
     "fewest collisions, then most successes, then lowest detour-window lateral-RMSE IQM "
@@ -111,8 +138,20 @@ def score_key(score: Mapping[str, Any]) -> tuple[float, float, float]:
     return (score["collisions"], -score["successes"], math.inf if iqm is None else iqm)
 
 
-def _points(spec: Mapping[str, Any]) -> list[dict[str, Any]]:
-    fixed = dict(spec.get("fixed") or {})
+def build(name: str, params: Mapping[str, Any]) -> Agent:
+    """The agent ``name`` with explicit parameters (classical or model-based)."""
+    if name in MODEL_BASED:
+        from baselines.model_based import make_model_based
+
+        return make_model_based(name, **params)
+    return build_builtin(name, params)
+
+
+def _points(spec: Mapping[str, Any], name: str = "") -> list[dict[str, Any]]:
+    fixed: dict[str, Any] = {}
+    if name in MODEL_BASED:  # every other parameter stays what its YAML file says
+        fixed = {k: v for k, v in build(name, {}).params().items() if k not in spec["grid"]}
+    fixed.update(spec.get("fixed") or {})
     for source, keys in (spec.get("from") or {}).items():
         tuned = load_agent_params(source, builtin_defaults(source))
         fixed.update({k: tuned[k] for k in keys})
@@ -158,10 +197,10 @@ def tune(
         raise ValueError("tuning on the test split is not allowed (held out): use val")
     spec = GRIDS[name]
     realism = realism or spec["realism"]
-    points = _points(spec)
+    points = _points(spec, name)
     agents = {}
     for j, p in enumerate(points):
-        a = build_builtin(name, p)
+        a = build(name, p)
         a.member = f"grid{j:02d}"
         agents[f"{name}#{a.member}"] = a
     idx = scenario_indices(split, episodes)
