@@ -83,7 +83,7 @@ def test_quick_run_writes_documented_files(full4, capsys):
         "agents",
     ):
         assert key in s, key
-    assert s["score_version"] == "1.0" and s["split"] == "test" and s["episodes"] == 4
+    assert s["score_version"] == "2.0" and s["split"] == "test" and s["episodes"] == 4
     assert s["env_id"] == "TractorAvoid-v0" and len(s["split_hash"]) == 64
     assert set(s["agents"]) == {"paper", "rpp"}
     a = s["agents"]["rpp"]
