@@ -14,8 +14,9 @@ also used by ``reproduce_paper``). The evaluator
   reads them itself, for the metrics and the trajectory plots), except for an agent whose class
   sets ``privileged = True`` (a bound such as ``mpc-truth``, never an agent to rank): it gets the
   full ``info`` but ``episode_metrics``, and its records say ``"privileged": true``;
-- records the scenario's true field conditions (reset ``info["true_conditions"]``) with every
-  episode (``true_conditions``), whatever the agent;
+- records the scenario's true field conditions (the episode metrics' flat ``true_*`` keys and
+  ``nominal_speed_mps``, as ``FieldConditions.to_dict()``) with every episode
+  (``true_conditions``), whatever the agent;
 - times the agent's ``act`` calls (``compute_ms_per_step``) and the episode (``wall_time_s``):
   the only fields of a record that differ between two runs of the same agent.
 
@@ -63,6 +64,7 @@ __all__ = [
     "run_tasks",
     "scenario_indices",
     "strip_info",
+    "true_conditions_of",
 ]
 
 ENV_ID = "tractor_gym:TractorAvoid-v0"
@@ -95,12 +97,31 @@ def is_privileged(agent: Any) -> bool:
     return getattr(agent, "privileged", False) is True
 
 
-def agent_info(info: Mapping[str, Any], privileged: bool) -> dict[str, Any]:
-    """What an agent receives of ``info``: :func:`strip_info` for every agent; a privileged one
-    keeps the ``true_*`` keys (never ``episode_metrics``, the score)."""
-    if not privileged:
+def agent_info(info: Mapping[str, Any], agent: Agent) -> dict[str, Any]:
+    """What ``agent`` receives of ``info``: :func:`strip_info` for a normal agent; the whole info
+    but ``episode_metrics`` plus ``true_conditions`` (a mapping of the flat ``true_<condition>``
+    keys) for an agent whose class says ``privileged = True`` (:func:`is_privileged`; a bound
+    such as ``mpc-truth``, labelled as such)."""
+    if not is_privileged(agent):
         return strip_info(info)
-    return {k: v for k, v in info.items() if k not in _HIDDEN_KEYS}
+    out = {k: v for k, v in info.items() if k not in _HIDDEN_KEYS}
+    from tractor_gym.conditions import REALISM_FIELDS
+
+    true = {k: float(info[f"true_{k}"]) for k in REALISM_FIELDS if f"true_{k}" in info}
+    if true:
+        out["true_conditions"] = true
+    return out
+
+
+def true_conditions_of(metrics: Mapping[str, Any]) -> dict[str, float] | None:
+    """The episode's true conditions (``FieldConditions.to_dict()``) from the episode metrics'
+    flat ``true_*`` keys and ``nominal_speed_mps``; None where the env gives none."""
+    from tractor_gym.conditions import FieldConditions
+
+    try:
+        return FieldConditions.from_flat(metrics).to_dict()
+    except ValueError:
+        return None
 
 
 def plain(obj: Any) -> Any:
@@ -195,25 +216,23 @@ def run_episode(
     ``plan_status``, ``reference`` and ``scenario``."""
     t_start = time.perf_counter()
     obs, info = env.reset(seed=int(index), options=None if options is None else dict(options))
-    privileged = is_privileged(agent)
-    seen = agent_info(info, privileged)
+    a_info = agent_info(info, agent)
     reset_meta = {
         "scenario_id": info.get("scenario_id"),
         "strata": info.get("strata"),
         "plan_status": info.get("plan_status"),
         "reference": info.get("reference"),
         "scenario": info.get("scenario"),
-        "true_conditions": info.get("true_conditions"),
     }
     scene = _scene(info) if record_trajectory else None
-    agent.reset(seen)
+    agent.reset(a_info)
     act_s = 0.0
     steps = 0
     xs: list[float] = []
     ys: list[float] = []
     while True:
         t0 = time.perf_counter()
-        action = agent.act(obs, seen)
+        action = agent.act(obs, a_info)
         act_s += time.perf_counter() - t0
         obs, _reward, terminated, truncated, info = env.step(action)
         steps += 1
@@ -223,7 +242,7 @@ def run_episode(
             ys.append(round(float(p[1]), 3))
         if terminated or truncated:
             break
-        seen = agent_info(info, privileged)
+        a_info = agent_info(info, agent)
     metrics = info.get("episode_metrics")
     if metrics is None:
         raise RuntimeError(
@@ -327,8 +346,9 @@ def _record(
     rec["scenario_id"] = reset_meta.get("scenario_id") or f"{meta['split']}/{index}"
     rec["strata"] = plain(reset_meta.get("strata") or {})
     rec["plan_status"] = plain(reset_meta.get("plan_status"))
-    if reset_meta.get("true_conditions") is not None:
-        rec["true_conditions"] = plain(dict(reset_meta["true_conditions"]))
+    tc = true_conditions_of(result["metrics"])
+    if tc is not None:
+        rec["true_conditions"] = tc
     rec["steps"] = int(result["steps"])
     rec["terminated"] = bool(result["terminated"])
     rec["truncated"] = bool(result["truncated"])

@@ -69,10 +69,11 @@ class TruthySpy(SpyAgent):
 def test_agent_info_strips_true_keys_unless_privileged():
     info = {"true_pose": (1, 2, 3), "pose": (0, 0, 0), "nested": {"true_slip": 0.1, "x": 1},
             "episode_metrics": {"success": True}, "true_conditions": {"dead_time_s": 0.2}}
-    plain = agent_info(info, privileged=False)
+    plain = agent_info(info, SpyAgent())
     assert _true_keys(plain) == [] and "episode_metrics" not in plain
     assert plain == strip_info(info) and plain["nested"] == {"x": 1}
-    full = agent_info(info, privileged=True)
+    assert agent_info(info, TruthySpy()) == plain  # only the explicit flag counts
+    full = agent_info(info, PrivilegedSpy())
     assert {"true_pose", "true_conditions"} <= set(full) and "episode_metrics" not in full
     assert is_privileged(PrivilegedSpy()) and not is_privileged(SpyAgent())
     assert not is_privileged(TruthySpy())
@@ -112,7 +113,9 @@ def test_privileged_agent_gets_the_truth_and_records_say_so():
     recs = _run(PrivilegedSpy())
     for r in recs:
         assert "true_pose" in r["_seen"] and "true_conditions" in r["_seen"]
-        assert r["_conditions"] == pytest.approx(draw_conditions("val", r["index"]).to_dict())
+        # the drawn actuator/slip/RTK values in force (dead time in whole physics steps)
+        want = draw_conditions("val", r["index"]).realism_overrides()
+        assert r["_conditions"] == pytest.approx(want)
         assert r["privileged"] is True
 
 
@@ -120,7 +123,8 @@ def test_conditions_in_records_are_per_scenario_and_independent_of_the_agent():
     a = evaluate(SpyAgent(), "val", indices=[0, 1, 2], realism="field", progress=False)
     b = evaluate("best-constant", "val", indices=[0, 1, 2], realism="field", progress=False)
     for ra, rb in zip(a, b):
-        want = draw_conditions("val", ra["index"]).to_dict()
+        c = draw_conditions("val", ra["index"])
+        want = {**c.to_dict(), **c.realism_overrides()}  # as applied: dead time in whole steps
         assert ra["true_conditions"] == pytest.approx(want)
         assert rb["true_conditions"] == ra["true_conditions"]
         # the scenario's nominal speed is the drawn working speed
