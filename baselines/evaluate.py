@@ -529,7 +529,7 @@ def evaluate(
     split: str = "test",
     episodes: int | None = None,
     vehicle: str = "df2204",
-    realism: Any = "realistic",
+    realism: Any = "field",
     indices: Iterable[int] | None = None,
     jobs: int = 1,
     progress: bool = True,

@@ -8,7 +8,7 @@
     python -m baselines.leaderboard --shard 0/4 --out results/s0   # ... then:
     python -m baselines.leaderboard merge results/leaderboard results/s0 results/s1 ...
 
-Protocol, ranking rule (score_version 1.0) and output files: ``docs/leaderboard.md``.
+Protocol, ranking rule (score_version 2.0) and output files: ``docs/leaderboard.md``.
 Outputs in ``--out`` (default ``results/leaderboard``): ``episodes.jsonl`` (one record per
 episode, appended and flushed as episodes end), ``episodes.csv``, ``run.json``,
 ``summary.json``, ``leaderboard.md`` and the plots ``profile.png``, ``strata.png``,
@@ -172,7 +172,7 @@ def run_leaderboard(
     split: str = "test",
     episodes: int | None = None,
     vehicle: str = "df2204",
-    realism: Any = "realistic",
+    realism: Any = "field",
     out: str | Path = DEFAULT_OUT,
     jobs: int = 1,
     shard: str | None = None,
@@ -400,7 +400,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--vehicle", default="df2204", help="vehicle preset (configs/vehicles/)")
     p.add_argument(
-        "--realism", default="realistic", help="'realistic', 'ideal' or a JSON mapping of overrides"
+        "--realism",
+        default="field",
+        help="'field' (each scenario's own drawn conditions and working speed), 'realistic', "
+        "'ideal' or a JSON mapping of overrides",
     )
     p.add_argument("--out", default=str(DEFAULT_OUT), help="run directory for the results")
     p.add_argument("--jobs", type=int, default=1, help="worker processes")

@@ -216,3 +216,18 @@ def test_oracle_picks_safety_then_success_then_rmse():
     assert pick([v(1, 0, 0.5), v(0, 0, 3.0), v(0, 1, 9.0)]) == 2
     assert pick([v(0, 1, 4.0), v(0, 1, 2.0), v(0, 1, 2.0)]) == 1  # first wins ties
     assert pick([v(0, 1, math.nan), v(0, 1, 7.0)]) == 1
+
+
+def test_tuning_grids_can_meet_the_speed_rule_and_build():
+    from baselines.tune import GRIDS, build
+
+    for name, spec in GRIDS.items():
+        assert spec["realism"] == "field", name
+        speeds = spec["grid"].get("speed_ratio") or [spec["fixed"]["speed_ratio"]]
+        # commanding exactly 0.95 leaves ~0.0005 of margin: every grid speed is above it
+        assert min(speeds) > SUCCESS_MIN_SPEED_RATIO + 0.005, name
+        p = {**spec["fixed"], **{k: v[-1] for k, v in spec["grid"].items()}}
+        agent = build(name, p)
+        assert {k: agent.params()[k] for k in p} == pytest.approx(p), name
+    # rpp slows in curves and near obstacles: it is offered no command below nominal
+    assert min(GRIDS["rpp"]["grid"]["speed_ratio"]) >= 1.0
