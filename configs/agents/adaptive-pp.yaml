@@ -1,227 +1,131 @@
 # Tuned parameters of the `adaptive-pp` agent (L_d = clamp(v t_la, L_min, L_max) with v the sensed speed).
 # Written by: python -m baselines.tune adaptive-pp --jobs 2 --no-progress
-# Date: 2026-12-13T10:00:42+00:00  (git f55c3c0924adbea6b37b525a8ac12dced51a4cc2, 100 val scenarios, realism realistic, 141 s with --jobs 2)
+# Date: 2026-12-15T11:36:50+00:00  (git 26289eed90139c91d3faf938b4df0a2d604c4627, 100 val scenarios, realism field, 129 s with --jobs 2)
 # Selection: fewest collisions, then most successes, then lowest detour-window lateral-RMSE IQM (point estimates on the val episodes; the first grid point wins exact ties).
 agent: adaptive-pp
-params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.2, speed_ratio: 0.85}
+params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.5, speed_ratio: 1.0}
 tuning:
   split: val
-  split_hash: 5020c430b2ec136b229ce8605d937239d598b408a675b1fc7dfc1bb28c34722f
+  split_hash: 4d8eddb20443b71a2027f5dedfd0e338ade5c9760c9e326cab5ba07ea3016398
   episodes: 100
-  realism: realistic
+  realism: field
   vehicle: df2204
   rule: fewest collisions, then most successes, then lowest detour-window lateral-RMSE IQM (point estimates
     on the val episodes; the first grid point wins exact ties)
   note: L_d = clamp(v t_la, L_min, L_max) with v the sensed speed
   command: python -m baselines.tune adaptive-pp --jobs 2 --no-progress
-  date: '2026-12-13T10:00:42+00:00'
-  git_commit: f55c3c0924adbea6b37b525a8ac12dced51a4cc2
-  wall_time_s: 141.3
+  date: '2026-12-15T11:36:50+00:00'
+  git_commit: 26289eed90139c91d3faf938b4df0a2d604c4627
+  wall_time_s: 128.6
   jobs: 2
   grid:
-    t_la_s: [0.5, 1.0, 1.5, 2.0]
-    l_min_wb: [0.2, 0.3, 0.5]
-    speed_ratio: [0.85, 1.0]
+    t_la_s: [0.5, 1.0, 1.5]
+    l_min_wb: [0.3, 0.5]
+    speed_ratio: [0.96, 1.0]
   fixed: {l_max_wb: 2.0}
   best:
-    params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.2, speed_ratio: 0.85}
+    params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.5, speed_ratio: 1.0}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.2391
-    lateral_rmse_iqm_cm: 3.2274
-    lateral_max_iqm_cm: 6.8418
-    mean_speed_mps: 0.8516
+    collisions: 4
+    successes: 93
+    detour_lateral_rmse_iqm_cm: 6.3925
+    lateral_rmse_iqm_cm: 6.1474
+    lateral_max_iqm_cm: 11.6665
+    mean_speed_mps: 1.0698
   scores:
-  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.2, speed_ratio: 0.85}
+  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.3, speed_ratio: 0.96}
     n: 100
-    collisions: 41
-    successes: 0
-    detour_lateral_rmse_iqm_cm: 134.2704
-    lateral_rmse_iqm_cm: 105.8931
-    lateral_max_iqm_cm: 280.7653
-    mean_speed_mps: 0.8551
-  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.2, speed_ratio: 1.0}
-    n: 100
-    collisions: 38
-    successes: 0
-    detour_lateral_rmse_iqm_cm: 141.1802
-    lateral_rmse_iqm_cm: 111.2888
-    lateral_max_iqm_cm: 287.662
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.3, speed_ratio: 0.85}
-    n: 100
-    collisions: 58
-    successes: 6
-    detour_lateral_rmse_iqm_cm: 87.833
-    lateral_rmse_iqm_cm: 72.5267
-    lateral_max_iqm_cm: 225.106
-    mean_speed_mps: 0.8536
+    collisions: 32
+    successes: 23
+    detour_lateral_rmse_iqm_cm: 70.6338
+    lateral_rmse_iqm_cm: 74.8754
+    lateral_max_iqm_cm: 227.7358
+    mean_speed_mps: 1.0286
   - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.3, speed_ratio: 1.0}
     n: 100
-    collisions: 52
-    successes: 0
-    detour_lateral_rmse_iqm_cm: 123.183
-    lateral_rmse_iqm_cm: 94.6895
-    lateral_max_iqm_cm: 270.5657
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.5, speed_ratio: 0.85}
+    collisions: 35
+    successes: 21
+    detour_lateral_rmse_iqm_cm: 84.4245
+    lateral_rmse_iqm_cm: 79.7829
+    lateral_max_iqm_cm: 238.4645
+    mean_speed_mps: 1.0698
+  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.5, speed_ratio: 0.96}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.7702
-    lateral_rmse_iqm_cm: 3.7588
-    lateral_max_iqm_cm: 7.6459
-    mean_speed_mps: 0.8516
+    collisions: 12
+    successes: 75
+    detour_lateral_rmse_iqm_cm: 6.8891
+    lateral_rmse_iqm_cm: 7.4233
+    lateral_max_iqm_cm: 16.2128
+    mean_speed_mps: 1.0278
   - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.5, speed_ratio: 1.0}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.9024
-    lateral_rmse_iqm_cm: 3.8221
-    lateral_max_iqm_cm: 7.9571
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.2, speed_ratio: 0.85}
+    collisions: 13
+    successes: 73
+    detour_lateral_rmse_iqm_cm: 9.2528
+    lateral_rmse_iqm_cm: 11.2232
+    lateral_max_iqm_cm: 27.4175
+    mean_speed_mps: 1.0698
+  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.3, speed_ratio: 0.96}
     n: 100
-    collisions: 61
-    successes: 1
-    detour_lateral_rmse_iqm_cm: 108.0015
-    lateral_rmse_iqm_cm: 82.3226
-    lateral_max_iqm_cm: 242.5161
-    mean_speed_mps: 0.8541
-  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.2, speed_ratio: 1.0}
-    n: 100
-    collisions: 61
-    successes: 1
-    detour_lateral_rmse_iqm_cm: 98.8523
-    lateral_rmse_iqm_cm: 78.6366
-    lateral_max_iqm_cm: 240.1562
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.3, speed_ratio: 0.85}
-    n: 100
-    collisions: 58
-    successes: 6
-    detour_lateral_rmse_iqm_cm: 92.5895
-    lateral_rmse_iqm_cm: 75.2093
-    lateral_max_iqm_cm: 235.3161
-    mean_speed_mps: 0.8535
+    collisions: 31
+    successes: 36
+    detour_lateral_rmse_iqm_cm: 50.4884
+    lateral_rmse_iqm_cm: 56.4633
+    lateral_max_iqm_cm: 180.2149
+    mean_speed_mps: 1.0281
   - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.3, speed_ratio: 1.0}
     n: 100
-    collisions: 61
-    successes: 4
-    detour_lateral_rmse_iqm_cm: 97.7106
-    lateral_rmse_iqm_cm: 76.9287
-    lateral_max_iqm_cm: 233.6773
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.5, speed_ratio: 0.85}
+    collisions: 35
+    successes: 35
+    detour_lateral_rmse_iqm_cm: 56.8717
+    lateral_rmse_iqm_cm: 58.0754
+    lateral_max_iqm_cm: 177.2115
+    mean_speed_mps: 1.0698
+  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.5, speed_ratio: 0.96}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.7702
-    lateral_rmse_iqm_cm: 3.7588
-    lateral_max_iqm_cm: 7.6459
-    mean_speed_mps: 0.8516
+    collisions: 12
+    successes: 75
+    detour_lateral_rmse_iqm_cm: 6.8891
+    lateral_rmse_iqm_cm: 7.4233
+    lateral_max_iqm_cm: 16.2128
+    mean_speed_mps: 1.0278
   - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.5, speed_ratio: 1.0}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.9024
-    lateral_rmse_iqm_cm: 3.8221
-    lateral_max_iqm_cm: 7.9571
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.2, speed_ratio: 0.85}
+    collisions: 13
+    successes: 73
+    detour_lateral_rmse_iqm_cm: 9.2528
+    lateral_rmse_iqm_cm: 11.2232
+    lateral_max_iqm_cm: 27.4175
+    mean_speed_mps: 1.0698
+  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.3, speed_ratio: 0.96}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.2391
-    lateral_rmse_iqm_cm: 3.2274
-    lateral_max_iqm_cm: 6.8418
-    mean_speed_mps: 0.8516
-  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.2, speed_ratio: 1.0}
-    n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.8591
-    lateral_rmse_iqm_cm: 3.7783
-    lateral_max_iqm_cm: 7.8866
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.3, speed_ratio: 0.85}
-    n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.2392
-    lateral_rmse_iqm_cm: 3.2275
-    lateral_max_iqm_cm: 6.8404
-    mean_speed_mps: 0.8516
+    collisions: 8
+    successes: 89
+    detour_lateral_rmse_iqm_cm: 5.8075
+    lateral_rmse_iqm_cm: 5.6353
+    lateral_max_iqm_cm: 11.1484
+    mean_speed_mps: 1.0277
   - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.3, speed_ratio: 1.0}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.8591
-    lateral_rmse_iqm_cm: 3.778
-    lateral_max_iqm_cm: 7.8859
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.5, speed_ratio: 0.85}
+    collisions: 8
+    successes: 90
+    detour_lateral_rmse_iqm_cm: 6.3648
+    lateral_rmse_iqm_cm: 6.0285
+    lateral_max_iqm_cm: 11.8409
+    mean_speed_mps: 1.0698
+  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.5, speed_ratio: 0.96}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.7702
-    lateral_rmse_iqm_cm: 3.7588
-    lateral_max_iqm_cm: 7.6459
-    mean_speed_mps: 0.8516
+    collisions: 5
+    successes: 93
+    detour_lateral_rmse_iqm_cm: 6.0028
+    lateral_rmse_iqm_cm: 5.7973
+    lateral_max_iqm_cm: 10.9694
+    mean_speed_mps: 1.0277
   - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.5, speed_ratio: 1.0}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.9024
-    lateral_rmse_iqm_cm: 3.8221
-    lateral_max_iqm_cm: 7.9571
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.2, speed_ratio: 0.85}
-    n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 4.152
-    lateral_rmse_iqm_cm: 4.1544
-    lateral_max_iqm_cm: 8.3245
-    mean_speed_mps: 0.8516
-  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.2, speed_ratio: 1.0}
-    n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 4.9033
-    lateral_rmse_iqm_cm: 4.8605
-    lateral_max_iqm_cm: 9.7046
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.3, speed_ratio: 0.85}
-    n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 4.152
-    lateral_rmse_iqm_cm: 4.1543
-    lateral_max_iqm_cm: 8.3222
-    mean_speed_mps: 0.8516
-  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.3, speed_ratio: 1.0}
-    n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 4.9033
-    lateral_rmse_iqm_cm: 4.8606
-    lateral_max_iqm_cm: 9.7025
-    mean_speed_mps: 1.0
-  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.5, speed_ratio: 0.85}
-    n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 4.152
-    lateral_rmse_iqm_cm: 4.1541
-    lateral_max_iqm_cm: 8.3206
-    mean_speed_mps: 0.8516
-  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.5, speed_ratio: 1.0}
-    n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 4.9033
-    lateral_rmse_iqm_cm: 4.8604
-    lateral_max_iqm_cm: 9.7009
-    mean_speed_mps: 1.0
+    collisions: 4
+    successes: 93
+    detour_lateral_rmse_iqm_cm: 6.3925
+    lateral_rmse_iqm_cm: 6.1474
+    lateral_max_iqm_cm: 11.6665
+    mean_speed_mps: 1.0698

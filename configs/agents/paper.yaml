@@ -1,107 +1,83 @@
-# Tuned parameters of the `paper` agent (the paper gives no look-ahead: the fixed look-ahead that is best on val under realistic at the scenario's nominal speed (the ideal-realism optimum is degenerate: always the shortest look-ahead allowed, which diverges under lag and dead time)).
+# Tuned parameters of the `paper` agent (the paper gives no look-ahead: the fixed look-ahead that is best on val under the default (field) conditions at the scenario's nominal speed (the ideal-realism optimum is degenerate: always the shortest look-ahead allowed, which diverges under lag and dead time)).
 # Written by: python -m baselines.tune paper --jobs 2 --no-progress
-# Date: 2026-12-13T10:19:26+00:00  (git 429216b8a1989901a5dfa96967db7ddb2b9c4de1, 100 val scenarios, realism realistic, 38 s with --jobs 2)
+# Date: 2026-12-15T11:34:41+00:00  (git 247438061d42aad480533b0b962098a620ea7a76, 100 val scenarios, realism field, 64 s with --jobs 2)
 # Selection: fewest collisions, then most successes, then lowest detour-window lateral-RMSE IQM (point estimates on the val episodes; the first grid point wins exact ties).
 agent: paper
-params: {speed_ratio: 1.0, lookahead_wb: 0.5}
+params: {speed_ratio: 1.0, lookahead_wb: 1.0}
 tuning:
   split: val
-  split_hash: 5020c430b2ec136b229ce8605d937239d598b408a675b1fc7dfc1bb28c34722f
+  split_hash: 4d8eddb20443b71a2027f5dedfd0e338ade5c9760c9e326cab5ba07ea3016398
   episodes: 100
-  realism: realistic
+  realism: field
   vehicle: df2204
   rule: fewest collisions, then most successes, then lowest detour-window lateral-RMSE IQM (point estimates
     on the val episodes; the first grid point wins exact ties)
-  note: 'the paper gives no look-ahead: the fixed look-ahead that is best on val under realistic at the
-    scenario''s nominal speed (the ideal-realism optimum is degenerate: always the shortest look-ahead
-    allowed, which diverges under lag and dead time)'
+  note: 'the paper gives no look-ahead: the fixed look-ahead that is best on val under the default (field)
+    conditions at the scenario''s nominal speed (the ideal-realism optimum is degenerate: always the shortest
+    look-ahead allowed, which diverges under lag and dead time)'
   command: python -m baselines.tune paper --jobs 2 --no-progress
-  date: '2026-12-13T10:19:26+00:00'
-  git_commit: 429216b8a1989901a5dfa96967db7ddb2b9c4de1
-  wall_time_s: 37.8
+  date: '2026-12-15T11:34:41+00:00'
+  git_commit: 247438061d42aad480533b0b962098a620ea7a76
+  wall_time_s: 63.8
   jobs: 2
   grid:
-    lookahead_wb: [0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0]
+    lookahead_wb: [0.4, 0.5, 0.6, 0.75, 1.0, 1.5]
   fixed: {speed_ratio: 1.0}
   best:
-    params: {speed_ratio: 1.0, lookahead_wb: 0.5}
+    params: {speed_ratio: 1.0, lookahead_wb: 1.0}
     n: 100
     collisions: 0
     successes: 100
-    detour_lateral_rmse_iqm_cm: 3.9024
-    lateral_rmse_iqm_cm: 3.8221
-    lateral_max_iqm_cm: 7.9571
-    mean_speed_mps: 1.0
+    detour_lateral_rmse_iqm_cm: 10.2152
+    lateral_rmse_iqm_cm: 9.315
+    lateral_max_iqm_cm: 18.9869
+    mean_speed_mps: 1.0698
   scores:
-  - params: {speed_ratio: 1.0, lookahead_wb: 0.2}
-    n: 100
-    collisions: 38
-    successes: 0
-    detour_lateral_rmse_iqm_cm: 141.1802
-    lateral_rmse_iqm_cm: 111.2888
-    lateral_max_iqm_cm: 287.662
-    mean_speed_mps: 1.0
-  - params: {speed_ratio: 1.0, lookahead_wb: 0.3}
-    n: 100
-    collisions: 52
-    successes: 0
-    detour_lateral_rmse_iqm_cm: 123.183
-    lateral_rmse_iqm_cm: 94.6895
-    lateral_max_iqm_cm: 270.5657
-    mean_speed_mps: 1.0
   - params: {speed_ratio: 1.0, lookahead_wb: 0.4}
     n: 100
-    collisions: 6
-    successes: 85
-    detour_lateral_rmse_iqm_cm: 5.86
-    lateral_rmse_iqm_cm: 14.3147
-    lateral_max_iqm_cm: 59.3271
-    mean_speed_mps: 1.0
+    collisions: 27
+    successes: 48
+    detour_lateral_rmse_iqm_cm: 30.7431
+    lateral_rmse_iqm_cm: 33.1118
+    lateral_max_iqm_cm: 103.0958
+    mean_speed_mps: 1.0698
   - params: {speed_ratio: 1.0, lookahead_wb: 0.5}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 3.9024
-    lateral_rmse_iqm_cm: 3.8221
-    lateral_max_iqm_cm: 7.9571
-    mean_speed_mps: 1.0
+    collisions: 13
+    successes: 73
+    detour_lateral_rmse_iqm_cm: 9.2528
+    lateral_rmse_iqm_cm: 11.2232
+    lateral_max_iqm_cm: 27.4175
+    mean_speed_mps: 1.0698
+  - params: {speed_ratio: 1.0, lookahead_wb: 0.6}
+    n: 100
+    collisions: 5
+    successes: 91
+    detour_lateral_rmse_iqm_cm: 6.551
+    lateral_rmse_iqm_cm: 6.191
+    lateral_max_iqm_cm: 11.9464
+    mean_speed_mps: 1.0698
   - params: {speed_ratio: 1.0, lookahead_wb: 0.75}
     n: 100
-    collisions: 0
-    successes: 100
-    detour_lateral_rmse_iqm_cm: 5.5046
-    lateral_rmse_iqm_cm: 5.4843
-    lateral_max_iqm_cm: 10.7693
-    mean_speed_mps: 1.0
+    collisions: 2
+    successes: 97
+    detour_lateral_rmse_iqm_cm: 7.6648
+    lateral_rmse_iqm_cm: 7.1059
+    lateral_max_iqm_cm: 13.9276
+    mean_speed_mps: 1.0698
   - params: {speed_ratio: 1.0, lookahead_wb: 1.0}
     n: 100
     collisions: 0
     successes: 100
-    detour_lateral_rmse_iqm_cm: 8.159
-    lateral_rmse_iqm_cm: 7.5982
-    lateral_max_iqm_cm: 15.6
-    mean_speed_mps: 1.0
+    detour_lateral_rmse_iqm_cm: 10.2152
+    lateral_rmse_iqm_cm: 9.315
+    lateral_max_iqm_cm: 18.9869
+    mean_speed_mps: 1.0698
   - params: {speed_ratio: 1.0, lookahead_wb: 1.5}
     n: 100
-    collisions: 3
-    successes: 97
-    detour_lateral_rmse_iqm_cm: 21.0496
-    lateral_rmse_iqm_cm: 16.2518
-    lateral_max_iqm_cm: 41.544
-    mean_speed_mps: 1.0
-  - params: {speed_ratio: 1.0, lookahead_wb: 2.0}
-    n: 100
-    collisions: 9
-    successes: 91
-    detour_lateral_rmse_iqm_cm: 38.5436
-    lateral_rmse_iqm_cm: 27.7536
-    lateral_max_iqm_cm: 75.8725
-    mean_speed_mps: 1.0
-  - params: {speed_ratio: 1.0, lookahead_wb: 3.0}
-    n: 100
-    collisions: 23
-    successes: 77
-    detour_lateral_rmse_iqm_cm: 70.7343
-    lateral_rmse_iqm_cm: 49.6518
-    lateral_max_iqm_cm: 134.0235
-    mean_speed_mps: 1.0
+    collisions: 5
+    successes: 95
+    detour_lateral_rmse_iqm_cm: 21.7425
+    lateral_rmse_iqm_cm: 17.3157
+    lateral_max_iqm_cm: 42.739
+    mean_speed_mps: 1.0698
