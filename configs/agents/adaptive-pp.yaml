@@ -1,9 +1,9 @@
 # Tuned parameters of the `adaptive-pp` agent (L_d = clamp(v t_la, L_min, L_max) with v the sensed speed).
-# Written by: python -m baselines.tune adaptive-pp --jobs 2 --no-progress
-# Date: 2026-12-15T11:36:50+00:00  (git 26289eed90139c91d3faf938b4df0a2d604c4627, 100 val scenarios, realism field, 129 s with --jobs 2)
+# Written by: python -m baselines.tune adaptive-pp --jobs 2 --no-progress --overwrite
+# Date: 2026-12-15T11:41:49+00:00  (git 64e63e6520fd18b3b7117356bc216acd31544735, 100 val scenarios, realism field, 147 s with --jobs 2)
 # Selection: fewest collisions, then most successes, then lowest detour-window lateral-RMSE IQM (point estimates on the val episodes; the first grid point wins exact ties).
 agent: adaptive-pp
-params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.5, speed_ratio: 1.0}
+params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.5, speed_ratio: 0.96}
 tuning:
   split: val
   split_hash: 4d8eddb20443b71a2027f5dedfd0e338ade5c9760c9e326cab5ba07ea3016398
@@ -13,119 +13,119 @@ tuning:
   rule: fewest collisions, then most successes, then lowest detour-window lateral-RMSE IQM (point estimates
     on the val episodes; the first grid point wins exact ties)
   note: L_d = clamp(v t_la, L_min, L_max) with v the sensed speed
-  command: python -m baselines.tune adaptive-pp --jobs 2 --no-progress
-  date: '2026-12-15T11:36:50+00:00'
-  git_commit: 26289eed90139c91d3faf938b4df0a2d604c4627
-  wall_time_s: 128.6
+  command: python -m baselines.tune adaptive-pp --jobs 2 --no-progress --overwrite
+  date: '2026-12-15T11:41:49+00:00'
+  git_commit: 64e63e6520fd18b3b7117356bc216acd31544735
+  wall_time_s: 147.1
   jobs: 2
   grid:
-    t_la_s: [0.5, 1.0, 1.5]
-    l_min_wb: [0.3, 0.5]
+    t_la_s: [2.0, 2.5, 3.0]
+    l_min_wb: [0.5, 0.75]
     speed_ratio: [0.96, 1.0]
   fixed: {l_max_wb: 2.0}
   best:
-    params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.5, speed_ratio: 1.0}
+    params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.5, speed_ratio: 0.96}
     n: 100
-    collisions: 4
-    successes: 93
-    detour_lateral_rmse_iqm_cm: 6.3925
-    lateral_rmse_iqm_cm: 6.1474
-    lateral_max_iqm_cm: 11.6665
-    mean_speed_mps: 1.0698
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 6.4163
+    lateral_rmse_iqm_cm: 6.1624
+    lateral_max_iqm_cm: 11.7481
+    mean_speed_mps: 1.0276
   scores:
-  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.3, speed_ratio: 0.96}
+  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.5, speed_ratio: 0.96}
     n: 100
-    collisions: 32
-    successes: 23
-    detour_lateral_rmse_iqm_cm: 70.6338
-    lateral_rmse_iqm_cm: 74.8754
-    lateral_max_iqm_cm: 227.7358
-    mean_speed_mps: 1.0286
-  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.3, speed_ratio: 1.0}
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 6.4163
+    lateral_rmse_iqm_cm: 6.1624
+    lateral_max_iqm_cm: 11.7481
+    mean_speed_mps: 1.0276
+  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.5, speed_ratio: 1.0}
     n: 100
-    collisions: 35
-    successes: 21
-    detour_lateral_rmse_iqm_cm: 84.4245
-    lateral_rmse_iqm_cm: 79.7829
-    lateral_max_iqm_cm: 238.4645
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 6.8124
+    lateral_rmse_iqm_cm: 6.4303
+    lateral_max_iqm_cm: 12.4496
     mean_speed_mps: 1.0698
-  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.5, speed_ratio: 0.96}
+  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.75, speed_ratio: 0.96}
     n: 100
-    collisions: 12
-    successes: 75
-    detour_lateral_rmse_iqm_cm: 6.8891
-    lateral_rmse_iqm_cm: 7.4233
-    lateral_max_iqm_cm: 16.2128
-    mean_speed_mps: 1.0278
-  - params: {l_max_wb: 2.0, t_la_s: 0.5, l_min_wb: 0.5, speed_ratio: 1.0}
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 7.5223
+    lateral_rmse_iqm_cm: 7.155
+    lateral_max_iqm_cm: 13.7965
+    mean_speed_mps: 1.0276
+  - params: {l_max_wb: 2.0, t_la_s: 2.0, l_min_wb: 0.75, speed_ratio: 1.0}
     n: 100
-    collisions: 13
-    successes: 73
-    detour_lateral_rmse_iqm_cm: 9.2528
-    lateral_rmse_iqm_cm: 11.2232
-    lateral_max_iqm_cm: 27.4175
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 7.8677
+    lateral_rmse_iqm_cm: 7.3868
+    lateral_max_iqm_cm: 14.3193
     mean_speed_mps: 1.0698
-  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.3, speed_ratio: 0.96}
+  - params: {l_max_wb: 2.0, t_la_s: 2.5, l_min_wb: 0.5, speed_ratio: 0.96}
     n: 100
-    collisions: 31
-    successes: 36
-    detour_lateral_rmse_iqm_cm: 50.4884
-    lateral_rmse_iqm_cm: 56.4633
-    lateral_max_iqm_cm: 180.2149
-    mean_speed_mps: 1.0281
-  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.3, speed_ratio: 1.0}
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 7.8802
+    lateral_rmse_iqm_cm: 7.4427
+    lateral_max_iqm_cm: 14.1775
+    mean_speed_mps: 1.0276
+  - params: {l_max_wb: 2.0, t_la_s: 2.5, l_min_wb: 0.5, speed_ratio: 1.0}
     n: 100
-    collisions: 35
-    successes: 35
-    detour_lateral_rmse_iqm_cm: 56.8717
-    lateral_rmse_iqm_cm: 58.0754
-    lateral_max_iqm_cm: 177.2115
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 8.4092
+    lateral_rmse_iqm_cm: 7.8195
+    lateral_max_iqm_cm: 14.9997
     mean_speed_mps: 1.0698
-  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.5, speed_ratio: 0.96}
+  - params: {l_max_wb: 2.0, t_la_s: 2.5, l_min_wb: 0.75, speed_ratio: 0.96}
     n: 100
-    collisions: 12
-    successes: 75
-    detour_lateral_rmse_iqm_cm: 6.8891
-    lateral_rmse_iqm_cm: 7.4233
-    lateral_max_iqm_cm: 16.2128
-    mean_speed_mps: 1.0278
-  - params: {l_max_wb: 2.0, t_la_s: 1.0, l_min_wb: 0.5, speed_ratio: 1.0}
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 8.5623
+    lateral_rmse_iqm_cm: 8.0324
+    lateral_max_iqm_cm: 15.2885
+    mean_speed_mps: 1.0276
+  - params: {l_max_wb: 2.0, t_la_s: 2.5, l_min_wb: 0.75, speed_ratio: 1.0}
     n: 100
-    collisions: 13
-    successes: 73
-    detour_lateral_rmse_iqm_cm: 9.2528
-    lateral_rmse_iqm_cm: 11.2232
-    lateral_max_iqm_cm: 27.4175
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 9.0113
+    lateral_rmse_iqm_cm: 8.3338
+    lateral_max_iqm_cm: 15.9349
     mean_speed_mps: 1.0698
-  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.3, speed_ratio: 0.96}
+  - params: {l_max_wb: 2.0, t_la_s: 3.0, l_min_wb: 0.5, speed_ratio: 0.96}
     n: 100
-    collisions: 8
-    successes: 89
-    detour_lateral_rmse_iqm_cm: 5.8075
-    lateral_rmse_iqm_cm: 5.6353
-    lateral_max_iqm_cm: 11.1484
-    mean_speed_mps: 1.0277
-  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.3, speed_ratio: 1.0}
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 10.4654
+    lateral_rmse_iqm_cm: 9.3067
+    lateral_max_iqm_cm: 18.7473
+    mean_speed_mps: 1.0276
+  - params: {l_max_wb: 2.0, t_la_s: 3.0, l_min_wb: 0.5, speed_ratio: 1.0}
     n: 100
-    collisions: 8
-    successes: 90
-    detour_lateral_rmse_iqm_cm: 6.3648
-    lateral_rmse_iqm_cm: 6.0285
-    lateral_max_iqm_cm: 11.8409
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 11.2283
+    lateral_rmse_iqm_cm: 9.8591
+    lateral_max_iqm_cm: 19.9961
     mean_speed_mps: 1.0698
-  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.5, speed_ratio: 0.96}
+  - params: {l_max_wb: 2.0, t_la_s: 3.0, l_min_wb: 0.75, speed_ratio: 0.96}
     n: 100
-    collisions: 5
-    successes: 93
-    detour_lateral_rmse_iqm_cm: 6.0028
-    lateral_rmse_iqm_cm: 5.7973
-    lateral_max_iqm_cm: 10.9694
-    mean_speed_mps: 1.0277
-  - params: {l_max_wb: 2.0, t_la_s: 1.5, l_min_wb: 0.5, speed_ratio: 1.0}
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 10.7543
+    lateral_rmse_iqm_cm: 9.5512
+    lateral_max_iqm_cm: 19.0966
+    mean_speed_mps: 1.0276
+  - params: {l_max_wb: 2.0, t_la_s: 3.0, l_min_wb: 0.75, speed_ratio: 1.0}
     n: 100
-    collisions: 4
-    successes: 93
-    detour_lateral_rmse_iqm_cm: 6.3925
-    lateral_rmse_iqm_cm: 6.1474
-    lateral_max_iqm_cm: 11.6665
+    collisions: 1
+    successes: 99
+    detour_lateral_rmse_iqm_cm: 11.4212
+    lateral_rmse_iqm_cm: 10.0308
+    lateral_max_iqm_cm: 20.2288
     mean_speed_mps: 1.0698
