@@ -85,7 +85,8 @@ GRIDS: dict[str, dict[str, Any]] = {
     },
     "adaptive-pp": {
         "realism": TUNE_REALISM,
-        "grid": {"t_la_s": [0.5, 1.0, 1.5], "l_min_wb": [0.3, 0.5], "speed_ratio": SPEEDS},
+        # t_la x v must reach the ~1 wb (3 m) that constant pursuit needs under field: 2-3 s
+        "grid": {"t_la_s": [2.0, 2.5, 3.0], "l_min_wb": [0.5, 0.75], "speed_ratio": SPEEDS},
         "fixed": {"l_max_wb": 2.0},
         "note": "L_d = clamp(v t_la, L_min, L_max) with v the sensed speed",
     },
@@ -104,7 +105,7 @@ GRIDS: dict[str, dict[str, Any]] = {
     },
     "stanley": {
         "realism": TUNE_REALISM,
-        "grid": {"gain": [0.1, 0.25, 0.5, 1.0], "speed_ratio": SPEEDS},
+        "grid": {"gain": [0.1, 0.25, 0.5], "speed_ratio": SPEEDS},
         "fixed": {"softening_mps": 0.5},
         "note": "Stanley in the steering action mode",
     },
@@ -112,14 +113,14 @@ GRIDS: dict[str, dict[str, Any]] = {
         "realism": TUNE_REALISM,
         # 0.15-0.2 L diverge at the distribution's corner (dead time 0.4 s, lag 0.2 s):
         # tests/test_model_based.py
-        "grid": {"lookahead_wb": [0.25, 0.3, 0.4], "speed_ratio": SPEEDS},
+        "grid": {"lookahead_wb": [0.25, 0.3], "speed_ratio": SPEEDS},
         "fixed": {},
         "note": "pure pursuit on the pose predicted over the nominal (identified) dead time and "
         "steering lag",
     },
     "mpc": {
         "realism": TUNE_REALISM,
-        "grid": {"r_du": [500.0, 2000.0], "q_psi": [1000.0, 10000.0], "speed_ratio": SPEEDS},
+        "grid": {"r_du": [500.0, 2000.0], "speed_ratio": SPEEDS},
         "fixed": {},
         "note": "Kalman filter + steering-chain identification + Smith predictor + linear MPC "
         "(OSQP); mpc-truth (the privileged bound) reads the same parameters",
