@@ -149,9 +149,12 @@ def effective_config(
     extra: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The config passed to ``gym.make``: split, vehicle and realism, then the agent's
-    ``env_config`` overrides, then ``extra``."""
+    ``env_config`` overrides, then ``extra``. The split and the realism are the run's: an agent's
+    ``env_config`` cannot choose its conditions (a saved SB3 model's training config names the
+    realism it was trained under; it is evaluated under the run's)."""
     cfg: dict[str, Any] = {"split": split, "vehicle": vehicle, "realism": realism}
     cfg.update(dict(getattr(agent, "env_config", {}) or {}))
+    cfg["realism"] = realism
     cfg.update(dict(extra or {}))
     cfg["split"] = split
     return cfg

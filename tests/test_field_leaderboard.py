@@ -231,3 +231,14 @@ def test_tuning_grids_can_meet_the_speed_rule_and_build():
         assert {k: agent.params()[k] for k in p} == pytest.approx(p), name
     # rpp slows in curves and near obstacles: it is offered no command below nominal
     assert min(GRIDS["rpp"]["grid"]["speed_ratio"]) >= 1.0
+
+
+def test_an_agent_cannot_choose_its_conditions():
+    from baselines.evaluate import effective_config
+
+    class Picky(SpyAgent):
+        env_config: ClassVar[dict] = {"action_type": "pursuit", "realism": "ideal"}
+
+    cfg = effective_config(Picky(), "test", "df2204", "field")
+    assert cfg["realism"] == "field" and cfg["action_type"] == "pursuit"
+    assert effective_config(Picky(), "test", "df2204", "realistic")["realism"] == "realistic"
