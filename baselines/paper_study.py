@@ -299,11 +299,26 @@ def _env(vehicle: str, action_type: str) -> Any:
     return envs[key]
 
 
+#: The paper agent of the reproduction: the fixed look-ahead best on val under ``realistic`` at the
+#: nominal speed (configs/agents/paper.yaml until issue 15). The reproduction keeps its own presets
+#: (ideal / realistic) and this tuning; the leaderboard's ``paper`` row is tuned under ``field``.
+REPRODUCTION_PAPER_PARAMS = {"lookahead_wb": 0.5, "speed_ratio": 1.0}
+
+
+def _paper_agent() -> Any:
+    from baselines.agents import ConstantPursuitAgent
+
+    p = REPRODUCTION_PAPER_PARAMS
+    return ConstantPursuitAgent(p["lookahead_wb"], p["speed_ratio"], name="paper")
+
+
 def _agent(spec: str | tuple[str, float, float]) -> Any:
     from baselines.agents import ConstantPursuitAgent, make_agent
 
     if isinstance(spec, tuple):  # ("const", lookahead_wb, speed_ratio)
         return ConstantPursuitAgent(spec[1], spec[2], name="constant")
+    if spec == "paper":
+        return _paper_agent()
     cache = _W.setdefault("agents", {})
     if spec not in cache:
         cache[spec] = make_agent(spec)
@@ -624,7 +639,7 @@ def _available_agents(names: Sequence[str]) -> tuple[list[str], dict[str, str], 
     ok, notes, params = [], {}, {}
     for name in names:
         try:
-            agent = make_agent(name)
+            agent = _paper_agent() if name == "paper" else make_agent(name)
             params[name] = agent.params()
             ok.append(name)
             if not agent_config_path(name).is_file():
