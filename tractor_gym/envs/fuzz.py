@@ -4,7 +4,7 @@
 
 Drives random actions (uniform in [-1, 1], the boundary values -1/0/+1, and out-of-range values
 that must be clipped) over many scenarios, both action modes, both vehicles and realism
-``ideal``/``realistic``. Asserts that nothing raises, that every observation is finite and inside
+``ideal``/``realistic``/``field``. Asserts that nothing raises, that every observation is finite and inside
 the observation space, and that rewards (and their named terms) are finite; prints steps/s and
 counts of episodes and terminations.
 """
@@ -21,11 +21,12 @@ from typing import Any
 import numpy as np
 
 from tractor_gym import generator
+from tractor_gym.envs.rewards import REWARD_TERMS
 
 __all__ = ["fuzz", "main"]
 
 VEHICLES = ("df2204", "mobile-platform")
-REALISMS = ("ideal", "realistic")
+REALISMS = ("ideal", "realistic", "field")
 
 
 def _action(rng: np.random.Generator, held: np.ndarray) -> np.ndarray:
@@ -87,7 +88,8 @@ def fuzz(
             assert np.all(np.isfinite(obs)), f"non-finite observation {obs} ({combo})"
             assert obs in space, f"observation outside the space: {obs} ({combo})"
             assert math.isfinite(reward), f"non-finite reward {reward} ({combo})"
-            for k, val in info["rewards"].items():
+            for k in REWARD_TERMS:
+                val = info[f"reward_{k}"]
                 assert math.isfinite(val), f"non-finite reward term {k}={val} ({combo})"
             counts["collisions"] += int(info["collision"])
             counts["clipped"] += int(info["action_clipped"])
