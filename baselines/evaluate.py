@@ -12,7 +12,12 @@ also used by ``reproduce_paper``). The evaluator
   draws them from their own per-scenario streams), so every agent meets the same scenarios,
   conditions and noise (paired evaluation);
 - strips every ``true_*`` key and ``episode_metrics`` from ``info`` before an agent sees it (it
-  reads them itself, for the metrics and the trajectory plots);
+  reads them itself, for the metrics and the trajectory plots), except for an agent whose class
+  sets ``privileged = True`` (a bound such as ``mpc-truth``, never an agent to rank): it gets the
+  full ``info`` but ``episode_metrics``, and its records say ``"privileged": true``;
+- records the scenario's true field conditions (the episode metrics' flat ``true_*`` keys and
+  ``nominal_speed_mps``, as ``FieldConditions.to_dict()``) with every episode
+  (``true_conditions``), whatever the agent;
 - times the agent's ``act`` calls (``compute_ms_per_step``) and the episode (``wall_time_s``):
   the only fields of a record that differ between two runs of the same agent.
 
@@ -55,6 +60,7 @@ __all__ = [
     "evaluate",
     "git_commit",
     "is_error",
+    "is_privileged",
     "limit_threads",
     "make_env",
     "parallel_map",
@@ -65,6 +71,7 @@ __all__ = [
     "scenario_indices",
     "split_unpicklable",
     "strip_info",
+    "true_conditions_of",
 ]
 
 ENV_ID = "tractor_gym:TractorAvoid-v0"
@@ -91,10 +98,17 @@ def strip_info(info: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def is_privileged(agent: Any) -> bool:
+    """Whether ``agent`` is a privileged bound: its class (or instance) sets ``privileged = True``
+    explicitly (a truthy non-bool does not count)."""
+    return getattr(agent, "privileged", False) is True
+
+
 def agent_info(info: Mapping[str, Any], agent: Agent, env: Any = None) -> dict[str, Any]:
     """What ``agent`` receives of ``info``: :func:`strip_info` for a normal agent; the whole info
-    plus ``true_conditions`` (a mapping of the flat ``true_<condition>`` keys) for an agent whose
-    class says ``privileged = True`` (a bound such as ``mpc-truth``, labelled as such).
+    but ``episode_metrics`` plus ``true_conditions`` (a mapping of the flat ``true_<condition>``
+    keys) for an agent whose class says ``privileged = True`` (:func:`is_privileged`; a bound
+    such as ``mpc-truth``, labelled as such).
 
     With ``env`` (at reset) the env's rich objects are added as agents have always received
     them: ``scenario``, ``reference``, ``detour_windows``, ``action_ranges``, ``strata``
@@ -103,7 +117,7 @@ def agent_info(info: Mapping[str, Any], agent: Agent, env: Any = None) -> dict[s
         rich = getattr(getattr(env, "unwrapped", env), "rich_info", None)
         if callable(rich):
             info = {**info, **rich()}
-    if not getattr(agent, "privileged", False):
+    if not is_privileged(agent):
         return strip_info(info)
     out = {k: v for k, v in info.items() if k not in _HIDDEN_KEYS}
     from tractor_gym.conditions import REALISM_FIELDS
@@ -112,6 +126,17 @@ def agent_info(info: Mapping[str, Any], agent: Agent, env: Any = None) -> dict[s
     if true:
         out["true_conditions"] = true
     return out
+
+
+def true_conditions_of(metrics: Mapping[str, Any]) -> dict[str, float] | None:
+    """The episode's true conditions (``FieldConditions.to_dict()``) from the episode metrics'
+    flat ``true_*`` keys and ``nominal_speed_mps``; None where the env gives none."""
+    from tractor_gym.conditions import FieldConditions
+
+    try:
+        return FieldConditions.from_flat(metrics).to_dict()
+    except ValueError:
+        return None
 
 
 def plain(obj: Any) -> Any:
@@ -133,9 +158,12 @@ def effective_config(
     extra: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The config passed to ``gym.make``: split, vehicle and realism, then the agent's
-    ``env_config`` overrides, then ``extra``."""
+    ``env_config`` overrides, then ``extra``. The split and the realism are the run's: an agent's
+    ``env_config`` cannot choose its conditions (a saved SB3 model's training config names the
+    realism it was trained under; it is evaluated under the run's)."""
     cfg: dict[str, Any] = {"split": split, "vehicle": vehicle, "realism": realism}
     cfg.update(dict(getattr(agent, "env_config", {}) or {}))
+    cfg["realism"] = realism
     cfg.update(dict(extra or {}))
     cfg["split"] = split
     return cfg
@@ -399,6 +427,9 @@ def _record(
     rec["scenario_id"] = reset_meta.get("scenario_id") or f"{meta['split']}/{index}"
     rec["strata"] = plain(reset_meta.get("strata") or {})
     rec["plan_status"] = plain(reset_meta.get("plan_status"))
+    tc = true_conditions_of(result["metrics"])
+    if tc is not None:
+        rec["true_conditions"] = tc
     rec["steps"] = int(result["steps"])
     rec["terminated"] = bool(result["terminated"])
     rec["truncated"] = bool(result["truncated"])
@@ -447,6 +478,7 @@ def prepare_run(
             "agent_fingerprint": agent_fingerprint(agent),
             "agent_params": plain(agent.params() if hasattr(agent, "params") else {}),
             "uses_map": bool(getattr(agent, "uses_map", False)),
+            "privileged": is_privileged(agent),
             "git_commit": commit,
             "tractor_gym_version": tractor_gym.__version__,
             "env_id": ENV_ID,
@@ -730,7 +762,7 @@ def evaluate(
     split: str = "test",
     episodes: int | None = None,
     vehicle: str = "df2204",
-    realism: Any = "realistic",
+    realism: Any = "field",
     indices: Iterable[int] | None = None,
     jobs: int = 1,
     progress: bool = True,
