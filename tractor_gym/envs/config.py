@@ -45,7 +45,7 @@ _DEFAULT_CONFIG: dict[str, Any] = {
     "collision_terminal": True,
     "max_lateral_error_m": None,  # None: 1.0 x wheelbase (3.04 m for the DF2204)
     "time_limit_factor": 3.0,
-    "success_min_speed_ratio": 0.8,
+    "success_min_speed_ratio": 0.95,
     "end_tolerance_m": 0.05,
     "record_trajectory": False,
     "plan_cache_size": 256,
