@@ -89,12 +89,64 @@ PPO_KEYS = (
     "vf_coef",
     "max_grad_norm",
     "target_kl",
+    "use_sde",
+    "sde_sample_freq",
 )
+OFF_POLICY_KEYS = (
+    "learning_rate",
+    "buffer_size",
+    "learning_starts",
+    "batch_size",
+    "tau",
+    "gamma",
+    "train_freq",
+    "gradient_steps",
+    "ent_coef",
+    "target_entropy",
+    "use_sde",
+    "sde_sample_freq",
+    "policy_delay",
+    "target_policy_noise",
+    "target_noise_clip",
+)
+ALGOS = ("ppo", "sac", "td3")
 
 
 def ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    """The PPO constructor arguments among the hyperparameters."""
-    return {k: hp[k] for k in PPO_KEYS if k in hp}
+    """The constructor arguments of the run's algorithm (``algo``: ppo, sac, td3) among the
+    hyperparameters (TD3's ``action_noise_std``, a Gaussian std in action units, becomes its
+    ``action_noise``)."""
+    algo = algo_name(hp)
+    keys = PPO_KEYS if algo == "ppo" else OFF_POLICY_KEYS
+    out = {k: hp[k] for k in keys if k in hp}
+    if algo == "td3":
+        out.pop("ent_coef", None)
+        out.pop("target_entropy", None)
+        out.pop("use_sde", None)
+        out.pop("sde_sample_freq", None)
+    else:
+        out.pop("policy_delay", None)
+        out.pop("target_policy_noise", None)
+        out.pop("target_noise_clip", None)
+    if "train_freq" in out and isinstance(out["train_freq"], list):
+        out["train_freq"] = tuple(out["train_freq"])
+    return out
+
+
+def algo_name(hp: dict[str, Any]) -> str:
+    """The run's algorithm (``hp["algo"]``, default ppo), checked."""
+    algo = str(hp.get("algo", "ppo")).lower()
+    if algo not in ALGOS:
+        from tractor_gym.utils import did_you_mean
+
+        raise ValueError(f"algo {algo!r} is not supported{did_you_mean(algo, ALGOS)}; valid: {ALGOS}")
+    return algo
+
+
+def algo_class(hp: dict[str, Any]) -> Any:
+    import stable_baselines3 as sb3
+
+    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo_name(hp)]
 
 
 def _gym_id(env_id: str) -> str:
@@ -108,9 +160,12 @@ def make_env(
     env_config: dict[str, Any] | None,
     vec_env: str = "dummy",
     monitor_dir: str | None = None,
+    interface: dict[str, Any] | None = None,
 ):
     """A monitored SB3 VecEnv of ``n_envs`` copies (``tractor_gym:`` ids import the package in
-    subprocess workers, so ``SubprocVecEnv`` with forkserver/spawn works)."""
+    subprocess workers, so ``SubprocVecEnv`` with forkserver/spawn works), each seen through the
+    learned-agent ``interface`` (:mod:`baselines.learned`: history, residual, smoothing, decision
+    rate, oscillation penalty) when one is given."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -120,6 +175,14 @@ def make_env(
         raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {vec_env!r}")
     vkw = {"start_method": "forkserver"} if cls is SubprocVecEnv else None
     monitor_kwargs = {"info_keywords": ("is_success",)} if env_id == ENV_ID else None
+    wrapper = None
+    if interface:
+        from baselines.learned import InterfaceSpec, wrap_env
+
+        spec = InterfaceSpec.from_config(interface)  # bad keys fail here, not in a worker
+        if spec.residual is not None:
+            kwargs.setdefault("config", {})["action_type"] = "steering"
+        wrapper, wrapper_kwargs = wrap_env, {"spec": dict(interface)}
     return make_vec_env(
         _gym_id(env_id),
         n_envs=n_envs,
@@ -129,6 +192,8 @@ def make_env(
         vec_env_kwargs=vkw,
         monitor_dir=monitor_dir,
         monitor_kwargs=monitor_kwargs,
+        wrapper_class=wrapper,
+        wrapper_kwargs=wrapper_kwargs if wrapper else None,
     )
 
 
@@ -185,12 +250,19 @@ def _callbacks(hp: dict, env_id: str, out: Path, seed: int, n_envs: int, env_con
         moves to the next index (1, 2, ...). Without it each evaluation would see different
         scenarios and "best" would be noise."""
 
+        eval_wall_s = 0.0  # wall time spent evaluating (train_stats.json: eval_share)
+
         def _on_step(self) -> bool:
             if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
                 self.eval_env.set_options({"index": 0})
+                t0 = time.perf_counter()
+                ok = super()._on_step()
+                self.eval_wall_s += time.perf_counter() - t0
+                return ok
             return super()._on_step()
 
     cbs = []
+    eval_cb = None
     ckpt_freq = int(hp.get("checkpoint_freq") or 0)
     if ckpt_freq > 0:
         cbs.append(
@@ -199,13 +271,16 @@ def _callbacks(hp: dict, env_id: str, out: Path, seed: int, n_envs: int, env_con
                 save_path=str(out / "checkpoints"),
                 name_prefix="ppo",
                 save_vecnormalize=True,
+                save_replay_buffer=False,
             )
         )
     ev = hp.get("eval")
     eval_env = None
     if ev:
         eval_config = dict(env_config, split=ev.get("split", "val"))
-        eval_env = make_env(env_id, 1, seed + 10_000, eval_config, "dummy")
+        eval_env = make_env(
+            env_id, 1, seed + 10_000, eval_config, "dummy", interface=hp.get("interface")
+        )
         norm = hp.get("normalize") or {}
         if norm:
             eval_env = VecNormalize(
@@ -215,8 +290,7 @@ def _callbacks(hp: dict, env_id: str, out: Path, seed: int, n_envs: int, env_con
                 norm_reward=False,
                 clip_obs=norm.get("clip_obs", 10.0),
             )
-        cbs.append(
-            FixedScenarioEvalCallback(
+        eval_cb = FixedScenarioEvalCallback(
                 eval_env,
                 n_eval_episodes=int(ev.get("n_episodes", 25)),
                 eval_freq=max(1, int(ev.get("freq", 25_000)) // n_envs),
@@ -226,8 +300,8 @@ def _callbacks(hp: dict, env_id: str, out: Path, seed: int, n_envs: int, env_con
                 callback_on_new_best=SaveVecNormalizeOnBest(),
                 verbose=0,
             )
-        )
-    return CallbackList(cbs), eval_env
+        cbs.append(eval_cb)
+    return CallbackList(cbs), eval_env, eval_cb
 
 
 # ------------------------------------------------------------------------------------ training
@@ -245,8 +319,10 @@ def train(
     config_path: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     argv: Sequence[str] | None = None,
+    recorded: dict[str, Any] | None = None,
 ) -> Path:
-    """Train (or resume) one PPO run; returns the run directory."""
+    """Train (or resume) one run (PPO, SAC or TD3: ``algo``); returns the run directory.
+    ``recorded``: the hyperparameters of an earlier run's config.yaml, used as they are."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
@@ -266,7 +342,7 @@ def train(
         if n_envs is not None and n_envs != hp["n_envs"]:
             raise ValueError(f"--n-envs {n_envs} differs from the run's {hp['n_envs']}")
     else:
-        hp = load_hyperparams(env_id, config_path)
+        hp = copy.deepcopy(recorded) if recorded is not None else load_hyperparams(env_id, config_path)
         for k, v in (overrides or {}).items():
             hp[k] = v
         if n_envs is not None:
@@ -278,8 +354,15 @@ def train(
     env_config = dict(hp.get("env_config") or {})
 
     set_random_seed(seed)
+    algo_cls = algo_class(hp)
     venv = make_env(
-        env_id, n, seed, env_config, hp.get("vec_env", "dummy"), monitor_dir=str(out / "monitor")
+        env_id,
+        n,
+        seed,
+        env_config,
+        hp.get("vec_env", "dummy"),
+        monitor_dir=str(out / "monitor"),
+        interface=hp.get("interface"),
     )
     norm = hp.get("normalize") or {}
     algo_kwargs = ppo_kwargs(hp)
@@ -290,7 +373,9 @@ def train(
         if norm:
             venv = VecNormalize.load(str(ckpt_norm), venv)
             venv.training = True
-        model = PPO.load(str(ckpt_model), env=venv, device=device, tensorboard_log=tb)
+        model = algo_cls.load(str(ckpt_model), env=venv, device=device, tensorboard_log=tb)
+        if algo_cls is not PPO and (ckpt_model.parent / "replay_buffer.pkl").exists():
+            model.load_replay_buffer(str(ckpt_model.parent / "replay_buffer.pkl"))
         done = int(model.num_timesteps)
         print(f"resuming {out} from {ckpt_model.name} at {done} timesteps -> {total}")
     else:
@@ -302,24 +387,41 @@ def train(
                 clip_obs=norm.get("clip_obs", 10.0),
                 gamma=hp.get("gamma", 0.99),
             )
-        model = PPO(
+        policy_kwargs = copy.deepcopy(hp.get("policy_kwargs") or {})
+        if algo_cls is not PPO and isinstance(policy_kwargs.get("net_arch"), dict):
+            na = policy_kwargs["net_arch"]  # SB3 off-policy: pi / qf (a PPO-style vf is the qf)
+            qf = na.get("qf", na.get("vf", [64, 64]))
+            policy_kwargs["net_arch"] = {"pi": na.get("pi", [64, 64]), "qf": qf}
+        if algo_name(hp) == "td3" and hp.get("action_noise_std"):
+            from stable_baselines3.common.noise import NormalActionNoise
+
+            dim = venv.action_space.shape[0]
+            algo_kwargs["action_noise"] = NormalActionNoise(
+                np.zeros(dim), float(hp["action_noise_std"]) * np.ones(dim)
+            )
+        if algo_name(hp) == "td3":
+            policy_kwargs.pop("log_std_init", None)  # a deterministic actor has no std
+        model = algo_cls(
             hp.get("policy", "MlpPolicy"),
             venv,
             seed=seed,
             device=device,
             verbose=0,
             tensorboard_log=tb,
-            policy_kwargs=copy.deepcopy(hp.get("policy_kwargs") or {}),
+            policy_kwargs=policy_kwargs,
             **algo_kwargs,
         )
         if hp.get("init_action"):
             init_policy_mean(model, hp["init_action"], env_config)
+        if hp.get("init_zero"):  # a residual starts as its base agent
+            init_policy_mean(model, "zero", env_config)
         done = 0
     record = {
         "env_id": env_id,
         "seed": seed,
         "hyperparams": hp,
         "args": list(argv) if argv is not None else sys.argv[1:],
+        "algo": algo_name(hp),
         "command": "python -m baselines.train_ppo "
         + " ".join(argv if argv is not None else sys.argv[1:]),
         "device": device,
@@ -328,21 +430,27 @@ def train(
     atomic_write_text(out / "config.yaml", yaml.safe_dump(record, sort_keys=False))
     atomic_write_text(out / "versions.json", json.dumps(_versions(), indent=2) + "\n")
 
-    callbacks, eval_env = _callbacks(hp, env_id, out, seed, n, env_config)
+    callbacks, eval_env, eval_cb = _callbacks(hp, env_id, out, seed, n, env_config)
     if not progress_bar:  # --no-progress: progress lines at intervals instead of the bar
         from baselines.progress import with_progress_lines
 
         callbacks = with_progress_lines(callbacks, total_timesteps=total)
     t0 = time.perf_counter()
     remaining = max(0, total - done)
-    if remaining > 0:
+    first = True
+    for end, stage_config in curriculum_stages(hp, env_config, total):
+        if model.num_timesteps >= end:
+            continue
+        if stage_config != getattr(venv, "_stage_config", env_config):
+            venv = _swap_env(model, venv, env_id, n, seed, stage_config, hp, out)
         model.learn(
-            total_timesteps=remaining,
+            total_timesteps=end - model.num_timesteps,
             callback=callbacks,
-            reset_num_timesteps=not resume,
+            reset_num_timesteps=first and not resume,
             progress_bar=progress_bar,
             tb_log_name="ppo",
         )
+        first = False
     wall = time.perf_counter() - t0
 
     model.save(str(out / "final_model"))
@@ -363,6 +471,9 @@ def train(
     sb3_io.convert_legacy(out, n_check=0)
     fps = remaining / wall if wall > 0 else float("nan")
     stats = {"timesteps": int(model.num_timesteps), "wall_s": round(wall, 1), "fps": round(fps, 1)}
+    eval_s = eval_cb.eval_wall_s if eval_cb is not None else 0.0
+    stats["eval_wall_s"] = round(float(eval_s), 1)
+    stats["eval_share"] = round(float(eval_s) / wall, 3) if wall > 0 else None
     prev = {}
     if (out / "train_stats.json").exists():
         prev = json.loads((out / "train_stats.json").read_text())
@@ -376,7 +487,62 @@ def train(
     return out
 
 
-def init_policy_mean(model: Any, init: dict[str, float], env_config: dict[str, Any]) -> None:
+def curriculum_stages(
+    hp: dict[str, Any], env_config: dict[str, Any], total: int
+) -> list[tuple[int, dict[str, Any]]]:
+    """The run's stages as (end timestep, env config): ``curriculum`` is a list of
+    ``{until: timesteps, env_config: overrides}`` (e.g. ``realism: ideal`` first, or a slower
+    speed range), applied over the run's ``env_config`` in order; after the last ``until`` the run's
+    own ``env_config`` holds until ``total``. No curriculum: one stage."""
+    stages: list[tuple[int, dict[str, Any]]] = []
+    prev = 0
+    for i, st in enumerate(hp.get("curriculum") or []):
+        until = int(st.get("until", 0))
+        if until <= prev:
+            raise ValueError(f"curriculum[{i}].until must increase, got {until} after {prev}")
+        unknown = set(st) - {"until", "env_config"}
+        if unknown:
+            raise ValueError(f"curriculum[{i}]: unknown keys {sorted(unknown)}")
+        cfg = copy.deepcopy(env_config)
+        for k, v in (st.get("env_config") or {}).items():
+            if isinstance(v, dict) and isinstance(cfg.get(k), dict):
+                cfg[k] = {**cfg[k], **v}
+            else:
+                cfg[k] = v
+        stages.append((min(until, total), cfg))
+        prev = until
+    stages.append((total, env_config))
+    return stages
+
+
+def _swap_env(model: Any, old: Any, env_id: str, n: int, seed: int, cfg: dict, hp: dict, out: Path):
+    """A new training VecEnv for a curriculum stage, carrying the normalisation statistics."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = make_env(
+        env_id,
+        n,
+        seed + model.num_timesteps,
+        cfg,
+        hp.get("vec_env", "dummy"),
+        monitor_dir=str(out / "monitor" / f"from{model.num_timesteps}"),
+        interface=hp.get("interface"),
+    )
+    if isinstance(old, VecNormalize):
+        venv = VecNormalize(
+            venv, norm_obs=old.norm_obs, norm_reward=old.norm_reward, clip_obs=old.clip_obs,
+            gamma=old.gamma,
+        )
+        venv.obs_rms, venv.ret_rms = old.obs_rms, old.ret_rms
+    venv._stage_config = cfg
+    model.set_env(venv)
+    old.close()
+    return venv
+
+
+def init_policy_mean(
+    model: Any, init: dict[str, float] | str, env_config: dict[str, Any]
+) -> None:
     """Start the Gaussian policy's mean at a given (look-ahead, speed) for every observation.
 
     ``init`` = ``{"lookahead_wb": L_d / wheelbase, "speed_ratio": v / nominal}`` is mapped into
@@ -389,6 +555,12 @@ def init_policy_mean(model: Any, init: dict[str, float], env_config: dict[str, A
 
     from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
+    head = _policy_head(model)
+    if init == "zero":  # the middle of the action box: a residual's "add nothing"
+        with torch.no_grad():
+            head.weight.mul_(0.01)
+            head.bias.zero_()
+        return
     acfg = dict(TractorAvoidEnv.default_config()["action"])
     acfg.update((env_config or {}).get("action") or {})
     lo_l, hi_l = acfg["lookahead_wheelbases"]
@@ -399,10 +571,26 @@ def init_policy_mean(model: Any, init: dict[str, float], env_config: dict[str, A
         if not lo <= v <= hi:
             raise ValueError(f"init_action.{name} = {v} lies outside the action range [{lo}, {hi}]")
         target.append(2.0 * (v - lo) / (hi - lo) - 1.0)
-    head = model.policy.action_net
+    if getattr(model, "actor", None) is not None and hasattr(model.actor, "mu"):
+        target = [float(np.arctanh(np.clip(t, -0.999, 0.999))) for t in target]  # SAC/TD3 squash
     with torch.no_grad():
         head.weight.mul_(0.01)
         head.bias.copy_(torch.as_tensor(target, dtype=head.bias.dtype))
+    if getattr(model, "actor_target", None) is not None:
+        model.actor_target.load_state_dict(model.actor.state_dict())
+
+
+def _policy_head(model: Any) -> Any:
+    """The last linear layer of the policy's mean: PPO's ``action_net``, SAC's ``actor.mu``,
+    TD3's last layer of ``actor.mu``."""
+    import torch
+
+    if hasattr(model.policy, "action_net"):
+        return model.policy.action_net
+    mu = model.actor.mu
+    if isinstance(mu, torch.nn.Linear):
+        return mu
+    return [m for m in mu if isinstance(m, torch.nn.Linear)][-1]
 
 
 def _latest_checkpoint(out: Path) -> tuple[Path, Path]:
@@ -419,9 +607,10 @@ def _latest_checkpoint(out: Path) -> tuple[Path, Path]:
             if vn.exists() and (best is None or steps > best[0]):
                 best = (steps, p, vn)
     if (out / "final_model.zip").exists():
-        from stable_baselines3 import PPO
+        import zipfile
 
-        final_steps = PPO.load(str(out / "final_model.zip"), device="cpu").num_timesteps
+        with zipfile.ZipFile(out / "final_model.zip") as z:
+            final_steps = int(json.loads(z.read("data"))["num_timesteps"])
         if best is None or final_steps >= best[0]:
             return out / "final_model.zip", out / "final_vecnormalize.pkl"
     if best is None:
@@ -434,16 +623,19 @@ def write_learning_curve(out: Path) -> None:
     rows: list[tuple[int, str, float, float]] = []
     mon = out / "monitor"
     # Training episodes (Monitor CSVs: r, l, t per episode and env; order by wall time t)
-    episodes: list[tuple[float, float, float]] = []
+    # (curriculum stages write theirs to monitor/from<timesteps>/: ordered by stage, then time)
+    episodes: list[tuple[int, float, float, float]] = []
     if mon.is_dir():
-        for f in sorted(mon.glob("*.monitor.csv")):
+        for f in sorted(mon.rglob("*.monitor.csv")):
+            stage = f.parent.name
+            order = int(stage[4:]) if stage.startswith("from") and stage[4:].isdigit() else 0
             with f.open() as fh:
                 fh.readline()  # JSON header
                 for r in csv.DictReader(fh):
-                    episodes.append((float(r["t"]), float(r["r"]), float(r["l"])))
+                    episodes.append((order, float(r["t"]), float(r["r"]), float(r["l"])))
     episodes.sort()
-    steps = np.cumsum([e[2] for e in episodes]) if episodes else np.array([])
-    for (_, r, _), st in zip(episodes, steps, strict=True):
+    steps = np.cumsum([e[3] for e in episodes]) if episodes else np.array([])
+    for (_, _, r, _), st in zip(episodes, steps, strict=True):
         rows.append((int(st), "train_episode_reward", r, float("nan")))
     ev = out / "evaluations.npz"
     if ev.exists():
@@ -536,6 +728,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
     p.add_argument("--tensorboard", action="store_true", help="log to OUT/tb")
     p.add_argument("--config", help="hyperparameter YAML (default configs/ppo.yaml)")
+    p.add_argument(
+        "--from-run",
+        metavar="CONFIG_YAML",
+        help="retrain exactly the run a config.yaml records (its hyperparameters and seed)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a hyperparameter (dotted key, YAML value), e.g. policy_kwargs.log_std_init=-2",
+    )
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument(
@@ -550,6 +754,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="no progress bar: print progress lines (timesteps, fps, evaluations) instead",
     )
     return p
+
+
+def parse_overrides(items: Sequence[str], hp: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``["a.b=1", "c=[1, 2]"]`` applied to a copy of ``hp`` ({} if None): the top-level keys
+    changed, as a mapping for :func:`train`'s ``overrides``."""
+    hp = copy.deepcopy(hp or {})
+    touched = []
+    for item in items:
+        key, sep, val = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set needs KEY=VALUE, got {item!r}")
+        parts = key.split(".")
+        node = hp
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"--set {item!r}: {p!r} is not a mapping")
+        node[parts[-1]] = yaml.safe_load(val)
+        touched.append(parts[0])
+    return {k: hp[k] for k in touched}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -567,6 +791,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv=argv_list,
     )
     try:
+        if args.from_run:  # the recorded hyperparameters replace the YAML's entirely
+            rec = yaml.safe_load(Path(args.from_run).read_text())
+            out = args.out or f"runs/ppo/{rec['env_id']}/seed{rec['seed']}"
+            common["env_id"] = rec["env_id"]
+            train(seed=int(rec["seed"]), out=out, recorded=rec["hyperparams"], **common)
+            return 0
+        if args.set:
+            hp0 = load_hyperparams(args.env_id, args.config)
+            common["overrides"] = parse_overrides(args.set, hp0)
         if args.resume:
             train(out=args.resume, resume=True, **common)
             return 0

@@ -152,9 +152,12 @@ class RandomPursuitAgent(Agent):
 @pytest.mark.slow
 def test_brief_training_beats_random_policy(tmp_path: Path) -> None:
     """Learning quality: 100k steps of PPO beat a uniformly random (L_d, v) policy on val, in
-    the same action ranges: fewer failures, lower lateral RMSE."""
-    from baselines.agents import make_agent
+    the same action ranges: fewer failures, lower lateral RMSE; and do not fall below the
+    constant tracker it starts from (``init_action``, best-constant's tuned action): no more
+    failures, lateral RMSE at most 3 % above it."""
+    from baselines.agents import ConstantPursuitAgent, make_agent
     from baselines.evaluate import evaluate
+    from baselines.train_ppo import load_hyperparams
 
     run = train(
         seed=0,
@@ -178,3 +181,167 @@ def test_brief_training_beats_random_policy(tmp_path: Path) -> None:
 
     assert fails(ppo) <= fails(rand)
     assert rmse(ppo) < rmse(rand)
+    init = load_hyperparams()["init_action"]
+    const = ConstantPursuitAgent(init["lookahead_wb"], init["speed_ratio"], name="init-constant")
+    const.env_config = dict(ppo_agent.env_config)
+    start = evaluate(const, split="val", episodes=20, progress=False)
+    assert fails(ppo) <= fails(start)
+    assert rmse(ppo) <= 1.03 * rmse(start)
+
+
+# ------------------------------------------------------------ the learned agents' interface
+def _field_env(action_type: str = "pursuit"):
+    import gymnasium as gym
+
+    return gym.make("tractor_gym:TractorAvoid-v0", config={"split": "val", "action_type": action_type})
+
+
+def test_interface_spec_rejects_bad_input() -> None:
+    from baselines.learned import InterfaceSpec
+
+    with pytest.raises(ValueError, match=r"histroy.*did you mean.*history"):
+        InterfaceSpec.from_config({"histroy": 4})
+    with pytest.raises(ValueError, match="residual 'mcp'"):
+        InterfaceSpec.from_config({"residual": "mcp"})
+    with pytest.raises(ValueError, match="repeat"):
+        InterfaceSpec.from_config({"repeat": 0})
+    assert InterfaceSpec.from_config(None).trivial
+    assert not InterfaceSpec.from_config({"history": 2}).trivial
+
+
+def test_history_appends_previous_observations() -> None:
+    from baselines.learned import HISTORY_FIELDS, InterfaceWrapper
+    from tractor_gym.envs.observation import OBSERVATION_FIELDS
+
+    env = InterfaceWrapper(_field_env(), {"history": 3})
+    n = len(OBSERVATION_FIELDS)
+    idx = [OBSERVATION_FIELDS.index(f) for f in HISTORY_FIELDS]
+    assert env.observation_space.shape == (n + 3 * len(idx),)
+    obs, _ = env.reset(seed=2, options={"index": 2})
+    raw = [obs[:n]] * 3  # before any step the history repeats the reset observation
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        assert env.observation_space.contains(obs)
+        hist = obs[n:].reshape(3, len(idx))
+        for k in range(3):
+            assert np.array_equal(hist[k], raw[-3 + k][idx])
+        raw.append(obs[:n])
+        obs, *_ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+
+
+def test_residual_of_zero_drives_exactly_like_mpc() -> None:
+    """The residual interface with a zero action is the base agent: the same env actions and
+    observations step by step as `mpc` driving through the evaluator's info path."""
+    from baselines.evaluate import agent_info
+    from baselines.learned import InterfaceWrapper
+    from baselines.model_based import make_model_based
+
+    wrapped = InterfaceWrapper(_field_env("steering"), {"residual": "mpc", "history": 1})
+    assert wrapped.action_space.shape == (1,)
+    plain = _field_env("steering")
+    mpc = make_model_based("mpc")
+    o1, _ = wrapped.reset(seed=5, options={"index": 5})
+    o2, info = plain.reset(seed=5, options={"index": 5})
+    mpc.reset(agent_info(info, mpc, plain))
+    a_info = agent_info(info, mpc, plain)
+    for _ in range(60):
+        a = mpc.act(o2, a_info)
+        assert o1[-1] == pytest.approx(float(a[0]))  # the base command is observed
+        o1, r1, t1, _, _ = wrapped.step(np.zeros(1, np.float32))
+        o2, r2, t2, _, info = plain.step(a)
+        a_info = agent_info(info, mpc)
+        assert np.array_equal(o1[: len(o2)], o2)
+        assert r1 == r2
+        if t1 or t2:
+            break
+
+
+def test_oscillation_penalty_costs_only_rate_reversals() -> None:
+    from baselines.learned import Interface, InterfaceSpec
+    from tractor_gym.envs.observation import OBSERVATION_FIELDS
+
+    it = Interface(InterfaceSpec(oscillation_penalty=2.0), OBSERVATION_FIELDS)
+    k = OBSERVATION_FIELDS.index("steer_cmd")
+    obs = np.zeros(len(OBSERVATION_FIELDS), np.float32)
+    it.reset(obs, {})
+    pens = []
+    for cmd in (0.1, 0.2, 0.3, 0.1, 0.3):  # steady rise, then two reversals
+        obs = obs.copy()
+        obs[k] = cmd
+        pens.append(it.penalty(obs))
+    assert pens[:3] == [0.0, 0.0, 0.0]
+    assert pens[3] == pytest.approx(2.0 * 0.1 * 0.2, rel=1e-5)
+    assert pens[4] == pytest.approx(2.0 * 0.2 * 0.2, rel=1e-5)
+
+
+def test_learned_agent_replays_the_training_interface(tmp_path: Path) -> None:
+    """A run trained through an interface (history, lower decision rate) acts in the evaluator
+    exactly as its policy does through the training wrapper."""
+    from baselines import sb3_io
+    from baselines.evaluate import strip_info
+    from baselines.learned import InterfaceWrapper, LearnedAgent
+
+    spec = {"history": 2, "repeat": 2, "smoothing": 0.5}
+    run = tiny_run(tmp_path / "run", interface=spec)
+    agent = LearnedAgent(run)
+    pol = sb3_io.load_safe(run)
+    env = InterfaceWrapper(_field_env(), spec)
+    plain = _field_env()
+    obs, _ = env.reset(seed=1, options={"index": 1})
+    o2, info = plain.reset(seed=1, options={"index": 1})
+    agent.reset(strip_info(info))
+    for _ in range(15):  # one policy step = 2 control steps
+        u = pol.predict(obs)
+        obs, _r, done, trunc, _ = env.step(u)
+        for _k in range(2):
+            o2, _r2, _d2, _t2, info = plain.step(agent.act(o2, strip_info(info)))
+        assert np.array_equal(obs[: len(o2)], o2)
+        if done or trunc:
+            break
+
+
+def test_from_run_reproduces_the_policy(tmp_path: Path) -> None:
+    """`--from-run DIR/config.yaml` trains the same policy again (CPU, same seed)."""
+    from baselines import sb3_io
+
+    run = tiny_run(tmp_path / "a", interface={"history": 1}, policy_kwargs={"log_std_init": -2.0})
+    assert main(["--from-run", str(run / "config.yaml"), "--out", str(tmp_path / "b"),
+                 "--no-progress"]) == 0
+    p1 = np.load(run / sb3_io.POLICY_NPZ)
+    p2 = np.load(tmp_path / "b" / sb3_io.POLICY_NPZ)
+    assert sorted(p1.files) == sorted(p2.files)
+    for k in p1.files:
+        assert np.array_equal(p1[k], p2[k]), k
+
+
+def test_curriculum_and_off_policy_algorithms(tmp_path: Path) -> None:
+    from baselines.train_ppo import curriculum_stages
+
+    stages = curriculum_stages(
+        {"curriculum": [{"until": 100, "env_config": {"realism": "ideal"}}]}, {"split": "train"}, 300
+    )
+    assert stages == [(100, {"split": "train", "realism": "ideal"}), (300, {"split": "train"})]
+    with pytest.raises(ValueError, match="until must increase"):
+        curriculum_stages({"curriculum": [{"until": 5}, {"until": 5}]}, {}, 10)
+    run = tiny_run(
+        tmp_path / "c",
+        curriculum=[{"until": 128, "env_config": {"realism": "ideal"}}],
+    )
+    assert json.loads((run / "train_stats.json").read_text())["timesteps"] == 256
+    assert (run / "monitor" / "from128").is_dir()  # the second stage's episodes
+    sac = train(
+        seed=1,
+        out=tmp_path / "sac",
+        timesteps=200,
+        n_envs=1,
+        overrides={"algo": "sac", "learning_starts": 100, "batch_size": 32, "eval": None,
+                   "checkpoint_freq": 0, "init_action": {"lookahead_wb": 0.4, "speed_ratio": 0.85}},
+        progress_bar=False,
+        argv=["--test"],
+    )
+    from baselines.learned import LearnedAgent
+
+    agent = LearnedAgent(sac)
+    assert agent.algo == "SAC"
+    m = drive(agent)
+    assert m["steps"] > 0
