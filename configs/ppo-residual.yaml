@@ -1,10 +1,12 @@
 # A learned residual on the `mpc` agent's steering (`steering` mode through baselines.learned's
 # interface): the policy adds residual_scale x a (a in [-1, 1], normalised steering units) to
 # mpc's command, sees mpc's command and 8 steps of history, and starts as mpc itself (init_zero).
-# Screen:  python -m baselines.train_ppo --config configs/ppo-residual.yaml --seed 0 --out runs/ppo-residual/seed0
+# Full run (one seed; 150-290 fps on a shared core with mpc in the loop: 25-45 min; it resumes):
+#   nice -n 19 python -m baselines.train_ppo --config configs/ppo-residual.yaml --seed 0 --out runs/ppo-residual/seed0 --no-progress
+# Screen:  ... --timesteps 90000 --set eval.freq=90000
 # Compare: python -m baselines.learned screen runs/ppo-residual/seed0 mpc --indices 0-39
 TractorAvoid-v0:
-  n_timesteps: 150000
+  n_timesteps: 400000
   policy: MlpPolicy
   n_envs: 4
   vec_env: dummy
@@ -32,6 +34,6 @@ TractorAvoid-v0:
   init_zero: true
   eval:
     split: val
-    freq: 50000
-    n_episodes: 20
-  checkpoint_freq: 50000
+    freq: 100000            # 10 episodes with mpc in the loop take 20-75 s: 5-10 % of the time
+    n_episodes: 10
+  checkpoint_freq: 100000
