@@ -6,7 +6,7 @@ from __future__ import annotations
 import io
 import math
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from baselines.breakdown import CONDITION_KEYS, CONDITION_UNITS, LEVEL_ORDER
@@ -208,22 +208,7 @@ def leaderboard_markdown(summary: Mapping[str, Any], plots: Sequence[str] = ()) 
             for v in s["agents"][n]["per_stratum"].get(key, {}):
                 if v not in vals:
                     vals.append(v)
-        w(f"**{key}**\n\n| agent | " + " | ".join(f"{v}" for v in vals) + " |\n")
-        w("|---|" + "---|" * len(vals) + "\n")
-        for n in _rows(s):
-            ps = s["agents"][n]["per_stratum"].get(key, {})
-            cells = []
-            for v in vals:
-                g = ps.get(v)
-                if not g:
-                    cells.append("-")
-                    continue
-                c = g["collision_rate"]
-                cells.append(
-                    f"{_fmt(g['detour_lateral_rmse_cm']['iqm'])} ({c['k']}/{c['n']} coll.)"
-                )
-            w(f"| {n} | " + " | ".join(cells) + " |\n")
-        w("\n")
+        w(_group_table(s, key, vals, lambda n, k=key: s["agents"][n]["per_stratum"].get(k, {})))
     w(conditions_markdown(s))
     if plots:
         w("## Plots\n\n")
@@ -261,24 +246,39 @@ def conditions_markdown(summary: Mapping[str, Any]) -> str:
     for key in CONDITION_KEYS:
         if not any(key in (summary["agents"][a].get("per_condition") or {}) for a in _rows(summary)):
             continue
-        levels = LEVEL_ORDER[key]
-        w(f"**{key}**\n\n| agent | " + " | ".join(levels) + " |\n")
-        w("|---|" + "---|" * len(levels) + "\n")
-        for name in _rows(summary):
-            pc = (summary["agents"][name].get("per_condition") or {}).get(key, {})
-            cells = []
-            for lev in levels:
-                g = pc.get(lev)
-                if not g:
-                    cells.append("-")
-                    continue
-                c = g["collision_rate"]
-                cells.append(
-                    f"{_fmt(g['detour_lateral_rmse_cm']['iqm'])} ({c['k']}/{c['n']} coll.)"
-                )
-            w(f"| {name} | " + " | ".join(cells) + " |\n")
-        w("\n")
+        w(
+            _group_table(
+                summary,
+                key,
+                LEVEL_ORDER[key],
+                lambda n, k=key: (summary["agents"][n].get("per_condition") or {}).get(k, {}),
+            )
+        )
     return out.getvalue()
+
+
+def _group_table(
+    summary: Mapping[str, Any],
+    title: str,
+    levels: Sequence[str],
+    groups: Callable[[str], Mapping[str, Any]],
+) -> str:
+    """One ``**title**`` table: a row per agent, a column per level, each cell the detour RMSE
+    IQM and the collisions of that agent's episodes at that level (``groups(agent)[level]``)."""
+    lines = [f"**{title}**\n\n| agent | " + " | ".join(levels) + " |\n",
+             "|---|" + "---|" * len(levels) + "\n"]
+    for name in _rows(summary):
+        grp = groups(name)
+        cells = []
+        for lev in levels:
+            g = grp.get(lev)
+            if not g:
+                cells.append("-")
+                continue
+            c = g["collision_rate"]
+            cells.append(f"{_fmt(g['detour_lateral_rmse_cm']['iqm'])} ({c['k']}/{c['n']} coll.)")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |\n")
+    return "".join(lines) + "\n"
 
 
 def print_table(summary: Mapping[str, Any]) -> None:
