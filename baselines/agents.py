@@ -50,6 +50,7 @@ from tractor_gym.utils import did_you_mean
 
 __all__ = [
     "BUILTIN_AGENTS",
+    "LEARNED_ROWS",
     "PPO_MODELS_DIR",
     "AdaptivePursuitAgent",
     "Agent",
@@ -60,12 +61,18 @@ __all__ = [
     "action_mapper_from",
     "agent_config_path",
     "load_agent_params",
+    "load_model_dir",
     "make_agent",
     "ppo_members",
     "resolve_models_dir",
 ]
 
 PPO_MODELS_DIR = Path("models/ppo/TractorAvoid-v0")
+# learned rows of the leaderboard: name -> the folder of its shipped seeds (seed*/)
+LEARNED_ROWS: dict[str, Path] = {
+    "ppo": PPO_MODELS_DIR,
+    "ppo-mpc-residual": Path("models/ppo-mpc-residual/TractorAvoid-v0"),
+}
 
 
 # ------------------------------------------------------------------------------------- helpers
@@ -536,8 +543,32 @@ def resolve_models_dir(root: str | Path = PPO_MODELS_DIR) -> Path:
     return repo if repo.is_dir() else root
 
 
-def ppo_members(root: str | Path = PPO_MODELS_DIR, trust_pickles: bool = False) -> list[SB3Agent]:
-    """One :class:`SB3Agent` per ``root/seed*/`` that holds a model (name ``ppo``)."""
+def _has_interface(path: Path) -> bool:
+    p = path / "config.yaml"
+    if not p.is_file():
+        return False
+    hp = (yaml.safe_load(p.read_text()) or {}).get("hyperparams") or {}
+    return bool(hp.get("interface"))
+
+
+def load_model_dir(
+    path: str | Path, name: str | None = None, member: str = "", trust_pickles: bool = False
+) -> Agent:
+    """The agent of a trained run directory: a :class:`baselines.learned.LearnedAgent` when its
+    ``config.yaml`` holds an ``interface:`` (history, residual, ...: the policy must meet the
+    inputs it was trained on; safe format only), else an :class:`SB3Agent`."""
+    path = Path(path)
+    if _has_interface(path):
+        from baselines.learned import LearnedAgent  # baselines.learned imports this module
+
+        return LearnedAgent(path, name=name or f"sb3:{path.name}", member=member)
+    return SB3Agent(path, name=name, member=member, trust_pickles=trust_pickles)
+
+
+def ppo_members(
+    root: str | Path = PPO_MODELS_DIR, trust_pickles: bool = False, name: str = "ppo"
+) -> list[Agent]:
+    """One agent (:func:`load_model_dir`) per ``root/seed*/`` that holds a model, named ``name``."""
     from baselines import sb3_io
 
     root = resolve_models_dir(root)
@@ -547,7 +578,7 @@ def ppo_members(root: str | Path = PPO_MODELS_DIR, trust_pickles: bool = False) 
         (d for d in root.glob("seed*") if sb3_io.is_model_dir(d)),
         key=lambda d: (len(d.name), d.name),
     )
-    return [SB3Agent(d, name="ppo", member=d.name, trust_pickles=trust_pickles) for d in dirs]
+    return [load_model_dir(d, name=name, member=d.name, trust_pickles=trust_pickles) for d in dirs]
 
 
 # ------------------------------------------------------------------------------------ factory
@@ -583,6 +614,7 @@ BUILTIN_AGENTS = (
     "mpc",
     "mpc-truth",  # privileged: the bound row, shown below the ranked agents, never ranked
     "ppo",
+    "ppo-mpc-residual",
 )
 
 
@@ -621,13 +653,13 @@ def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
         from baselines.model_based import make_model_based
 
         return make_model_based(spec)
-    if spec == "ppo":
+    if spec in LEARNED_ROWS:
         raise ValueError(
-            "'ppo' stands for every seed in models/ppo/TractorAvoid-v0: use "
+            f"{spec!r} stands for every seed in {LEARNED_ROWS[spec]}: use "
             "baselines.agents.ppo_members() or 'sb3:DIR' for one model"
         )
     if spec.startswith("sb3:"):
-        return SB3Agent(spec[4:], trust_pickles=trust_pickles)
+        return load_model_dir(spec[4:], trust_pickles=trust_pickles)
     if ":" in spec:
         from baselines.plugins import load_plugin_agent
 

@@ -36,6 +36,7 @@ import numpy as np
 from baselines import stats
 from baselines.agents import (
     BUILTIN_AGENTS,
+    LEARNED_ROWS,
     PPO_MODELS_DIR,
     Agent,
     make_agent,
@@ -128,10 +129,11 @@ def _resolve_agents(
     skipped: dict[str, str] = {}
     seen: set[str] = set()
     for spec in specs:
-        if spec == "ppo":
-            members = ppo_members(PPO_MODELS_DIR, trust_pickles=trust_pickles)
+        if spec in LEARNED_ROWS:
+            root = PPO_MODELS_DIR if spec == "ppo" else LEARNED_ROWS[spec]
+            members = ppo_members(root, trust_pickles=trust_pickles, name=spec)
             if not members:
-                skipped["ppo"] = f"ppo: no shipped models found in {PPO_MODELS_DIR} (skipped)"
+                skipped[spec] = f"{spec}: no shipped models found in {root} (skipped)"
                 continue
             agents: list[Agent] = list(members)
         else:

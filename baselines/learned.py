@@ -12,10 +12,13 @@ action modes are not changed (``tractor_gym/envs`` belongs to another floor and 
   the observation. Dead time, steering lag and rate limit show in how the steering angle follows
   the command; slip shows as a lateral error that persists while the steering is straight; a
   single observation shows neither.
-- ``residual``: the policy adds a correction to a classical agent's steering command (``mpc``,
-  ``pp-dc``: :mod:`baselines.model_based`) in the env's ``steering`` mode; the base command is
-  part of the policy's observation; the speed is the base's. The policy's action is one number
-  in [-1, 1]; the residual is ``residual_scale`` x that, in the env's normalised steering units.
+- ``residual``: the policy adds a correction to a classical agent's command. On a steering
+  agent (``mpc``, ``pp-dc``: :mod:`baselines.model_based`, the env's ``steering`` mode) the
+  policy's action is one number in [-1, 1] added to the steering, the speed is the base's; on a
+  pursuit agent (``adaptive-pp``, ``best-constant``, ``rpp``, ``paper``: the tuned agents of
+  :mod:`baselines.agents`, the ``pursuit`` mode) it is two numbers added to the base's
+  look-ahead and speed. The residual is ``residual_scale`` x the action, in the env's
+  normalised action units; the base command is part of the policy's observation.
 - ``estimates``: the state of an estimator appended (:class:`Estimates`): the Kalman filter's
   course offset (slip, :class:`tractor_gym.estimation.CourseFilter`, the filter of ``mpc``) and
   the steering chain's dead time, lag and rate limit identified from the sensed steering angle
@@ -47,7 +50,7 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-from baselines.agents import Agent
+from baselines.agents import Agent, make_agent
 
 __all__ = [
     "HISTORY_FIELDS",
@@ -67,7 +70,16 @@ HISTORY_FIELDS: tuple[str, ...] = (
     "last_action_0",
     "last_action_1",
 )
-RESIDUAL_BASES = ("mpc", "pp-dc")
+STEERING_BASES = ("mpc", "pp-dc")
+PURSUIT_BASES = ("adaptive-pp", "best-constant", "rpp", "paper")
+RESIDUAL_BASES = STEERING_BASES + PURSUIT_BASES
+
+
+def residual_action_type(base: str | None) -> str | None:
+    """The env action mode a residual on ``base`` drives (None: no residual)."""
+    if base is None:
+        return None
+    return "steering" if base in STEERING_BASES else "pursuit"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -201,9 +213,10 @@ class Interface:
         self._steer_cmd_idx = names.index("steer_cmd")
         self.base: Agent | None = None
         if spec.residual is not None:
-            from baselines.model_based import make_model_based
-
-            self.base = make_model_based(spec.residual)
+            self.base = make_agent(spec.residual)
+        self._n_base = 0 if spec.residual is None else (
+            1 if residual_action_type(spec.residual) == "steering" else 2
+        )
         self._n_obs = len(names)
         self.est = Estimates() if spec.estimates else None
 
@@ -217,13 +230,13 @@ class Interface:
             low += [-np.ones(Estimates.N, np.float32)]
             high += [np.ones(Estimates.N, np.float32)]
         if self.base is not None:
-            low += [np.array([-1.0], np.float32)]
-            high += [np.array([1.0], np.float32)]
+            low += [-np.ones(self._n_base, np.float32)]
+            high += [np.ones(self._n_base, np.float32)]
         return gym.spaces.Box(np.concatenate(low), np.concatenate(high), dtype=np.float32)
 
     def action_space(self, space: gym.spaces.Box) -> gym.spaces.Box:
         if self.base is not None:
-            return gym.spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+            return gym.spaces.Box(-1.0, 1.0, (self._n_base,), dtype=np.float32)
         return space
 
     # --------------------------------------------------------------------------- episode
@@ -256,7 +269,8 @@ class Interface:
         if self.base is None:
             return a.astype(np.float32)
         act = self._base_action.copy()
-        act[0] = np.clip(act[0] + self.spec.residual_scale * a[0], -1.0, 1.0)
+        n = self._n_base
+        act[:n] = np.clip(act[:n] + self.spec.residual_scale * a[:n], -1.0, 1.0)
         return act
 
     def observe(self, obs: np.ndarray, info: Mapping[str, Any], done: bool = False) -> np.ndarray:
@@ -287,7 +301,7 @@ class Interface:
         if self.est is not None:
             parts.append(self.est.features())
         if self.base is not None:
-            parts.append(self._base_action[:1])
+            parts.append(self._base_action[: self._n_base])
         return np.concatenate(parts).astype(np.float32)
 
 
@@ -353,8 +367,10 @@ class LearnedAgent(Agent):
         self.spec = InterfaceSpec.from_config(hp.get("interface"))
         self.env_config = {k: v for k, v in (hp.get("env_config") or {}).items() if k != "split"}
         if self.spec.residual is not None:
-            self.env_config["action_type"] = "steering"
-        self.uses_map = self.spec.residual is not None
+            self.env_config["action_type"] = residual_action_type(self.spec.residual)
+        self.uses_map = self.spec.residual is not None and bool(
+            getattr(make_agent(self.spec.residual), "uses_map", False)
+        )
         self.algo = str(hp.get("algo", "ppo")).upper()
         self.name = name or f"learned:{self.path.name}"
         self.member = member

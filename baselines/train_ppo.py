@@ -179,11 +179,11 @@ def make_env(
     monitor_kwargs = {"info_keywords": ("is_success",)} if env_id == ENV_ID else None
     wrapper = None
     if interface:
-        from baselines.learned import InterfaceSpec, wrap_env
+        from baselines.learned import InterfaceSpec, residual_action_type, wrap_env
 
         spec = InterfaceSpec.from_config(interface)  # bad keys fail here, not in a worker
         if spec.residual is not None:
-            kwargs.setdefault("config", {})["action_type"] = "steering"
+            kwargs.setdefault("config", {})["action_type"] = residual_action_type(spec.residual)
         wrapper, wrapper_kwargs = wrap_env, {"spec": dict(interface)}
     return make_vec_env(
         _gym_id(env_id),

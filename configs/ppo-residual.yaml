@@ -16,13 +16,13 @@ TractorAvoid-v0:
     action_type: steering
     realism: field
     reward: {lateral_scale_m: 0.02}
-  interface: {history: 8, residual: mpc, residual_scale: 0.05}
+  interface: {history: 8, residual: mpc, residual_scale: 0.05, estimates: true}
   n_steps: 1024
   batch_size: 256
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: 1.0e-4
+  learning_rate: 3.0e-4
   clip_range: 0.1
   target_kl: 0.015
   ent_coef: 0.0

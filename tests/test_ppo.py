@@ -193,10 +193,11 @@ def test_brief_training_beats_random_policy(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------ the learned agents' interface
-def _field_env(action_type: str = "pursuit"):
+def _field_env(action_type: str = "pursuit", extra: dict | None = None):
     import gymnasium as gym
 
-    return gym.make("tractor_gym:TractorAvoid-v0", config={"split": "val", "action_type": action_type})
+    cfg = {"split": "val", "action_type": action_type, **(extra or {})}
+    return gym.make("tractor_gym:TractorAvoid-v0", config=cfg)
 
 
 def test_interface_spec_rejects_bad_input() -> None:
@@ -257,6 +258,40 @@ def test_residual_of_zero_drives_exactly_like_mpc() -> None:
         assert r1 == r2
         if t1 or t2:
             break
+
+
+def test_residual_of_zero_on_adaptive_pp_drives_exactly_like_it() -> None:
+    """A pursuit residual (two components: look-ahead and speed) with a zero action is the
+    tuned `adaptive-pp`: the same env actions step by step, and its action is observed."""
+    from baselines.agents import make_agent
+    from baselines.evaluate import agent_info
+    from baselines.learned import InterfaceWrapper
+
+    cfg = {"action": {"lookahead_wheelbases": [0.3, 1.5], "speed_nominal_ratio": [0.95, 1.05]}}
+    wrapped = InterfaceWrapper(_field_env("pursuit", cfg), {"residual": "adaptive-pp"})
+    assert wrapped.action_space.shape == (2,)
+    plain = _field_env("pursuit", cfg)
+    base = make_agent("adaptive-pp")
+    o1, _ = wrapped.reset(seed=3, options={"index": 3})
+    o2, info = plain.reset(seed=3, options={"index": 3})
+    a_info = agent_info(info, base, plain)
+    base.reset(a_info)
+    for _ in range(60):
+        a = base.act(o2, a_info)
+        assert np.array_equal(o1[-2:], a)
+        o1, r1, t1, _, _ = wrapped.step(np.zeros(2, np.float32))
+        o2, r2, t2, _, info = plain.step(a)
+        a_info = agent_info(info, base)
+        assert np.array_equal(o1[: len(o2)], o2)
+        assert r1 == r2
+        if t1 or t2:
+            break
+    # a non-zero residual moves the look-ahead by residual_scale x a in normalised units
+    it = wrapped.iface
+    before = it._base_action.copy()
+    moved = it.env_action(np.array([1.0, 0.0], np.float32))
+    assert moved[0] == pytest.approx(min(before[0] + it.spec.residual_scale, 1.0))
+    assert moved[1] == pytest.approx(before[1])
 
 
 def test_oscillation_penalty_costs_only_rate_reversals() -> None:

@@ -1,0 +1,46 @@
+# PPO over pure pursuit's look-ahead distance and target speed (`pursuit` mode) under the env's
+# default `field` conditions, as a learned correction of the tuned velocity-scaled rule
+# (`adaptive-pp`, configs/agents/adaptive-pp.yaml: L_d = clamp(2.0 s x v, 0.5 L, 2.0 L) at 0.96 v):
+# the policy adds residual_scale x a (a in [-1, 1]^2, normalised action units) to adaptive-pp's
+# look-ahead and speed, sees their values, 8 steps of history and starts as adaptive-pp itself
+# (init_zero). The velocity-scaled rule is what the per-scenario best constants follow (short
+# look-ahead at low speed, longer at high speed); the policy learns where to depart from it.
+TractorAvoid-v0:
+  n_timesteps: 800000
+  policy: MlpPolicy
+  n_envs: 4
+  vec_env: dummy
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_config:
+    split: train
+    action_type: pursuit
+    realism: field
+    # speed never below 0.95 x nominal (the success rule: commanding exactly 0.95 gives 0.950-0.951)
+    # and at most 1.05 x: with 1.35 the time term of the reward bought speed with accuracy
+    action: {lookahead_wheelbases: [0.3, 1.5], speed_nominal_ratio: [0.95, 1.05]}
+    reward: {lateral_scale_m: 0.02}
+  interface: {history: 8, residual: adaptive-pp, residual_scale: 0.5}
+  n_steps: 1024
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: 1.0e-4
+  clip_range: 0.1
+  target_kl: 0.015
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  # state-dependent exploration (gSDE): the noise is a function of the state, redrawn every 8
+  # steps (0.8 s), so exploration is a smooth change of (L_d, v) rather than white noise into the loop
+  use_sde: true
+  sde_sample_freq: 8
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    log_std_init: -3.5
+  init_zero: true
+  eval:
+    split: val
+    freq: 200000            # 20 episodes (~18k steps, 10-50 s) per 200k steps: 3-8 % of the time
+    n_episodes: 20
+  checkpoint_freq: 100000
