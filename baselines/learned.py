@@ -30,6 +30,11 @@ action modes are not changed (``tractor_gym/envs`` belongs to another floor and 
 - ``oscillation_penalty``: training reward only: ``- w max(0, -d_t d_{t-1})`` with ``d`` the
   change of the normalised steering command: it costs only when the command's rate reverses
   sign, i.e. at the onset of an oscillation, not steady steering.
+- ``detour_weight``: training reward only: ``- w (e / 0.02 m)^2 ds / W`` per step inside the
+  scenario's detour windows (``e`` the true lateral error, ``ds`` the step's progress, ``W`` the
+  windows' total length): an episode inside the windows costs ``w (RMSE / 2 cm)^2``, the square
+  of the leaderboard's ranking metric, which the env's own lateral term (mean ``|e|`` over the
+  whole track) weighs little.
 
 Screen a run on ``val`` against the classical agents::
 
@@ -94,6 +99,7 @@ class InterfaceSpec:
     smoothing: float = 0.0
     repeat: int = 1
     oscillation_penalty: float = 0.0
+    detour_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if int(self.history) < 0:
@@ -111,6 +117,8 @@ class InterfaceSpec:
             raise ValueError(f"interface.smoothing must lie in [0, 1), got {self.smoothing!r}")
         if int(self.repeat) < 1:
             raise ValueError(f"interface.repeat must be >= 1, got {self.repeat!r}")
+        if not 0.0 <= float(self.detour_weight) <= 100.0:
+            raise ValueError(f"interface.detour_weight must lie in [0, 100], got {self.detour_weight!r}")
         if float(self.oscillation_penalty) < 0:
             raise ValueError(
                 f"interface.oscillation_penalty must be >= 0, got {self.oscillation_penalty!r}"
@@ -140,6 +148,7 @@ class InterfaceSpec:
             and self.smoothing == 0.0
             and self.repeat == 1
             and self.oscillation_penalty == 0.0
+            and self.detour_weight == 0.0
         )
 
 
@@ -329,7 +338,22 @@ class InterfaceWrapper(gym.Wrapper):
 
         obs, info = self.env.reset(seed=seed, options=options)
         base = self.iface.base or Agent()
+        env = self.env.unwrapped
+        self._length_m = float(env.reference["s"][-1])
+        self._windows = tuple(env.detour_windows)
+        self._window_m = sum(b - a for a, b in self._windows)
+        self._s_m = 0.0
         return self.iface.reset(obs, agent_info(info, base, self.env)), info
+
+    def detour_cost(self, info: Mapping[str, Any]) -> float:
+        """The detour-window term of one step (``detour_weight``, training only)."""
+        s = float(info["progress"]) * self._length_m
+        ds, self._s_m = s - self._s_m, s
+        w = self.interface_spec.detour_weight
+        if w == 0.0 or self._window_m <= 0.0 or not any(a <= s <= b for a, b in self._windows):
+            return 0.0
+        e = float(info["true_lateral_error"]) / 0.02
+        return w * e * e * max(ds, 0.0) / self._window_m
 
     def step(self, action):
         from baselines.evaluate import strip_info
@@ -337,7 +361,7 @@ class InterfaceWrapper(gym.Wrapper):
         total = 0.0
         for _ in range(self.interface_spec.repeat):
             obs, r, terminated, truncated, info = self.env.step(self.iface.env_action(action))
-            total += float(r) - self.iface.penalty(obs)
+            total += float(r) - self.iface.penalty(obs) - self.detour_cost(info)
             done = terminated or truncated
             pobs = self.iface.observe(obs, strip_info(info), done)
             if done:

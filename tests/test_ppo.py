@@ -294,6 +294,34 @@ def test_residual_of_zero_on_adaptive_pp_drives_exactly_like_it() -> None:
     assert moved[1] == pytest.approx(before[1])
 
 
+def test_detour_weight_costs_the_square_of_the_detour_rmse() -> None:
+    """Summed over an episode, the detour term is w (detour RMSE / 2 cm)^2 (to the step
+    discretisation), and it changes only the reward, never the observation."""
+    from baselines.learned import InterfaceWrapper
+
+    class Counting(InterfaceWrapper):
+        total = 0.0
+
+        def detour_cost(self, info):
+            c = super().detour_cost(info)
+            self.total += c
+            return c
+
+    env = Counting(_field_env("pursuit"), {"residual": "adaptive-pp", "detour_weight": 2.0})
+    plain = InterfaceWrapper(_field_env("pursuit"), {"residual": "adaptive-pp"})
+    o1, _ = env.reset(seed=0, options={"index": 0})
+    o2, _ = plain.reset(seed=0, options={"index": 0})
+    while True:
+        o1, r1, t1, tr1, _ = env.step(np.zeros(2, np.float32))
+        o2, r2, t2, tr2, _ = plain.step(np.zeros(2, np.float32))
+        assert np.array_equal(o1, o2) and r1 <= r2 and (t1, tr1) == (t2, tr2)
+        if t1 or tr1:
+            break
+    rmse_cm = env.unwrapped.episode_metrics()["detour_lateral_rmse_cm"]
+    assert rmse_cm > 1.0
+    assert env.total == pytest.approx(2.0 * (rmse_cm / 2.0) ** 2, rel=0.01)
+
+
 def test_oscillation_penalty_costs_only_rate_reversals() -> None:
     from baselines.learned import Interface, InterfaceSpec
     from tractor_gym.envs.observation import OBSERVATION_FIELDS
