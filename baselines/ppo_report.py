@@ -197,7 +197,9 @@ def _breakdown(
     known = STRATUM_ORDER.get(BOOTSTRAP_STRATUM, ())
     present = set(diff_labels)
     for lev in [v for v in known if v in present] + sorted(present - set(known)):
-        groups.append((BOOTSTRAP_STRATUM, lev, [i for i, lab in zip(idx, diff_labels) if lab == lev]))
+        groups.append(
+            (BOOTSTRAP_STRATUM, lev, [i for i, lab in zip(idx, diff_labels) if lab == lev])
+        )
     out = []
     for key, lev, sel in groups:
         rows = np.array([pos[i] for i in sel])
@@ -272,8 +274,13 @@ def _oracle_gap(
             sel = np.array([k for k, lab in enumerate(labels) if lab == lev], dtype=int)
             if sel.size:
                 levels.append(
-                    {"key": key, "level": lev, "n": int(sel.size), "iqm": iqm(a[sel]),
-                     "oracle_iqm": iqm(o[sel])}
+                    {
+                        "key": key,
+                        "level": lev,
+                        "n": int(sel.size),
+                        "iqm": iqm(a[sel]),
+                        "oracle_iqm": iqm(o[sel]),
+                    }
                 )
     return {
         "n": len(idx),
@@ -309,7 +316,9 @@ def _records(run_dir: Path) -> tuple[list[dict], dict[str, Any]]:
         )
     bad = sorted({r["agent"] for r in records if is_error(r)})
     if bad:
-        raise ValueError(f"{run_dir}: failed episodes of {', '.join(bad)}: re-run them with --resume")
+        raise ValueError(
+            f"{run_dir}: failed episodes of {', '.join(bad)}: re-run them with --resume"
+        )
     first = records[0] if records else {}
     info = {
         "split": summary.get("split", run_info.get("split", first.get("split"))),
@@ -383,7 +392,9 @@ def quality_bar(
             }
             oracle, why = (None, "no --oracle given")
             if oracle_path is not None:
-                oracle, why = load_oracle(Path(oracle_path), info["split"], info["realism"], split_hashes)
+                oracle, why = load_oracle(
+                    Path(oracle_path), info["split"], info["realism"], split_hashes
+                )
             entry["oracle_source"] = why
             if oracle is not None:
                 entry["oracle"] = _oracle_gap(cmp, learned, oracle, resamples, seed)
@@ -474,7 +485,9 @@ def _seeds_md(cmp: Mapping[str, Any]) -> list[str]:
 def _ppo_md(e: Mapping[str, Any]) -> list[str]:
     c, t = e["comparison"], e["targets"]
     ref = c["reference"]
-    cands = ", ".join(f"`{a}` {_f(v)}" for a, v in sorted(c["candidates"].items(), key=lambda kv: kv[1]))
+    cands = ", ".join(
+        f"`{a}` {_f(v)}" for a, v in sorted(c["candidates"].items(), key=lambda kv: kv[1])
+    )
     res = f", a residual on `{e['residual']}`" if e.get("residual") else ""
     lines = [
         f"### `ppo` ({len(e['members'])} seeds{res}): **{_met(e['met'])}**",
@@ -602,7 +615,9 @@ def write_into(doc: Path, section: str) -> None:
 # -------------------------------------------------------------------------------------- cli
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    ap = argparse.ArgumentParser(prog="python -m baselines.ppo_report", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m baselines.ppo_report", description=__doc__.split("\n")[0]
+    )
     ap.add_argument("run_dir", nargs="?", default="results/leaderboard")
     ap.add_argument(
         "--oracle",
