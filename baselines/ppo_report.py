@@ -221,10 +221,11 @@ def _breakdown(
 # -------------------------------------------------------------------------------- oracle
 def load_oracle(
     path: Path, split: str | None, realism: Any, split_hashes: set[str]
-) -> tuple[dict[int, float] | None, str]:
-    """The oracle's per-scenario detour RMSE (index -> cm) and a line saying what it is, or
-    ``(None, why not)`` when the file is missing or was made on another split, realism or
-    scenario set (its ``split_hash`` must be one of the run's records')."""
+) -> tuple[dict[int, dict[str, Any]] | None, str]:
+    """The oracle's per-scenario choice (index -> its ``oracle.json`` entry: detour RMSE, success,
+    mean speed) and a line saying what it is, or ``(None, why not)`` when the file is missing or
+    was made on another split, realism or scenario set (its ``split_hash`` must be one of the
+    run's records')."""
     if not path.is_file():
         return None, f"no oracle file {path} (run `python -m baselines.oracle` on this split)"
     doc = json.loads(path.read_text())
@@ -237,30 +238,35 @@ def load_oracle(
             f"{path}: split hash {str(doc.get('split_hash'))[:12]} matches no record of the run "
             "(other scenarios or env version)"
         )
-    vals = {
-        int(s["index"]): float("nan") if s.get(METRIC) is None else float(s[METRIC])
-        for s in doc.get("scenarios", [])
-    }
+    vals = {int(s["index"]): dict(s) for s in doc.get("scenarios", [])}
     return vals, f"`{path}` ({len(vals)} `{split}` scenarios, git {str(doc.get('git_commit'))[:7]})"
 
 
 def _oracle_gap(
     cmp: Mapping[str, Any],
     learned: Row,
-    oracle: Mapping[int, float],
+    oracle: Mapping[int, Mapping[str, Any]],
     resamples: int,
     seed: int,
 ) -> dict[str, Any]:
     """The fraction of the reference-to-oracle IQM gap the learned row closes on the scenarios
-    all three share, the paired difference learned - oracle, and per condition level where the
-    learned row is below the oracle line."""
+    all three share, the paired difference learned - oracle, per condition level the two IQMs,
+    and the successes and mean speed / nominal of both (a row below the line that drives slower
+    than the oracle may buy accuracy with speed)."""
     pos = {i: k for k, i in enumerate(cmp["indices"])}
     idx = [i for i in cmp["indices"] if i in oracle]
     if not idx:
         return {"n": 0}
     rows = np.array([pos[i] for i in idx])
     a, b = np.asarray(cmp["values"])[rows], np.asarray(cmp["ref_values"])[rows]
-    o = np.array([oracle[i] for i in idx], dtype=float)
+    o = np.array([_num(oracle[i].get(METRIC)) for i in idx], dtype=float)
+    succ = [oracle[i].get("success") for i in idx]
+    nominal = {
+        i: _num(learned.by_member[learned.members[0]][i]["metrics"].get("nominal_speed_mps"))
+        for i in idx
+    }
+    speed = learned.matrix("mean_speed_mps", idx) / np.array([nominal[i] for i in idx])[:, None]
+    o_speed = np.array([_num(oracle[i].get("mean_speed_mps")) / nominal[i] for i in idx])
     ia, ib, io = iqm(a), iqm(b), iqm(o)
     gap = ib - io
     frac = (ib - ia) / gap if gap > 0 else math.nan
@@ -295,7 +301,15 @@ def _oracle_gap(
         "scenarios_below_oracle": below,
         "scenarios_compared": int(ok.sum()),
         "levels": levels,
+        "successes": _count(learned.matrix("success_rate", idx)),
+        "oracle_successes": None if None in succ else _count(np.array(succ, dtype=float)),
+        "speed_ratio": float(np.nanmean(speed)),
+        "oracle_speed_ratio": float(np.nanmean(o_speed)) if np.isfinite(o_speed).any() else None,
     }
+
+
+def _num(v: Any) -> float:
+    return math.nan if v is None else float(v)
 
 
 # ----------------------------------------------------------------------------------- bar
@@ -525,20 +539,35 @@ def _ppo_md(e: Mapping[str, Any]) -> list[str]:
             f"{_f(o['diff'], sign=True)} cm {_ci(o['ci95'])}; below the oracle's constant on "
             f"{o['scenarios_below_oracle']}/{o['scenarios_compared']} scenarios. "
         )
+        os_, ls = o.get("oracle_successes"), o["successes"]
+        speed = (
+            f"mean speed {_f(o['speed_ratio'], 3)} x nominal vs the oracle's "
+            f"{_f(o['oracle_speed_ratio'], 3)} x"
+        )
+        if os_ is not None:
+            speed += f"; successes {_cnt(ls)} vs the oracle's {_cnt(os_)}"
         if o["beyond"]:
-            beyond = [g for g in o["levels"] if g["iqm"] < g["oracle_iqm"]]
+            beyond = sorted(
+                (g for g in o["levels"] if g["iqm"] < g["oracle_iqm"]),
+                key=lambda g: g["iqm"] / g["oracle_iqm"],
+            )
             lines[-1] += (
-                "It goes **beyond** the line (a policy that adapts within an episode can): "
-                "below it at "
+                "It goes **beyond** the line (a policy that adapts within an episode can); "
+                "most at "
                 + ", ".join(
                     f"{g['key']} {g['level']} ({_f(g['iqm'])} vs {_f(g['oracle_iqm'])} cm, "
                     f"{g['n']} sc.)"
-                    for g in beyond
+                    for g in beyond[:5]
                 )
-                + "."
+                + f" ({speed})."
             )
+            if os_ is not None and ls["rate"] < os_["rate"] - 1e-12:
+                lines[-1] += (
+                    " It succeeds less often than the oracle: part of that is accuracy bought "
+                    "with speed, not a better tracker."
+                )
         else:
-            lines[-1] += "It does not go beyond the line."
+            lines[-1] += f"It does not go beyond the line ({speed})."
     if not e["met"]:
         lines += _breakdown_md(c, "ppo")
     return lines

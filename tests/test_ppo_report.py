@@ -207,7 +207,13 @@ def _oracle(path: Path, values, **over) -> Path:
         "realism": "field",
         "git_commit": "f" * 40,
         "scenarios": [
-            {"index": i, "detour_lateral_rmse_cm": float(v)} for i, v in enumerate(values)
+            {
+                "index": i,
+                "detour_lateral_rmse_cm": float(v),
+                "success": True,
+                "mean_speed_mps": 0.97 * draw_conditions("test", i).nominal_speed_mps,
+            }
+            for i, v in enumerate(values)
         ],
     }
     doc.update(over)
@@ -232,8 +238,17 @@ def test_oracle_gap_fraction(tmp_path, world):
     )
     g = bar["rows"]["ppo"]["oracle"]
     assert g["fraction_closed"] > 1.0 and g["beyond"]
+    assert g["speed_ratio"] == pytest.approx(0.96) and g["oracle_speed_ratio"] == pytest.approx(
+        0.97
+    )
+    assert g["oracle_successes"] == {"k": N, "n": N, "rate": 1.0}
     md = ppo_report.report_markdown(bar, "cmd", "abc1234")
-    assert "goes **beyond** the line" in md
+    assert "goes **beyond** the line" in md and "bought with speed" not in md
+    # below the line but slower than the success rule: the report says what bought it
+    slow = _write_run(tmp_path / "slow", world, fail={("ppo", "seed0", i) for i in range(N)})
+    bar = ppo_report.quality_bar(slow, tmp_path / "o2.json", resamples=RESAMPLES)
+    assert bar["rows"]["ppo"]["oracle"]["successes"]["k"] == 2 * N
+    assert "accuracy bought with speed" in ppo_report.report_markdown(bar, "cmd", "abc1234")
 
 
 @pytest.mark.parametrize(
