@@ -149,7 +149,7 @@ def trace_episode(
     (target speed / nominal), ``speed_mps`` (sensed), ``curvature_inv_m`` (reference at ``s``),
     ``lateral_cm`` (true), and for a residual ``base_first`` (the base's look-ahead m or steering
     rad) and ``base_speed_ratio``; plus ``windows`` (detour windows, m), ``conditions``, ``metrics``,
-    ``strata``, ``action_type``, ``residual``."""
+    ``strata``, ``action_type``, ``residual``, ``wheelbase_m``, ``action_ranges``."""
     env = make_env(effective_config(agent, split, vehicle, realism))
     try:
         obs, info = env.reset(seed=int(index), options={"index": int(index)})
@@ -205,6 +205,8 @@ def trace_episode(
             windows=[(float(a), float(b)) for a, b in first_info.get("detour_windows", ())],
             conditions=cond,
             nominal_speed_mps=nominal,
+            wheelbase_m=float(first_info["wheelbase_m"]),
+            action_ranges={k: tuple(map(float, v)) for k, v in mapper.ranges.items()},
             metrics=dict(info["episode_metrics"]),
             strata=dict(first_info.get("strata") or {}),
         )
