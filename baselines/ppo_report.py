@@ -33,6 +33,7 @@ whose lock is live (a run in progress) is refused (exit 2); exit codes: :func:`b
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as dt
 import json
 import math
@@ -151,6 +152,7 @@ def compare_rows(
         "values": a,
         "ref_values": b,
         **_pair(a, b, strata, resamples, seed),
+        "pooled_iqm": iqm(a_m),
         "collisions": _count(learned.matrix("collision_rate", idx)),
         "ref_collisions": _count(ref.matrix("collision_rate", idx)),
         "successes": _count(learned.matrix("success_rate", idx)),
@@ -509,7 +511,8 @@ def _ppo_md(e: Mapping[str, Any]) -> list[str]:
         f"Reference: `{ref}`, the best classical agent driving the `pursuit` mode in this run "
         f"(detour RMSE IQM on the scenarios shared with `ppo`: {cands} cm). "
         f"{len(c['indices'])} paired scenarios; `ppo` {_f(c['iqm'])} cm (seeds averaged per "
-        f"scenario), `{ref}` {_f(c['ref_iqm'])} cm; mean speed {_f(c['mean_speed_mps'], 3)} vs "
+        f"scenario; the leaderboard's table pools the seeds' episodes: {_f(c['pooled_iqm'])} cm), "
+        f"`{ref}` {_f(c['ref_iqm'])} cm; mean speed {_f(c['mean_speed_mps'], 3)} vs "
         f"{_f(c['ref_mean_speed_mps'], 3)} m/s.",
         "",
         "| target | measured | |",
@@ -582,7 +585,9 @@ def _second_md(name: str, e: Mapping[str, Any]) -> list[str]:
         f"### `{name}` ({len(e['members'])} seeds{res}): **{_met(e['met'])}**",
         "",
         f"{len(c['indices'])} paired scenarios; `{name}` {_f(c['iqm'])} cm (seeds averaged per "
-        f"scenario), `mpc` {_f(c['ref_iqm'])} cm; paired IQM difference "
+        f"scenario; pooled episodes {_f(c['pooled_iqm'])} cm), `mpc` {_f(c['ref_iqm'])} cm; "
+        f"mean speed {_f(c['mean_speed_mps'], 3)} vs {_f(c['ref_mean_speed_mps'], 3)} m/s; "
+        "paired IQM difference "
         f"{_f(c['diff'], sign=True)} cm {_ci(c['ci95'])}.",
         "",
         "| target | measured | |",
@@ -680,10 +685,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"--resamples must be >= 100, got {args.resamples}")
         cmd = "python -m baselines.ppo_report " + shlex.join(argv)
         oracle = None if args.oracle.lower() == "none" else Path(args.oracle)
-        with RunLock(run_dir, cmd):  # no run starts in it while we read it
+        out = Path(args.out) if args.out else run_dir / "ppo_report.md"
+        # writing into the run directory: own it meanwhile (no run starts in it); a report
+        # written elsewhere only reads it (a read-only run directory can be reported)
+        inside = out.resolve().parent == run_dir.resolve()
+        with RunLock(run_dir, cmd) if inside else contextlib.nullcontext():
             bar = quality_bar(run_dir, oracle, resamples=args.resamples)
             md = report_markdown(bar, cmd.strip())
-            out = Path(args.out) if args.out else run_dir / "ppo_report.md"
             atomic_write_text(out, md + "\n")
         print(md)
         print(f"wrote {out}", file=sys.stderr)

@@ -116,6 +116,7 @@ def test_ppo_numbers_equal_a_direct_computation(tmp_path, world):
     a = world["ppo"].mean(axis=1)  # seeds averaged per scenario
     b = world["adaptive-pp"]
     assert c["iqm"] == pytest.approx(iqm(a))
+    assert c["pooled_iqm"] == pytest.approx(iqm(world["ppo"]))  # the leaderboard's pooling
     assert c["ref_iqm"] == pytest.approx(iqm(b))
     assert c["rel"] == pytest.approx(iqm(a) / iqm(b) - 1.0)
     d = paired_bootstrap_diff(a, b, "iqm", _strata(), RESAMPLES, 0)
@@ -312,3 +313,21 @@ def test_a_run_without_learned_rows_is_a_usage_error(tmp_path, world, capsys):
     run = _write_run(tmp_path / "run", {k: v for k, v in world.items() if not k.startswith("ppo")})
     assert ppo_report.main([str(run), "--oracle", "none"]) == 2
     assert "no episodes of a learned row" in capsys.readouterr().err
+
+
+def test_the_run_is_locked_only_while_the_report_is_written_into_it(tmp_path, world, monkeypatch):
+    run = _write_run(tmp_path / "run", world)
+    taken = []
+    real = ppo_report.RunLock
+
+    class Spy(real):
+        def acquire(self):
+            taken.append(self.dir)
+            return super().acquire()
+
+    monkeypatch.setattr(ppo_report, "RunLock", Spy)
+    out = tmp_path / "report.md"
+    assert ppo_report.main([str(run), "--oracle", "none", "--out", str(out)]) == 0
+    assert taken == [] and "### `ppo`" in out.read_text()  # elsewhere: a read-only run will do
+    assert ppo_report.main([str(run), "--oracle", "none"]) == 0
+    assert taken == [run] and (run / "ppo_report.md").is_file() and not (run / ".lock").exists()
