@@ -85,6 +85,7 @@ METRIC = "detour_lateral_rmse_cm"
 PURSUIT_AGENTS = ("paper", "best-constant", "adaptive-pp", "rpp")
 REL_TARGET = -0.15  # ppo: IQM at least 15 % below the best pursuit agent's
 MPC_RATIO_TARGET = 1.3  # the second learned row: IQM at most 1.3 x mpc's
+TARGET_SCENARIOS = 200  # the targets are for the whole test split under field conditions
 DOCS_PPO = Path("docs/ppo.md")
 DEFAULT_ORACLE = Path("results/oracle/oracle.json")
 
@@ -626,6 +627,17 @@ def report_markdown(bar: Mapping[str, Any], command: str, commit: str | None = N
         f"metric: detour-window lateral RMSE)._",
         "",
     ]
+    n = max(
+        (len(e["comparison"]["indices"]) for e in bar["rows"].values() if "comparison" in e),
+        default=0,
+    )
+    if bar["split"] != "test" or n < TARGET_SCENARIOS or bar["realism"] != "field":
+        lines += [
+            f"**Not the targets' run**: issue 16's targets are for {TARGET_SCENARIOS} `test` "
+            f"scenarios under the default `field` conditions; this run has {n} `{bar['split']}` "
+            f"scenarios under `{bar['realism']}`. The verdicts below are this run's only.",
+            "",
+        ]
     for name, e in bar["rows"].items():
         if "missing" in e:
             lines += [f"### `{name}`: not compared ({e['missing']})", ""]

@@ -279,6 +279,7 @@ def test_cli_writes_the_report_to_the_run_and_the_doc_only_on_request(
     assert text.startswith(ppo_report.START) and text.rstrip().endswith(ppo_report.END)
     assert "python -m baselines.ppo_report" in text and " at git " in text
     assert "### `ppo` (3 seeds, a residual on `adaptive-pp`): **MET**" in text
+    assert f"this run has {N} `test` scenarios under `field`" in text  # not the targets' 200
     assert not (tmp_path / "docs").exists() and not (run / ".lock").exists()
     doc = tmp_path / "ppo.md"
     doc.write_text(f"# PPO\n\nbefore\n\n{ppo_report.START}\nold\n{ppo_report.END}\n\nafter\n")
