@@ -253,13 +253,29 @@ def _callbacks(hp: dict, env_id: str, out: Path, seed: int, n_envs: int, env_con
         scenarios and "best" would be noise."""
 
         eval_wall_s = 0.0  # wall time spent evaluating (train_stats.json: eval_share)
+        detour_rmse_cm: tuple[tuple[float, ...], ...] = ()  # per evaluation, per episode
+
+        def _log_success_callback(self, locals_: dict, globals_: dict) -> None:
+            super()._log_success_callback(locals_, globals_)
+            info = locals_["info"]
+            if locals_["done"] and isinstance(info.get("episode_metrics"), dict):
+                v = info["episode_metrics"].get("detour_lateral_rmse_cm")
+                self._detour_buffer.append(float("nan") if v is None else float(v))
 
         def _on_step(self) -> bool:
             if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
                 self.eval_env.set_options({"index": 0})
+                self._detour_buffer: list[float] = []
                 t0 = time.perf_counter()
                 ok = super()._on_step()
                 self.eval_wall_s += time.perf_counter() - t0
+                if self.log_path is not None and self._detour_buffer:
+                    # evaluations.npz as SB3 wrote it, plus the ranking metric per episode
+                    self.detour_rmse_cm = (*self.detour_rmse_cm, tuple(self._detour_buffer))
+                    with np.load(self.log_path + ".npz") as f:
+                        arrays = {k: f[k] for k in f.files}
+                    arrays["detour_lateral_rmse_cm"] = np.array(self.detour_rmse_cm)
+                    np.savez(self.log_path, **arrays)
                 return ok
             return super()._on_step()
 
@@ -302,6 +318,18 @@ def _callbacks(hp: dict, env_id: str, out: Path, seed: int, n_envs: int, env_con
                 callback_on_new_best=SaveVecNormalizeOnBest(),
                 verbose=0,
             )
+        prev = out / "evaluations.npz"
+        if prev.is_file():  # a resumed run: keep the evaluations (and the best) made before
+            with np.load(prev) as f:
+                eval_cb.evaluations_timesteps = [int(t) for t in f["timesteps"]]
+                eval_cb.evaluations_results = [list(r) for r in f["results"]]
+                eval_cb.evaluations_length = [list(r) for r in f["ep_lengths"]]
+                if "successes" in f.files:
+                    eval_cb.evaluations_successes = [list(r) for r in f["successes"]]
+                if "detour_lateral_rmse_cm" in f.files:
+                    eval_cb.detour_rmse_cm = tuple(tuple(r) for r in f["detour_lateral_rmse_cm"])
+                if len(f["results"]):
+                    eval_cb.best_mean_reward = float(np.max(np.mean(f["results"], axis=1)))
         cbs.append(eval_cb)
     return CallbackList(cbs), eval_env, eval_cb
 

@@ -102,6 +102,23 @@ def test_resume_continues_timestep_count(tmp_path: Path) -> None:
     assert PPO.load(str(run / "final_model.zip")).num_timesteps == 512
 
 
+def test_evaluations_record_detour_rmse_and_survive_resume(tmp_path: Path) -> None:
+    """evaluations.npz holds the ranking metric of every evaluation episode, and a resumed run
+    appends to the evaluations made before instead of replacing them."""
+    ev = {"split": "val", "freq": 256, "n_episodes": 1}
+    run = tiny_run(tmp_path / "run", timesteps=256, eval=ev)
+    with np.load(run / "evaluations.npz") as f:
+        assert list(f["timesteps"]) == [256]
+        first = f["detour_lateral_rmse_cm"].copy()
+    assert first.shape == (1, 1) and np.isfinite(first).all() and first[0, 0] > 0
+    assert main(["--resume", str(run), "--timesteps", "512", "--no-progress"]) == 0
+    with np.load(run / "evaluations.npz") as f:
+        assert list(f["timesteps"]) == [256, 512]
+        assert f["detour_lateral_rmse_cm"].shape == (2, 1)
+        assert f["detour_lateral_rmse_cm"][0, 0] == first[0, 0]
+        assert f["results"].shape == (2, 1)
+
+
 def drive(agent, scenario: str = "paper") -> dict:
     """One episode of a shipped scenario with the agent's env overrides; its metrics."""
     import gymnasium as gym
