@@ -6,7 +6,7 @@
 # (init_zero). The velocity-scaled rule is what the per-scenario best constants follow (short
 # look-ahead at low speed, longer at high speed); the policy learns where to depart from it.
 TractorAvoid-v0:
-  n_timesteps: 800000
+  n_timesteps: 500000
   policy: MlpPolicy
   n_envs: 4
   vec_env: dummy
@@ -19,12 +19,16 @@ TractorAvoid-v0:
     # and at most 1.05 x: with 1.35 the time term of the reward bought speed with accuracy
     action: {lookahead_wheelbases: [0.3, 1.5], speed_nominal_ratio: [0.95, 1.05]}
     reward: {lateral_scale_m: 0.02}
-  interface: {history: 8, residual: adaptive-pp, residual_scale: 0.5}
+  # detour_weight: a training-only reward term, w (detour RMSE / 2 cm)^2 per episode (the ranking
+  # metric; the env's lateral term is the mean |e| over the whole track)
+  interface: {history: 8, residual: adaptive-pp, residual_scale: 0.5, detour_weight: 0.3}
   n_steps: 1024
   batch_size: 256
   n_epochs: 10
-  gamma: 0.995
-  gae_lambda: 0.95
+  # a look-ahead change shows in the error within ~5 s: gamma 0.98 (horizon ~50 steps) and
+  # lambda 0.9 cut the variance that whole-episode returns (~900 steps) carry across scenarios
+  gamma: 0.98
+  gae_lambda: 0.9
   learning_rate: 1.0e-4
   clip_range: 0.1
   target_kl: 0.015
