@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tractor_gym.collision import CollisionWorld, convex_pieces
-from tractor_gym.geometry import polygon_area, transform_points
+from tractor_gym.geometry import box_point_distance, polygon_area, transform_points
 from tractor_gym.scenario import Scenario, scenario_from_mapping
 from tractor_gym.vehicle import load_vehicle
 
@@ -160,6 +160,7 @@ def _mixed_world() -> CollisionWorld:
 
 
 WORLD = _mixed_world()
+SMALL_RANGE_WORLD = CollisionWorld(WORLD.scenario, DF, clearance_range_m=3.0)
 
 
 @settings(max_examples=50, deadline=None)
@@ -288,3 +289,42 @@ def test_clearance_exact_where_edges_are_parallel() -> None:
     WORLD.set_pose(15.0, -1.5, 0.0)
     assert WORLD.clearance() == pytest.approx(_true_distance(WORLD, 15.0, -1.5, 0.0), abs=1e-9)
     assert WORLD.clearance() == pytest.approx(0.5, abs=1e-9)
+
+
+def _obstacle_clearance_via_pymunk(world: CollisionWorld, x: float, y: float, h: float
+                                   ) -> float:
+    """The per-step clearance as it was computed with a pymunk query (the reference)."""
+    vp = world.vehicle_params
+    rects = []
+    for poly in (vp.body.polygon(), vp.implement.polygon(world.work_width_m)):
+        (x0, y0), (x1, y1) = poly.min(axis=0).tolist(), poly.max(axis=0).tolist()
+        rects.append((x0, x1, y0, y1))
+    best = world.clearance_range_m
+    c, s = math.cos(h), math.sin(h)
+    need_world = False
+    for obs in world.scenario.obstacles:
+        enc = obs.enclosing_circle
+        cx, cy, r = float(enc.center[0]), float(enc.center[1]), float(enc.radius)
+        dx, dy = cx - x, cy - y
+        lx, ly = c * dx + s * dy, c * dy - s * dx
+        d = min(box_point_distance(lx, ly, rect) for rect in rects) - r
+        if obs.kind == "circle":
+            if d < best:
+                best = d if d > 0.0 else 0.0
+        elif d < best:
+            need_world = True
+    if need_world:
+        world.set_pose(x, y, h)
+        best = min(best, float(world.clearance(include_boundary=False)))
+    return best
+
+
+@settings(max_examples=80, deadline=None)
+@given(x=st.floats(-15, 42), y=st.floats(-25, 27), h=st.floats(-math.pi, math.pi))
+def test_obstacle_clearance_bit_identical_to_the_pymunk_query(x: float, y: float, h: float
+                                                              ) -> None:
+    """The pruned exact distance (no pymunk query) gives the very float the query gave, with
+    obstacles inside and beyond the range (30 m and 3 m worlds)."""
+    for world in (WORLD, SMALL_RANGE_WORLD):
+        assert world.obstacle_clearance(x, y, h)[0] == _obstacle_clearance_via_pymunk(
+            world, x, y, h)

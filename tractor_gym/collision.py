@@ -50,6 +50,9 @@ __all__ = ["CollisionWorld", "Contact", "convex_pieces"]
 
 _VEHICLE_GROUP = 1  # shapes in one non-zero group never collide with each other
 _EPS = 1e-12
+# A shape whose prefilter lower bound exceeds the best distance so far by more than this (m)
+# cannot beat it, whatever the rounding of the two computations.
+_PRUNE_MARGIN_M = 1e-9
 
 
 @dataclass(frozen=True)
@@ -189,6 +192,10 @@ class CollisionWorld:
         self._obs_circles: list[tuple[float, float, float]] = []
         self._obs_is_circle: list[bool] = [obs.kind == "circle" for obs in scenario.obstacles]
         self._obs_pieces: list[list[_Piece]] = []
+        # every obstacle shape for the per-step exact distance: its prefilter circle (cx, cy, r),
+        # its points as _shape_distance reads them from pymunk, and its radius if a circle
+        self._obs_exact: list[tuple[float, float, float, list[tuple[float, float]],
+                                    float | None]] = []
         for i, obs in enumerate(scenario.obstacles):
             enc = obs.enclosing_circle
             self._obs_circles.append((float(enc.center[0]), float(enc.center[1]),
@@ -198,6 +205,8 @@ class CollisionWorld:
                 self._target[shape] = ("obstacle", i)
                 self.space.add(shape)
                 pieces.append(piece)
+                pts, rad = _shape_points(shape)
+                self._obs_exact.append((piece.cx, piece.cy, piece.r, pts, rad))
             self._obs_pieces.append(pieces)
         # boundary: segments, plus (a, b, inward unit normal) for the prefilter
         self._edges: list[tuple[float, float, float, float, float, float]] = []
@@ -425,12 +434,13 @@ class CollisionWorld:
     def obstacle_clearance(self, x: float, y: float, heading: float) -> tuple[float, float]:
         """(clearance, gap lower bound) of the vehicle at pose (x, y, heading) to the obstacles.
 
-        ``clearance`` is :meth:`clearance` without the boundary (m, capped at
-        ``clearance_range_m``): closed form for circles (point-box distance in the vehicle frame
-        minus the radius), pymunk for a polygon whose enclosing circle could beat the best so far.
+        ``clearance`` is the lesser of the closed form for circles (point-box distance in the
+        vehicle frame minus the radius) and, when a polygon's enclosing circle could beat it,
+        :meth:`clearance` without the boundary (m, capped at ``clearance_range_m``), computed
+        without a pymunk query (the same exact distance of each shape that can matter).
         ``gap`` is the least distance from the parts to an obstacle's enclosing circle (exact for
         circles, a lower bound for polygons): the input of :meth:`could_touch`. Moves the world
-        to the pose only when pymunk is asked.
+        to the pose only in the polygon case.
         """
         best = self.clearance_range_m
         gap_lb = math.inf
@@ -455,8 +465,32 @@ class CollisionWorld:
                 need_world = True
         if need_world:
             self.set_pose(x, y, heading)
-            best = min(best, float(self.clearance(include_boundary=False)))
+            best = self._exact_obstacle_distance(x, y, c, s, best)
         return best, gap_lb
+
+    def _exact_obstacle_distance(
+        self, x: float, y: float, c: float, s: float, best: float
+    ) -> float:
+        """``min(best, clearance(include_boundary=False))`` at pose (x, y) with heading cosine
+        and sine (c, s), for ``best <= clearance_range_m``, without asking pymunk: the shapes
+        Chipmunk's rounded query would find are those within the range, and of these only the
+        ones whose prefilter circle lies within ``best`` (plus a rounding margin) of a part's
+        bounding box can beat ``best``; each is measured as :meth:`clearance` measures it."""
+        for local, rect in zip(self._part_vertices, self._rects, strict=True):
+            part = None
+            for cx, cy, r, pts, rad in self._obs_exact:
+                dx, dy = cx - x, cy - y
+                if box_point_distance(c * dx + s * dy, c * dy - s * dx, rect) - r > (
+                        best + _PRUNE_MARGIN_M):
+                    continue
+                if part is None:
+                    part = [(x + c * px - s * py, y + s * px + c * py) for px, py in local]
+                d = convex_distance(part, pts)
+                if rad is not None:
+                    d = max(d - rad, 0.0)
+                if d < best:
+                    best = d
+        return best
 
     def could_touch(
         self, x: float, y: float, heading: float, move_m: float, obstacle_gap_m: float
@@ -518,14 +552,22 @@ class CollisionWorld:
                 f"{len(self.scenario.obstacles)} obstacles, pose=({x:.3f}, {y:.3f}, {h:.3f}))")
 
 
-def _shape_distance(part: list[tuple[float, float]], shape: pymunk.Shape) -> float:
-    """Exact distance (m) from a part's world polygon to a static obstacle or boundary shape."""
+def _shape_points(shape: pymunk.Shape) -> tuple[list[tuple[float, float]], float | None]:
+    """(points, circle radius or None) of a static shape: a circle's centre, a segment's ends,
+    a polygon's vertices (as pymunk stores them)."""
     if isinstance(shape, pymunk.Circle):
         o = shape.offset
-        return max(convex_distance(part, [(o.x, o.y)]) - shape.radius, 0.0)
+        return [(o.x, o.y)], shape.radius
     if isinstance(shape, pymunk.Segment):
-        return convex_distance(part, [(shape.a.x, shape.a.y), (shape.b.x, shape.b.y)])
-    return convex_distance(part, [(v.x, v.y) for v in shape.get_vertices()])
+        return [(shape.a.x, shape.a.y), (shape.b.x, shape.b.y)], None
+    return [(v.x, v.y) for v in shape.get_vertices()], None
+
+
+def _shape_distance(part: list[tuple[float, float]], shape: pymunk.Shape) -> float:
+    """Exact distance (m) from a part's world polygon to a static obstacle or boundary shape."""
+    pts, rad = _shape_points(shape)
+    d = convex_distance(part, pts)
+    return d if rad is None else max(d - rad, 0.0)
 
 
 def _point_segment_dist(px: float, py: float,

@@ -79,29 +79,26 @@ def convex_distance(
     if _convex_overlap(a, b):
         return 0.0
     best = math.inf
+    hypot = math.hypot
     for p, q in ((a, b), (b, a)):
         n = len(q)
+        edges = []  # (ax, ay, dx, dy, |d|^2) of q's edges, then each vertex of p to each edge
+        for i in range(n if n > 2 else n - 1 if n == 2 else 0):
+            ax, ay = q[i]
+            bx, by = q[(i + 1) % n]
+            dx, dy = bx - ax, by - ay
+            edges.append((ax, ay, dx, dy, dx * dx + dy * dy))
         for px, py in p:
-            for i in range(n if n > 2 else n - 1 if n == 2 else 0):
-                ax, ay = q[i]
-                bx, by = q[(i + 1) % n]
-                d = _segment_point_distance(ax, ay, bx, by, px, py)
+            for ax, ay, dx, dy, l2 in edges:
+                t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
+                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                d = hypot(ax + t * dx - px, ay + t * dy - py)
                 if d < best:
                     best = d
     if best == math.inf:  # two points
         (ax, ay), (bx, by) = a[0], b[0]
         best = math.hypot(bx - ax, by - ay)
     return best
-
-
-def _segment_point_distance(
-    ax: float, ay: float, bx: float, by: float, px: float, py: float
-) -> float:
-    dx, dy = bx - ax, by - ay
-    l2 = dx * dx + dy * dy
-    t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
-    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-    return math.hypot(ax + t * dx - px, ay + t * dy - py)
 
 
 def _convex_overlap(a: Sequence[tuple[float, float]], b: Sequence[tuple[float, float]]) -> bool:
