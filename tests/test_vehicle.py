@@ -117,10 +117,14 @@ def test_step_n_equals_repeated_step():
     b.reset(0, 0, 0.3, 1.0, np.random.default_rng(5))
     for k in range(30):
         cmd = 0.4 * math.sin(0.3 * k)
-        sa = a.step_n(cmd, 1.5, 10)
+        poses: list[tuple[float, float, float]] = []
+        sa = a.step_n(cmd, 1.5, 10, poses)
+        single = []
         for _ in range(10):
             sb = b.step(cmd, 1.5)
+            single.append((sb.x_m, sb.y_m, sb.heading_rad))
         assert sa == sb
+        assert poses == single
 
 
 # ------------------------------------------------------------------ actuators

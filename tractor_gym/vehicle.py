@@ -696,11 +696,18 @@ class Tractor:
         """One physics step; returns the new true state (a copy)."""
         return self.step_n(steer_cmd_rad, speed_cmd_mps, 1)
 
-    def step_n(self, steer_cmd: float, speed_cmd: float, n: int) -> VehicleState:
+    def step_n(
+        self,
+        steer_cmd: float,
+        speed_cmd: float,
+        n: int,
+        poses: list[tuple[float, float, float]] | None = None,
+    ) -> VehicleState:
         """``n`` physics steps with the command held; returns the new true state (a copy).
 
         Commands saturate: steering to +-max_steer, speed to [0, max_speed].  Non-finite
-        commands raise ValueError.
+        commands raise ValueError.  ``poses``, if given, gets the true ``(x, y, heading)`` after
+        each of the ``n`` steps appended (the same as ``n`` calls with ``n=1``).
         """
         try:
             sc = float(steer_cmd)
@@ -811,6 +818,8 @@ class Tractor:
                 phi -= two_pi
             elif phi < -pi:
                 phi += two_pi
+            if poses is not None:
+                poses.append((x, y, phi))
 
         self._x, self._y, self._phi = x, y, phi
         self._delta, self._v, self._walk = d, v, walk

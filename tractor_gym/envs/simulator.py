@@ -126,10 +126,8 @@ class EpisodeSimulator:
         tr = self.tractor
         t0 = self.time_s
         dt = self.physics_dt_s
-        poses = []
-        for _ in range(self.n_substeps):
-            st = tr.step_n(steer_cmd, speed_cmd, 1)
-            poses.append((st.x_m, st.y_m, st.heading_rad))
+        poses: list[tuple[float, float, float]] = []
+        st = tr.step_n(steer_cmd, speed_cmd, self.n_substeps, poses)
         world = self.world
         if self.collision_terminal:
             hit = world.sweep(poses)
