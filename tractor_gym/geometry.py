@@ -557,6 +557,16 @@ class ReferencePath:
             object.__setattr__(self, "_py", py)
             return py
 
+    def _segments(self) -> list[tuple[float, float, float, float, float]]:
+        """(x, y, unit tangent x, y, length) of every segment, one tuple each (project_near)."""
+        try:
+            return self._segs  # type: ignore[attr-defined,has-type]
+        except AttributeError:
+            X, Y, _, _, _, TX, TY, LN = self._lists()
+            segs = list(zip(X, Y, TX, TY, LN))
+            object.__setattr__(self, "_segs", segs)
+            return segs
+
     def project_near(
         self, x: float, y: float, index_hint: int
     ) -> tuple[float, float, float, float, int]:
@@ -565,10 +575,10 @@ class ReferencePath:
         while the minimum sits at the window's edge. Agrees with :meth:`project` to rounding when
         both find the same segment."""
         try:
-            X, Y, S, H, K, TX, TY, LN = self._py  # type: ignore[attr-defined]
+            SEG = self._segs  # type: ignore[attr-defined]
         except AttributeError:
-            X, Y, S, H, K, TX, TY, LN = self._lists()
-        n = len(LN)
+            SEG = self._segments()
+        n = len(SEG)
         w = self._HINT_WINDOW
         lo = index_hint - w if index_hint > w else 0
         hi = index_hint + w + 1
@@ -577,38 +587,37 @@ class ReferencePath:
         best = math.inf
         bj = lo
         for j in range(lo, hi):
-            px, py = x - X[j], y - Y[j]
-            t = px * TX[j] + py * TY[j]
-            lj = LN[j]
+            xj, yj, tx, ty, lj = SEG[j]
+            px, py = x - xj, y - yj
+            t = px * tx + py * ty
             t = 0.0 if t < 0.0 else (lj if t > lj else t)
-            ex, ey = px - t * TX[j], py - t * TY[j]
+            ex, ey = px - t * tx, py - t * ty
             d2 = ex * ex + ey * ey
             if d2 < best:
                 best, bj = d2, j
         while bj == hi - 1 and hi < n:  # minimum at the forward edge: keep going
-            j = hi
-            px, py = x - X[j], y - Y[j]
-            t = px * TX[j] + py * TY[j]
-            lj = LN[j]
+            xj, yj, tx, ty, lj = SEG[hi]
+            px, py = x - xj, y - yj
+            t = px * tx + py * ty
             t = 0.0 if t < 0.0 else (lj if t > lj else t)
-            ex, ey = px - t * TX[j], py - t * TY[j]
+            ex, ey = px - t * tx, py - t * ty
             d2 = ex * ex + ey * ey
             hi += 1
             if d2 < best:
-                best, bj = d2, j
+                best, bj = d2, hi - 1
         while bj == lo and lo > 0:  # ... or at the backward edge
-            j = lo - 1
-            px, py = x - X[j], y - Y[j]
-            t = px * TX[j] + py * TY[j]
-            lj = LN[j]
+            xj, yj, tx, ty, lj = SEG[lo - 1]
+            px, py = x - xj, y - yj
+            t = px * tx + py * ty
             t = 0.0 if t < 0.0 else (lj if t > lj else t)
-            ex, ey = px - t * TX[j], py - t * TY[j]
+            ex, ey = px - t * tx, py - t * ty
             d2 = ex * ex + ey * ey
             lo -= 1
             if d2 <= best:
-                best, bj = d2, j
+                best, bj = d2, lo
             else:
                 break
+        X, Y, S, H, K, TX, TY, LN = self._py  # type: ignore[attr-defined]
         i = bj
         px, py = x - X[i], y - Y[i]
         along = px * TX[i] + py * TY[i]
