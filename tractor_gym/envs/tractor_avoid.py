@@ -609,31 +609,44 @@ class TractorAvoidEnv(gym.Env):
         with the ``termination`` name) only at the end."""
         sim, st = self.sim, out.state
         meas = sim.measurement
-        pursuit = self._pursuit
-        done = bool(end.terminated or end.truncated)
+        f64 = np.float64
+        collided = out.collided
+        terminated, truncated = end.terminated, end.truncated
+        done = terminated or truncated
+        if self._pursuit:
+            lookahead, point = f64(first), np.array(self._lookahead_pt)
+        else:
+            lookahead, point = f64(0.0), np.zeros(2)
+        rp, rl, rt, rc, rcol, roff, rs = terms.values()  # in REWARD_TERMS order
         info: dict[str, Any] = {
-            "t_s": np.float64(sim.time_s),
+            "t_s": f64(sim.time_s),
             "true_pose": np.array(sim.pose),
-            "true_lateral_error": np.float64(out.lateral_error_m),
-            "true_heading_error": np.float64(out.heading_error_rad),
-            "sensed_pose": np.array([meas.x_m, meas.y_m, meas.heading_rad]),
-            "speed_mps": np.float64(st.speed_mps),
-            "steer_rad": np.float64(st.steer_rad),
-            "steer_cmd_rad": np.float64(self._steer_cmd),
-            "target_speed_mps": np.float64(v_cmd),
-            "lookahead_m": np.float64(first if pursuit else 0.0),
-            "lookahead_point": np.array(self._lookahead_pt if pursuit else (0.0, 0.0)),
-            "progress": np.float64(sim.s_progress_m / self._true_len),
-            "min_clearance_m": np.float64(out.clearance_m),
-            "collision": np.bool_(out.collided),
-            "cost": np.float64(1.0 if out.collided else 0.0),
-            "collision_time_s": np.float64(out.contact_time_s if out.collided else -1.0),
-            "collision_boundary": np.bool_(out.collided and out.boundary_hit),
+            "true_lateral_error": f64(out.lateral_error_m),
+            "true_heading_error": f64(out.heading_error_rad),
+            "sensed_pose": np.array((meas.x_m, meas.y_m, meas.heading_rad)),
+            "speed_mps": f64(st.speed_mps),
+            "steer_rad": f64(st.steer_rad),
+            "steer_cmd_rad": f64(self._steer_cmd),
+            "target_speed_mps": f64(v_cmd),
+            "lookahead_m": lookahead,
+            "lookahead_point": point,
+            "progress": f64(sim.s_progress_m / self._true_len),
+            "min_clearance_m": f64(out.clearance_m),
+            "collision": np.bool_(collided),
+            "cost": f64(1.0 if collided else 0.0),
+            "collision_time_s": f64(out.contact_time_s if collided else -1.0),
+            "collision_boundary": np.bool_(collided and out.boundary_hit),
             "collision_index": np.int64(
-                out.contact_index if out.collided and out.contact_index is not None else -1
+                out.contact_index if collided and out.contact_index is not None else -1
             ),
             "is_success": np.bool_(end.success),
-            **{f"reward_{k}": np.float64(v) for k, v in terms.items()},
+            "reward_progress": f64(rp),
+            "reward_lateral": f64(rl),
+            "reward_time": f64(rt),
+            "reward_comfort": f64(rc),
+            "reward_collision": f64(rcol),
+            "reward_off_path": f64(roff),
+            "reward_success": f64(rs),
             "action_clipped": np.bool_(clipped),
             "termination_code": np.int64(TERMINATIONS.index(end.termination) if done else 0),
         }
