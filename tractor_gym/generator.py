@@ -187,6 +187,12 @@ def noise_seed(split: str, index: int) -> int:
 def _vehicle(vehicle: str) -> VehicleParams:
     if not isinstance(vehicle, str):
         raise ValueError(f"vehicle must be a preset name (str), got {vehicle!r}")
+    return _preset_params(vehicle)
+
+
+@functools.lru_cache(maxsize=32)
+def _preset_params(vehicle: str) -> VehicleParams:
+    """A preset's VehicleParams (frozen), parsed once per process (errors are not cached)."""
     return load_vehicle(vehicle)[0]
 
 

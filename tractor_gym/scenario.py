@@ -29,6 +29,7 @@ micrometre level; ``to_dict`` writes them back in the file's frame.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import math
@@ -386,9 +387,10 @@ class Obstacle:
             v = v[::-1].copy()
         return Obstacle("polygon", vertices=v)
 
-    @property
+    @functools.cached_property
     def enclosing_circle(self) -> Circle:
-        """Minimum circumscribed circle (the OFC's inner layer): exact (Welzl) for polygons."""
+        """Minimum circumscribed circle (the OFC's inner layer): exact (Welzl) for polygons;
+        computed once per obstacle (the planner, the collision world and the env all read it)."""
         if self.kind == "circle":
             assert self.center is not None and self.radius is not None
             return Circle(self.center, self.radius)
@@ -679,12 +681,22 @@ def _check_extent(track: Track, obstacles: Sequence[Obstacle], boundary: np.ndar
 
 
 def _load_vehicle(spec: str | Mapping[str, Any]):
-    from tractor_gym.vehicle import load_vehicle
-
     try:
-        return load_vehicle(spec)[0]
+        return _preset_params(spec) if isinstance(spec, str) else _params_of(spec)
     except ValueError as exc:
         raise ValueError(f"vehicle: {exc}") from exc
+
+
+def _params_of(spec: str | Mapping[str, Any]):
+    from tractor_gym.vehicle import load_vehicle
+
+    return load_vehicle(spec)[0]
+
+
+@functools.lru_cache(maxsize=32)
+def _preset_params(name: str):
+    """A preset's VehicleParams (frozen), parsed once per process (errors are not cached)."""
+    return _params_of(name)
 
 
 def _check_start_clear(scen: Scenario, params: Any) -> None:
