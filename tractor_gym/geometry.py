@@ -233,7 +233,10 @@ def polygon_area(polygon: ArrayLike) -> float:
     """Signed area (m^2) by the shoelace formula: positive for counter-clockwise vertices."""
     p = np.asarray(polygon, dtype=float)
     x, y = p[:, 0], p[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    # np.roll(v, -1) is v[1:] then v[0]; concatenating the slices is the same array, faster
+    xn = np.concatenate((x[1:], x[:1]))
+    yn = np.concatenate((y[1:], y[:1]))
+    return 0.5 * float(np.dot(x, yn) - np.dot(y, xn))
 
 
 def _segments_intersect(p1, p2, p3, p4) -> bool:
@@ -259,15 +262,23 @@ def _segments_intersect(p1, p2, p3, p4) -> bool:
     )
 
 
+def _isclose(u: float, v: float) -> bool:
+    """``np.isclose(u, v)`` with its defaults (rtol 1e-5, atol 1e-8) for two Python floats."""
+    if math.isfinite(u) and math.isfinite(v):
+        return abs(u - v) <= 1e-8 + 1e-5 * abs(v)
+    return u == v
+
+
 def polygon_is_simple(polygon: ArrayLike) -> bool:
     """True if the closed polygon has >= 3 vertices, non-zero area and no self-intersection."""
-    p = np.asarray(polygon, dtype=float)
-    n = len(p)
-    if n < 3 or abs(polygon_area(p)) < 1e-12:
+    arr = np.asarray(polygon, dtype=float)
+    n = len(arr)
+    if n < 3 or abs(polygon_area(arr)) < 1e-12:
         return False
+    p = arr.tolist()  # the same float64 values; Python floats are faster to index per vertex
     for i in range(n):
         a, b = p[i], p[(i + 1) % n]
-        if np.allclose(a, b):
+        if _isclose(a[0], b[0]) and _isclose(a[1], b[1]):  # np.allclose(a, b): they coincide
             return False
         for j in range(i + 1, n):
             if j == i or (j + 1) % n == i or j == (i + 1) % n:
@@ -474,7 +485,16 @@ class ReferencePath:
         return float(d["x"][0]), float(d["y"][0]), float(d["heading"][0])
 
     def curvature_at(self, s: ArrayLike) -> np.ndarray:
-        return self.interpolate(s)["curvature"]
+        """``interpolate(s)["curvature"]`` without the other fields."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        if not np.all(np.isfinite(s)):
+            raise ValueError("s must be finite")
+        sc = np.clip(s, 0.0, self.length)
+        k = np.interp(sc, self.s, self.curvature)
+        over = s - sc
+        if np.any(over != 0.0):
+            k = np.where(over != 0.0, 0.0, k)
+        return k
 
     # ---------------------------------------------------------------- projection
     def project(

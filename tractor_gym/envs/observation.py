@@ -87,7 +87,7 @@ class ObservationEncoder:
         # curvature look-up table (x R_min, clipped) on a uniform grid of the extended path
         n_grid = int(agent_ref.length / CURVATURE_GRID_M) + 2
         grid_s = np.arange(n_grid) * CURVATURE_GRID_M
-        kap = agent_ref.interpolate(grid_s)["curvature"] * params.min_turning_radius_m
+        kap = agent_ref.curvature_at(grid_s) * params.min_turning_radius_m
         self._curv_grid = np.clip(kap, -1.0, 1.0).tolist()
         self._curv_offsets = [d * L for d in obs_cfg.curvature_lookahead_wheelbases]
         self._windows = tuple(windows)
