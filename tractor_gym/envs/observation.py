@@ -22,6 +22,7 @@ __all__ = ["CURVATURE_GRID_M", "OBSERVATION_FIELDS", "ObservationEncoder", "obse
 _HALF_PI = 0.5 * math.pi
 CURVATURE_GRID_M = 0.05  # spacing (m) of the curvature look-up table of the agent's reference
 _GRID = CURVATURE_GRID_M
+_ABSENT = (0.0, 0.0, 0.0, 0.0)  # dx, dy, radius, present of an obstacle slot left empty
 
 
 def observation_fields(obs_cfg: Mapping[str, Any] | Any) -> tuple[list[str], np.ndarray, np.ndarray]:
@@ -106,47 +107,52 @@ class ObservationEncoder:
         """The observation for sensed state ``meas`` whose projection on the agent's reference is
         ``sensed`` = (s, lateral error, path heading, ...), after command ``steer_cmd_rad`` and
         (clipped) action ``last_action``."""
-        m = meas
         s, lat, path_h = sensed[0], sensed[1], sensed[2]
+        hd = meas.heading_rad
+        max_steer = self._max_steer
         vals = [
             lat / self._max_lat,
-            wrap_angle(m.heading_rad - path_h) / _HALF_PI,
-            m.speed_mps / self._v_max,
-            m.steer_rad / self._max_steer,
-            steer_cmd_rad / self._max_steer,
+            wrap_angle(hd - path_h) / _HALF_PI,
+            meas.speed_mps / self._v_max,
+            meas.steer_rad / max_steer,
+            steer_cmd_rad / max_steer,
             last_action[0],
             last_action[1],
         ]
+        append = vals.append
         grid = self._curv_grid
         ng = len(grid) - 1
         length = self._agent_len
         for d in self._curv_offsets:
             sd = s + d
             i = int(sd / _GRID + 0.5)
-            vals.append(grid[0 if i < 0 else (ng if i > ng else i)] if sd <= length else 0.0)
-        if self._n_obs:
-            c, sn = math.cos(m.heading_rad), math.sin(m.heading_rad)
+            append(grid[0 if i < 0 else (ng if i > ng else i)] if sd <= length else 0.0)
+        n_obs = self._n_obs
+        if n_obs:
+            x, y = meas.x_m, meas.y_m
+            c, sn = math.cos(hd), math.sin(hd)
             rng = self._obs_range
             near = []
             for cx, cy, r in self._obstacles:
-                dx, dy = cx - m.x_m, cy - m.y_m
+                dx, dy = cx - x, cy - y
                 gap = math.hypot(dx, dy) - r
                 if gap <= rng:
                     near.append((gap, c * dx + sn * dy, c * dy - sn * dx, r))
-            near.sort()
-            for i in range(self._n_obs):
+            if len(near) > 1:
+                near.sort()
+            for i in range(n_obs):
                 if i < len(near):
                     _, lx, ly, r = near[i]
-                    vals += [lx / rng, ly / rng, r / rng, 1.0]
+                    vals += (lx / rng, ly / rng, r / rng, 1.0)
                 else:
-                    vals += [0.0, 0.0, 0.0, 0.0]
+                    vals += _ABSENT
         d0, d1 = 1.0, 1.0
         for a, b in self._windows:
             if b > s:
                 d0 = max(a - s, 0.0) / self._detour_range
                 d1 = (b - s) / self._detour_range
                 break
-        vals += [d0, d1, s / self._agent_len]
+        vals += (d0, d1, s / length)
         # clipping after the float32 cast equals casting the clipped value (the bounds are exact
         # in float32 and rounding is monotonic)
         out = np.array(vals, dtype=np.float32)
