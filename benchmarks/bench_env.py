@@ -13,7 +13,9 @@ the same machine load. Printed, per tree (best round: the least disturbed by oth
   wall, via ``gym.make`` (the registry's wrappers included), as a ratio to CartPole-v1 stepped
   in the same worker, interleaved in chunks: ``paper`` (the shipped scenario, seeded random
   actions: the issue's row) and ``train`` (default config, a new scenario each episode, the
-  constant pursuit action 0);
+  constant pursuit action 0); and ``paper-unwrapped``, the definition of the issue's baseline
+  figure (the old bench_env: ``env.unwrapped`` stepped, CartPole-v1 timed with
+  ``action_space.sample()`` and its resets on the clock);
 * ``train reset``: ``reset(seed=1000 + i)`` on ``train`` (a new scenario drawn and planned each
   time), CPU median, split into planning (``tractor_gym.planning.planner.plan``) and the rest
   (draw, conditions, collision world, paths, vehicle, observation, info); wall median too;
@@ -47,6 +49,7 @@ ROOT = HERE.parent
 TARGET_RESET_RATIO = 0.3
 TARGET_STEP_VS_CARTPOLE = 0.2
 _CHUNK = 1000  # steps per interleaved chunk (TractorAvoid, then CartPole)
+CASES = ("paper", "train", "paper-unwrapped")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -82,6 +85,28 @@ class _Stepper:
         self.steps += n
 
 
+class _LegacyCart:
+    """CartPole-v1 as the old bench_env timed it: action_space.sample() and resets on the clock."""
+
+    def __init__(self, env) -> None:
+        self.env = env
+        env.action_space.seed(0)
+        env.reset(seed=0)
+        self.steps = 0
+        self.cpu = self.wall = 0.0
+
+    def chunk(self, n: int) -> None:
+        env = self.env
+        c0, t0 = time.process_time(), time.perf_counter()
+        for _ in range(n):
+            _, _, te, tr, _ = env.step(env.action_space.sample())
+            if te or tr:
+                env.reset()
+        self.cpu += time.process_time() - c0
+        self.wall += time.perf_counter() - t0
+        self.steps += n
+
+
 def _steps_worker(steps: int) -> dict:
     import gymnasium as gym
     import numpy as np
@@ -102,10 +127,17 @@ def _steps_worker(steps: int) -> dict:
             lambda e: e.reset(seed=2000 + next(episodes)),
         ),
     }
+    # the definition of the issue's baseline figure (the old bench_env): the unwrapped env on
+    # 'paper', step only, against CartPole-v1 with resets and action sampling on the clock
+    cases["paper-unwrapped"] = _Stepper(
+        gym.make("TractorAvoid-v0").unwrapped, random_acts,
+        lambda e: e.reset(seed=0, options={"scenario": "paper"}),
+    )
     cart = gym.make("CartPole-v1")
     cart.action_space.seed(0)
     cart_acts = [cart.action_space.sample() for _ in range(4096)]
     carts = {name: _Stepper(cart, cart_acts, lambda e: e.reset(seed=0)) for name in cases}
+    carts["paper-unwrapped"] = _LegacyCart(gym.make("CartPole-v1"))
     for name in cases:  # warm-up
         cases[name].chunk(200)
         carts[name].chunk(200)
@@ -253,9 +285,9 @@ def main() -> None:
     if "steps" in args.only:
         print(f"\nstep only, {args.steps} steps per case and round, CartPole-v1 interleaved in "
               f"chunks of {_CHUNK} in the same process")
-        print(f"{'case':<7} {'tree':<4} {'steps/s CPU':>12} {'CartPole CPU':>13} {'ratio':>7} "
+        print(f"{'case':<15} {'tree':<4} {'steps/s CPU':>12} {'CartPole CPU':>13} {'ratio':>7} "
               f"{'steps/s wall':>13} {'ratio wall':>11}")
-        for case in ("paper", "train"):
+        for case in CASES:
             for name in ("old", "new"):
                 rows = [r[case] for r in res[name]["steps"]]
                 best = max(rows, key=lambda r: r["cpu_sps"] / r["cart_cpu_sps"])
@@ -263,9 +295,9 @@ def main() -> None:
                 wall = max(r["wall_sps"] / r["cart_wall_sps"] for r in rows)
                 summary[name][f"{case} step ratio"] = ratio
                 summary[name][f"{case} steps/s"] = best["cpu_sps"]
-                print(f"{case:<7} {name:<4} {best['cpu_sps']:12.0f} {best['cart_cpu_sps']:13.0f} "
+                print(f"{case:<15} {name:<4} {best['cpu_sps']:12.0f} {best['cart_cpu_sps']:13.0f} "
                       f"{ratio:7.3f} {best['wall_sps']:13.0f} {wall:11.3f}")
-        for case in ("paper", "train"):
+        for case in CASES:
             new = summary["new"][f"{case} step ratio"]
             print(f"{case}: step-only ratio to CartPole {new:.3f} (target >= "
                   f"{TARGET_STEP_VS_CARTPOLE}; ref {summary['old'][f'{case} step ratio']:.3f}); "
