@@ -573,32 +573,29 @@ class TractorAvoidEnv(gym.Env):
             raise RuntimeError("the episode has ended: call reset() before step()")
         a0, a1, clipped = parse_action(action)
         first, v_cmd = self.action_mapper.map_unit(a0, a1)
-        steer_cmd = self._apply_action(first, clipped)
         sim = self.sim
-        out = sim.step(steer_cmd, v_cmd)
-        self._last_action = [a0, a1]
         rec = self.recorder
-        rec.record(sim.time_s, sim.pose, out, self._in_window(out.s_true_m))
-        end = self._rules.end(out, rec.collisions, rec.path_length_m, sim.time_s)
-        reward, terms = self._rules.reward(out, steer_cmd - self._prev_cmd, end)
-        info = self._step_info(out, end, terms, first, v_cmd, clipped)
-        obs = self._observe()
-        if self.render_mode == "human":
-            self.render()
-        return obs, float(reward), end.terminated, end.truncated, info
-
-    def _apply_action(self, first: float, clipped: bool) -> float:
-        """The steering command (rad) of the step, from the sensed state at its start."""
+        # the steering command (rad) of the step, from the sensed state at its start
         if clipped:
-            self.recorder.actions_clipped += 1
+            rec.actions_clipped += 1
         if self._pursuit:
-            steer_cmd, gx, gy = self.sim.pursuit_steer(first)
+            steer_cmd, gx, gy = sim.pursuit_steer(first)
             self._lookahead_pt = (gx, gy)
         else:
             steer_cmd = first
-        self._prev_cmd = self._steer_cmd
+        self._prev_cmd = prev_cmd = self._steer_cmd
         self._steer_cmd = steer_cmd
-        return steer_cmd
+        out = sim.step(steer_cmd, v_cmd)
+        self._last_action = last_action = [a0, a1]
+        rec.record(sim.time_s, sim.pose, out, self._in_window(out.s_true_m))
+        rules = self._rules
+        end = rules.end(out, rec.collisions, rec.path_length_m, sim.time_s)
+        reward, terms = rules.reward(out, steer_cmd - prev_cmd, end)
+        info = self._step_info(out, end, terms, first, v_cmd, clipped)
+        obs = self._encoder.encode(sim.measurement, sim.sensed, steer_cmd, last_action)
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), end.terminated, end.truncated, info
 
     def _step_info(
         self, out: Any, end: Any, terms: dict, first: float, v_cmd: float, clipped: bool
