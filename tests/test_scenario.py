@@ -151,3 +151,38 @@ def test_obstacle_distance() -> None:
     assert c.distance_to_point(3, 4) == pytest.approx(4.0)
     poly = c.as_polygon(16)
     assert np.all(np.hypot(poly[:, 0], poly[:, 1]) >= 1.0)  # circumscribed: conservative
+
+
+def test_start_pose_check_matches_the_exact_footprint_overlap() -> None:
+    """Obstacles near and far from the start pose: the scenario is refused exactly when shapely
+    says the obstacle overlaps the body or implement (the enclosing-circle shortcut never
+    changes the decision)."""
+    import shapely
+
+    from tractor_gym.geometry import transform_points
+    from tractor_gym.vehicle import load_vehicle
+
+    params = load_vehicle("df2204")[0]
+    shapes = [shapely.Polygon(transform_points(p, 0.0, 0.0, 0.0)) for p in
+              (params.body.polygon(), params.implement.polygon(3.0))]
+    rng = np.random.default_rng(11)
+    refused = 0
+    for k in range(120):
+        cx, cy = rng.uniform(-9.0, 9.0), rng.uniform(-6.0, 6.0)
+        if k % 2:
+            r = rng.uniform(0.1, 2.0)
+            obs = {"circle": {"center": [cx, cy], "radius": r}}
+            exact = any(s.distance(shapely.Point(cx, cy)) < r for s in shapes)
+        else:
+            w, h = rng.uniform(0.2, 2.0, 2)
+            poly = [[cx, cy], [cx + w, cy], [cx + w, cy + h], [cx, cy + h]]
+            obs = {"polygon": poly}
+            exact = any(s.intersects(shapely.Polygon(poly)) for s in shapes)
+        data = mapping(obstacles=[obs])
+        if exact:
+            refused += 1
+            with pytest.raises(ValueError, match="covers the start pose"):
+                scenario_from_mapping(data)
+        else:
+            scenario_from_mapping(data)
+    assert 15 < refused < 105  # both outcomes exercised

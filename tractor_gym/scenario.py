@@ -706,7 +706,13 @@ def _check_start_clear(scen: Scenario, params: Any) -> None:
     x, y = map(float, scen.track.start)
     h = scen.track.start_heading()
     shapes = [params.body.polygon(), params.implement.polygon(scen.work_width)]
+    # every footprint point lies within `reach` of the rear axle, every obstacle point within its
+    # enclosing circle: an obstacle farther than that cannot overlap (the exact test is skipped)
+    reach = max(float(np.hypot(sh[:, 0], sh[:, 1]).max()) for sh in shapes)
     for i, obs in enumerate(scen.obstacles):
+        enc = obs.enclosing_circle
+        if math.hypot(enc.center[0] - x, enc.center[1] - y) - enc.radius > reach + 1e-6:
+            continue
         for shape in shapes:
             poly = transform_points(shape, x, y, h)
             if _polygon_hits_obstacle(poly, obs):
