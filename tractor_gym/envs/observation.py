@@ -7,6 +7,7 @@ clipped to its bound; see the table in :class:`~tractor_gym.envs.tractor_avoid.T
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -57,6 +58,18 @@ def observation_fields(obs_cfg: Mapping[str, Any] | Any) -> tuple[list[str], np.
     return names, low, high
 
 
+@functools.lru_cache(maxsize=64)
+def _bounds(curvature_lookahead: tuple[float, ...], n_obstacles: int) -> tuple[np.ndarray, ...]:
+    """(low, high) of :func:`observation_fields`, read-only, computed once per layout (the
+    encoder of every episode needs them)."""
+    _, low, high = observation_fields(
+        {"curvature_lookahead_wheelbases": curvature_lookahead, "n_obstacles": n_obstacles}
+    )
+    low.setflags(write=False)
+    high.setflags(write=False)
+    return low, high
+
+
 #: Observation field names of the default configuration (index = position in the vector).
 OBSERVATION_FIELDS: tuple[str, ...] = tuple(observation_fields(default_config()["observation"])[0])
 
@@ -79,7 +92,9 @@ class ObservationEncoder:
         windows: Sequence[tuple[float, float]],
         obstacles: Sequence[tuple[float, float, float]],
     ) -> None:
-        _, self._low, self._high = observation_fields(obs_cfg)
+        self._low, self._high = _bounds(
+            tuple(obs_cfg.curvature_lookahead_wheelbases), int(obs_cfg.n_obstacles)
+        )
         L = params.wheelbase_m
         self._max_lat = max_lateral_error_m
         self._v_max = params.max_speed_mps
