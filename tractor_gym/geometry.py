@@ -79,29 +79,26 @@ def convex_distance(
     if _convex_overlap(a, b):
         return 0.0
     best = math.inf
+    hypot = math.hypot
     for p, q in ((a, b), (b, a)):
         n = len(q)
+        edges = []  # (ax, ay, dx, dy, |d|^2) of q's edges, then each vertex of p to each edge
+        for i in range(n if n > 2 else n - 1 if n == 2 else 0):
+            ax, ay = q[i]
+            bx, by = q[(i + 1) % n]
+            dx, dy = bx - ax, by - ay
+            edges.append((ax, ay, dx, dy, dx * dx + dy * dy))
         for px, py in p:
-            for i in range(n if n > 2 else n - 1 if n == 2 else 0):
-                ax, ay = q[i]
-                bx, by = q[(i + 1) % n]
-                d = _segment_point_distance(ax, ay, bx, by, px, py)
+            for ax, ay, dx, dy, l2 in edges:
+                t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
+                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                d = hypot(ax + t * dx - px, ay + t * dy - py)
                 if d < best:
                     best = d
     if best == math.inf:  # two points
         (ax, ay), (bx, by) = a[0], b[0]
         best = math.hypot(bx - ax, by - ay)
     return best
-
-
-def _segment_point_distance(
-    ax: float, ay: float, bx: float, by: float, px: float, py: float
-) -> float:
-    dx, dy = bx - ax, by - ay
-    l2 = dx * dx + dy * dy
-    t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
-    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-    return math.hypot(ax + t * dx - px, ay + t * dy - py)
 
 
 def _convex_overlap(a: Sequence[tuple[float, float]], b: Sequence[tuple[float, float]]) -> bool:
@@ -236,7 +233,10 @@ def polygon_area(polygon: ArrayLike) -> float:
     """Signed area (m^2) by the shoelace formula: positive for counter-clockwise vertices."""
     p = np.asarray(polygon, dtype=float)
     x, y = p[:, 0], p[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    # np.roll(v, -1) is v[1:] then v[0]; concatenating the slices is the same array, faster
+    xn = np.concatenate((x[1:], x[:1]))
+    yn = np.concatenate((y[1:], y[:1]))
+    return 0.5 * float(np.dot(x, yn) - np.dot(y, xn))
 
 
 def _segments_intersect(p1, p2, p3, p4) -> bool:
@@ -262,15 +262,23 @@ def _segments_intersect(p1, p2, p3, p4) -> bool:
     )
 
 
+def _isclose(u: float, v: float) -> bool:
+    """``np.isclose(u, v)`` with its defaults (rtol 1e-5, atol 1e-8) for two Python floats."""
+    if math.isfinite(u) and math.isfinite(v):
+        return abs(u - v) <= 1e-8 + 1e-5 * abs(v)
+    return u == v
+
+
 def polygon_is_simple(polygon: ArrayLike) -> bool:
     """True if the closed polygon has >= 3 vertices, non-zero area and no self-intersection."""
-    p = np.asarray(polygon, dtype=float)
-    n = len(p)
-    if n < 3 or abs(polygon_area(p)) < 1e-12:
+    arr = np.asarray(polygon, dtype=float)
+    n = len(arr)
+    if n < 3 or abs(polygon_area(arr)) < 1e-12:
         return False
+    p = arr.tolist()  # the same float64 values; Python floats are faster to index per vertex
     for i in range(n):
         a, b = p[i], p[(i + 1) % n]
-        if np.allclose(a, b):
+        if _isclose(a[0], b[0]) and _isclose(a[1], b[1]):  # np.allclose(a, b): they coincide
             return False
         for j in range(i + 1, n):
             if j == i or (j + 1) % n == i or j == (i + 1) % n:
@@ -477,7 +485,16 @@ class ReferencePath:
         return float(d["x"][0]), float(d["y"][0]), float(d["heading"][0])
 
     def curvature_at(self, s: ArrayLike) -> np.ndarray:
-        return self.interpolate(s)["curvature"]
+        """``interpolate(s)["curvature"]`` without the other fields."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        if not np.all(np.isfinite(s)):
+            raise ValueError("s must be finite")
+        sc = np.clip(s, 0.0, self.length)
+        k = np.interp(sc, self.s, self.curvature)
+        over = s - sc
+        if np.any(over != 0.0):
+            k = np.where(over != 0.0, 0.0, k)
+        return k
 
     # ---------------------------------------------------------------- projection
     def project(
@@ -560,6 +577,16 @@ class ReferencePath:
             object.__setattr__(self, "_py", py)
             return py
 
+    def _segments(self) -> list[tuple[float, float, float, float, float]]:
+        """(x, y, unit tangent x, y, length) of every segment, one tuple each (project_near)."""
+        try:
+            return self._segs  # type: ignore[attr-defined,has-type]
+        except AttributeError:
+            X, Y, _, _, _, TX, TY, LN = self._lists()
+            segs = list(zip(X, Y, TX, TY, LN))
+            object.__setattr__(self, "_segs", segs)
+            return segs
+
     def project_near(
         self, x: float, y: float, index_hint: int
     ) -> tuple[float, float, float, float, int]:
@@ -568,10 +595,10 @@ class ReferencePath:
         while the minimum sits at the window's edge. Agrees with :meth:`project` to rounding when
         both find the same segment."""
         try:
-            X, Y, S, H, K, TX, TY, LN = self._py  # type: ignore[attr-defined]
+            SEG = self._segs  # type: ignore[attr-defined]
         except AttributeError:
-            X, Y, S, H, K, TX, TY, LN = self._lists()
-        n = len(LN)
+            SEG = self._segments()
+        n = len(SEG)
         w = self._HINT_WINDOW
         lo = index_hint - w if index_hint > w else 0
         hi = index_hint + w + 1
@@ -580,38 +607,37 @@ class ReferencePath:
         best = math.inf
         bj = lo
         for j in range(lo, hi):
-            px, py = x - X[j], y - Y[j]
-            t = px * TX[j] + py * TY[j]
-            lj = LN[j]
+            xj, yj, tx, ty, lj = SEG[j]
+            px, py = x - xj, y - yj
+            t = px * tx + py * ty
             t = 0.0 if t < 0.0 else (lj if t > lj else t)
-            ex, ey = px - t * TX[j], py - t * TY[j]
+            ex, ey = px - t * tx, py - t * ty
             d2 = ex * ex + ey * ey
             if d2 < best:
                 best, bj = d2, j
         while bj == hi - 1 and hi < n:  # minimum at the forward edge: keep going
-            j = hi
-            px, py = x - X[j], y - Y[j]
-            t = px * TX[j] + py * TY[j]
-            lj = LN[j]
+            xj, yj, tx, ty, lj = SEG[hi]
+            px, py = x - xj, y - yj
+            t = px * tx + py * ty
             t = 0.0 if t < 0.0 else (lj if t > lj else t)
-            ex, ey = px - t * TX[j], py - t * TY[j]
+            ex, ey = px - t * tx, py - t * ty
             d2 = ex * ex + ey * ey
             hi += 1
             if d2 < best:
-                best, bj = d2, j
+                best, bj = d2, hi - 1
         while bj == lo and lo > 0:  # ... or at the backward edge
-            j = lo - 1
-            px, py = x - X[j], y - Y[j]
-            t = px * TX[j] + py * TY[j]
-            lj = LN[j]
+            xj, yj, tx, ty, lj = SEG[lo - 1]
+            px, py = x - xj, y - yj
+            t = px * tx + py * ty
             t = 0.0 if t < 0.0 else (lj if t > lj else t)
-            ex, ey = px - t * TX[j], py - t * TY[j]
+            ex, ey = px - t * tx, py - t * ty
             d2 = ex * ex + ey * ey
             lo -= 1
             if d2 <= best:
-                best, bj = d2, j
+                best, bj = d2, lo
             else:
                 break
+        X, Y, S, H, K, TX, TY, LN = self._py  # type: ignore[attr-defined]
         i = bj
         px, py = x - X[i], y - Y[i]
         along = px * TX[i] + py * TY[i]
