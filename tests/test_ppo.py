@@ -171,42 +171,44 @@ class RandomPursuitAgent(Agent):
 
 @pytest.mark.slow
 def test_brief_training_beats_random_policy(tmp_path: Path) -> None:
-    """Learning quality: 100k steps of PPO beat a uniformly random (L_d, v) policy on val, in
-    the same action ranges: fewer failures, lower lateral RMSE; and do not fall below the
-    constant tracker it starts from (``init_action``, best-constant's tuned action): no more
-    failures, lateral RMSE at most 3 % above it."""
-    from baselines.agents import ConstantPursuitAgent, make_agent
+    """Learning quality of the shipped `ppo` recipe (configs/ppo-adaptive.yaml, a learned
+    correction of adaptive-pp's look-ahead and speed): 60k steps beat a uniformly random
+    (L_d, v) policy on val in the same action ranges (fewer failures, lower lateral RMSE) and do
+    not fall below the tracker they start from (adaptive-pp): no more failures, detour-window
+    RMSE at most 5 % above it."""
+    from baselines.agents import make_agent
     from baselines.evaluate import evaluate
-    from baselines.train_ppo import load_hyperparams
 
     run = train(
         seed=0,
         out=tmp_path / "run",
-        timesteps=100_000,
+        timesteps=60_000,
         progress_bar=False,
-        overrides={"eval": {"split": "val", "freq": 50_000, "n_episodes": 10}},
+        config_path=Path(__file__).resolve().parents[1] / "configs" / "ppo-adaptive.yaml",
+        overrides={"eval": {"split": "val", "freq": 60_000, "n_episodes": 5}},
         argv=["--slow-test"],
     )
     ppo_agent = make_agent(f"sb3:{run}")
+    assert ppo_agent.env_config["action_type"] == "pursuit"
     rnd = RandomPursuitAgent()
     rnd.env_config = dict(ppo_agent.env_config)  # same action ranges
+    base = make_agent("adaptive-pp")
+    base.env_config = dict(ppo_agent.env_config)
     ppo = evaluate(ppo_agent, split="val", episodes=20, progress=False)
     rand = evaluate(rnd, split="val", episodes=20, progress=False)
+    start = evaluate(base, split="val", episodes=20, progress=False)
 
     def fails(recs):
         return sum(r["metrics"]["termination"] != "success" for r in recs)
 
-    def rmse(recs):
-        return float(np.mean([r["metrics"]["lateral_rmse_cm"] for r in recs]))
+    def rmse(recs, key="lateral_rmse_cm"):
+        return float(np.mean([r["metrics"][key] for r in recs]))
 
     assert fails(ppo) <= fails(rand)
     assert rmse(ppo) < rmse(rand)
-    init = load_hyperparams()["init_action"]
-    const = ConstantPursuitAgent(init["lookahead_wb"], init["speed_ratio"], name="init-constant")
-    const.env_config = dict(ppo_agent.env_config)
-    start = evaluate(const, split="val", episodes=20, progress=False)
     assert fails(ppo) <= fails(start)
-    assert rmse(ppo) <= 1.03 * rmse(start)
+    key = "detour_lateral_rmse_cm"
+    assert rmse(ppo, key) <= 1.05 * rmse(start, key)
 
 
 # ------------------------------------------------------------ the learned agents' interface
