@@ -522,7 +522,7 @@ def _train(
         from baselines.progress import with_progress_lines
 
         callbacks = with_progress_lines(callbacks, total_timesteps=total)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     remaining = max(0, total - done)
     first = True
     for end, stage_config in curriculum_stages(hp, env_config, total):
@@ -538,7 +538,7 @@ def _train(
             tb_log_name="ppo",
         )
         first = False
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 
     model.save(str(out / "final_model"))
     if norm:
@@ -558,6 +558,7 @@ def _train(
     sb3_io.convert_legacy(out, n_check=0)
     fps = remaining / wall if wall > 0 else float("nan")
     stats = {"timesteps": int(model.num_timesteps), "wall_s": round(wall, 1), "fps": round(fps, 1)}
+    stats["cpu_s"] = round(cpu, 1)  # this process's CPU time: the budget on a shared machine
     eval_s = eval_cb.eval_wall_s if eval_cb is not None else 0.0
     stats["eval_wall_s"] = round(float(eval_s), 1)
     stats["eval_share"] = round(float(eval_s) / wall, 3) if wall > 0 else None
@@ -565,6 +566,7 @@ def _train(
     if (out / "train_stats.json").exists():
         prev = json.loads((out / "train_stats.json").read_text())
     stats["wall_s_total"] = round(prev.get("wall_s_total", 0.0) + wall, 1)
+    stats["cpu_s_total"] = round(prev.get("cpu_s_total", 0.0) + cpu, 1)
     atomic_write_text(out / "train_stats.json", json.dumps(stats, indent=2) + "\n")
     write_learning_curve(out)
     venv.close()
