@@ -108,8 +108,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 import osqp
+import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 __all__ = [
     "MinSnapQP",
@@ -260,6 +260,17 @@ def _basis(tau: np.ndarray, n: int, r: int) -> np.ndarray:
     return _falling(n, r) * tau**power
 
 
+def _bases(tau: np.ndarray, n: int, orders: list[int]) -> list[np.ndarray]:
+    """:func:`_basis` for several derivative orders, the powers of tau computed once."""
+    tau = np.asarray(tau, dtype=float)[..., None]
+    powers = tau ** np.arange(n + 1)
+    out = []
+    for r in orders:
+        power = np.clip(np.arange(n + 1) - r, 0, None)
+        out.append(_falling(n, r) * powers[..., power])
+    return out
+
+
 def _bernstein_to_monomial(n: int) -> np.ndarray:
     """``M`` with monomial coefficients ``c = M b`` of the Bezier curve with control points b."""
     m = np.zeros((n + 1, n + 1))
@@ -285,6 +296,13 @@ def snap_cost_matrix(degree: int, derivative: int = 4) -> np.ndarray:
     q = np.zeros((degree + 1, degree + 1))
     q[active] = (np.outer(f, f)[active]) / denom[active]
     return q
+
+
+def _end_rows(n: int, M: np.ndarray) -> np.ndarray:
+    """Bezier rows of ``d^r/dtau^r`` at tau = 0 and 1, shape (2, n+1 (r), n+1)."""
+    # d^r/dtau^r tau^j is r! at tau = 0 for j = r only, and j!/(j-r)! at tau = 1
+    fact = np.array([math.factorial(r) for r in range(n + 1)], dtype=float)
+    return np.stack([fact[:, None] * M, np.stack([_falling(n, r) for r in range(n + 1)]) @ M])
 
 
 @dataclass(frozen=True, eq=False)
@@ -330,10 +348,7 @@ class PolynomialBasis:
             rows += [2 * j + d for j in js]
             vals += [q[j, l] for j in js]
             counts.append(len(js))
-        # d^r/dtau^r tau^j is r! at tau = 0 for j = r only, and j!/(j-r)! at tau = 1
-        fact = np.array([math.factorial(r) for r in range(n1)], dtype=float)
-        ends = np.stack([fact[:, None] * M,
-                         np.stack([_falling(n, r) for r in range(n1)]) @ M])
+        ends = _end_rows(n, M)
         tau = np.linspace(0.0, 1.0, int(check_points))
         arrays = [M, np.array(rows, dtype=np.int64), np.array(vals), np.array(counts), ends, tau]
         check = tuple(_basis(tau, n, r) for r in range(3))
@@ -347,6 +362,117 @@ class PolynomialBasis:
 def _polynomial_basis(degree: int, check_points: int) -> PolynomialBasis:
     # read-only arrays, no solver state: sharing them cannot make a plan depend on another
     return PolynomialBasis._build(degree, check_points)
+
+
+@dataclass(frozen=True, eq=False)
+class _EqualityPattern:
+    """The sparsity of eq. 4-6 for one structure (degree, segments, which end tangents are given,
+    continuity order, pinned knots): immutable, a pure function of those (cached by
+    :func:`_equality_pattern`). Only the values depend on the durations: entry ``e`` of the CSR
+    matrix is ``scales[scale_of[e]] * const[e]`` (``scales`` from :meth:`scales`) and the right-hand
+    side is ``[0, knots.ravel(), t0, t1][rhs_of]``. ``x_rows`` / ``y_rows``: the rows of each
+    coordinate (the same coefficients on the even / odd columns); ``gram_a`` / ``gram_b``: the
+    pairs of stored x-row entries that share a column, ``gram_at`` their flat index in the
+    x rows' Gram matrix ``A_x A_x'`` (its values: ``bincount(gram_at, data[a] * data[b])``)."""
+
+    shape: tuple[int, int]
+    indptr: np.ndarray
+    indices: np.ndarray
+    scale_of: np.ndarray
+    const: np.ndarray
+    rhs_of: np.ndarray
+    x_rows: np.ndarray
+    y_rows: np.ndarray
+    gram_a: np.ndarray
+    gram_b: np.ndarray
+    gram_at: np.ndarray
+    continuity: int
+
+    def scales(self, T: np.ndarray) -> np.ndarray:
+        """``[0, 1, 1/T_0, 1/T_-1]``, then per continuity order r ``(Tbar/T_left)^r`` and
+        ``-(Tbar/T_right)^r`` over the interior knots (``Tbar`` their mean)."""
+        parts = [np.array([0.0, 1.0, 1.0 / T[0], 1.0 / T[-1]])]
+        if len(T) > 1:
+            left, right = T[:-1], T[1:]
+            tbar = 0.5 * (left + right)
+            for r in range(self.continuity + 1):
+                parts.append((tbar / left) ** r)
+                parts.append(-((tbar / right) ** r))
+        return np.concatenate(parts)
+
+
+@functools.lru_cache(maxsize=64)
+def _equality_pattern(n: int, k: int, t0: bool, t1: bool, continuity: int,
+                      fix_interior: bool) -> _EqualityPattern:
+    # read-only arrays, a pure function of the structure: sharing them cannot make a plan depend
+    # on another
+    ends = _end_rows(n, _bernstein_to_monomial(n))
+    n1 = n + 1
+    # per group: (segments, end, r, scale index per row, rhs index per row (x), segments 2,
+    # end 2, scale index 2 per row); scale indices into EqualityPattern.scales(T)
+    groups: list[tuple] = []
+    zero, last = np.zeros(1, dtype=np.int64), np.array([k - 1])
+    none = np.zeros(1, dtype=np.int64)
+    groups.append((zero, 0, 0, np.array([1]), np.array([1]), None, 0, none))
+    groups.append((last, 1, 0, np.array([1]), np.array([1 + 2 * k]), None, 0, none))
+    for has, seg, end, inv, rhs0 in ((t0, zero, 0, 2, 1 + 2 * (k + 1)),
+                                     (t1, last, 1, 3, 1 + 2 * (k + 1) + 2)):
+        if not has:
+            continue
+        groups.append((seg, end, 1, np.array([inv]), np.array([rhs0]), None, 0, none))
+        for r in range(2, _BOUNDARY_DERIVATIVES + 1):
+            groups.append((seg, end, r, np.array([1]), np.array([0]), None, 0, none))
+    if k > 1:
+        left = np.arange(k - 1)
+        base = 4
+        for r in range(continuity + 1):
+            groups.append((left, 1, r, base + left, np.zeros(k - 1, dtype=np.int64), left + 1, 0,
+                           base + (k - 1) + left))
+            base += 2 * (k - 1)
+        if fix_interior:
+            groups.append((left + 1, 0, 0, np.ones(k - 1, dtype=np.int64), 1 + 2 * (left + 1),
+                           None, 0, np.zeros(k - 1, dtype=np.int64)))
+    rows_l, cols_l, sc_l, cst_l, rhs_l, dim_l = [], [], [], [], [], []
+    row = 0
+    jn = np.arange(n1)
+    for seg, end, r, sc1, rhs, seg2, end2, sc2 in groups:
+        m = len(seg)
+        sc1 = np.broadcast_to(sc1, (m,))
+        for d in (0, 1):
+            rr = row + np.arange(m)
+            blocks = [(seg, end, sc1)] + ([] if seg2 is None else [(seg2, end2, sc2)])
+            for sg, en, sc in blocks:
+                rows_l.append(np.repeat(rr, n1))
+                cols_l.append(((sg[:, None] * n1 + jn) * 2 + d).ravel())
+                sc_l.append(np.repeat(sc, n1))
+                cst_l.append(np.tile(ends[en, r], m))
+            rhs_l.append(np.where(rhs > 0, rhs + d, 0))
+            dim_l.append(np.full(m, d))
+            row += m
+    rows, cols = np.concatenate(rows_l), np.concatenate(cols_l)
+    sc, cst = np.concatenate(sc_l), np.concatenate(cst_l)
+    keep = cst != 0.0  # exact zeros of the end rows (a scale is never 0)
+    ids = np.arange(int(keep.sum()), dtype=float) + 1.0
+    csr = sp.csr_matrix((ids, (rows[keep], cols[keep])), shape=(row, k * n1 * 2))
+    order = csr.data.astype(np.int64) - 1
+    dim = np.concatenate(dim_l)
+    x_rows = np.flatnonzero(dim == 0)
+    local = np.full(row, -1, dtype=np.int64)
+    local[x_rows] = np.arange(len(x_rows))
+    entry_row = np.repeat(np.arange(row), np.diff(csr.indptr))
+    xe = np.flatnonzero(dim[entry_row] == 0)
+    by_col: dict[int, list[int]] = {}
+    for e in xe.tolist():
+        by_col.setdefault(int(csr.indices[e]), []).append(e)
+    pairs = np.array([(a, b) for es in by_col.values() for a in es for b in es],
+                     dtype=np.int64).reshape(-1, 2)
+    gram_at = local[entry_row[pairs[:, 0]]] * len(x_rows) + local[entry_row[pairs[:, 1]]]
+    arrays = [csr.indptr.astype(np.int64), csr.indices.astype(np.int64), sc[keep][order],
+              cst[keep][order], np.concatenate(rhs_l).astype(np.int64), x_rows,
+              np.flatnonzero(dim == 1), pairs[:, 0].copy(), pairs[:, 1].copy(), gram_at]
+    for arr in arrays:
+        arr.setflags(write=False)
+    return _EqualityPattern((row, k * n1 * 2), *arrays, continuity)
 
 
 def densify(points: np.ndarray, spacing_m: float) -> np.ndarray:
@@ -758,55 +884,19 @@ class _Problem:
 
     # -- equalities (eq. 4-6) ----------------------------------------------------------------
     def _equalities(self) -> tuple[sp.csr_matrix, np.ndarray]:
-        """Eq. 4-6 rows, vectorised: each row is ``scale * d^r/dtau^r`` of one coordinate of one
-        segment at tau = 0 or 1 (minus the same of the next segment for continuity). Row order:
-        end positions, start / end derivatives, continuity per order, pinned knots; within a
-        group the x rows, then the y rows. Exact zeros are not stored."""
-        k, T, n1 = self.k, self.T, self.n + 1
-        groups: list[tuple] = []  # (seg, end, r, scale, rhs (m, 2), seg2, end2, scale2)
-        one, zero, last, none = np.ones(1), np.zeros(1, dtype=int), np.array([k - 1]), None
-        groups.append((zero, 0, 0, one, self.knots[:1], none, 0, none))
-        groups.append((last, 1, 0, one, self.knots[-1:], none, 0, none))
-        for tan, seg, end, t_len in ((self.t0, zero, 0, T[0]), (self.t1, last, 1, T[-1])):
-            if tan is None:
-                continue
-            groups.append((seg, end, 1, one / t_len, tan[None, :], none, 0, none))
-            for r in range(2, _BOUNDARY_DERIVATIVES + 1):
-                groups.append((seg, end, r, one, np.zeros((1, 2)), none, 0, none))
-        if k > 1:
-            left = np.arange(k - 1)
-            right = left + 1
-            tbar = 0.5 * (T[left] + T[right])
-            for r in range(self.st.continuity + 1):
-                groups.append((left, 1, r, (tbar / T[left]) ** r, np.zeros((k - 1, 2)),
-                               right, 0, (tbar / T[right]) ** r))
-            if self.fix_interior:
-                groups.append((right, 0, 0, np.ones(k - 1), self.knots[1:-1], none, 0, none))
-
-        # one tuple per row (each group: its x rows, then its y rows), then columns at once
-        spec: list[tuple[int, int, int, int, float, int, int, float]] = []
-        rhs_l = []
-        for seg, end, r, scale, rhs, seg2, end2, scale2 in groups:
-            seg_l, sc_l = seg.tolist(), scale.tolist()
-            seg2_l = seg_l if seg2 is None else seg2.tolist()
-            sc2_l = [0.0] * len(seg_l) if scale2 is None else (-scale2).tolist()
-            for d in (0, 1):
-                spec += [(a, end, r, d, b, c, end2, e)
-                         for a, b, c, e in zip(seg_l, sc_l, seg2_l, sc2_l)]
-            rhs_l.append(rhs.T.ravel())
-        ii = np.array([(a, end, r, d, c, e2) for a, end, r, d, _, c, e2, _ in spec], dtype=int)
-        ff = np.array([(b, e) for _, _, _, _, b, _, _, e in spec])
-        seg1, end1, rr, dim, seg2, end2 = ii.T
-        sc1, sc2 = ff.T
-        rhs = np.concatenate(rhs_l)
-        ends = self.basis.end_rows  # (2, n1 (r), n1)
-        jn = np.arange(n1)
-        cols = np.hstack([(seg1[:, None] * n1 + jn) * 2 + dim[:, None],
-                          (seg2[:, None] * n1 + jn) * 2 + dim[:, None]])
-        vals = np.hstack([sc1[:, None] * ends[end1, rr], sc2[:, None] * ends[end2, rr]])
-        rows = np.broadcast_to(np.arange(len(seg1))[:, None], cols.shape)
-        keep = vals != 0.0
-        A = sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(len(seg1), self.ncoef))
+        """Eq. 4-6 rows: each row is ``scale * d^r/dtau^r`` of one coordinate of one segment at
+        tau = 0 or 1 (minus the same of the next segment for continuity). Row order: end
+        positions, start / end derivatives, continuity per order, pinned knots; within a group
+        the x rows, then the y rows. Exact zeros are not stored. The sparsity is the cached
+        :class:`_EqualityPattern` of the structure; only the values are computed here."""
+        pat = _equality_pattern(self.n, self.k, self.t0 is not None, self.t1 is not None,
+                                self.st.continuity, self.fix_interior)
+        self.eq_pattern = pat
+        data = pat.scales(self.T)[pat.scale_of] * pat.const
+        A = sp.csr_matrix((data, pat.indices, pat.indptr), shape=pat.shape)
+        no_tan = np.zeros(2)
+        rhs = np.concatenate([[0.0], self.knots.ravel(), no_tan if self.t0 is None else self.t0,
+                              no_tan if self.t1 is None else self.t1])[pat.rhs_of]
         beq = rhs - A @ self.offset
         return A, beq
 
@@ -902,7 +992,7 @@ class _Problem:
         need = {0} if self.has_corridor else set()
         if self.sound:
             need |= {1, 2}
-        bm = {r: _basis(tau, self.n, r) @ self.M for r in sorted(need)}  # (m, n1) each
+        bm = dict(zip(sorted(need), (b @ self.M for b in _bases(tau, self.n, sorted(need)))))
 
         def on_coef(b: np.ndarray, w: np.ndarray) -> np.ndarray:  # (m, n1) x (m, 2) -> (m, 2n1)
             return (b[:, :, None] * w[:, None, :]).reshape(m, 2 * n1)
@@ -929,15 +1019,18 @@ class _Problem:
             for d in range(self.aux_per_sample):  # T^-2 d2/dtau2 r_d(tau_j) - a_jd = 0
                 cols_d = np.hstack([cols_c.reshape(m, n1, 2)[:, :, d], aux[:, d:d + 1]])
                 blocks.append((cols_d, np.hstack([b2, -np.ones((m, 1))])))
-            if self.aux_per_sample:
-                for a in self.poly_normals:
-                    blocks.append((aux, np.broadcast_to(a, (m, 2))))
         rows_l, cols_l, vals_l = [], [], []
         base = row0 + R * np.arange(m)
         for q, (c, v) in enumerate(blocks):
             rows_l.append(np.repeat(base + q, c.shape[1]))
             cols_l.append(c.ravel())
             vals_l.append(np.ascontiguousarray(v).ravel())
+        if self.sound and self.aux_per_sample:  # the polygon rows on a_j, all sides at once
+            q0 = len(blocks)
+            hp = self.half_poly
+            rows_l.append(np.repeat((base[:, None] + q0 + np.arange(hp)).ravel(), 2))
+            cols_l.append(np.broadcast_to(aux[:, None, :], (m, hp, 2)).ravel())
+            vals_l.append(np.broadcast_to(self.poly_normals, (m, hp, 2)).ravel())
         return (np.concatenate(rows_l), np.concatenate(cols_l), np.concatenate(vals_l),
                 lo.ravel(), hi.ravel())
 
@@ -1041,28 +1134,39 @@ class _Problem:
 
     # -- projection on the equalities ---------------------------------------------------------
     def projector(self) -> Callable[[np.ndarray], np.ndarray]:
-        """Minimum-norm correction ``z - A'(AA')^-1 (Az - b)`` onto the equalities."""
+        """Minimum-norm correction ``z - A'(AA')^-1 (Az - b)`` onto the equalities. The x and y
+        rows carry the same coefficients on the even / odd columns, so ``AA'`` is two copies of
+        one small dense block: one Cholesky factor serves both coordinates."""
         Aeq = self.Aeq
         if Aeq.shape[0] == 0:
             return lambda z: z
-        AeqT = Aeq.T.tocsr()
-        AAt = (Aeq @ AeqT).tocsc()
+        pat = self.eq_pattern
+        mx = len(pat.x_rows)
+        d = Aeq.data
+        gram = np.bincount(pat.gram_at, weights=d[pat.gram_a] * d[pat.gram_b],
+                           minlength=mx * mx).reshape(mx, mx)
         try:
-            lu = spla.splu(AAt)
-            if not np.all(np.isfinite(lu.solve(np.ones(AAt.shape[0])))):
-                raise RuntimeError("singular")
-
-            def proj(z: np.ndarray) -> np.ndarray:
-                return z - AeqT @ lu.solve(Aeq @ z - self.beq)
-
-            return proj
-        except RuntimeError:  # redundant equalities: least squares
+            chol = sla.cho_factor(gram, lower=True, check_finite=False)
+            if not np.all(np.isfinite(chol[0])):
+                raise np.linalg.LinAlgError("singular")
+        except np.linalg.LinAlgError:  # redundant equalities: least squares
             dense = Aeq.toarray()
 
             def proj_lstsq(z: np.ndarray) -> np.ndarray:
                 return z - np.linalg.lstsq(dense, dense @ z - self.beq, rcond=None)[0]
 
             return proj_lstsq
+        xr, yr = pat.x_rows, pat.y_rows
+        AeqT = Aeq.T
+        w_full = np.zeros(Aeq.shape[0])
+
+        def proj(z: np.ndarray) -> np.ndarray:
+            r = Aeq @ z - self.beq
+            w = sla.cho_solve(chol, np.column_stack([r[xr], r[yr]]), check_finite=False)
+            w_full[xr], w_full[yr] = w[:, 0], w[:, 1]
+            return z - AeqT @ w_full
+
+        return proj
 
     # -- dense verification ---------------------------------------------------------------------
     def check(self, coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
