@@ -267,8 +267,22 @@ def _bases(tau: np.ndarray, n: int, orders: list[int]) -> list[np.ndarray]:
     out = []
     for r in orders:
         power = np.clip(np.arange(n + 1) - r, 0, None)
-        out.append(_falling(n, r) * powers[..., power])
+        out.append(np.ascontiguousarray(_falling(n, r) * powers[..., power]))
     return out
+
+
+# 5-point Gauss-Legendre nodes and weights on [-1, 1] (leggauss solves an eigenproblem per call)
+_GAUSS_LEGENDRE_5 = tuple(np.polynomial.legendre.leggauss(5))
+for _arr in _GAUSS_LEGENDRE_5:
+    _arr.setflags(write=False)
+
+
+@functools.lru_cache(maxsize=8)
+def _speed_grid_rows(n: int) -> np.ndarray:
+    """Rows of d/dtau on 257 points of [0, 1] (a read-only constant of the degree)."""
+    rows = _basis(np.linspace(0.0, 1.0, 257), n, 1)
+    rows.setflags(write=False)
+    return rows
 
 
 def _bernstein_to_monomial(n: int) -> np.ndarray:
@@ -641,11 +655,10 @@ class MinSnapResult:
         k, n1, _ = c.shape
         n = n1 - 1
         T = self.durations
-        grid = np.linspace(0.0, 1.0, 257)
-        speed = np.linalg.norm(_basis(grid, n, 1) @ c, axis=2)  # (k, 257)
+        speed = np.linalg.norm(_speed_grid_rows(n) @ c, axis=2)  # (k, 257)
         vmax = speed.max(axis=1) / T  # per unit u
         counts = np.maximum(1, np.ceil(1.05 * vmax * T / spacing_m).astype(int))
-        gl_x, gl_w = np.polynomial.legendre.leggauss(5)
+        gl_x, gl_w = _GAUSS_LEGENDRE_5
         for _ in range(8):
             seg_of = np.repeat(np.arange(k), counts)
             local = np.arange(len(seg_of)) - np.repeat(np.cumsum(counts) - counts, counts)
@@ -667,9 +680,10 @@ class MinSnapResult:
         u = np.concatenate([u_knots[seg_of] + ta * T[seg_of], u_knots[-1:]])
         s = np.concatenate([[0.0], np.cumsum(ds)])
         cs = c[seg_all]  # evaluated per (segment, tau) directly, as evaluate(u) would
-        p = (_basis(tau_all, n, 0)[:, None, :] @ cs)[:, 0, :]
-        v = (_basis(tau_all, n, 1)[:, None, :] @ cs)[:, 0, :] / T[seg_all][:, None]
-        a = (_basis(tau_all, n, 2)[:, None, :] @ cs)[:, 0, :] / (T[seg_all] ** 2)[:, None]
+        b0, b1, b2 = _bases(tau_all, n, [0, 1, 2])
+        p = (b0[:, None, :] @ cs)[:, 0, :]
+        v = (b1[:, None, :] @ cs)[:, 0, :] / T[seg_all][:, None]
+        a = (b2[:, None, :] @ cs)[:, 0, :] / (T[seg_all] ** 2)[:, None]
         spd = np.hypot(v[:, 0], v[:, 1])
         curv = (v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / np.maximum(spd, 1e-300) ** 3
         return {
