@@ -427,6 +427,7 @@ def verify_path(
     *,
     boundary: np.ndarray | None = None,
     s: np.ndarray | None = None,
+    enclosing: Sequence[tuple[tuple[float, float], float]] | None = None,
 ) -> dict[str, Any]:
     """Swept-footprint distances of a sampled rear-axle path.
 
@@ -443,6 +444,8 @@ def verify_path(
     if it touches; the true minimum, whatever its size), ``clearance_s`` (arc length where it is
     smallest), ``clearance_signed_m`` and, with a boundary, ``boundary_margin_m`` (least distance of
     the swept footprint to the boundary, negative if it leaves) and ``boundary_exit_s``.
+    ``enclosing``: the obstacles' enclosing circles ((centre, radius) each) when the caller has
+    them (the planner: its OFCs' inner layers), else computed here.
     """
     import shapely
 
@@ -459,10 +462,14 @@ def verify_path(
             else np.zeros(0) for fp in fps]
     all_poses = np.arange(n)
 
-    for obs in obstacles:
-        circ = obs.enclosing_circle
-        cen = np.asarray(circ.center, dtype=float)
-        dist_c = np.hypot(pts[:, 0] - cen[0], pts[:, 1] - cen[1]) - float(circ.radius)
+    if enclosing is None:
+        enclosing = [(o.enclosing_circle.center, o.enclosing_circle.radius) for o in obstacles]
+    elif len(enclosing) != len(obstacles):
+        raise ValueError(f"enclosing must hold one circle per obstacle ({len(obstacles)}), got "
+                         f"{len(enclosing)}")
+    for obs, (circ_c, circ_r) in zip(obstacles, enclosing):
+        cen = np.asarray(circ_c, dtype=float)
+        dist_c = np.hypot(pts[:, 0] - cen[0], pts[:, 1] - cen[1]) - float(circ_r)
         geom = (shapely.Point(float(cen[0]), float(cen[1])) if obs.kind == "circle"
                 else shapely.Polygon(obs.vertices))
         rad = float(obs.radius) if obs.kind == "circle" else 0.0
@@ -1059,7 +1066,8 @@ class _Planner:
             fails.append(f"curvature check failed: max |curvature| {kmax_found:.5f} 1/m > K_max "
                          f"{self.kmax:.5f} 1/m at s = {ref.s[i]:.2f} m")
         res = verify_path(ref.x, ref.y, ref.heading, self.sc.obstacles, self.shapes,
-                          boundary=self.sc.boundary, s=ref.s)
+                          boundary=self.sc.boundary, s=ref.s,
+                          enclosing=[(o.center, o.inner_radius) for o in self.ofcs])
         short: dict[int, float] = {}
         for j, (c, s_at, sg) in enumerate(zip(res["clearance_m"], res["clearance_s"],
                                               res["clearance_signed_m"])):
