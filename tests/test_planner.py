@@ -230,6 +230,44 @@ def test_determinism_and_pickle():
     assert q.detours[0].initial.length == p1.detours[0].initial.length
 
 
+_FRESH_PROCESS_PLAN = """
+import hashlib, sys
+import numpy as np
+from tractor_gym.planning import PlannerConfig, plan
+from tractor_gym.scenario import builtin_scenario_path, load_scenario
+p = plan(load_scenario(builtin_scenario_path("paper")), config=PlannerConfig(rounding="tangent"))
+r = p.reference
+h = hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes()
+                            for a in (r.x, r.y, r.heading, r.curvature, r.s))).hexdigest()
+print(p.status, p.diagnostics["retries"], p.diagnostics["qp_iterations"], h)
+"""
+
+
+def test_plan_independent_of_what_the_process_planned_before():
+    """The same plan, bitwise, in a fresh process and after other plans (with retries, QP
+    refinements, gentler detours and polygons) in this one: no state carries over."""
+    import hashlib
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    fresh = subprocess.run([sys.executable, "-c", _FRESH_PROCESS_PLAN], capture_output=True,
+                           text=True, check=True, env=env).stdout.split()
+    others = [make_scenario([(30.0, 0.4, 1.0), (36.0, -1.0, 0.3)], heading=2.2),
+              make_scenario([(25.0, 0.5, [[-1, -1], [1.5, -1], [1, 1.5], [-1, 1]])]),
+              make_scenario([(30.0, 0.0, 0.5)], work_width=3.0,
+                            boundary=[(-5, -1.9), (70, -1.9), (70, 40), (-5, 40)])]
+    for sc in others:
+        plan(sc)
+    p = plan(load_scenario(builtin_scenario_path("paper")), config=PlannerConfig(rounding="tangent"))
+    r = p.reference
+    h = hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes()
+                                for a in (r.x, r.y, r.heading, r.curvature, r.s))).hexdigest()
+    assert p.status == "ok" and p.diagnostics["retries"] >= 1  # the inflation retry is exercised
+    assert fresh == [p.status, str(p.diagnostics["retries"]), str(p.diagnostics["qp_iterations"]), h]
+
+
 def test_curved_track():
     base = {"work_width": 3.0, "worked_side": "left", "vehicle": "df2204", "speed": 1.0}
     track = {"points": [[0, 0], [30, 0], [60, 10]]}

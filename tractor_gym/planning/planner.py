@@ -645,7 +645,7 @@ class _Planner:
                 return self._fail(f"initial path construction failed: {exc}", groups=[])
             self.timing["ofc_tangent_ms"] += 1e3 * (time.perf_counter() - t_geo)
             out = self._optimise_and_verify(groups)
-            detours, initial, ref, reason, checks, short = out
+            detours, init_parts, ref, reason, checks, short = out
             if not reason or attempt == cfg.max_retries:
                 break
             if self.qp_failed:  # another knot spacing (a different QP) before giving up
@@ -674,7 +674,10 @@ class _Planner:
         if reason and self.qp_iterations >= cfg.max_qp_iterations:
             reason += (f"; OSQP iteration budget spent ({self.qp_iterations} of "
                        f"max_qp_iterations = {cfg.max_qp_iterations})")
-        return self._finish(groups, detours, initial, ref, reason, checks)
+        initial = (self.track_path if init_parts is None
+                   else self._assemble(init_parts)[0])
+        return self._finish(groups, detours, initial, initial if ref is None else ref, reason,
+                            checks)
 
     # ------------------------------------------------------------------ grouping and sides
     def _groups(self) -> list[_Group]:
@@ -1016,6 +1019,9 @@ class _Planner:
         return _path_from(pts, np.concatenate(Hh), np.concatenate(K)), bounds
 
     def _optimise_and_verify(self, groups: list[_Group]) -> tuple:
+        """Detours, the initial reference's parts (None: the track; assembled only for the
+        pass that makes the plan, :meth:`_initial_reference`), the reference (None where a QP
+        failed), the failure reason, the checks and the clearance deficits."""
         cfg = self.cfg
         ranges = self._ranges(groups)
         # initial reference (exact arcs)
@@ -1029,12 +1035,11 @@ class _Planner:
                                                np.full(len(post), self.h)]),
                                np.concatenate([np.zeros(len(pre)), smp.curvature,
                                                np.zeros(len(post))])))
-        initial, _ = self._assemble(init_parts)
         if not groups:  # nothing conflicts: the straight track, still verified
             tv = time.perf_counter()
             checks, reason, short = self._verify(self.track_path)
             self.timing["verify_ms"] += 1e3 * (time.perf_counter() - tv)
-            return [], self.track_path, self.track_path, reason, checks, short
+            return [], None, self.track_path, reason, checks, short
         detours, parts, reason = [], [], ""
         self.qp_failed = False
         for g, (lo, hi), part in zip(groups, ranges, init_parts):
@@ -1049,12 +1054,12 @@ class _Planner:
             pts = np.column_stack([smp["x"], smp["y"]])
             parts.append((lo, hi, pts, smp["heading"], smp["curvature"]))
         if reason:
-            return detours, initial, initial, reason, {}, {}
+            return detours, init_parts, None, reason, {}, {}
         ref, self.part_s = self._assemble(parts)
         tv = time.perf_counter()
         checks, reason, short = self._verify(ref)
         self.timing["verify_ms"] += 1e3 * (time.perf_counter() - tv)
-        return detours, initial, ref, reason, checks, short
+        return detours, init_parts, ref, reason, checks, short
 
     def _verify(self, ref: ReferencePath) -> tuple[dict[str, Any], str, dict[int, float]]:
         cfg = self.cfg
