@@ -108,8 +108,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 import osqp
-import scipy.linalg as sla
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 __all__ = [
     "MinSnapQP",
@@ -385,9 +385,12 @@ class _EqualityPattern:
     :func:`_equality_pattern`). Only the values depend on the durations: entry ``e`` of the CSR
     matrix is ``scales[scale_of[e]] * const[e]`` (``scales`` from :meth:`scales`) and the right-hand
     side is ``[0, knots.ravel(), t0, t1][rhs_of]``. ``x_rows`` / ``y_rows``: the rows of each
-    coordinate (the same coefficients on the even / odd columns); ``gram_a`` / ``gram_b``: the
-    pairs of stored x-row entries that share a column, ``gram_at`` their flat index in the
-    x rows' Gram matrix ``A_x A_x'`` (its values: ``bincount(gram_at, data[a] * data[b])``)."""
+    coordinate (the same coefficients on the even / odd columns). The x rows' Gram matrix
+    ``A_x A_x'`` is block diagonal (rows at one knot share no coefficient with another knot's
+    for degree >= 2 continuity + 1): ``blocks`` (b, B) holds each block's x-row numbers (padded
+    with ``len(x_rows)``), ``gram_a`` / ``gram_b`` the pairs of stored x-row entries that share
+    a column and ``gram_at`` their flat index in the (b, B, B) blocks (the block values:
+    ``bincount(gram_at, data[a] * data[b])``), ``pad_at`` the padding's diagonal (set to 1)."""
 
     shape: tuple[int, int]
     indptr: np.ndarray
@@ -397,9 +400,11 @@ class _EqualityPattern:
     rhs_of: np.ndarray
     x_rows: np.ndarray
     y_rows: np.ndarray
+    blocks: np.ndarray
     gram_a: np.ndarray
     gram_b: np.ndarray
     gram_at: np.ndarray
+    pad_at: np.ndarray
     continuity: int
 
     def scales(self, T: np.ndarray) -> np.ndarray:
@@ -480,10 +485,24 @@ def _equality_pattern(n: int, k: int, t0: bool, t1: bool, continuity: int,
         by_col.setdefault(int(csr.indices[e]), []).append(e)
     pairs = np.array([(a, b) for es in by_col.values() for a in es for b in es],
                      dtype=np.int64).reshape(-1, 2)
-    gram_at = local[entry_row[pairs[:, 0]]] * len(x_rows) + local[entry_row[pairs[:, 1]]]
+    mx = len(x_rows)
+    gi, gj = local[entry_row[pairs[:, 0]]], local[entry_row[pairs[:, 1]]]
+    n_blocks, label = connected_components(
+        sp.csr_matrix((np.ones(len(gi)), (gi, gj)), shape=(mx, mx)), directed=False)
+    members = [np.flatnonzero(label == b) for b in range(n_blocks)]
+    width = max(len(m) for m in members)
+    blocks = np.full((n_blocks, width), mx, dtype=np.int64)
+    pos = np.empty(mx, dtype=np.int64)
+    for b, m in enumerate(members):
+        blocks[b, :len(m)] = m
+        pos[m] = np.arange(len(m))
+    gram_at = (label[gi] * width + pos[gi]) * width + pos[gj]
+    pb, pp = np.nonzero(blocks == mx)
+    pad_at = (pb * width + pp) * width + pp
     arrays = [csr.indptr.astype(np.int64), csr.indices.astype(np.int64), sc[keep][order],
               cst[keep][order], np.concatenate(rhs_l).astype(np.int64), x_rows,
-              np.flatnonzero(dim == 1), pairs[:, 0].copy(), pairs[:, 1].copy(), gram_at]
+              np.flatnonzero(dim == 1), blocks, pairs[:, 0].copy(), pairs[:, 1].copy(),
+              gram_at.astype(np.int64), pad_at.astype(np.int64)]
     for arr in arrays:
         arr.setflags(write=False)
     return _EqualityPattern((row, k * n1 * 2), *arrays, continuity)
@@ -1156,12 +1175,14 @@ class _Problem:
             return lambda z: z
         pat = self.eq_pattern
         mx = len(pat.x_rows)
+        nb, width = pat.blocks.shape
         d = Aeq.data
         gram = np.bincount(pat.gram_at, weights=d[pat.gram_a] * d[pat.gram_b],
-                           minlength=mx * mx).reshape(mx, mx)
-        try:
-            chol = sla.cho_factor(gram, lower=True, check_finite=False)
-            if not np.all(np.isfinite(chol[0])):
+                           minlength=nb * width * width)
+        gram[pat.pad_at] = 1.0
+        try:  # the small blocks of A_x A_x', inverted at once (no threaded LAPACK call)
+            inv = np.linalg.inv(gram.reshape(nb, width, width))
+            if not np.all(np.isfinite(inv)):
                 raise np.linalg.LinAlgError("singular")
         except np.linalg.LinAlgError:  # redundant equalities: least squares
             dense = Aeq.toarray()
@@ -1170,14 +1191,17 @@ class _Problem:
                 return z - np.linalg.lstsq(dense, dense @ z - self.beq, rcond=None)[0]
 
             return proj_lstsq
-        xr, yr = pat.x_rows, pat.y_rows
+        xr, yr, blocks = pat.x_rows, pat.y_rows, pat.blocks
         AeqT = Aeq.T
         w_full = np.zeros(Aeq.shape[0])
+        rb = np.zeros((mx + 1, 2))  # the last row: the padding's (zero) residual
+        wb = np.zeros((mx + 1, 2))
 
         def proj(z: np.ndarray) -> np.ndarray:
             r = Aeq @ z - self.beq
-            w = sla.cho_solve(chol, np.column_stack([r[xr], r[yr]]), check_finite=False)
-            w_full[xr], w_full[yr] = w[:, 0], w[:, 1]
+            rb[:mx, 0], rb[:mx, 1] = r[xr], r[yr]
+            wb[blocks] = inv @ rb[blocks]  # (b, B, B) @ (b, B, 2)
+            w_full[xr], w_full[yr] = wb[:mx, 0], wb[:mx, 1]
             return z - AeqT @ w_full
 
         return proj
