@@ -340,6 +340,15 @@ def _sample_distances(x: np.ndarray, y: np.ndarray, heading: np.ndarray, idx: np
     return shapely.distance(polys, shapely.Polygon(obs.vertices))
 
 
+def _smallest3(v: np.ndarray) -> np.ndarray:
+    """``np.argsort(v, kind="stable")[:3]`` (the three least, ties by index) without a full sort."""
+    if len(v) <= 3:
+        return np.argsort(v, kind="stable")
+    third = float(np.max(v[np.argpartition(v, 2)[:3]]))
+    cand = np.flatnonzero(v <= third)
+    return cand[np.argsort(v[cand], kind="stable")][:3]
+
+
 def _convex_ccw(poly: np.ndarray) -> bool:
     """True if the closed polygon (V, 2), counter-clockwise, is strictly convex."""
     e = np.roll(poly, -1, axis=0) - poly
@@ -400,7 +409,7 @@ def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
     margin, exit_s = math.inf, None
     for fp, rch in zip(fps, reach):
         lb = np.where(in_pair, d_pair - rch, -math.inf)
-        probe = np.argsort(lb, kind="stable")[:3]
+        probe = _smallest3(lb)
         upper = float(np.min(shapely.distance(_pair_hulls(fp, probe), ring)))
         risky = np.nonzero(lb <= upper)[0]
         hull = _pair_hulls(fp, risky)
@@ -480,7 +489,7 @@ def verify_path(
             # an upper bound on the minimum without shapely: footprint vertices and edge
             # midpoints of the 3 closest poses against the obstacle (circle: exact point
             # distance; polygon: its nearest vertex)
-            probe = np.argsort(lb, kind="stable")[:3]
+            probe = _smallest3(lb)
             fpp = fp[probe]
             cand = np.concatenate([fpp, 0.5 * (fpp + np.roll(fpp, -1, axis=1))], axis=1)
             cand = cand.reshape(-1, 2)
@@ -885,6 +894,14 @@ class _Planner:
         keep = np.array([o.middle_radius + self.cfg.clearance_min_m + f
                          for o, f in zip(self.ofcs, self.infl)])
         hs = self.cfg.corridor_half_size_m
+        # an OFC farther than keep + hs from every point of the reference caps nothing (its cap
+        # is hs there): left out, exactly (a point between two vertices is at most half the
+        # longest step closer than both)
+        if len(cen):
+            near = np.min(np.hypot(ref_pts[:, None, 0] - cen[None, :, 0],
+                                   ref_pts[:, None, 1] - cen[None, :, 1]), axis=0)
+            reach = keep + hs + 0.5 * float(np.max(seg_len)) + 1e-6
+            cen, keep = cen[near < reach], keep[near < reach]
 
         def bounds(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             s = np.asarray(s, dtype=float)
