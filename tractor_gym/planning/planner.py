@@ -289,9 +289,12 @@ def _straight(a: np.ndarray, b: np.ndarray, spacing: float) -> np.ndarray:
     return a + t * (b - a)
 
 
-def _world_footprints(x: np.ndarray, y: np.ndarray, h: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """(N, V, 2) world vertices of a local polygon (V, 2) at poses (x, y, h)."""
-    c, s = np.cos(h)[:, None], np.sin(h)[:, None]
+def _world_footprints(x: np.ndarray, y: np.ndarray, h: np.ndarray, local: np.ndarray,
+                      cos_sin: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """(N, V, 2) world vertices of a local polygon (V, 2) at poses (x, y, h); ``cos_sin``: the
+    headings' cosines and sines when the caller has them."""
+    c, s = (np.cos(h), np.sin(h)) if cos_sin is None else cos_sin
+    c, s = c[:, None], s[:, None]
     lx, ly = local[None, :, 0], local[None, :, 1]
     return np.stack([x[:, None] + c * lx - s * ly, y[:, None] + s * lx + c * ly], axis=2)
 
@@ -321,17 +324,19 @@ def _rect_of(local: np.ndarray) -> tuple[float, float, float, float] | None:
     return float(xs[0]), float(xs[1]), float(ys[0]), float(ys[1])
 
 
-def _sample_distances(x: np.ndarray, y: np.ndarray, heading: np.ndarray, idx: np.ndarray,
-                      local: np.ndarray, fp: np.ndarray, obs: Any) -> np.ndarray:
+def _sample_distances(x: np.ndarray, y: np.ndarray, cos_sin: tuple[np.ndarray, np.ndarray],
+                      idx: np.ndarray, rect: tuple[float, float, float, float] | None,
+                      fp: np.ndarray, obs: Any) -> np.ndarray:
     """Distance of the footprint at poses ``idx`` to the obstacle's true shape. Overlaps give <= 0
-    (rectangle-circle: minus the depth of the overlap, up to the radius; shapely: 0)."""
+    (rectangle-circle: minus the depth of the overlap, up to the radius; shapely: 0). ``rect``:
+    the footprint as an axis-aligned rectangle (:func:`_rect_of`) or None; ``cos_sin``: the
+    cosines and sines of every pose's heading."""
     import shapely
 
-    rect = _rect_of(local)
     if obs.kind == "circle" and rect is not None:
         cx, cy = obs.center
         dx, dy = cx - x[idx], cy - y[idx]
-        c, s = np.cos(heading[idx]), np.sin(heading[idx])
+        c, s = cos_sin[0][idx], cos_sin[1][idx]
         qx, qy = c * dx + s * dy, -s * dx + c * dy
         return box_point_distance(qx, qy, rect) - float(obs.radius)
     polys = shapely.polygons(fp[idx])
@@ -465,10 +470,13 @@ def verify_path(
     reach = [float(np.max(np.hypot(*sh.T))) for sh in locals_]
     pts = np.column_stack([x, y])
     out: dict[str, Any] = {"clearance_m": [], "clearance_s": [], "clearance_signed_m": []}
-    fps = [_world_footprints(x, y, heading, sh) for sh in locals_]
+    cos_sin = (np.cos(heading), np.sin(heading))
+    fps = [_world_footprints(x, y, heading, sh, cos_sin) for sh in locals_]
+    rects = [_rect_of(sh) for sh in locals_]
     # largest vertex displacement from pose i to i+1, per shape
-    disp = [np.max(np.hypot(*(fp[1:] - fp[:-1]).transpose(2, 0, 1)), axis=1) if n > 1
-            else np.zeros(0) for fp in fps]
+    steps = [fp[1:] - fp[:-1] for fp in fps]
+    disp = [np.max(np.hypot(st[..., 0], st[..., 1]), axis=1) if n > 1 else np.zeros(0)
+            for st in steps]
     all_poses = np.arange(n)
 
     if enclosing is None:
@@ -483,7 +491,7 @@ def verify_path(
                 else shapely.Polygon(obs.vertices))
         rad = float(obs.radius) if obs.kind == "circle" else 0.0
         best, best_s, signed = math.inf, 0.0, math.inf
-        for sh, fp, dp, rch in zip(locals_, fps, disp, reach):
+        for rect, fp, dp, rch in zip(rects, fps, disp, reach):
             lb = dist_c - rch  # the footprint lies within `rch` of the axle
             step = float(np.max(dp)) if len(dp) else 0.0
             # an upper bound on the minimum without shapely: footprint vertices and edge
@@ -500,7 +508,7 @@ def verify_path(
                 upper = float(np.sqrt(np.min(np.sum((cand[:, None, :] - vv[None]) ** 2, axis=2))))
             near = np.nonzero(lb <= max(upper, 0.0) + step)[0]
             d = lb.copy()  # a lower bound where not computed (> the minimum + step there)
-            d[near] = _sample_distances(x, y, heading, near, sh, fp, obs)
+            d[near] = _sample_distances(x, y, cos_sin, near, rect, fp, obs)
             k = int(near[np.argmin(d[near])])
             signed = min(signed, float(d[k]))
             d = np.maximum(d, 0.0)
