@@ -678,18 +678,20 @@ class MinSnapResult:
         vmax = speed.max(axis=1) / T  # per unit u
         counts = np.maximum(1, np.ceil(1.05 * vmax * T / spacing_m).astype(int))
         gl_x, gl_w = _GAUSS_LEGENDRE_5
+        dc = c[:, 1:, :] * np.arange(1, n1, dtype=float)[None, :, None]  # d/dtau, (k, n, 2)
         for _ in range(8):
             seg_of = np.repeat(np.arange(k), counts)
             local = np.arange(len(seg_of)) - np.repeat(np.cumsum(counts) - counts, counts)
             per = counts[seg_of].astype(float)
             ta, tb = local / per, (local + 1) / per
-            nodes = ta[:, None] + (tb - ta)[:, None] * (gl_x[None, :] + 1.0) / 2.0
-            b1 = _basis(nodes, n, 1)  # (q, 5, n+1)
-            d = b1 @ c[seg_of]  # (q, 5, 2)
+            nodes = (ta[:, None] + (tb - ta)[:, None] * (gl_x[None, :] + 1.0) / 2.0)[..., None]
+            dq = dc[seg_of]  # (q, n, 2)
+            d = dq[:, None, n - 1, :]  # r'(tau) at the nodes by Horner's rule, (q, 5, 2)
+            for j in range(n - 2, -1, -1):
+                d = d * nodes + dq[:, None, j, :]
             sp_ = np.linalg.norm(d, axis=2) / T[seg_of][:, None]
             ds = (tb - ta) * T[seg_of] / 2.0 * (sp_ @ gl_w)
-            too_long = np.zeros(k, dtype=bool)
-            np.logical_or.at(too_long, seg_of, ds > spacing_m)
+            too_long = np.bincount(seg_of, weights=ds > spacing_m, minlength=k) > 0
             if not too_long.any():
                 break
             counts = np.where(too_long, counts * 2, counts)
