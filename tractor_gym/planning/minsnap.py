@@ -385,7 +385,8 @@ class _EqualityPattern:
     :func:`_equality_pattern`). Only the values depend on the durations: entry ``e`` of the CSR
     matrix is ``scales[scale_of[e]] * const[e]`` (``scales`` from :meth:`scales`) and the right-hand
     side is ``[0, knots.ravel(), t0, t1][rhs_of]``. ``x_rows`` / ``y_rows``: the rows of each
-    coordinate (the same coefficients on the even / odd columns). The x rows' Gram matrix
+    coordinate (the same coefficients on the even / odd columns), ``entry_row`` each stored
+    entry's row. The x rows' Gram matrix
     ``A_x A_x'`` is block diagonal (rows at one knot share no coefficient with another knot's
     for degree >= 2 continuity + 1): ``blocks`` (b, B) holds each block's x-row numbers (padded
     with ``len(x_rows)``), ``gram_a`` / ``gram_b`` the pairs of stored x-row entries that share
@@ -400,6 +401,7 @@ class _EqualityPattern:
     rhs_of: np.ndarray
     x_rows: np.ndarray
     y_rows: np.ndarray
+    entry_row: np.ndarray
     blocks: np.ndarray
     gram_a: np.ndarray
     gram_b: np.ndarray
@@ -501,7 +503,7 @@ def _equality_pattern(n: int, k: int, t0: bool, t1: bool, continuity: int,
     pad_at = (pb * width + pp) * width + pp
     arrays = [csr.indptr.astype(np.int64), csr.indices.astype(np.int64), sc[keep][order],
               cst[keep][order], np.concatenate(rhs_l).astype(np.int64), x_rows,
-              np.flatnonzero(dim == 1), blocks, pairs[:, 0].copy(), pairs[:, 1].copy(),
+              np.flatnonzero(dim == 1), entry_row, blocks, pairs[:, 0].copy(), pairs[:, 1].copy(),
               gram_at.astype(np.int64), pad_at.astype(np.int64)]
     for arr in arrays:
         arr.setflags(write=False)
@@ -547,13 +549,14 @@ class _Reference:
 
     @classmethod
     def from_points(cls, pts: np.ndarray) -> _Reference:
-        d = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        keep = np.concatenate([[True], d > 1e-12])
-        pts = pts[keep]
-        if pts.shape[0] < 2:
-            raise ValueError("reference must have positive length, got all points equal")
         seg = np.diff(pts, axis=0)
         lengths = np.linalg.norm(seg, axis=1)
+        if not np.all(lengths > 1e-12):  # repeated points dropped, the steps computed again
+            pts = pts[np.concatenate([[True], lengths > 1e-12])]
+            if pts.shape[0] < 2:
+                raise ValueError("reference must have positive length, got all points equal")
+            seg = np.diff(pts, axis=0)
+            lengths = np.linalg.norm(seg, axis=1)
         s = np.concatenate([[0.0], np.cumsum(lengths)])
         return cls(pts, s, seg / lengths[:, None])
 
@@ -1132,10 +1135,11 @@ class _Problem:
         on_coef = cols_a < self.ncoef
         self.shift = np.bincount(rows_a[on_coef], weights=vals_a[on_coef]
                                  * self.offset[cols_a[on_coef]], minlength=m_ineq)
-        eq = self.Aeq.tocoo()
+        pat = self.eq_pattern  # the equality entries in row order (as Aeq.tocoo() gives them)
         A = sp.coo_matrix(
-            (np.concatenate([eq.data, vals_a]),
-             (np.concatenate([eq.row, rows_a + n_eq]), np.concatenate([eq.col, cols_a]))),
+            (np.concatenate([self.Aeq.data, vals_a]),
+             (np.concatenate([pat.entry_row, rows_a + n_eq]),
+              np.concatenate([pat.indices, cols_a]))),
             shape=(n_eq + m_ineq, N)).tocsc()
         l = np.concatenate([self.beq, np.concatenate(ls) - self.shift])
         u = np.concatenate([self.beq, np.concatenate(us) - self.shift])
