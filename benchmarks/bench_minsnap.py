@@ -15,8 +15,9 @@ arc back), ``K`` segments (default 20), corridor 0.5 m in the path frame, curvat
   (c) ours: warm re-solve after ``update(l=, u=)`` (same bounds; and the corridor 1 cm narrower)
   (d) cvxpy: build + solve from scratch each repeat (OSQP at the same eps; Clarabel)
   (e) cvxpy: solver-only time (``problem.solver_stats.solve_time``)
-and the ratios cvxpy / ours and old / ours, and the relative objective differences.  Timings
-are noisy: compare the ratios, measured side by side.  Nothing is asserted.
+and the ratios cvxpy / ours (wall, and CPU time: ``time.process_time``, steadier on a shared
+machine) and old / ours, and the relative objective differences.  Timings are noisy: compare the
+ratios, measured side by side.  Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -220,10 +221,11 @@ def main(argv=None) -> None:
     best = {k: min(v, key=lambda r: statistics.median(r["cpu"])) for k, v in side.items()}
 
     res = minimum_snap(knots, **kw)  # warm-up (imports, caches)
-    wall, solve = [], []
+    wall, solve, cpu_ours = [], [], []
     for _ in range(args.repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         res = minimum_snap(knots, **kw)
+        cpu_ours.append(time.process_time() - c)
         wall.append(time.perf_counter() - t)
         solve.append(res.solve_time_ms / 1e3)
     print(f"instance: {args.segments} segments, {res.n_variables} variables, "
@@ -271,16 +273,18 @@ def main(argv=None) -> None:
     else:
         cvx = {}
         for solver_name in ("OSQP", "CLARABEL"):
-            tot, slv, vals, stats = [], [], [], set()
+            tot, slv, vals, stats, cpu = [], [], [], set(), []
             for _ in range(max(3, args.repeats // 3)):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 status, value, st = cvxpy_build_and_solve(ref, knots, s_ref, S, settings,
                                                           solver_name, qp)
+                cpu.append(time.process_time() - c)
                 tot.append(time.perf_counter() - t)
                 slv.append(st)
                 vals.append(value)
                 stats.add(status)
-            cvx[solver_name] = (median_ms(tot), median_ms(slv), statistics.median(vals), stats)
+            cvx[solver_name] = (median_ms(tot), median_ms(slv), statistics.median(vals), stats,
+                                median_ms(cpu))
             rows.append((f"(d) cvxpy[{solver_name}] build+solve", cvx[solver_name][0]))
             rows.append((f"(e) cvxpy[{solver_name}] solver only", cvx[solver_name][1]))
 
@@ -294,10 +298,12 @@ def main(argv=None) -> None:
           f"{statistics.median(o['cpu']) / statistics.median(nw['cpu']):.2f}x "
           f"(iterations {o['iterations']} / {nw['iterations']}, objective {o['objective']:.8g} / "
           f"{nw['objective']:.8g}, status {o['status']!r} / {nw['status']!r})")
-    for name, (tot, slv, val, stats) in cvx.items():
+    ours_cpu = median_ms(cpu_ours)
+    for name, (tot, slv, val, stats, cpu_ms) in cvx.items():
         print(f"\ncvxpy[{name}] status {sorted(stats)}: objective {val:.8g} vs ours "
               f"{res.objective:.8g} (relative difference {res.objective / val - 1:+.2e})")
-        print(f"  ratio cvxpy/ours, build+solve: {tot / ours_total:.1f}x; "
+        print(f"  ratio cvxpy/ours, build+solve: {tot / ours_total:.1f}x wall, "
+              f"{cpu_ms / ours_cpu:.1f}x CPU ({cpu_ms:.2f} / {ours_cpu:.2f} ms); "
               f"solver only: {slv / ours_solve:.1f}x")
     print("\ntargets (reported, not asserted): solve <= 5 ms median; build+solve >= 10x faster "
           "than cvxpy end to end")
