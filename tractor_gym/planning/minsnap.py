@@ -806,6 +806,7 @@ class _Problem:
             raise ValueError(f"settings must be a MinSnapSettings, got {type(settings).__name__}")
         self.st = settings
         self.lon_margin_m = 0.0  # longitudinal corridor tightening of a refinement (minimum_snap)
+        self.check_frame: tuple | None = None  # the dense check grid's frame and corridor (check)
         knots = _as_points("waypoints", waypoints, 2)
         steps = np.linalg.norm(np.diff(knots, axis=0), axis=1)
         if np.any(steps <= 1e-9):
@@ -1227,8 +1228,15 @@ class _Problem:
             kappa = np.where(spd > 1e-12, cross / np.maximum(spd, 1e-300) ** 3, np.inf)
         viol = np.zeros((self.k, C))
         if self.has_corridor:
-            s = self.S[:-1, None] + tau[None, :] * np.diff(self.S)[:, None]
-            pos, tan = self.ref.frame(s)
+            if self.check_frame is None:  # the grid and its corridor are the same every round
+                s = self.S[:-1, None] + tau[None, :] * np.diff(self.S)[:, None]
+                pos, tan = self.ref.frame(s)
+                bounds = None
+                if not self.axis and self.has_lat:
+                    right, left = self.corridor_bounds(s.ravel())
+                    bounds = (right.reshape(s.shape), left.reshape(s.shape))
+                self.check_frame = (pos, tan, bounds)
+            pos, tan, bounds = self.check_frame
             dp = p - pos
             hs = float(self.st.corridor_half_size_m)
             if self.axis:
@@ -1236,8 +1244,7 @@ class _Problem:
             else:
                 if self.has_lat:
                     lat = dp[..., 1] * tan[..., 0] - dp[..., 0] * tan[..., 1]
-                    right, left = self.corridor_bounds(s.ravel())
-                    right, left = right.reshape(s.shape), left.reshape(s.shape)
+                    right, left = bounds
                     viol = np.maximum(lat - left, -right - lat)
                 if self.has_lon:
                     lon = np.abs(dp[..., 0] * tan[..., 0] + dp[..., 1] * tan[..., 1]) - hs
