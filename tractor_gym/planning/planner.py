@@ -289,9 +289,12 @@ def _straight(a: np.ndarray, b: np.ndarray, spacing: float) -> np.ndarray:
     return a + t * (b - a)
 
 
-def _world_footprints(x: np.ndarray, y: np.ndarray, h: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """(N, V, 2) world vertices of a local polygon (V, 2) at poses (x, y, h)."""
-    c, s = np.cos(h)[:, None], np.sin(h)[:, None]
+def _world_footprints(x: np.ndarray, y: np.ndarray, h: np.ndarray, local: np.ndarray,
+                      cos_sin: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """(N, V, 2) world vertices of a local polygon (V, 2) at poses (x, y, h); ``cos_sin``: the
+    headings' cosines and sines when the caller has them."""
+    c, s = (np.cos(h), np.sin(h)) if cos_sin is None else cos_sin
+    c, s = c[:, None], s[:, None]
     lx, ly = local[None, :, 0], local[None, :, 1]
     return np.stack([x[:, None] + c * lx - s * ly, y[:, None] + s * lx + c * ly], axis=2)
 
@@ -321,23 +324,34 @@ def _rect_of(local: np.ndarray) -> tuple[float, float, float, float] | None:
     return float(xs[0]), float(xs[1]), float(ys[0]), float(ys[1])
 
 
-def _sample_distances(x: np.ndarray, y: np.ndarray, heading: np.ndarray, idx: np.ndarray,
-                      local: np.ndarray, fp: np.ndarray, obs: Any) -> np.ndarray:
+def _sample_distances(x: np.ndarray, y: np.ndarray, cos_sin: tuple[np.ndarray, np.ndarray],
+                      idx: np.ndarray, rect: tuple[float, float, float, float] | None,
+                      fp: np.ndarray, obs: Any) -> np.ndarray:
     """Distance of the footprint at poses ``idx`` to the obstacle's true shape. Overlaps give <= 0
-    (rectangle-circle: minus the depth of the overlap, up to the radius; shapely: 0)."""
+    (rectangle-circle: minus the depth of the overlap, up to the radius; shapely: 0). ``rect``:
+    the footprint as an axis-aligned rectangle (:func:`_rect_of`) or None; ``cos_sin``: the
+    cosines and sines of every pose's heading."""
     import shapely
 
-    rect = _rect_of(local)
     if obs.kind == "circle" and rect is not None:
         cx, cy = obs.center
         dx, dy = cx - x[idx], cy - y[idx]
-        c, s = np.cos(heading[idx]), np.sin(heading[idx])
+        c, s = cos_sin[0][idx], cos_sin[1][idx]
         qx, qy = c * dx + s * dy, -s * dx + c * dy
         return box_point_distance(qx, qy, rect) - float(obs.radius)
     polys = shapely.polygons(fp[idx])
     if obs.kind == "circle":
         return shapely.distance(polys, shapely.Point(*obs.center)) - obs.radius
     return shapely.distance(polys, shapely.Polygon(obs.vertices))
+
+
+def _smallest3(v: np.ndarray) -> np.ndarray:
+    """``np.argsort(v, kind="stable")[:3]`` (the three least, ties by index) without a full sort."""
+    if len(v) <= 3:
+        return np.argsort(v, kind="stable")
+    third = float(np.max(v[np.argpartition(v, 2)[:3]]))
+    cand = np.flatnonzero(v <= third)
+    return cand[np.argsort(v[cand], kind="stable")][:3]
 
 
 def _convex_ccw(poly: np.ndarray) -> bool:
@@ -400,7 +414,7 @@ def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
     margin, exit_s = math.inf, None
     for fp, rch in zip(fps, reach):
         lb = np.where(in_pair, d_pair - rch, -math.inf)
-        probe = np.argsort(lb, kind="stable")[:3]
+        probe = _smallest3(lb)
         upper = float(np.min(shapely.distance(_pair_hulls(fp, probe), ring)))
         risky = np.nonzero(lb <= upper)[0]
         hull = _pair_hulls(fp, risky)
@@ -427,6 +441,7 @@ def verify_path(
     *,
     boundary: np.ndarray | None = None,
     s: np.ndarray | None = None,
+    enclosing: Sequence[tuple[tuple[float, float], float]] | None = None,
 ) -> dict[str, Any]:
     """Swept-footprint distances of a sampled rear-axle path.
 
@@ -443,6 +458,8 @@ def verify_path(
     if it touches; the true minimum, whatever its size), ``clearance_s`` (arc length where it is
     smallest), ``clearance_signed_m`` and, with a boundary, ``boundary_margin_m`` (least distance of
     the swept footprint to the boundary, negative if it leaves) and ``boundary_exit_s``.
+    ``enclosing``: the obstacles' enclosing circles ((centre, radius) each) when the caller has
+    them (the planner: its OFCs' inner layers), else computed here.
     """
     import shapely
 
@@ -453,27 +470,34 @@ def verify_path(
     reach = [float(np.max(np.hypot(*sh.T))) for sh in locals_]
     pts = np.column_stack([x, y])
     out: dict[str, Any] = {"clearance_m": [], "clearance_s": [], "clearance_signed_m": []}
-    fps = [_world_footprints(x, y, heading, sh) for sh in locals_]
+    cos_sin = (np.cos(heading), np.sin(heading))
+    fps = [_world_footprints(x, y, heading, sh, cos_sin) for sh in locals_]
+    rects = [_rect_of(sh) for sh in locals_]
     # largest vertex displacement from pose i to i+1, per shape
-    disp = [np.max(np.hypot(*(fp[1:] - fp[:-1]).transpose(2, 0, 1)), axis=1) if n > 1
-            else np.zeros(0) for fp in fps]
+    steps = [fp[1:] - fp[:-1] for fp in fps]
+    disp = [np.max(np.hypot(st[..., 0], st[..., 1]), axis=1) if n > 1 else np.zeros(0)
+            for st in steps]
     all_poses = np.arange(n)
 
-    for obs in obstacles:
-        circ = obs.enclosing_circle
-        cen = np.asarray(circ.center, dtype=float)
-        dist_c = np.hypot(pts[:, 0] - cen[0], pts[:, 1] - cen[1]) - float(circ.radius)
+    if enclosing is None:
+        enclosing = [(o.enclosing_circle.center, o.enclosing_circle.radius) for o in obstacles]
+    elif len(enclosing) != len(obstacles):
+        raise ValueError(f"enclosing must hold one circle per obstacle ({len(obstacles)}), got "
+                         f"{len(enclosing)}")
+    for obs, (circ_c, circ_r) in zip(obstacles, enclosing):
+        cen = np.asarray(circ_c, dtype=float)
+        dist_c = np.hypot(pts[:, 0] - cen[0], pts[:, 1] - cen[1]) - float(circ_r)
         geom = (shapely.Point(float(cen[0]), float(cen[1])) if obs.kind == "circle"
                 else shapely.Polygon(obs.vertices))
         rad = float(obs.radius) if obs.kind == "circle" else 0.0
         best, best_s, signed = math.inf, 0.0, math.inf
-        for sh, fp, dp, rch in zip(locals_, fps, disp, reach):
+        for rect, fp, dp, rch in zip(rects, fps, disp, reach):
             lb = dist_c - rch  # the footprint lies within `rch` of the axle
             step = float(np.max(dp)) if len(dp) else 0.0
             # an upper bound on the minimum without shapely: footprint vertices and edge
             # midpoints of the 3 closest poses against the obstacle (circle: exact point
             # distance; polygon: its nearest vertex)
-            probe = np.argsort(lb, kind="stable")[:3]
+            probe = _smallest3(lb)
             fpp = fp[probe]
             cand = np.concatenate([fpp, 0.5 * (fpp + np.roll(fpp, -1, axis=1))], axis=1)
             cand = cand.reshape(-1, 2)
@@ -484,7 +508,7 @@ def verify_path(
                 upper = float(np.sqrt(np.min(np.sum((cand[:, None, :] - vv[None]) ** 2, axis=2))))
             near = np.nonzero(lb <= max(upper, 0.0) + step)[0]
             d = lb.copy()  # a lower bound where not computed (> the minimum + step there)
-            d[near] = _sample_distances(x, y, heading, near, sh, fp, obs)
+            d[near] = _sample_distances(x, y, cos_sin, near, rect, fp, obs)
             k = int(near[np.argmin(d[near])])
             signed = min(signed, float(d[k]))
             d = np.maximum(d, 0.0)
@@ -638,7 +662,7 @@ class _Planner:
                 return self._fail(f"initial path construction failed: {exc}", groups=[])
             self.timing["ofc_tangent_ms"] += 1e3 * (time.perf_counter() - t_geo)
             out = self._optimise_and_verify(groups)
-            detours, initial, ref, reason, checks, short = out
+            detours, init_parts, ref, reason, checks, short = out
             if not reason or attempt == cfg.max_retries:
                 break
             if self.qp_failed:  # another knot spacing (a different QP) before giving up
@@ -667,7 +691,10 @@ class _Planner:
         if reason and self.qp_iterations >= cfg.max_qp_iterations:
             reason += (f"; OSQP iteration budget spent ({self.qp_iterations} of "
                        f"max_qp_iterations = {cfg.max_qp_iterations})")
-        return self._finish(groups, detours, initial, ref, reason, checks)
+        initial = (self.track_path if init_parts is None
+                   else self._assemble(init_parts)[0])
+        return self._finish(groups, detours, initial, initial if ref is None else ref, reason,
+                            checks)
 
     # ------------------------------------------------------------------ grouping and sides
     def _groups(self) -> list[_Group]:
@@ -875,6 +902,14 @@ class _Planner:
         keep = np.array([o.middle_radius + self.cfg.clearance_min_m + f
                          for o, f in zip(self.ofcs, self.infl)])
         hs = self.cfg.corridor_half_size_m
+        # an OFC farther than keep + hs from every point of the reference caps nothing (its cap
+        # is hs there): left out, exactly (a point between two vertices is at most half the
+        # longest step closer than both)
+        if len(cen):
+            near = np.min(np.hypot(ref_pts[:, None, 0] - cen[None, :, 0],
+                                   ref_pts[:, None, 1] - cen[None, :, 1]), axis=0)
+            reach = keep + hs + 0.5 * float(np.max(seg_len)) + 1e-6
+            cen, keep = cen[near < reach], keep[near < reach]
 
         def bounds(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             s = np.asarray(s, dtype=float)
@@ -1009,6 +1044,9 @@ class _Planner:
         return _path_from(pts, np.concatenate(Hh), np.concatenate(K)), bounds
 
     def _optimise_and_verify(self, groups: list[_Group]) -> tuple:
+        """Detours, the initial reference's parts (None: the track; assembled only for the
+        pass that makes the plan, :meth:`_initial_reference`), the reference (None where a QP
+        failed), the failure reason, the checks and the clearance deficits."""
         cfg = self.cfg
         ranges = self._ranges(groups)
         # initial reference (exact arcs)
@@ -1022,12 +1060,11 @@ class _Planner:
                                                np.full(len(post), self.h)]),
                                np.concatenate([np.zeros(len(pre)), smp.curvature,
                                                np.zeros(len(post))])))
-        initial, _ = self._assemble(init_parts)
         if not groups:  # nothing conflicts: the straight track, still verified
             tv = time.perf_counter()
             checks, reason, short = self._verify(self.track_path)
             self.timing["verify_ms"] += 1e3 * (time.perf_counter() - tv)
-            return [], self.track_path, self.track_path, reason, checks, short
+            return [], None, self.track_path, reason, checks, short
         detours, parts, reason = [], [], ""
         self.qp_failed = False
         for g, (lo, hi), part in zip(groups, ranges, init_parts):
@@ -1042,12 +1079,12 @@ class _Planner:
             pts = np.column_stack([smp["x"], smp["y"]])
             parts.append((lo, hi, pts, smp["heading"], smp["curvature"]))
         if reason:
-            return detours, initial, initial, reason, {}, {}
+            return detours, init_parts, None, reason, {}, {}
         ref, self.part_s = self._assemble(parts)
         tv = time.perf_counter()
         checks, reason, short = self._verify(ref)
         self.timing["verify_ms"] += 1e3 * (time.perf_counter() - tv)
-        return detours, initial, ref, reason, checks, short
+        return detours, init_parts, ref, reason, checks, short
 
     def _verify(self, ref: ReferencePath) -> tuple[dict[str, Any], str, dict[int, float]]:
         cfg = self.cfg
@@ -1059,7 +1096,8 @@ class _Planner:
             fails.append(f"curvature check failed: max |curvature| {kmax_found:.5f} 1/m > K_max "
                          f"{self.kmax:.5f} 1/m at s = {ref.s[i]:.2f} m")
         res = verify_path(ref.x, ref.y, ref.heading, self.sc.obstacles, self.shapes,
-                          boundary=self.sc.boundary, s=ref.s)
+                          boundary=self.sc.boundary, s=ref.s,
+                          enclosing=[(o.center, o.inner_radius) for o in self.ofcs])
         short: dict[int, float] = {}
         for j, (c, s_at, sg) in enumerate(zip(res["clearance_m"], res["clearance_s"],
                                               res["clearance_signed_m"])):
