@@ -410,17 +410,30 @@ def load_predictor(path: str | Path, algo: str = "PPO", *, trust_pickles: bool =
 
 # ------------------------------------------------------------------------------------ convert
 def check_observations(
-    env_config: Mapping[str, Any], legacy: LegacyPolicy, n: int = 300, seed: int = 0
+    env_config: Mapping[str, Any],
+    legacy: LegacyPolicy,
+    n: int = 300,
+    seed: int = 0,
+    interface: Mapping[str, Any] | None = None,
 ) -> np.ndarray:
     """About ``n`` observations to compare two loads on: two thirds from the legacy agent's own
-    rollouts on ``val`` scenarios, the rest drawn around (and beyond, to exercise clipping) the
-    normalisation statistics."""
+    rollouts on ``val`` scenarios (seen through the run's learned-agent ``interface`` when it
+    has one), the rest drawn around (and beyond, to exercise clipping) the normalisation
+    statistics."""
     import gymnasium as gym
 
     import tractor_gym  # noqa: F401 - registers the env
 
     cfg = {k: v for k, v in env_config.items() if k != "split"}
+    if interface:
+        from baselines.learned import InterfaceSpec, residual_action_type, wrap_env
+
+        base = InterfaceSpec.from_config(interface).residual
+        if base is not None:
+            cfg["action_type"] = residual_action_type(base)
     env = gym.make("TractorAvoid-v0", config={**cfg, "split": "val"})
+    if interface:
+        env = wrap_env(env, interface)
     obs_list: list[np.ndarray] = []
     n_roll = (2 * n) // 3
     episode = 0
@@ -472,7 +485,9 @@ def convert_legacy(
     safe = load_safe(path)
     if n_check <= 0:
         return {"dir": str(path), "n_observations": 0}
-    obs = check_observations(hp.get("env_config") or {}, legacy, n_check)
+    obs = check_observations(
+        hp.get("env_config") or {}, legacy, n_check, interface=hp.get("interface")
+    )
     a_legacy = np.stack([legacy.predict(o) for o in obs])
     a_safe = np.stack([safe.predict(o) for o in obs])
     n_diff = int(np.sum(np.any(a_legacy != a_safe, axis=tuple(range(1, a_legacy.ndim)))))

@@ -385,6 +385,23 @@ def test_learned_agent_replays_the_training_interface(tmp_path: Path) -> None:
             break
 
 
+def test_convert_checks_an_interface_run_and_sb3_dir_loads_it(tmp_path: Path) -> None:
+    """The safe-format check of a residual run rolls out through its interface (the policy's
+    observation is longer than the env's); `sb3:DIR` builds the LearnedAgent for it."""
+    from baselines import sb3_io
+    from baselines.agents import make_agent
+    from baselines.learned import LearnedAgent
+
+    run = tiny_run(tmp_path / "run", interface={"history": 2, "residual": "adaptive-pp"})
+    res = sb3_io.convert_legacy(run, check_out=run / "safe_load_check.npz", n_check=40)
+    assert res["n_observations"] == 40 and res["n_actions_differing"] == 0
+    n_env = _field_env().observation_space.shape[0]
+    with np.load(run / "safe_load_check.npz") as f:  # env obs + 2 x 6 history + 2 base action
+        assert f["obs"].shape[1] == n_env + 2 * 6 + 2 and f["actions"].shape == (40, 2)
+    agent = make_agent(f"sb3:{run}")
+    assert isinstance(agent, LearnedAgent) and agent.env_config["action_type"] == "pursuit"
+
+
 def test_from_run_reproduces_the_policy(tmp_path: Path) -> None:
     """`--from-run DIR/config.yaml` trains the same policy again (CPU, same seed)."""
     from baselines import sb3_io
