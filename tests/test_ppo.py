@@ -14,7 +14,9 @@ from baselines.agents import Agent
 from baselines.train_ppo import main, parse_seeds, train
 
 ROOT = Path(__file__).resolve().parent.parent
-SHIPPED = sorted((ROOT / "models" / "ppo" / "TractorAvoid-v0").glob("seed*/agent.json"))
+SHIPPED = sorted(  # the learned rows' shipped seeds (baselines.agents.LEARNED_ROWS)
+    p for row in ("ppo", "ppo-mpc-residual") for p in (ROOT / "models" / row / "TractorAvoid-v0").glob("seed*/agent.json")
+)
 
 TINY = {
     "n_steps": 64,
@@ -123,29 +125,34 @@ def drive(agent, scenario: str = "paper") -> dict:
     """One episode of a shipped scenario with the agent's env overrides; its metrics."""
     import gymnasium as gym
 
-    from baselines.evaluate import strip_info
+    from baselines.evaluate import agent_info
 
     env = gym.make("tractor_gym:TractorAvoid-v0", config=dict(agent.env_config))
     obs, info = env.reset(seed=0, options={"scenario": scenario})
-    agent.reset(strip_info(info))
+    info = agent_info(info, agent, env)
+    agent.reset(info)
     while True:
-        obs, _r, terminated, truncated, info = env.step(agent.act(obs, strip_info(info)))
+        obs, _r, terminated, truncated, step_info = env.step(agent.act(obs, info))
+        info = agent_info(step_info, agent)
         if terminated or truncated:
-            return info["episode_metrics"]
+            return step_info["episode_metrics"]
 
 
-@pytest.mark.skipif(not SHIPPED, reason="no shipped PPO models in models/ppo/TractorAvoid-v0")
-@pytest.mark.parametrize("model_zip", SHIPPED, ids=lambda p: p.parent.name)
+@pytest.mark.skipif(not SHIPPED, reason="no shipped learned models in models/*/TractorAvoid-v0")
+@pytest.mark.parametrize("model_zip", SHIPPED, ids=lambda p: f"{p.parents[2].name}-{p.parent.name}")
 def test_shipped_model_completes_paper(model_zip: Path) -> None:
+    """Every shipped seed (through the interface it was trained with) drives the paper scenario
+    under the default field conditions to a success: no contact, at least 0.95 x nominal."""
     from baselines.agents import make_agent
+    from baselines.learned import LearnedAgent
 
-    m = drive(make_agent(f"sb3:{model_zip.parent}"))
+    agent = make_agent(f"sb3:{model_zip.parent}")
+    assert isinstance(agent, LearnedAgent)
+    m = drive(agent)
     assert m["collisions"] == 0
-    assert m["reached_end"] and m["termination"] in ("success", "end_failed")
-    # The shipped seeds were trained for the old 0.8 x nominal rule and drive at ~0.85 x: the end
-    # is reached, but the env's 0.95 rule (revision 2) does not count it a success.
-    assert 0.8 <= m["mean_speed_mps"] / m["nominal_speed_mps"] < 0.95
-    assert m["lateral_rmse_cm"] < 15.0
+    assert m["termination"] == "success"
+    assert m["mean_speed_mps"] / m["nominal_speed_mps"] >= 0.95
+    assert m["lateral_rmse_cm"] < 10.0
 
 
 class RandomPursuitAgent(Agent):

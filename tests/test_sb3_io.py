@@ -17,8 +17,11 @@ from baselines.agents import SB3Agent, make_agent, ppo_members
 from baselines.leaderboard import build_parser
 
 ROOT = Path(__file__).resolve().parent.parent
-SHIPPED = sorted(
-    p for p in (ROOT / "models" / "ppo" / "TractorAvoid-v0").glob("seed*") if p.is_dir()
+SHIPPED = sorted(  # every learned row's shipped seeds
+    p
+    for row in ("ppo", "ppo-mpc-residual")
+    for p in (ROOT / "models" / row / "TractorAvoid-v0").glob("seed*")
+    if p.is_dir()
 )
 
 
@@ -171,7 +174,7 @@ def test_safe_format_rejects_classes_outside_the_allow_list(legacy_dir, tmp_path
 
 
 @pytest.mark.skipif(not SHIPPED, reason="no shipped models")
-@pytest.mark.parametrize("d", SHIPPED, ids=lambda p: p.name)
+@pytest.mark.parametrize("d", SHIPPED, ids=lambda p: f"{p.parents[1].name}-{p.name}")
 def test_shipped_models_are_safe_and_act_as_the_legacy_load_did(d: Path) -> None:
     """The shipped models hold no pickles; the observations and actions recorded by the legacy
     load at conversion (safe_load_check.npz) are reproduced exactly."""

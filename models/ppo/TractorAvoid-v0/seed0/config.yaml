@@ -1,7 +1,7 @@
 env_id: TractorAvoid-v0
 seed: 0
 hyperparams:
-  n_timesteps: 150000
+  n_timesteps: 500000
   policy: MlpPolicy
   n_envs: 4
   vec_env: dummy
@@ -12,27 +12,34 @@ hyperparams:
   env_config:
     split: train
     action_type: pursuit
-    realism: realistic
+    realism: field
     action:
       lookahead_wheelbases:
-      - 0.25
-      - 1.25
+      - 0.3
+      - 1.5
       speed_nominal_ratio:
-      - 0.6
-      - 1.4
+      - 0.95
+      - 1.05
     reward:
       lateral_scale_m: 0.02
+  interface:
+    history: 8
+    residual: adaptive-pp
+    residual_scale: 0.5
+    detour_weight: 0.3
   n_steps: 1024
   batch_size: 256
   n_epochs: 10
-  gamma: 0.995
-  gae_lambda: 0.95
+  gamma: 0.98
+  gae_lambda: 0.9
   learning_rate: 0.0001
   clip_range: 0.1
   target_kl: 0.015
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
+  use_sde: true
+  sde_sample_freq: 8
   policy_kwargs:
     net_arch:
       pi:
@@ -41,22 +48,23 @@ hyperparams:
       vf:
       - 64
       - 64
-    log_std_init: -3.0
-  init_action:
-    lookahead_wb: 0.4
-    speed_ratio: 0.85
+    log_std_init: -3.5
+  init_zero: true
   eval:
     split: val
-    freq: 25000
-    n_episodes: 25
-  checkpoint_freq: 50000
+    freq: 200000
+    n_episodes: 20
+  checkpoint_freq: 100000
 args:
-- --seeds
-- 0-2
+- --config
+- configs/ppo-adaptive.yaml
+- --seed
+- '0'
 - --out
-- models/ppo/TractorAvoid-v0
+- runs/ppo-adaptive/seed0
 - --no-progress
-command: python -m baselines.train_ppo --seeds 0-2 --out models/ppo/TractorAvoid-v0
-  --no-progress
+algo: ppo
+command: python -m baselines.train_ppo --config configs/ppo-adaptive.yaml --seed 0
+  --out runs/ppo-adaptive/seed0 --no-progress
 device: cpu
 threads: 1
