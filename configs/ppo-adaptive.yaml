@@ -5,6 +5,11 @@
 # look-ahead and speed, sees their values, 8 steps of history and starts as adaptive-pp itself
 # (init_zero). The velocity-scaled rule is what the per-scenario best constants follow (short
 # look-ahead at low speed, longer at high speed); the policy learns where to depart from it.
+# The recipe of the shipped `ppo` row (models/ppo/TractorAvoid-v0/seed0-2; docs/ppo.md). One seed
+# (500k steps: 21-24 min wall at 340-390 fps beside three other runs, 7 min of CPU; it resumes):
+#   nice -n 19 python -m baselines.train_ppo --config configs/ppo-adaptive.yaml --seed 0 --out runs/ppo-adaptive/seed0 --no-progress
+# Screen:  ... --timesteps 160000 --set eval.freq=160000
+# Compare: python -m baselines.learned screen runs/ppo-adaptive/seed0 adaptive-pp --indices 0-39
 TractorAvoid-v0:
   n_timesteps: 500000
   policy: MlpPolicy
