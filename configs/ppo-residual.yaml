@@ -4,7 +4,7 @@
 # identified steering chain), and starts as mpc itself (init_zero). The recipe of the shipped
 # `ppo-mpc-residual` row (models/ppo-mpc-residual/TractorAvoid-v0/seed0-2; docs/ppo.md).
 # Full run (one seed, 400k steps: 23-47 min wall at 143-290 fps with mpc in the loop on a shared
-# core, 8.7 min of CPU for seed 2; it resumes):
+# core, 12 min of CPU for seed 2; it resumes):
 #   nice -n 19 python -m baselines.train_ppo --config configs/ppo-residual.yaml --seed 0 --out runs/ppo-residual/seed0 --no-progress
 # Screen:  ... --timesteps 90000 --set eval.freq=90000
 # Compare: python -m baselines.learned screen runs/ppo-residual/seed0 mpc --indices 0-39
