@@ -362,9 +362,34 @@ def _smooth(y: np.ndarray, n: int = 20) -> tuple[np.ndarray, int]:
     return np.convolve(y, np.ones(k) / k, mode="valid"), k
 
 
-def curves_figure(runs: Sequence[str | Path], out: str | Path) -> dict[str, dict[str, Any]]:
+def reference_on_eval_episodes(run: str | Path, agent: str) -> float:
+    """The mean detour RMSE (cm) of a leaderboard ``agent`` on the evaluation episodes of
+    ``run`` (its config's ``eval`` split, scenarios 0..n-1, the run's realism and vehicle): the
+    line a learned run's evaluations are read against."""
+    import yaml
+
+    from baselines.evaluate import evaluate
+
+    hp = (yaml.safe_load((Path(run) / "config.yaml").read_text()) or {}).get("hyperparams") or {}
+    ev = hp.get("eval") or {}
+    env = hp.get("env_config") or {}
+    recs = evaluate(
+        agent,
+        split=str(ev.get("split", "val")),
+        indices=range(int(ev.get("n_episodes", 25))),
+        realism=env.get("realism", "field"),
+        vehicle=env.get("vehicle", "df2204"),
+        progress=False,
+    )
+    return float(np.nanmean([r["metrics"]["detour_lateral_rmse_cm"] for r in recs]))
+
+
+def curves_figure(
+    runs: Sequence[str | Path], out: str | Path, reference: tuple[str, float] | None = None
+) -> dict[str, dict[str, Any]]:
     """The learning curves of ``runs`` on one figure; returns per run label what it plotted
-    (``train``: the smoothed (timesteps, reward), the others as read)."""
+    (``train``: the smoothed (timesteps, reward), the others as read). ``reference``: (agent,
+    mean detour RMSE cm on the same evaluation episodes), drawn as a line."""
     plt = _plt()
     runs = [Path(r) for r in runs]
     if not runs:
@@ -404,6 +429,16 @@ def curves_figure(runs: Sequence[str | Path], out: str | Path) -> dict[str, dict
     axes[0].set_ylabel(f"training episode reward\n(moving mean of {', '.join(map(str, windows))})")
     if has_rmse:
         axes[1].set_ylabel("evaluation detour RMSE, cm")
+        if reference is not None:
+            axes[1].axhline(reference[1], color="0.3", ls="--", lw=1.2)
+            axes[1].annotate(
+                f"{reference[0]} on the same episodes: {reference[1]:.2f} cm",
+                (0.01, reference[1]),
+                xycoords=("axes fraction", "data"),
+                va="bottom",
+                fontsize=8,
+                color="0.3",
+            )
     else:
         axes[1].set_ylabel("evaluation mean reward")
         axes[1].set_title(
@@ -454,11 +489,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     c = sub.add_parser("curves", help="learning curves of several runs on one figure")
     c.add_argument("runs", nargs="+", help="run directories (learning_curve.csv, evaluations.npz)")
     c.add_argument("--out", default=str(DEFAULT_CURVES_OUT))
+    c.add_argument(
+        "--reference",
+        metavar="AGENT",
+        help="draw AGENT's mean detour RMSE on the first run's evaluation episodes (e.g. the "
+        "residual's base: adaptive-pp, mpc)",
+    )
     args = p.parse_args(argv)
 
     def body() -> int:
         if args.cmd == "curves":
-            curves_figure(args.runs, args.out)
+            ref = None
+            if args.reference:
+                ref = (args.reference, reference_on_eval_episodes(args.runs[0], args.reference))
+            curves_figure(args.runs, args.out, reference=ref)
         else:
             model = resolve_model(args.model, args.seed)
             agent = load_model_dir(model, name="learned")
