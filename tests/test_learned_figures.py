@@ -16,7 +16,7 @@ from baselines.evaluate import agent_info, effective_config, make_env, run_episo
 from tractor_gym.conditions import draw_conditions
 
 ROOT = Path(__file__).resolve().parent.parent
-LEGACY = ROOT / "models" / "ppo" / "TractorAvoid-v0" / "seed0"
+SHIPPED_PPO = ROOT / "models" / "ppo" / "TractorAvoid-v0" / "seed0"
 PNG = b"\x89PNG\r\n\x1a\n"
 SHORT = 7  # val scenario 7: a 43 m track
 
@@ -45,12 +45,12 @@ def _tiny_residual(out: Path, base: str) -> Path:
     )
 
 
-@pytest.mark.skipif(not (LEGACY / "agent.json").is_file(), reason="no shipped legacy model")
+@pytest.mark.skipif(not (SHIPPED_PPO / "agent.json").is_file(), reason="no shipped ppo model")
 def test_trace_is_the_leaderboard_episode(tmp_path):
-    agent = load_model_dir(LEGACY, name="ppo")
+    agent = load_model_dir(SHIPPED_PPO, name="ppo")
     t = lf.trace_episode(agent, SHORT, "val", "field")
     # the leaderboard's own episode path gives the same episode
-    ref_agent = load_model_dir(LEGACY, name="ppo")
+    ref_agent = load_model_dir(SHIPPED_PPO, name="ppo")
     env = make_env(effective_config(ref_agent, "val", "df2204", "field"))
     res, _ = run_episode(env, ref_agent, SHORT)
     assert res["steps"] == t["s_m"].size
@@ -83,7 +83,8 @@ def test_trace_is_the_leaderboard_episode(tmp_path):
     assert t["conditions"]["dead_time_s"] == pytest.approx(drawn.pop("dead_time_s"), abs=0.005)
     assert {k: t["conditions"][k] for k in drawn} == pytest.approx(drawn)
     assert t["windows"] and all(0 <= a < b <= s[-1] + 1 for a, b in t["windows"])
-    assert "base_lookahead_m" not in t and t["residual"] is None
+    # the shipped ppo row is a correction of adaptive-pp: its base is traced beside it
+    assert t["residual"] == "adaptive-pp" and t["base_lookahead_m"].shape == t["lookahead_m"].shape
     out = lf.actions_figure([t, t], tmp_path / "fig" / "a.png")
     assert out.read_bytes()[:8] == PNG
 
@@ -174,8 +175,8 @@ def test_cli(tmp_path, capsys):
     assert "no learning_curve.csv" in capsys.readouterr().err
     assert lf.main(["actions", str(tmp_path / "empty"), "--out", str(out)]) == 2
     assert "no model" in capsys.readouterr().err
-    if (LEGACY / "agent.json").is_file():
+    if (SHIPPED_PPO / "agent.json").is_file():
         with pytest.raises(ValueError, match="--seed 'seed9'"):
-            lf.resolve_model(LEGACY.parent, "seed9")
-        assert lf.resolve_model(LEGACY.parent) == LEGACY
-        assert lf.main(["actions", str(LEGACY), "--indices", "x", "--out", str(out)]) == 2
+            lf.resolve_model(SHIPPED_PPO.parent, "seed9")
+        assert lf.resolve_model(SHIPPED_PPO.parent) == SHIPPED_PPO
+        assert lf.main(["actions", str(SHIPPED_PPO), "--indices", "x", "--out", str(out)]) == 2
