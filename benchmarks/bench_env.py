@@ -33,15 +33,14 @@ import collections
 import cProfile
 import io
 import json
-import os
 import pstats
 import statistics
-import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
+
+from reftree import default_ref, extract, run_worker  # benchmarks/ is on sys.path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -188,29 +187,8 @@ def _reset_worker(resets: int) -> dict:
 
 
 def _run_worker(tree: Path, task: str, n: int) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONHASHSEED="0")
-    with tempfile.NamedTemporaryFile("r", suffix=".json") as fh:
-        subprocess.run(
-            [sys.executable, str(Path(__file__).resolve()), "--worker", task, "--n", str(n),
-             "--json", fh.name],
-            check=True, env=env, cwd=tempfile.gettempdir(),
-        )
-        return json.load(open(fh.name))
+    return run_worker(__file__, tree, [task, "--n", str(n)])
 
-
-def _extract(ref: str, dest: Path) -> str:
-    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", ref], check=True,
-                         capture_output=True, text=True).stdout.strip()
-    blob = subprocess.run(["git", "-C", str(ROOT), "archive", ref, "tractor_gym", "configs"],
-                          check=True, capture_output=True).stdout
-    with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
-        tar.extractall(dest, filter="data")
-    return sha
-
-
-def _default_ref() -> str:
-    return subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"], check=True,
-                          capture_output=True, text=True).stdout.strip()
 
 
 def _profile(steps: int, resets: int) -> None:
@@ -266,10 +244,10 @@ def main() -> None:
         Path(args.json).write_text(json.dumps(fn(args.n)))
         return
 
-    ref = args.ref or _default_ref()
+    ref = args.ref or default_ref()
     res: dict[str, dict[str, list]] = {k: collections.defaultdict(list) for k in ("old", "new")}
     with tempfile.TemporaryDirectory() as tmp:
-        sha = _extract(ref, Path(tmp))
+        sha = extract(ref, Path(tmp))
         trees = {"old": Path(tmp), "new": ROOT}
         for rnd in range(args.rounds):
             for name in ("old", "new") if rnd % 2 == 0 else ("new", "old"):

@@ -30,15 +30,14 @@ import collections
 import cProfile
 import io
 import json
-import os
 import pstats
 import statistics
-import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
+
+from reftree import default_ref, extract, run_worker  # benchmarks/ is on sys.path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -98,27 +97,8 @@ def _worker(task: str, n: int, repeats: int) -> dict:
 
 
 def _run_worker(tree: Path, task: str, n: int, repeats: int) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONHASHSEED="0")
-    with tempfile.NamedTemporaryFile("r", suffix=".json") as fh:
-        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", task,
-                        "--n", str(n), "--repeats", str(repeats), "--json", fh.name],
-                       check=True, env=env, cwd=tempfile.gettempdir())
-        return json.load(open(fh.name))
+    return run_worker(__file__, tree, [task, "--n", str(n), "--repeats", str(repeats)])
 
-
-def _extract(ref: str, dest: Path) -> str:
-    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", ref], check=True,
-                         capture_output=True, text=True).stdout.strip()
-    blob = subprocess.run(["git", "-C", str(ROOT), "archive", ref, "tractor_gym", "configs"],
-                          check=True, capture_output=True).stdout
-    with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
-        tar.extractall(dest, filter="data")
-    return sha
-
-
-def _default_ref() -> str:
-    return subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"], check=True,
-                          capture_output=True, text=True).stdout.strip()
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -174,14 +154,14 @@ def main() -> None:
         Path(args.json).write_text(json.dumps(out))
         return
 
-    ref = args.ref or _default_ref()
+    ref = args.ref or default_ref()
     with tempfile.TemporaryDirectory() as tmp, tempfile.TemporaryDirectory() as tmp_new:
         old_tree = Path(tmp)
-        sha = _extract(ref, old_tree)
+        sha = extract(ref, old_tree)
         new_tree = ROOT
         if args.new_ref:
             new_tree = Path(tmp_new)
-            _extract(args.new_ref, new_tree)
+            extract(args.new_ref, new_tree)
         trees = {"old": old_tree, "new": new_tree}
         res: dict[str, dict[str, list]] = {k: collections.defaultdict(list) for k in trees}
         for rnd in range(args.rounds):
