@@ -98,6 +98,16 @@ def _seed_mean(m: np.ndarray) -> np.ndarray:
         return np.nanmean(m, axis=1)
 
 
+def _outcomes(learned: Any, ref: Any, idx: Any) -> dict[str, Any]:
+    """Collision and success counts of the learned row and its reference on scenarios ``idx``."""
+    return {
+        "collisions": _count(learned.matrix("collision_rate", idx)),
+        "ref_collisions": _count(ref.matrix("collision_rate", idx)),
+        "successes": _count(learned.matrix("success_rate", idx)),
+        "ref_successes": _count(ref.matrix("success_rate", idx)),
+    }
+
+
 def _count(m: np.ndarray) -> dict[str, Any]:
     """k of n episodes (finite values of a 0/1 metric, pooled over members)."""
     v = m[np.isfinite(m)]
@@ -154,10 +164,7 @@ def compare_rows(
         "ref_values": b,
         **_pair(a, b, strata, resamples, seed),
         "pooled_iqm": iqm(a_m),
-        "collisions": _count(learned.matrix("collision_rate", idx)),
-        "ref_collisions": _count(ref.matrix("collision_rate", idx)),
-        "successes": _count(learned.matrix("success_rate", idx)),
-        "ref_successes": _count(ref.matrix("success_rate", idx)),
+        **_outcomes(learned, ref, idx),
         "mean_speed_mps": float(np.nanmean(learned.matrix("mean_speed_mps", idx))),
         "ref_mean_speed_mps": float(np.nanmean(ref.matrix("mean_speed_mps", idx))),
     }
@@ -212,10 +219,7 @@ def _breakdown(
                 "level": lev,
                 "n": len(sel),
                 **_pair(a[rows], b[rows], None, resamples, seed),
-                "collisions": _count(learned.matrix("collision_rate", sel)),
-                "ref_collisions": _count(ref.matrix("collision_rate", sel)),
-                "successes": _count(learned.matrix("success_rate", sel)),
-                "ref_successes": _count(ref.matrix("success_rate", sel)),
+                **_outcomes(learned, ref, sel),
             }
         )
     return out
