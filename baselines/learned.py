@@ -63,6 +63,8 @@ __all__ = [
     "InterfaceSpec",
     "InterfaceWrapper",
     "LearnedAgent",
+    "residual_action_type",
+    "residual_base",
     "screen",
     "wrap_env",
 ]
@@ -80,6 +82,20 @@ PURSUIT_BASES = ("adaptive-pp", "best-constant", "rpp", "paper")
 RESIDUAL_BASES = STEERING_BASES + PURSUIT_BASES
 
 
+def residual_base(name: str, params: Mapping[str, Any] | None = None) -> Agent:
+    """The base agent of a residual: with ``params`` (what a run recorded at training) exactly
+    that agent, else the agent as tuned now (``configs/agents/<name>.yaml``)."""
+    if params is None:
+        return make_agent(name)
+    if name in STEERING_BASES:
+        from baselines.model_based import make_model_based
+
+        return make_model_based(name, **dict(params))
+    from baselines.agents import build_builtin
+
+    return build_builtin(name, dict(params))
+
+
 def residual_action_type(base: str | None) -> str | None:
     """The env action mode a residual on ``base`` drives (None: no residual)."""
     if base is None:
@@ -95,6 +111,7 @@ class InterfaceSpec:
     history_fields: tuple[str, ...] = HISTORY_FIELDS
     residual: str | None = None
     residual_scale: float = 0.1
+    residual_params: Mapping[str, Any] | None = None  # the base's parameters (None: its tuned YAML)
     estimates: bool = False
     smoothing: float = 0.0
     repeat: int = 1
@@ -111,6 +128,8 @@ class InterfaceSpec:
                 f"interface.residual {self.residual!r} is not a residual base"
                 f"{did_you_mean(str(self.residual), RESIDUAL_BASES)}; valid: {RESIDUAL_BASES}"
             )
+        if self.residual_params is not None and self.residual is None:
+            raise ValueError("interface.residual_params needs interface.residual")
         if not 0.0 < float(self.residual_scale) <= 2.0:
             raise ValueError(f"interface.residual_scale must lie in (0, 2], got {self.residual_scale!r}")
         if not 0.0 <= float(self.smoothing) < 1.0:
@@ -136,6 +155,8 @@ class InterfaceSpec:
                 raise ValueError(f"unknown interface key {k!r}{did_you_mean(k, names)}; valid: {names}")
         if "history_fields" in cfg:
             cfg["history_fields"] = tuple(cfg["history_fields"])
+        if cfg.get("residual_params") is not None:
+            cfg["residual_params"] = dict(cfg["residual_params"])
         return cls(**cfg)
 
     @property
@@ -222,7 +243,7 @@ class Interface:
         self._steer_cmd_idx = names.index("steer_cmd")
         self.base: Agent | None = None
         if spec.residual is not None:
-            self.base = make_agent(spec.residual)
+            self.base = residual_base(spec.residual, spec.residual_params)
         self._n_base = 0 if spec.residual is None else (
             1 if residual_action_type(spec.residual) == "steering" else 2
         )

@@ -436,6 +436,13 @@ def _train(
             hp["n_envs"] = int(n_envs)
     if timesteps is not None:
         hp["n_timesteps"] = int(timesteps)
+    iface = hp.get("interface")
+    if iface and iface.get("residual") and iface.get("residual_params") is None:
+        # record the base agent's parameters: a later retuning of configs/agents/ must not
+        # change what this run's policy corrects (LearnedAgent rebuilds the base from these)
+        from baselines.agents import make_agent
+
+        hp["interface"] = {**iface, "residual_params": make_agent(iface["residual"]).params()}
     total = int(hp["n_timesteps"])
     n = int(hp["n_envs"])
     env_config = dict(hp.get("env_config") or {})

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 pytest.importorskip("stable_baselines3")
 
@@ -407,6 +408,23 @@ def test_convert_checks_an_interface_run_and_sb3_dir_loads_it(tmp_path: Path) ->
         assert f["obs"].shape[1] == n_env + 2 * 6 + 2 and f["actions"].shape == (40, 2)
     agent = make_agent(f"sb3:{run}")
     assert isinstance(agent, LearnedAgent) and agent.env_config["action_type"] == "pursuit"
+    # the run recorded its base's parameters, and the agent rebuilds the base from them
+    rec = yaml.safe_load((run / "config.yaml").read_text())["hyperparams"]["interface"]
+    assert rec["residual_params"] == make_agent("adaptive-pp").params()
+    assert agent.spec.residual_params == rec["residual_params"]
+
+
+def test_residual_base_is_rebuilt_from_recorded_parameters() -> None:
+    """A retuned configs/agents/*.yaml must not change what a trained residual corrects."""
+    from baselines.learned import Interface, InterfaceSpec, residual_base
+    from tractor_gym.envs.observation import OBSERVATION_FIELDS
+
+    assert residual_base("adaptive-pp", {"t_la_s": 3.0, "l_min_wb": 0.5}).t_la_s == 3.0
+    assert residual_base("mpc", {"r_du": 123.0}).params()["r_du"] == 123.0
+    spec = InterfaceSpec.from_config({"residual": "adaptive-pp", "residual_params": {"t_la_s": 2.5}})
+    assert Interface(spec, OBSERVATION_FIELDS).base.t_la_s == 2.5
+    with pytest.raises(ValueError, match=r"residual_params needs interface\.residual"):
+        InterfaceSpec(residual_params={"t_la_s": 1.0})
 
 
 def test_from_run_reproduces_the_policy(tmp_path: Path) -> None:

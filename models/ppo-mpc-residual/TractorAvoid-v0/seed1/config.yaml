@@ -20,6 +20,18 @@ hyperparams:
     residual: mpc
     residual_scale: 0.05
     estimates: true
+    residual_params:
+      q_e: 10000.0
+      q_psi: 1000.0
+      r_u: 10.0
+      r_du: 500.0
+      terminal: 10.0
+      horizon_steps: 30
+      rate_margin: 1.0
+      speed_ratio: 1.0
+      filter_meas_sigma_m: 0.004
+      identify: true
+      reidentify_s: 1.0
   n_steps: 1024
   batch_size: 256
   n_epochs: 10

@@ -27,6 +27,11 @@ hyperparams:
     residual: adaptive-pp
     residual_scale: 0.5
     detour_weight: 0.3
+    residual_params:
+      t_la_s: 2.0
+      l_min_wb: 0.5
+      l_max_wb: 2.0
+      speed_ratio: 0.96
   n_steps: 1024
   batch_size: 256
   n_epochs: 10
