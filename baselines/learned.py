@@ -285,6 +285,11 @@ class Interface:
             self._base_action = np.asarray(self.base.act(obs, dict(info)), np.float32)
         return self._policy_obs(obs)
 
+    @property
+    def base_action(self) -> np.ndarray | None:
+        """The residual base's action for the current control step (None: no residual)."""
+        return None if self.base is None else self._base_action.copy()
+
     def decides(self) -> bool:
         return self._k % self.spec.repeat == 0
 
@@ -414,7 +419,7 @@ class LearnedAgent(Agent):
         if self.spec.residual is not None:
             self.env_config["action_type"] = residual_action_type(self.spec.residual)
         self.uses_map = self.spec.residual is not None and bool(
-            getattr(make_agent(self.spec.residual), "uses_map", False)
+            getattr(residual_base(self.spec.residual, self.spec.residual_params), "uses_map", False)
         )
         self.algo = str(hp.get("algo", "ppo")).upper()
         self.name = name or f"learned:{self.path.name}"
@@ -433,6 +438,11 @@ class LearnedAgent(Agent):
             self._model = sb3_io.load_predictor(self.path, self.algo)
         self._reset_info = info
         self._iface = None
+
+    @property
+    def interface(self) -> Interface | None:
+        """The episode's :class:`Interface` (None before the first ``act``)."""
+        return self._iface
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         if self._iface is None:  # the first step: obs and info are the reset's

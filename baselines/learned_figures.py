@@ -38,9 +38,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.agents import Agent, action_mapper_from, load_model_dir, make_agent
+from baselines.agents import Agent, action_mapper_from, load_model_dir
 from baselines.evaluate import agent_info, effective_config, make_env
 from tractor_gym.conditions import FieldConditions
+from tractor_gym.geometry import ReferencePath
 from tractor_gym.utils import atomic_write_bytes
 
 __all__ = [
@@ -52,7 +53,6 @@ __all__ = [
     "main",
     "read_curves",
     "resolve_model",
-    "station",
     "trace_episode",
 ]
 
@@ -107,34 +107,7 @@ def resolve_model(path: str | Path, seed: str | None = None) -> Path:
     raise ValueError(f"--seed {seed!r} is not in {path}{did_you_mean(seed, names)}; valid: {names}")
 
 
-def station(
-    ref_x: np.ndarray, ref_y: np.ndarray, ref_s: np.ndarray, x: float, y: float, k0: int
-) -> tuple[float, int]:
-    """Arc length (m) of the point of the reference nearest to ``(x, y)``, searched from sample
-    ``k0`` 1 m back to 6 m ahead (the vehicle moves on; a field track may pass near itself), and
-    that sample's index. Interpolated on the segment to the nearer neighbour."""
-    ds = float(np.median(np.diff(ref_s))) if ref_s.size > 1 else 1.0
-    lo = max(0, k0 - math.ceil(1.0 / ds))
-    hi = min(ref_s.size, k0 + math.ceil(6.0 / ds) + 1)
-    d2 = (ref_x[lo:hi] - x) ** 2 + (ref_y[lo:hi] - y) ** 2
-    k = lo + int(np.argmin(d2))
-    j = k + 1 if k + 1 < ref_s.size else k - 1
-    if j < 0:
-        return float(ref_s[k]), k
-    ex, ey = ref_x[j] - ref_x[k], ref_y[j] - ref_y[k]
-    seg2 = ex * ex + ey * ey
-    t = 0.0 if seg2 == 0 else ((x - ref_x[k]) * ex + (y - ref_y[k]) * ey) / seg2
-    t = min(max(t, 0.0), 1.0)
-    return float(ref_s[k] + t * (ref_s[j] - ref_s[k])), k
-
-
-def _base_of(agent: Agent) -> Agent | None:
-    """A fresh copy of the classical agent a learned agent is a residual on (None: no residual).
-    It is driven in lockstep with the learned agent (same reset and act calls as the learned
-    agent's interface makes), so it commands what the residual's base commands."""
-    spec = getattr(agent, "spec", None)
-    base = getattr(spec, "residual", None)
-    return None if base is None else make_agent(base)
+_PATH_FIELDS = ("x", "y", "s", "heading", "curvature")  # info["reference"] -> ReferencePath
 
 
 def trace_episode(
@@ -157,14 +130,11 @@ def trace_episode(
         first_info = a_info  # the reset's: reference, detour windows, strata
         mapper = action_mapper_from(a_info)
         ref = a_info["reference"]
-        rx, ry, rs = (np.asarray(ref[k], float) for k in ("x", "y", "s"))
-        rk = np.asarray(ref["curvature"], float)
+        path = ReferencePath(**{k: np.asarray(ref[k], float) for k in _PATH_FIELDS})
         nominal = float(info["nominal_speed_mps"])
         cond = FieldConditions.from_flat(info).to_dict()
-        base = _base_of(agent)
+        residual = getattr(getattr(agent, "spec", None), "residual", None)
         agent.reset(a_info)
-        if base is not None:
-            base.reset(dict(a_info))
         cols: dict[str, list[float]] = {
             k: []
             for k in (
@@ -179,13 +149,14 @@ def trace_episode(
         }
         k = 0
         while True:
-            if base is not None:
-                b0, b1 = mapper.to_physical(base.act(obs, dict(a_info)))
+            action = agent.act(obs, a_info)
+            if residual is not None:  # what the base commanded this step, before the residual
+                b0, b1 = mapper.to_physical(agent.interface.base_action)
                 cols["base_first"].append(b0)
                 cols["base_speed_ratio"].append(b1 / nominal)
-            action = agent.act(obs, a_info)
             obs, _r, terminated, truncated, info = env.step(action)
-            s, k = station(rx, ry, rs, float(info["true_pose"][0]), float(info["true_pose"][1]), k)
+            x, y = float(info["true_pose"][0]), float(info["true_pose"][1])
+            s, *_, k = path.project_near(x, y, k)
             cols["s_m"].append(s)
             pursuit = mapper.kind == "pursuit"
             cols["first"].append(float(info["lookahead_m"] if pursuit else info["steer_cmd_rad"]))
@@ -196,12 +167,12 @@ def trace_episode(
                 break
             a_info = agent_info(info, agent)
         out: dict[str, Any] = {k: np.asarray(v, float) for k, v in cols.items()}
-        out["curvature_inv_m"] = np.interp(out["s_m"], rs, rk)
+        out["curvature_inv_m"] = np.interp(out["s_m"], path.s, path.curvature)
         out.update(
             index=int(index),
             split=split,
             action_type=mapper.kind,
-            residual=getattr(getattr(agent, "spec", None), "residual", None),
+            residual=residual,
             windows=[(float(a), float(b)) for a, b in first_info.get("detour_windows", ())],
             conditions=cond,
             nominal_speed_mps=nominal,
@@ -212,7 +183,7 @@ def trace_episode(
         )
         key = "lookahead_m" if mapper.kind == "pursuit" else "steer_cmd_rad"
         out[key] = out.pop("first")
-        if base is None:
+        if residual is None:
             out.pop("base_first"), out.pop("base_speed_ratio")
         else:
             out["base_" + key] = out.pop("base_first")

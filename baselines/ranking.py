@@ -356,14 +356,7 @@ def _per_stratum(row: Row, resamples: int, seed: int) -> dict[str, Any]:
         present = set(labels.tolist())
         for val in [v for v in known if v in present] + sorted(present - set(known)):
             sel = [i for i, lab in zip(row.indices, labels) if lab == val]
-            g: dict[str, Any] = {
-                "n_scenarios": len(sel),
-                "collision_rate": _rate(row.matrix("collision_rate", sel)),
-                "success_rate": _rate(row.matrix("success_rate", sel)),
-            }
-            for metric in _STRATUM_METRICS:
-                g[metric] = _continuous(row.matrix(metric, sel), None, resamples, seed)
-            groups[val] = g
+            groups[val] = _group(row, sel, resamples, seed)
         out[key] = groups
     return out
 
