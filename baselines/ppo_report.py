@@ -50,7 +50,7 @@ from baselines.agents import LEARNED_ROWS
 from baselines.breakdown import CONDITION_KEYS, CONDITION_UNITS, LEVEL_ORDER
 from baselines.evaluate import is_error
 from baselines.ranking import BOOTSTRAP_STRATUM, Row
-from baselines.records import STRATUM_ORDER, current_records, read_records
+from baselines.records import current_records, read_records, stratum_levels
 from baselines.rundir import (
     LOCK_NAME,
     RunDirBusy,
@@ -204,9 +204,7 @@ def _breakdown(
             if sel:
                 groups.append((key, lev, sel))
     diff_labels = learned.labels(BOOTSTRAP_STRATUM, idx)
-    known = STRATUM_ORDER.get(BOOTSTRAP_STRATUM, ())
-    present = set(diff_labels)
-    for lev in [v for v in known if v in present] + sorted(present - set(known)):
+    for lev in stratum_levels(BOOTSTRAP_STRATUM, diff_labels):
         groups.append(
             (BOOTSTRAP_STRATUM, lev, [i for i, lab in zip(idx, diff_labels) if lab == lev])
         )

@@ -14,7 +14,7 @@ import numpy as np
 from baselines import stats
 from baselines.breakdown import CONDITION_KEYS, LEVEL_ORDER, condition_levels, condition_spread
 from baselines.evaluate import TIMING_FIELDS, is_error, plain
-from baselines.records import CONTINUOUS_METRICS, STRATA_KEYS, STRATUM_ORDER, episode_values
+from baselines.records import CONTINUOUS_METRICS, STRATA_KEYS, episode_values, stratum_levels
 
 __all__ = [
     "BOOTSTRAP_STRATUM",
@@ -352,9 +352,7 @@ def _per_stratum(row: Row, resamples: int, seed: int) -> dict[str, Any]:
     for key in STRATA_KEYS:
         labels = np.array(row.labels(key))
         groups: dict[str, Any] = {}
-        known = STRATUM_ORDER.get(key, ())
-        present = set(labels.tolist())
-        for val in [v for v in known if v in present] + sorted(present - set(known)):
+        for val in stratum_levels(key, labels.tolist()):
             sel = [i for i, lab in zip(row.indices, labels) if lab == val]
             groups[val] = _group(row, sel, resamples, seed)
         out[key] = groups

@@ -7,7 +7,7 @@ import csv
 import io
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,7 @@ __all__ = [
     "merge_shards",
     "read_records",
     "record_key",
+    "stratum_levels",
     "write_csv",
 ]
 
@@ -58,6 +59,14 @@ STRATUM_ORDER = {
     "shape": ("circle", "polygon"),
     "difficulty": ("easy", "medium", "hard"),
 }
+
+
+def stratum_levels(key: str, labels: Iterable[str]) -> list[str]:
+    """The levels of stratum ``key`` present in ``labels``: the known ones in their order, then
+    any others sorted."""
+    known = STRATUM_ORDER.get(key, ())
+    present = set(labels)
+    return [v for v in known if v in present] + sorted(present - set(known))
 
 
 def episode_collision(m: Mapping[str, Any]) -> bool:
