@@ -23,6 +23,9 @@ SHIPPED = sorted(  # every learned row's shipped seeds
     for p in (ROOT / "models" / row / "TractorAvoid-v0").glob("seed*")
     if p.is_dir()
 )
+# Tolerance for actions recorded on another CPU (see the shipped-models test): float32 kernels
+# of torch are not bit-equal across CPUs.
+FLOAT32_ACTION_ATOL = 2e-6
 
 
 class _Marker:
@@ -177,14 +180,21 @@ def test_safe_format_rejects_classes_outside_the_allow_list(legacy_dir, tmp_path
 @pytest.mark.parametrize("d", SHIPPED, ids=lambda p: f"{p.parents[1].name}-{p.name}")
 def test_shipped_models_are_safe_and_act_as_the_legacy_load_did(d: Path) -> None:
     """The shipped models hold no pickles; the observations and actions recorded by the legacy
-    load at conversion (safe_load_check.npz) are reproduced exactly."""
+    load at conversion (safe_load_check.npz) are reproduced to float32 precision.
+
+    The recorded actions came from another CPU: torch's float32 kernels differ between CPUs
+    (Intel vs AMD give actions about 1e-7 apart), so bit equality is not a property of the model
+    files. The tolerance, 2e-6 absolute on actions in [-1, 1], is about 16 float32 ulps at 1.0:
+    far below any change a different policy would make (a wrong weight moves actions by >1e-3),
+    far above the CPU-to-CPU rounding."""
     assert not (d / "model.zip").exists() and not (d / "vecnormalize.pkl").exists()
     assert sb3_io.is_safe_dir(d)
     check = np.load(d / "safe_load_check.npz", allow_pickle=False)
     agent = SB3Agent(d)
     got = np.stack([agent.act(o, {}) for o in check["obs"]])
     assert len(got) >= 300
-    assert np.array_equal(got, check["actions"])
+    assert got.dtype == check["actions"].dtype == np.float32
+    np.testing.assert_allclose(got, check["actions"], rtol=0.0, atol=FLOAT32_ACTION_ATOL)
 
 
 def test_leaderboard_has_trust_pickles_flag() -> None:
