@@ -41,11 +41,11 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-import yaml
 
 from tractor_gym.control import pure_pursuit, stanley
 from tractor_gym.envs.tractor_avoid import ActionMapper
 from tractor_gym.geometry import ReferencePath
+from tractor_gym.limits import read_yaml_file
 from tractor_gym.utils import did_you_mean
 
 __all__ = [
@@ -106,7 +106,7 @@ def load_agent_params(name: str, defaults: Mapping[str, Any]) -> dict[str, Any]:
     out = dict(defaults)
     path = agent_config_path(name)
     if path.is_file():
-        data = yaml.safe_load(path.read_text()) or {}
+        data = read_yaml_file(path, "agent config", mapping=True)
         params = data.get("params") or {}
         for key, val in params.items():
             if key not in defaults:
@@ -484,18 +484,18 @@ class SB3Agent(Agent):
         for fname in ("config.yaml", "env_config.yaml"):
             p = self.path / fname
             if p.is_file():
-                data = yaml.safe_load(p.read_text()) or {}
+                data = read_yaml_file(p, "sb3 agent file", mapping=True)
                 if fname == "config.yaml":
-                    data = (data.get("hyperparams") or {}).get("env_config") or {}
-                cfg = {k: v for k, v in dict(data).items() if k != "split"}
-                return cfg
+                    data = _section(_section(data, "hyperparams", p), "env_config", p)
+                cfg = _section({"env_config": data}, "env_config", p)  # a mapping, or an error
+                return {k: v for k, v in cfg.items() if k != "split"}
         return {}
 
     def _read_algo(self) -> str:
         p = self.path / "config.yaml"
         if p.is_file():
-            data = yaml.safe_load(p.read_text()) or {}
-            algo = data.get("algo") or (data.get("hyperparams") or {}).get("algo")
+            data = read_yaml_file(p, "sb3 agent file", mapping=True)
+            algo = data.get("algo") or _section(data, "hyperparams", p).get("algo")
             if algo:
                 return str(algo).upper()
         return "PPO"
@@ -533,6 +533,17 @@ class SB3Agent(Agent):
         return state
 
 
+def _section(data: Mapping[str, Any], key: str, path: Path) -> dict[str, Any]:
+    """``data[key]`` as a mapping (missing or null: empty); a ValueError naming the file and
+    the key for anything else."""
+    val = data.get(key)
+    if val is None:
+        return {}
+    if not isinstance(val, Mapping):
+        raise ValueError(f"{path}: {key} must be a mapping, got {type(val).__name__}")
+    return dict(val)
+
+
 def resolve_models_dir(root: str | Path = PPO_MODELS_DIR) -> Path:
     """A relative ``root`` is looked up in the working directory, then in the checkout that
     holds this package (where the shipped models live)."""
@@ -547,7 +558,7 @@ def _has_interface(path: Path) -> bool:
     p = path / "config.yaml"
     if not p.is_file():
         return False
-    hp = (yaml.safe_load(p.read_text()) or {}).get("hyperparams") or {}
+    hp = _section(read_yaml_file(p, "sb3 agent file", mapping=True), "hyperparams", p)
     return bool(hp.get("interface"))
 
 

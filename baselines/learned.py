@@ -53,9 +53,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import yaml
 
 from baselines.agents import Agent, make_agent
+from tractor_gym.limits import read_yaml_file
 
 __all__ = [
     "HISTORY_FIELDS",
@@ -412,8 +412,10 @@ class LearnedAgent(Agent):
         self.path = Path(path)
         if not sb3_io.is_safe_dir(self.path):
             raise ValueError(f"learned agent: no agent.json + policy.npz in {self.path}")
-        cfg = yaml.safe_load((self.path / "config.yaml").read_text()) or {}
+        cfg = read_yaml_file(self.path / "config.yaml", "learned agent file", mapping=True)
         hp = cfg.get("hyperparams") or {}
+        if not isinstance(hp, Mapping):
+            raise ValueError(f"{self.path / 'config.yaml'}: hyperparams must be a mapping")
         self.spec = InterfaceSpec.from_config(hp.get("interface"))
         self.env_config = {k: v for k, v in (hp.get("env_config") or {}).items() if k != "split"}
         if self.spec.residual is not None:

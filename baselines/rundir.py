@@ -3,22 +3,33 @@
 
 A command that writes a run directory (``leaderboard``, ``merge``, ``tune``, ``train_ppo``,
 ``reproduce_paper``, ``ppo_report``) holds :class:`RunLock` on it: ``OUT/.lock``, a JSON file
-naming the host, the PID, the command and a heartbeat (refreshed every
-:data:`HEARTBEAT_S` seconds by a daemon thread), created with ``O_EXCL`` and removed on exit.
-A lock is stale, and is taken over, when its PID is gone on this host or its heartbeat is older
-than :data:`STALE_AFTER_S` (a runner on another host of shared storage, e.g. the Ray backend's
-driver on another node). A second runner fails at once with :class:`RunDirBusy`.
+naming the host, the PID, the command and the runner's ``token``, created complete and at once
+(``os.link`` of a written temp file: exclusive on one host and on NFS) and never rewritten. Its
+*heartbeat* is the file's modification time, refreshed every :data:`HEARTBEAT_S` seconds with
+``os.utime`` by a daemon thread (touching never replaces the file, so a runner that lost the
+lock cannot overwrite its successor's).
 
-:func:`claim` also refuses to start afresh over an existing run unless asked
-(``--overwrite``); ``--resume`` continues it. Exit codes (:func:`cli`): 0 ok, 1 infeasible or
-failed episodes, 2 bad input or usage, 3 internal error (one line on stderr naming the file
-that holds the traceback).
+A lock is stale when its PID is gone on this host, or its heartbeat is more than
+:data:`STALE_AFTER_S` seconds old *or* more than that ahead of this host's clock (no live runner
+writes a heartbeat from the future; clock skew up to the timeout is tolerated). Taking a stale
+lock over, and releasing one's own, first claims the lock's generation: ``OUT/.lock.claim-<hash
+of its token>``, created exclusively, so that exactly one of any number of simultaneous takers
+wins; the winner checks that the lock still holds that token, removes it and creates its own
+(exclusively again: a fresh runner that came in between wins instead). A claim older than
+:data:`STALE_AFTER_S` (a taker that crashed in the middle) is broken by an atomic rename.
+
+A runner checks that it still owns the lock before every write (:meth:`RunLock.check`,
+:func:`check_owner`); one that lost it (stopped for longer than the timeout, e.g. SIGSTOP, a
+laptop lid, a preempted node) stops with :class:`LockLost` and writes nothing more. A second
+runner fails at once with :class:`RunDirBusy`.
+
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import hashlib
 import json
 import os
 import socket
@@ -39,10 +50,12 @@ __all__ = [
     "HEARTBEAT_S",
     "LOCK_NAME",
     "STALE_AFTER_S",
+    "LockLost",
     "RunDirBusy",
     "RunDirError",
     "RunLock",
     "check_out_dir",
+    "check_owner",
     "claim",
     "cli",
     "lock_is_stale",
@@ -64,6 +77,11 @@ class RunDirBusy(RunDirError):
     """Another live runner owns the run directory."""
 
 
+class LockLost(RunDirBusy):
+    """This runner no longer owns its run directory: another runner took the lock over (this
+    one was judged stale). Nothing more may be written."""
+
+
 def _now() -> float:
     return time.time()
 
@@ -81,28 +99,63 @@ def _pid_alive(pid: int) -> bool:
 
 
 def read_lock(path: Path) -> dict[str, Any] | None:
-    """The lock file's content (None: no lock; ``{}``: unreadable, e.g. half written)."""
+    """The lock file's content with ``heartbeat`` set to its modification time (None: no lock;
+    ``{"heartbeat": mtime}`` only: unreadable or not a lock written by :class:`RunLock`)."""
     try:
+        beat = os.stat(path).st_mtime
         text = path.read_text()
     except FileNotFoundError:
         return None
     except OSError:
         return {}
     try:
-        doc = json.loads(text)
+        doc = json.loads(text) if len(text) < 65_536 else {}
     except json.JSONDecodeError:
-        return {}
-    return doc if isinstance(doc, dict) else {}
+        doc = {}
+    doc = doc if isinstance(doc, dict) else {}
+    doc["heartbeat"] = beat
+    return doc
 
 
 def lock_is_stale(doc: dict[str, Any], stale_after_s: float = STALE_AFTER_S) -> bool:
     """True when the lock's owner is gone: its PID is not alive on this host, or its heartbeat
-    is older than ``stale_after_s`` (any host; a half-written lock is judged by its age)."""
+    is more than ``stale_after_s`` old or ahead of this clock (any host)."""
     if doc.get("host") == socket.gethostname() and isinstance(doc.get("pid"), int):
         if not _pid_alive(doc["pid"]):
             return True
     beat = doc.get("heartbeat")
-    return not isinstance(beat, (int, float)) or _now() - float(beat) > stale_after_s
+    if isinstance(beat, bool) or not isinstance(beat, (int, float)):
+        return True
+    return abs(_now() - float(beat)) > stale_after_s
+
+
+def _create_exclusive(path: Path, text: str) -> bool:
+    """Create ``path`` holding ``text`` unless it exists: written to a temp file, then
+    hard-linked (atomic and exclusive, also on NFS, where a lost reply is checked through the
+    link count). True when this call created it."""
+    tmp = path.with_name(f"{path.name}.{socket.gethostname()}.{os.getpid()}.{time.monotonic_ns()}")
+    tmp.write_text(text)
+    try:
+        os.link(tmp, path)
+        return True
+    except FileExistsError:
+        return False
+    except OSError:
+        return os.stat(tmp).st_nlink == 2
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+_HELD: dict[Path, RunLock] = {}  # this process's locks by directory (for check_owner)
+
+
+def check_owner(directory: str | Path) -> None:
+    """Before a write into ``directory``: :class:`LockLost` when this process held its lock and
+    lost it to another runner (nothing when it holds no lock there)."""
+    lock = _HELD.get(Path(directory).resolve())
+    if lock is not None:
+        lock.check()
 
 
 class RunLock:
@@ -122,78 +175,153 @@ class RunLock:
         self.heartbeat_s = float(heartbeat_s)
         self.stale_after_s = float(stale_after_s)
         self._stop = threading.Event()
+        self._lost = threading.Event()
         self._thread: threading.Thread | None = None
         self._doc: dict[str, Any] = {}
+        self.token = ""
 
-    def _content(self) -> str:
-        self._doc["heartbeat"] = _now()
-        return json.dumps(self._doc, indent=2) + "\n"
+    def claim_path(self, token: str) -> Path:
+        """The claim file of the lock generation ``token``."""
+        digest = hashlib.sha256(str(token).encode()).hexdigest()[:16]
+        return self.path.with_name(f"{self.path.name}.claim-{digest}")
+
+    def _claim(self, token: str) -> Path | None:
+        """Claim the generation ``token`` of the lock (exclusive); a claim left for longer than
+        the timeout by a crashed taker is broken (rename: one breaker wins). None: another
+        runner holds the claim."""
+        claim = self.claim_path(token)
+        if _create_exclusive(claim, self.token + "\n"):
+            return claim
+        try:
+            age = _now() - os.stat(claim).st_mtime
+        except FileNotFoundError:
+            return self._claim(token) if _create_exclusive(claim, self.token + "\n") else None
+        if abs(age) <= self.stale_after_s:
+            return None
+        broken = claim.with_name(f"{claim.name}.broken-{os.getpid()}-{time.monotonic_ns()}")
+        try:
+            os.rename(claim, broken)  # atomic: of several breakers one succeeds
+        except FileNotFoundError:
+            return None
+        if abs(_now() - os.stat(broken).st_mtime) <= self.stale_after_s:
+            # another breaker renewed the claim between our look and our rename: give it back
+            with contextlib.suppress(OSError):
+                os.link(broken, claim)
+            broken.unlink()
+            return None
+        broken.unlink()
+        return claim if _create_exclusive(claim, self.token + "\n") else None
 
     def acquire(self) -> RunLock:
+        host, pid = socket.gethostname(), os.getpid()
+        self.token = f"{host}:{pid}:{time.time_ns()}:{os.urandom(4).hex()}"
         self._doc = {
-            "host": socket.gethostname(),
-            "pid": os.getpid(),
+            "host": host,
+            "pid": pid,
             "command": self.command,
             "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-            "token": f"{socket.gethostname()}:{os.getpid()}:{time.monotonic_ns()}",
+            "token": self.token,
         }
-        for _ in range(3):
+        text = json.dumps(self._doc, indent=2) + "\n"
+        for _ in range(5):
+            if _create_exclusive(self.path, text):
+                return self._start()
+            doc = read_lock(self.path)
+            if doc is None:
+                continue  # released meanwhile
+            if not lock_is_stale(doc, self.stale_after_s):
+                raise self._busy(doc)
+            old = str(doc.get("token", ""))
+            claim = self._claim(old)
+            if claim is None:  # another runner is taking it over right now
+                raise self._busy(doc, taking_over=True)
             try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                fd = -1
-            if fd < 0:
-                doc = read_lock(self.path)
-                if doc is None:
-                    continue  # released meanwhile
-                age = _now() - os.path.getmtime(self.path) if self.path.exists() else 0.0
-                if doc == {} and age < self.stale_after_s:
-                    doc = {"heartbeat": _now() - age}  # being written: judge by its age
-                if not lock_is_stale(doc, self.stale_after_s):
-                    beat = doc.get("heartbeat")
-                    ago = "" if beat is None else f", heartbeat {_now() - float(beat):.0f} s ago"
-                    raise RunDirBusy(
-                        f"{self.dir} is in use by another run (host {doc.get('host')}, pid "
-                        f"{doc.get('pid')}{ago}, command {doc.get('command')!r}); wait for it "
-                        f"to finish or choose another --out (a crashed run's lock is taken over "
-                        f"once its pid is gone or its heartbeat is {self.stale_after_s:.0f} s "
-                        f"old; {self.path})"
+                now = read_lock(self.path)
+                if now is not None and str(now.get("token", "")) == old:
+                    print(
+                        f"warning: taking over the stale lock of {self.dir} (host "
+                        f"{doc.get('host')}, pid {doc.get('pid')}, heartbeat "
+                        f"{_now() - float(doc['heartbeat']):.0f} s ago)",
+                        file=sys.stderr,
                     )
-                print(
-                    f"warning: taking over the stale lock of {self.dir} (host {doc.get('host')}, "
-                    f"pid {doc.get('pid')})",
-                    file=sys.stderr,
-                )
+                    with contextlib.suppress(FileNotFoundError):
+                        self.path.unlink()
+                if _create_exclusive(self.path, text):
+                    return self._start()
+            finally:
                 with contextlib.suppress(FileNotFoundError):
-                    self.path.unlink()
-                continue
-            with os.fdopen(fd, "w") as fh:
-                fh.write(self._content())
-            self._thread = threading.Thread(target=self._beat, name="runlock", daemon=True)
-            self._thread.start()
-            return self
+                    claim.unlink()
         raise RunDirBusy(f"{self.dir}: could not take the lock {self.path}")
+
+    def _busy(self, doc: dict[str, Any], taking_over: bool = False) -> RunDirBusy:
+        beat = doc.get("heartbeat")
+        ago = "" if beat is None else f", heartbeat {_now() - float(beat):.0f} s ago"
+        what = "being taken over by another runner" if taking_over else "in use by another run"
+        return RunDirBusy(
+            f"{self.dir} is {what} (host {doc.get('host')}, pid {doc.get('pid')}{ago}, "
+            f"command {doc.get('command')!r}); wait for it to finish or choose another --out "
+            f"(a crashed run's lock is taken over once its pid is gone or its heartbeat is "
+            f"{self.stale_after_s:.0f} s old; {self.path})"
+        )
+
+    def _start(self) -> RunLock:
+        self._stop.clear()
+        self._lost.clear()
+        _HELD[self.dir.resolve()] = self
+        self._thread = threading.Thread(target=self._beat, name="runlock", daemon=True)
+        self._thread.start()
+        return self
+
+    def owns(self) -> bool:
+        """Whether the lock file still holds this runner's token and no one claims it."""
+        doc = read_lock(self.path)
+        return (
+            doc is not None
+            and doc.get("token") == self.token
+            and not self.claim_path(self.token).exists()
+        )
+
+    def check(self) -> None:
+        """:class:`LockLost` (with who holds the lock now) unless this runner still owns it."""
+        if not self._lost.is_set() and self.owns():
+            return
+        self._lost.set()
+        doc = read_lock(self.path) or {}
+        raise LockLost(
+            f"{self.dir}: this runner lost its lock to another runner (host {doc.get('host')}, "
+            f"pid {doc.get('pid')}, command {doc.get('command')!r}): it was judged stale (no "
+            f"heartbeat for {self.stale_after_s:.0f} s, e.g. the process was stopped); stopping "
+            "without writing anything more (the records written so far stay; the other runner "
+            "continues the run)"
+        )
 
     def _beat(self) -> None:
         while not self._stop.wait(self.heartbeat_s):
-            doc = read_lock(self.path)
-            if doc is None or doc.get("token") != self._doc["token"]:
+            if not self.owns():
+                self._lost.set()
                 return  # taken over (we were judged stale) or removed: stop refreshing
-            tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
-            try:
-                tmp.write_text(self._content())
-                os.replace(tmp, self.path)
-            except OSError:
-                pass
+            with contextlib.suppress(OSError):
+                os.utime(self.path)
 
     def release(self) -> None:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2 * self.heartbeat_s)
-        doc = read_lock(self.path)
-        if doc is not None and doc.get("token") == self._doc.get("token"):
+        if _HELD.get(self.dir.resolve()) is self:
+            del _HELD[self.dir.resolve()]
+        if not self.token or self._lost.is_set():
+            return
+        claim = self._claim(self.token)  # a taker holding it owns the lock now: leave it
+        if claim is None:
+            return
+        try:
+            doc = read_lock(self.path)
+            if doc is not None and doc.get("token") == self.token:
+                with contextlib.suppress(FileNotFoundError):
+                    self.path.unlink()
+        finally:
             with contextlib.suppress(FileNotFoundError):
-                self.path.unlink()
+                claim.unlink()
 
     def __enter__(self) -> RunLock:
         return self.acquire()

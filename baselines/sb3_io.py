@@ -14,8 +14,12 @@ directory from someone else is therefore a program. This module stores what an a
 - ``vecnormalize.npz`` (when observations are normalised): ``obs_mean``, ``obs_var``,
   ``obs_count``, ``ret_mean``, ``ret_var``, ``ret_count``.
 
-They are read with ``json.loads`` and ``np.load(allow_pickle=False)`` only; the policy network is
-rebuilt from the whitelisted class and its arguments, and the arrays are copied into it.
+They are read within the input limits of :mod:`tractor_gym.limits` only (``agent.json`` with the
+bounded JSON reader, each ``.npz`` with :func:`tractor_gym.limits.read_npz`: capped on disk and
+in memory, every array's header checked before it is allocated, never a pickle); the declared
+architecture (``net_arch``, the spaces) is checked against the stored weights' shapes before a
+single layer is built; then the policy network is rebuilt from the whitelisted class and its
+arguments, and the arrays are copied into it. Fingerprints hash the files in 1 MiB pieces.
 
 A *legacy* directory (``model.zip`` + ``vecnormalize.pkl``, as SB3 writes them) is loaded only
 with ``trust_pickles=True`` (``--trust-pickles`` on the CLIs): that **runs code** from the
@@ -40,13 +44,15 @@ from typing import Any
 
 import numpy as np
 
-from tractor_gym.utils import atomic_write_text
+from tractor_gym.limits import LIMITS, LimitError, read_json_file, read_npz
+from tractor_gym.utils import atomic_write_text, file_sha256
 
 __all__ = [
     "FORMAT",
     "POLICY_CLASSES",
     "SAFE_CLASSES",
     "SafePolicy",
+    "check_architecture",
     "convert_legacy",
     "fingerprint",
     "is_legacy_dir",
@@ -253,20 +259,99 @@ def is_model_dir(path: str | Path) -> bool:
 
 def fingerprint(path: str | Path) -> str:
     """12 hex digits of the SHA-256 of the files the agent is loaded from (safe files when
-    present, else ``model.zip``)."""
+    present, else ``model.zip``), hashed in pieces; a file past its input limit (``agent.json``
+    over ``max_file_bytes``, an ``.npz`` over ``max_npz_bytes``) is refused before it is read."""
     path = Path(path)
     names = (AGENT_JSON, POLICY_NPZ, VECNORM_NPZ) if is_safe_dir(path) else LEGACY_FILES[:1]
     h = hashlib.sha256()
     for name in names:
         p = path / name
         if p.is_file():
-            h.update(name.encode() + b"\0" + p.read_bytes())
+            size = p.stat().st_size
+            cap, limit = (
+                (LIMITS.max_file_bytes, "max_file_bytes")
+                if name == AGENT_JSON
+                else (LIMITS.max_npz_bytes, "max_npz_bytes")
+            )
+            if name in (AGENT_JSON, POLICY_NPZ, VECNORM_NPZ) and size > cap:
+                raise LimitError(f"sb3 agent {str(path)!r}: {name} has {size} bytes", limit)
+            h.update(name.encode() + b"\0")
+            file_sha256(p, h)
     return h.hexdigest()[:12]
 
 
 def _load_npz(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+    return read_npz(path, f"sb3 agent {path.name}")
+
+
+def _layer_sizes(value: Any, where: str) -> list[int]:
+    if not isinstance(value, (list, tuple)):
+        raise ValueError(f"sb3 agent: {where} must be a list of layer sizes, got {value!r}")
+    out = []
+    for i, n in enumerate(value):
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"sb3 agent: {where}[{i}] must be an integer >= 1, got {n!r}")
+        out.append(n)
+    return out
+
+
+def check_architecture(
+    meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray], where: str
+) -> None:
+    """The declared ``policy_kwargs.net_arch`` against the stored weights, before anything is
+    built (a 1 KB ``agent.json`` may declare layers of 20000 units): each hidden layer of an
+    ``ActorCriticPolicy`` must match the shape of its stored weight; for every class, the
+    parameters the declared chains need at the least (input x units per layer, from the stored
+    observation bounds) must not exceed the parameters ``policy.npz`` stores. ValueError naming
+    the field otherwise."""
+    kwargs = meta.get("policy_kwargs") or {}
+    if not isinstance(kwargs, Mapping):
+        raise ValueError(f"{where}: agent.json policy_kwargs must be a mapping, got {kwargs!r}")
+    arch = kwargs.get("net_arch")
+    chains: dict[str, list[int]] = {}
+    if isinstance(arch, Mapping):
+        for k, v in arch.items():
+            chains[str(k)] = _layer_sizes(v, f"policy_kwargs.net_arch.{k}")
+    elif arch is not None:  # one list: the same layers for every network
+        sizes = _layer_sizes(arch, "policy_kwargs.net_arch")
+        chains = {"pi": sizes, "vf": sizes}
+    low = arrays.get("space/observation/low")
+    in_dim = int(low.size) if low is not None else 1
+    act = meta.get("action_space") or {}
+    a_low = arrays.get("space/action/low")
+    if isinstance(act, Mapping) and act.get("type") == "Discrete":
+        n_act = act.get("n")
+        if isinstance(n_act, bool) or not isinstance(n_act, int) or n_act < 1:
+            raise ValueError(f"{where}: agent.json action_space.n must be an integer >= 1")
+    else:
+        n_act = int(a_low.size) if a_low is not None else 1
+    stored = sum(int(v.size) for k, v in arrays.items() if k.startswith("param/"))
+    need = 0
+    for name, sizes in chains.items():
+        prev = in_dim
+        for i, n in enumerate(sizes):
+            need += prev * n + n
+            if meta.get("policy_class") == "ActorCriticPolicy" and name in ("pi", "vf"):
+                net = "policy_net" if name == "pi" else "value_net"
+                w = arrays.get(f"param/mlp_extractor.{net}.{2 * i}.weight")
+                if w is None or tuple(w.shape) != (n, prev):
+                    got = "missing" if w is None else f"shape {tuple(w.shape)}"
+                    raise ValueError(
+                        f"{where}: agent.json policy_kwargs.net_arch"
+                        f"{f'.{name}' if isinstance(arch, Mapping) else ''}[{i}] = {n} does not "
+                        f"match policy.npz param/mlp_extractor.{net}.{2 * i}.weight ({got}, "
+                        f"expected {(n, prev)})"
+                    )
+            prev = n
+        if name == "pi":
+            need += prev * n_act  # the action layer on top of the chain
+    if not chains:
+        need += in_dim * n_act
+    if need > stored:
+        raise ValueError(
+            f"{where}: agent.json policy_kwargs.net_arch declares at least {need} parameters, "
+            f"policy.npz stores {stored}"
+        )
 
 
 class SafePolicy:
@@ -302,8 +387,8 @@ def load_safe(path: str | Path) -> SafePolicy:
 
     path = Path(path)
     try:
-        meta = json.loads((path / AGENT_JSON).read_text())
-    except (OSError, ValueError) as exc:
+        meta = read_json_file(path / AGENT_JSON, "sb3 agent file")
+    except OSError as exc:
         raise ValueError(f"sb3 agent {str(path)!r}: cannot read {AGENT_JSON}: {exc}") from exc
     if not isinstance(meta, Mapping) or meta.get("format") != FORMAT:
         raise ValueError(f"sb3 agent {str(path)!r}: {AGENT_JSON} is not a {FORMAT!r} file")
@@ -318,8 +403,15 @@ def load_safe(path: str | Path) -> SafePolicy:
             f"sb3 agent {str(path)!r}: policy_class {cls_name!r} not in {sorted(POLICY_CLASSES)}"
         )
     arrays = _load_npz(path / POLICY_NPZ)
-    obs_space = _space_from(meta["observation_space"], "observation", arrays)
-    act_space = _space_from(meta["action_space"], "action", arrays)
+    check_architecture(meta, arrays, f"sb3 agent {str(path)!r}")
+    try:
+        obs_space = _space_from(meta["observation_space"], "observation", arrays)
+        act_space = _space_from(meta["action_space"], "action", arrays)
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ValueError(
+            f"sb3 agent {str(path)!r}: {AGENT_JSON} spaces: missing or invalid field "
+            f"{type(exc).__name__}: {exc}"
+        ) from None
     kwargs = _arg_from(dict(meta.get("policy_kwargs") or {}), "policy_kwargs")
     policy = _import(POLICY_CLASSES[cls_name])(
         obs_space, act_space, lambda _progress: 0.0, **kwargs

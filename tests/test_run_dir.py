@@ -71,14 +71,19 @@ def test_stale_lock_after_kill_9_is_taken_over(run2, capsys):
     assert not (run2 / LOCK_NAME).exists()  # released on exit
 
 
+def _age(path: Path, seconds: float) -> None:
+    """Set the lock's heartbeat (its modification time) ``seconds`` into the past."""
+    t = time.time() - seconds
+    os.utime(path, (t, t))
+
+
 def test_lock_of_another_host_is_judged_by_its_heartbeat(tmp_path):
     lock = tmp_path / LOCK_NAME
-    doc = {"host": "other-node", "pid": 1, "token": "t", "heartbeat": time.time()}
+    doc = {"host": "other-node", "pid": 1, "token": "t"}
     lock.write_text(json.dumps(doc))
     with pytest.raises(RunDirBusy, match="other-node"):
         RunLock(tmp_path).acquire()
-    doc["heartbeat"] = time.time() - rundir.STALE_AFTER_S - 5  # its runner stopped beating
-    lock.write_text(json.dumps(doc))
+    _age(lock, rundir.STALE_AFTER_S + 5)  # its runner stopped beating
     with RunLock(tmp_path) as held:
         assert json.loads(lock.read_text())["host"] == socket.gethostname()
         assert json.loads(lock.read_text())["pid"] == os.getpid()
@@ -86,13 +91,97 @@ def test_lock_of_another_host_is_judged_by_its_heartbeat(tmp_path):
     assert not lock.exists()
 
 
+def test_heartbeat_from_the_future_is_stale_after_the_timeout(tmp_path):
+    lock = tmp_path / LOCK_NAME
+    lock.write_text(json.dumps({"host": "other-node", "pid": 1, "token": "t"}))
+    _age(lock, -(rundir.STALE_AFTER_S - 10))  # within the tolerated clock skew: live
+    with pytest.raises(RunDirBusy, match="other-node"):
+        RunLock(tmp_path).acquire()
+    _age(lock, -1e6)  # 11 days ahead: no live runner writes that
+    with RunLock(tmp_path):
+        assert json.loads(lock.read_text())["pid"] == os.getpid()
+
+
 def test_heartbeat_is_refreshed_while_running(tmp_path):
     with RunLock(tmp_path, heartbeat_s=0.05):
-        first = json.loads((tmp_path / LOCK_NAME).read_text())["heartbeat"]
+        lock = tmp_path / LOCK_NAME
+        _age(lock, 30)
+        first = rundir.read_lock(lock)["heartbeat"]
         deadline = time.monotonic() + 10
-        while json.loads((tmp_path / LOCK_NAME).read_text())["heartbeat"] == first:
+        while rundir.read_lock(lock)["heartbeat"] == first:
             assert time.monotonic() < deadline, "heartbeat never refreshed"
             time.sleep(0.05)
+        assert abs(rundir.read_lock(lock)["heartbeat"] - time.time()) < 5
+
+
+def _taker(out: str, barrier, results) -> None:
+    barrier.wait()
+    lock = RunLock(out, "taker")
+    try:
+        lock.acquire()
+    except RunDirBusy:
+        results.put(0)
+        return
+    results.put(1)
+    time.sleep(0.3)  # hold it while the others try
+    lock.release()
+
+
+def test_exactly_one_of_many_simultaneous_takers_wins(tmp_path):
+    """8 processes released at once on a stale lock, 10 times: exactly one takes it each time."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    winners = []
+    for trial in range(10):
+        out = tmp_path / f"t{trial}"
+        out.mkdir()
+        lock = out / LOCK_NAME
+        lock.write_text(json.dumps({"host": "gone", "pid": 1, "token": f"old{trial}"}))
+        _age(lock, rundir.STALE_AFTER_S + 1)
+        barrier, results = ctx.Barrier(8), ctx.Queue()
+        procs = [ctx.Process(target=_taker, args=(str(out), barrier, results)) for _ in range(8)]
+        for p in procs:
+            p.start()
+        got = [results.get(timeout=30) for _ in procs]
+        for p in procs:
+            p.join(30)
+        winners.append(sum(got))
+        assert not list(out.glob(".lock.claim-*")), "a claim file was left behind"
+    assert winners == [1] * 10
+
+
+def test_runner_that_lost_its_lock_stops_before_writing(tmp_path):
+    """A runner stopped past the timeout (SIGSTOP) is taken over; continued, its next ownership
+    check raises LockLost, and its release leaves the new owner's lock alone."""
+    first = RunLock(tmp_path, "first", heartbeat_s=3600).acquire()
+    first.check()
+    rundir.check_owner(tmp_path)
+    _age(first.path, rundir.STALE_AFTER_S + 1)  # as if stopped for 61 s
+    second = RunLock(tmp_path, "second").acquire()
+    with pytest.raises(rundir.LockLost, match=r"lost its lock.*'second'"):
+        first.check()
+    first.release()
+    assert json.loads(first.path.read_text())["command"] == "second"
+    second.check()
+    rundir.check_owner(tmp_path)
+    second.release()
+    assert not first.path.exists()
+
+
+def test_takeover_claim_left_by_a_crashed_taker_is_broken(tmp_path):
+    lock = tmp_path / LOCK_NAME
+    lock.write_text(json.dumps({"host": "gone", "pid": 1, "token": "old"}))
+    _age(lock, rundir.STALE_AFTER_S + 1)
+    probe = RunLock(tmp_path)
+    claim = probe.claim_path("old")
+    claim.write_text("crashed taker\n")
+    with pytest.raises(RunDirBusy, match="being taken over"):
+        RunLock(tmp_path).acquire()  # a live claim: someone is taking it over right now
+    _age(claim, rundir.STALE_AFTER_S + 1)
+    with RunLock(tmp_path, "after"):
+        assert json.loads(lock.read_text())["command"] == "after"
+    assert not claim.exists()
 
 
 def test_existing_run_needs_resume_or_overwrite(run2, capsys):

@@ -165,13 +165,13 @@ def test_safe_format_rejects_classes_outside_the_allow_list(legacy_dir, tmp_path
     (d / "agent.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="policy_class"):
         sb3_io.load_safe(d)
-    # an object array (a pickle inside the npz) is refused by np.load(allow_pickle=False)
+    # an object array (a pickle inside the npz) is refused from its header, never unpickled
     arrays = dict(np.load(d / "policy.npz"))
     arrays["param/evil"] = np.array([_Marker(tmp_path / "m2")], dtype=object)
     np.savez(d / "policy.npz", **arrays)
     meta["policy_class"] = "ActorCriticPolicy"
     (d / "agent.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match="allow_pickle"):
+    with pytest.raises(ValueError, match=r"param/evil.*not numeric"):
         sb3_io.load_safe(d)
     assert not (tmp_path / "m2").exists()
 

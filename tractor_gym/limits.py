@@ -11,6 +11,13 @@ YAML is read with PyYAML's safe loader (libyaml when present; YAML 1.2 floats, s
 number, not text) that additionally rejects
 aliases (``*name``: the "billion laughs" expansion bomb needs them and scenario files never do)
 and duplicate keys (PyYAML would silently keep the last). JSON rejects duplicate keys too.
+
+The same readers bound every other file the project reads from a directory it was handed (a
+model directory's ``config.yaml``/``env_config.yaml``/``agent.json``, a run's ``run.json``):
+:func:`read_yaml_file` and :func:`read_json_file`. :func:`read_npz` reads a ``.npz`` archive
+within ``max_npz_bytes`` on disk and ``max_npz_uncompressed_bytes`` in memory, checking every
+member's ``.npy`` header (shape, dtype) against the caps *before* allocating its array.
+Errors quote file content only through :func:`excerpt` (a short, printable repr).
 """
 
 from __future__ import annotations
@@ -29,9 +36,13 @@ __all__ = [
     "LimitError",
     "Limits",
     "check_tree",
+    "excerpt",
     "parse_json",
     "parse_yaml",
     "read_bounded",
+    "read_json_file",
+    "read_npz",
+    "read_yaml_file",
 ]
 
 
@@ -52,9 +63,22 @@ class Limits:
     max_track_length_m: float = 5_000.0
     max_abs_coordinate_m: float = 1e10  # any x or y in the file
     max_extent_m: float = 20_000.0  # every point within this distance of the track start
+    max_npz_bytes: int = 268_435_456  # a .npz file on disk (256 MiB; shipped policies ~100 kB)
+    max_npz_uncompressed_bytes: int = 268_435_456  # all arrays of one .npz in memory (256 MiB)
+    max_npz_arrays: int = 4_096  # members of one .npz
+    max_excerpt_chars: int = 40  # file content quoted in an error message
 
     def describe(self, name: str) -> str:
         return f"limits.{name} = {getattr(self, name)}"
+
+
+def excerpt(text: Any, limits: Limits | None = None) -> str:
+    """A short printable quote of file content for an error message: at most
+    ``max_excerpt_chars`` characters, non-printable ones escaped (``repr``), "..." when cut."""
+    n = (limits or LIMITS).max_excerpt_chars
+    s = text if isinstance(text, str) else str(text)
+    cut = len(s) > n
+    return repr(s[:n]) + ("..." if cut else "")
 
 
 LIMITS = Limits()
@@ -205,13 +229,25 @@ def parse_yaml(text: str, where: str, limits: Limits = LIMITS) -> Any:
     except RecursionError:
         raise LimitError(f"{where}: nesting", "max_nesting_depth", limits) from None
     except yaml.YAMLError as exc:
-        raise ValueError(f"{where}: cannot parse YAML: {exc}") from exc
+        raise ValueError(f"{where}: cannot parse YAML: {_yaml_problem(exc)}") from None
     finally:
         loader.dispose()
     check_tree(
         data, where, max_depth=limits.max_nesting_depth, max_nodes=limits.max_nodes, limits=limits
     )
     return data
+
+
+def _yaml_problem(exc: Any) -> str:
+    """What went wrong and where (line, column), without PyYAML's snippet of the file's text."""
+    problem = getattr(exc, "problem", None) or getattr(exc, "context", None)
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    if problem is None:
+        return type(exc).__name__
+    text = str(problem)
+    if mark is not None:
+        text += f" (line {mark.line + 1}, column {mark.column + 1})"
+    return excerpt(text, Limits(max_excerpt_chars=120))[1:-1] if len(text) > 120 else text
 
 
 def _no_duplicates(where: str):
@@ -235,7 +271,9 @@ def parse_json(text: str, where: str, limits: Limits = LIMITS) -> Any:
     except RecursionError:
         raise LimitError(f"{where}: nesting", "max_nesting_depth", limits) from None
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{where}: cannot parse JSON: {exc}") from exc
+        raise ValueError(
+            f"{where}: cannot parse JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from None
     check_tree(
         data, where, max_depth=limits.max_nesting_depth, max_nodes=limits.max_nodes, limits=limits
     )
@@ -247,20 +285,145 @@ def _check_size(text: str, where: str, limits: Limits) -> None:
         raise LimitError(f"{where}: {len(text)} characters", "max_file_bytes", limits)
 
 
-def read_bounded(path: Any, where: str, limits: Limits = LIMITS) -> str:
+def _regular(p: Any, where: str) -> int:
+    """The size of ``p`` when it is a regular file (a FIFO or a device would block or never end:
+    refused before it is opened)."""
+    import stat
+
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise ValueError(f"{where}: file not found: {str(p)!r}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{where} {str(p)!r}: not a regular file")
+    return int(st.st_size)
+
+
+def read_bounded(
+    path: Any, where: str, limits: Limits = LIMITS, max_bytes: int | None = None
+) -> str:
     """Read a UTF-8 text file (a leading byte-order mark is dropped), refusing files larger
-    than ``max_file_bytes`` before reading them."""
+    than ``max_file_bytes`` (or ``max_bytes``) before reading them, and anything but a regular
+    file."""
     from pathlib import Path
 
     p = Path(path)
-    size = p.stat().st_size
-    if size > limits.max_file_bytes:
+    cap = limits.max_file_bytes if max_bytes is None else int(max_bytes)
+    size = _regular(p, where)
+    if size > cap:
         raise LimitError(f"{where} {str(p)!r}: {size} bytes", "max_file_bytes", limits)
     with p.open("rb") as fh:
-        raw = fh.read(limits.max_file_bytes + 1)  # the file may grow between stat and read
-    if len(raw) > limits.max_file_bytes:
+        raw = fh.read(cap + 1)  # the file may grow between stat and read (or be in /proc)
+    if len(raw) > cap:
         raise LimitError(f"{where} {str(p)!r}: more bytes", "max_file_bytes", limits)
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{where} {str(p)!r}: not UTF-8 text: {exc}") from exc
+        raise ValueError(
+            f"{where} {str(p)!r}: not UTF-8 text (byte {exc.start}: {exc.reason})"
+        ) from None
+
+
+def _as_mapping(data: Any, where: str, path: Any, mapping: bool) -> Any:
+    if mapping:
+        if data is None:
+            return {}
+        if not isinstance(data, Mapping):
+            raise ValueError(
+                f"{where} {str(path)!r}: the top level must be a mapping, got "
+                f"{type(data).__name__}"
+            )
+    return data
+
+
+def read_yaml_file(path: Any, where: str, limits: Limits = LIMITS, mapping: bool = False) -> Any:
+    """A YAML file read and parsed within the limits (:func:`read_bounded`, :func:`parse_yaml`:
+    safe tags only, no aliases, no duplicate keys, bounded nesting and values). An empty file
+    is None (``{}`` with ``mapping``, which also requires a mapping at the top)."""
+    text = read_bounded(path, where, limits)
+    return _as_mapping(parse_yaml(text, f"{where} {str(path)!r}", limits), where, path, mapping)
+
+
+def read_json_file(path: Any, where: str, limits: Limits = LIMITS, mapping: bool = False) -> Any:
+    """A JSON file read and parsed within the limits (:func:`read_bounded`, :func:`parse_json`);
+    ``mapping``: the top level must be a mapping."""
+    text = read_bounded(path, where, limits)
+    return _as_mapping(parse_json(text, f"{where} {str(path)!r}", limits), where, path, mapping)
+
+
+def read_npz(path: Any, where: str, limits: Limits = LIMITS) -> dict[str, np.ndarray]:
+    """The arrays of a ``.npz`` archive, never pickles, within the limits: the file's size
+    (``max_npz_bytes``) before it is opened, the member count (``max_npz_arrays``), and each
+    member's ``.npy`` header (a numeric or bool dtype, a shape whose bytes fit what is left of
+    ``max_npz_uncompressed_bytes`` and agree with the member's size in the archive) before
+    its array is allocated. Members are read through zipfile, which stops at the declared
+    size, so a member cannot inflate past its header."""
+    import zipfile
+    from pathlib import Path
+
+    p = Path(path)
+    size = _regular(p, where)
+    if size > limits.max_npz_bytes:
+        raise LimitError(f"{where} {str(p)!r}: {size} bytes", "max_npz_bytes", limits)
+    fmt = np.lib.format
+    out: dict[str, np.ndarray] = {}
+    left = limits.max_npz_uncompressed_bytes
+    try:
+        zf = zipfile.ZipFile(p)
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ValueError(f"{where} {str(p)!r}: not a .npz archive ({exc})") from None
+    with zf:
+        infos = zf.infolist()
+        if len(infos) > limits.max_npz_arrays:
+            raise LimitError(f"{where} {str(p)!r}: {len(infos)} arrays", "max_npz_arrays", limits)
+        for info in infos:
+            name = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+            label = f"{where} {str(p)!r} array {excerpt(name)}"
+            if info.file_size > left:
+                raise LimitError(
+                    f"{label}: {info.file_size} bytes uncompressed",
+                    "max_npz_uncompressed_bytes",
+                    limits,
+                )
+            try:
+                with zf.open(info) as fh:
+                    version = fmt.read_magic(fh)
+                    if version == (1, 0):
+                        shape, fortran, dtype = fmt.read_array_header_1_0(fh)
+                    elif version in ((2, 0), (3, 0)):
+                        shape, fortran, dtype = fmt.read_array_header_2_0(fh)
+                    else:
+                        raise ValueError(f"npy format version {version}")
+                    if dtype.hasobject or dtype.kind not in "biufc":
+                        raise ValueError(f"dtype {dtype} is not numeric")
+                    nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+                    header = fh.tell()
+                    if nbytes > left:
+                        raise LimitError(
+                            f"{label}: shape {shape} ({nbytes} bytes)",
+                            "max_npz_uncompressed_bytes",
+                            limits,
+                        )
+                    if header + nbytes != info.file_size:
+                        raise ValueError(
+                            f"header shape {shape} ({nbytes} bytes) does not match the "
+                            f"member's {info.file_size - header} bytes"
+                        )
+                    data = bytearray(nbytes)  # within the caps: allocated once, filled
+                    view, got = memoryview(data), 0
+                    while got < nbytes:  # in 1 MiB pieces: no second copy of the array
+                        piece = fh.read(min(1 << 20, nbytes - got))
+                        if not piece:
+                            break
+                        view[got : got + len(piece)] = piece
+                        got += len(piece)
+                    if got != nbytes or fh.read(1):
+                        raise ValueError(f"{got} bytes of data, header says {nbytes}")
+            except LimitError:
+                raise
+            except (ValueError, OSError, EOFError, zipfile.BadZipFile, RuntimeError) as exc:
+                raise ValueError(f"{label}: not a valid .npy member: {exc}") from None
+            arr = np.frombuffer(data, dtype=dtype)  # a writable view of the buffer, no copy
+            out[name] = arr.reshape(shape, order="F" if fortran else "C")
+            left -= nbytes
+    return out

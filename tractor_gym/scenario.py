@@ -49,7 +49,15 @@ from tractor_gym.geometry import (
     polygon_is_simple,
     wrap_angle,
 )
-from tractor_gym.limits import LIMITS, LimitError, check_tree, parse_json, parse_yaml, read_bounded
+from tractor_gym.limits import (
+    LIMITS,
+    LimitError,
+    check_tree,
+    excerpt,
+    parse_json,
+    parse_yaml,
+    read_bounded,
+)
 from tractor_gym.utils import (  # to_plain: re-exported here
     atomic_write_text,
     did_you_mean,
@@ -88,11 +96,16 @@ MAX_SPEED_MPS = 20.0
 def check_keys(mapping: Mapping, valid: Sequence[str], where: str) -> None:
     """Raise ValueError for keys not in ``valid``, suggesting the nearest valid key."""
     if not isinstance(mapping, Mapping):
-        raise ValueError(f"{where} must be a mapping, got {type(mapping).__name__}: {mapping!r}")
+        raise ValueError(
+            f"{where} must be a mapping, got {type(mapping).__name__}: {_short(mapping)}"
+        )
     for key in mapping:
         if key not in valid:
-            hint = did_you_mean(key, valid, cutoff=0.5) or f"; valid keys: {sorted(valid)}"
-            raise ValueError(f"unknown key {where}.{key}{hint}")
+            long = not isinstance(key, str) or len(key) > 60
+            hint = ("" if long else did_you_mean(key, valid, cutoff=0.5)) or (
+                f"; valid keys: {sorted(valid)}"
+            )
+            raise ValueError(f"unknown key {where}.{_short(key) if long else key}{hint}")
 
 
 def _number(
@@ -104,10 +117,10 @@ def _number(
     max_value: float | None = None,
 ) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
+        raise ValueError(f"{name} must be a number, got {_short(value)}")
     v = float(value)
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be finite, got {_short(value)}")
     if min_value is not None and (v <= min_value if strict else v < min_value):
         op = ">" if strict else ">="
         raise ValueError(f"{name} must be {op} {min_value}, got {v}")
@@ -129,7 +142,8 @@ def _point(value: Any, name: str) -> tuple[float, float]:
     return _coord(value[0], f"{name}[0]"), _coord(value[1], f"{name}[1]")
 
 
-def _short(value: Any, n: int = 200) -> str:
+def _short(value: Any, n: int = 80) -> str:
+    """A short printable repr of a value from a file (errors quote no more of it)."""
     text = repr(value) if not isinstance(value, (list, tuple, Mapping)) or len(value) < 50 else (
         f"<{type(value).__name__} of {len(value)}>"
     )
@@ -216,18 +230,27 @@ def read_mission_csv(path: str | Path) -> Track:
     (m/s) optional; other columns are ignored)."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"track.csv: file not found: {str(path)!r}")
+        raise ValueError(f"track.csv: file not found (or not a regular file): {str(path)!r}")
     text = read_bounded(path, "track.csv")  # a UTF-8 byte-order mark is dropped
     reader = csv.DictReader(io.StringIO(text, newline=""))
-    cols = [c.strip() for c in (reader.fieldnames or [])]
+    try:
+        cols = [c.strip() for c in (reader.fieldnames or [])]
+    except csv.Error as exc:
+        raise ValueError(f"track.csv {str(path)!r}: not a CSV file ({exc})") from None
     for need in ("x", "y"):
         if need not in cols:
-            raise ValueError(f"track.csv {str(path)!r}: missing column {need!r} (has {cols})")
+            raise ValueError(
+                f"track.csv {str(path)!r}: missing column {need!r} (header starts "
+                f"{excerpt(','.join(cols))})"
+            )
     rows = []
-    for r in reader:
-        if len(rows) >= LIMITS.max_track_points:
-            raise LimitError(f"track.csv {str(path)!r}: more rows", "max_track_points")
-        rows.append({(k or "").strip(): v for k, v in r.items()})
+    try:
+        for r in reader:
+            if len(rows) >= LIMITS.max_track_points:
+                raise LimitError(f"track.csv {str(path)!r}: more rows", "max_track_points")
+            rows.append({(k or "").strip(): v for k, v in r.items()})
+    except csv.Error as exc:
+        raise ValueError(f"track.csv {str(path)!r} line {reader.line_num}: {exc}") from None
 
     def col(name: str, lo: float | None = None, hi: float | None = None) -> np.ndarray:
         vals = []
@@ -236,9 +259,9 @@ def read_mission_csv(path: str | Path) -> Track:
             try:
                 v = float(r[name])
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"{where}: not a number: {r[name]!r}") from exc
+                raise ValueError(f"{where}: not a number: {excerpt(r[name])}") from exc
             if not math.isfinite(v):
-                raise ValueError(f"{where}: not finite: {r[name]!r}")
+                raise ValueError(f"{where}: not finite: {excerpt(r[name])}")
             if name in ("x", "y") and abs(v) > LIMITS.max_abs_coordinate_m:
                 raise LimitError(f"{where} = {v!r}", "max_abs_coordinate_m")
             if (lo is not None and v < lo) or (hi is not None and v > hi):
@@ -274,7 +297,35 @@ def write_mission_csv(track: Track, path: str | Path) -> None:
             w.writerow(row)
 
 
-def _track_from(value: Any, base_dir: Path | None) -> tuple[Track, Any]:
+#: Set to 1 to let a scenario file's ``track.csv`` name a file outside the scenario's folder
+#: (the ``allow_outside_paths`` argument of :func:`load_scenario` does the same per call).
+ALLOW_OUTSIDE_ENV = "TRACTOR_GYM_ALLOW_OUTSIDE_PATHS"
+
+
+def _inside(p: Path, base_dir: Path, allow: bool | None) -> Path:
+    """``p`` (relative: to ``base_dir``) when it resolves (symlinks followed) inside
+    ``base_dir``, or when the user allows paths outside; else a ValueError naming the field."""
+    import os
+
+    if not p.is_absolute():
+        p = base_dir / p
+    if allow is None:
+        allow = os.environ.get(ALLOW_OUTSIDE_ENV, "") not in ("", "0")
+    if allow:
+        return p
+    real, root = p.resolve(), base_dir.resolve()
+    if real != root and root not in real.parents:
+        raise ValueError(
+            f"track.csv {str(p)!r} is outside the scenario's folder {str(root)!r}: a scenario "
+            f"file may only name files beside it (allow others with "
+            f"load_scenario(..., allow_outside_paths=True) or {ALLOW_OUTSIDE_ENV}=1)"
+        )
+    return p
+
+
+def _track_from(
+    value: Any, base_dir: Path | None, allow_outside: bool | None = None
+) -> tuple[Track, Any]:
     """The track as written (file frame) and a function naming point ``i`` in errors."""
     if not isinstance(value, Mapping):
         raise ValueError(
@@ -282,9 +333,11 @@ def _track_from(value: Any, base_dir: Path | None) -> tuple[Track, Any]:
         )
     check_keys(value, ("start", "end", "points", "csv", "heading", "speed"), "track")
     if "csv" in value:
-        p = Path(str(value["csv"]))
-        if not p.is_absolute() and base_dir is not None:
-            p = base_dir / p
+        if not isinstance(value["csv"], str) or not value["csv"]:
+            raise ValueError(f"track.csv must be a file name, got {_short(value['csv'], 60)}")
+        p = Path(value["csv"])
+        if base_dir is not None:
+            p = _inside(p, base_dir, allow_outside)
         return read_mission_csv(p), lambda i: f"track.csv row {i + 2}"
     if "points" in value:
         pts = _points(value["points"], "track.points", 2, LIMITS.max_track_points,
@@ -551,10 +604,16 @@ def _dump(data: dict, suffix: str, path: Path) -> str:
     raise ValueError(f"scenario file must end in .yaml, .yml or .json, got {str(path)!r}")
 
 
-def scenario_from_mapping(data: Mapping[str, Any], base_dir: str | Path | None = None) -> Scenario:
+def scenario_from_mapping(
+    data: Mapping[str, Any],
+    base_dir: str | Path | None = None,
+    allow_outside_paths: bool | None = None,
+) -> Scenario:
     """Validate a mapping (as read from YAML/JSON) and build a :class:`Scenario`.
 
-    ``base_dir`` resolves a relative ``track.csv`` path. Raises ``ValueError`` naming the field and
+    ``base_dir`` (the scenario file's folder) resolves a relative ``track.csv`` path, and the
+    path may not leave it (symlinks followed) unless ``allow_outside_paths`` (None: the
+    ``TRACTOR_GYM_ALLOW_OUTSIDE_PATHS`` environment variable) says so. Raises ``ValueError`` naming the field and
     the value for a missing or unknown key, a non-finite or out-of-range number, a self-intersecting
     polygon, an unknown vehicle, or an obstacle covering the start pose; a
     :class:`~tractor_gym.limits.LimitError` (a ValueError) for input beyond a documented limit.
@@ -578,7 +637,7 @@ def scenario_from_mapping(data: Mapping[str, Any], base_dir: str | Path | None =
         if need not in data:
             raise ValueError(f"missing key scenario.{need}")
     file_track, label = _track_from(
-        data["track"], Path(base_dir) if base_dir is not None else None
+        data["track"], Path(base_dir) if base_dir is not None else None, allow_outside_paths
     )
     origin = _local_origin(file_track.start)
     track = Track(file_track.points - origin, file_track.heading, file_track.speed)
@@ -624,10 +683,10 @@ def scenario_from_mapping(data: Mapping[str, Any], base_dir: str | Path | None =
     _check_extent(track, obstacles, boundary)
     name = data.get("name", "scenario")
     if not isinstance(name, str):
-        raise ValueError(f"name must be a string, got {name!r}")
+        raise ValueError(f"name must be a string, got {_short(name)}")
     metadata = data.get("metadata") or {}
     if not isinstance(metadata, Mapping):
-        raise ValueError(f"metadata must be a mapping, got {metadata!r}")
+        raise ValueError(f"metadata must be a mapping, got {_short(metadata)}")
     scen = Scenario(
         track,
         obstacles,
@@ -732,8 +791,10 @@ def _polygon_hits_obstacle(poly: np.ndarray, obs: Obstacle) -> bool:
     return bool(shape.intersects(shapely.Polygon(obs.vertices)))
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file (``.yaml``, ``.yml`` or ``.json``)."""
+def load_scenario(path: str | Path, allow_outside_paths: bool | None = None) -> Scenario:
+    """Read and validate a scenario file (``.yaml``, ``.yml`` or ``.json``); a ``track.csv`` it
+    names must lie in its folder unless ``allow_outside_paths`` (None: the
+    ``TRACTOR_GYM_ALLOW_OUTSIDE_PATHS`` environment variable)."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"scenario file not found: {str(path)!r}")
@@ -747,7 +808,9 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ValueError(f"{str(path)!r}: top level must be a mapping, got {type(data).__name__}")
     data = dict(data)
     data.setdefault("name", path.stem)
-    return scenario_from_mapping(data, base_dir=path.parent)
+    return scenario_from_mapping(
+        data, base_dir=path.parent, allow_outside_paths=allow_outside_paths
+    )
 
 
 def builtin_scenario_path(name: str) -> Path:

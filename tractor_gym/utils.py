@@ -26,6 +26,7 @@ __all__ = [
     "atomic_write_text",
     "canonical_json",
     "did_you_mean",
+    "file_sha256",
     "git_commit",
     "to_plain",
 ]
@@ -66,6 +67,18 @@ def to_plain(obj: Any, nonfinite: str = "keep", where: str = "value") -> Any:
         f"{where} must be JSON-like (mappings, lists, numbers, strings), "
         f"got {type(obj).__name__}: {obj!r}"
     )
+
+
+def file_sha256(path: str | Path, h: Any = None, chunk_bytes: int = 1 << 20) -> Any:
+    """Feed the file at ``path`` to the hash ``h`` (default: a new sha256) in ``chunk_bytes``
+    pieces: memory stays at one piece whatever the file's size. Returns ``h``."""
+    import hashlib
+
+    h = hashlib.sha256() if h is None else h
+    with Path(path).open("rb") as fh:
+        while piece := fh.read(chunk_bytes):
+            h.update(piece)
+    return h
 
 
 def canonical_json(obj: Any, nonfinite: str = "none") -> str:

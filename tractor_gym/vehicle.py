@@ -46,6 +46,7 @@ from tractor_gym.geometry import wrap_angle
 from tractor_gym.utils import did_you_mean
 
 __all__ = [
+    "REALISM_MAX",
     "Footprint",
     "Implement",
     "Measurement",
@@ -251,6 +252,32 @@ _DEG_ALIASES: dict[str, tuple[str, float]] = {
 }
 
 
+#: Physically meaningful upper bounds of the Realism fields (SI units), far above any tractor or
+#: car (dead time 0.1-0.4 s, lags < 1 s, RTK cm-level): a value past them is a typo or a probe,
+#: and some cost memory in proportion (the dead-time FIFO holds dead_time_s / physics_dt_s steps).
+REALISM_MAX: dict[str, float] = {
+    "dead_time_s": 5.0,
+    "steer_tau_s": 30.0,
+    "speed_tau_s": 60.0,
+    "slip_walk_sigma_rad": 1.0,
+    "slip_max_rad": math.pi / 2,  # or inf: an unbounded walk
+    "gnss_sigma_m": 100.0,
+    "gnss_tau_s": 86_400.0,
+    "heading_sigma_rad": math.pi,
+    "heading_tau_s": 86_400.0,
+    "antenna_offset_m": 50.0,  # |x| and |y| in the rear-axle frame
+}
+
+
+def _at_most(name: str, value: float) -> float:
+    hi = REALISM_MAX[name]
+    if value > hi:
+        raise ValueError(
+            f"realism.{name} must be in [0, {hi:g}] (physically meaningful range), got {value!r}"
+        )
+    return value
+
+
 @dataclass(frozen=True)
 class Realism:
     """Actuator, slip and sensor effects; each can be switched off. ``Realism()`` is ideal
@@ -276,12 +303,12 @@ class Realism:
             raise ValueError(
                 f"realism.integrator must be 'exact' or 'rk4', got {self.integrator!r}"
             )
-        _non_negative("realism.dead_time_s", self.dead_time_s)
-        _non_negative("realism.steer_tau_s", self.steer_tau_s)
+        _at_most("dead_time_s", _non_negative("realism.dead_time_s", self.dead_time_s))
+        _at_most("steer_tau_s", _non_negative("realism.steer_tau_s", self.steer_tau_s))
         rate = _non_negative("realism.steer_rate_max_rps", self.steer_rate_max_rps, True)
         if rate == 0.0:
             raise ValueError(f"realism.steer_rate_max_rps must be > 0, got {rate!r}")
-        _non_negative("realism.speed_tau_s", self.speed_tau_s)
+        _at_most("speed_tau_s", _non_negative("realism.speed_tau_s", self.speed_tau_s))
         if not isinstance(self.accel_limit, bool):
             raise ValueError(f"realism.accel_limit must be a bool, got {self.accel_limit!r}")
         _finite("realism.slip_bias_rad", self.slip_bias_rad)
@@ -289,17 +316,20 @@ class Realism:
             raise ValueError(
                 f"realism.slip_bias_rad must be within +-pi/4, got {self.slip_bias_rad!r}"
             )
-        sig = _non_negative("realism.slip_walk_sigma_rad", self.slip_walk_sigma_rad)
+        sig = _at_most(
+            "slip_walk_sigma_rad",
+            _non_negative("realism.slip_walk_sigma_rad", self.slip_walk_sigma_rad),
+        )
         smax = _non_negative("realism.slip_max_rad", self.slip_max_rad, True)
+        if smax != math.inf:
+            _at_most("slip_max_rad", smax)
         if sig > 0.0 and smax == 0.0:
             raise ValueError(
                 "realism.slip_max_rad must be > 0 when slip_walk_sigma_rad > 0 "
                 f"(use inf for an unbounded walk), got {self.slip_max_rad!r}"
             )
-        _non_negative("realism.gnss_sigma_m", self.gnss_sigma_m)
-        _non_negative("realism.gnss_tau_s", self.gnss_tau_s)
-        _non_negative("realism.heading_sigma_rad", self.heading_sigma_rad)
-        _non_negative("realism.heading_tau_s", self.heading_tau_s)
+        for name in ("gnss_sigma_m", "gnss_tau_s", "heading_sigma_rad", "heading_tau_s"):
+            _at_most(name, _non_negative(f"realism.{name}", getattr(self, name)))
         off = self.antenna_offset_m
         if not isinstance(off, (tuple, list)) or len(off) != 2:
             raise ValueError(f"realism.antenna_offset_m must be a pair (x, y), got {off!r}")
@@ -307,6 +337,11 @@ class Realism:
             _finite("realism.antenna_offset_m[0]", off[0]),
             _finite("realism.antenna_offset_m[1]", off[1]),
         )
+        if max(abs(pair[0]), abs(pair[1])) > REALISM_MAX["antenna_offset_m"]:
+            raise ValueError(
+                f"realism.antenna_offset_m must be within +-{REALISM_MAX['antenna_offset_m']:g} m "
+                f"per axis (physically meaningful range), got {off!r}"
+            )
         object.__setattr__(self, "antenna_offset_m", pair)
 
     @classmethod
