@@ -23,6 +23,27 @@ also used by ``reproduce_paper``). The evaluator
 
 Workers are started with the ``forkserver`` context (``spawn`` where there is none); each builds
 its own environments and keeps ``torch`` to one thread.
+
+**Time budgets** (:class:`Budget`; ``--step-budget`` / ``--episode-budget`` on the CLIs): an agent
+call (``reset`` or one ``act``) may take at most :data:`STEP_BUDGET_S` seconds and the agent's
+calls of one episode together :data:`EPISODE_BUDGET_S`. An agent over budget is stopped and its
+episode recorded as failed with ``phase: "timeout"``; the run goes on. The stop is a
+``SIGALRM`` raised inside the agent's code (a sleeping or looping agent returns at once) and,
+for an agent stuck in C code or swallowing the exception, the runner's watchdog kills the
+worker process :data:`HARD_KILL_GRACE_S` seconds after the deadline. So that it can be stopped,
+the agent always runs in a worker process while a budget is on, with ``jobs == 1`` too (one
+worker); with both budgets off (``None``) ``jobs == 1`` runs in this process, as a debugger
+wants.
+
+**Agent code that raises** ``SystemExit``, ``KeyboardInterrupt`` or any other exception gives
+an error record: the agent's failure, not the run's. The user's own Ctrl-C (SIGINT delivered to
+the runner) still stops the run: workers ignore SIGINT, the runner kills them and the caller
+writes its summary of the records so far.
+
+**Workers die with their runner**, ``kill -9`` included: each asks the kernel for SIGKILL when
+its parent dies (Linux ``PR_SET_PDEATHSIG``) and a daemon thread watches the runner's PID (every
+:data:`ORPHAN_POLL_S` s, all platforms); the forkserver exits when the runner's end of its pipe
+closes.
 """
 
 from __future__ import annotations
@@ -32,7 +53,9 @@ import hashlib
 import multiprocessing as mp
 import os
 import pickle
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -45,7 +68,12 @@ from tractor_gym.utils import canonical_json, git_commit, to_plain
 
 __all__ = [
     "ENV_ID",
+    "EPISODE_BUDGET_S",
+    "HARD_KILL_GRACE_S",
+    "STEP_BUDGET_S",
     "TIMING_FIELDS",
+    "AgentTimeout",
+    "Budget",
     "EpisodeError",
     "EpisodeWorker",
     "EvalRun",
@@ -72,11 +100,138 @@ __all__ = [
     "split_unpicklable",
     "strip_info",
     "true_conditions_of",
+    "user_interrupted",
 ]
 
 ENV_ID = "tractor_gym:TractorAvoid-v0"
 TIMING_FIELDS = ("compute_ms_per_step", "wall_time_s")
 _HIDDEN_KEYS = ("episode_metrics",)
+
+#: Default budget of one agent call (``reset`` or one ``act``), s: the shipped agents take
+#: < 0.1 s a step (the MPC ~20 ms), the paper planner's reset < 2 s.
+STEP_BUDGET_S = 10.0
+#: Default budget of an agent's calls over one episode, s (a 2000-step episode at 0.1 s a step
+#: is 200 s).
+EPISODE_BUDGET_S = 600.0
+#: How long after a missed deadline the runner kills the worker of an agent that did not stop.
+HARD_KILL_GRACE_S = 2.0
+#: How often a worker checks that its runner is alive, s.
+ORPHAN_POLL_S = 0.5
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Time budgets of an agent (s; None: no limit): ``step_s`` per call (``reset`` or one
+    ``act``), ``episode_s`` for the calls of one episode together."""
+
+    step_s: float | None = STEP_BUDGET_S
+    episode_s: float | None = EPISODE_BUDGET_S
+
+    def __post_init__(self) -> None:
+        import math
+
+        for name in ("step_s", "episode_s"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0
+            ):
+                raise ValueError(
+                    f"budget.{name} must be a number of seconds > 0 (or None: no limit), got {v!r}"
+                )
+
+    @property
+    def active(self) -> bool:
+        return self.step_s is not None or self.episode_s is not None
+
+    @classmethod
+    def from_cli(cls, step_s: float, episode_s: float) -> Budget:
+        """From the CLI flags, where 0 means no limit."""
+        for flag, v in (("--step-budget", step_s), ("--episode-budget", episode_s)):
+            if not (v >= 0):
+                raise ValueError(f"{flag} must be >= 0 seconds (0: no limit), got {v!r}")
+        return cls(step_s or None, episode_s or None)
+
+
+class AgentTimeout(BaseException):
+    """Raised inside an agent's code when its budget runs out (a BaseException, so that an
+    agent's ``except Exception`` does not swallow it)."""
+
+
+_USER_SIGINT = threading.Event()
+
+
+def user_interrupted() -> bool:
+    """True once the user pressed Ctrl-C (SIGINT reached this process) during
+    :func:`run_tasks`: a KeyboardInterrupt is then the user's, not an agent's."""
+    return _USER_SIGINT.is_set()
+
+
+@contextlib.contextmanager
+def _sigint_marks_user() -> Any:
+    """While running tasks in the main thread, a SIGINT marks :func:`user_interrupted` and
+    raises KeyboardInterrupt as Python's default handler does."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _USER_SIGINT.clear()
+
+    def handler(signum: int, frame: Any) -> None:
+        _USER_SIGINT.set()
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main interpreter
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+# The deadline of the agent call in progress in this (worker) process, shared with the runner's
+# watchdog: [pid, deadline (time.monotonic, system-wide on one host), index, agent key number].
+_SLOT: dict[str, Any] = {}
+
+
+def _set_deadline(deadline: float, index: int = -1, key_no: int = -1) -> None:
+    slot = _SLOT.get("array")
+    if slot is not None:
+        i = _SLOT["i"]
+        slot[4 * i + 1] = deadline
+        slot[4 * i + 2] = index
+        slot[4 * i + 3] = key_no
+
+
+def _on_alarm(signum: int, frame: Any) -> None:
+    raise AgentTimeout
+
+
+@contextlib.contextmanager
+def _deadline(limit_s: float | None, index: int, key_no: int) -> Any:
+    """Raise AgentTimeout inside the block after ``limit_s`` seconds (SIGALRM, main thread of
+    a process that can have one) and publish the deadline to the runner's watchdog."""
+    if limit_s is None:
+        yield
+        return
+    use_alarm = hasattr(signal, "setitimer") and (
+        threading.current_thread() is threading.main_thread()
+    )
+    _set_deadline(time.monotonic() + limit_s, index, key_no)
+    previous = None
+    if use_alarm:
+        previous = signal.signal(signal.SIGALRM, _on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, max(limit_s, 1e-3))
+    try:
+        yield
+    finally:
+        if use_alarm:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
+        _set_deadline(0.0)
 
 
 # --------------------------------------------------------------------------------------- utils
@@ -231,11 +386,68 @@ class EpisodeError(RuntimeError):
             "reset": "reset() raised",
             "act": "act() raised",
             "step": "env.step rejected the action returned by act()",
+            "timeout": "over its time budget",
         }[phase]
         super().__init__(
             f"agent {self.agent!r} on scenario index {self.index}, step {step}: {what}: "
             f"{type(cause).__name__}: {cause}"
         )
+
+
+def _agent_failure(
+    agent: Agent, index: int, phase: str, step: int, exc: BaseException
+) -> EpisodeError:
+    """The EpisodeError for what an agent's code raised; a KeyboardInterrupt of the user
+    (:func:`user_interrupted`) is re-raised: it stops the run, not the episode."""
+    if isinstance(exc, KeyboardInterrupt) and user_interrupted():
+        raise exc
+    return EpisodeError(agent, index, phase, step, exc)
+
+
+class _Clock:
+    """An episode's agent-time budget: the limit of the next call and the check after it."""
+
+    def __init__(self, agent: Agent, index: int, budget: Budget | None, key_no: int):
+        self.agent, self.index, self.key_no = agent, int(index), key_no
+        self.budget = budget if budget is not None and budget.active else None
+        self.used_s = 0.0
+
+    def limit(self) -> float | None:
+        b = self.budget
+        if b is None:
+            return None
+        left = None if b.episode_s is None else max(b.episode_s - self.used_s, 1e-3)
+        return b.step_s if left is None else left if b.step_s is None else min(b.step_s, left)
+
+    def call(self, fn: Callable[..., Any], *args: Any, phase: str, step: int) -> Any:
+        """``fn(*args)`` within the budget: EpisodeError (phase ``timeout``) when it ran out
+        (stopped, or returned late), (phase ``phase``) when the agent's code raised."""
+        limit = self.limit()
+        t0 = time.perf_counter()
+        try:
+            with _deadline(limit, self.index, self.key_no):
+                out = fn(*args)
+        except AgentTimeout:
+            raise self._timeout(step, time.perf_counter() - t0) from None
+        except BaseException as exc:  # the agent's code: its failure (the user's Ctrl-C: ours)
+            raise _agent_failure(self.agent, self.index, phase, step, exc) from exc
+        dt = time.perf_counter() - t0
+        self.used_s += dt
+        if limit is not None and dt > limit:
+            raise self._timeout(step, dt)
+        return out
+
+    def _timeout(self, step: int, dt: float) -> EpisodeError:
+        b = self.budget
+        assert b is not None
+        over_step = b.step_s is not None and dt >= b.step_s
+        what = (
+            f"one call took {dt:.2f} s > the step budget {b.step_s:g} s (--step-budget)"
+            if over_step
+            else f"its calls took {self.used_s + dt:.2f} s > the episode budget "
+            f"{b.episode_s:g} s (--episode-budget)"
+        )
+        return EpisodeError(self.agent, self.index, "timeout", step, TimeoutError(what))
 
 
 def run_episode(
@@ -244,10 +456,14 @@ def run_episode(
     index: int,
     record_trajectory: bool = False,
     options: Mapping[str, Any] | None = None,
+    budget: Budget | None = None,
+    key_no: int = -1,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One episode: ``env.reset(seed=index, options={"index": index, **options})`` (a user
     ``options["scenario"]`` takes ``index`` as its noise seed only), then the agent acts on what
-    :func:`agent_info` gives it until the episode ends.
+    :func:`agent_info` gives it until the episode ends. With ``budget`` the agent's calls are
+    timed against it (:class:`Budget`); an agent over budget, or whose code raises anything
+    (``SystemExit`` and ``KeyboardInterrupt`` included), raises :class:`EpisodeError`.
 
     Returns ``(result, reset_meta)``: result holds the episode metrics, the step count, the
     agent's compute time and (with ``record_trajectory``) the trajectory of the true rear-axle
@@ -268,25 +484,20 @@ def run_episode(
         "scenario": full.get("scenario"),
     }
     scene = _scene(full) if record_trajectory else None
-    try:
-        agent.reset(a_info)
-    except Exception as exc:
-        raise EpisodeError(agent, index, "reset", 0, exc) from exc
+    clock = _Clock(agent, index, budget, key_no)
+    clock.call(agent.reset, a_info, phase="reset", step=0)
     act_s = 0.0
     steps = 0
     xs: list[float] = []
     ys: list[float] = []
     while True:
         t0 = time.perf_counter()
-        try:
-            action = agent.act(obs, a_info)
-        except Exception as exc:
-            raise EpisodeError(agent, index, "act", steps, exc) from exc
+        action = clock.call(agent.act, obs, a_info, phase="act", step=steps)
         act_s += time.perf_counter() - t0
         try:
             obs, _reward, terminated, truncated, info = env.step(action)
-        except Exception as exc:
-            raise EpisodeError(agent, index, "step", steps, exc) from exc
+        except BaseException as exc:  # an action object's own code may raise anything
+            raise _agent_failure(agent, index, "step", steps, exc) from exc
         steps += 1
         if record_trajectory and "true_pose" in info:
             p = info["true_pose"]
@@ -334,6 +545,7 @@ class EvalRun:
     agents: dict[str, Agent]
     configs: dict[str, dict[str, Any]]
     meta: dict[str, dict[str, Any]] = field(default_factory=dict)  # per key: record fields
+    budget: Budget = field(default_factory=Budget)  # the agents' time budgets
 
 
 def limit_threads() -> None:
@@ -351,6 +563,8 @@ class EpisodeWorker:
     def __init__(self, run: EvalRun):
         self.run = run
         self.envs: dict[str, Any] = {}
+        self.key_no = {k: i for i, k in enumerate(run.meta or run.agents)}
+        self._pristine: dict[str, bytes] = {}  # agents as shipped, to restore after a timeout
 
     def env_for(self, key: str) -> Any:
         cfg = self.run.configs[key]
@@ -363,15 +577,29 @@ class EpisodeWorker:
         """Run every agent of ``task``; each record goes to ``emit`` as soon as its episode
         ends. Returns the number of records."""
         for key in task.keys:
+            agent = self.run.agents[key]
+            if key not in self._pristine:
+                with contextlib.suppress(Exception):  # (split_unpicklable checked it)
+                    self._pristine[key] = pickle.dumps(agent)
             try:
                 env = self.env_for(key)
                 result, reset_meta = run_episode(
-                    env, self.run.agents[key], task.index, task.trajectory
+                    env,
+                    agent,
+                    task.index,
+                    task.trajectory,
+                    budget=self.run.budget,
+                    key_no=self.key_no.get(key, -1),
                 )
             except EpisodeError as exc:
                 emit(error_record(self.run.meta[key], task.index, str(exc), exc.phase))
+                if exc.phase == "timeout" and key in self._pristine:
+                    # stopped in the middle of its code: the next episode gets a fresh copy
+                    self.run.agents[key] = pickle.loads(self._pristine[key])
                 continue
-            except Exception as exc:  # any failure is the episode's record
+            except BaseException as exc:  # any failure is the episode's record
+                if isinstance(exc, KeyboardInterrupt) and user_interrupted():
+                    raise
                 msg = (
                     f"agent {self.run.meta[key]['agent']!r} on scenario index {task.index}: "
                     f"{type(exc).__name__}: {exc}"
@@ -390,8 +618,66 @@ class EpisodeWorker:
 _POOL: dict[str, Any] = {}  # in a pool process of run_tasks: its EpisodeWorker and record queue
 
 
-def _init_pool_worker(payload: bytes, queue: Any) -> None:
+def _die_with(runner_pid: int) -> None:
+    """Make this worker process end when its runner does (``kill -9`` included): SIGKILL from
+    the kernel when the parent (the runner, or the forkserver) dies (Linux), and a daemon
+    thread that exits the process once ``runner_pid`` is gone (every platform). SIGINT is the
+    runner's to handle: a terminal's Ctrl-C reaches the whole process group."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(Exception):
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    with contextlib.suppress(ValueError):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while True:
+            time.sleep(ORPHAN_POLL_S)
+            try:
+                os.kill(runner_pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except OSError:
+                pass
+            if os.getppid() == 1:  # re-parented to init: whoever started us is gone
+                os._exit(1)
+
+    threading.Thread(target=watch, name="orphan-watch", daemon=True).start()
+
+
+def _publish_pid(slots: Any, slot_next: Any) -> int:
+    """Take the next slot of ``slots`` (4 numbers per worker) and write this process's pid."""
+    with slot_next.get_lock():
+        i = int(slot_next.value)
+        slot_next.value += 1
+    slots[4 * i] = os.getpid()
+    return i
+
+
+def _init_worker(
+    runner_pid: int,
+    slots: Any,
+    slot_next: Any,
+    initializer: Callable[..., None],
+    initargs: tuple,
+) -> None:
+    """A :func:`parallel_map` worker: dies with its runner, publishes its pid (for the runner
+    to kill it on an error or Ctrl-C), then ``initializer(*initargs)``."""
+    _die_with(runner_pid)
+    _publish_pid(slots, slot_next)
+    initializer(*initargs)
+
+
+def _init_pool_worker(
+    payload: bytes, queue: Any, runner_pid: int = 0, slots: Any = None, slot_next: Any = None
+) -> None:
+    if runner_pid:
+        _die_with(runner_pid)
     limit_threads()
+    if slots is not None and slot_next is not None:
+        _SLOT.update(array=slots, i=_publish_pid(slots, slot_next))
     _POOL["worker"] = EpisodeWorker(pickle.loads(payload))
     _POOL["queue"] = queue
 
@@ -402,7 +688,8 @@ def _pool_task(task: Task) -> int:
 
 def error_record(meta: Mapping[str, Any], index: int, message: str, phase: str) -> dict[str, Any]:
     """The record of an episode that failed: the agent's constant fields, the scenario and
-    ``error`` (``phase``: reset, act, step, episode, pickle or worker; ``message``). It has no
+    ``error`` (``phase``: reset, act, step, timeout, episode, pickle or worker; ``message``).
+    It has no
     ``metrics``; the summary lists its agent as failed (docs/leaderboard.md)."""
     rec: dict[str, Any] = dict(meta)
     rec["index"] = int(index)
@@ -449,9 +736,12 @@ def prepare_run(
     vehicle: str,
     realism: Any,
     env_extra: Mapping[str, Any] | None = None,
+    budget: Budget | None = None,
 ) -> EvalRun:
     """Configs and constant record fields of every agent key (builds one env per distinct
-    config to read its resolved config and the split's content hash)."""
+    config to read its resolved config and the split's content hash); ``budget``: the agents'
+    time budgets (default :class:`Budget`). An agent whose ``name`` is not a non-empty string,
+    or whose ``params()`` raises, is a ValueError naming it."""
     import tractor_gym
 
     configs: dict[str, dict[str, Any]] = {}
@@ -459,6 +749,22 @@ def prepare_run(
     cache: dict[str, tuple[str, str, dict[str, Any]]] = {}
     commit = git_commit()
     for key, agent in agents.items():
+        name = getattr(agent, "name", None)
+        if not isinstance(name, str) or not name:
+            raise ValueError(
+                f"agent {key!r}: its name must be a non-empty string, got {name!r} "
+                f"({type(agent).__name__}.name)"
+            )
+        try:
+            params = plain(agent.params() if hasattr(agent, "params") else {})
+            canonical_json(params)
+        except BaseException as exc:  # the agent's code
+            if isinstance(exc, KeyboardInterrupt) and user_interrupted():
+                raise
+            raise ValueError(
+                f"agent {name!r}: params() failed or is not JSON-like: "
+                f"{type(exc).__name__}: {exc}"
+            ) from None
         cfg = effective_config(agent, split, vehicle, realism, env_extra)
         configs[key] = cfg
         h = canonical_json(cfg)
@@ -476,7 +782,7 @@ def prepare_run(
             "member": str(getattr(agent, "member", "") or ""),
             "agent_version": str(getattr(agent, "version", "")),
             "agent_fingerprint": agent_fingerprint(agent),
-            "agent_params": plain(agent.params() if hasattr(agent, "params") else {}),
+            "agent_params": params,
             "uses_map": bool(getattr(agent, "uses_map", False)),
             "privileged": is_privileged(agent),
             "git_commit": commit,
@@ -489,7 +795,7 @@ def prepare_run(
             "vehicle": vehicle,
             "realism": plain(realism),
         }
-    return EvalRun(dict(agents), configs, meta)
+    return EvalRun(dict(agents), configs, meta, budget if budget is not None else Budget())
 
 
 def _mp_context() -> Any:
@@ -536,14 +842,28 @@ def parallel_map(
         for item in items:
             done(fn(item))
         return results
-    with ProcessPoolExecutor(
-        min(jobs, len(items)), mp_context=_mp_context(), initializer=initializer, initargs=initargs
-    ) as pool:
+    n_proc = min(jobs, len(items))
+    ctx = _mp_context()
+    pids = ctx.Array("d", 4 * n_proc, lock=False)  # the workers' pids (slots of 4, as the pool's)
+    pid_next = ctx.Value("i", 0)
+    pool = ProcessPoolExecutor(
+        n_proc,
+        mp_context=ctx,
+        initializer=_init_worker,
+        initargs=(os.getpid(), pids, pid_next, initializer, initargs),
+    )
+    normal = False
+    try:
         pending = {pool.submit(fn, item) for item in items}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
                 done(fut.result())
+        normal = True
+    finally:
+        if not normal:  # an error or Ctrl-C: a worker may be deep in a long item
+            _kill_pids(pids[4 * i] for i in range(min(int(pid_next.value), n_proc)))
+        pool.shutdown(wait=True, cancel_futures=True)
     return results
 
 
@@ -557,7 +877,9 @@ def split_unpicklable(
     for key, agent in run.agents.items():
         try:
             pickle.loads(pickle.dumps(agent))
-        except Exception as exc:  # any pickling failure is the agent's
+        except BaseException as exc:  # any pickling failure is the agent's (its __reduce__...)
+            if isinstance(exc, KeyboardInterrupt) and user_interrupted():
+                raise
             bad[key] = (
                 f"agent {run.meta[key]['agent']!r} cannot be pickled (each worker, also with "
                 f"jobs=1, runs a pickled copy): {type(exc).__name__}: {exc}"
@@ -574,6 +896,7 @@ def split_unpicklable(
         {k: a for k, a in run.agents.items() if k not in bad},
         {k: c for k, c in run.configs.items() if k not in bad},
         {k: m for k, m in run.meta.items() if k not in bad},
+        run.budget,
     )
     left = [
         Task(t.index, ks, t.trajectory)
@@ -589,20 +912,35 @@ WORKER_RETRIES = 1
 
 
 def _pool_generation(
-    payload: bytes, tasks: Sequence[Task], n_proc: int, got: Callable[[dict[str, Any]], None]
+    run: EvalRun,
+    payload: bytes,
+    tasks: Sequence[Task],
+    n_proc: int,
+    got: Callable[[dict[str, Any]], None],
 ) -> list[Task]:
     """Run ``tasks`` over a fresh pool of ``n_proc`` workers, records to ``got``. Returns []
     when every task finished, else the tasks that were running when a worker died (the pool
     is then shut down; the caller re-runs what has no record: the suspects alone, the rest in
-    the next pool)."""
+    the next pool).
+
+    The watchdog: each worker publishes the deadline of the agent call it is in; a worker
+    still in it :data:`HARD_KILL_GRACE_S` after the deadline (its agent ignored SIGALRM) gets
+    its episode recorded as ``timeout`` and is killed. On any exit but the normal one (an
+    error, the user's Ctrl-C) every worker is killed before the pool is shut down."""
     import queue as queue_mod
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
     ctx = _mp_context()
     q = ctx.Queue()
+    slots = ctx.Array("d", 4 * n_proc, lock=False)  # per worker: pid, deadline, index, key no
+    slot_next = ctx.Value("i", 0)
+    keys = list(run.meta or run.agents)
     pool = ProcessPoolExecutor(
-        n_proc, mp_context=ctx, initializer=_init_pool_worker, initargs=(payload, q)
+        n_proc,
+        mp_context=ctx,
+        initializer=_init_pool_worker,
+        initargs=(payload, q, os.getpid(), slots, slot_next),
     )
     futs = {pool.submit(_pool_task, t): t for t in tasks}
     broken: list[Task] = []
@@ -614,15 +952,38 @@ def _pool_generation(
         got(q.get(timeout=timeout))
         n += 1
 
+    def watchdog() -> None:
+        now = time.monotonic()
+        for i in range(min(int(slot_next.value), n_proc)):
+            pid, deadline, index, key_no = slots[4 * i : 4 * i + 4]
+            if deadline <= 0 or now <= deadline + HARD_KILL_GRACE_S or not 0 <= key_no < len(keys):
+                continue
+            key = keys[int(key_no)]
+            meta = run.meta[key]
+            b = run.budget
+            msg = (
+                f"agent {meta['agent']!r} on scenario index {int(index)}: over its time budget "
+                f"(step {b.step_s} s, episode {b.episode_s} s; --step-budget, --episode-budget) "
+                f"and still running {HARD_KILL_GRACE_S:g} s later (it ignored the stop): its "
+                "worker process was killed"
+            )
+            got(error_record(meta, int(index), msg, "timeout"))
+            slots[4 * i + 1] = 0.0
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(int(pid), signal.SIGKILL)
+
     running: set[int] = set()  # ids of the tasks in the workers at the last look
 
     def is_broken(f: Any) -> bool:
         return f.done() and isinstance(f.exception(), BrokenProcessPool)
 
+    normal = False
     try:
         while True:
             with contextlib.suppress(queue_mod.Empty):
                 take(0.1)
+            if run.budget.active:
+                watchdog()
             if any(is_broken(f) for f in futs):
                 # a dead worker fails every pending task: the suspects are those that were
                 # running (the others go back to the queue), else all of them
@@ -640,10 +1001,21 @@ def _pool_generation(
                 take(10.0 if not broken else 0.5)
             except queue_mod.Empty:
                 break
+        normal = True
     finally:
+        if not normal:
+            _kill_pids(slots[4 * i] for i in range(min(int(slot_next.value), n_proc)))
         pool.shutdown(wait=True, cancel_futures=True)
         q.close()
     return broken
+
+
+def _kill_pids(pids: Iterable[float]) -> None:
+    """SIGKILL the worker processes ``pids`` (as they published them; 0: none)."""
+    for pid in pids:
+        if int(pid) > 0:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(int(pid), signal.SIGKILL)
 
 
 def _run_pool(
@@ -674,7 +1046,7 @@ def _run_pool(
     todo = list(tasks)
     while todo:
         before = len(have)
-        suspects = missing(_pool_generation(payload, todo, min(jobs, len(todo)), got))
+        suspects = missing(_pool_generation(run, payload, todo, min(jobs, len(todo)), got))
         if not suspects and len(have) == before:
             suspects = missing(todo)  # no progress at all: run each alone (always ends)
         suspect_ids = {(t.index, k) for t in suspects for k in t.keys}
@@ -682,7 +1054,7 @@ def _run_pool(
             for k in t.keys:
                 single = Task(t.index, (k,), t.trajectory)
                 for _attempt in range(WORKER_RETRIES):
-                    if not missing(_pool_generation(payload, [single], 1, got)):
+                    if not missing(_pool_generation(run, payload, [single], 1, got)):
                         break
                 if (t.index, k) not in have:
                     msg = (
@@ -735,18 +1107,19 @@ def run_tasks(
 
     worker = None
     try:
-        run, tasks, errors = split_unpicklable(run, tasks)
-        for rec in errors:
-            done(rec)
-        if not tasks:
-            pass
-        elif jobs == 1:  # (with jobs >= 2 even one task runs in a worker: it may kill it)
-            limit_threads()
-            worker = EpisodeWorker(pickle.loads(pickle.dumps(run)))
-            for t in tasks:
-                worker.run_task(t, done)
-        else:
-            _run_pool(run, tasks, jobs, done)
+        with _sigint_marks_user():
+            run, tasks, errors = split_unpicklable(run, tasks)
+            for rec in errors:
+                done(rec)
+            if not tasks:
+                pass
+            elif jobs == 1 and not run.budget.active:  # in this process: nothing can stop it
+                limit_threads()
+                worker = EpisodeWorker(pickle.loads(pickle.dumps(run)))
+                for t in tasks:
+                    worker.run_task(t, done)
+            else:  # in workers (one with jobs=1: where an agent over budget can be stopped)
+                _run_pool(run, tasks, jobs, done)
     finally:
         if bar is not None:
             bar.close()
@@ -770,6 +1143,7 @@ def evaluate(
     env_config: Mapping[str, Any] | None = None,
     trajectories: Iterable[int] = (),
     on_record: Callable[[dict[str, Any]], None] | None = None,
+    budget: Budget | None = None,
 ) -> list[dict]:
     """Evaluate one agent (an :class:`Agent` or a spec for :func:`make_agent`) on scenarios of
     ``split``: ``indices`` if given, else the first ``episodes`` (default: all of the split).
@@ -779,13 +1153,15 @@ def evaluate(
     its content hash, index, scenario_id, strata, plan status, ``metrics`` (every episode
     metric of the env), steps, ``compute_ms_per_step`` (the agent's ``act`` time) and
     ``wall_time_s``; with ``trajectories`` (indices) also the true trajectory and the scene.
+    ``budget``: the agent's time budgets (:class:`Budget`; default on, so the agent runs in a
+    worker process also with ``jobs=1``; ``Budget(None, None)``: no limit, in this process).
     Deterministic: the same agent on the same scenarios gives the same records except the
     timing fields (:data:`TIMING_FIELDS`).
     """
     agent = make_agent(agent)
     idx = scenario_indices(split, episodes, indices)
     key = f"{agent.name}#{getattr(agent, 'member', '')}"
-    run = prepare_run({key: agent}, split, vehicle, realism, env_config)
+    run = prepare_run({key: agent}, split, vehicle, realism, env_config, budget)
     traj = set(int(i) for i in trajectories)
     tasks = [Task(i, (key,), i in traj) for i in idx]
     return run_tasks(run, tasks, jobs, progress, on_record, desc=agent.name)
