@@ -32,7 +32,8 @@ episode recorded as failed with ``phase: "timeout"``; the run goes on. The stop 
 for an agent stuck in C code or swallowing the exception, the runner's watchdog kills the
 worker process :data:`HARD_KILL_GRACE_S` seconds after the deadline. So that it can be stopped,
 the agent always runs in a worker process while a budget is on, with ``jobs == 1`` too (one
-worker); with both budgets off (``None``) ``jobs == 1`` runs in this process, as a debugger
+worker, forked from this process on Linux so that it sees this process's state as an in-process
+run would); with both budgets off (``None``) ``jobs == 1`` runs in this process, as a debugger
 wants.
 
 **Agent code that raises** ``SystemExit``, ``KeyboardInterrupt`` or any other exception gives
@@ -917,8 +918,10 @@ def _pool_generation(
     tasks: Sequence[Task],
     n_proc: int,
     got: Callable[[dict[str, Any]], None],
+    ctx: Any = None,
 ) -> list[Task]:
-    """Run ``tasks`` over a fresh pool of ``n_proc`` workers, records to ``got``. Returns []
+    """Run ``tasks`` over a fresh pool of ``n_proc`` workers (of the multiprocessing context
+    ``ctx``, default :func:`_mp_context`), records to ``got``. Returns []
     when every task finished, else the tasks that were running when a worker died (the pool
     is then shut down; the caller re-runs what has no record: the suspects alone, the rest in
     the next pool).
@@ -931,7 +934,7 @@ def _pool_generation(
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
-    ctx = _mp_context()
+    ctx = ctx or _mp_context()
     q = ctx.Queue()
     slots = ctx.Array("d", 4 * n_proc, lock=False)  # per worker: pid, deadline, index, key no
     slot_next = ctx.Value("i", 0)
@@ -1018,6 +1021,15 @@ def _kill_pids(pids: Iterable[float]) -> None:
                 os.kill(int(pid), signal.SIGKILL)
 
 
+def _single_context() -> Any:
+    """The context of the one worker of a ``jobs == 1`` run: ``fork`` on Linux (the worker is
+    this process as it is, e.g. with a test's monkeypatches, as an in-process run would be;
+    nothing of torch's thread pools has started here yet), else :func:`_mp_context`."""
+    if sys.platform.startswith("linux"):
+        return mp.get_context("fork")
+    return _mp_context()
+
+
 def _run_pool(
     run: EvalRun, tasks: Sequence[Task], jobs: int, done: Callable[[dict[str, Any]], None]
 ) -> None:
@@ -1025,6 +1037,10 @@ def _run_pool(
     detected by the pool at once: the episodes it may have been running are re-run, one per
     fresh worker, and an episode whose worker dies again is recorded as failed."""
     payload = pickle.dumps(run)
+    ctx = _single_context() if jobs == 1 else _mp_context()
+    for stream in (sys.stdout, sys.stderr):  # a forked worker must not repeat buffered text
+        with contextlib.suppress(Exception):
+            stream.flush()
     have: set[tuple[int, str]] = set()
     by_ident = {(m["agent"], m["member"]): k for k, m in run.meta.items()}
 
@@ -1046,7 +1062,7 @@ def _run_pool(
     todo = list(tasks)
     while todo:
         before = len(have)
-        suspects = missing(_pool_generation(run, payload, todo, min(jobs, len(todo)), got))
+        suspects = missing(_pool_generation(run, payload, todo, min(jobs, len(todo)), got, ctx))
         if not suspects and len(have) == before:
             suspects = missing(todo)  # no progress at all: run each alone (always ends)
         suspect_ids = {(t.index, k) for t in suspects for k in t.keys}
@@ -1054,7 +1070,7 @@ def _run_pool(
             for k in t.keys:
                 single = Task(t.index, (k,), t.trajectory)
                 for _attempt in range(WORKER_RETRIES):
-                    if not missing(_pool_generation(run, payload, [single], 1, got)):
+                    if not missing(_pool_generation(run, payload, [single], 1, got, ctx)):
                         break
                 if (t.index, k) not in have:
                     msg = (

@@ -43,6 +43,9 @@ from baselines.agents import (
     ppo_members,
 )
 from baselines.evaluate import (
+    EPISODE_BUDGET_S,
+    STEP_BUDGET_S,
+    Budget,
     Task,
     check_jobs,
     is_error,
@@ -68,6 +71,7 @@ from baselines.records import (
     CONTINUOUS_METRICS,
     STRATA_KEYS,
     SUCCESS_MIN_SPEED_RATIO,
+    count_duplicates,
     current_records,
     episode_collision,
     episode_success,
@@ -78,7 +82,16 @@ from baselines.records import (
     write_csv,
 )
 from baselines.report import TABLE_HEADER, leaderboard_markdown, leaderboard_table, print_table
-from baselines.rundir import EXIT_FAILED, EXIT_OK, RunDirError, RunLock, claim, cli
+from baselines.rundir import (
+    EXIT_FAILED,
+    EXIT_OK,
+    RunDirError,
+    RunLock,
+    check_owner,
+    claim,
+    cli,
+)
+from tractor_gym.limits import read_json_file
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [
@@ -139,6 +152,11 @@ def _resolve_agents(
         else:
             agents = [make_agent(spec, trust_pickles=trust_pickles)]
         for a in agents:
+            if not isinstance(getattr(a, "name", None), str) or not a.name:
+                raise ValueError(
+                    f"--agents {spec}: the agent's name must be a non-empty string, got "
+                    f"{getattr(a, 'name', None)!r}"
+                )
             key = f"{a.name}#{getattr(a, 'member', '')}"
             if key in seen:
                 raise ValueError(
@@ -175,7 +193,10 @@ def _parse_shard(spec: str | None) -> tuple[int, int] | None:
 def _parse_realism(spec: str) -> Any:
     s = spec.strip()
     if s.startswith("{"):
-        return json.loads(s)
+        try:
+            return json.loads(s)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--realism: not a JSON mapping: {exc.msg} at {exc.pos}") from None
     return s
 
 
@@ -199,8 +220,12 @@ def run_leaderboard(
     backend: str = "local",
     trust_pickles: bool = False,
     overwrite: bool = False,
+    step_budget_s: float | None = STEP_BUDGET_S,
+    episode_budget_s: float | None = EPISODE_BUDGET_S,
 ) -> dict[str, Any]:
     """Run (or resume) a leaderboard and write every output file; returns the summary.
+    ``step_budget_s`` / ``episode_budget_s``: the agents' time budgets
+    (:class:`baselines.evaluate.Budget`; None: no limit).
     ``out`` is locked for the run (:mod:`baselines.rundir`); an existing run there needs
     ``resume`` (same split, vehicle, realism, scenarios and shard) or ``overwrite``.
     ``trust_pickles`` lets ``sb3:``/``ppo`` agents load SB3's pickles (runs code from them).
@@ -216,6 +241,10 @@ def run_leaderboard(
     out = Path(out)
     scenario_indices(split, episodes)  # bad input fails before anything is written
     _parse_shard(shard)
+    budget = Budget(step_budget_s, episode_budget_s)
+    _check_count("--resamples", resamples, 1)
+    _check_count("--gallery", gallery, 0)
+    _check_count("--seed", seed, 0)
     with claim(
         out,
         marker=RUN_MARKERS,
@@ -227,11 +256,17 @@ def run_leaderboard(
     ):
         summary = _run_leaderboard(
             agents, split, episodes, vehicle, realism, out, jobs, shard, resume, seed,
-            resamples, gallery, plots, progress, command, quiet, backend, trust_pickles,
+            resamples, gallery, plots, progress, command, quiet, backend, trust_pickles, budget,
         )  # fmt: skip
     if not quiet:
         print(f"wrote {out}/ in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return summary
+
+
+def _check_count(flag: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{flag} must be an integer >= {low}, got {value!r}")
+    return int(value)
 
 
 #: The files whose presence (non-empty) marks a leaderboard run directory.
@@ -259,9 +294,13 @@ def _check_resume(out: Path, run_info: Mapping[str, Any]) -> None:
     if not path.is_file():
         return
     try:
-        prev = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return
+        prev = read_json_file(path, "--resume: run file", mapping=True)
+    except ValueError as exc:
+        raise RunDirError(
+            f"--resume: {path} is not a leaderboard run file ({exc}); pass --overwrite to "
+            "replace the run, or choose another --out"
+        ) from None
+    _explain_agents(out, prev, run_info)
     for f in RESUME_FIELDS:
         a, b = plain(prev.get(f)), plain(run_info.get(f))
         if f == "indices" and set(a or []) <= set(b or []):
@@ -286,6 +325,25 @@ def _check_resume(out: Path, run_info: Mapping[str, Any]) -> None:
             )
 
 
+def _explain_agents(out: Path, prev: Mapping[str, Any], run_info: Mapping[str, Any]) -> None:
+    """Say which agents a ``--resume`` with another ``--agents`` keeps, adds and drops (the
+    dropped agents' records stay in episodes.jsonl; the summary is of this run's agents)."""
+    old = [str(a) for a in prev.get("agents") or []]
+    new = [str(a) for a in run_info.get("agents") or []]
+    if old == new:
+        return
+    keep = [a for a in new if a in old]
+    add = [a for a in new if a not in old]
+    drop = [a for a in old if a not in new]
+    print(
+        f"--resume: the run in {out} had --agents {','.join(old) or '(none)'}; keeping "
+        f"{', '.join(keep) or 'none'}, adding {', '.join(add) or 'none'}, dropping "
+        f"{', '.join(drop) or 'none'} from the summary (their records stay in "
+        "episodes.jsonl; resume with the old --agents to report them again)",
+        file=sys.stderr,
+    )
+
+
 def _run_leaderboard(
     agents: Sequence[str],
     split: str,
@@ -305,6 +363,7 @@ def _run_leaderboard(
     quiet: bool,
     backend: str,
     trust_pickles: bool,
+    budget: Budget,
 ) -> dict[str, Any]:
     pairs, skipped = _resolve_agents(agents, trust_pickles)
     for msg in skipped.values():
@@ -313,7 +372,7 @@ def _run_leaderboard(
     sh = _parse_shard(shard)
     indices = [i for i in all_idx if sh is None or i % sh[1] == sh[0]]
     gal = set(gallery_indices(all_idx, gallery))
-    run = prepare_run(dict(pairs), split, vehicle, realism)
+    run = prepare_run(dict(pairs), split, vehicle, realism, budget=budget)
     keys = {
         key: {
             f: run.meta[key][f]
@@ -325,6 +384,13 @@ def _run_leaderboard(
     existing = read_records(jsonl, repair=True) if resume else []
     if not resume:
         atomic_write_text(jsonl, "")
+    dup = count_duplicates(existing)
+    if dup:
+        print(
+            f"--resume: dropped {dup} duplicate record(s) of {len(existing)} in {jsonl} "
+            "(episodes written twice; each episode counts once)",
+            file=sys.stderr,
+        )
     done = {record_key(r) for r in existing if not is_error(r)}  # failed ones run again
 
     def wanted(key: str, index: int) -> bool:
@@ -358,6 +424,7 @@ def _run_leaderboard(
         "skipped": skipped,
         "command": command,
         "split_hash": next(iter(keys.values()))["split_hash"] if keys else None,
+        "budget": {"step_s": budget.step_s, "episode_s": budget.episode_s},
     }
     if resume:
         _check_resume(out, run_info)
@@ -370,23 +437,39 @@ def _run_leaderboard(
             f"{'backend=ray' if backend == 'ray' else f'jobs={jobs}'})",
             file=sys.stderr,
         )
+    n_new = 0
     with jsonl.open("a") as fh:
 
         def append(rec: dict[str, Any]) -> None:
+            nonlocal n_new
+            check_owner(out)  # a runner that lost the lock writes nothing more
             fh.write(json.dumps(rec, allow_nan=False) + "\n")
             fh.flush()
+            n_new += 1
 
-        if backend == "ray":
-            from baselines.distributed import run_episodes_ray
+        try:
+            if backend == "ray":
+                from baselines.distributed import run_episodes_ray
 
-            run, tasks, errors = split_unpicklable(run, tasks)
-            for rec in errors:
-                append(rec)
-            run_episodes_ray(run, tasks, progress=progress, on_record=append, desc="leaderboard")
-        else:
-            run_tasks(
-                run, tasks, jobs=jobs, progress=progress, on_record=append, desc="leaderboard"
+                run, tasks, errors = split_unpicklable(run, tasks)
+                for rec in errors:
+                    append(rec)
+                run_episodes_ray(
+                    run, tasks, progress=progress, on_record=append, desc="leaderboard"
+                )
+            else:
+                run_tasks(
+                    run, tasks, jobs=jobs, progress=progress, on_record=append, desc="leaderboard"
+                )
+        except KeyboardInterrupt:  # the user's Ctrl-C: the summary of what ran, then stop
+            fh.flush()
+            print(
+                f"leaderboard: interrupted after {n_new} of {n_todo} episodes; writing the "
+                f"summary of the records so far ('--resume' continues the run in {out})",
+                file=sys.stderr,
             )
+            write_outputs(out, read_records(jsonl), run_info, plots=False, quiet=quiet)
+            raise
     records = read_records(jsonl)
     return write_outputs(out, records, run_info, plots=plots, quiet=quiet)
 
@@ -400,11 +483,13 @@ def write_outputs(
 ) -> dict[str, Any]:
     """Every output file but ``episodes.jsonl`` (and ``run.json``) from the records of the run
     ``run_info``: csv, summary, plots, markdown; returns the summary."""
+    check_owner(out)
     cur = current_records(records, run_info)
+    resamples = run_info.get("resamples")
     summary = summarize(
         cur,
         run=run_info,
-        resamples=int(run_info.get("resamples") or stats.DEFAULT_RESAMPLES),
+        resamples=stats.DEFAULT_RESAMPLES if resamples is None else int(resamples),
         seed=int(run_info.get("seed") or 0),
     )
     write_csv(out / "episodes.csv", cur)
@@ -439,6 +524,13 @@ def merge(
     out = Path(out)
     merged, run_info = merge_shards(shard_dirs)
     run_info["command"] = command
+    dropped = run_info.pop("dropped_duplicates", 0)
+    if not quiet or dropped:
+        print(
+            f"merge: {len(merged)} records from {len(shard_dirs)} shard(s); dropped {dropped} "
+            "duplicate record(s) (an episode recorded twice counts once)",
+            file=sys.stderr,
+        )
     with claim(
         out,
         marker=RUN_MARKERS,
@@ -467,7 +559,11 @@ def collision_gallery(
     out = Path(out)
     if not (out / "run.json").is_file():
         raise RunDirError(f"gallery: {out} is not a leaderboard run directory (no run.json)")
-    info = json.loads((out / "run.json").read_text())
+    info = read_json_file(out / "run.json", "gallery: run file", mapping=True)
+    if not isinstance(info.get("indices"), list) or not isinstance(info.get("keys"), dict):
+        raise RunDirError(f"gallery: {out / 'run.json'} is not a leaderboard run file")
+    if max_scenarios < 1:
+        raise ValueError(f"gallery --max must be >= 1, got {max_scenarios}")
     cur = [
         r for r in current_records(read_records(out / "episodes.jsonl"), info) if not is_error(r)
     ]
@@ -475,6 +571,13 @@ def collision_gallery(
         hit = sorted({int(r["index"]) for r in cur if episode_collision(r.get("metrics") or {})})
         indices = hit[:max_scenarios]
     indices = [int(i) for i in indices]
+    missing = sorted(set(indices) - {int(i) for i in info["indices"]})
+    if missing:
+        raise ValueError(
+            f"gallery --indices: {missing[:10]} not among the run's {len(info['indices'])} "
+            f"scenarios (indices {min(info['indices'], default='-')}.."
+            f"{max(info['indices'], default='-')})"
+        )
     if not indices:
         return []
     pairs, _ = _resolve_agents(info["agents"])
@@ -562,6 +665,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--gallery", type=int, default=6, help="scenarios in gallery.png")
     p.add_argument(
+        "--step-budget",
+        type=float,
+        default=STEP_BUDGET_S,
+        help="seconds one agent call (reset or one act) may take; an agent over budget is "
+        "stopped and its episode recorded as failed (phase 'timeout'); 0 = no limit",
+    )
+    p.add_argument(
+        "--episode-budget",
+        type=float,
+        default=EPISODE_BUDGET_S,
+        help="seconds an agent's calls may take over one episode; 0 = no limit (with both "
+        "budgets 0 and --jobs 1 the agents run in this process)",
+    )
+    p.add_argument(
         "--no-plots", action="store_true", help="skip profile.png, strata.png, gallery.png"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -619,7 +736,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             g.add_argument("--max", type=int, default=6, help="most scenarios drawn")
             g.add_argument("--jobs", type=int, default=1, help="worker processes")
             a = g.parse_args(argv[1:])
-            idx = None if a.indices is None else [int(x) for x in a.indices.split(",") if x]
+            try:
+                idx = None if a.indices is None else [int(x) for x in a.indices.split(",") if x]
+            except ValueError:
+                raise ValueError(
+                    f"gallery --indices must be a comma list of integers, got {a.indices!r}"
+                ) from None
+            if idx == []:
+                raise ValueError("gallery --indices is empty")
             drawn = collision_gallery(a.out, idx, a.max, a.jobs)
             print(f"drew scenarios {drawn}" if drawn else "no collisions to draw")
             return EXIT_OK
@@ -647,10 +771,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             command=command,
             backend=a.backend,
             overwrite=a.overwrite,
+            **_budget_args(a),
         )
         return _status(summary)
 
     return cli("leaderboard", body, lambda: where.get("out"))
+
+
+def _budget_args(a: argparse.Namespace) -> dict[str, float | None]:
+    """The ``--step-budget`` / ``--episode-budget`` flags as run_leaderboard arguments."""
+    b = Budget.from_cli(a.step_budget, a.episode_budget)
+    return {"step_budget_s": b.step_s, "episode_budget_s": b.episode_s}
 
 
 def _status(summary: Mapping[str, Any]) -> int:

@@ -42,6 +42,7 @@ from baselines.agents import Agent, action_mapper_from, load_model_dir
 from baselines.evaluate import agent_info, effective_config, make_env
 from tractor_gym.conditions import FieldConditions
 from tractor_gym.geometry import ReferencePath
+from tractor_gym.limits import read_yaml_file
 from tractor_gym.utils import atomic_write_bytes
 
 __all__ = [
@@ -337,11 +338,10 @@ def reference_on_eval_episodes(run: str | Path, agent: str) -> float:
     """The mean detour RMSE (cm) of a leaderboard ``agent`` on the evaluation episodes of
     ``run`` (its config's ``eval`` split, scenarios 0..n-1, the run's realism and vehicle): the
     line a learned run's evaluations are read against."""
-    import yaml
-
     from baselines.evaluate import evaluate
 
-    hp = (yaml.safe_load((Path(run) / "config.yaml").read_text()) or {}).get("hyperparams") or {}
+    hp = read_yaml_file(Path(run) / "config.yaml", "run config", mapping=True).get("hyperparams")
+    hp = hp if isinstance(hp, dict) else {}
     ev = hp.get("eval") or {}
     env = hp.get("env_config") or {}
     recs = evaluate(

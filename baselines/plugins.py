@@ -20,12 +20,22 @@ REQUIRED_METHODS = ("reset", "act")
 def load_plugin_agent(spec: str) -> Any:
     """Import ``module:Class`` from ``spec``, check it is an agent class and build it."""
     mod_name, _, cls_name = spec.partition(":")
-    if not mod_name or not cls_name or not all(p.isidentifier() for p in cls_name.split(".")):
-        raise ValueError(f"agent {spec!r}: expected 'module:Class'")
+    dotted = all(p.isidentifier() for p in mod_name.split(".")) and all(
+        p.isidentifier() for p in cls_name.split(".")
+    )
+    if not mod_name or not cls_name or not dotted:
+        raise ValueError(
+            f"agent {spec!r}: expected 'module:Class' (dotted Python names, e.g. "
+            "mypkg.agents:MyAgent; a file path is not a module name)"
+        )
     try:
         mod = importlib.import_module(mod_name)
-    except ImportError as exc:
-        raise ValueError(f"agent {spec!r}: cannot import module {mod_name!r}: {exc}") from exc
+    except BaseException as exc:  # the module's own code may raise anything, SystemExit too
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        raise ValueError(
+            f"agent {spec!r}: cannot import module {mod_name!r}: {type(exc).__name__}: {exc}"
+        ) from None
     obj: Any = mod
     for part in cls_name.split("."):
         try:
@@ -57,11 +67,22 @@ def load_plugin_agent(spec: str) -> Any:
         agent = obj()
     except TypeError as exc:
         raise ValueError(f"agent {spec!r}: {obj.__qualname__}() without arguments: {exc}") from exc
+    except BaseException as exc:  # the agent's constructor: its failure, reported as input
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        raise ValueError(
+            f"agent {spec!r}: {obj.__qualname__}() raised {type(exc).__name__}: {exc}"
+        ) from None
     if getattr(agent, "name", None) in ("agent", None, ""):
         try:
             agent.name = spec
         except AttributeError:
             pass
+    if not isinstance(getattr(agent, "name", None), str):
+        raise ValueError(
+            f"agent {spec!r}: {obj.__qualname__}.name must be a string, got "
+            f"{type(agent.name).__name__} {agent.name!r}"
+        )
     return agent
 
 

@@ -61,6 +61,7 @@ from baselines.rundir import (
     read_lock,
 )
 from baselines.stats import DEFAULT_RESAMPLES, DEFAULT_SEED, iqm, paired_bootstrap_diff
+from tractor_gym.limits import read_json_file
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [
@@ -233,7 +234,7 @@ def load_oracle(
     run's records')."""
     if not path.is_file():
         return None, f"no oracle file {path} (run `python -m baselines.oracle` on this split)"
-    doc = json.loads(path.read_text())
+    doc = read_json_file(path, "ppo_report")
     if doc.get("split") != split:
         return None, f"{path} is for split {doc.get('split')!r}, the run for {split!r}"
     if json.dumps(doc.get("realism"), sort_keys=True) != json.dumps(realism, sort_keys=True):
@@ -322,12 +323,12 @@ def _records(run_dir: Path) -> tuple[list[dict], dict[str, Any]]:
     records = read_records(run_dir / "episodes.jsonl")
     run_info: dict[str, Any] = {}
     if (run_dir / "run.json").is_file():
-        run_info = json.loads((run_dir / "run.json").read_text())
+        run_info = read_json_file((run_dir / "run.json"), "ppo_report")
         if run_info.get("keys") and run_info.get("indices") is not None:
             records = current_records(records, run_info)
     summary = {}
     if (run_dir / "summary.json").is_file():
-        summary = json.loads((run_dir / "summary.json").read_text())
+        summary = read_json_file((run_dir / "summary.json"), "ppo_report")
     if summary.get("failed"):
         raise ValueError(
             f"{run_dir}: the run has failed episodes ({', '.join(summary['failed'])}): re-run "

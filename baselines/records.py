@@ -19,6 +19,7 @@ __all__ = [
     "STRATA_KEYS",
     "STRATUM_ORDER",
     "SUCCESS_MIN_SPEED_RATIO",
+    "count_duplicates",
     "current_records",
     "episode_collision",
     "episode_success",
@@ -146,8 +147,25 @@ def record_key(rec: Mapping[str, Any]) -> tuple:
     )
 
 
+def count_duplicates(records: Iterable[Mapping]) -> int:
+    """How many records repeat an episode that already has a successful record (same
+    :func:`record_key`): lines written twice, e.g. by two runners that both believed they owned
+    the run. (A failed episode run again is a retry, not a duplicate.) They are never counted:
+    :func:`current_records` keeps one record per episode."""
+    ok: set[tuple] = set()
+    dup = 0
+    for r in records:
+        k = record_key(r)
+        dup += k in ok
+        if not is_error(r):
+            ok.add(k)
+    return dup
+
+
 def current_records(records: Sequence[Mapping], run_info: Mapping[str, Any]) -> list[dict]:
-    """The records of this run (its agents' fingerprints and configs, its indices), last wins."""
+    """The records of this run (its agents' fingerprints and configs, its indices), one per
+    episode (:func:`~baselines.evaluate.episode_key`; a repeated line never counts twice): the
+    first successful record, else the last failed one."""
     keys = run_info["keys"]
     want = {
         (k["agent"], k["member"], k["agent_fingerprint"], k["env_config_hash"], k["split_hash"])
@@ -164,7 +182,10 @@ def current_records(records: Sequence[Mapping], run_info: Mapping[str, Any]) -> 
             r.get("split_hash"),
         )
         if k in want and int(r["index"]) in idx:
-            latest[episode_key(r)] = dict(r)
+            e = episode_key(r)
+            if e in latest and not is_error(latest[e]):
+                continue  # the first success stays: a repeat (or a late failure) never counts
+            latest[e] = dict(r)
     return [latest[k] for k in sorted(latest)]
 
 
@@ -232,16 +253,28 @@ def merge_shards(shard_dirs: Sequence[str | Path]) -> tuple[list[dict[str, Any]]
     """The records and run info of shard outputs (``--shard i/n`` runs) as one run: every
     shard's current records, one per episode (a repeated episode must match up to timings), the
     union of the indices and skipped agents. The shards must agree on split, vehicle, realism,
-    agents, bootstrap and gallery."""
+    agents, bootstrap and gallery. ``run_info["dropped_duplicates"]``: how many records were
+    dropped as repeats (within a shard's file or across shards)."""
+    from tractor_gym.limits import read_json_file
+
     infos = []
     records: list[dict] = []
+    dropped = 0
     for d in shard_dirs:
         d = Path(d)
         if not (d / "run.json").is_file():
             raise ValueError(f"merge: {d} has no run.json (not a leaderboard output)")
-        info = json.loads((d / "run.json").read_text())
+        info = read_json_file(d / "run.json", "merge: run file", mapping=True)
+        for f in ("keys", "indices"):
+            if not isinstance(info.get(f), (dict, list)):
+                raise ValueError(
+                    f"merge: {d / 'run.json'} has no valid {f!r} (not a leaderboard run)"
+                )
         infos.append(info)
-        records.extend(current_records(read_records(d / "episodes.jsonl"), info))
+        raw = read_records(d / "episodes.jsonl")
+        cur = current_records(raw, info)
+        dropped += count_duplicates(raw)
+        records.extend(cur)
     base = infos[0]
     for d, info in zip(shard_dirs, infos):
         for f in ("split", "vehicle", "realism", "keys", "seed", "resamples", "gallery"):
@@ -258,10 +291,13 @@ def merge_shards(shard_dirs: Sequence[str | Path]) -> tuple[list[dict[str, Any]]
             b = {f: v for f, v in r.items() if f not in TIMING_FIELDS}
             if a != b:
                 raise ValueError(f"merge: conflicting records for {k}")
+            dropped += 1
         seen[k] = r
     merged = [seen[k] for k in sorted(seen)]
     indices = sorted({int(i) for info in infos for i in info["indices"]})
     skipped: dict[str, str] = {}
     for info in infos:
         skipped.update(info.get("skipped") or {})
-    return merged, dict(base, indices=indices, shard=None, skipped=skipped)
+    return merged, dict(
+        base, indices=indices, shard=None, skipped=skipped, dropped_duplicates=dropped
+    )

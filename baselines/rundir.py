@@ -64,8 +64,26 @@ __all__ = [
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 LOCK_NAME = ".lock"
-HEARTBEAT_S = 5.0
-STALE_AFTER_S = 60.0
+#: Seconds after which a lock without a heartbeat is stale (``TRACTOR_GYM_LOCK_STALE_S`` overrides
+#: it, e.g. longer for shared storage whose clocks drift, shorter for tests); the heartbeat
+#: comes every 5 s, or a quarter of that when it is shorter.
+def _stale_after_s() -> float:
+    raw = os.environ.get("TRACTOR_GYM_LOCK_STALE_S", "")
+    if not raw:
+        return 60.0
+    try:
+        v = float(raw)
+    except ValueError:
+        v = -1.0
+    if not (0.5 <= v < 1e7):
+        print(f"warning: TRACTOR_GYM_LOCK_STALE_S={raw!r} is not seconds in [0.5, 1e7): using 60",
+              file=sys.stderr)  # fmt: skip
+        return 60.0
+    return v
+
+
+STALE_AFTER_S = _stale_after_s()
+HEARTBEAT_S = min(5.0, STALE_AFTER_S / 4)
 
 
 class RunDirError(ValueError):

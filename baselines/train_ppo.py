@@ -37,12 +37,21 @@ import numpy as np
 import yaml
 
 from baselines.rundir import RunDirError, claim, cli
-from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit
+from tractor_gym.limits import parse_yaml, read_yaml_file
+from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit, to_plain
 
 ENV_ID = "TractorAvoid-v0"
 FULL_ENV_ID = "tractor_gym:TractorAvoid-v0"
 
-__all__ = ["load_hyperparams", "main", "make_env", "parse_seeds", "train"]
+__all__ = [
+    "check_hyperparams",
+    "load_hyperparams",
+    "main",
+    "make_env",
+    "parse_seeds",
+    "read_run_config",
+    "train",
+]
 
 
 # ---------------------------------------------------------------------------------------- config
@@ -55,10 +64,47 @@ def _config_path() -> Path:
 def load_hyperparams(env_id: str = ENV_ID, path: str | Path | None = None) -> dict[str, Any]:
     """Hyperparameters of ``env_id`` from ``configs/ppo.yaml`` (or ``path``)."""
     path = Path(path) if path is not None else _config_path()
-    data = yaml.safe_load(path.read_text())
+    data = read_yaml_file(path, "--config", mapping=True)
     if env_id not in data:
         raise ValueError(f"{path}: no hyperparameters for env id {env_id!r} (has {sorted(data)})")
     return copy.deepcopy(data[env_id])
+
+
+#: Hyperparameters that must be integers >= 1 (a bad one is exit 2 before anything is built).
+POSITIVE_INT_KEYS = ("n_envs", "n_timesteps", "n_steps", "batch_size", "n_epochs")
+
+
+def check_hyperparams(hp: Any, where: str = "hyperparams") -> dict[str, Any]:
+    """``hp`` as a mapping whose counts (:data:`POSITIVE_INT_KEYS`, where present) are
+    integers >= 1 and whose ``env_config`` / ``policy_kwargs`` are mappings; a ValueError
+    naming the field otherwise."""
+    if not isinstance(hp, dict):
+        raise ValueError(f"{where} must be a mapping, got {type(hp).__name__}")
+    for key in POSITIVE_INT_KEYS:
+        if key in hp:
+            v = hp[key]
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{where}.{key} must be an integer >= 1, got {v!r}")
+    for key in ("env_config", "policy_kwargs", "interface"):
+        if hp.get(key) is not None and not isinstance(hp[key], dict):
+            raise ValueError(f"{where}.{key} must be a mapping, got {hp[key]!r}")
+    return hp
+
+
+def read_run_config(path: str | Path, flag: str) -> dict[str, Any]:
+    """A trained run's ``config.yaml`` (bounded read): ``env_id``, ``seed`` and
+    ``hyperparams`` checked; a ValueError naming ``flag`` and the field for a file that is not
+    a run's."""
+    rec = read_yaml_file(path, flag, mapping=True)
+    for key, kind in (("env_id", str), ("seed", int), ("hyperparams", dict)):
+        v = rec.get(key)
+        if isinstance(v, bool) or not isinstance(v, kind):
+            raise ValueError(
+                f"{flag} {str(path)!r}: not a training run's config.yaml ({key} must be a "
+                f"{kind.__name__}, got {type(v).__name__})"
+            )
+    check_hyperparams(rec["hyperparams"], f"{flag} hyperparams")
+    return rec
 
 
 def parse_seeds(spec: str) -> list[int]:
@@ -422,7 +468,7 @@ def _train(
     out.mkdir(parents=True, exist_ok=True)
 
     if resume:
-        saved = yaml.safe_load((out / "config.yaml").read_text())
+        saved = read_run_config(out / "config.yaml", "--resume")
         hp = saved["hyperparams"]
         env_id = saved["env_id"]
         seed = saved["seed"]
@@ -433,9 +479,10 @@ def _train(
         for k, v in (overrides or {}).items():
             hp[k] = v
         if n_envs is not None:
-            hp["n_envs"] = int(n_envs)
+            hp["n_envs"] = n_envs
     if timesteps is not None:
-        hp["n_timesteps"] = int(timesteps)
+        hp["n_timesteps"] = timesteps
+    check_hyperparams(hp)
     iface = hp.get("interface")
     if iface and iface.get("residual") and iface.get("residual_params") is None:
         # record the base agent's parameters: a later retuning of configs/agents/ must not
@@ -521,7 +568,9 @@ def _train(
         "device": device,
         "threads": threads,
     }
-    atomic_write_text(out / "config.yaml", yaml.safe_dump(record, sort_keys=False))
+    # to_plain: fresh containers, so that YAML writes no anchors/aliases (which the bounded
+    # reader of a resume refuses)
+    atomic_write_text(out / "config.yaml", yaml.safe_dump(to_plain(record), sort_keys=False))
     atomic_write_text(out / "versions.json", json.dumps(_versions(), indent=2) + "\n")
 
     callbacks, eval_env, eval_cb = _callbacks(hp, env_id, out, seed, n, env_config)
@@ -872,7 +921,7 @@ def parse_overrides(items: Sequence[str], hp: dict[str, Any] | None = None) -> d
             node = node.setdefault(p, {})
             if not isinstance(node, dict):
                 raise ValueError(f"--set {item!r}: {p!r} is not a mapping")
-        node[parts[-1]] = yaml.safe_load(val)
+        node[parts[-1]] = parse_yaml(val, f"--set {key}")
         touched.append(parts[0])
     return {k: hp[k] for k in touched}
 
@@ -895,7 +944,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         if args.from_run:  # the recorded hyperparameters replace the YAML's entirely
-            rec = yaml.safe_load(Path(args.from_run).read_text())
+            rec = read_run_config(args.from_run, "--from-run")
             out = args.out or f"runs/ppo/{rec['env_id']}/seed{rec['seed']}"
             where["out"] = out
             common["env_id"] = rec["env_id"]
