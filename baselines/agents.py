@@ -479,11 +479,13 @@ class SB3Agent(Agent):
         self.algo = self._read_algo()
         self._model: Any = None
         self.version = self._fingerprint()
+        if sb3_io.is_safe_dir(self.path):  # a bad file is the user's input: found here, exit 2
+            sb3_io.read_safe(self.path)
 
     def _read_env_config(self) -> dict[str, Any]:
         for fname in ("config.yaml", "env_config.yaml"):
             p = self.path / fname
-            if p.is_file():
+            if p.exists():  # (a FIFO or a directory there is refused by the reader)
                 data = read_yaml_file(p, "sb3 agent file", mapping=True)
                 if fname == "config.yaml":
                     data = _section(_section(data, "hyperparams", p), "env_config", p)

@@ -412,6 +412,7 @@ class LearnedAgent(Agent):
         self.path = Path(path)
         if not sb3_io.is_safe_dir(self.path):
             raise ValueError(f"learned agent: no agent.json + policy.npz in {self.path}")
+        sb3_io.read_safe(self.path)  # a bad file is the user's input: found here, exit 2
         cfg = read_yaml_file(self.path / "config.yaml", "learned agent file", mapping=True)
         hp = cfg.get("hyperparams") or {}
         if not isinstance(hp, Mapping):

@@ -61,6 +61,7 @@ __all__ = [
     "load_legacy",
     "load_predictor",
     "load_safe",
+    "read_safe",
     "save_safe",
 ]
 
@@ -381,39 +382,77 @@ class SafePolicy:
         return np.asarray(action, dtype=np.float32)
 
 
-def load_safe(path: str | Path) -> SafePolicy:
-    """Load a safe-format directory (no pickle is read; only whitelisted classes are built)."""
-    import torch
+def _check_class_names(value: Any, where: str) -> None:
+    """Every ``{"class": name}`` in the constructor arguments names an allowed class (checked
+    without importing anything)."""
+    stack = [(value, where)]
+    while stack:
+        v, w = stack.pop()
+        if isinstance(v, Mapping):
+            if set(v) == {"class"} and v["class"] not in SAFE_CLASSES:
+                raise ValueError(f"sb3_io: {w} names class {v['class']!r}, not in the allow-list")
+            stack.extend((x, f"{w}.{k}") for k, x in v.items())
+        elif isinstance(v, list):
+            stack.extend((x, f"{w}[{i}]") for i, x in enumerate(v))
 
+
+def read_safe(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Any, Any, Any]:
+    """Read and check a safe-format directory without building anything (no torch): the
+    format, the policy class, the declared architecture against the stored weights, the spaces,
+    the constructor arguments' classes and the normalisation statistics' shapes. Returns
+    ``(meta, arrays, observation space, action space, normalisation statistics or None)``; a
+    ValueError naming the file and the field otherwise."""
     path = Path(path)
+    where = f"sb3 agent {str(path)!r}"
     try:
-        meta = read_json_file(path / AGENT_JSON, "sb3 agent file")
+        meta = read_json_file(path / AGENT_JSON, "sb3 agent file", mapping=True)
     except OSError as exc:
-        raise ValueError(f"sb3 agent {str(path)!r}: cannot read {AGENT_JSON}: {exc}") from exc
-    if not isinstance(meta, Mapping) or meta.get("format") != FORMAT:
-        raise ValueError(f"sb3 agent {str(path)!r}: {AGENT_JSON} is not a {FORMAT!r} file")
+        raise ValueError(f"{where}: cannot read {AGENT_JSON}: {exc}") from exc
+    if meta.get("format") != FORMAT:
+        raise ValueError(f"{where}: {AGENT_JSON} is not a {FORMAT!r} file")
     if meta.get("format_version") != FORMAT_VERSION:
         raise ValueError(
-            f"sb3 agent {str(path)!r}: format_version {meta.get('format_version')!r} "
+            f"{where}: format_version {meta.get('format_version')!r} "
             f"(this version reads {FORMAT_VERSION})"
         )
     cls_name = meta.get("policy_class")
     if cls_name not in POLICY_CLASSES:
-        raise ValueError(
-            f"sb3 agent {str(path)!r}: policy_class {cls_name!r} not in {sorted(POLICY_CLASSES)}"
-        )
+        raise ValueError(f"{where}: policy_class {cls_name!r} not in {sorted(POLICY_CLASSES)}")
     arrays = _load_npz(path / POLICY_NPZ)
-    check_architecture(meta, arrays, f"sb3 agent {str(path)!r}")
+    check_architecture(meta, arrays, where)
     try:
         obs_space = _space_from(meta["observation_space"], "observation", arrays)
         act_space = _space_from(meta["action_space"], "action", arrays)
     except (KeyError, TypeError, AttributeError) as exc:
         raise ValueError(
-            f"sb3 agent {str(path)!r}: {AGENT_JSON} spaces: missing or invalid field "
-            f"{type(exc).__name__}: {exc}"
+            f"{where}: {AGENT_JSON} spaces: missing or invalid field {type(exc).__name__}: {exc}"
         ) from None
+    _check_class_names(meta.get("policy_kwargs") or {}, "policy_kwargs")
+    norm = meta.get("normalize")
+    if norm is not None and not isinstance(norm, Mapping):
+        raise ValueError(f"{where}: {AGENT_JSON} normalize must be a mapping or null")
+    stats = _load_npz(path / VECNORM_NPZ) if norm else None
+    if norm and norm.get("norm_obs"):
+        assert stats is not None
+        for key in ("obs_mean", "obs_var"):
+            if key not in stats or stats[key].shape != obs_space.shape:
+                got = stats[key].shape if key in stats else "missing"
+                raise ValueError(
+                    f"{where}: {VECNORM_NPZ} {key} has shape {got}, observation space "
+                    f"{obs_space.shape}"
+                )
+    return meta, arrays, obs_space, act_space, stats
+
+
+def load_safe(path: str | Path) -> SafePolicy:
+    """Load a safe-format directory (no pickle is read; only whitelisted classes are built):
+    :func:`read_safe`, then the policy is built and the weights copied in."""
+    import torch
+
+    path = Path(path)
+    meta, arrays, obs_space, act_space, stats = read_safe(path)
     kwargs = _arg_from(dict(meta.get("policy_kwargs") or {}), "policy_kwargs")
-    policy = _import(POLICY_CLASSES[cls_name])(
+    policy = _import(POLICY_CLASSES[meta["policy_class"]])(
         obs_space, act_space, lambda _progress: 0.0, **kwargs
     )
     state = {
@@ -424,17 +463,7 @@ def load_safe(path: str | Path) -> SafePolicy:
     except RuntimeError as exc:
         raise ValueError(f"sb3 agent {str(path)!r}: {POLICY_NPZ} does not fit: {exc}") from exc
     policy.set_training_mode(False)
-    norm = meta.get("normalize")
-    stats = _load_npz(path / VECNORM_NPZ) if norm else None
-    if norm and norm.get("norm_obs"):
-        assert stats is not None
-        for key in ("obs_mean", "obs_var"):
-            if stats[key].shape != obs_space.shape:
-                raise ValueError(
-                    f"sb3 agent {str(path)!r}: {VECNORM_NPZ} {key} has shape "
-                    f"{stats[key].shape}, observation space {obs_space.shape}"
-                )
-    return SafePolicy(policy, norm, stats)
+    return SafePolicy(policy, meta.get("normalize"), stats)
 
 
 class LegacyPolicy:

@@ -18,8 +18,8 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
-from test_faults import _Straight
 
+from baselines.agents import Agent, action_mapper_from
 from baselines.evaluate import Budget, Task, is_error, prepare_run, run_tasks
 from baselines.leaderboard import main, read_records
 
@@ -27,7 +27,24 @@ ROOT = Path(__file__).resolve().parent.parent
 QUICK = ["--resamples", "100", "--no-progress", "--no-plots"]
 
 
-class SleepyAgent(_Straight):
+class StraightAgent(Agent):
+    """Straight ahead at the nominal speed (the base of the misbehaving agents)."""
+
+    name = "straight"
+    env_config: ClassVar[dict] = {"action_type": "steering", "max_lateral_error_m": 100.0}
+
+    def reset(self, info: dict) -> None:
+        self.codec = action_mapper_from(info)
+        self.v = float(info["nominal_speed_mps"])
+        self.steps = 0
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        self.steps += 1
+        return self.codec.to_action(0.0, self.v)
+
+
+
+class SleepyAgent(StraightAgent):
     """Sleeps (forever, as far as a run is concerned) from the third step on."""
 
     name = "sleepy"
@@ -38,7 +55,7 @@ class SleepyAgent(_Straight):
         return super().act(obs, info)
 
 
-class StubbornAgent(_Straight):
+class StubbornAgent(StraightAgent):
     """Swallows every stop (``except BaseException``) and sleeps on: only a kill ends it."""
 
     name = "stubborn"
@@ -53,7 +70,7 @@ class StubbornAgent(_Straight):
         return super().act(obs, info)
 
 
-class SlowEpisodeAgent(_Straight):
+class SlowEpisodeAgent(StraightAgent):
     """0.15 s a step: within a 1 s step budget, over a 1 s episode budget."""
 
     name = "slow-episode"
@@ -63,7 +80,7 @@ class SlowEpisodeAgent(_Straight):
         return super().act(obs, info)
 
 
-class ExitingAgent(_Straight):
+class ExitingAgent(StraightAgent):
     name = "exiting"
 
     def act(self, obs, info):
@@ -72,7 +89,7 @@ class ExitingAgent(_Straight):
         return super().act(obs, info)
 
 
-class InterruptingAgent(_Straight):
+class InterruptingAgent(StraightAgent):
     name = "interrupting"
 
     def reset(self, info):
@@ -80,7 +97,7 @@ class InterruptingAgent(_Straight):
         raise KeyboardInterrupt  # from the agent's code, not the user's Ctrl-C
 
 
-class IntNameAgent(_Straight):
+class IntNameAgent(StraightAgent):
     name = 5
 
 
@@ -101,8 +118,7 @@ def test_agent_over_step_budget_is_stopped_and_recorded(agent, jobs):
 
 
 def test_episode_budget_and_a_good_neighbour(monkeypatch):
-    from test_faults import _Straight as Good
-
+    Good = StraightAgent
     recs = _run(SlowEpisodeAgent(), Budget(1.0, 1.0), 1, indices=(0,))
     assert recs[0]["error"]["phase"] == "timeout"
     assert "episode budget 1 s" in recs[0]["error"]["message"]
@@ -110,7 +126,7 @@ def test_episode_budget_and_a_good_neighbour(monkeypatch):
     assert not is_error(good[0]) and good[0]["steps"] > 50
 
 
-class PidAgent(_Straight):
+class PidAgent(StraightAgent):
     """Notes the process each reset runs in (a class attribute: shared within one process)."""
 
     name = "pid"

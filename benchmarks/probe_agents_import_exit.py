@@ -1,0 +1,3 @@
+"""A module whose import raises SystemExit (benchmarks/probe_reliability.py)."""
+
+raise SystemExit(0)
