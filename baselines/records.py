@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.evaluate import TIMING_FIELDS, episode_key, is_error, plain
+from tractor_gym.limits import read_json_file
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [
@@ -255,8 +256,6 @@ def merge_shards(shard_dirs: Sequence[str | Path]) -> tuple[list[dict[str, Any]]
     union of the indices and skipped agents. The shards must agree on split, vehicle, realism,
     agents, bootstrap and gallery. ``run_info["dropped_duplicates"]``: how many records were
     dropped as repeats (within a shard's file or across shards)."""
-    from tractor_gym.limits import read_json_file
-
     infos = []
     records: list[dict] = []
     dropped = 0

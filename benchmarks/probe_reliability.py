@@ -521,7 +521,7 @@ def probes(quick: bool) -> list[Probe]:
         ("alias-bomb", BOMB, "alias"), ("python-tag", "a: !!python/name:os.system\n", "YAML"),
         ("deep", "[" * 50_000, "nesting"), ("dup", "track: 1\ntrack: 2\n", "duplicate"),
         ("big", "#" * 1_100_000, "max_file_bytes"), ("list", "[1]\n", "mapping"),
-        ("not-utf8", b"\xff\xfe\xfd", "UTF-8"), ("long-key", "k" * 500_000 + ": 1\n", "unknown key"),
+        ("not-utf8", b"\xff\xfe\xfd", "UTF-8"), ("long-key", "k" * 500_000 + ": 1\n", "cannot parse YAML"),
     ]:  # fmt: skip
         out.append(yaml_probe(name, text, word))
 
@@ -530,6 +530,9 @@ def probes(quick: bool) -> list[Probe]:
         def run(d: Path) -> int:
             rc = lb_run("paper", episodes=2)(d)
             assert rc == 0, rc
+            sys.stderr.flush()
+            os.ftruncate(2, 0)  # only the probed command's own output counts
+            os.lseek(2, 0, os.SEEK_SET)
             return then(d)
 
         return run
@@ -769,14 +772,17 @@ def ctrl_c(d: Path, jobs: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer race trials")
-    ap.add_argument("--only", default=None, help="run the probes whose name contains this")
+    ap.add_argument(
+        "--only", default=None, help="comma list: run the probes whose name contains one of these"
+    )
     ap.add_argument("--keep", action="store_true", help="keep the probes' directories")
     args = ap.parse_args(argv)
     import baselines.leaderboard
     import baselines.train_ppo  # noqa: F401
     import tractor_gym.cli  # noqa: F401
 
-    ps = [p for p in probes(args.quick) if args.only is None or args.only in p.name]
+    only = None if args.only is None else [w for w in args.only.split(",") if w]
+    ps = [p for p in probes(args.quick) if only is None or any(w in p.name for w in only)]
     work = Path(tempfile.mkdtemp(prefix="tg-probes-"))
     results: list[Result] = []
     t0 = time.monotonic()

@@ -373,3 +373,33 @@ def test_fingerprint_of_no_agent_name(monkeypatch):
     with pytest.raises(ValueError, match="its name must be a non-empty string, got 5"):
         prepare_run({"k": IntNameAgent()}, "val", "df2204", "field")
     assert np.isfinite(Budget().step_s)
+
+
+PROBES = ROOT / "benchmarks" / "probe_reliability.py"
+
+
+def _probe_set(*args: str) -> str:
+    p = subprocess.run(
+        [sys.executable, str(PROBES), *args], capture_output=True, text=True, timeout=1800
+    )
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
+    return p.stdout
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="the probes count processes in /proc")
+def test_probe_set_fast_part():
+    """The fast probes of benchmarks/probe_reliability.py (realism, agent specs, flags,
+    scenario files): every one gets its documented exit code and one line."""
+    out = _probe_set("--only", "realism/,spec/,flag/,scenario-file/")
+    assert "hangs: 0" in out and "wrong exit codes / messages: 0" in out
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="the probes count processes in /proc")
+def test_probe_set_meets_the_targets():
+    """All ~250 probes (a few minutes): 0 hangs, 0 duplicates counted, 0 silent ends, 0
+    orphans, no over-limit read, the documented exit codes."""
+    out = _probe_set("--quick")
+    for line in ("hangs: 0", "duplicates counted: 0", "silent ends: 0", "orphans: 0",
+                 "over-limit reads: 0", "wrong exit codes / messages: 0"):  # fmt: skip
+        assert line in out, out[-3000:]
