@@ -3,6 +3,7 @@
 #                      # (--resume: a second make continues or re-reports the run in results/)
 #   make test          # venv + install + the default test suite
 #   make test-zoo      # + the zoo extra, then the rl-zoo3 route (tests marked zoo)
+#   make lint          # ruff, and the import contract of the floors (lint-imports, pyproject.toml)
 # Override: PYTHON=python3.11  VENV=.venv  TORCH_SPEC="torch==2.13.0" (e.g. a CUDA build for a GPU box)
 PYTHON ?= python3
 VENV ?= .venv
@@ -45,6 +46,7 @@ demo: setup
 
 lint: setup
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/lint-imports
 
 bench: setup
 	for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

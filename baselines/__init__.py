@@ -1,7 +1,8 @@
 """Baselines of tractor-gym (floor 6): agents, evaluation, statistics, the leaderboard, tuning
 and PPO training. Nothing in ``tractor_gym`` imports this package."""
 
-from baselines.agents import Agent, make_agent
-from baselines.evaluate import evaluate
+from baselines.agents.base import Agent
+from baselines.agents.registry import make_agent
+from baselines.evaluation.workers import evaluate
 
 __all__ = ["Agent", "evaluate", "make_agent"]

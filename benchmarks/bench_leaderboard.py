@@ -23,7 +23,7 @@ CLASSICAL = ["paper", "best-constant", "adaptive-pp", "rpp", "stanley"]
 
 
 def bench(episodes: int, jobs: int, plots: bool = True) -> tuple[float, int]:
-    from baselines.leaderboard import run_leaderboard
+    from baselines.evaluation.leaderboard import run_leaderboard
 
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()

@@ -26,9 +26,10 @@ import time
 
 import numpy as np
 
-from baselines.agents import make_agent
-from baselines.evaluate import effective_config, make_env, strip_info
-from baselines.stats import iqm
+from baselines.agents.base import strip_info
+from baselines.agents.registry import make_agent
+from baselines.evaluation.episodes import effective_config, make_env
+from baselines.evaluation.stats import iqm
 from tractor_gym.conditions import draw_conditions
 
 _ENVS: dict = {}
@@ -38,7 +39,7 @@ def _make(label: str, params: dict) -> object:
     name = label.split("@")[0]
     over = params.get(label) or {}
     if over:
-        from baselines.model_based import make_model_based
+        from baselines.agents.model_based import make_model_based
 
         return make_model_based(name, **over)
     return make_agent(name)

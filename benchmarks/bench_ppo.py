@@ -18,7 +18,8 @@ import time
 
 import torch
 
-from baselines.train_ppo import algo_class, load_hyperparams, make_env, ppo_kwargs
+from baselines.training.callbacks import make_env
+from baselines.training.config import algo_class, load_hyperparams, ppo_kwargs
 
 
 def fps(env_id: str, n_envs: int, vec: str, timesteps: int, config: str | None = None) -> float:

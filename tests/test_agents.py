@@ -9,14 +9,10 @@ import numpy as np
 import pytest
 
 from baselines import Agent, evaluate, make_agent
-from baselines.agents import (
-    ConstantPursuitAgent,
-    RegulatedPursuitAgent,
-    action_mapper_from,
-    build_builtin,
-    ppo_members,
-)
-from baselines.evaluate import TIMING_FIELDS, strip_info
+from baselines.agents.base import action_mapper_from, strip_info
+from baselines.agents.learned import ppo_members
+from baselines.agents.pursuit import ConstantPursuitAgent, RegulatedPursuitAgent, build_builtin
+from baselines.evaluation.episodes import TIMING_FIELDS
 
 CLASSICAL = ("paper", "best-constant", "adaptive-pp", "rpp", "stanley")
 

@@ -182,8 +182,8 @@ def test_demo_failed_episode_exits_1(capsys):
 
 
 def test_leaderboard_help_has_every_flag_and_its_default(capsys):
-    from baselines.leaderboard import build_parser
-    from baselines.leaderboard import main as lb_main
+    from baselines.evaluation.leaderboard import build_parser
+    from baselines.evaluation.leaderboard import main as lb_main
 
     parser = build_parser()
     for action in parser._actions:

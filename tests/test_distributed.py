@@ -16,15 +16,16 @@ import yaml
 
 ray = pytest.importorskip("ray")
 
-from baselines import distributed  # noqa: E402
-from baselines.evaluate import TIMING_FIELDS, Task, prepare_run, run_tasks  # noqa: E402
-from baselines.leaderboard import (  # noqa: E402
+from baselines.evaluation import distributed  # noqa: E402
+from baselines.evaluation.episodes import TIMING_FIELDS  # noqa: E402
+from baselines.evaluation.leaderboard import (  # noqa: E402
     _resolve_agents,
     comparable_summary,
     main,
     merge,
     read_records,
 )
+from baselines.evaluation.workers import Task, prepare_run, run_tasks  # noqa: E402
 
 pytestmark = pytest.mark.ray
 
@@ -196,8 +197,8 @@ def test_merge_records_rejects_doubled_and_missing_episodes() -> None:
 # ---------------------------------------------------------------------------------- training
 def test_two_seed_ray_training(ray_local, tmp_path, monkeypatch) -> None:
     pytest.importorskip("stable_baselines3")
-    from baselines.train_ppo import load_hyperparams
-    from baselines.train_ppo import main as train_main
+    from baselines.training.config import load_hyperparams
+    from baselines.training.train_ppo import main as train_main
 
     hp = load_hyperparams()
     hp.update(n_steps=64, batch_size=64, n_epochs=2, eval=None, checkpoint_freq=0)
@@ -219,7 +220,7 @@ def test_two_seed_ray_training(ray_local, tmp_path, monkeypatch) -> None:
 
 
 def _tiny_config(path: Path) -> Path:
-    from baselines.train_ppo import load_hyperparams
+    from baselines.training.config import load_hyperparams
 
     hp = load_hyperparams()
     hp.update(n_steps=64, batch_size=64, n_epochs=2, eval=None, checkpoint_freq=128)
@@ -235,7 +236,7 @@ def test_ray_training_equals_local_and_survives_a_killed_worker(ray_local, tmp_p
     import torch
     from stable_baselines3 import PPO
 
-    from baselines.train_ppo import train
+    from baselines.training.train_ppo import train
 
     cfg = _tiny_config(tmp_path / "tiny.yaml")
     common = dict(timesteps=256, n_envs=2, config_path=str(cfg), argv=["--test"])

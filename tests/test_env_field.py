@@ -143,8 +143,9 @@ def test_misspelt_presets_rejected_at_make(config, match):
 
 
 def test_evaluator_gives_true_conditions_only_to_privileged_agents():
-    from baselines.evaluate import agent_info, effective_config, make_env, run_episode
-    from baselines.model_based import make_model_based
+    from baselines.agents.base import agent_info
+    from baselines.agents.model_based import make_model_based
+    from baselines.evaluation.episodes import effective_config, make_env, run_episode
 
     mpc, truth = make_model_based("mpc"), make_model_based("mpc-truth")
     env = make_env(effective_config(mpc, "val", "df2204", "field"))

@@ -11,10 +11,10 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from baselines import leaderboard
-from baselines.agents import Agent, action_mapper_from
-from baselines.evaluate import TIMING_FIELDS, is_error
-from baselines.leaderboard import main, read_records
+from baselines.agents.base import Agent, action_mapper_from
+from baselines.evaluation import leaderboard
+from baselines.evaluation.episodes import TIMING_FIELDS, is_error
+from baselines.evaluation.leaderboard import main, read_records
 
 QUICK = ["--resamples", "100", "--no-progress", "--no-plots"]
 

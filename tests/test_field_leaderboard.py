@@ -10,13 +10,13 @@ from typing import Any, ClassVar
 import numpy as np
 import pytest
 
-from baselines.agents import Agent, action_mapper_from
-from baselines.breakdown import condition_levels, condition_spread
-from baselines.evaluate import agent_info, evaluate, is_privileged, strip_info
-from baselines.oracle import pick
-from baselines.ranking import summarize
-from baselines.records import SUCCESS_MIN_SPEED_RATIO, episode_success
-from baselines.report import BOUND_LABEL, leaderboard_markdown, leaderboard_table
+from baselines.agents.base import Agent, action_mapper_from, agent_info, is_privileged, strip_info
+from baselines.evaluation.breakdown import condition_levels, condition_spread
+from baselines.evaluation.oracle import pick
+from baselines.evaluation.ranking import summarize
+from baselines.evaluation.records import SUCCESS_MIN_SPEED_RATIO, episode_success
+from baselines.evaluation.report import BOUND_LABEL, leaderboard_markdown, leaderboard_table
+from baselines.evaluation.workers import evaluate
 from tractor_gym.conditions import draw_conditions
 
 
@@ -81,7 +81,7 @@ def test_agent_info_strips_true_keys_unless_privileged():
 
 def _run(agent: Agent, indices=(0, 1)) -> list[dict]:
     # a spy records what the worker's copy saw: run in this process (jobs=1 keeps the object)
-    from baselines.evaluate import EpisodeWorker, Task, prepare_run
+    from baselines.evaluation.workers import EpisodeWorker, Task, prepare_run
 
     run = prepare_run({"k": agent}, "val", "df2204", "field")
     worker = EpisodeWorker(run)
@@ -219,7 +219,7 @@ def test_oracle_picks_safety_then_success_then_rmse():
 
 
 def test_tuning_grids_can_meet_the_speed_rule_and_build():
-    from baselines.tune import GRIDS, build
+    from baselines.evaluation.tune import GRIDS, build
 
     for name, spec in GRIDS.items():
         assert spec["realism"] == "field", name
@@ -234,7 +234,7 @@ def test_tuning_grids_can_meet_the_speed_rule_and_build():
 
 
 def test_an_agent_cannot_choose_its_conditions():
-    from baselines.evaluate import effective_config
+    from baselines.evaluation.episodes import effective_config
 
     class Picky(SpyAgent):
         env_config: ClassVar[dict] = {"action_type": "pursuit", "realism": "ideal"}

@@ -9,10 +9,10 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from baselines import leaderboard, stats
-from baselines.agents import Agent, action_mapper_from
-from baselines.evaluate import TIMING_FIELDS
-from baselines.leaderboard import comparable_summary, main, read_records, summarize
+from baselines.agents.base import Agent, action_mapper_from
+from baselines.evaluation import leaderboard, stats
+from baselines.evaluation.episodes import TIMING_FIELDS
+from baselines.evaluation.leaderboard import comparable_summary, main, read_records, summarize
 
 QUICK = ["--resamples", "100", "--no-progress"]
 AGENTS = "paper,rpp"
@@ -343,7 +343,7 @@ def _tiny_ppo(path) -> None:
     model.save(str(path / "model.zip"))
     venv.save(str(path / "vecnormalize.pkl"))
     venv.close()
-    from baselines import sb3_io
+    from baselines.agents import sb3_io
 
     sb3_io.convert_legacy(path, n_check=0)  # the safe files sb3:DIR loads, as train_ppo writes
 

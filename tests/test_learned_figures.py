@@ -10,9 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines import learned_figures as lf
-from baselines.agents import load_model_dir, make_agent
-from baselines.evaluate import agent_info, effective_config, make_env, run_episode
+from baselines.agents.base import agent_info
+from baselines.agents.learned import load_model_dir
+from baselines.agents.registry import make_agent
+from baselines.evaluation.episodes import effective_config, make_env, run_episode
+from baselines.training import learned_figures as lf
 from tractor_gym.conditions import draw_conditions
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,7 +25,7 @@ SHORT = 7  # val scenario 7: a 43 m track
 
 def _tiny_residual(out: Path, base: str) -> Path:
     pytest.importorskip("stable_baselines3")
-    from baselines.train_ppo import train
+    from baselines.training.train_ppo import train
 
     return train(
         seed=3,

@@ -298,8 +298,8 @@ def test_far_coordinates_are_moved_to_a_local_frame(tmp_path, ox, oy) -> None:
     assert load_scenario(far.save(tmp_path / "far.yaml")) == far
 
     def drive(scen) -> dict:
-        from baselines.agents import make_agent
-        from baselines.evaluate import agent_info, strip_info
+        from baselines.agents.base import agent_info, strip_info
+        from baselines.agents.registry import make_agent
 
         agent = make_agent("paper")
         env = gym.make("tractor_gym:TractorAvoid-v0", config=dict(agent.env_config))

@@ -10,15 +10,16 @@ import pickle
 import numpy as np
 import pytest
 
-from baselines.agents import make_agent
-from baselines.evaluate import effective_config, make_env, strip_info
-from baselines.model_based import (
+from baselines.agents.base import strip_info
+from baselines.agents.model_based import (
     MPCAgent,
     PredictivePursuitAgent,
     TruthMPCAgent,
     make_model_based,
     nominal_parameters,
 )
+from baselines.agents.registry import make_agent
+from baselines.evaluation.episodes import effective_config, make_env
 from tractor_gym.conditions import DISTRIBUTIONS
 from tractor_gym.control import pure_pursuit
 from tractor_gym.envs.tractor_avoid import ActionMapper

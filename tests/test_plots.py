@@ -6,8 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from baselines.plots import agent_styles, clip_limit, plot_gallery, plot_profile, plot_strata
-from baselines.ranking import summarize
+from baselines.evaluation.plots import (
+    agent_styles,
+    clip_limit,
+    plot_gallery,
+    plot_profile,
+    plot_strata,
+)
+from baselines.evaluation.ranking import summarize
 
 PNG = b"\x89PNG\r\n\x1a\n"
 AGENTS = {"good": 3.0, "also-good": 3.3, "bad": 35.0}  # detour RMSE scale (cm) per agent

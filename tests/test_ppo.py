@@ -11,8 +11,9 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.agents import Agent
-from baselines.train_ppo import main, parse_seeds, train
+from baselines.agents.base import Agent
+from baselines.training.config import parse_seeds
+from baselines.training.train_ppo import main, train
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted(  # the learned rows' shipped seeds (baselines.agents.LEARNED_ROWS)
@@ -45,7 +46,7 @@ def load(run: Path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from baselines.train_ppo import make_env
+    from baselines.training.callbacks import make_env
 
     venv = make_env("TractorAvoid-v0", 1, 0, {"split": "val"}, "dummy")
     venv = VecNormalize.load(str(run / "vecnormalize.pkl"), venv)
@@ -126,7 +127,7 @@ def drive(agent, scenario: str = "paper") -> dict:
     """One episode of a shipped scenario with the agent's env overrides; its metrics."""
     import gymnasium as gym
 
-    from baselines.evaluate import agent_info
+    from baselines.agents.base import agent_info
 
     env = gym.make("tractor_gym:TractorAvoid-v0", config=dict(agent.env_config))
     obs, info = env.reset(seed=0, options={"scenario": scenario})
@@ -144,8 +145,8 @@ def drive(agent, scenario: str = "paper") -> dict:
 def test_shipped_model_completes_paper(model_zip: Path) -> None:
     """Every shipped seed (through the interface it was trained with) drives the paper scenario
     under the default field conditions to a success: no contact, at least 0.95 x nominal."""
-    from baselines.agents import make_agent
-    from baselines.learned import LearnedAgent
+    from baselines.agents.learned import LearnedAgent
+    from baselines.agents.registry import make_agent
 
     agent = make_agent(f"sb3:{model_zip.parent}")
     assert isinstance(agent, LearnedAgent)
@@ -184,8 +185,8 @@ def test_brief_training_beats_random_policy(tmp_path: Path) -> None:
     (L_d, v) policy on val in the same action ranges (fewer failures, lower lateral RMSE) and do
     not fall below the tracker they start from (adaptive-pp): no more failures, detour-window
     RMSE at most 5 % above it."""
-    from baselines.agents import make_agent
-    from baselines.evaluate import evaluate
+    from baselines.agents.registry import make_agent
+    from baselines.evaluation.workers import evaluate
 
     run = train(
         seed=0,
@@ -228,7 +229,7 @@ def _field_env(action_type: str = "pursuit", extra: dict | None = None):
 
 
 def test_interface_spec_rejects_bad_input() -> None:
-    from baselines.learned import InterfaceSpec
+    from baselines.agents.interface import InterfaceSpec
 
     with pytest.raises(ValueError, match=r"histroy.*did you mean.*history"):
         InterfaceSpec.from_config({"histroy": 4})
@@ -241,7 +242,7 @@ def test_interface_spec_rejects_bad_input() -> None:
 
 
 def test_history_appends_previous_observations() -> None:
-    from baselines.learned import HISTORY_FIELDS, InterfaceWrapper
+    from baselines.agents.interface import HISTORY_FIELDS, InterfaceWrapper
     from tractor_gym.envs.observation import OBSERVATION_FIELDS
 
     env = InterfaceWrapper(_field_env(), {"history": 3})
@@ -263,9 +264,9 @@ def test_history_appends_previous_observations() -> None:
 def test_residual_of_zero_drives_exactly_like_mpc() -> None:
     """The residual interface with a zero action is the base agent: the same env actions and
     observations step by step as `mpc` driving through the evaluator's info path."""
-    from baselines.evaluate import agent_info
-    from baselines.learned import InterfaceWrapper
-    from baselines.model_based import make_model_based
+    from baselines.agents.base import agent_info
+    from baselines.agents.interface import InterfaceWrapper
+    from baselines.agents.model_based import make_model_based
 
     wrapped = InterfaceWrapper(_field_env("steering"), {"residual": "mpc", "history": 1})
     assert wrapped.action_space.shape == (1,)
@@ -290,9 +291,9 @@ def test_residual_of_zero_drives_exactly_like_mpc() -> None:
 def test_residual_of_zero_on_adaptive_pp_drives_exactly_like_it() -> None:
     """A pursuit residual (two components: look-ahead and speed) with a zero action is the
     tuned `adaptive-pp`: the same env actions step by step, and its action is observed."""
-    from baselines.agents import make_agent
-    from baselines.evaluate import agent_info
-    from baselines.learned import InterfaceWrapper
+    from baselines.agents.base import agent_info
+    from baselines.agents.interface import InterfaceWrapper
+    from baselines.agents.registry import make_agent
 
     cfg = {"action": {"lookahead_wheelbases": [0.3, 1.5], "speed_nominal_ratio": [0.95, 1.05]}}
     wrapped = InterfaceWrapper(_field_env("pursuit", cfg), {"residual": "adaptive-pp"})
@@ -324,7 +325,7 @@ def test_residual_of_zero_on_adaptive_pp_drives_exactly_like_it() -> None:
 def test_detour_weight_costs_the_square_of_the_detour_rmse() -> None:
     """Summed over an episode, the detour term is w (detour RMSE / 2 cm)^2 (to the step
     discretisation), and it changes only the reward, never the observation."""
-    from baselines.learned import InterfaceWrapper
+    from baselines.agents.interface import InterfaceWrapper
 
     class Counting(InterfaceWrapper):
         total = 0.0
@@ -350,7 +351,7 @@ def test_detour_weight_costs_the_square_of_the_detour_rmse() -> None:
 
 
 def test_oscillation_penalty_costs_only_rate_reversals() -> None:
-    from baselines.learned import Interface, InterfaceSpec
+    from baselines.agents.interface import Interface, InterfaceSpec
     from tractor_gym.envs.observation import OBSERVATION_FIELDS
 
     it = Interface(InterfaceSpec(oscillation_penalty=2.0), OBSERVATION_FIELDS)
@@ -370,9 +371,10 @@ def test_oscillation_penalty_costs_only_rate_reversals() -> None:
 def test_learned_agent_replays_the_training_interface(tmp_path: Path) -> None:
     """A run trained through an interface (history, lower decision rate) acts in the evaluator
     exactly as its policy does through the training wrapper."""
-    from baselines import sb3_io
-    from baselines.evaluate import strip_info
-    from baselines.learned import InterfaceWrapper, LearnedAgent
+    from baselines.agents import sb3_io
+    from baselines.agents.base import strip_info
+    from baselines.agents.interface import InterfaceWrapper
+    from baselines.agents.learned import LearnedAgent
 
     spec = {"history": 2, "repeat": 2, "smoothing": 0.5}
     run = tiny_run(tmp_path / "run", interface=spec)
@@ -396,9 +398,9 @@ def test_learned_agent_replays_the_training_interface(tmp_path: Path) -> None:
 def test_convert_checks_an_interface_run_and_sb3_dir_loads_it(tmp_path: Path) -> None:
     """The safe-format check of a residual run rolls out through its interface (the policy's
     observation is longer than the env's); `sb3:DIR` builds the LearnedAgent for it."""
-    from baselines import sb3_io
-    from baselines.agents import make_agent
-    from baselines.learned import LearnedAgent
+    from baselines.agents import sb3_io
+    from baselines.agents.learned import LearnedAgent
+    from baselines.agents.registry import make_agent
 
     run = tiny_run(tmp_path / "run", interface={"history": 2, "residual": "adaptive-pp"})
     res = sb3_io.convert_legacy(run, check_out=run / "safe_load_check.npz", n_check=40)
@@ -416,7 +418,7 @@ def test_convert_checks_an_interface_run_and_sb3_dir_loads_it(tmp_path: Path) ->
 
 def test_residual_base_is_rebuilt_from_recorded_parameters() -> None:
     """A retuned configs/agents/*.yaml must not change what a trained residual corrects."""
-    from baselines.learned import Interface, InterfaceSpec, residual_base
+    from baselines.agents.interface import Interface, InterfaceSpec, residual_base
     from tractor_gym.envs.observation import OBSERVATION_FIELDS
 
     assert residual_base("adaptive-pp", {"t_la_s": 3.0, "l_min_wb": 0.5}).t_la_s == 3.0
@@ -429,7 +431,7 @@ def test_residual_base_is_rebuilt_from_recorded_parameters() -> None:
 
 def test_from_run_reproduces_the_policy(tmp_path: Path) -> None:
     """`--from-run DIR/config.yaml` trains the same policy again (CPU, same seed)."""
-    from baselines import sb3_io
+    from baselines.agents import sb3_io
 
     run = tiny_run(tmp_path / "a", interface={"history": 1}, policy_kwargs={"log_std_init": -2.0})
     assert main(["--from-run", str(run / "config.yaml"), "--out", str(tmp_path / "b"),
@@ -442,7 +444,7 @@ def test_from_run_reproduces_the_policy(tmp_path: Path) -> None:
 
 
 def test_curriculum_and_off_policy_algorithms(tmp_path: Path) -> None:
-    from baselines.train_ppo import curriculum_stages
+    from baselines.training.config import curriculum_stages
 
     stages = curriculum_stages(
         {"curriculum": [{"until": 100, "env_config": {"realism": "ideal"}}]}, {"split": "train"}, 300
@@ -466,7 +468,7 @@ def test_curriculum_and_off_policy_algorithms(tmp_path: Path) -> None:
         progress_bar=False,
         argv=["--test"],
     )
-    from baselines.learned import LearnedAgent
+    from baselines.agents.learned import LearnedAgent
 
     agent = LearnedAgent(sac)
     assert agent.algo == "SAC"

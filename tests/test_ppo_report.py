@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines import ppo_report
-from baselines.stats import iqm, paired_bootstrap_diff
+from baselines.evaluation.stats import iqm, paired_bootstrap_diff
+from baselines.training import ppo_report
 from tractor_gym.conditions import FieldConditions, draw_conditions
 
 N = 24

@@ -12,8 +12,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.progress import ProgressLogger, find_callback, with_progress_lines
-from baselines.train_ppo import main, train
+from baselines.training.progress import ProgressLogger, find_callback, with_progress_lines
+from baselines.training.train_ppo import main, train
 
 PROGRESS = re.compile(
     r"^\[progress\] (\d+)/(\d+) timesteps \(([\d.]+) %\) \| (\d+) fps \| \d+ s elapsed, eta"

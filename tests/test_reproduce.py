@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from baselines import reproduce_paper as rp
+from baselines.paper import reproduce_paper as rp
 
 
 @pytest.fixture(scope="module")
@@ -151,7 +151,7 @@ def test_discussion_numbers_come_from_the_presets(study):
 
 
 def test_t_interval_lives_in_stats():
-    from baselines import stats
+    from baselines.evaluation import stats
 
     assert rp.t_interval is stats.t_interval
     mean, lo, hi = stats.t_interval([1.0, 2.0, 3.0])

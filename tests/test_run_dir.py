@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from baselines import rundir
-from baselines.leaderboard import main, read_records
-from baselines.rundir import LOCK_NAME, RunDirBusy, RunLock, claim
+from baselines.evaluation import rundir
+from baselines.evaluation.leaderboard import main, read_records
+from baselines.evaluation.rundir import LOCK_NAME, RunDirBusy, RunLock, claim
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ["--resamples", "100", "--no-progress", "--no-plots"]
@@ -36,7 +36,7 @@ def run2(tmp_path):
 def _holder(out: Path) -> subprocess.Popen:
     """Another process that holds the lock of ``out`` until killed."""
     code = (
-        "import sys, time; from baselines.rundir import RunLock; "
+        "import sys, time; from baselines.evaluation.rundir import RunLock; "
         f"RunLock({str(out)!r}, 'holder').acquire(); print('locked', flush=True); time.sleep(600)"
     )
     env = dict(os.environ, PYTHONPATH=str(ROOT))
@@ -124,8 +124,8 @@ def test_claim_same_process_twice_is_busy(tmp_path):
 
 # ------------------------------------------------------------- the other commands' run dirs
 def test_tune_never_replaces_the_tracked_config_by_default(capsys):
-    from baselines.agents import agent_config_path
-    from baselines.tune import main as tune_main
+    from baselines.agents.base import agent_config_path
+    from baselines.evaluation.tune import main as tune_main
 
     path = agent_config_path("paper")
     before = path.read_text()
@@ -136,7 +136,7 @@ def test_tune_never_replaces_the_tracked_config_by_default(capsys):
 
 
 def test_train_ppo_refuses_an_existing_run(tmp_path, capsys):
-    from baselines.train_ppo import main as train_main
+    from baselines.training.train_ppo import main as train_main
 
     run = tmp_path / "seed0"
     run.mkdir()
@@ -150,7 +150,7 @@ def test_train_ppo_refuses_an_existing_run(tmp_path, capsys):
 
 
 def test_reproduce_paper_writes_results_not_docs_by_default(tmp_path, monkeypatch, capsys):
-    from baselines import reproduce_paper as rp
+    from baselines.paper import reproduce_paper as rp
 
     monkeypatch.chdir(tmp_path)
     ap_default = rp.DEFAULT_OUT
@@ -166,7 +166,7 @@ def test_reproduce_paper_writes_results_not_docs_by_default(tmp_path, monkeypatc
 
 
 def test_ppo_report_does_not_touch_docs_by_default(tmp_path, capsys):
-    from baselines import ppo_report
+    from baselines.training import ppo_report
 
     assert ppo_report.DOCS_PPO == Path("docs/ppo.md")
     assert ppo_report.main([str(tmp_path / "missing")]) == 2

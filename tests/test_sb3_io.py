@@ -12,9 +12,10 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from baselines import sb3_io
-from baselines.agents import SB3Agent, make_agent, ppo_members
-from baselines.leaderboard import build_parser
+from baselines.agents import sb3_io
+from baselines.agents.learned import SB3Agent, ppo_members
+from baselines.agents.registry import make_agent
+from baselines.evaluation.leaderboard import build_parser
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted(  # every learned row's shipped seeds
@@ -289,7 +290,7 @@ def test_other_algorithms_round_trip_exactly(tmp_path, algo) -> None:
 def test_leaderboard_cli_refuses_pickles_unless_trusted(legacy_dir, tmp_path, capsys) -> None:
     import shutil
 
-    from baselines.leaderboard import main
+    from baselines.evaluation.leaderboard import main
 
     quick = [
         "--episodes",

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats as sps
 
-from baselines import stats
+from baselines.evaluation import stats
 
 
 def test_wilson_k3_n10_matches_closed_form():

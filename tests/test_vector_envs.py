@@ -159,7 +159,7 @@ def test_episode_metrics_for_users_who_wrap_their_own_time_limit():
 
 
 def test_train_ppo_eval_env_meets_the_same_val_scenarios_every_evaluation():
-    from baselines.train_ppo import make_env
+    from baselines.training.callbacks import make_env
 
     venv = make_env("TractorAvoid-v0", 1, 10_000, {"split": "val"}, "dummy")
     try:

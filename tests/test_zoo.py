@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import yaml
 
-from baselines.train_ppo import ENV_ID, PPO_KEYS, load_hyperparams
+from baselines.training.config import ENV_ID, PPO_KEYS, load_hyperparams
 
 ROOT = Path(__file__).resolve().parent.parent
 ZOO_YML = ROOT / "configs" / "zoo" / "ppo.yml"

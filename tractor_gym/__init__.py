@@ -6,6 +6,8 @@ does the import itself, which is what spawn/forkserver subprocess workers need.
 
 from __future__ import annotations
 
+from tractor_gym._resources import config_dir as config_dir  # public: the shipped configs/
+
 __version__ = "0.1.0"
 
 ENV_ID = "TractorAvoid-v0"

@@ -1,4 +1,4 @@
-"""The learned agents' interface to TractorAvoid-v0 (floor 6): memory, residuals, smoothing.
+"""The learned agents' interface to TractorAvoid-v0 (floor 6.2): memory, residuals, smoothing.
 
 One description of what a learned policy sees and commands (:class:`InterfaceSpec`, the
 ``interface:`` block of a training config), one runtime object that applies it
@@ -13,10 +13,10 @@ action modes are not changed (``tractor_gym/envs`` belongs to another floor and 
   the command; slip shows as a lateral error that persists while the steering is straight; a
   single observation shows neither.
 - ``residual``: the policy adds a correction to a classical agent's command. On a steering
-  agent (``mpc``, ``pp-dc``: :mod:`baselines.model_based`, the env's ``steering`` mode) the
+  agent (``mpc``, ``pp-dc``: :mod:`baselines.agents.model_based`, the env's ``steering`` mode) the
   policy's action is one number in [-1, 1] added to the steering, the speed is the base's; on a
   pursuit agent (``adaptive-pp``, ``best-constant``, ``rpp``, ``paper``: the tuned agents of
-  :mod:`baselines.agents`, the ``pursuit`` mode) it is two numbers added to the base's
+  :mod:`baselines.agents.pursuit`, the ``pursuit`` mode) it is two numbers added to the base's
   look-ahead and speed. The residual is ``residual_scale`` x the action, in the env's
   normalised action units; the base command is part of the policy's observation.
 - ``estimates``: the state of an estimator appended (:class:`Estimates`): the Kalman filter's
@@ -36,36 +36,39 @@ action modes are not changed (``tractor_gym/envs`` belongs to another floor and 
   of the leaderboard's ranking metric, which the env's own lateral term (mean ``|e|`` over the
   whole track) weighs little.
 
-Screen a run on ``val`` against the classical agents::
+It lives below both of its users, training (:mod:`baselines.training`) and the learned agents
+(:mod:`baselines.agents.learned`). Imports: :mod:`baselines.agents.base`,
+:mod:`~baselines.agents.pursuit`, :mod:`~baselines.agents.model_based` (the residual bases) and
+``tractor_gym``.
+
+Screen a run on ``val`` against the classical agents (:mod:`baselines.training.screen`)::
 
     python -m baselines.learned screen runs/ppo-field/seed0 --indices 0-39
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
-import sys
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import yaml
 
-from baselines.agents import Agent, make_agent
+from baselines.agents.base import Agent, agent_info, load_agent_params, strip_info
+from baselines.agents.model_based import make_model_based, nominal_parameters
+from baselines.agents.pursuit import PURSUIT_DEFAULTS, build_builtin
+from tractor_gym.envs.observation import observation_fields
+from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier
+from tractor_gym.utils import did_you_mean
 
 __all__ = [
     "HISTORY_FIELDS",
     "Interface",
     "InterfaceSpec",
     "InterfaceWrapper",
-    "LearnedAgent",
     "residual_action_type",
     "residual_base",
-    "screen",
     "wrap_env",
 ]
 
@@ -85,14 +88,10 @@ RESIDUAL_BASES = STEERING_BASES + PURSUIT_BASES
 def residual_base(name: str, params: Mapping[str, Any] | None = None) -> Agent:
     """The base agent of a residual: with ``params`` (what a run recorded at training) exactly
     that agent, else the agent as tuned now (``configs/agents/<name>.yaml``)."""
-    if params is None:
-        return make_agent(name)
     if name in STEERING_BASES:
-        from baselines.model_based import make_model_based
-
-        return make_model_based(name, **dict(params))
-    from baselines.agents import build_builtin
-
+        return make_model_based(name, **dict(params or {}))
+    if params is None:  # as make_agent(name) builds it: the tuned YAML over the defaults
+        params = load_agent_params(name, PURSUIT_DEFAULTS[name])
     return build_builtin(name, dict(params))
 
 
@@ -122,8 +121,6 @@ class InterfaceSpec:
         if int(self.history) < 0:
             raise ValueError(f"interface.history must be >= 0, got {self.history!r}")
         if self.residual is not None and self.residual not in RESIDUAL_BASES:
-            from tractor_gym.utils import did_you_mean
-
             raise ValueError(
                 f"interface.residual {self.residual!r} is not a residual base"
                 f"{did_you_mean(str(self.residual), RESIDUAL_BASES)}; valid: {RESIDUAL_BASES}"
@@ -150,8 +147,6 @@ class InterfaceSpec:
         names = [f.name for f in dataclasses.fields(cls)]
         for k in cfg:
             if k not in names:
-                from tractor_gym.utils import did_you_mean
-
                 raise ValueError(f"unknown interface key {k!r}{did_you_mean(k, names)}; valid: {names}")
         if "history_fields" in cfg:
             cfg["history_fields"] = tuple(cfg["history_fields"])
@@ -183,9 +178,6 @@ class Estimates:
     REIDENTIFY_STEPS = 10
 
     def reset(self, info: Mapping[str, Any]) -> None:
-        from baselines.model_based import nominal_parameters
-        from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier
-
         model, fp = nominal_parameters(info)
         fp = FilterParams(
             walk_sigma_rad=fp.walk_sigma_rad,
@@ -231,7 +223,7 @@ class Interface:
     Call order per episode: ``reset(obs, info)`` -> policy obs; then per control step
     ``decides()`` (whether the policy acts now), ``env_action(u)`` (the env's action from the
     policy's held action ``u``), the env step, ``observe(obs, info, done)`` -> policy obs.
-    ``info`` is what an agent may see (``baselines.evaluate.agent_info``)."""
+    ``info`` is what an agent may see (``baselines.agents.base.agent_info``)."""
 
     def __init__(self, spec: InterfaceSpec, obs_names: Sequence[str]):
         self.spec = spec
@@ -341,8 +333,6 @@ class Interface:
 
 
 def _obs_names(env: Any) -> list[str]:
-    from tractor_gym.envs.observation import observation_fields
-
     cfg = env.unwrapped.config["observation"]
     return observation_fields(cfg)[0]
 
@@ -360,8 +350,6 @@ class InterfaceWrapper(gym.Wrapper):
         self.action_space = self.iface.action_space(env.action_space)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        from baselines.evaluate import agent_info
-
         obs, info = self.env.reset(seed=seed, options=options)
         base = self.iface.base or Agent()
         env = self.env.unwrapped
@@ -382,8 +370,6 @@ class InterfaceWrapper(gym.Wrapper):
         return w * e * e * max(ds, 0.0) / self._window_m
 
     def step(self, action):
-        from baselines.evaluate import strip_info
-
         total = 0.0
         for _ in range(self.interface_spec.repeat):
             obs, r, terminated, truncated, info = self.env.step(self.iface.env_action(action))
@@ -399,198 +385,3 @@ def wrap_env(env: gym.Env, spec: Mapping[str, Any] | None) -> gym.Env:
     """``env`` through the interface ``spec`` (unchanged when it is trivial)."""
     s = InterfaceSpec.from_config(spec)
     return env if s.trivial else InterfaceWrapper(env, s)
-
-
-class LearnedAgent(Agent):
-    """A trained run directory (safe format, :mod:`baselines.sb3_io`) with its ``interface:``
-    (read from ``config.yaml``) as a leaderboard agent: the evaluator's per-step ``act`` calls
-    run the same :class:`Interface` as training did."""
-
-    def __init__(self, path: str | Path, name: str | None = None, member: str = ""):
-        from baselines import sb3_io
-
-        self.path = Path(path)
-        if not sb3_io.is_safe_dir(self.path):
-            raise ValueError(f"learned agent: no agent.json + policy.npz in {self.path}")
-        cfg = yaml.safe_load((self.path / "config.yaml").read_text()) or {}
-        hp = cfg.get("hyperparams") or {}
-        self.spec = InterfaceSpec.from_config(hp.get("interface"))
-        self.env_config = {k: v for k, v in (hp.get("env_config") or {}).items() if k != "split"}
-        if self.spec.residual is not None:
-            self.env_config["action_type"] = residual_action_type(self.spec.residual)
-        self.uses_map = self.spec.residual is not None and bool(
-            getattr(residual_base(self.spec.residual, self.spec.residual_params), "uses_map", False)
-        )
-        self.algo = str(hp.get("algo", "ppo")).upper()
-        self.name = name or f"learned:{self.path.name}"
-        self.member = member
-        self.version = sb3_io.fingerprint(self.path)
-        self._model: Any = None
-        self._iface: Interface | None = None
-
-    def reset(self, info: dict) -> None:
-        import torch
-
-        from baselines import sb3_io
-
-        if self._model is None:
-            torch.set_num_threads(1)
-            self._model = sb3_io.load_predictor(self.path, self.algo)
-        self._reset_info = info
-        self._iface = None
-
-    @property
-    def interface(self) -> Interface | None:
-        """The episode's :class:`Interface` (None before the first ``act``)."""
-        return self._iface
-
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        if self._iface is None:  # the first step: obs and info are the reset's
-            self._iface = Interface(self.spec, self._names)
-            pobs = self._iface.reset(obs, self._reset_info)
-        else:
-            pobs = self._iface.observe(obs, info)
-        if self._iface.decides():
-            self._u = self._model.predict(pobs)
-        return self._iface.env_action(self._u)
-
-    @property
-    def _names(self) -> list[str]:
-        from tractor_gym.envs.observation import OBSERVATION_FIELDS, observation_fields
-
-        obs_cfg = self.env_config.get("observation")
-        if not obs_cfg:
-            return list(OBSERVATION_FIELDS)
-        from tractor_gym.envs.config import default_config
-
-        full = dict(default_config()["observation"])
-        full.update(obs_cfg)
-        return observation_fields(full)[0]
-
-    def params(self) -> dict[str, Any]:
-        return {"path": str(self.path), "algo": self.algo, **dataclasses.asdict(self.spec)}
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_model"] = None
-        state["_iface"] = None
-        return state
-
-
-# ----------------------------------------------------------------------------------- screen
-def _summary(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    from baselines.stats import iqm
-
-    m = [r["metrics"] for r in records]
-    det = [float(x["detour_lateral_rmse_cm"]) for x in m]
-    return {
-        "n": len(m),
-        "detour_rmse_iqm_cm": round(iqm([v for v in det if np.isfinite(v)]), 3),
-        "collisions": int(sum(bool(x["collision"]) for x in m)),
-        "successes": int(sum(bool(x["success"]) for x in m)),
-        "speed_over_nominal": round(
-            float(np.mean([x["mean_speed_mps"] / x["nominal_speed_mps"] for x in m])), 4
-        ),
-    }
-
-
-def screen(
-    agents: Mapping[str, Agent | str], indices: Sequence[int], split: str = "val", jobs: int = 1
-) -> dict[str, dict[str, Any]]:
-    """Evaluate ``agents`` (label -> agent or spec) on ``indices`` of ``split`` under the env's
-    default (field) conditions; per label the IQM of the detour-window lateral RMSE, collisions,
-    successes, mean speed / nominal, and the per-scenario RMSE (for paired comparisons)."""
-    from baselines.evaluate import evaluate
-
-    out = {}
-    for label, ag in agents.items():
-        recs = evaluate(ag, split=split, indices=indices, realism="field", jobs=jobs, progress=False)
-        s = _summary(recs)
-        s["per_scenario_cm"] = [
-            round(float(r["metrics"]["detour_lateral_rmse_cm"]), 3) for r in recs
-        ]
-        out[label] = s
-    return out
-
-
-def compare(reference: str, others: Sequence[str]) -> dict[str, Any]:
-    """Paired bootstrap of the detour-RMSE IQM difference (other minus reference, cm) over the
-    same scenarios, from ``screen --out`` files; each argument is ``LABEL@FILE``."""
-    from baselines.stats import paired_bootstrap_diff
-
-    def load(spec: str) -> dict[str, Any]:
-        label, _, path = spec.partition("@")
-        data = json.loads(Path(path).read_text())
-        if label not in data:
-            raise ValueError(f"{path} has no agent {label!r} (has {sorted(data)})")
-        return data[label]
-
-    ref = load(reference)
-    out = {}
-    for spec in others:
-        o = load(spec)
-        d = paired_bootstrap_diff(o["per_scenario_cm"], ref["per_scenario_cm"], stat="iqm")
-        out[spec] = {
-            "iqm_cm": o["detour_rmse_iqm_cm"],
-            "reference_iqm_cm": ref["detour_rmse_iqm_cm"],
-            "diff_cm": round(float(d["diff"]), 3),
-            "ci95": [round(float(x), 3) for x in d["ci95"]],
-            "ratio": round(o["detour_rmse_iqm_cm"] / ref["detour_rmse_iqm_cm"], 3),
-            "collisions": [o["collisions"], ref["collisions"]],
-            "successes": [o["successes"], ref["successes"]],
-        }
-    return out
-
-
-def _agent_from(spec: str) -> Agent:
-    from baselines.agents import ConstantPursuitAgent, make_agent
-
-    if spec.startswith("constant:"):  # constant:L_wb,v_ratio
-        lw, vr = (float(x) for x in spec.split(":", 1)[1].split(","))
-        return ConstantPursuitAgent(lw, vr, name=f"constant-{lw:g}L-{vr:g}v")
-    if Path(spec).is_dir():
-        return LearnedAgent(spec)
-    return make_agent(spec)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    from baselines.train_ppo import parse_seeds
-
-    p = argparse.ArgumentParser(prog="python -m baselines.learned")
-    sub = p.add_subparsers(dest="cmd", required=True)
-    sc = sub.add_parser("screen", help="evaluate run dirs / agents on val under field conditions")
-    sc.add_argument("agents", nargs="+", help="run dirs, agent names or constant:L_wb,v_ratio")
-    sc.add_argument("--indices", default="0-39")
-    sc.add_argument("--split", default="val")
-    sc.add_argument("--jobs", type=int, default=1)
-    sc.add_argument("--out", help="write the summary JSON here")
-    cp = sub.add_parser(
-        "compare", help="paired IQM difference of screen results (JSON files from screen --out)"
-    )
-    cp.add_argument("reference", help="LABEL@FILE of the reference agent")
-    cp.add_argument("others", nargs="+", help="LABEL@FILE of each agent to compare")
-    args = p.parse_args(argv)
-    if args.cmd == "compare":
-        print(json.dumps(compare(args.reference, args.others), indent=1))
-        return 0
-    try:
-        res = screen(
-            {a: _agent_from(a) for a in args.agents},
-            parse_seeds(args.indices),
-            args.split,
-            args.jobs,
-        )
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    for label, s in res.items():
-        print(json.dumps({"agent": label, **{k: v for k, v in s.items() if k != "per_scenario_cm"}}))
-    if args.out:
-        from tractor_gym.utils import atomic_write_text
-
-        atomic_write_text(Path(args.out), json.dumps(res, indent=1) + "\n")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

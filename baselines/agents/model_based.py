@@ -27,12 +27,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from baselines.agents import Agent, action_mapper_from, load_agent_params
+from baselines.agents.base import Agent, action_mapper_from, load_agent_params
 from tractor_gym.conditions import REALISM_FIELDS
 from tractor_gym.control import pure_pursuit
 from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier
 from tractor_gym.geometry import ReferencePath, wrap_angle
 from tractor_gym.mpc import ActuatorModel, MPCWeights, PathMPC, SteeringPredictor
+from tractor_gym.utils import did_you_mean
 from tractor_gym.vehicle import load_vehicle
 
 __all__ = [
@@ -450,8 +451,6 @@ def make_model_based(name: str, **overrides: Any) -> _SteeringBase:
     """``pp-dc``, ``mpc`` or ``mpc-truth`` with the parameters of its YAML file, then
     ``overrides``."""
     if name not in _CLASSES:
-        from tractor_gym.utils import did_you_mean
-
         raise ValueError(
             f"unknown model-based agent {name!r}{did_you_mean(name, _CLASSES)}; "
             f"valid: {', '.join(_CLASSES)}"
@@ -460,8 +459,6 @@ def make_model_based(name: str, **overrides: Any) -> _SteeringBase:
     params = load_agent_params(_CONFIG_OF[name], _defaults(cls))
     for key in overrides:
         if key not in params:
-            from tractor_gym.utils import did_you_mean
-
             raise ValueError(f"{name}: unknown parameter {key!r}{did_you_mean(key, params)}")
     params.update(overrides)
     return cls(**params)

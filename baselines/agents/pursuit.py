@@ -1,18 +1,4 @@
-"""Agents for the leaderboard (floor 6): the interface, the classical trackers, learned models.
-
-An agent sees what a tractor's controller would see: the observation and the ``info`` dict of
-the environment with every ``true_*`` key (and ``episode_metrics``) removed by the evaluator.
-
-Interface (:class:`Agent`)::
-
-    name: str            # row name on the leaderboard
-    version: str         # bump when the behaviour changes
-    uses_map: bool       # reads the scenario or the reference from info
-    env_config: dict     # environment overrides it needs, e.g. {"action_type": "steering"}
-    reset(info) -> None  # reset info (true_* stripped)
-    act(obs, info) -> np.ndarray   # info: last step's info (at the first step the reset info)
-
-Built-in agents (parameters in ``configs/agents/<name>.yaml``, written by ``baselines.tune``):
+"""The classical trackers (floor 6.1): pure pursuit in three variants and Stanley.
 
 - ``paper``: the paper's pipeline: min-snap reference, pure pursuit with a fixed look-ahead, the
   scenario's nominal speed (look-ahead: the fixed value best on ``val`` under ``realistic``).
@@ -20,16 +6,13 @@ Built-in agents (parameters in ``configs/agents/<name>.yaml``, written by ``base
 - ``adaptive-pp``: velocity-scaled look-ahead ``L_d = clamp(v t_la, L_min, L_max)``.
 - ``rpp``: regulated pure pursuit (Macenski et al. 2023, Nav2).
 - ``stanley``: the Stanley controller through the ``steering`` action mode.
-- ``sb3:DIR``: a saved Stable-Baselines3 model in the safe format of :mod:`baselines.sb3_io`
-  (``agent.json``, ``policy.npz``, ``vecnormalize.npz``: no code runs from DIR); SB3's pickled
-  ``model.zip`` + ``vecnormalize.pkl`` only with ``trust_pickles=True`` (runs code from DIR).
-- ``module:Class``: an importable class (not any callable) with ``name``, ``reset(info)`` and
-  ``act(obs, info)``, built without arguments (importing the module runs its code: the plugin
-  interface).
 
-Lengths in the YAML files are multiples of the wheelbase (``*_wb``) or of the minimum turning
-radius (``*_rmin``) and speeds multiples of the nominal speed (``*_ratio``), so the parameters
-carry over to the other vehicle preset; time constants are in seconds.
+Parameters in ``configs/agents/<name>.yaml`` (written by ``baselines.tune``). Lengths in the YAML
+files are multiples of the wheelbase (``*_wb``) or of the minimum turning radius (``*_rmin``) and
+speeds multiples of the nominal speed (``*_ratio``), so the parameters carry over to the other
+vehicle preset; time constants are in seconds.
+
+Imports: :mod:`baselines.agents.base` and ``tractor_gym``.
 """
 
 from __future__ import annotations
@@ -37,50 +20,24 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-import yaml
 
+from baselines.agents.base import Agent, action_mapper_from
 from tractor_gym.control import pure_pursuit, stanley
-from tractor_gym.envs.tractor_avoid import ActionMapper
 from tractor_gym.geometry import ReferencePath
-from tractor_gym.utils import did_you_mean
+from tractor_gym.vehicle import load_vehicle
 
 __all__ = [
-    "BUILTIN_AGENTS",
-    "LEARNED_ROWS",
-    "PPO_MODELS_DIR",
+    "PURSUIT_AGENTS",
     "AdaptivePursuitAgent",
-    "Agent",
     "ConstantPursuitAgent",
     "RegulatedPursuitAgent",
-    "SB3Agent",
     "StanleyAgent",
-    "action_mapper_from",
-    "agent_config_path",
-    "load_agent_params",
-    "load_model_dir",
-    "make_agent",
-    "ppo_members",
-    "resolve_models_dir",
+    "build_builtin",
+    "builtin_defaults",
 ]
-
-PPO_MODELS_DIR = Path("models/ppo/TractorAvoid-v0")
-# learned rows of the leaderboard: name -> the folder of its shipped seeds (seed*/)
-LEARNED_ROWS: dict[str, Path] = {
-    "ppo": PPO_MODELS_DIR,
-    "ppo-mpc-residual": Path("models/ppo-mpc-residual/TractorAvoid-v0"),
-}
-
-
-# ------------------------------------------------------------------------------------- helpers
-def action_mapper_from(info: Mapping[str, Any]) -> ActionMapper:
-    """The env's action mapping, rebuilt from the reset info's ``action_ranges``."""
-    if "action_ranges" not in info:
-        raise ValueError("reset info has no 'action_ranges'")
-    return ActionMapper.from_ranges(info["action_ranges"])
 
 
 def _pose(info: Mapping[str, Any]) -> tuple[float, float, float]:
@@ -93,59 +50,6 @@ def _reference(info: Mapping[str, Any]) -> ReferencePath:
     if isinstance(ref, ReferencePath):
         return ref
     return ReferencePath.from_dict(ref)
-
-
-def agent_config_path(name: str) -> Path:
-    from tractor_gym._resources import config_dir
-
-    return config_dir() / "agents" / f"{name}.yaml"
-
-
-def load_agent_params(name: str, defaults: Mapping[str, Any]) -> dict[str, Any]:
-    """``params`` of ``configs/agents/<name>.yaml`` over ``defaults`` (unknown keys raise)."""
-    out = dict(defaults)
-    path = agent_config_path(name)
-    if path.is_file():
-        data = yaml.safe_load(path.read_text()) or {}
-        params = data.get("params") or {}
-        for key, val in params.items():
-            if key not in defaults:
-                hint = did_you_mean(key, defaults)
-                raise ValueError(f"{path}: unknown parameter {key!r}{hint}")
-            out[key] = val
-    return out
-
-
-# ------------------------------------------------------------------------------------ interface
-class Agent:
-    """Base class of leaderboard agents (see the module docstring for the contract).
-
-    Subclasses set ``name``, ``version``, ``uses_map`` and ``env_config`` and implement ``act``.
-    Agents must be picklable (the evaluator ships them to worker processes).
-    """
-
-    name: str = "agent"
-    version: str = "1"
-    uses_map: bool = False
-    env_config: ClassVar[dict[str, Any]] = {}
-    member: str = ""  # e.g. "seed0" for one training seed of a learned agent's row
-    #: ``True`` only for a bound fed the truth (``mpc-truth``): the evaluator then passes the
-    #: ``true_*`` info keys, and the leaderboard shows the row below the ranked agents, unranked.
-    privileged: ClassVar[bool] = False
-
-    def reset(self, info: dict) -> None:  # pragma: no cover - trivial
-        """Called with the reset info (``true_*`` stripped unless ``privileged``) before the
-        first ``act``."""
-
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        raise NotImplementedError
-
-    def params(self) -> dict[str, Any]:
-        """The agent's parameters (recorded with every episode)."""
-        return {}
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}(name={self.name!r}, params={self.params()})"
 
 
 class _PursuitBase(Agent):
@@ -296,8 +200,6 @@ class RegulatedPursuitAgent(_PursuitBase):
 
     def reset(self, info: dict) -> None:
         super().reset(info)
-        from tractor_gym.vehicle import load_vehicle
-
         self.path = _reference(info)
         self.r_min = self.wheelbase / math.tan(self.max_steer)
         scen = info["scenario"]
@@ -444,145 +346,7 @@ class StanleyAgent(Agent):
         return self.codec.to_action(delta, self.speed)
 
 
-# ----------------------------------------------------------------------------------- learned
-class SB3Agent(Agent):
-    """A saved Stable-Baselines3 model: the safe files of :mod:`baselines.sb3_io`, or (only with
-    ``trust_pickles=True``, which runs code from DIR) ``DIR/model.zip`` + ``vecnormalize.pkl``.
-
-    Deterministic actions; observations normalised with the saved VecNormalize statistics
-    (``training=False``, ``norm_reward=False``); ``device="cpu"``, ``torch.set_num_threads(1)``.
-    The environment overrides the model was trained with are read from ``DIR/config.yaml``
-    (``hyperparams.env_config``, as ``baselines.train_ppo`` writes it; ``split`` is ignored) or
-    ``DIR/env_config.yaml``. The model is loaded lazily and dropped when pickled.
-    """
-
-    uses_map = False
-
-    def __init__(
-        self,
-        path: str | Path,
-        name: str | None = None,
-        member: str = "",
-        trust_pickles: bool = False,
-    ):
-        from baselines import sb3_io
-
-        self.path = Path(path)
-        self.trust_pickles = bool(trust_pickles)
-        if not sb3_io.is_model_dir(self.path):
-            raise ValueError(f"sb3 agent: no agent.json + policy.npz or model.zip in {self.path}")
-        if not (sb3_io.is_safe_dir(self.path) or self.trust_pickles):
-            raise ValueError(sb3_io.untrusted_message(self.path))
-        self.name = name or f"sb3:{self.path.name}"
-        self.member = member
-        self.env_config = self._read_env_config()
-        self.algo = self._read_algo()
-        self._model: Any = None
-        self.version = self._fingerprint()
-
-    def _read_env_config(self) -> dict[str, Any]:
-        for fname in ("config.yaml", "env_config.yaml"):
-            p = self.path / fname
-            if p.is_file():
-                data = yaml.safe_load(p.read_text()) or {}
-                if fname == "config.yaml":
-                    data = (data.get("hyperparams") or {}).get("env_config") or {}
-                cfg = {k: v for k, v in dict(data).items() if k != "split"}
-                return cfg
-        return {}
-
-    def _read_algo(self) -> str:
-        p = self.path / "config.yaml"
-        if p.is_file():
-            data = yaml.safe_load(p.read_text()) or {}
-            algo = data.get("algo") or (data.get("hyperparams") or {}).get("algo")
-            if algo:
-                return str(algo).upper()
-        return "PPO"
-
-    def _fingerprint(self) -> str:
-        from baselines import sb3_io
-
-        return sb3_io.fingerprint(self.path)
-
-    def _load(self) -> None:
-        import torch
-
-        from baselines import sb3_io
-
-        torch.set_num_threads(1)
-        self._model = sb3_io.load_predictor(
-            self.path, self.algo, trust_pickles=self.trust_pickles
-        )
-
-    def reset(self, info: dict) -> None:
-        if self._model is None:
-            self._load()
-
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        if self._model is None:
-            self._load()
-        return self._model.predict(obs)
-
-    def params(self) -> dict[str, Any]:
-        return {"path": str(self.path), "algo": self.algo, "model_sha256_12": self.version}
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_model"] = None
-        return state
-
-
-def resolve_models_dir(root: str | Path = PPO_MODELS_DIR) -> Path:
-    """A relative ``root`` is looked up in the working directory, then in the checkout that
-    holds this package (where the shipped models live)."""
-    root = Path(root)
-    if root.is_absolute() or root.is_dir():
-        return root
-    repo = Path(__file__).resolve().parent.parent / root
-    return repo if repo.is_dir() else root
-
-
-def _has_interface(path: Path) -> bool:
-    p = path / "config.yaml"
-    if not p.is_file():
-        return False
-    hp = (yaml.safe_load(p.read_text()) or {}).get("hyperparams") or {}
-    return bool(hp.get("interface"))
-
-
-def load_model_dir(
-    path: str | Path, name: str | None = None, member: str = "", trust_pickles: bool = False
-) -> Agent:
-    """The agent of a trained run directory: a :class:`baselines.learned.LearnedAgent` when its
-    ``config.yaml`` holds an ``interface:`` (history, residual, ...: the policy must meet the
-    inputs it was trained on; safe format only), else an :class:`SB3Agent`."""
-    path = Path(path)
-    if _has_interface(path):
-        from baselines.learned import LearnedAgent  # baselines.learned imports this module
-
-        return LearnedAgent(path, name=name or f"sb3:{path.name}", member=member)
-    return SB3Agent(path, name=name, member=member, trust_pickles=trust_pickles)
-
-
-def ppo_members(
-    root: str | Path = PPO_MODELS_DIR, trust_pickles: bool = False, name: str = "ppo"
-) -> list[Agent]:
-    """One agent (:func:`load_model_dir`) per ``root/seed*/`` that holds a model, named ``name``."""
-    from baselines import sb3_io
-
-    root = resolve_models_dir(root)
-    if not root.is_dir():
-        return []
-    dirs = sorted(
-        (d for d in root.glob("seed*") if sb3_io.is_model_dir(d)),
-        key=lambda d: (len(d.name), d.name),
-    )
-    return [load_model_dir(d, name=name, member=d.name, trust_pickles=trust_pickles) for d in dirs]
-
-
-# ------------------------------------------------------------------------------------ factory
-_DEFAULTS: dict[str, dict[str, Any]] = {
+PURSUIT_DEFAULTS: dict[str, dict[str, Any]] = {
     "paper": {"lookahead_wb": 1.5, "speed_ratio": 1.0},
     "best-constant": {"lookahead_wb": 1.5, "speed_ratio": 1.0},
     "adaptive-pp": {"t_la_s": 2.0, "l_min_wb": 1.0, "l_max_wb": 3.0, "speed_ratio": 1.0},
@@ -604,27 +368,16 @@ _DEFAULTS: dict[str, dict[str, Any]] = {
     },
     "stanley": {"gain": 1.0, "softening_mps": 0.5, "speed_ratio": 1.0},
 }
-BUILTIN_AGENTS = (
-    "paper",
-    "best-constant",
-    "adaptive-pp",
-    "rpp",
-    "stanley",
-    "pp-dc",
-    "mpc",
-    "mpc-truth",  # privileged: the bound row, shown below the ranked agents, never ranked
-    "ppo",
-    "ppo-mpc-residual",
-)
+PURSUIT_AGENTS = tuple(PURSUIT_DEFAULTS)
 
 
 def builtin_defaults(name: str) -> dict[str, Any]:
-    return copy.deepcopy(_DEFAULTS[name])
+    return copy.deepcopy(PURSUIT_DEFAULTS[name])
 
 
 def build_builtin(name: str, params: Mapping[str, Any]) -> Agent:
     """A built-in classical agent with explicit parameters (used by the tuner)."""
-    p = {**_DEFAULTS[name], **params}
+    p = {**PURSUIT_DEFAULTS[name], **params}
     if name in ("paper", "best-constant"):
         agent: Agent = ConstantPursuitAgent(p["lookahead_wb"], p["speed_ratio"], name=name)
     elif name == "adaptive-pp":
@@ -636,36 +389,3 @@ def build_builtin(name: str, params: Mapping[str, Any]) -> Agent:
     else:
         raise ValueError(f"no built-in classical agent {name!r}")
     return agent
-
-
-def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
-    """An agent from a spec: a built-in name (``paper``, ``best-constant``, ``adaptive-pp``,
-    ``rpp``, ``stanley``), ``sb3:DIR`` (pickled legacy files only with ``trust_pickles``) or
-    ``module:Class`` (an agent class, see :mod:`baselines.plugins`). An :class:`Agent` instance
-    is returned as is. ``ppo`` is several agents (one per seed): use :func:`ppo_members`."""
-    if isinstance(spec, Agent):
-        return spec
-    if not isinstance(spec, str) or not spec:
-        raise ValueError(f"agent spec must be a non-empty string, got {spec!r}")
-    if spec in _DEFAULTS:
-        return build_builtin(spec, load_agent_params(spec, _DEFAULTS[spec]))
-    if spec in ("pp-dc", "mpc", "mpc-truth"):  # baselines.model_based imports this module
-        from baselines.model_based import make_model_based
-
-        return make_model_based(spec)
-    if spec in LEARNED_ROWS:
-        raise ValueError(
-            f"{spec!r} stands for every seed in {LEARNED_ROWS[spec]}: use "
-            "baselines.agents.ppo_members() or 'sb3:DIR' for one model"
-        )
-    if spec.startswith("sb3:"):
-        return load_model_dir(spec[4:], trust_pickles=trust_pickles)
-    if ":" in spec:
-        from baselines.plugins import load_plugin_agent
-
-        return load_plugin_agent(spec)
-    hint = did_you_mean(spec, BUILTIN_AGENTS)
-    raise ValueError(
-        f"unknown agent {spec!r}{hint}; valid: {', '.join(BUILTIN_AGENTS)}, 'sb3:DIR' or "
-        "'module:Class'"
-    )

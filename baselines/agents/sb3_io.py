@@ -1,4 +1,4 @@
-"""Safe save and load of Stable-Baselines3 agents (floor 6): no code runs from a model directory.
+"""Safe save and load of Stable-Baselines3 agents (floor 6.3): no code runs from a model directory.
 
 SB3's own files execute code when loaded: ``vecnormalize.pkl`` is a pickle, and ``model.zip``'s
 ``data`` entry holds cloudpickled items (the policy class, the spaces, the schedules). A model
@@ -25,6 +25,11 @@ directory. Convert a directory you trust once::
 
 which loads it the legacy way, writes the safe files next to it, and checks that both loads give
 identical actions on a few hundred observations (from env rollouts plus random draws).
+
+Used by training (which writes the safe files) and by the learned agents (which read them), so it
+lives below both. Imports: :mod:`baselines.agents.interface` (the rollouts of ``convert``) and
+``tractor_gym``; ``torch``, ``stable_baselines3`` and ``gymnasium`` inside functions (optional
+heavy dependencies, imported when a model is saved, loaded or converted).
 """
 
 from __future__ import annotations
@@ -40,6 +45,8 @@ from typing import Any
 
 import numpy as np
 
+import tractor_gym  # noqa: F401 - registers the env
+from baselines.agents.interface import InterfaceSpec, residual_action_type, wrap_env
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [
@@ -422,12 +429,8 @@ def check_observations(
     statistics."""
     import gymnasium as gym
 
-    import tractor_gym  # noqa: F401 - registers the env
-
     cfg = {k: v for k, v in env_config.items() if k != "split"}
     if interface:
-        from baselines.learned import InterfaceSpec, residual_action_type, wrap_env
-
         base = InterfaceSpec.from_config(interface).residual
         if base is not None:
             cfg["action_type"] = residual_action_type(base)

@@ -35,7 +35,8 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluate import EpisodeWorker, episode_key, limit_threads
+from baselines.evaluation.episodes import episode_key
+from baselines.evaluation.workers import EpisodeWorker, limit_threads
 
 __all__ = [
     "DEFAULT_RETRIES",

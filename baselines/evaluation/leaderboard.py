@@ -33,27 +33,14 @@ from typing import Any
 
 import numpy as np
 
-from baselines import stats
-from baselines.agents import (
-    BUILTIN_AGENTS,
-    LEARNED_ROWS,
-    PPO_MODELS_DIR,
-    Agent,
-    make_agent,
-    ppo_members,
-)
-from baselines.evaluate import (
-    Task,
-    check_jobs,
-    is_error,
-    plain,
-    prepare_run,
-    run_tasks,
-    scenario_indices,
-    split_unpicklable,
-)
-from baselines.plots import plot_gallery, plot_profile, plot_strata
-from baselines.ranking import (
+from baselines.agents.base import Agent
+from baselines.agents.learned import LEARNED_ROWS, PPO_MODELS_DIR, ppo_members
+from baselines.agents.registry import BUILTIN_AGENTS, make_agent
+from baselines.evaluation import stats
+from baselines.evaluation.distributed import run_episodes_ray
+from baselines.evaluation.episodes import is_error, plain
+from baselines.evaluation.plots import plot_gallery, plot_profile, plot_strata
+from baselines.evaluation.ranking import (
     BOOTSTRAP_STRATUM,
     ENV_NAME,
     RANKING,
@@ -64,7 +51,7 @@ from baselines.ranking import (
     rank_rows,
     summarize,
 )
-from baselines.records import (
+from baselines.evaluation.records import (
     CONTINUOUS_METRICS,
     STRATA_KEYS,
     SUCCESS_MIN_SPEED_RATIO,
@@ -77,8 +64,21 @@ from baselines.records import (
     record_key,
     write_csv,
 )
-from baselines.report import TABLE_HEADER, leaderboard_markdown, leaderboard_table, print_table
-from baselines.rundir import EXIT_FAILED, EXIT_OK, RunDirError, RunLock, claim, cli
+from baselines.evaluation.report import (
+    TABLE_HEADER,
+    leaderboard_markdown,
+    leaderboard_table,
+    print_table,
+)
+from baselines.evaluation.rundir import EXIT_FAILED, EXIT_OK, RunDirError, RunLock, claim, cli
+from baselines.evaluation.workers import (
+    Task,
+    check_jobs,
+    prepare_run,
+    run_tasks,
+    scenario_indices,
+    split_unpicklable,
+)
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [
@@ -377,8 +377,6 @@ def _run_leaderboard(
             fh.flush()
 
         if backend == "ray":
-            from baselines.distributed import run_episodes_ray
-
             run, tasks, errors = split_unpicklable(run, tasks)
             for rec in errors:
                 append(rec)

@@ -33,10 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from baselines import stats
-from baselines.agents import build_builtin
-from baselines.evaluate import Task, plain, prepare_run, run_tasks, scenario_indices
-from baselines.records import episode_values
+from baselines.agents.pursuit import build_builtin
+from baselines.evaluation import stats
+from baselines.evaluation.episodes import plain
+from baselines.evaluation.records import episode_values
+from baselines.evaluation.workers import Task, prepare_run, run_tasks, scenario_indices
 from tractor_gym.utils import atomic_write_text, git_commit
 
 __all__ = ["DEFAULT_GRID", "episode_key_of", "main", "oracle", "pick"]

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines import stats
-from baselines.records import STRATA_KEYS, episode_collision, episode_values
+from baselines.evaluation import stats
+from baselines.evaluation.records import STRATA_KEYS, episode_collision, episode_values
 from tractor_gym.utils import atomic_write_bytes
 
 __all__ = ["agent_styles", "clip_limit", "plot_gallery", "plot_profile", "plot_strata"]

@@ -11,10 +11,20 @@ from typing import Any
 
 import numpy as np
 
-from baselines import stats
-from baselines.breakdown import CONDITION_KEYS, LEVEL_ORDER, condition_levels, condition_spread
-from baselines.evaluate import TIMING_FIELDS, is_error, plain
-from baselines.records import CONTINUOUS_METRICS, STRATA_KEYS, episode_values, stratum_levels
+from baselines.evaluation import stats
+from baselines.evaluation.breakdown import (
+    CONDITION_KEYS,
+    LEVEL_ORDER,
+    condition_levels,
+    condition_spread,
+)
+from baselines.evaluation.episodes import TIMING_FIELDS, is_error, plain
+from baselines.evaluation.records import (
+    CONTINUOUS_METRICS,
+    STRATA_KEYS,
+    episode_values,
+    stratum_levels,
+)
 
 __all__ = [
     "BOOTSTRAP_STRATUM",

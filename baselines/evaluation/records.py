@@ -11,7 +11,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluate import TIMING_FIELDS, episode_key, is_error, plain
+from baselines.evaluation.episodes import TIMING_FIELDS, episode_key, is_error, plain
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [

@@ -9,9 +9,9 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from baselines.breakdown import CONDITION_KEYS, CONDITION_UNITS, LEVEL_ORDER
-from baselines.ranking import BOOTSTRAP_STRATUM
-from baselines.records import STRATA_KEYS
+from baselines.evaluation.breakdown import CONDITION_KEYS, CONDITION_UNITS, LEVEL_ORDER
+from baselines.evaluation.ranking import BOOTSTRAP_STRATUM
+from baselines.evaluation.records import STRATA_KEYS
 
 __all__ = [
     "BOUND_LABEL",

@@ -38,17 +38,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from baselines import stats
-from baselines.agents import (
-    Agent,
-    agent_config_path,
-    build_builtin,
-    builtin_defaults,
-    load_agent_params,
-)
-from baselines.evaluate import Task, is_error, prepare_run, run_tasks, scenario_indices
-from baselines.records import episode_values
-from baselines.rundir import EXIT_FAILED, EXIT_OK, RunDirError, RunLock, cli
+from baselines.agents.base import Agent, agent_config_path, load_agent_params
+from baselines.agents.model_based import make_model_based
+from baselines.agents.pursuit import build_builtin, builtin_defaults
+from baselines.evaluation import stats
+from baselines.evaluation.episodes import is_error
+from baselines.evaluation.records import episode_values
+from baselines.evaluation.rundir import EXIT_FAILED, EXIT_OK, RunDirError, RunLock, cli
+from baselines.evaluation.workers import Task, prepare_run, run_tasks, scenario_indices
 from tractor_gym.utils import atomic_write_text, git_commit, to_plain
 
 __all__ = ["GRIDS", "main", "score_key", "tune"]
@@ -143,8 +140,6 @@ def score_key(score: Mapping[str, Any]) -> tuple[float, float, float]:
 def build(name: str, params: Mapping[str, Any]) -> Agent:
     """The agent ``name`` with explicit parameters (classical or model-based)."""
     if name in MODEL_BASED:
-        from baselines.model_based import make_model_based
-
         return make_model_based(name, **params)
     return build_builtin(name, params)
 

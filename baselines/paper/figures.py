@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.paper_study import FAMILIES, REALISM_LABELS, SETTINGS, Study
+from baselines.paper.settings import FAMILIES, REALISM_LABELS, SETTINGS
+from baselines.paper.study import Study
 from tractor_gym.utils import atomic_write_bytes
 
 __all__ = ["write_figures"]

@@ -37,9 +37,12 @@ from pathlib import Path
 
 import yaml
 
-from baselines.evaluate import check_jobs
-from baselines.paper_figures import write_figures
-from baselines.paper_study import (
+from baselines.agents.base import agent_config_path
+from baselines.evaluation.rundir import claim, cli
+from baselines.evaluation.stats import t_interval
+from baselines.evaluation.workers import check_jobs
+from baselines.paper.figures import write_figures
+from baselines.paper.settings import (
     AGENTS,
     EFFECTS,
     LATERAL_FRACTION,
@@ -52,16 +55,11 @@ from baselines.paper_study import (
     REALISMS,
     SETTINGS,
     Setting,
-    Study,
-    realism_for,
-    run_study,
-    scenario_variants,
-    summarise,
 )
-from baselines.paper_tables import tables_markdown
-from baselines.rundir import claim, cli
-from baselines.stats import t_interval
+from baselines.paper.study import Study, realism_for, run_study, scenario_variants, summarise
+from baselines.paper.tables import tables_markdown
 from tractor_gym.utils import atomic_write_text, git_commit
+from tractor_gym.vehicle import load_vehicle
 
 __all__ = [
     "AGENTS",
@@ -195,8 +193,6 @@ def _delta(study: Study, k: str, rl: str) -> float:
 
 def min_turning_radius_m(vehicle: str) -> float:
     """R_min = L / tan(delta_max) of a vehicle file (m)."""
-    from tractor_gym.vehicle import load_vehicle
-
     p = load_vehicle(vehicle)[0]
     return p.wheelbase_m / math.tan(p.max_steer_rad)
 
@@ -210,8 +206,6 @@ def discussion(study: Study) -> str:
     """The discussion: hand-written interpretation; every number is computed from ``study`` or
     the vehicle presets, and each claim is asserted on a quick run by ``tests/test_reproduce.py``
     (``test_effect_directions``, ``test_ideal_below_paper``, ``test_summary_values_and_intervals``)."""
-    from tractor_gym.vehicle import load_vehicle
-
     keys = study.settings
     ld_wb = float(study.paper_agent.get("lookahead_wb", math.nan))
     ld = {v: ld_wb * load_vehicle(v)[0].wheelbase_m for v in ("df2204", "mobile-platform")}
@@ -271,8 +265,6 @@ def discussion(study: Study) -> str:
 
 def _paper_grid() -> list[float]:
     """The look-ahead grid the `paper` agent was tuned on (configs/agents/paper.yaml)."""
-    from baselines.agents import agent_config_path
-
     try:
         data = yaml.safe_load(agent_config_path("paper").read_text()) or {}
         return [float(x) for x in data["tuning"]["grid"]["lookahead_wb"]]

@@ -14,15 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from baselines.paper_study import (
+from baselines.paper.settings import (
     EXTRA_REALISMS,
     PLATFORM_OVERALL,
     REALISM_LABELS,
     REALISMS,
     SETTINGS,
-    Study,
-    realism_for,
 )
+from baselines.paper.study import Study, realism_for
 
 __all__ = ["fmt", "fmt_ci", "tables_markdown"]
 

@@ -38,11 +38,15 @@ from typing import Any
 
 import numpy as np
 
-from baselines.agents import Agent, action_mapper_from, load_model_dir
-from baselines.evaluate import agent_info, effective_config, make_env
+from baselines.agents import sb3_io
+from baselines.agents.base import Agent, action_mapper_from, agent_info
+from baselines.agents.learned import load_model_dir
+from baselines.evaluation.episodes import effective_config, make_env
+from baselines.evaluation.rundir import cli
+from baselines.evaluation.workers import evaluate
 from tractor_gym.conditions import FieldConditions
 from tractor_gym.geometry import ReferencePath
-from tractor_gym.utils import atomic_write_bytes
+from tractor_gym.utils import atomic_write_bytes, did_you_mean
 
 __all__ = [
     "DEFAULT_ACTIONS_OUT",
@@ -83,8 +87,6 @@ def _save(fig: Any, path: Path) -> Path:
 def resolve_model(path: str | Path, seed: str | None = None) -> Path:
     """The model directory of ``path``: itself when it holds a model, else its ``seed*/`` model
     directory named ``seed`` (default: the first)."""
-    from baselines import sb3_io
-
     path = Path(path)
     if sb3_io.is_model_dir(path):
         return path
@@ -101,8 +103,6 @@ def resolve_model(path: str | Path, seed: str | None = None) -> Path:
     for d in dirs:
         if d.name == seed:
             return d
-    from tractor_gym.utils import did_you_mean
-
     names = [d.name for d in dirs]
     raise ValueError(f"--seed {seed!r} is not in {path}{did_you_mean(seed, names)}; valid: {names}")
 
@@ -339,8 +339,6 @@ def reference_on_eval_episodes(run: str | Path, agent: str) -> float:
     line a learned run's evaluations are read against."""
     import yaml
 
-    from baselines.evaluate import evaluate
-
     hp = (yaml.safe_load((Path(run) / "config.yaml").read_text()) or {}).get("hyperparams") or {}
     ev = hp.get("eval") or {}
     env = hp.get("env_config") or {}
@@ -443,8 +441,6 @@ def _indices(text: str) -> list[int]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from baselines.rundir import cli
-
     p = argparse.ArgumentParser(
         prog="python -m baselines.learned_figures", description=__doc__.split("\n")[0]
     )

@@ -3,7 +3,7 @@
 rl-baselines3-zoo conventions: hyperparameters in ``configs/ppo.yaml`` keyed by env id; each run
 directory holds ``model.zip`` (the best model on the ``val`` evaluation), ``vecnormalize.pkl`` (its
 observation statistics), the same agent as ``agent.json`` + ``policy.npz`` + ``vecnormalize.npz``
-(the safe format of :mod:`baselines.sb3_io`, what ``sb3:DIR`` loads), ``final_model.zip`` + ``final_vecnormalize.pkl``, ``config.yaml`` (the
+(the safe format of :mod:`baselines.agents.sb3_io`, what ``sb3:DIR`` loads), ``final_model.zip`` + ``final_vecnormalize.pkl``, ``config.yaml`` (the
 exact hyperparameters and arguments), ``versions.json``, ``learning_curve.csv`` / ``.png``,
 ``evaluations.npz`` and ``checkpoints/`` (model + VecNormalize every ``checkpoint_freq`` steps).
 
@@ -14,16 +14,19 @@ Examples::
     python -m baselines.train_ppo --seeds 0-2 --out models/ppo/TractorAvoid-v0  # seed{N}/ each
 
 Defaults: ``device="cpu"``, ``torch.set_num_threads(1)`` (2-13x faster on a shared 2-core box).
+
+Floor 6.11 of :mod:`baselines.training` (the command ``python -m baselines.train_ppo``, entry
+module ``baselines/train_ppo.py``). Imports: :mod:`baselines.agents`, the run directories and the
+Ray backend of :mod:`baselines.evaluation`, the modules of :mod:`baselines.training` below it and
+``tractor_gym``; ``torch`` and ``stable_baselines3`` inside functions (optional heavy
+dependencies).
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
-import csv
-import io
 import json
-import os
 import platform
 import re
 import shutil
@@ -36,175 +39,35 @@ from typing import Any
 import numpy as np
 import yaml
 
-from baselines.rundir import RunDirError, claim, cli
+import baselines.agents.sb3_io as sb3_io
+import tractor_gym
+from baselines.agents.registry import make_agent
+from baselines.evaluation.distributed import train_seeds_ray
+from baselines.evaluation.rundir import RunDirError, claim, cli
+from baselines.training.callbacks import make_callbacks
+from baselines.training.config import (
+    ENV_ID,
+    algo_class,
+    algo_name,
+    curriculum_stages,
+    load_hyperparams,
+    parse_overrides,
+    parse_seeds,
+    ppo_kwargs,
+)
+from baselines.training.curves import summarize_seeds, write_learning_curve
+from baselines.training.envs import make_env
+from baselines.training.progress import with_progress_lines
+from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit
-
-ENV_ID = "TractorAvoid-v0"
-FULL_ENV_ID = "tractor_gym:TractorAvoid-v0"
 
 __all__ = ["load_hyperparams", "main", "make_env", "parse_seeds", "train"]
 
 
-# ---------------------------------------------------------------------------------------- config
-def _config_path() -> Path:
-    from tractor_gym._resources import config_dir
-
-    return config_dir() / "ppo.yaml"
-
-
-def load_hyperparams(env_id: str = ENV_ID, path: str | Path | None = None) -> dict[str, Any]:
-    """Hyperparameters of ``env_id`` from ``configs/ppo.yaml`` (or ``path``)."""
-    path = Path(path) if path is not None else _config_path()
-    data = yaml.safe_load(path.read_text())
-    if env_id not in data:
-        raise ValueError(f"{path}: no hyperparameters for env id {env_id!r} (has {sorted(data)})")
-    return copy.deepcopy(data[env_id])
-
-
-def parse_seeds(spec: str) -> list[int]:
-    """``"0-4"`` -> [0, 1, 2, 3, 4]; ``"0,3,7"`` -> [0, 3, 7]."""
-    seeds: list[int] = []
-    for part in spec.split(","):
-        part = part.strip()
-        m = re.fullmatch(r"(\d+)-(\d+)", part)
-        if m:
-            a, b = int(m.group(1)), int(m.group(2))
-            if b < a:
-                raise ValueError(f"--seeds range {part!r} is empty")
-            seeds.extend(range(a, b + 1))
-        elif part.isdigit():
-            seeds.append(int(part))
-        else:
-            raise ValueError(f"--seeds must look like '0-4' or '0,3,7', got {spec!r}")
-    return seeds
-
-
-PPO_KEYS = (
-    "n_steps",
-    "batch_size",
-    "n_epochs",
-    "gamma",
-    "gae_lambda",
-    "learning_rate",
-    "clip_range",
-    "ent_coef",
-    "vf_coef",
-    "max_grad_norm",
-    "target_kl",
-    "use_sde",
-    "sde_sample_freq",
-)
-OFF_POLICY_KEYS = (
-    "learning_rate",
-    "buffer_size",
-    "learning_starts",
-    "batch_size",
-    "tau",
-    "gamma",
-    "train_freq",
-    "gradient_steps",
-    "ent_coef",
-    "target_entropy",
-    "use_sde",
-    "sde_sample_freq",
-    "policy_delay",
-    "target_policy_noise",
-    "target_noise_clip",
-)
-ALGOS = ("ppo", "sac", "td3")
-
-
-def ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    """The constructor arguments of the run's algorithm (``algo``: ppo, sac, td3) among the
-    hyperparameters (TD3's ``action_noise_std``, a Gaussian std in action units, becomes its
-    ``action_noise``)."""
-    algo = algo_name(hp)
-    keys = PPO_KEYS if algo == "ppo" else OFF_POLICY_KEYS
-    out = {k: hp[k] for k in keys if k in hp}
-    if algo == "td3":
-        out.pop("ent_coef", None)
-        out.pop("target_entropy", None)
-        out.pop("use_sde", None)
-        out.pop("sde_sample_freq", None)
-    else:
-        out.pop("policy_delay", None)
-        out.pop("target_policy_noise", None)
-        out.pop("target_noise_clip", None)
-    if "train_freq" in out and isinstance(out["train_freq"], list):
-        out["train_freq"] = tuple(out["train_freq"])
-    return out
-
-
-def algo_name(hp: dict[str, Any]) -> str:
-    """The run's algorithm (``hp["algo"]``, default ppo), checked."""
-    algo = str(hp.get("algo", "ppo")).lower()
-    if algo not in ALGOS:
-        from tractor_gym.utils import did_you_mean
-
-        raise ValueError(f"algo {algo!r} is not supported{did_you_mean(algo, ALGOS)}; valid: {ALGOS}")
-    return algo
-
-
-def algo_class(hp: dict[str, Any]) -> Any:
-    import stable_baselines3 as sb3
-
-    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo_name(hp)]
-
-
-def _gym_id(env_id: str) -> str:
-    return FULL_ENV_ID if env_id == ENV_ID else env_id
-
-
-def make_env(
-    env_id: str,
-    n_envs: int,
-    seed: int,
-    env_config: dict[str, Any] | None,
-    vec_env: str = "dummy",
-    monitor_dir: str | None = None,
-    interface: dict[str, Any] | None = None,
-):
-    """A monitored SB3 VecEnv of ``n_envs`` copies (``tractor_gym:`` ids import the package in
-    subprocess workers, so ``SubprocVecEnv`` with forkserver/spawn works), each seen through the
-    learned-agent ``interface`` (:mod:`baselines.learned`: history, residual, smoothing, decision
-    rate, oscillation penalty) when one is given."""
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
-    kwargs = {"config": dict(env_config)} if env_config else {}
-    cls = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}.get(vec_env)
-    if cls is None:
-        raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {vec_env!r}")
-    vkw = {"start_method": "forkserver"} if cls is SubprocVecEnv else None
-    monitor_kwargs = {"info_keywords": ("is_success",)} if env_id == ENV_ID else None
-    wrapper = None
-    if interface:
-        from baselines.learned import InterfaceSpec, residual_action_type, wrap_env
-
-        spec = InterfaceSpec.from_config(interface)  # bad keys fail here, not in a worker
-        if spec.residual is not None:
-            kwargs.setdefault("config", {})["action_type"] = residual_action_type(spec.residual)
-        wrapper, wrapper_kwargs = wrap_env, {"spec": dict(interface)}
-    return make_vec_env(
-        _gym_id(env_id),
-        n_envs=n_envs,
-        seed=seed,
-        env_kwargs=kwargs,
-        vec_env_cls=cls,
-        vec_env_kwargs=vkw,
-        monitor_dir=monitor_dir,
-        monitor_kwargs=monitor_kwargs,
-        wrapper_class=wrapper,
-        wrapper_kwargs=wrapper_kwargs if wrapper else None,
-    )
-
-
 def _versions() -> dict[str, str]:
     import gymnasium
-    import stable_baselines3
+    import stable_baselines3  # optional heavy dependencies (the rl extra)
     import torch
-
-    import tractor_gym
 
     commit = git_commit()
     return {
@@ -221,117 +84,6 @@ def _versions() -> dict[str, str]:
 
 def _atomic_copy(src: Path, dst: Path) -> None:
     atomic_write_bytes(dst, Path(src).read_bytes())
-
-
-# ------------------------------------------------------------------------------------- callbacks
-def _callbacks(hp: dict, env_id: str, out: Path, seed: int, n_envs: int, env_config: dict):
-    from stable_baselines3.common.callbacks import (
-        BaseCallback,
-        CallbackList,
-        CheckpointCallback,
-        EvalCallback,
-    )
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    class SaveVecNormalizeOnBest(BaseCallback):
-        """Save the VecNormalize statistics that belong to the best model."""
-
-        def _on_step(self) -> bool:
-            venv = self.model.get_vec_normalize_env()
-            if venv is not None:
-                tmp = out / ".vecnormalize_best.pkl.tmp"
-                venv.save(str(tmp))
-                os.replace(tmp, out / "vecnormalize_best.pkl")
-            return True
-
-    class FixedScenarioEvalCallback(EvalCallback):
-        """EvalCallback that evaluates on the SAME val scenarios (indices 0..n-1) every time.
-
-        The explicit form: ``set_options({"index": 0})`` applies to the reset that SB3's
-        ``evaluate_policy`` starts with (scenario 0); its later resets carry no seed, so the env
-        moves to the next index (1, 2, ...). Without it each evaluation would see different
-        scenarios and "best" would be noise."""
-
-        eval_wall_s = 0.0  # wall time spent evaluating (train_stats.json: eval_share)
-        detour_rmse_cm: tuple[tuple[float, ...], ...] = ()  # per evaluation, per episode
-
-        def _log_success_callback(self, locals_: dict, globals_: dict) -> None:
-            super()._log_success_callback(locals_, globals_)
-            info = locals_["info"]
-            if locals_["done"] and isinstance(info.get("episode_metrics"), dict):
-                v = info["episode_metrics"].get("detour_lateral_rmse_cm")
-                self._detour_buffer.append(float("nan") if v is None else float(v))
-
-        def _on_step(self) -> bool:
-            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-                self.eval_env.set_options({"index": 0})
-                self._detour_buffer: list[float] = []
-                t0 = time.perf_counter()
-                ok = super()._on_step()
-                self.eval_wall_s += time.perf_counter() - t0
-                if self.log_path is not None and self._detour_buffer:
-                    # evaluations.npz as SB3 wrote it, plus the ranking metric per episode
-                    self.detour_rmse_cm = (*self.detour_rmse_cm, tuple(self._detour_buffer))
-                    with np.load(self.log_path + ".npz") as f:
-                        arrays = {k: f[k] for k in f.files}
-                    arrays["detour_lateral_rmse_cm"] = np.array(self.detour_rmse_cm)
-                    np.savez(self.log_path, **arrays)
-                return ok
-            return super()._on_step()
-
-    cbs = []
-    eval_cb = None
-    ckpt_freq = int(hp.get("checkpoint_freq") or 0)
-    if ckpt_freq > 0:
-        cbs.append(
-            CheckpointCallback(
-                save_freq=max(1, ckpt_freq // n_envs),
-                save_path=str(out / "checkpoints"),
-                name_prefix="ppo",
-                save_vecnormalize=True,
-                save_replay_buffer=False,
-            )
-        )
-    ev = hp.get("eval")
-    eval_env = None
-    if ev:
-        eval_config = dict(env_config, split=ev.get("split", "val"))
-        eval_env = make_env(
-            env_id, 1, seed + 10_000, eval_config, "dummy", interface=hp.get("interface")
-        )
-        norm = hp.get("normalize") or {}
-        if norm:
-            eval_env = VecNormalize(
-                eval_env,
-                training=False,
-                norm_obs=norm.get("norm_obs", True),
-                norm_reward=False,
-                clip_obs=norm.get("clip_obs", 10.0),
-            )
-        eval_cb = FixedScenarioEvalCallback(
-                eval_env,
-                n_eval_episodes=int(ev.get("n_episodes", 25)),
-                eval_freq=max(1, int(ev.get("freq", 25_000)) // n_envs),
-                log_path=str(out),
-                best_model_save_path=str(out),
-                deterministic=True,
-                callback_on_new_best=SaveVecNormalizeOnBest(),
-                verbose=0,
-            )
-        prev = out / "evaluations.npz"
-        if prev.is_file():  # a resumed run: keep the evaluations (and the best) made before
-            with np.load(prev) as f:
-                eval_cb.evaluations_timesteps = [int(t) for t in f["timesteps"]]
-                eval_cb.evaluations_results = [list(r) for r in f["results"]]
-                eval_cb.evaluations_length = [list(r) for r in f["ep_lengths"]]
-                if "successes" in f.files:
-                    eval_cb.evaluations_successes = [list(r) for r in f["successes"]]
-                if "detour_lateral_rmse_cm" in f.files:
-                    eval_cb.detour_rmse_cm = tuple(tuple(r) for r in f["detour_lateral_rmse_cm"])
-                if len(f["results"]):
-                    eval_cb.best_mean_reward = float(np.max(np.mean(f["results"], axis=1)))
-        cbs.append(eval_cb)
-    return CallbackList(cbs), eval_env, eval_cb
 
 
 # ------------------------------------------------------------------------------------ training
@@ -410,45 +162,21 @@ def _train(
     argv: Sequence[str] | None,
     recorded: dict[str, Any] | None,
 ) -> Path:
-    import torch
-    from stable_baselines3 import PPO
+    import torch  # optional heavy dependency (the rl extra)
     from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    import tractor_gym  # noqa: F401  (registers the env)
 
     torch.set_num_threads(threads)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
 
-    if resume:
-        saved = yaml.safe_load((out / "config.yaml").read_text())
-        hp = saved["hyperparams"]
-        env_id = saved["env_id"]
-        seed = saved["seed"]
-        if n_envs is not None and n_envs != hp["n_envs"]:
-            raise ValueError(f"--n-envs {n_envs} differs from the run's {hp['n_envs']}")
-    else:
-        hp = copy.deepcopy(recorded) if recorded is not None else load_hyperparams(env_id, config_path)
-        for k, v in (overrides or {}).items():
-            hp[k] = v
-        if n_envs is not None:
-            hp["n_envs"] = int(n_envs)
-    if timesteps is not None:
-        hp["n_timesteps"] = int(timesteps)
-    iface = hp.get("interface")
-    if iface and iface.get("residual") and iface.get("residual_params") is None:
-        # record the base agent's parameters: a later retuning of configs/agents/ must not
-        # change what this run's policy corrects (LearnedAgent rebuilds the base from these)
-        from baselines.agents import make_agent
-
-        hp["interface"] = {**iface, "residual_params": make_agent(iface["residual"]).params()}
+    hp, env_id, seed = _run_hyperparams(
+        out, resume, seed, env_id, n_envs, timesteps, config_path, overrides, recorded
+    )
     total = int(hp["n_timesteps"])
     n = int(hp["n_envs"])
     env_config = dict(hp.get("env_config") or {})
 
     set_random_seed(seed)
-    algo_cls = algo_class(hp)
     venv = make_env(
         env_id,
         n,
@@ -458,58 +186,8 @@ def _train(
         monitor_dir=str(out / "monitor"),
         interface=hp.get("interface"),
     )
-    norm = hp.get("normalize") or {}
-    algo_kwargs = ppo_kwargs(hp)
     tb = str(out / "tb") if tensorboard else None
-
-    if resume:
-        ckpt_model, ckpt_norm = _latest_checkpoint(out)
-        if norm:
-            venv = VecNormalize.load(str(ckpt_norm), venv)
-            venv.training = True
-        model = algo_cls.load(str(ckpt_model), env=venv, device=device, tensorboard_log=tb)
-        if algo_cls is not PPO and (ckpt_model.parent / "replay_buffer.pkl").exists():
-            model.load_replay_buffer(str(ckpt_model.parent / "replay_buffer.pkl"))
-        done = int(model.num_timesteps)
-        print(f"resuming {out} from {ckpt_model.name} at {done} timesteps -> {total}")
-    else:
-        if norm:
-            venv = VecNormalize(
-                venv,
-                norm_obs=norm.get("norm_obs", True),
-                norm_reward=norm.get("norm_reward", True),
-                clip_obs=norm.get("clip_obs", 10.0),
-                gamma=hp.get("gamma", 0.99),
-            )
-        policy_kwargs = copy.deepcopy(hp.get("policy_kwargs") or {})
-        if algo_cls is not PPO and isinstance(policy_kwargs.get("net_arch"), dict):
-            na = policy_kwargs["net_arch"]  # SB3 off-policy: pi / qf (a PPO-style vf is the qf)
-            qf = na.get("qf", na.get("vf", [64, 64]))
-            policy_kwargs["net_arch"] = {"pi": na.get("pi", [64, 64]), "qf": qf}
-        if algo_name(hp) == "td3" and hp.get("action_noise_std"):
-            from stable_baselines3.common.noise import NormalActionNoise
-
-            dim = venv.action_space.shape[0]
-            algo_kwargs["action_noise"] = NormalActionNoise(
-                np.zeros(dim), float(hp["action_noise_std"]) * np.ones(dim)
-            )
-        if algo_name(hp) == "td3":
-            policy_kwargs.pop("log_std_init", None)  # a deterministic actor has no std
-        model = algo_cls(
-            hp.get("policy", "MlpPolicy"),
-            venv,
-            seed=seed,
-            device=device,
-            verbose=0,
-            tensorboard_log=tb,
-            policy_kwargs=policy_kwargs,
-            **algo_kwargs,
-        )
-        if hp.get("init_action"):
-            init_policy_mean(model, hp["init_action"], env_config)
-        if hp.get("init_zero"):  # a residual starts as its base agent
-            init_policy_mean(model, "zero", env_config)
-        done = 0
+    model, venv, done = _build_model(hp, venv, out, seed, device, tb, resume, env_config)
     record = {
         "env_id": env_id,
         "seed": seed,
@@ -524,10 +202,8 @@ def _train(
     atomic_write_text(out / "config.yaml", yaml.safe_dump(record, sort_keys=False))
     atomic_write_text(out / "versions.json", json.dumps(_versions(), indent=2) + "\n")
 
-    callbacks, eval_env, eval_cb = _callbacks(hp, env_id, out, seed, n, env_config)
+    callbacks, eval_env, eval_cb = make_callbacks(hp, env_id, out, seed, n, env_config)
     if not progress_bar:  # --no-progress: progress lines at intervals instead of the bar
-        from baselines.progress import with_progress_lines
-
         callbacks = with_progress_lines(callbacks, total_timesteps=total)
     t0, c0 = time.perf_counter(), time.process_time()
     remaining = max(0, total - done)
@@ -547,22 +223,7 @@ def _train(
         first = False
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 
-    model.save(str(out / "final_model"))
-    if norm:
-        venv.save(str(out / "final_vecnormalize.pkl"))
-    # model.zip + vecnormalize.pkl: the best model on val (or the final one without evaluation)
-    if (out / "best_model.zip").exists() and (out / "vecnormalize_best.pkl").exists():
-        _atomic_copy(out / "best_model.zip", out / "model.zip")
-        _atomic_copy(out / "vecnormalize_best.pkl", out / "vecnormalize.pkl")
-    else:
-        _atomic_copy(out / "final_model.zip", out / "model.zip")
-        if norm:
-            _atomic_copy(out / "final_vecnormalize.pkl", out / "vecnormalize.pkl")
-    # the same agent in the safe format (agent.json, policy.npz, vecnormalize.npz): sb3:DIR loads it
-    # without unpickling anything (we wrote these pickles ourselves, so reading them is safe)
-    from baselines import sb3_io
-
-    sb3_io.convert_legacy(out, n_check=0)
+    _save_outputs(model, venv, out, bool(hp.get("normalize")))
     fps = remaining / wall if wall > 0 else float("nan")
     stats = {"timesteps": int(model.num_timesteps), "wall_s": round(wall, 1), "fps": round(fps, 1)}
     stats["cpu_s"] = round(cpu, 1)  # this process's CPU time: the budget on a shared machine
@@ -583,32 +244,128 @@ def _train(
     return out
 
 
-def curriculum_stages(
-    hp: dict[str, Any], env_config: dict[str, Any], total: int
-) -> list[tuple[int, dict[str, Any]]]:
-    """The run's stages as (end timestep, env config): ``curriculum`` is a list of
-    ``{until: timesteps, env_config: overrides}`` (e.g. ``realism: ideal`` first, or a slower
-    speed range), applied over the run's ``env_config`` in order; after the last ``until`` the run's
-    own ``env_config`` holds until ``total``. No curriculum: one stage."""
-    stages: list[tuple[int, dict[str, Any]]] = []
-    prev = 0
-    for i, st in enumerate(hp.get("curriculum") or []):
-        until = int(st.get("until", 0))
-        if until <= prev:
-            raise ValueError(f"curriculum[{i}].until must increase, got {until} after {prev}")
-        unknown = set(st) - {"until", "env_config"}
-        if unknown:
-            raise ValueError(f"curriculum[{i}]: unknown keys {sorted(unknown)}")
-        cfg = copy.deepcopy(env_config)
-        for k, v in (st.get("env_config") or {}).items():
-            if isinstance(v, dict) and isinstance(cfg.get(k), dict):
-                cfg[k] = {**cfg[k], **v}
-            else:
-                cfg[k] = v
-        stages.append((min(until, total), cfg))
-        prev = until
-    stages.append((total, env_config))
-    return stages
+def _run_hyperparams(
+    out: Path,
+    resume: bool,
+    seed: int,
+    env_id: str,
+    n_envs: int | None,
+    timesteps: int | None,
+    config_path: str | Path | None,
+    overrides: dict[str, Any] | None,
+    recorded: dict[str, Any] | None,
+) -> tuple[dict[str, Any], str, int]:
+    """The run's hyperparameters, env id and seed: the saved run's (``resume``), else the
+    recorded ones or the YAML's with ``overrides``; then ``timesteps`` and the residual base's
+    parameters recorded."""
+    if resume:
+        saved = yaml.safe_load((out / "config.yaml").read_text())
+        hp = saved["hyperparams"]
+        env_id = saved["env_id"]
+        seed = saved["seed"]
+        if n_envs is not None and n_envs != hp["n_envs"]:
+            raise ValueError(f"--n-envs {n_envs} differs from the run's {hp['n_envs']}")
+    else:
+        hp = copy.deepcopy(recorded) if recorded is not None else load_hyperparams(env_id, config_path)
+        for k, v in (overrides or {}).items():
+            hp[k] = v
+        if n_envs is not None:
+            hp["n_envs"] = int(n_envs)
+    if timesteps is not None:
+        hp["n_timesteps"] = int(timesteps)
+    iface = hp.get("interface")
+    if iface and iface.get("residual") and iface.get("residual_params") is None:
+        # record the base agent's parameters: a later retuning of configs/agents/ must not
+        # change what this run's policy corrects (LearnedAgent rebuilds the base from these)
+        hp["interface"] = {**iface, "residual_params": make_agent(iface["residual"]).params()}
+    return hp, env_id, seed
+
+
+def _build_model(
+    hp: dict[str, Any],
+    venv: Any,
+    out: Path,
+    seed: int,
+    device: str,
+    tb: str | None,
+    resume: bool,
+    env_config: dict[str, Any],
+) -> tuple[Any, Any, int]:
+    """(model, venv, timesteps done): the latest checkpoint (``resume``) or a new model on
+    ``venv`` (normalised when the run says so), its policy mean initialised as asked."""
+    from stable_baselines3 import PPO  # optional heavy dependency (the rl extra)
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    algo_cls = algo_class(hp)
+    norm = hp.get("normalize") or {}
+    algo_kwargs = ppo_kwargs(hp)
+    if resume:
+        ckpt_model, ckpt_norm = _latest_checkpoint(out)
+        if norm:
+            venv = VecNormalize.load(str(ckpt_norm), venv)
+            venv.training = True
+        model = algo_cls.load(str(ckpt_model), env=venv, device=device, tensorboard_log=tb)
+        if algo_cls is not PPO and (ckpt_model.parent / "replay_buffer.pkl").exists():
+            model.load_replay_buffer(str(ckpt_model.parent / "replay_buffer.pkl"))
+        done = int(model.num_timesteps)
+        print(f"resuming {out} from {ckpt_model.name} at {done} timesteps -> {int(hp['n_timesteps'])}")
+        return model, venv, done
+    if norm:
+        venv = VecNormalize(
+            venv,
+            norm_obs=norm.get("norm_obs", True),
+            norm_reward=norm.get("norm_reward", True),
+            clip_obs=norm.get("clip_obs", 10.0),
+            gamma=hp.get("gamma", 0.99),
+        )
+    policy_kwargs = copy.deepcopy(hp.get("policy_kwargs") or {})
+    if algo_cls is not PPO and isinstance(policy_kwargs.get("net_arch"), dict):
+        na = policy_kwargs["net_arch"]  # SB3 off-policy: pi / qf (a PPO-style vf is the qf)
+        qf = na.get("qf", na.get("vf", [64, 64]))
+        policy_kwargs["net_arch"] = {"pi": na.get("pi", [64, 64]), "qf": qf}
+    if algo_name(hp) == "td3" and hp.get("action_noise_std"):
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        dim = venv.action_space.shape[0]
+        algo_kwargs["action_noise"] = NormalActionNoise(
+            np.zeros(dim), float(hp["action_noise_std"]) * np.ones(dim)
+        )
+    if algo_name(hp) == "td3":
+        policy_kwargs.pop("log_std_init", None)  # a deterministic actor has no std
+    model = algo_cls(
+        hp.get("policy", "MlpPolicy"),
+        venv,
+        seed=seed,
+        device=device,
+        verbose=0,
+        tensorboard_log=tb,
+        policy_kwargs=policy_kwargs,
+        **algo_kwargs,
+    )
+    if hp.get("init_action"):
+        init_policy_mean(model, hp["init_action"], env_config)
+    if hp.get("init_zero"):  # a residual starts as its base agent
+        init_policy_mean(model, "zero", env_config)
+    return model, venv, 0
+
+
+def _save_outputs(model: Any, venv: Any, out: Path, norm: bool) -> None:
+    """final_model.zip (+ final_vecnormalize.pkl), model.zip + vecnormalize.pkl (the best on val,
+    else the final) and the same agent in the safe format."""
+    model.save(str(out / "final_model"))
+    if norm:
+        venv.save(str(out / "final_vecnormalize.pkl"))
+    # model.zip + vecnormalize.pkl: the best model on val (or the final one without evaluation)
+    if (out / "best_model.zip").exists() and (out / "vecnormalize_best.pkl").exists():
+        _atomic_copy(out / "best_model.zip", out / "model.zip")
+        _atomic_copy(out / "vecnormalize_best.pkl", out / "vecnormalize.pkl")
+    else:
+        _atomic_copy(out / "final_model.zip", out / "model.zip")
+        if norm:
+            _atomic_copy(out / "final_vecnormalize.pkl", out / "vecnormalize.pkl")
+    # the same agent in the safe format (agent.json, policy.npz, vecnormalize.npz): sb3:DIR loads it
+    # without unpickling anything (we wrote these pickles ourselves, so reading them is safe)
+    sb3_io.convert_legacy(out, n_check=0)
 
 
 def _swap_env(model: Any, old: Any, env_id: str, n: int, seed: int, cfg: dict, hp: dict, out: Path):
@@ -647,9 +404,7 @@ def init_policy_mean(
     training starts from that constant tracker (e.g. the tuned best-constant) and learns to adapt
     from there instead of from the middle of the action box.
     """
-    import torch
-
-    from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+    import torch  # optional heavy dependency (the rl extra)
 
     head = _policy_head(model)
     if init == "zero":  # the middle of the action box: a residual's "add nothing"
@@ -714,101 +469,6 @@ def _latest_checkpoint(out: Path) -> tuple[Path, Path]:
     return best[1], best[2]
 
 
-def write_learning_curve(out: Path) -> None:
-    """learning_curve.csv and .png from the monitor files and evaluations.npz."""
-    rows: list[tuple[int, str, float, float]] = []
-    mon = out / "monitor"
-    # Training episodes (Monitor CSVs: r, l, t per episode and env; order by wall time t)
-    # (curriculum stages write theirs to monitor/from<timesteps>/: ordered by stage, then time)
-    episodes: list[tuple[int, float, float, float]] = []
-    if mon.is_dir():
-        for f in sorted(mon.rglob("*.monitor.csv")):
-            stage = f.parent.name
-            order = int(stage[4:]) if stage.startswith("from") and stage[4:].isdigit() else 0
-            with f.open() as fh:
-                fh.readline()  # JSON header
-                for r in csv.DictReader(fh):
-                    episodes.append((order, float(r["t"]), float(r["r"]), float(r["l"])))
-    episodes.sort()
-    steps = np.cumsum([e[3] for e in episodes]) if episodes else np.array([])
-    for (_, _, r, _), st in zip(episodes, steps, strict=True):
-        rows.append((int(st), "train_episode_reward", r, float("nan")))
-    ev = out / "evaluations.npz"
-    if ev.exists():
-        d = np.load(ev)
-        succ = d["successes"] if "successes" in d.files else None
-        for i, t in enumerate(d["timesteps"]):
-            res = np.asarray(d["results"][i], float)
-            rows.append((int(t), "eval_mean_reward", float(res.mean()), float(res.std())))
-            if succ is not None:
-                rows.append((int(t), "eval_success_rate", float(np.mean(succ[i])), float("nan")))
-    rows.sort(key=lambda r: (r[0], r[1]))
-    lines = ["timesteps,series,value,std"] + [f"{a},{b},{c:.6g},{d:.6g}" for a, b, c, d in rows]
-    atomic_write_text(out / "learning_curve.csv", "\n".join(lines) + "\n")
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return
-    fig, ax = plt.subplots(figsize=(7, 4))
-    tr = [(a, c) for a, b, c, _ in rows if b == "train_episode_reward"]
-    if tr:
-        x, y = np.array(tr).T
-        k = max(1, len(y) // 50)
-        ys = np.convolve(y, np.ones(k) / k, mode="valid")
-        ax.plot(x[k - 1 :], ys, color="0.6", label=f"train episode reward (mean of {k})")
-    evr = [(a, c, d) for a, b, c, d in rows if b == "eval_mean_reward"]
-    if evr:
-        x, y, s = np.array(evr).T
-        ax.errorbar(x, y, yerr=s, fmt="o-", color="C0", label="val evaluation (mean +- sd)")
-    ax.set_xlabel("timesteps")
-    ax.set_ylabel("episode reward")
-    ax.set_title(f"PPO learning curve: {out}")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="lower right")
-    sr = [(a, c) for a, b, c, _ in rows if b == "eval_success_rate"]
-    if sr:
-        ax2 = ax.twinx()
-        x, y = np.array(sr).T
-        ax2.plot(x, y, "s--", color="C2", label="val success rate")
-        ax2.set_ylim(-0.02, 1.02)
-        ax2.set_ylabel("val success rate", color="C2")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=110, format="png")
-    plt.close(fig)
-    atomic_write_bytes(out / "learning_curve.png", buf.getvalue())
-
-
-def summarize_seeds(root: Path, seeds: Sequence[int]) -> dict[str, Any]:
-    """A summary across seed runs (final val evaluation, timesteps, wall time)."""
-    per_seed = {}
-    for s in seeds:
-        d = root / f"seed{s}"
-        info: dict[str, Any] = {}
-        if (d / "train_stats.json").exists():
-            info.update(json.loads((d / "train_stats.json").read_text()))
-        if (d / "evaluations.npz").exists():
-            ev = np.load(d / "evaluations.npz")
-            means = [float(np.mean(r)) for r in ev["results"]]
-            info["best_val_reward"] = max(means)
-            info["last_val_reward"] = means[-1]
-            if "successes" in ev.files:
-                info["best_val_success"] = float(max(np.mean(x) for x in ev["successes"]))
-        per_seed[f"seed{s}"] = info
-    vals = [v["best_val_reward"] for v in per_seed.values() if "best_val_reward" in v]
-    summary = {
-        "seeds": list(seeds),
-        "runs": per_seed,
-        "best_val_reward_mean": float(np.mean(vals)) if vals else None,
-        "best_val_reward_sd": float(np.std(vals, ddof=1)) if len(vals) > 1 else None,
-    }
-    atomic_write_text(root / "seeds_summary.json", json.dumps(summary, indent=2) + "\n")
-    return summary
-
-
 # ------------------------------------------------------------------------------------------ CLI
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -857,26 +517,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def parse_overrides(items: Sequence[str], hp: dict[str, Any] | None = None) -> dict[str, Any]:
-    """``["a.b=1", "c=[1, 2]"]`` applied to a copy of ``hp`` ({} if None): the top-level keys
-    changed, as a mapping for :func:`train`'s ``overrides``."""
-    hp = copy.deepcopy(hp or {})
-    touched = []
-    for item in items:
-        key, sep, val = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--set needs KEY=VALUE, got {item!r}")
-        parts = key.split(".")
-        node = hp
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-            if not isinstance(node, dict):
-                raise ValueError(f"--set {item!r}: {p!r} is not a mapping")
-        node[parts[-1]] = yaml.safe_load(val)
-        touched.append(parts[0])
-    return {k: hp[k] for k in touched}
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     argv_list = list(argv) if argv is not None else sys.argv[1:]
@@ -923,8 +563,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "replace them, --resume DIR to continue one, or choose another --out"
                 )
             if args.backend == "ray":
-                from baselines.distributed import train_seeds_ray
-
                 train_seeds_ray(seeds, root, common, train)
             else:
                 for s in seeds:

@@ -1,0 +1,243 @@
+"""Learned agents (floor 6.4): trained run directories as leaderboard agents.
+
+- ``sb3:DIR``: a saved Stable-Baselines3 model in the safe format of
+  :mod:`baselines.agents.sb3_io` (``agent.json``, ``policy.npz``, ``vecnormalize.npz``: no code
+  runs from DIR); SB3's pickled ``model.zip`` + ``vecnormalize.pkl`` only with
+  ``trust_pickles=True`` (runs code from DIR): :class:`SB3Agent`.
+- a run whose ``config.yaml`` holds an ``interface:`` (history, residual, ...):
+  :class:`LearnedAgent`, which meets the policy's inputs through the same
+  :class:`baselines.agents.interface.Interface` as training did.
+- the learned rows of the leaderboard (:data:`LEARNED_ROWS`): one agent per shipped seed
+  (:func:`ppo_members`).
+
+Imports: :mod:`baselines.agents.base`, :mod:`~baselines.agents.interface`,
+:mod:`~baselines.agents.sb3_io`, ``tractor_gym``; ``torch`` inside the loaders only (an optional
+heavy dependency, imported when a model is first loaded).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+import baselines.agents.sb3_io as sb3_io
+from baselines.agents.base import Agent
+from baselines.agents.interface import Interface, InterfaceSpec, residual_action_type, residual_base
+from tractor_gym.envs.config import default_config
+from tractor_gym.envs.observation import OBSERVATION_FIELDS, observation_fields
+
+__all__ = [
+    "LEARNED_ROWS",
+    "PPO_MODELS_DIR",
+    "LearnedAgent",
+    "SB3Agent",
+    "load_model_dir",
+    "ppo_members",
+    "resolve_models_dir",
+]
+
+PPO_MODELS_DIR = Path("models/ppo/TractorAvoid-v0")
+# learned rows of the leaderboard: name -> the folder of its shipped seeds (seed*/)
+LEARNED_ROWS: dict[str, Path] = {
+    "ppo": PPO_MODELS_DIR,
+    "ppo-mpc-residual": Path("models/ppo-mpc-residual/TractorAvoid-v0"),
+}
+
+
+
+class SB3Agent(Agent):
+    """A saved Stable-Baselines3 model: the safe files of :mod:`baselines.agents.sb3_io`, or (only with
+    ``trust_pickles=True``, which runs code from DIR) ``DIR/model.zip`` + ``vecnormalize.pkl``.
+
+    Deterministic actions; observations normalised with the saved VecNormalize statistics
+    (``training=False``, ``norm_reward=False``); ``device="cpu"``, ``torch.set_num_threads(1)``.
+    The environment overrides the model was trained with are read from ``DIR/config.yaml``
+    (``hyperparams.env_config``, as ``baselines.train_ppo`` writes it; ``split`` is ignored) or
+    ``DIR/env_config.yaml``. The model is loaded lazily and dropped when pickled.
+    """
+
+    uses_map = False
+
+    def __init__(
+        self,
+        path: str | Path,
+        name: str | None = None,
+        member: str = "",
+        trust_pickles: bool = False,
+    ):
+        self.path = Path(path)
+        self.trust_pickles = bool(trust_pickles)
+        if not sb3_io.is_model_dir(self.path):
+            raise ValueError(f"sb3 agent: no agent.json + policy.npz or model.zip in {self.path}")
+        if not (sb3_io.is_safe_dir(self.path) or self.trust_pickles):
+            raise ValueError(sb3_io.untrusted_message(self.path))
+        self.name = name or f"sb3:{self.path.name}"
+        self.member = member
+        self.env_config = self._read_env_config()
+        self.algo = self._read_algo()
+        self._model: Any = None
+        self.version = self._fingerprint()
+
+    def _read_env_config(self) -> dict[str, Any]:
+        for fname in ("config.yaml", "env_config.yaml"):
+            p = self.path / fname
+            if p.is_file():
+                data = yaml.safe_load(p.read_text()) or {}
+                if fname == "config.yaml":
+                    data = (data.get("hyperparams") or {}).get("env_config") or {}
+                cfg = {k: v for k, v in dict(data).items() if k != "split"}
+                return cfg
+        return {}
+
+    def _read_algo(self) -> str:
+        p = self.path / "config.yaml"
+        if p.is_file():
+            data = yaml.safe_load(p.read_text()) or {}
+            algo = data.get("algo") or (data.get("hyperparams") or {}).get("algo")
+            if algo:
+                return str(algo).upper()
+        return "PPO"
+
+    def _fingerprint(self) -> str:
+        return sb3_io.fingerprint(self.path)
+
+    def _load(self) -> None:
+        import torch  # optional heavy dependency: only when a model is loaded
+
+        torch.set_num_threads(1)
+        self._model = sb3_io.load_predictor(
+            self.path, self.algo, trust_pickles=self.trust_pickles
+        )
+
+    def reset(self, info: dict) -> None:
+        if self._model is None:
+            self._load()
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        if self._model is None:
+            self._load()
+        return self._model.predict(obs)
+
+    def params(self) -> dict[str, Any]:
+        return {"path": str(self.path), "algo": self.algo, "model_sha256_12": self.version}
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_model"] = None
+        return state
+
+
+def resolve_models_dir(root: str | Path = PPO_MODELS_DIR) -> Path:
+    """A relative ``root`` is looked up in the working directory, then in the checkout that
+    holds this package (where the shipped models live)."""
+    root = Path(root)
+    if root.is_absolute() or root.is_dir():
+        return root
+    repo = Path(__file__).resolve().parents[2] / root  # baselines/agents/learned.py -> the checkout
+    return repo if repo.is_dir() else root
+
+
+def _has_interface(path: Path) -> bool:
+    p = path / "config.yaml"
+    if not p.is_file():
+        return False
+    hp = (yaml.safe_load(p.read_text()) or {}).get("hyperparams") or {}
+    return bool(hp.get("interface"))
+
+
+def load_model_dir(
+    path: str | Path, name: str | None = None, member: str = "", trust_pickles: bool = False
+) -> Agent:
+    """The agent of a trained run directory: a :class:`LearnedAgent` when its
+    ``config.yaml`` holds an ``interface:`` (history, residual, ...: the policy must meet the
+    inputs it was trained on; safe format only), else an :class:`SB3Agent`."""
+    path = Path(path)
+    if _has_interface(path):
+        return LearnedAgent(path, name=name or f"sb3:{path.name}", member=member)
+    return SB3Agent(path, name=name, member=member, trust_pickles=trust_pickles)
+
+
+def ppo_members(
+    root: str | Path = PPO_MODELS_DIR, trust_pickles: bool = False, name: str = "ppo"
+) -> list[Agent]:
+    """One agent (:func:`load_model_dir`) per ``root/seed*/`` that holds a model, named ``name``."""
+    root = resolve_models_dir(root)
+    if not root.is_dir():
+        return []
+    dirs = sorted(
+        (d for d in root.glob("seed*") if sb3_io.is_model_dir(d)),
+        key=lambda d: (len(d.name), d.name),
+    )
+    return [load_model_dir(d, name=name, member=d.name, trust_pickles=trust_pickles) for d in dirs]
+
+
+class LearnedAgent(Agent):
+    """A trained run directory (safe format, :mod:`baselines.agents.sb3_io`) with its ``interface:``
+    (read from ``config.yaml``) as a leaderboard agent: the evaluator's per-step ``act`` calls
+    run the same :class:`Interface` as training did."""
+
+    def __init__(self, path: str | Path, name: str | None = None, member: str = ""):
+        self.path = Path(path)
+        if not sb3_io.is_safe_dir(self.path):
+            raise ValueError(f"learned agent: no agent.json + policy.npz in {self.path}")
+        cfg = yaml.safe_load((self.path / "config.yaml").read_text()) or {}
+        hp = cfg.get("hyperparams") or {}
+        self.spec = InterfaceSpec.from_config(hp.get("interface"))
+        self.env_config = {k: v for k, v in (hp.get("env_config") or {}).items() if k != "split"}
+        if self.spec.residual is not None:
+            self.env_config["action_type"] = residual_action_type(self.spec.residual)
+        self.uses_map = self.spec.residual is not None and bool(
+            getattr(residual_base(self.spec.residual, self.spec.residual_params), "uses_map", False)
+        )
+        self.algo = str(hp.get("algo", "ppo")).upper()
+        self.name = name or f"learned:{self.path.name}"
+        self.member = member
+        self.version = sb3_io.fingerprint(self.path)
+        self._model: Any = None
+        self._iface: Interface | None = None
+
+    def reset(self, info: dict) -> None:
+        import torch  # optional heavy dependency: only when a model is loaded
+
+        if self._model is None:
+            torch.set_num_threads(1)
+            self._model = sb3_io.load_predictor(self.path, self.algo)
+        self._reset_info = info
+        self._iface = None
+
+    @property
+    def interface(self) -> Interface | None:
+        """The episode's :class:`Interface` (None before the first ``act``)."""
+        return self._iface
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        if self._iface is None:  # the first step: obs and info are the reset's
+            self._iface = Interface(self.spec, self._names)
+            pobs = self._iface.reset(obs, self._reset_info)
+        else:
+            pobs = self._iface.observe(obs, info)
+        if self._iface.decides():
+            self._u = self._model.predict(pobs)
+        return self._iface.env_action(self._u)
+
+    @property
+    def _names(self) -> list[str]:
+        obs_cfg = self.env_config.get("observation")
+        if not obs_cfg:
+            return list(OBSERVATION_FIELDS)
+        full = dict(default_config()["observation"])
+        full.update(obs_cfg)
+        return observation_fields(full)[0]
+
+    def params(self) -> dict[str, Any]:
+        return {"path": str(self.path), "algo": self.algo, **dataclasses.asdict(self.spec)}
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_model"] = None
+        state["_iface"] = None
+        return state
