@@ -1,4 +1,4 @@
-"""Baselines of tractor-gym (floor 6): agents, evaluation, statistics, the leaderboard, tuning
+"""Baselines of tractor-gym (floors 6-9): agents, evaluation, statistics, the leaderboard, tuning
 and PPO training. Nothing in ``tractor_gym`` imports this package."""
 
 from baselines.agents.base import Agent

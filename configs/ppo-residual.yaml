@@ -1,4 +1,4 @@
-# A learned residual on the `mpc` agent's steering (`steering` mode through baselines.learned's
+# A learned residual on the `mpc` agent's steering (`steering` mode through baselines.agents.interface's
 # interface): the policy adds residual_scale x a (a in [-1, 1], normalised steering units) to
 # mpc's command, sees mpc's command, 8 steps of history and the estimates (filtered slip, the
 # identified steering chain), and starts as mpc itself (init_zero). The recipe of the shipped

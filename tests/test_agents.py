@@ -1,4 +1,4 @@
-"""Agents (baselines.agents) and the evaluator (baselines.evaluate)."""
+"""Agents (baselines.agents) and the evaluator (baselines.evaluation)."""
 
 from __future__ import annotations
 

@@ -206,15 +206,38 @@ def test_the_private_name_check_catches_one(tmp_path: Path) -> None:
     ]
 
 
+HEAVY = ("torch", "stable_baselines3", "sb3_contrib", "ray", "matplotlib", "torchrl")
+
+
+def imports_heavy_at_module_level(module: str) -> bool:
+    """Whether ``module`` (first-party) imports an optional heavy dependency at its top level."""
+    path = ROOT / (module.replace(".", "/") + ".py")
+    if not path.is_file():
+        return False
+    for node in ast.parse(path.read_text()).body:
+        names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module]
+        if any(n.split(".")[0] in HEAVY for n in names):
+            return True
+    return False
+
+
 def function_level_first_party_imports(path: Path) -> list[str]:
-    """First-party imports inside functions (the way a cycle gets hidden); optional heavy
-    third-party dependencies (torch, SB3, Ray, matplotlib) may be imported there."""
+    """First-party imports inside functions (the way a cycle gets hidden; the contract sees them
+    anyway). Optional heavy dependencies (torch, SB3, Ray, matplotlib, torchrl) may be imported
+    there to keep start-up light, and so may a first-party module that imports one of them at
+    its top level (``baselines.training.progress``: SB3), with a comment saying so."""
     bad = []
+    lines = path.read_text().splitlines()
     for fn in ast.walk(ast.parse(path.read_text())):
         if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
             continue
         for node in ast.walk(fn):
             if isinstance(node, ast.ImportFrom) and node.level == 0 and _first_party(node.module):
+                above = lines[node.lineno - 2] if node.lineno > 1 else ""
+                if imports_heavy_at_module_level(node.module) and "heavy" in above:
+                    continue
                 bad.append(f"{path.relative_to(ROOT)}:{node.lineno} from {node.module}")
             elif isinstance(node, ast.Import) and any(_first_party(a.name) for a in node.names):
                 bad.append(f"{path.relative_to(ROOT)}:{node.lineno} import {node.names[0].name}")

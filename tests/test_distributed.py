@@ -1,4 +1,4 @@
-"""The Ray backend (baselines.distributed): same results as a local run, retries, no lost or doubled
+"""The Ray backend (baselines.evaluation.distributed): same results as a local run, retries, no lost or doubled
 episodes, training seeds as Ray tasks. Marked ``ray`` (not in the default suite)::
 
     pytest -m ray -p no:xdist tests/test_distributed.py

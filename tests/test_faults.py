@@ -1,6 +1,6 @@
 """One bad agent never aborts a leaderboard run: failing episodes become error records, dead
 workers are retried once then recorded, ``--resume`` re-runs only the failed episodes, and
-bad input gets exit 2 without a traceback (baselines.evaluate, baselines.leaderboard)."""
+bad input gets exit 2 without a traceback (baselines.evaluation, baselines.leaderboard)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Model-based agents (baselines.model_based): slip rejection on a straight track, stability at the
+"""Model-based agents (baselines.agents.model_based): slip rejection on a straight track, stability at the
 longest dead time of the field-condition distribution, what they read from info."""
 
 from __future__ import annotations

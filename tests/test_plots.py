@@ -1,4 +1,4 @@
-"""Leaderboard figures (baselines/plots.py) and the plan figure: they run on small record sets and
+"""Leaderboard figures (baselines/evaluation/plots.py) and the plan figure: they run on small record sets and
 write PNGs; the outlier rule that keeps ordinary agents readable."""
 
 import math

@@ -1,5 +1,5 @@
 """A run directory is owned by one runner at a time and an existing run is never replaced
-without --overwrite (baselines.rundir, the leaderboard and the other baselines CLIs)."""
+without --overwrite (baselines.evaluation.rundir, the leaderboard and the other baselines CLIs)."""
 
 from __future__ import annotations
 

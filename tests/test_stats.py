@@ -1,4 +1,4 @@
-"""Leaderboard statistics (baselines.stats) against hand-computed values."""
+"""Leaderboard statistics (baselines.evaluation.stats) against hand-computed values."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The agent interface (floor 6.0, the bottom of ``baselines``): what every agent is and sees.
+"""The agent interface (floor 6, the bottom of ``baselines``): what every agent is and sees.
 
 :class:`Agent` is the contract every leaderboard agent meets (the classical, model-based and
 learned agents of this package, and ``module:Class`` plugins); :func:`strip_info` /

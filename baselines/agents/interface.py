@@ -1,4 +1,4 @@
-"""The learned agents' interface to TractorAvoid-v0 (floor 6.2): memory, residuals, smoothing.
+"""The learned agents' interface to TractorAvoid-v0 (floor 6): memory, residuals, smoothing.
 
 One description of what a learned policy sees and commands (:class:`InterfaceSpec`, the
 ``interface:`` block of a training config), one runtime object that applies it

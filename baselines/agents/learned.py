@@ -1,4 +1,4 @@
-"""Learned agents (floor 6.4): trained run directories as leaderboard agents.
+"""Learned agents (floor 6): trained run directories as leaderboard agents.
 
 - ``sb3:DIR``: a saved Stable-Baselines3 model in the safe format of
   :mod:`baselines.agents.sb3_io` (``agent.json``, ``policy.npz``, ``vecnormalize.npz``: no code

@@ -1,4 +1,4 @@
-"""The classical trackers (floor 6.1): pure pursuit in three variants and Stanley.
+"""The classical trackers (floor 6): pure pursuit in three variants and Stanley.
 
 - ``paper``: the paper's pipeline: min-snap reference, pure pursuit with a fixed look-ahead, the
   scenario's nominal speed (look-ahead: the fixed value best on ``val`` under ``realistic``).

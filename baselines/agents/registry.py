@@ -1,4 +1,4 @@
-"""The agent registry (floor 6.5, the top of :mod:`baselines.agents`): the one place that knows
+"""The agent registry (floor 6, the top of :mod:`baselines.agents`): the one place that knows
 every agent kind and builds an agent from its spec (:func:`make_agent`).
 
 Specs:
@@ -46,7 +46,7 @@ BUILTIN_AGENTS = (
 def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
     """An agent from a spec: a built-in name (``paper``, ``best-constant``, ``adaptive-pp``,
     ``rpp``, ``stanley``), ``sb3:DIR`` (pickled legacy files only with ``trust_pickles``) or
-    ``module:Class`` (an agent class, see :mod:`baselines.plugins`). An :class:`Agent` instance
+    ``module:Class`` (an agent class, see :mod:`baselines.agents.plugins`). An :class:`Agent` instance
     is returned as is. ``ppo`` is several agents (one per seed): use :func:`ppo_members`."""
     if isinstance(spec, Agent):
         return spec

@@ -1,4 +1,4 @@
-"""Safe save and load of Stable-Baselines3 agents (floor 6.3): no code runs from a model directory.
+"""Safe save and load of Stable-Baselines3 agents (floor 6): no code runs from a model directory.
 
 SB3's own files execute code when loaded: ``vecnormalize.pkl`` is a pickle, and ``model.zip``'s
 ``data`` entry holds cloudpickled items (the policy class, the spaces, the schedules). A model

@@ -1,4 +1,4 @@
-"""Evaluation (floor 6, above :mod:`baselines.agents`): episodes, workers, run directories,
+"""Evaluation (floor 7, above :mod:`baselines.agents`): episodes, workers, run directories,
 records, ranking, statistics, reports, plots, and the commands built on them (the leaderboard,
 the oracle, the tuner) with the Ray backend.
 

@@ -1,7 +1,7 @@
 """Field conditions in leaderboard records: each episode's condition levels for the
-per-condition breakdown, and the spread of every condition over a run's scenarios (floor 6).
+per-condition breakdown, and the spread of every condition over a run's scenarios (floor 7).
 
-A record's ``true_conditions`` (written by :mod:`baselines.evaluate` from the env's reset info)
+A record's ``true_conditions`` (written by :mod:`baselines.evaluation` from the env's reset info)
 holds the scenario's drawn :class:`tractor_gym.conditions.FieldConditions`; the levels are
 :meth:`FieldConditions.levels` (bins in :data:`tractor_gym.conditions.LEVELS`). Records without
 conditions (``realistic`` / ``ideal`` runs) have no levels and add nothing here.

@@ -13,9 +13,9 @@ Every node must hold this checkout at the same path (workers import it through `
 and training runs need their output directory on storage every node sees.
 
 Results are identical to a local run: a task evaluates a fixed chunk of the leaderboard's
-:class:`~baselines.evaluate.Task` s (one scenario index, every agent that still needs it) with the
-same code as the local backend (:func:`baselines.evaluate.prepare_run` on the driver, a
-:class:`baselines.evaluate.EpisodeWorker` in the worker), returns its records only when the whole chunk has
+:class:`~baselines.evaluation.workers.Task` s (one scenario index, every agent that still needs it) with the
+same code as the local backend (:func:`baselines.evaluation.workers.prepare_run` on the driver, a
+:class:`baselines.evaluation.workers.EpisodeWorker` in the worker), returns its records only when the whole chunk has
 finished, and the driver merges them keyed by (agent, member, index) (:func:`merge_records`). A
 task that raises or whose worker dies is retried (``max_retries``, ``retry_exceptions``); a retry
 re-runs the whole chunk and only one attempt's records ever reach the driver, so an episode is
@@ -207,8 +207,8 @@ def run_episodes_ray(
     desc: str = "episodes",
     task_fn: Callable[..., list[dict]] | None = None,
 ) -> list[dict[str, Any]]:
-    """The Ray counterpart of :func:`baselines.evaluate.run_tasks`: ``tasks`` (evaluate.Task) of
-    ``run`` (:func:`baselines.evaluate.prepare_run`) in chunks of ``chunk_size`` scenarios per
+    """The Ray counterpart of :func:`baselines.evaluation.workers.run_tasks`: ``tasks`` (evaluate.Task) of
+    ``run`` (:func:`baselines.evaluation.workers.prepare_run`) in chunks of ``chunk_size`` scenarios per
     Ray task (default: about :data:`CHUNKS_PER_CPU` chunks per cluster CPU, at most
     :data:`MAX_CHUNK`). ``on_record`` is called in this process with each record of a chunk as
     the chunk finishes. Returns the records sorted by (agent, member, index), exactly one per
@@ -319,7 +319,7 @@ def train_seeds_ray(
     task_fn: Callable[..., str] | None = None,
 ) -> list[str]:
     """One training run per seed as a Ray task, ``train_fn(seed=, out=root/seed{N}, resume=,
-    **common)`` (the trainer passes its own :func:`baselines.train_ppo.train`, so this module
+    **common)`` (the trainer passes its own :func:`baselines.training.train_ppo.train`, so this module
     never imports the trainer): same outputs as a local run.
 
     Run directories must be on storage every worker sees (one machine, or a shared filesystem).

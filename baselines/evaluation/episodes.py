@@ -1,4 +1,4 @@
-"""One episode of one agent and its record (floor 6.6, the bottom of :mod:`baselines.evaluation`).
+"""One episode of one agent and its record (floor 7, the bottom of :mod:`baselines.evaluation`).
 
 :func:`run_episode` is the one episode every evaluation runs (the leaderboard, ``tune``, the
 oracle, the collision gallery, the paper reproduction, the learned-row figures); its workers and

@@ -1,4 +1,4 @@
-"""The tractor-gym leaderboard: which agent avoids obstacles best, and by how much? (floor 6)
+"""The tractor-gym leaderboard: which agent avoids obstacles best, and by how much? (floor 7)
 
 ::
 
@@ -14,10 +14,10 @@ episode, appended and flushed as episodes end), ``episodes.csv``, ``run.json``,
 ``summary.json``, ``leaderboard.md`` and the plots ``profile.png``, ``strata.png``,
 ``gallery.png``; all but ``episodes.jsonl`` are written atomically at the end.
 
-This module is the command line and the run; the jobs live in :mod:`baselines.records`
+This module is the command line and the run; the jobs live in :mod:`baselines.evaluation.records`
 (per-episode values, ``episodes.jsonl`` / ``.csv``, resume and shard merging),
-:mod:`baselines.ranking` (the ranking rule and ``summary.json``), :mod:`baselines.report`
-(``leaderboard.md``) and :mod:`baselines.plots`; their public names are re-exported here.
+:mod:`baselines.evaluation.ranking` (the ranking rule and ``summary.json``), :mod:`baselines.evaluation.report`
+(``leaderboard.md``) and :mod:`baselines.evaluation.plots`; their public names are re-exported here.
 """
 
 from __future__ import annotations
@@ -201,12 +201,12 @@ def run_leaderboard(
     overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run (or resume) a leaderboard and write every output file; returns the summary.
-    ``out`` is locked for the run (:mod:`baselines.rundir`); an existing run there needs
+    ``out`` is locked for the run (:mod:`baselines.evaluation.rundir`); an existing run there needs
     ``resume`` (same split, vehicle, realism, scenarios and shard) or ``overwrite``.
     ``trust_pickles`` lets ``sb3:``/``ppo`` agents load SB3's pickles (runs code from them).
 
     ``backend``: ``"local"`` (this machine, ``jobs`` worker processes) or ``"ray"`` (Ray tasks
-    on the cluster of ``RAY_ADDRESS`` or a local Ray instance, see :mod:`baselines.distributed`;
+    on the cluster of ``RAY_ADDRESS`` or a local Ray instance, see :mod:`baselines.evaluation.distributed`;
     ``jobs`` is ignored). Both give the same records, up to the timing fields."""
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")

@@ -1,4 +1,4 @@
-"""The per-scenario best constant: what one (look-ahead, speed) per scenario buys (floor 6).
+"""The per-scenario best constant: what one (look-ahead, speed) per scenario buys (floor 7).
 
 ::
 

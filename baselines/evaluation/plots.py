@@ -1,5 +1,5 @@
 """Leaderboard plots: the lateral-error performance profile, the per-stratum bars and the
-trajectory gallery (matplotlib, Agg; each PNG written atomically) (floor 6).
+trajectory gallery (matplotlib, Agg; each PNG written atomically) (floor 7).
 
 Readable when agents differ by an order of magnitude: the profile's threshold axis is
 logarithmic, the stratum bars clip an outlier agent (its bars are cut at the axis top and

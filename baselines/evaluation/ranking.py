@@ -1,5 +1,5 @@
 """Leaderboard ranking (score rule 2.0): rows of agents, paired comparisons with stratified
-bootstrap intervals, ranks with ties, and the ``summary.json`` document (floor 6)."""
+bootstrap intervals, ranks with ties, and the ``summary.json`` document (floor 7)."""
 
 from __future__ import annotations
 
@@ -381,7 +381,7 @@ def _group(row: Row, sel: Sequence[int], resamples: int, seed: int) -> dict[str,
 
 
 def _per_condition(row: Row, resamples: int, seed: int) -> dict[str, Any]:
-    """Per field condition and level (:func:`baselines.breakdown.condition_levels`): the same
+    """Per field condition and level (:func:`baselines.evaluation.breakdown.condition_levels`): the same
     statistics as per stratum; empty when the records carry no conditions."""
     out: dict[str, Any] = {}
     for key in CONDITION_KEYS:

@@ -1,5 +1,5 @@
 """Leaderboard episode records: the score rule's per-episode values, ``episodes.jsonl`` /
-``episodes.csv`` I/O, and what resume and shard merging match records on (floor 6)."""
+``episodes.csv`` I/O, and what resume and shard merging match records on (floor 7)."""
 
 from __future__ import annotations
 

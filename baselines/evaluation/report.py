@@ -1,5 +1,5 @@
 """Leaderboard reports: the markdown of ``leaderboard.md`` and the terminal table, from a
-``summary.json`` document (floor 6)."""
+``summary.json`` document (floor 7)."""
 
 from __future__ import annotations
 

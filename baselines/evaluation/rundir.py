@@ -1,5 +1,5 @@
 """Run directories owned by one runner at a time, and the exit codes of the baselines CLIs
-(floor 6).
+(floor 7).
 
 A command that writes a run directory (``leaderboard``, ``merge``, ``tune``, ``train_ppo``,
 ``reproduce_paper``, ``ppo_report``) holds :class:`RunLock` on it: ``OUT/.lock``, a JSON file

@@ -1,4 +1,4 @@
-"""Leaderboard statistics in plain numpy (floor 6; no pandas, no rliable).
+"""Leaderboard statistics in plain numpy (floor 7; no pandas, no rliable).
 
 Everything here is a pure function of its inputs; randomness comes from a seed argument (a fixed
 default), so two calls with the same arguments return the same numbers.

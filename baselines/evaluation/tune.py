@@ -7,7 +7,7 @@
     python -m baselines.tune adaptive-pp    # t_la, L_min, v
     python -m baselines.tune rpp            # speed, curvature regulation, obstacle slow-down
     python -m baselines.tune stanley        # gain, v
-    python -m baselines.tune pp-dc          # L_d, v (model-based, baselines.model_based)
+    python -m baselines.tune pp-dc          # L_d, v (model-based, baselines.agents.model_based)
     python -m baselines.tune mpc            # weights, v (mpc-truth reads the same parameters)
     python -m baselines.tune AGENT --episodes 50 --jobs 2 --dry-run
 
@@ -123,7 +123,7 @@ GRIDS: dict[str, dict[str, Any]] = {
         "(OSQP); mpc-truth (the privileged bound) reads the same parameters",
     },
 }
-#: Model-based agents (baselines.model_based), built with explicit parameters by the tuner.
+#: Model-based agents (baselines.agents.model_based), built with explicit parameters by the tuner.
 MODEL_BASED = ("pp-dc", "mpc")
 
 RULE = (
@@ -190,7 +190,7 @@ def tune(
 ) -> dict[str, Any]:
     """Evaluate the grid of ``name`` on ``split`` and (with ``write``) store the winner in
     ``configs/agents/<name>.yaml``: replacing an existing file needs ``overwrite``; the file is
-    locked (:class:`baselines.rundir.RunLock`) while the grid runs. Failed episodes raise
+    locked (:class:`baselines.evaluation.rundir.RunLock`) while the grid runs. Failed episodes raise
     :class:`TuningFailed` (nothing is written)."""
     if not write:
         return _tune(name, episodes, split, jobs, realism, vehicle, False, progress, command)

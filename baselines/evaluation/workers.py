@@ -1,4 +1,4 @@
-"""Workers and the process pool (floor 6.7): many episodes over one pool of workers.
+"""Workers and the process pool (floor 7): many episodes over one pool of workers.
 
 :func:`evaluate` runs one agent; :func:`run_tasks` runs many (agent, scenario) episodes over one
 pool of worker processes: :class:`EpisodeWorker` (a worker's agents and environments, shared by

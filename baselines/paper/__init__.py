@@ -1,4 +1,4 @@
-"""The paper reproduction (floor 6, above :mod:`baselines.evaluation`, independent of
+"""The paper reproduction (floor 8, above :mod:`baselines.evaluation`, independent of
 :mod:`baselines.training`): ``python -m baselines.reproduce_paper``.
 
 Imports: :mod:`baselines.agents`, :mod:`baselines.evaluation` and ``tractor_gym``. Modules,

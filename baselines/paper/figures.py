@@ -1,6 +1,6 @@
 """The figures of the paper-reproduction study: per setting family, the counterparts of the
 paper's Figs. 13-17 (path, lateral and heading deviation, steering), the actuator speed sweep
-and the look-ahead x speed sensitivity map (matplotlib, Agg; PNGs written atomically) (floor 6).
+and the look-ahead x speed sensitivity map (matplotlib, Agg; PNGs written atomically) (floor 8).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Reproduce the paper's tracking results and attribute them to the realism effects (floor 6).
+"""Reproduce the paper's tracking results and attribute them to the realism effects (floor 8).
 
 ``python -m baselines.reproduce_paper [--out DIR | --update-docs] [--overwrite] [--episodes N]
 [--jobs J] [--settings ...] [--quick]`` (``DIR`` default ``results/reproduction``;
@@ -17,8 +17,8 @@ seed ``k``), under ``ideal``, ``realistic`` and every realism effect alone
 never edit it by hand) and the figures in ``DIR/figures/``: the counterparts of the paper's
 Figs. 13-17 per setting family and a look-ahead x speed sensitivity map.
 
-The parts: :mod:`baselines.paper_study` (settings, variants, units of work, aggregation),
-:mod:`baselines.paper_tables` and :mod:`baselines.paper_figures` (generated from the study);
+The parts: :mod:`baselines.paper.study` (settings, variants, units of work, aggregation),
+:mod:`baselines.paper.tables` and :mod:`baselines.paper.figures` (generated from the study);
 this module holds the command line and the discussion, which is written by hand and quotes only
 numbers computed from the study or the vehicle presets; the claims it makes are asserted by
 ``tests/test_reproduce.py`` on a quick run. :func:`run_reproduction` returns a :class:`Study`
@@ -100,7 +100,7 @@ def run_reproduction(
     command: str | None = None,
     overwrite: bool = False,
 ) -> Study:
-    """Run the study (:func:`baselines.paper_study.run_study`); with ``out_dir`` write
+    """Run the study (:func:`baselines.paper.study.run_study`); with ``out_dir`` write
     ``reproduction.md`` and ``figures/*.png`` there (atomically). ``out_dir`` is locked while
     the study runs; replacing an existing ``reproduction.md`` needs ``overwrite``.
 
@@ -134,7 +134,7 @@ def _git_short() -> str:
 
 
 def render_markdown(study: Study, command: str, out_dir: Path) -> str:
-    """The report: header, method, :func:`baselines.paper_tables.tables_markdown`, then the
+    """The report: header, method, :func:`baselines.paper.tables.tables_markdown`, then the
     hand-written :func:`discussion`."""
     date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     pa = study.paper_agent

@@ -1,4 +1,4 @@
-"""The paper's settings and reported values (floor 6.12, the bottom of :mod:`baselines.paper`):
+"""The paper's settings and reported values (floor 8, the bottom of :mod:`baselines.paper`):
 the realism variants, the agents, the metrics, the paper's numbers per setting, the variant
 perturbations and the sensitivity and speed-sweep grids.
 

@@ -1,8 +1,8 @@
-"""The paper-reproduction study (floor 6.13): the scenario variants, the realism variants, the units of work and their aggregation.
+"""The paper-reproduction study (floor 8): the scenario variants, the realism variants, the units of work and their aggregation.
 
-:func:`run_study` runs it (every episode through :func:`baselines.evaluate.run_episode`, over
-the process pool of :func:`baselines.evaluate.parallel_map`) and returns a :class:`Study`;
-:mod:`baselines.reproduce_paper` writes it up.
+:func:`run_study` runs it (every episode through :func:`baselines.evaluation.episodes.run_episode`, over
+the process pool of :func:`baselines.evaluation.workers.parallel_map`) and returns a :class:`Study`;
+:mod:`baselines.paper.reproduce_paper` writes it up.
 """
 
 from __future__ import annotations
@@ -205,7 +205,7 @@ def _episode(
     noise_seed: int,
     keep_trajectory: bool,
 ) -> dict[str, Any]:
-    """One episode with :func:`baselines.evaluate.run_episode` (the agent sees the stripped
+    """One episode with :func:`baselines.evaluation.episodes.run_episode` (the agent sees the stripped
     info): the given scenario and realism, noise seed ``noise_seed``."""
     agent = _agent(agent_spec)
     action_type = (getattr(agent, "env_config", {}) or {}).get("action_type", "pursuit")
@@ -331,7 +331,7 @@ def run_unit(unit: Mapping[str, Any]) -> list[dict[str, Any]]:
 
 
 def run_units(units: Sequence[Mapping[str, Any]], jobs: int, progress: bool) -> list[dict]:
-    """Every unit's records, over ``jobs`` processes of :func:`baselines.evaluate.parallel_map`."""
+    """Every unit's records, over ``jobs`` processes of :func:`baselines.evaluation.workers.parallel_map`."""
     total = sum(_unit_size(u) for u in units)
     bar = None
     if progress:

@@ -1,7 +1,7 @@
 """The tables of the paper-reproduction report (markdown, generated from a
-:class:`~baselines.paper_study.Study`): headline, per setting, the realism presets, the
+:class:`~baselines.paper.study.Study`): headline, per setting, the realism presets, the
 per-effect attribution, the other classical agents, the sensitivity map and the actuator speed
-sweep (floor 6)."""
+sweep (floor 8)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Training (floor 6, above :mod:`baselines.evaluation`): PPO (and SAC / TD3) training of the
+"""Training (floor 8, above :mod:`baselines.evaluation`): PPO (and SAC / TD3) training of the
 learned rows, its progress output, the screening command and the learned rows' report and
 figures. The learned interface and the safe model format, which training shares with the
 learned agents, live below both in :mod:`baselines.agents` (``interface``, ``sb3_io``).

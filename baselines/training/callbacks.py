@@ -1,4 +1,4 @@
-"""Training callbacks (floor 6.10): checkpoints, and the evaluation on the same ``val``
+"""Training callbacks (floor 8): checkpoints, and the evaluation on the same ``val``
 scenarios every time (with the VecNormalize statistics of the best model and the detour-window
 RMSE per episode).
 

@@ -1,4 +1,4 @@
-"""Training configuration (floor 6.8, the bottom of :mod:`baselines.training`): the
+"""Training configuration (floor 8, the bottom of :mod:`baselines.training`): the
 hyperparameter files (``configs/ppo.yaml`` keyed by env id), the algorithm's constructor
 arguments, ``--seeds`` / ``--set`` parsing and the curriculum's stages.
 

@@ -1,4 +1,4 @@
-"""Learning curves and seed summaries of training runs (floor 6.10): ``learning_curve.csv`` /
+"""Learning curves and seed summaries of training runs (floor 8): ``learning_curve.csv`` /
 ``.png`` from the monitor files and ``evaluations.npz``, ``seeds_summary.json``.
 
 Imports: ``tractor_gym``; ``matplotlib`` inside :func:`write_learning_curve` (optional).

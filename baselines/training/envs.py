@@ -1,4 +1,4 @@
-"""The training environments (floor 6.9): a monitored SB3 VecEnv of TractorAvoid-v0, seen
+"""The training environments (floor 8): a monitored SB3 VecEnv of TractorAvoid-v0, seen
 through the learned-agent interface when the run has one.
 
 Imports: :mod:`baselines.agents.interface`, :mod:`baselines.training.config`, ``tractor_gym``;

@@ -1,4 +1,4 @@
-"""What a learned agent does, in pictures (matplotlib, Agg; each PNG written atomically) (floor 6).
+"""What a learned agent does, in pictures (matplotlib, Agg; each PNG written atomically) (floor 8).
 
 ::
 
@@ -8,8 +8,8 @@
 
 ``actions``: a few episodes of a trained run (a model directory, or a folder of ``seed*/`` model
 directories: ``--seed`` picks one) driven through the leaderboard's episode path
-(:func:`baselines.evaluate.agent_info`, the same reset / act / step order as
-:func:`baselines.evaluate.run_episode`), plotted along the station ``s`` (m, the true rear axle
+(:func:`baselines.agents.base.agent_info`, the same reset / act / step order as
+:func:`baselines.evaluation.episodes.run_episode`), plotted along the station ``s`` (m, the true rear axle
 projected onto the agent's reference): the look-ahead it chose (m; for a residual on a pursuit
 agent also the base rule's look-ahead, e.g. ``adaptive-pp``'s ``clamp(v t_la, L_min, L_max)``), the
 commanded speed / nominal (and the base's), the reference curvature (1/m) and the true lateral
@@ -21,7 +21,7 @@ steering agent (``mpc``) the base steering and the residual.
 the training episode reward (moving mean), the evaluation's detour RMSE where the run recorded it
 (an ``evaluations.npz`` key ``detour_lateral_rmse_cm`` or a ``learning_curve.csv`` series
 ``eval_detour_rmse_cm``), else its mean reward, and the evaluation success rate, over timesteps
-(``learning_curve.csv`` / ``evaluations.npz`` as :func:`baselines.train_ppo.write_learning_curve`
+(``learning_curve.csv`` / ``evaluations.npz`` as :func:`baselines.training.curves.write_learning_curve`
 and SB3's ``EvalCallback`` write them).
 """
 
@@ -63,7 +63,7 @@ __all__ = [
 DEFAULT_INDICES = (3, 17, 42)
 DEFAULT_ACTIONS_OUT = Path("results/figures/ppo_actions.png")
 DEFAULT_CURVES_OUT = Path("results/figures/learning_curves.png")
-SUCCESS_RATIO = 0.95  # the success rule's speed line (baselines.records.SUCCESS_MIN_SPEED_RATIO)
+SUCCESS_RATIO = 0.95  # the success rule's speed line (baselines.evaluation.records.SUCCESS_MIN_SPEED_RATIO)
 
 
 def _plt():

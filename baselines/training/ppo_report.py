@@ -1,4 +1,4 @@
-"""The issue-16 quality bar of the learned rows, computed from a leaderboard run (floor 6).
+"""The issue-16 quality bar of the learned rows, computed from a leaderboard run (floor 8).
 
 ::
 
@@ -8,7 +8,7 @@
 For each learned row of :data:`baselines.agents.LEARNED_ROWS` present in ``RUN_DIR/episodes.jsonl``
 (``ppo``, ``ppo-mpc-residual``), its seeds averaged per scenario (the row's value on a scenario is
 the mean over its seeds), on the scenarios it shares with its reference, with paired bootstrap 95 %
-intervals stratified like the leaderboard's (:data:`baselines.ranking.BOOTSTRAP_STRATUM`):
+intervals stratified like the leaderboard's (:data:`baselines.evaluation.ranking.BOOTSTRAP_STRATUM`):
 
 - ``ppo`` against the best classical agent that drives the ``pursuit`` mode (:data:`PURSUIT_AGENTS`;
   best = the lowest detour-window lateral RMSE IQM in the same run): the relative IQM difference
@@ -22,12 +22,12 @@ intervals stratified like the leaderboard's (:data:`baselines.ranking.BOOTSTRAP_
 
 Each target is MET / NOT MET with its numbers; where a row misses one, the report breaks the row
 and its reference down by field-condition level (``true_conditions``,
-:func:`baselines.breakdown.condition_levels`) and by difficulty stratum.
+:func:`baselines.evaluation.breakdown.condition_levels`) and by difficulty stratum.
 
 The Markdown (naming the command, the commit and the date) is written atomically to ``--out``
 (default ``RUN_DIR/ppo_report.md``) and printed; only ``--update-docs`` (or ``--doc FILE``) copies
 it between the ``<!-- PPO-REPORT:START -->`` / ``END`` markers of ``docs/ppo.md``. A run directory
-whose lock is live (a run in progress) is refused (exit 2); exit codes: :func:`baselines.rundir.cli`.
+whose lock is live (a run in progress) is refused (exit 2); exit codes: :func:`baselines.evaluation.rundir.cli`.
 """
 
 from __future__ import annotations

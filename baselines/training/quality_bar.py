@@ -1,4 +1,4 @@
-"""The learned rows' quality bar (floor 6.11): the numbers of ``python -m baselines.ppo_report``.
+"""The learned rows' quality bar (floor 8): the numbers of ``python -m baselines.ppo_report``.
 
 Each learned row against its reference agents on the same scenarios (paired bootstrap of the
 detour-RMSE IQM, outcomes, the field-condition breakdown), the gap to the oracle and whether the

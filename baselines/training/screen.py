@@ -1,4 +1,4 @@
-"""Screen learned runs against the classical agents (floor 6.11, ``python -m baselines.learned``,
+"""Screen learned runs against the classical agents (floor 8, ``python -m baselines.learned``,
 entry module ``baselines/learned.py``): evaluate run directories and agents on ``val`` under the
 field conditions, and compare screens by a paired bootstrap of the detour-RMSE IQM.
 

@@ -57,7 +57,6 @@ from baselines.training.config import (
 )
 from baselines.training.curves import summarize_seeds, write_learning_curve
 from baselines.training.envs import make_env
-from baselines.training.progress import with_progress_lines
 from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit
 
@@ -106,7 +105,7 @@ def train(
 ) -> Path:
     """Train (or resume) one run (PPO, SAC or TD3: ``algo``); returns the run directory.
     ``recorded``: the hyperparameters of an earlier run's config.yaml, used as they are. ``out`` is locked while the
-    run trains (:mod:`baselines.rundir`); a directory that already holds a run
+    run trains (:mod:`baselines.evaluation.rundir`); a directory that already holds a run
     (``config.yaml``) needs ``resume`` or ``overwrite`` (its outputs are removed first)."""
     cmd = "python -m baselines.train_ppo " + " ".join(argv or [])
     with claim(
@@ -204,6 +203,9 @@ def _train(
 
     callbacks, eval_env, eval_cb = make_callbacks(hp, env_id, out, seed, n, env_config)
     if not progress_bar:  # --no-progress: progress lines at intervals instead of the bar
+        # progress imports stable_baselines3 (heavy) at module level: here, not at start-up
+        from baselines.training.progress import with_progress_lines
+
         callbacks = with_progress_lines(callbacks, total_timesteps=total)
     t0, c0 = time.perf_counter(), time.process_time()
     remaining = max(0, total - done)
