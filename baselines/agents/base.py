@@ -55,7 +55,6 @@ def action_mapper_from(info: Mapping[str, Any]) -> ActionMapper:
     return ActionMapper.from_ranges(info["action_ranges"])
 
 
-
 def agent_config_path(name: str) -> Path:
     return config_dir() / "agents" / f"{name}.yaml"
 
@@ -73,7 +72,6 @@ def load_agent_params(name: str, defaults: Mapping[str, Any]) -> dict[str, Any]:
                 raise ValueError(f"{path}: unknown parameter {key!r}{hint}")
             out[key] = val
     return out
-
 
 
 def strip_info(info: Mapping[str, Any]) -> dict[str, Any]:

@@ -48,7 +48,6 @@ LEARNED_ROWS: dict[str, Path] = {
 }
 
 
-
 class SB3Agent(Agent):
     """A saved Stable-Baselines3 model: the safe files of :mod:`baselines.agents.sb3_io`, or (only with
     ``trust_pickles=True``, which runs code from DIR) ``DIR/model.zip`` + ``vecnormalize.pkl``.

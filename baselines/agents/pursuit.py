@@ -31,6 +31,7 @@ from tractor_gym.vehicle import load_vehicle
 
 __all__ = [
     "PURSUIT_AGENTS",
+    "PURSUIT_DEFAULTS",
     "AdaptivePursuitAgent",
     "ConstantPursuitAgent",
     "RegulatedPursuitAgent",

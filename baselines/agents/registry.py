@@ -42,7 +42,6 @@ BUILTIN_AGENTS = (
 )
 
 
-
 def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
     """An agent from a spec: a built-in name (``paper``, ``best-constant``, ``adaptive-pp``,
     ``rpp``, ``stanley``), ``sb3:DIR`` (pickled legacy files only with ``trust_pickles``) or

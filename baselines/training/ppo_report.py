@@ -87,7 +87,6 @@ START, END = "<!-- PPO-REPORT:START -->", "<!-- PPO-REPORT:END -->"
 DOCS_PPO = Path("docs/ppo.md")
 
 
-
 # -------------------------------------------------------------------------------- markdown
 def _met(ok: bool | None) -> str:
     return "n/a" if ok is None else ("MET" if ok else "NOT MET")
