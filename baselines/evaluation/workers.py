@@ -1,317 +1,67 @@
-"""Evaluate agents on held-out scenarios: one record per episode (floor 6).
+"""Workers and the process pool (floor 7): many episodes over one pool of workers.
 
 :func:`evaluate` runs one agent; :func:`run_tasks` runs many (agent, scenario) episodes over one
-pool of worker processes. This module is the one evaluation path of ``baselines``:
-:func:`run_episode` (one episode, what every caller runs), :class:`EpisodeWorker` (a worker's
-agents and environments, shared by the local pool and the Ray backend), :func:`run_tasks` (the
-leaderboard, ``tune``, the collision gallery) and :func:`parallel_map` (the one process pool,
-also used by ``reproduce_paper``). The evaluator
-
-- resets the environment with ``options={"index": index}`` (and ``seed=index``): scenario
-  ``index`` of the split, with that scenario's conditions and slip and sensor noise (the env
-  draws them from their own per-scenario streams), so every agent meets the same scenarios,
-  conditions and noise (paired evaluation);
-- strips every ``true_*`` key and ``episode_metrics`` from ``info`` before an agent sees it (it
-  reads them itself, for the metrics and the trajectory plots), except for an agent whose class
-  sets ``privileged = True`` (a bound such as ``mpc-truth``, never an agent to rank): it gets the
-  full ``info`` but ``episode_metrics``, and its records say ``"privileged": true``;
-- records the scenario's true field conditions (the episode metrics' flat ``true_*`` keys and
-  ``nominal_speed_mps``, as ``FieldConditions.to_dict()``) with every episode
-  (``true_conditions``), whatever the agent;
-- times the agent's ``act`` calls (``compute_ms_per_step``) and the episode (``wall_time_s``):
-  the only fields of a record that differ between two runs of the same agent.
+pool of worker processes: :class:`EpisodeWorker` (a worker's agents and environments, shared by
+the local pool and the Ray backend, :mod:`baselines.evaluation.distributed`), :func:`run_tasks`
+(the leaderboard, ``tune``, the collision gallery) and :func:`parallel_map` (the one process
+pool, also used by the paper reproduction). Every episode is
+:func:`baselines.evaluation.episodes.run_episode`.
 
 Workers are started with the ``forkserver`` context (``spawn`` where there is none); each builds
 its own environments and keeps ``torch`` to one thread.
+
+Imports: :mod:`baselines.agents`, :mod:`baselines.evaluation.episodes` and ``tractor_gym``.
 """
 
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import multiprocessing as mp
 import os
 import pickle
+import queue as queue_mod
 import sys
-import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from baselines.agents import Agent, make_agent
-from tractor_gym.utils import canonical_json, git_commit, to_plain
+import tractor_gym
+from baselines.agents.base import Agent, is_privileged
+from baselines.agents.registry import make_agent
+from baselines.evaluation.episodes import (
+    ENV_ID,
+    EpisodeError,
+    agent_fingerprint,
+    config_hash,
+    effective_config,
+    episode_record,
+    error_record,
+    is_error,
+    make_env,
+    plain,
+    resolved_config,
+    run_episode,
+)
+from tractor_gym.generator import split_size
+from tractor_gym.utils import canonical_json, git_commit
 
 __all__ = [
-    "ENV_ID",
-    "TIMING_FIELDS",
-    "EpisodeError",
     "EpisodeWorker",
     "EvalRun",
     "Task",
-    "agent_info",
-    "canonical_json",
     "check_jobs",
-    "config_hash",
-    "effective_config",
-    "episode_key",
-    "error_record",
     "evaluate",
-    "git_commit",
-    "is_error",
-    "is_privileged",
     "limit_threads",
-    "make_env",
     "parallel_map",
-    "plain",
     "prepare_run",
-    "run_episode",
     "run_tasks",
     "scenario_indices",
     "split_unpicklable",
-    "strip_info",
-    "true_conditions_of",
 ]
-
-ENV_ID = "tractor_gym:TractorAvoid-v0"
-TIMING_FIELDS = ("compute_ms_per_step", "wall_time_s")
-_HIDDEN_KEYS = ("episode_metrics",)
-
-
-# --------------------------------------------------------------------------------------- utils
-def episode_key(rec: Mapping[str, Any]) -> tuple[str, str, int]:
-    """The identity of an episode record within one run: (agent, member, index)."""
-    return (rec["agent"], rec.get("member", ""), int(rec["index"]))
-
-
-def strip_info(info: Mapping[str, Any]) -> dict[str, Any]:
-    """A copy of ``info`` without ``true_*`` keys and ``episode_metrics`` (also inside nested
-    mappings): what an agent may see."""
-    out: dict[str, Any] = {}
-    for key, val in info.items():
-        if str(key).startswith("true_") or key in _HIDDEN_KEYS:
-            continue
-        if isinstance(val, Mapping) and any(str(k).startswith("true_") for k in val):
-            val = strip_info(val)
-        out[key] = val
-    return out
-
-
-def is_privileged(agent: Any) -> bool:
-    """Whether ``agent`` is a privileged bound: its class (or instance) sets ``privileged = True``
-    explicitly (a truthy non-bool does not count)."""
-    return getattr(agent, "privileged", False) is True
-
-
-def agent_info(info: Mapping[str, Any], agent: Agent, env: Any = None) -> dict[str, Any]:
-    """What ``agent`` receives of ``info``: :func:`strip_info` for a normal agent; the whole info
-    but ``episode_metrics`` plus ``true_conditions`` (a mapping of the flat ``true_<condition>``
-    keys) for an agent whose class says ``privileged = True`` (:func:`is_privileged`; a bound
-    such as ``mpc-truth``, labelled as such).
-
-    With ``env`` (at reset) the env's rich objects are added as agents have always received
-    them: ``scenario``, ``reference``, ``detour_windows``, ``action_ranges``, ``strata``
-    (``env.unwrapped.rich_info()``; the env's info itself holds only batchable values)."""
-    if env is not None:
-        rich = getattr(getattr(env, "unwrapped", env), "rich_info", None)
-        if callable(rich):
-            info = {**info, **rich()}
-    if not is_privileged(agent):
-        return strip_info(info)
-    out = {k: v for k, v in info.items() if k not in _HIDDEN_KEYS}
-    from tractor_gym.conditions import REALISM_FIELDS
-
-    true = {k: float(info[f"true_{k}"]) for k in REALISM_FIELDS if f"true_{k}" in info}
-    if true:
-        out["true_conditions"] = true
-    return out
-
-
-def true_conditions_of(metrics: Mapping[str, Any]) -> dict[str, float] | None:
-    """The episode's true conditions (``FieldConditions.to_dict()``) from the episode metrics'
-    flat ``true_*`` keys and ``nominal_speed_mps``; None where the env gives none."""
-    from tractor_gym.conditions import FieldConditions
-
-    try:
-        return FieldConditions.from_flat(metrics).to_dict()
-    except ValueError:
-        return None
-
-
-def plain(obj: Any) -> Any:
-    """JSON-ready copy of a record field: numpy to Python, NaN/inf floats to None
-    (:func:`tractor_gym.utils.to_plain` with ``nonfinite="none"``)."""
-    return to_plain(obj, nonfinite="none")
-
-
-def config_hash(config: Mapping[str, Any]) -> str:
-    """sha256 (hex) of the canonical JSON of an environment config."""
-    return hashlib.sha256(canonical_json(config).encode()).hexdigest()
-
-
-def effective_config(
-    agent: Agent,
-    split: str,
-    vehicle: str,
-    realism: Any,
-    extra: Mapping[str, Any] | None = None,
-) -> dict[str, Any]:
-    """The config passed to ``gym.make``: split, vehicle and realism, then the agent's
-    ``env_config`` overrides, then ``extra``. The split and the realism are the run's: an agent's
-    ``env_config`` cannot choose its conditions (a saved SB3 model's training config names the
-    realism it was trained under; it is evaluated under the run's)."""
-    cfg: dict[str, Any] = {"split": split, "vehicle": vehicle, "realism": realism}
-    cfg.update(dict(getattr(agent, "env_config", {}) or {}))
-    cfg["realism"] = realism
-    cfg.update(dict(extra or {}))
-    cfg["split"] = split
-    return cfg
-
-
-def _resolved_config(env: Any, passed: Mapping[str, Any]) -> dict[str, Any]:
-    """The env's own resolved config when it exposes one (``env.unwrapped.config``)."""
-    resolved = getattr(env.unwrapped, "config", None)
-    if isinstance(resolved, Mapping):
-        try:
-            canonical_json(resolved)
-            return dict(resolved)
-        except (TypeError, ValueError):
-            pass
-    return dict(passed)
-
-
-def make_env(config: Mapping[str, Any]) -> Any:
-    import gymnasium as gym
-
-    # The unwrapped env: its own time limit (time_limit_factor x nominal duration) ends every
-    # episode with episode_metrics; the registry's TimeLimit backstop would cut long tracks.
-    return gym.make(ENV_ID, config=dict(config), disable_env_checker=True).unwrapped
-
-
-# ------------------------------------------------------------------------------------- episode
-def agent_fingerprint(agent: Agent) -> str:
-    """Short hash of an agent's name, version and parameters (a stale record is re-run)."""
-    params = agent.params() if callable(getattr(agent, "params", None)) else {}
-    payload = {"name": agent.name, "version": str(getattr(agent, "version", "")), "params": params}
-    return hashlib.sha256(canonical_json(payload).encode()).hexdigest()[:16]
-
-
-def _scene(info: Mapping[str, Any]) -> dict[str, Any]:
-    """What the gallery needs to draw an episode: the reference (every 0.5 m), the track, the
-    obstacles and the boundary (m)."""
-    out: dict[str, Any] = {}
-    ref = info.get("reference")
-    if ref is not None:
-        s = np.asarray(ref["s"], float)
-        keep = np.unique(np.searchsorted(s, np.arange(0.0, s[-1] + 1e-9, 0.5)).clip(0, s.size - 1))
-        out["reference"] = {
-            "x": np.round(np.asarray(ref["x"], float)[keep], 3),
-            "y": np.round(np.asarray(ref["y"], float)[keep], 3),
-        }
-    scen = info.get("scenario")
-    if scen is not None:
-        out["track"] = np.round(np.asarray(scen.track.points, float), 3)
-        out["obstacles"] = [np.round(o.as_polygon(24), 3) for o in scen.obstacles]
-        if scen.boundary is not None:
-            out["boundary"] = np.round(np.asarray(scen.boundary, float), 3)
-    return plain(out)
-
-
-class EpisodeError(RuntimeError):
-    """An episode that an agent broke: its ``reset`` or ``act`` raised, or ``env.step`` rejected
-    the action it returned (NaN, None, wrong shape). The message names the agent, the scenario,
-    the step and the cause."""
-
-    def __init__(self, agent: Agent, index: int, phase: str, step: int, cause: BaseException):
-        self.agent = str(getattr(agent, "name", agent))
-        self.index = int(index)
-        self.phase = phase
-        what = {
-            "reset": "reset() raised",
-            "act": "act() raised",
-            "step": "env.step rejected the action returned by act()",
-        }[phase]
-        super().__init__(
-            f"agent {self.agent!r} on scenario index {self.index}, step {step}: {what}: "
-            f"{type(cause).__name__}: {cause}"
-        )
-
-
-def run_episode(
-    env: Any,
-    agent: Agent,
-    index: int,
-    record_trajectory: bool = False,
-    options: Mapping[str, Any] | None = None,
-) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One episode: ``env.reset(seed=index, options={"index": index, **options})`` (a user
-    ``options["scenario"]`` takes ``index`` as its noise seed only), then the agent acts on what
-    :func:`agent_info` gives it until the episode ends.
-
-    Returns ``(result, reset_meta)``: result holds the episode metrics, the step count, the
-    agent's compute time and (with ``record_trajectory``) the trajectory of the true rear-axle
-    pose and the scene; reset_meta the reset info's ``scenario_id``, ``strata``,
-    ``plan_status``, ``reference`` and ``scenario``."""
-    t_start = time.perf_counter()
-    opts = dict(options or {})
-    if "scenario" not in opts:
-        opts.setdefault("index", int(index))  # explicit scenario selection
-    obs, info = env.reset(seed=int(index), options=opts)
-    a_info = agent_info(info, agent, env)
-    full = {**info, **{k: a_info[k] for k in ("strata", "reference", "scenario") if k in a_info}}
-    reset_meta = {
-        "scenario_id": None if "scenario_id" not in full else str(full["scenario_id"]),
-        "strata": full.get("strata"),
-        "plan_status": None if "plan_status" not in full else str(full["plan_status"]),
-        "reference": full.get("reference"),
-        "scenario": full.get("scenario"),
-    }
-    scene = _scene(full) if record_trajectory else None
-    try:
-        agent.reset(a_info)
-    except Exception as exc:
-        raise EpisodeError(agent, index, "reset", 0, exc) from exc
-    act_s = 0.0
-    steps = 0
-    xs: list[float] = []
-    ys: list[float] = []
-    while True:
-        t0 = time.perf_counter()
-        try:
-            action = agent.act(obs, a_info)
-        except Exception as exc:
-            raise EpisodeError(agent, index, "act", steps, exc) from exc
-        act_s += time.perf_counter() - t0
-        try:
-            obs, _reward, terminated, truncated, info = env.step(action)
-        except Exception as exc:
-            raise EpisodeError(agent, index, "step", steps, exc) from exc
-        steps += 1
-        if record_trajectory and "true_pose" in info:
-            p = info["true_pose"]
-            xs.append(round(float(p[0]), 3))
-            ys.append(round(float(p[1]), 3))
-        if terminated or truncated:
-            break
-        a_info = agent_info(info, agent)
-    metrics = info.get("episode_metrics")
-    if metrics is None:
-        raise RuntimeError(
-            f"episode {index}: the env gave no info['episode_metrics'] at the episode's end"
-        )
-    result: dict[str, Any] = {
-        "metrics": dict(metrics),
-        "steps": steps,
-        "terminated": bool(terminated),
-        "truncated": bool(truncated),
-        "compute_ms_per_step": 1e3 * act_s / max(steps, 1),
-        "wall_time_s": time.perf_counter() - t_start,
-    }
-    if record_trajectory:
-        result["trajectory"] = {"x": xs, "y": ys}
-        result["scene"] = scene
-    return result, reset_meta
 
 
 # --------------------------------------------------------------------------------------- tasks
@@ -378,7 +128,7 @@ class EpisodeWorker:
                 )
                 emit(error_record(self.run.meta[key], task.index, msg, "episode"))
                 continue
-            emit(_record(self.run.meta[key], task.index, result, reset_meta))
+            emit(episode_record(self.run.meta[key], task.index, result, reset_meta))
         return len(task.keys)
 
     def close(self) -> None:
@@ -400,49 +150,6 @@ def _pool_task(task: Task) -> int:
     return _POOL["worker"].run_task(task, _POOL["queue"].put)
 
 
-def error_record(meta: Mapping[str, Any], index: int, message: str, phase: str) -> dict[str, Any]:
-    """The record of an episode that failed: the agent's constant fields, the scenario and
-    ``error`` (``phase``: reset, act, step, episode, pickle or worker; ``message``). It has no
-    ``metrics``; the summary lists its agent as failed (docs/leaderboard.md)."""
-    rec: dict[str, Any] = dict(meta)
-    rec["index"] = int(index)
-    rec["scenario_id"] = f"{meta['split']}/{int(index)}"
-    rec["error"] = {"phase": phase, "message": str(message)}
-    return rec
-
-
-def is_error(rec: Mapping[str, Any]) -> bool:
-    """True for the record of a failed episode (:func:`error_record`)."""
-    return rec.get("error") is not None
-
-
-def _record(
-    meta: Mapping[str, Any],
-    index: int,
-    result: Mapping[str, Any],
-    reset_meta: Mapping[str, Any],
-) -> dict[str, Any]:
-    rec: dict[str, Any] = dict(meta)
-    rec["index"] = int(index)
-    rec["scenario_id"] = reset_meta.get("scenario_id") or f"{meta['split']}/{index}"
-    rec["strata"] = plain(reset_meta.get("strata") or {})
-    rec["plan_status"] = plain(reset_meta.get("plan_status"))
-    tc = true_conditions_of(result["metrics"])
-    if tc is not None:
-        rec["true_conditions"] = tc
-    rec["steps"] = int(result["steps"])
-    rec["terminated"] = bool(result["terminated"])
-    rec["truncated"] = bool(result["truncated"])
-    metrics = {k: v for k, v in result["metrics"].items() if k != "trajectory"}
-    rec["metrics"] = plain(metrics)
-    rec["compute_ms_per_step"] = round(float(result["compute_ms_per_step"]), 6)
-    rec["wall_time_s"] = round(float(result["wall_time_s"]), 6)
-    if "trajectory" in result:
-        rec["trajectory"] = plain(result["trajectory"])
-        rec["scene"] = plain(result["scene"])
-    return rec
-
-
 def prepare_run(
     agents: Mapping[str, Agent],
     split: str,
@@ -452,8 +159,6 @@ def prepare_run(
 ) -> EvalRun:
     """Configs and constant record fields of every agent key (builds one env per distinct
     config to read its resolved config and the split's content hash)."""
-    import tractor_gym
-
     configs: dict[str, dict[str, Any]] = {}
     meta: dict[str, dict[str, Any]] = {}
     cache: dict[str, tuple[str, str, dict[str, Any]]] = {}
@@ -465,7 +170,7 @@ def prepare_run(
         if h not in cache:
             env = make_env(cfg)
             try:
-                resolved = _resolved_config(env, cfg)
+                resolved = resolved_config(env, cfg)
                 sh = env.unwrapped.split_hash(split)
             finally:
                 env.close()
@@ -496,7 +201,7 @@ def _mp_context() -> Any:
     methods = mp.get_all_start_methods()
     if "forkserver" in methods:
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["baselines.evaluate", "tractor_gym.envs.tractor_avoid"])
+        ctx.set_forkserver_preload(["baselines.evaluation.workers", "tractor_gym.envs.tractor_avoid"])
         return ctx
     return mp.get_context("spawn")
 
@@ -522,8 +227,6 @@ def parallel_map(
     first); ``on_result`` is called here with each result as it arrives. Returns the results in
     the order they finished. ``fn`` must be picklable (a module-level function). A worker that
     dies raises ``concurrent.futures.process.BrokenProcessPool`` here (never a hang)."""
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
     results: list[Any] = []
 
     def done(res: Any) -> None:
@@ -595,10 +298,6 @@ def _pool_generation(
     when every task finished, else the tasks that were running when a worker died (the pool
     is then shut down; the caller re-runs what has no record: the suspects alone, the rest in
     the next pool)."""
-    import queue as queue_mod
-    from concurrent.futures import ProcessPoolExecutor
-    from concurrent.futures.process import BrokenProcessPool
-
     ctx = _mp_context()
     q = ctx.Queue()
     pool = ProcessPoolExecutor(
@@ -796,8 +495,6 @@ def scenario_indices(
 ) -> list[int]:
     """The scenario indices to run: ``indices`` if given, else the first ``episodes`` of
     ``split`` (default: all of a bounded split)."""
-    from tractor_gym.generator import split_size
-
     if indices is not None:
         return [int(i) for i in indices]
     size = split_size(split)

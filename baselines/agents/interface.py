@@ -1,0 +1,387 @@
+"""The learned agents' interface to TractorAvoid-v0 (floor 6): memory, residuals, smoothing.
+
+One description of what a learned policy sees and commands (:class:`InterfaceSpec`, the
+``interface:`` block of a training config), one runtime object that applies it
+(:class:`Interface`), used the same way by training (:class:`InterfaceWrapper`, a Gymnasium
+wrapper around the env) and by evaluation (:class:`LearnedAgent`, a leaderboard agent built from a
+run directory), so the policy meets the same inputs in both. A wrapper for now: the env's own
+action modes are not changed (``tractor_gym/envs`` belongs to another floor and engineer).
+
+- ``history``: the last ``history`` control steps of a few observation fields (default the
+  lateral and heading error, the steering angle and command and the previous action) appended to
+  the observation. Dead time, steering lag and rate limit show in how the steering angle follows
+  the command; slip shows as a lateral error that persists while the steering is straight; a
+  single observation shows neither.
+- ``residual``: the policy adds a correction to a classical agent's command. On a steering
+  agent (``mpc``, ``pp-dc``: :mod:`baselines.agents.model_based`, the env's ``steering`` mode) the
+  policy's action is one number in [-1, 1] added to the steering, the speed is the base's; on a
+  pursuit agent (``adaptive-pp``, ``best-constant``, ``rpp``, ``paper``: the tuned agents of
+  :mod:`baselines.agents.pursuit`, the ``pursuit`` mode) it is two numbers added to the base's
+  look-ahead and speed. The residual is ``residual_scale`` x the action, in the env's
+  normalised action units; the base command is part of the policy's observation.
+- ``estimates``: the state of an estimator appended (:class:`Estimates`): the Kalman filter's
+  course offset (slip, :class:`tractor_gym.estimation.CourseFilter`, the filter of ``mpc``) and
+  the steering chain's dead time, lag and rate limit identified from the sensed steering angle
+  (:class:`tractor_gym.estimation.SteeringIdentifier`), from sensed data and the nominal data
+  sheet only. Slip wanders over seconds (a 0.8 s frame stack cannot tell it from noise); a
+  filter integrates it.
+- ``smoothing``: exponential smoothing of the policy's action, ``a = s a_prev + (1 - s) u``.
+- ``repeat``: each decision is held for ``repeat`` control steps (a lower decision rate).
+- ``oscillation_penalty``: training reward only: ``- w max(0, -d_t d_{t-1})`` with ``d`` the
+  change of the normalised steering command: it costs only when the command's rate reverses
+  sign, i.e. at the onset of an oscillation, not steady steering.
+- ``detour_weight``: training reward only: ``- w (e / 0.02 m)^2 ds / W`` per step inside the
+  scenario's detour windows (``e`` the true lateral error, ``ds`` the step's progress, ``W`` the
+  windows' total length): an episode inside the windows costs ``w (RMSE / 2 cm)^2``, the square
+  of the leaderboard's ranking metric, which the env's own lateral term (mean ``|e|`` over the
+  whole track) weighs little.
+
+It lives below both of its users, training (:mod:`baselines.training`) and the learned agents
+(:mod:`baselines.agents.learned`). Imports: :mod:`baselines.agents.base`,
+:mod:`~baselines.agents.pursuit`, :mod:`~baselines.agents.model_based` (the residual bases) and
+``tractor_gym``.
+
+Screen a run on ``val`` against the classical agents (:mod:`baselines.training.screen`)::
+
+    python -m baselines.learned screen runs/ppo-field/seed0 --indices 0-39
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from baselines.agents.base import Agent, agent_info, load_agent_params, strip_info
+from baselines.agents.model_based import make_model_based, nominal_parameters
+from baselines.agents.pursuit import PURSUIT_DEFAULTS, build_builtin
+from tractor_gym.envs.observation import observation_fields
+from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier
+from tractor_gym.utils import did_you_mean
+
+__all__ = [
+    "HISTORY_FIELDS",
+    "Interface",
+    "InterfaceSpec",
+    "InterfaceWrapper",
+    "residual_action_type",
+    "residual_base",
+    "wrap_env",
+]
+
+HISTORY_FIELDS: tuple[str, ...] = (
+    "lateral_error",
+    "heading_error",
+    "steer",
+    "steer_cmd",
+    "last_action_0",
+    "last_action_1",
+)
+STEERING_BASES = ("mpc", "pp-dc")
+PURSUIT_BASES = ("adaptive-pp", "best-constant", "rpp", "paper")
+RESIDUAL_BASES = STEERING_BASES + PURSUIT_BASES
+
+
+def residual_base(name: str, params: Mapping[str, Any] | None = None) -> Agent:
+    """The base agent of a residual: with ``params`` (what a run recorded at training) exactly
+    that agent, else the agent as tuned now (``configs/agents/<name>.yaml``)."""
+    if name in STEERING_BASES:
+        return make_model_based(name, **dict(params or {}))
+    if params is None:  # as make_agent(name) builds it: the tuned YAML over the defaults
+        params = load_agent_params(name, PURSUIT_DEFAULTS[name])
+    return build_builtin(name, dict(params))
+
+
+def residual_action_type(base: str | None) -> str | None:
+    """The env action mode a residual on ``base`` drives (None: no residual)."""
+    if base is None:
+        return None
+    return "steering" if base in STEERING_BASES else "pursuit"
+
+
+@dataclasses.dataclass(frozen=True)
+class InterfaceSpec:
+    """What a learned policy sees and commands on top of the env (see the module docstring)."""
+
+    history: int = 0
+    history_fields: tuple[str, ...] = HISTORY_FIELDS
+    residual: str | None = None
+    residual_scale: float = 0.1
+    residual_params: Mapping[str, Any] | None = None  # the base's parameters (None: its tuned YAML)
+    estimates: bool = False
+    smoothing: float = 0.0
+    repeat: int = 1
+    oscillation_penalty: float = 0.0
+    detour_weight: float = 0.0
+
+    def __post_init__(self) -> None:
+        if int(self.history) < 0:
+            raise ValueError(f"interface.history must be >= 0, got {self.history!r}")
+        if self.residual is not None and self.residual not in RESIDUAL_BASES:
+            raise ValueError(
+                f"interface.residual {self.residual!r} is not a residual base"
+                f"{did_you_mean(str(self.residual), RESIDUAL_BASES)}; valid: {RESIDUAL_BASES}"
+            )
+        if self.residual_params is not None and self.residual is None:
+            raise ValueError("interface.residual_params needs interface.residual")
+        if not 0.0 < float(self.residual_scale) <= 2.0:
+            raise ValueError(f"interface.residual_scale must lie in (0, 2], got {self.residual_scale!r}")
+        if not 0.0 <= float(self.smoothing) < 1.0:
+            raise ValueError(f"interface.smoothing must lie in [0, 1), got {self.smoothing!r}")
+        if int(self.repeat) < 1:
+            raise ValueError(f"interface.repeat must be >= 1, got {self.repeat!r}")
+        if not 0.0 <= float(self.detour_weight) <= 100.0:
+            raise ValueError(f"interface.detour_weight must lie in [0, 100], got {self.detour_weight!r}")
+        if float(self.oscillation_penalty) < 0:
+            raise ValueError(
+                f"interface.oscillation_penalty must be >= 0, got {self.oscillation_penalty!r}"
+            )
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any] | None) -> InterfaceSpec:
+        """From a config's ``interface:`` mapping (None or {} = the env as it is)."""
+        cfg = dict(cfg or {})
+        names = [f.name for f in dataclasses.fields(cls)]
+        for k in cfg:
+            if k not in names:
+                raise ValueError(f"unknown interface key {k!r}{did_you_mean(k, names)}; valid: {names}")
+        if "history_fields" in cfg:
+            cfg["history_fields"] = tuple(cfg["history_fields"])
+        if cfg.get("residual_params") is not None:
+            cfg["residual_params"] = dict(cfg["residual_params"])
+        return cls(**cfg)
+
+    @property
+    def trivial(self) -> bool:
+        """True when the interface changes nothing (the env's own observation and action)."""
+        return (
+            self.history == 0
+            and self.residual is None
+            and not self.estimates
+            and self.smoothing == 0.0
+            and self.repeat == 1
+            and self.oscillation_penalty == 0.0
+            and self.detour_weight == 0.0
+        )
+
+
+class Estimates:
+    """Slip and steering-chain estimates from sensed data (picklable): :meth:`reset` with the
+    reset info, :meth:`step` with each step's info (``sensed_pose``, ``speed_mps``,
+    ``steer_rad``, ``steer_cmd_rad``, ``t_s``); :meth:`features` = (course offset / 0.1 rad,
+    dead time / 0.5 s, lag / 1 s, rate limit / 1 rad/s), clipped to [-1, 1]."""
+
+    N = 4
+    REIDENTIFY_STEPS = 10
+
+    def reset(self, info: Mapping[str, Any]) -> None:
+        model, fp = nominal_parameters(info)
+        fp = FilterParams(
+            walk_sigma_rad=fp.walk_sigma_rad,
+            gnss_sigma_m=fp.gnss_sigma_m,
+            gnss_tau_s=fp.gnss_tau_s,
+            meas_sigma_m=0.004,
+        )
+        x, y, h = (float(v) for v in info["sensed_pose"])
+        steer = float(info.get("steer_rad", 0.0))
+        self.kf = CourseFilter(model.wheelbase_m, fp)
+        self.kf.reset(x, y, h, float(info.get("speed_mps", info["nominal_speed_mps"])), steer)
+        self.ident = SteeringIdentifier(
+            (model.dead_time_s, model.steer_tau_s, model.steer_rate_max_rps),
+            model.physics_dt_s,
+            model.control_dt_s,
+        )
+        self.ident.reset(steer)
+        self.chain = (model.dead_time_s, model.steer_tau_s, model.steer_rate_max_rps)
+        self.t = 0.0
+        self.k = 0
+
+    def step(self, info: Mapping[str, Any]) -> None:
+        t = float(info["t_s"])
+        x, y, _ = (float(v) for v in info["sensed_pose"])
+        steer = float(info["steer_rad"])
+        self.kf.step(t - self.t, float(info["speed_mps"]), steer, x, y)
+        self.t = t
+        self.ident.push(float(info["steer_cmd_rad"]))
+        self.ident.observe(steer)
+        self.k += 1
+        if self.k % self.REIDENTIFY_STEPS == 0:
+            self.chain = self.ident.best()
+
+    def features(self) -> np.ndarray:
+        d, tau, rate = self.chain
+        f = np.array([self.kf.course_offset_rad / 0.1, d / 0.5, tau / 1.0, rate / 1.0])
+        return np.clip(f, -1.0, 1.0).astype(np.float32)
+
+
+class Interface:
+    """The runtime of one :class:`InterfaceSpec` for one env (picklable).
+
+    Call order per episode: ``reset(obs, info)`` -> policy obs; then per control step
+    ``decides()`` (whether the policy acts now), ``env_action(u)`` (the env's action from the
+    policy's held action ``u``), the env step, ``observe(obs, info, done)`` -> policy obs.
+    ``info`` is what an agent may see (``baselines.agents.base.agent_info``)."""
+
+    def __init__(self, spec: InterfaceSpec, obs_names: Sequence[str]):
+        self.spec = spec
+        names = list(obs_names)
+        missing = [f for f in spec.history_fields if f not in names]
+        if missing:
+            raise ValueError(f"interface.history_fields {missing} are not observation fields")
+        self._hist_idx = np.array([names.index(f) for f in spec.history_fields], dtype=int)
+        self._steer_cmd_idx = names.index("steer_cmd")
+        self.base: Agent | None = None
+        if spec.residual is not None:
+            self.base = residual_base(spec.residual, spec.residual_params)
+        self._n_base = 0 if spec.residual is None else (
+            1 if residual_action_type(spec.residual) == "steering" else 2
+        )
+        self._n_obs = len(names)
+        self.est = Estimates() if spec.estimates else None
+
+    # ---------------------------------------------------------------------------- spaces
+    def observation_space(self, space: gym.spaces.Box) -> gym.spaces.Box:
+        low, high = [space.low], [space.high]
+        if self.spec.history:
+            low += [np.tile(space.low[self._hist_idx], self.spec.history)]
+            high += [np.tile(space.high[self._hist_idx], self.spec.history)]
+        if self.est is not None:
+            low += [-np.ones(Estimates.N, np.float32)]
+            high += [np.ones(Estimates.N, np.float32)]
+        if self.base is not None:
+            low += [-np.ones(self._n_base, np.float32)]
+            high += [np.ones(self._n_base, np.float32)]
+        return gym.spaces.Box(np.concatenate(low), np.concatenate(high), dtype=np.float32)
+
+    def action_space(self, space: gym.spaces.Box) -> gym.spaces.Box:
+        if self.base is not None:
+            return gym.spaces.Box(-1.0, 1.0, (self._n_base,), dtype=np.float32)
+        return space
+
+    # --------------------------------------------------------------------------- episode
+    def reset(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+        obs = np.asarray(obs, np.float32)
+        self._hist = np.tile(obs[self._hist_idx], (max(self.spec.history, 1), 1))
+        self._k = 0
+        self._a: np.ndarray | None = None
+        self._u: np.ndarray | None = None
+        self._d_prev = 0.0
+        self._cmd_prev = float(obs[self._steer_cmd_idx])
+        if self.est is not None:
+            self.est.reset(info)
+        if self.base is not None:
+            self.base.reset(dict(info))
+            self._base_action = np.asarray(self.base.act(obs, dict(info)), np.float32)
+        return self._policy_obs(obs)
+
+    @property
+    def base_action(self) -> np.ndarray | None:
+        """The residual base's action for the current control step (None: no residual)."""
+        return None if self.base is None else self._base_action.copy()
+
+    def decides(self) -> bool:
+        return self._k % self.spec.repeat == 0
+
+    def env_action(self, u: np.ndarray) -> np.ndarray:
+        """The env's action for this control step from the policy's action ``u`` (held over
+        ``repeat`` steps by the caller)."""
+        u = np.clip(np.asarray(u, np.float32).reshape(-1), -1.0, 1.0)
+        s = self.spec.smoothing
+        a = u if (self._a is None or s == 0.0) else s * self._a + (1.0 - s) * u
+        self._a = a
+        self._k += 1
+        if self.base is None:
+            return a.astype(np.float32)
+        act = self._base_action.copy()
+        n = self._n_base
+        act[:n] = np.clip(act[:n] + self.spec.residual_scale * a[:n], -1.0, 1.0)
+        return act
+
+    def observe(self, obs: np.ndarray, info: Mapping[str, Any], done: bool = False) -> np.ndarray:
+        obs = np.asarray(obs, np.float32)
+        if self.spec.history:
+            self._hist = np.roll(self._hist, -1, axis=0)
+            self._hist[-1] = self._last_obs[self._hist_idx]
+        if self.est is not None and not done:
+            self.est.step(info)
+        if self.base is not None and not done:
+            self._base_action = np.asarray(self.base.act(obs, dict(info)), np.float32)
+        return self._policy_obs(obs)
+
+    def penalty(self, obs: np.ndarray) -> float:
+        """The oscillation-onset penalty of the step that led to ``obs`` (training only)."""
+        cmd = float(obs[self._steer_cmd_idx])
+        d = cmd - self._cmd_prev
+        self._cmd_prev = cmd
+        p = self.spec.oscillation_penalty * max(0.0, -d * self._d_prev)
+        self._d_prev = d
+        return p
+
+    def _policy_obs(self, obs: np.ndarray) -> np.ndarray:
+        self._last_obs = obs
+        parts = [obs]
+        if self.spec.history:
+            parts.append(self._hist[-self.spec.history :].reshape(-1))
+        if self.est is not None:
+            parts.append(self.est.features())
+        if self.base is not None:
+            parts.append(self._base_action[: self._n_base])
+        return np.concatenate(parts).astype(np.float32)
+
+
+def _obs_names(env: Any) -> list[str]:
+    cfg = env.unwrapped.config["observation"]
+    return observation_fields(cfg)[0]
+
+
+class InterfaceWrapper(gym.Wrapper):
+    """TractorAvoid-v0 seen through an :class:`InterfaceSpec` (training). One policy step is
+    ``repeat`` control steps; the reward is their sum minus the oscillation penalty. The info is
+    the env's (an agent-visible copy goes to the residual's base agent)."""
+
+    def __init__(self, env: gym.Env, spec: InterfaceSpec | Mapping[str, Any]):
+        super().__init__(env)
+        self.interface_spec = spec if isinstance(spec, InterfaceSpec) else InterfaceSpec.from_config(spec)
+        self.iface = Interface(self.interface_spec, _obs_names(env))
+        self.observation_space = self.iface.observation_space(env.observation_space)
+        self.action_space = self.iface.action_space(env.action_space)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        base = self.iface.base or Agent()
+        env = self.env.unwrapped
+        self._length_m = float(env.reference["s"][-1])
+        self._windows = tuple(env.detour_windows)
+        self._window_m = sum(b - a for a, b in self._windows)
+        self._s_m = 0.0
+        return self.iface.reset(obs, agent_info(info, base, self.env)), info
+
+    def detour_cost(self, info: Mapping[str, Any]) -> float:
+        """The detour-window term of one step (``detour_weight``, training only)."""
+        s = float(info["progress"]) * self._length_m
+        ds, self._s_m = s - self._s_m, s
+        w = self.interface_spec.detour_weight
+        if w == 0.0 or self._window_m <= 0.0 or not any(a <= s <= b for a, b in self._windows):
+            return 0.0
+        e = float(info["true_lateral_error"]) / 0.02
+        return w * e * e * max(ds, 0.0) / self._window_m
+
+    def step(self, action):
+        total = 0.0
+        for _ in range(self.interface_spec.repeat):
+            obs, r, terminated, truncated, info = self.env.step(self.iface.env_action(action))
+            total += float(r) - self.iface.penalty(obs) - self.detour_cost(info)
+            done = terminated or truncated
+            pobs = self.iface.observe(obs, strip_info(info), done)
+            if done:
+                break
+        return pobs, total, terminated, truncated, info
+
+
+def wrap_env(env: gym.Env, spec: Mapping[str, Any] | None) -> gym.Env:
+    """``env`` through the interface ``spec`` (unchanged when it is trivial)."""
+    s = InterfaceSpec.from_config(spec)
+    return env if s.trivial else InterfaceWrapper(env, s)
