@@ -15,6 +15,7 @@ from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
 ID = "tractor_gym:TractorAvoid-v0"
 # pure pursuit at 1.0 wheelbase look-ahead and the nominal speed, in normalised units
+FLAGS = ("collision", "collision_boundary", "is_success", "action_clipped")
 STEADY = np.array([2 * (1.0 - 0.2) / 3.8 - 1, 2 * (1.0 - 0.3) / 1.7 - 1], dtype=np.float32)
 
 
@@ -23,6 +24,10 @@ def _check_flat(info: dict, shapes: dict | None = None, allow=("episode_metrics"
     out = {}
     for k, v in info.items():
         if k in allow:
+            continue
+        if k in FLAGS:  # Python bools: a vector env stacks them as a bool column
+            assert type(v) is bool, (k, type(v))
+            out[k] = (bool, ())
             continue
         assert isinstance(v, (np.generic, np.ndarray)), (k, type(v))
         if isinstance(v, np.ndarray):
@@ -70,7 +75,7 @@ def test_info_shape_rule_over_reset_and_many_steps():
                     math.isfinite(v) for v in info.values() if isinstance(v, np.floating)
                 )
                 # numbers only: torchrl's GymEnv(num_envs=2) fails to stack string entries
-                assert not [k for k, v in info.items() if v.dtype.kind in "USO"]
+                assert not [k for k, v in info.items() if np.asarray(v).dtype.kind in "USO"]
 
 
 def _run_blocks(envs, seeds, per_env):

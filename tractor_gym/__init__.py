@@ -16,13 +16,16 @@ def register_envs() -> None:
 
     No ``max_episode_steps``: the env's own time limit (``time_limit_factor`` x the scenario's
     nominal duration) ends every episode, with ``info["episode_metrics"]``; an external
-    ``TimeLimit`` would cut long tracks without them."""
+    ``TimeLimit`` would cut long tracks without them. ``gym.make_vec(ENV_ID, num_envs=N)`` gives
+    the natively batched :class:`tractor_gym.envs.vector.TractorAvoidVectorEnv`."""
     from gymnasium.envs.registration import register, registry
 
     if ENV_ID not in registry:
         register(
             id=ENV_ID,
             entry_point="tractor_gym.envs.tractor_avoid:TractorAvoidEnv",
+            # gym.make_vec(ENV_ID, num_envs=N) (vectorization_mode "sync"/"async": the old path)
+            vector_entry_point="tractor_gym.envs.vector:TractorAvoidVectorEnv",
         )
 
 

@@ -14,11 +14,16 @@ __all__ = [
     "ArrayBundle",
     "EnvConfig",
     "TractorAvoidEnv",
+    "TractorAvoidVectorEnv",
     "default_config",
 ]
 
 
 def __getattr__(name: str) -> Any:
+    if name == "TractorAvoidVectorEnv":
+        from tractor_gym.envs import vector
+
+        return vector.TractorAvoidVectorEnv
     if name in __all__:
         from tractor_gym.envs import tractor_avoid
 

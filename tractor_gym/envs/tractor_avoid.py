@@ -55,6 +55,7 @@ __all__ = [
     "ENV_REVISION",
     "NOMINAL_FIELDS",
     "OBSERVATION_FIELDS",
+    "STEP_INFO_KEYS",
     "TERMINATIONS",
     "ActionMapper",
     "ArrayBundle",
@@ -78,6 +79,17 @@ _MIN_LOOKAHEAD_WHEELBASES = 4.0
 # Sampling step (m) of a plan attribute that is a curve (has .sample()) but not a ReferencePath.
 _SAMPLE_STEP_M = 0.05
 _RESET_OPTIONS = ("config", "split", "index", "scenario")
+
+#: keys of the step info, in the order of :meth:`TractorAvoidEnv.advance`'s values (the flags
+#: ``collision``, ``collision_boundary``, ``is_success``, ``action_clipped`` are Python bools)
+STEP_INFO_KEYS: tuple[str, ...] = (
+    "t_s", "true_pose", "true_lateral_error", "true_heading_error", "sensed_pose", "speed_mps",
+    "steer_rad", "steer_cmd_rad", "target_speed_mps", "lookahead_m", "lookahead_point",
+    "progress", "min_clearance_m", "collision", "cost", "collision_time_s",
+    "collision_boundary", "collision_index", "is_success", "reward_progress", "reward_lateral",
+    "reward_time", "reward_comfort", "reward_collision", "reward_off_path", "reward_success",
+    "action_clipped", "termination_code",
+)
 
 
 
@@ -339,8 +351,7 @@ class TractorAvoidEnv(gym.Env):
         if index is None:
             name = "index"
             if size is None:
-                pool = self.config["train_pool_size"]
-                index = int(self.np_random.integers(0, 2**31 - 1 if pool is None else pool))
+                index = self.draw_train_index()
             elif seed is not None:
                 index = int(seed) % size  # a seed is a seed: any seed maps to a scenario
             else:
@@ -355,6 +366,12 @@ class TractorAvoidEnv(gym.Env):
         noise_rng = np.random.default_rng(generator.noise_seed(split, index))
         scenario_id = str(entry.scenario.metadata.get("scenario_id", f"{split}/{index}"))
         return entry, noise_rng, split, index, scenario_id
+
+    def draw_train_index(self) -> int:
+        """A ``train`` index from ``np_random``: in [0, train_pool_size) when set, else in
+        [0, 2^31 - 1)."""
+        pool = self.config["train_pool_size"]
+        return int(self.np_random.integers(0, 2**31 - 1 if pool is None else pool))
 
     # ------------------------------------------------------------------------------- reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -567,6 +584,19 @@ class TractorAvoidEnv(gym.Env):
 
     # ------------------------------------------------------------------------------- step
     def step(self, action: Any):
+        obs, reward, terminated, truncated, values = self.advance(action)
+        info = dict(zip(STEP_INFO_KEYS, values, strict=True))
+        if terminated or truncated:
+            info["episode_metrics"] = dict(self._final_metrics)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    def advance(self, action: Any) -> tuple[np.ndarray, float, bool, bool, tuple]:
+        """:meth:`step` without building the info dict: (observation, reward, terminated,
+        truncated, the step info's values in :data:`STEP_INFO_KEYS` order). The one step of
+        the scalar env and of every sub-env of :class:`~tractor_gym.envs.vector.TractorAvoidVectorEnv`;
+        at the episode's end :meth:`episode_metrics` returns the metrics."""
         if not self._episode_ready:
             raise RuntimeError("call reset() before step()")
         if self._done:
@@ -591,23 +621,22 @@ class TractorAvoidEnv(gym.Env):
         rules = self._rules
         end = rules.end(out, rec.collisions, rec.path_length_m, sim.time_s)
         reward, terms = rules.reward(out, steer_cmd - prev_cmd, end)
-        info = self._step_info(out, end, terms, first, v_cmd, clipped)
+        values = self._step_values(out, end, terms, first, v_cmd, clipped)
         obs = self._encoder.encode(sim.measurement, sim.sensed, steer_cmd, last_action)
-        if self.render_mode == "human":
-            self.render()
-        return obs, float(reward), end.terminated, end.truncated, info
+        return obs, float(reward), end.terminated, end.truncated, values
 
-    def _step_info(
+    def _step_values(
         self, out: Any, end: Any, terms: dict, first: float, v_cmd: float, clipped: bool
-    ) -> dict[str, Any]:
-        """Flat step info: the same keys every step, numeric numpy scalars and fixed-shape
-        arrays (0 or -1 where no value exists; never NaN, so that seeded episodes compare equal;
-        no strings, which batching clients such as torchrl refuse); ``episode_metrics`` (a dict,
-        with the ``termination`` name) only at the end."""
+    ) -> tuple:
+        """The step info's values in :data:`STEP_INFO_KEYS` order: numeric numpy scalars, Python
+        bools for the flags (a vector env stacks them as bool columns; ``np.bool_`` would become
+        ``dtype=object``) and fixed-shape arrays (0 or -1 where no value exists; never NaN, so
+        that seeded episodes compare equal; no strings, which batching clients such as torchrl
+        refuse). At the episode's end the metrics go to ``self._final_metrics``."""
         sim, st = self.sim, out.state
         meas = sim.measurement
         f64 = np.float64
-        collided = out.collided
+        collided = bool(out.collided)
         terminated, truncated = end.terminated, end.truncated
         done = terminated or truncated
         if self._pursuit:
@@ -615,45 +644,44 @@ class TractorAvoidEnv(gym.Env):
         else:
             lookahead, point = f64(0.0), np.zeros(2)
         rp, rl, rt, rc, rcol, roff, rs = terms.values()  # in REWARD_TERMS order
-        info: dict[str, Any] = {
-            "t_s": f64(sim.time_s),
-            "true_pose": np.array(sim.pose),
-            "true_lateral_error": f64(out.lateral_error_m),
-            "true_heading_error": f64(out.heading_error_rad),
-            "sensed_pose": np.array((meas.x_m, meas.y_m, meas.heading_rad)),
-            "speed_mps": f64(st.speed_mps),
-            "steer_rad": f64(st.steer_rad),
-            "steer_cmd_rad": f64(self._steer_cmd),
-            "target_speed_mps": f64(v_cmd),
-            "lookahead_m": lookahead,
-            "lookahead_point": point,
-            "progress": f64(sim.s_progress_m / self._true_len),
-            "min_clearance_m": f64(out.clearance_m),
-            "collision": np.bool_(collided),
-            "cost": f64(1.0 if collided else 0.0),
-            "collision_time_s": f64(out.contact_time_s if collided else -1.0),
-            "collision_boundary": np.bool_(collided and out.boundary_hit),
-            "collision_index": np.int64(
+        values = (
+            f64(sim.time_s),  # t_s
+            np.array(sim.pose),  # true_pose
+            f64(out.lateral_error_m),  # true_lateral_error
+            f64(out.heading_error_rad),  # true_heading_error
+            np.array((meas.x_m, meas.y_m, meas.heading_rad)),  # sensed_pose
+            f64(st.speed_mps),  # speed_mps
+            f64(st.steer_rad),  # steer_rad
+            f64(self._steer_cmd),  # steer_cmd_rad
+            f64(v_cmd),  # target_speed_mps
+            lookahead,  # lookahead_m
+            point,  # lookahead_point
+            f64(sim.s_progress_m / self._true_len),  # progress
+            f64(out.clearance_m),  # min_clearance_m
+            collided,  # collision
+            f64(1.0 if collided else 0.0),  # cost
+            f64(out.contact_time_s if collided else -1.0),  # collision_time_s
+            collided and bool(out.boundary_hit),  # collision_boundary
+            np.int64(  # collision_index
                 out.contact_index if collided and out.contact_index is not None else -1
             ),
-            "is_success": np.bool_(end.success),
-            "reward_progress": f64(rp),
-            "reward_lateral": f64(rl),
-            "reward_time": f64(rt),
-            "reward_comfort": f64(rc),
-            "reward_collision": f64(rcol),
-            "reward_off_path": f64(roff),
-            "reward_success": f64(rs),
-            "action_clipped": np.bool_(clipped),
-            "termination_code": np.int64(TERMINATIONS.index(end.termination) if done else 0),
-        }
+            bool(end.success),  # is_success
+            f64(rp),  # reward_progress
+            f64(rl),  # reward_lateral
+            f64(rt),  # reward_time
+            f64(rc),  # reward_comfort
+            f64(rcol),  # reward_collision
+            f64(roff),  # reward_off_path
+            f64(rs),  # reward_success
+            bool(clipped),  # action_clipped
+            np.int64(TERMINATIONS.index(end.termination) if done else 0),  # termination_code
+        )
         if done:
             self._done = True
             self._final_metrics = self._metrics(
                 end.termination, end.reached_end, end.success
             )
-            info["episode_metrics"] = dict(self._final_metrics)
-        return info
+        return values
 
     def _metrics(self, termination: str, reached_end: bool, success: bool) -> dict[str, Any]:
         sim = self.sim
@@ -687,6 +715,19 @@ class TractorAvoidEnv(gym.Env):
         return self._metrics("not_ended", reached, False)
 
     # ------------------------------------------------------------------------------- misc
+    @property
+    def split(self) -> str:
+        """The split of the next generated scenario (config ``split`` or ``options["split"]``)."""
+        return self._split
+
+    @property
+    def episode_key(self) -> tuple[str, int] | None:
+        """(split, index) of the episode's generated scenario; None for a user scenario or
+        before the first reset."""
+        split = getattr(self, "_split_of_episode", None)
+        index = getattr(self, "_index_of_episode", None)
+        return None if split is None or index is None else (split, index)
+
     @property
     def redraw_stats(self) -> dict[str, int]:
         """Redraws of infeasible generated scenarios, by stratum."""

@@ -1,0 +1,406 @@
+"""TractorAvoid-v0 as a Gymnasium ``VectorEnv``: N tractors stepped in one call (floor 5).
+
+``gym.make_vec("TractorAvoid-v0", num_envs=N)`` returns a :class:`TractorAvoidVectorEnv` (the
+id's ``vector_entry_point``); ``vectorization_mode="sync"`` / ``"async"`` still give Gymnasium's
+Sync/AsyncVectorEnv over scalar envs. See ``docs/env.md`` ("Vector env").
+
+One simulation core: sub-env ``k`` is a :class:`~tractor_gym.envs.tractor_avoid.TractorAvoidEnv`
+core whose :meth:`~tractor_gym.envs.tractor_avoid.TractorAvoidEnv.advance` is the scalar env's
+own step (actions, pure pursuit, physics substeps, contact, truth, reward, end, observation), so
+a sub-env's episode equals the scalar env's for the same split, index, seed and actions. What is
+batched here: the action array, the observations, rewards and flags, and the step info, built as
+typed columns from the cores' values (no per-sub-env dict, no ``dtype=object`` columns); the
+scenario source (plans and collision worlds) is shared by the sub-envs, with the plan store.
+Sub-env resets follow the scalar env's rules (``docs/env.md``: a seed is a seed, ``seed % N``,
+``options["index"]``), per sub-env; unseeded sub-envs on a bounded split share one cursor and
+never play the same scenario at the same time (nor, while the pool allows, on ``train``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from tractor_gym import generator
+from tractor_gym.envs.tractor_avoid import STEP_INFO_KEYS, TractorAvoidEnv
+
+__all__ = ["TractorAvoidVectorEnv"]
+
+_FLAGS = frozenset(("collision", "collision_boundary", "is_success", "action_clipped"))
+_INTS = frozenset(("collision_index", "termination_code"))
+_SHAPES = {"true_pose": (3,), "sensed_pose": (3,), "lookahead_point": (2,)}
+#: (key, dtype, shape) of every step-info column
+_COLUMNS: tuple[tuple[str, type, tuple[int, ...]], ...] = tuple(
+    (k, bool if k in _FLAGS else (np.int64 if k in _INTS else np.float64), _SHAPES.get(k, ()))
+    for k in STEP_INFO_KEYS
+)
+_PER_ENV_OPTIONS = ("index", "scenario")  # reset options that may be given per sub-env
+_TRAIN_REDRAWS = 64  # draws of an unseeded train index before accepting one in play
+
+
+def _per_env(options: Mapping[str, Any], n: int) -> list[dict[str, Any]]:
+    """The reset options of each sub-env: ``index`` and ``scenario`` may be sequences of ``n``
+    (one per sub-env; ``None`` entries leave that sub-env's choice to the rules)."""
+    out = [dict(options) for _ in range(n)]
+    for key in _PER_ENV_OPTIONS:
+        val = options.get(key)
+        if isinstance(val, (list, tuple, np.ndarray)):
+            if len(val) != n:
+                raise ValueError(
+                    f"options['{key}'] given per sub-env must have num_envs = {n} entries, "
+                    f"got {len(val)}"
+                )
+            for k in range(n):
+                if val[k] is None:
+                    out[k].pop(key)
+                else:
+                    out[k][key] = val[k].item() if isinstance(val[k], np.generic) else val[k]
+    return out
+
+
+def _autoreset_mode(spec: str | AutoresetMode) -> AutoresetMode:
+    """An :class:`AutoresetMode` from the enum, its value (``"NextStep"``) or a snake-case name
+    (``"next_step"``, ``"same_step"``, ``"disabled"``)."""
+    if isinstance(spec, AutoresetMode):
+        return spec
+    if isinstance(spec, str):
+        norm = spec.replace("_", "").replace("-", "").lower()
+        for mode in AutoresetMode:
+            if mode.value.lower() == norm:
+                return mode
+    raise ValueError(
+        f"autoreset_mode must be one of 'next_step', 'same_step', 'disabled' (or an "
+        f"AutoresetMode), got {spec!r}"
+    )
+
+
+def _merge(infos: dict[str, Any], other: dict[str, Any]) -> None:
+    """Merge batched ``other`` (reset infos of some rows) into ``infos`` (step infos of the
+    others) in place, as Gymnasium's ``_add_info`` would have written them into one array."""
+    for key, val in other.items():
+        if key.startswith("_"):
+            continue
+        mask = other[f"_{key}"]
+        have = infos.get(key)
+        if have is None:
+            infos[key] = val
+            infos[f"_{key}"] = mask
+        elif have.dtype == val.dtype and have.shape == val.shape:
+            have[mask] = val[mask]
+            infos[f"_{key}"] = infos[f"_{key}"] | mask
+        else:  # pragma: no cover - the step and reset infos share float64 keys only
+            raise TypeError(f"info key {key!r}: step and reset values differ in type")
+
+
+class TractorAvoidVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` TractorAvoid-v0 sub-envs stepped in one call (see the module docstring).
+
+    Arguments: ``num_envs``, ``config`` (the scalar env's config, shared by every sub-env),
+    ``render_mode`` (None or ``"rgb_array"``: :meth:`render` returns a tuple of frames),
+    ``autoreset_mode`` (``"next_step"``, Gymnasium's default and what its observation wrappers
+    need; ``"same_step"``: a finished sub-env is reset in the same step, its last observation
+    and info in ``info["final_obs"]`` / ``info["final_info"]``; ``"disabled"``: reset finished
+    sub-envs with ``reset(options={"reset_mask": mask})``).
+
+    ``reset(seed=...)``: None, an int (sub-env k gets ``seed + k``, as Gymnasium's vector envs
+    do) or a list of ``num_envs`` seeds; ``options`` as the scalar env's, and
+    ``options["index"]`` / ``options["scenario"]`` may be a sequence with one entry per sub-env.
+    Info: the scalar env's keys as batched columns with Gymnasium's ``_key`` masks (bool columns
+    for the flags), ``episode_metrics`` batched key by key for the sub-envs that ended.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 10,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: Mapping[str, Any] | None = None,
+        render_mode: str | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or (
+            num_envs < 1
+        ):
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        mode = _autoreset_mode(autoreset_mode)
+        self.num_envs = n = int(num_envs)
+        self.render_mode = render_mode
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        first = TractorAvoidEnv(config=config, render_mode=render_mode)
+        self.envs: list[TractorAvoidEnv] = [first] + [
+            TractorAvoidEnv(config=first.config, render_mode=render_mode) for _ in range(n - 1)
+        ]
+        shared = first.scenarios  # one plan cache (and plan store) for every sub-env
+        for env in self.envs[1:]:
+            env.scenarios = shared
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.observation_fields = first.observation_fields
+        self._obs = np.zeros((n, *self.single_observation_space.shape), dtype=np.float32)
+        self._autoreset = np.zeros(n, dtype=bool)  # NEXT_STEP: reset at the next step
+        self._done = np.zeros(n, dtype=bool)  # DISABLED: ended, waiting for reset_mask
+        self._unseeded = np.zeros(n, dtype=bool)  # scenario from the shared cursor / redraw
+        self._cursor: dict[str, int] = {s: 0 for s in generator.SPLITS}
+        self._started = False
+
+    # ------------------------------------------------------------------------------- scenarios
+    def _in_play(self, skip: int) -> set[tuple[str, int]]:
+        return {
+            key for j, env in enumerate(self.envs)
+            if j != skip and (key := env.episode_key) is not None
+        }
+
+    def _unseeded_index(self, k: int, options: Mapping[str, Any]) -> int | None:
+        """The index for an unseeded reset of sub-env ``k``: on a bounded split the shared
+        cursor's next scenario not in play (None when every one is), on ``train`` a draw from
+        the sub-env's ``np_random`` redrawn while in play (bounded by the pool)."""
+        env = self.envs[k]
+        split = options.get("split", env.split)
+        if split not in generator.SPLITS:
+            return None  # the scalar reset raises with its message
+        busy = {i for s, i in self._in_play(k) if s == split}
+        size = generator.split_size(split)
+        if size is None:
+            index = env.draw_train_index()
+            for _ in range(_TRAIN_REDRAWS):
+                if index not in busy:
+                    break
+                index = env.draw_train_index()
+            return index
+        start = self._cursor[split]
+        for step in range(size):
+            index = (start + step) % size
+            if index not in busy:
+                self._cursor[split] = (index + 1) % size
+                return index
+        return None
+
+    def _reset_one(
+        self, k: int, seed: int | None, options: dict[str, Any]
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is None and self._unseeded[k] and "index" not in options and (
+            "scenario" not in options
+        ):
+            index = self._unseeded_index(k, options)
+            if index is not None:
+                options = {**options, "index": index}
+        return self.envs[k].reset(seed=seed, options=options)
+
+    # ------------------------------------------------------------------------------- reset
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + k for k in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(
+                    f"reset seed: a list must have num_envs = {n} seeds, got {len(seeds)}"
+                )
+        if seed is not None:  # the vector env's own generator (unused by the sub-envs)
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seeds[0])
+        options = {} if options is None else dict(options)
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(n, dtype=bool)
+        else:
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,):
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({n},), got {mask!r}"
+                )
+            if not mask.any():
+                raise ValueError("options['reset_mask'] must hold at least one True")
+            if not self._started and not mask.all():
+                raise ValueError("the first reset must reset every sub-env (no reset_mask)")
+        per_env = _per_env(options, n)
+        infos: dict[str, Any] = {}
+        for k in np.flatnonzero(mask):
+            k = int(k)
+            self._unseeded[k] = seeds[k] is None and (
+                not self._started or self._unseeded[k] or bool(mask.all())
+            )
+            self._obs[k], info = self._reset_one(k, seeds[k], per_env[k])
+            infos = self._add_info(infos, info, k)
+        self._autoreset[mask] = False
+        self._done[mask] = False
+        self._started = True
+        return self._obs.copy(), infos
+
+    # ------------------------------------------------------------------------------- step
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        n = self.num_envs
+        acts = np.asarray(actions)
+        if acts.shape != (n, *self.single_action_space.shape):
+            raise ValueError(
+                f"actions must have shape ({n}, {self.single_action_space.shape[0]}), "
+                f"got {acts.shape}"
+            )
+        mode = self.autoreset_mode
+        if mode == AutoresetMode.DISABLED and self._done.any():
+            raise RuntimeError(
+                f"sub-envs {np.flatnonzero(self._done).tolist()} have ended: reset them with "
+                "reset(options={'reset_mask': mask}) (autoreset_mode 'disabled')"
+            )
+        rewards = np.zeros(n, dtype=np.float64)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        stepped: list[int] = []
+        rows: list[tuple] = []
+        reset_infos: dict[str, Any] = {}
+        metrics: dict[str, Any] = {}
+        ended: list[int] = []
+        envs = self.envs
+        obs = self._obs
+        auto = self._autoreset
+        for k in range(n):
+            if auto[k]:  # NEXT_STEP: this step resets sub-env k; its action is ignored
+                obs[k], info = self._reset_one(k, None, {})
+                reset_infos = self._add_info(reset_infos, info, k)
+                continue
+            o, r, te, tr, values = envs[k].advance(acts[k])
+            obs[k] = o
+            rewards[k] = r
+            terminated[k] = te
+            truncated[k] = tr
+            stepped.append(k)
+            rows.append(values)
+            if te or tr:
+                ended.append(k)
+                metrics = self._add_info(metrics, envs[k].episode_metrics(), k)
+        infos = self._columns(stepped, rows)
+        if ended:
+            infos["episode_metrics"] = metrics
+            mask = np.zeros(n, dtype=bool)
+            mask[ended] = True
+            infos["_episode_metrics"] = mask
+        done = terminated | truncated
+        if mode == AutoresetMode.NEXT_STEP:
+            auto[:] = done
+            _merge(infos, reset_infos)
+        elif mode == AutoresetMode.SAME_STEP and ended:
+            infos = self._same_step_reset(infos, ended, obs)
+        elif mode == AutoresetMode.DISABLED:
+            self._done |= done
+        return obs.copy(), rewards, terminated, truncated, infos
+
+    def _same_step_reset(
+        self, infos: dict[str, Any], ended: list[int], obs: np.ndarray
+    ) -> dict[str, Any]:
+        """Gymnasium's SAME_STEP layout: ``final_obs`` / ``final_info`` for the sub-envs that
+        ended (their step info), then their reset info at the top level in their rows."""
+        n = self.num_envs
+        final_obs = np.full(n, None, dtype=object)
+        final_info: dict[str, Any] = {}
+        mask = np.zeros(n, dtype=bool)
+        mask[ended] = True
+        for k in ended:
+            final_obs[k] = obs[k].copy()
+        for key, val in infos.items():
+            if key.startswith("_"):
+                continue
+            m = infos.get(f"_{key}")
+            if isinstance(val, dict):
+                final_info[key] = val
+                final_info[f"_{key}"] = m
+            else:
+                sel = np.zeros_like(val)
+                sel[mask] = val[mask]
+                final_info[key] = sel
+                final_info[f"_{key}"] = mask.copy()
+                if m is not None:
+                    keep = m & ~mask
+                    val[mask] = 0
+                    infos[f"_{key}"] = keep
+        infos.pop("episode_metrics", None)
+        infos.pop("_episode_metrics", None)
+        resets: dict[str, Any] = {}
+        for k in ended:
+            obs[k], info = self._reset_one(k, None, {})
+            resets = self._add_info(resets, info, k)
+        _merge(infos, resets)
+        infos["final_obs"] = final_obs
+        infos["_final_obs"] = mask
+        infos["final_info"] = final_info
+        infos["_final_info"] = mask.copy()
+        return infos
+
+    def _columns(self, stepped: list[int], rows: list[tuple]) -> dict[str, Any]:
+        """The step info of the stepped sub-envs as typed columns with ``_key`` masks (rows of
+        sub-envs reset in this step hold zeros and mask False, as Gymnasium's vector envs do)."""
+        n = self.num_envs
+        out: dict[str, Any] = {}
+        if not rows:
+            return out
+        cols = list(zip(*rows, strict=True))
+        full = len(stepped) == n
+        if full:
+            for (key, dtype, _), col in zip(_COLUMNS, cols, strict=True):
+                out[key] = np.array(col, dtype=dtype)
+                out[f"_{key}"] = np.ones(n, dtype=bool)
+            return out
+        for (key, dtype, shape), col in zip(_COLUMNS, cols, strict=True):
+            arr = np.zeros((n, *shape), dtype=dtype)
+            arr[stepped] = np.array(col, dtype=dtype)
+            m = np.zeros(n, dtype=bool)
+            m[stepped] = True
+            out[key] = arr
+            out[f"_{key}"] = m
+        return out
+
+    # ------------------------------------------------------------------------------- misc
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Call method (or read attribute) ``name`` of every sub-env (as Gymnasium's vector envs
+        do), e.g. ``call("rich_info")``, ``call("split_hash", "test")``."""
+        out = []
+        for env in self.envs:
+            attr = getattr(env, name)
+            out.append(attr(*args, **kwargs) if callable(attr) else attr)
+        return tuple(out)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """Attribute ``name`` of every sub-env."""
+        return tuple(getattr(env, name) for env in self.envs)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Set attribute ``name`` of every sub-env (a list/tuple: one value per sub-env)."""
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(f"set_attr {name}: need num_envs = {self.num_envs} values")
+        for env, v in zip(self.envs, values, strict=True):
+            setattr(env, name, v)
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode (use render_mode='rgb_array')")
+            return None
+        return tuple(env.render() for env in self.envs)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for env in self.envs:
+            env.close()
