@@ -1,4 +1,5 @@
-"""Command line: ``tractor-gym plan SCENARIO [--out plan.json] [--plot plan.png]`` (floor 5).
+"""Command line: ``tractor-gym plan SCENARIO [--out plan.json] [--plot plan.png]``, ``tractor-gym
+demo``, ``tractor-gym plans fill --split train --indices 0:1000 --store DIR`` (floor 5).
 
 Subcommands live in :data:`COMMANDS` (name -> (configure, run)): adding one is one ``configure``
 function (adds its arguments to a subparser) and one ``run`` function (returns the exit code).
@@ -267,6 +268,110 @@ def _run_demo(args: argparse.Namespace) -> int:
     return EXIT_OK if m.get("success") else EXIT_FAILED
 
 
+# ---------------------------------------------------------------------------------------------
+# plans: fill the on-disk plan store ahead of a long run
+# ---------------------------------------------------------------------------------------------
+def _index_range(text: str) -> range:
+    """``A:B`` (B excluded) or a single index ``A``."""
+    try:
+        if ":" in text:
+            a, _, b = text.partition(":")
+            out = range(int(a), int(b))
+        else:
+            out = range(int(text), int(text) + 1)
+    except ValueError:
+        raise ValueError(f"--indices must be A:B or A (integers), got {text!r}") from None
+    if out.start < 0 or len(out) == 0:
+        raise ValueError(f"--indices must be a non-empty range of indices >= 0, got {text!r}")
+    return out
+
+
+def _configure_plans(p: argparse.ArgumentParser) -> None:
+    p.add_argument("action", choices=["fill"], help="fill: plan every index not yet stored")
+    p.add_argument("--split", default="train", help="train, val or test (default train)")
+    p.add_argument("--indices", required=True, help="index range A:B (B excluded), e.g. 0:1000")
+    p.add_argument(
+        "--store",
+        default=None,
+        help="store directory (default: $TRACTOR_GYM_PLAN_STORE)",
+    )
+    p.add_argument(
+        "--config",
+        default="{}",
+        help="the env config as JSON (vehicle and planner select the plans; default {})",
+    )
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _fill_chunk(config: dict, store: str, split: str, indices: list[int]) -> tuple[int, int]:
+    """Plan ``indices`` of ``split`` into ``store``: (planned, already stored)."""
+    from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+
+    env = TractorAvoidEnv(config={**config, "split": split}, plan_store=store)
+    source, cfg = env.scenarios, env.env_config
+    planned = found = 0
+    for index in indices:
+        before = source.store.hits
+        source.generated(split, index, env.config["vehicle"], cfg.planner_config(), 1)
+        if source.store.hits > before:
+            found += 1
+        else:
+            planned += 1
+    return planned, found
+
+
+def _run_plans(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    from tractor_gym import generator
+    from tractor_gym.envs.plan_store import PLAN_STORE_ENV
+
+    store = args.store or os.environ.get(PLAN_STORE_ENV)
+    if not store:
+        raise ValueError(f"--store is required (or set ${PLAN_STORE_ENV})")
+    try:
+        config = json.loads(args.config)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--config must be JSON: {exc}") from None
+    if not isinstance(config, dict):
+        raise ValueError(f"--config must be a JSON object, got {args.config!r}")
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    indices = _index_range(args.indices)
+    size = generator.split_size(args.split)  # raises for an unknown split
+    if size is not None and indices.stop > size:
+        raise ValueError(f"--indices {args.indices}: split {args.split} has {size} scenarios")
+    from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+
+    TractorAvoidEnv(config={**config, "split": args.split}, plan_store=store)  # validates
+    chunk = 16
+    parts = [list(indices[i:i + chunk]) for i in range(0, len(indices), chunk)]
+    planned = found = 0
+    bar = tqdm(total=len(indices), unit="plan", disable=args.quiet, desc=f"plans {args.split}")
+    try:
+        if args.jobs == 1:
+            for part in parts:
+                a, b = _fill_chunk(config, store, args.split, part)
+                planned, found = planned + a, found + b
+                bar.update(len(part))
+        else:
+            with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+                futures = [pool.submit(_fill_chunk, config, store, args.split, part)
+                           for part in parts]
+                for fut, part in zip(futures, parts, strict=True):
+                    a, b = fut.result()
+                    planned, found = planned + a, found + b
+                    bar.update(len(part))
+    finally:
+        bar.close()
+    print(f"plans {args.split} {args.indices}: {planned} planned, {found} already stored "
+          f"in {store}")
+    return EXIT_OK
+
+
 Configure = Callable[[argparse.ArgumentParser], None]
 Run = Callable[[argparse.Namespace], int]
 
@@ -281,6 +386,11 @@ COMMANDS: dict[str, tuple[str, Configure, Run]] = {
         "plan a scenario and drive it with pure pursuit; print the lateral error",
         _configure_demo,
         _run_demo,
+    ),
+    "plans": (
+        "fill the on-disk plan store (plans fill --split train --indices 0:1000 --store DIR)",
+        _configure_plans,
+        _run_plans,
     ),
 }
 

@@ -18,6 +18,7 @@ from typing import Any
 from tractor_gym import generator
 from tractor_gym.collision import CollisionWorld
 from tractor_gym.conditions import FieldConditions, draw_conditions
+from tractor_gym.envs.plan_store import PlanRecord, PlanStore, scenario_sha
 from tractor_gym.scenario import (
     Scenario,
     builtin_scenario_path,
@@ -135,7 +136,9 @@ class ScenarioEntry:
 class ScenarioSource:
     """Scenarios and plans behind an LRU cache of ``cache_size`` entries (picklable)."""
 
-    def __init__(self) -> None:
+    def __init__(self, store: PlanStore | None = None) -> None:
+        #: the on-disk plan store consulted before planning a generated scenario (or None)
+        self.store = store
         self._cache: OrderedDict[tuple, ScenarioEntry] = OrderedDict()
         self._vehicles: dict[str, tuple[VehicleParams, dict[str, Realism]]] = {}
         self._files: dict[tuple[str, int], Scenario] = {}
@@ -171,37 +174,77 @@ class ScenarioSource:
     def _build(self, scenario: Scenario, pcfg: Any) -> tuple[Any, ScenarioEntry | None]:
         from tractor_gym.planning.planner import plan as make_plan
 
-        params, presets = self._vehicle(scenario.vehicle)
         result = make_plan(scenario, None, pcfg)
         if result.status != "ok":
             return result, None
+        return result, self._entry(scenario, result)
+
+    def _entry(self, scenario: Scenario, result: Any) -> ScenarioEntry:
+        params, presets = self._vehicle(scenario.vehicle)
         world = CollisionWorld(scenario, params, scenario.work_width, CLEARANCE_RANGE_M)
-        return result, ScenarioEntry(scenario, result, world, params, presets, 0)
+        return ScenarioEntry(scenario, result, world, params, presets, 0)
+
+    def _count_redraw(self, stratum: str) -> None:
+        self.redraw_stats[stratum] = self.redraw_stats.get(stratum, 0) + 1
+        self.redraw_total += 1
+
+    def _draw(self, split: str, index: int, vspec: str | Mapping, attempt: int) -> Scenario:
+        base = vspec if isinstance(vspec, str) else str(vspec.get("base", "df2204"))
+        scen = generator.generate(split, index, base, attempt)
+        return scen if isinstance(vspec, str) else scen.with_vehicle(vspec)
+
+    def _stored(
+        self, split: str, index: int, vspec: str | Mapping, pkey: str
+    ) -> ScenarioEntry | None:
+        """The entry from the plan store, if it holds a record whose scenario is the one the
+        generator gives now (else None: planned as if there were no store)."""
+        assert self.store is not None
+        rec = self.store.load(split, index, vspec, pkey)
+        if rec is None:
+            return None
+        scen = self._draw(split, index, vspec, rec.attempt)
+        if scenario_sha(scen) != rec.scenario_sha:
+            self.store.hits -= 1
+            self.store.misses += 1
+            return None
+        for stratum in rec.redraws:
+            self._count_redraw(stratum)
+        entry = self._entry(scen, rec.plan)
+        entry.attempts = rec.attempt
+        return entry
 
     def generated(
         self, split: str, index: int, vspec: str | Mapping, pcfg: Any, cache_size: int
     ) -> ScenarioEntry:
         """Scenario ``index`` of ``split`` for vehicle ``vspec``, planned with ``pcfg``."""
-        key = ("gen", split, index, key_json(vspec), repr(pcfg))
+        pkey = repr(pcfg)
+        key = ("gen", split, index, key_json(vspec), pkey)
         hit = self._get(key)
         if hit is not None:
             return hit
-        base = vspec if isinstance(vspec, str) else str(vspec.get("base", "df2204"))
+        if self.store is not None:
+            entry = self._stored(split, index, vspec, pkey)
+            if entry is not None:
+                self._put(key, entry, cache_size)
+                return entry
+        redraws: list[str] = []
         for attempt in range(_MAX_REDRAWS):
-            scen = generator.generate(split, index, base, attempt)
-            if not isinstance(vspec, str):
-                scen = scen.with_vehicle(vspec)
+            scen = self._draw(split, index, vspec, attempt)
             result, entry = self._build(scen, pcfg)
             if entry is not None:
                 entry.attempts = attempt
                 self._put(key, entry, cache_size)
+                if self.store is not None:
+                    rec = PlanRecord(split, int(index), attempt, tuple(redraws),
+                                     scenario_sha(scen), result)
+                    self.store.save(rec, vspec, pkey)
                 return entry
             try:
                 stratum = "|".join(f"{k}={v}" for k, v in generator.strata(scen).items())
             except ValueError:
                 stratum = "unknown"
-            self.redraw_stats[stratum] = self.redraw_stats.get(stratum, 0) + 1
-            self.redraw_total += 1
+            redraws.append(stratum)
+            self._count_redraw(stratum)
         raise RuntimeError(
             f"scenario {split}/{index}: the planner found no feasible plan in {_MAX_REDRAWS} "
             f"draws (last reason: {getattr(result, 'reason', '?')})"

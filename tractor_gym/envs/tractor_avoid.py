@@ -38,6 +38,7 @@ from tractor_gym.envs.observation import (
     ObservationEncoder,
     observation_fields,
 )
+from tractor_gym.envs.plan_store import make_plan_store
 from tractor_gym.envs.rewards import TERMINATIONS, EpisodeRules
 from tractor_gym.envs.scenarios import (
     ScenarioEntry,
@@ -267,7 +268,12 @@ class TractorAvoidEnv(gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
 
     # ------------------------------------------------------------------------------- construction
-    def __init__(self, config: Mapping[str, Any] | None = None, render_mode: str | None = None):
+    def __init__(
+        self,
+        config: Mapping[str, Any] | None = None,
+        render_mode: str | None = None,
+        plan_store: str | Path | bool | None = None,
+    ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
@@ -278,7 +284,7 @@ class TractorAvoidEnv(gym.Env):
         self.env_config = EnvConfig.from_valid(self.config)
         self._split: str = self.config["split"]
         self._next_index: dict[str, int] = {s: 0 for s in generator.SPLITS}
-        self.scenarios = ScenarioSource()
+        self.scenarios = ScenarioSource(make_plan_store(plan_store, ENV_REVISION))
 
         names, low, high = observation_fields(self.config["observation"])
         self.observation_fields: tuple[str, ...] = tuple(names)

@@ -19,6 +19,7 @@ never play the same scenario at the same time (nor, while the pool allows, on ``
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -105,7 +106,8 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
     ``autoreset_mode`` (``"next_step"``, Gymnasium's default and what its observation wrappers
     need; ``"same_step"``: a finished sub-env is reset in the same step, its last observation
     and info in ``info["final_obs"]`` / ``info["final_info"]``; ``"disabled"``: reset finished
-    sub-envs with ``reset(options={"reset_mask": mask})``).
+    sub-envs with ``reset(options={"reset_mask": mask})``), ``plan_store`` (as the scalar
+    env's: a directory, None for ``$TRACTOR_GYM_PLAN_STORE``, False for none).
 
     ``reset(seed=...)``: None, an int (sub-env k gets ``seed + k``, as Gymnasium's vector envs
     do) or a list of ``num_envs`` seeds; ``options`` as the scalar env's, and
@@ -126,6 +128,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         config: Mapping[str, Any] | None = None,
         render_mode: str | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        plan_store: str | Path | bool | None = None,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or (
             num_envs < 1
@@ -138,9 +141,10 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         self.render_mode = render_mode
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
-        first = TractorAvoidEnv(config=config, render_mode=render_mode)
+        first = TractorAvoidEnv(config=config, render_mode=render_mode, plan_store=plan_store)
         self.envs: list[TractorAvoidEnv] = [first] + [
-            TractorAvoidEnv(config=first.config, render_mode=render_mode) for _ in range(n - 1)
+            TractorAvoidEnv(config=first.config, render_mode=render_mode, plan_store=False)
+            for _ in range(n - 1)
         ]
         shared = first.scenarios  # one plan cache (and plan store) for every sub-env
         for env in self.envs[1:]:

@@ -1,0 +1,203 @@
+"""On-disk store of verified plans of generated scenarios (floor 4), so that a reset of a
+scenario planned before (by this process or any other) does no planning.
+
+Layout: ``<root>/<namespace>/<split>/<index>.plan``, one file per scenario. The namespace is a
+hash of everything a plan depends on: :data:`PLAN_FORMAT` (this file's record layout), the env
+revision (``ENV_REVISION``, given by the env: a planner change that alters results bumps it),
+the generator version and, for a bounded split, its content hash
+(:func:`tractor_gym.generator.split_hash`), the vehicle spec and the planner config. Every record
+also holds the sha256 of its scenario's canonical JSON, checked against the scenario the
+generator gives on load: a record that does not match (or does not load) is never used, it is
+planned again and overwritten. Writes are atomic (temporary file + ``os.replace``), so
+concurrent workers filling the same store see whole files; two writers of one scenario write
+the same plan. The store changes no episode: a record holds the attempt the planner used and
+the strata of the infeasible draws before it (replayed into ``redraw_stats``).
+
+Records are pickles read by an unpickler that builds only numpy arrays and tractor-gym classes
+(no functions), so a store cannot run code; still, use stores you (or your cluster) wrote.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import pickle
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tractor_gym import generator
+from tractor_gym.utils import atomic_write_bytes, canonical_json
+
+__all__ = [
+    "PLAN_FORMAT", "PLAN_STORE_ENV", "PlanRecord", "PlanStore", "make_plan_store", "scenario_sha",
+]
+
+#: version of the record layout; a change invalidates every stored plan
+PLAN_FORMAT = 1
+#: environment variable naming the default store directory (``plan_store=None``)
+PLAN_STORE_ENV = "TRACTOR_GYM_PLAN_STORE"
+_MAX_RECORD_BYTES = 64 * 2**20  # a record larger than this is not read (a plan is ~0.1-1 MB)
+_BUILTINS = frozenset(
+    ("tuple", "list", "dict", "set", "frozenset", "float", "int", "complex", "bool", "str",
+     "bytes", "bytearray", "slice", "range", "object")
+)
+_NUMPY_FUNCS = frozenset(("_reconstruct", "scalar", "_frombuffer"))
+
+
+def make_plan_store(spec: str | Path | bool | None, env_revision: int) -> PlanStore | None:
+    """The store of an env's ``plan_store`` argument: a directory; None: the directory in
+    ``$TRACTOR_GYM_PLAN_STORE`` if set, else no store; False: no store."""
+    if spec is None:
+        spec = os.environ.get(PLAN_STORE_ENV) or None
+    if spec is None or spec is False:
+        return None
+    if spec is True or not isinstance(spec, (str, Path)) or not str(spec).strip():
+        raise ValueError(f"plan_store must be a directory path, None or False, got {spec!r}")
+    return PlanStore(spec, env_revision)
+
+
+def scenario_sha(scenario: Any) -> str:
+    """sha256 of a scenario's canonical JSON (what a record is checked against)."""
+    return hashlib.sha256(canonical_json(scenario.to_dict()).encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class PlanRecord:
+    """A stored plan: the attempt it is for, the strata of the infeasible attempts before it,
+    the scenario's sha256 and the planner's result."""
+
+    split: str
+    index: int
+    attempt: int
+    redraws: tuple[str, ...]
+    scenario_sha: str
+    plan: Any
+
+
+class _SafeUnpickler(pickle.Unpickler):
+    """Builds numpy arrays and classes of tractor_gym (and plain builtins), nothing else."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        if module == "builtins" and name in _BUILTINS:
+            return super().find_class(module, name)
+        if module == "copyreg" and name == "_reconstructor":
+            return super().find_class(module, name)
+        if module.split(".")[0] == "numpy":
+            obj = super().find_class(module, name)
+            if isinstance(obj, type) or name in _NUMPY_FUNCS:
+                return obj
+        if module == "tractor_gym" or module.startswith("tractor_gym."):
+            obj = super().find_class(module, name)
+            if isinstance(obj, type):
+                return obj
+        raise pickle.UnpicklingError(f"plan store: refusing to load {module}.{name}")
+
+
+class PlanStore:
+    """Plans of generated scenarios under ``root`` (see the module docstring).
+
+    ``env_revision`` is the env's result revision (part of every namespace). ``load`` returns a
+    :class:`PlanRecord` or None (absent, stale, unreadable); ``save`` writes one atomically.
+    Picklable (as its root and revision).
+    """
+
+    def __init__(self, root: str | Path, env_revision: int) -> None:
+        if not isinstance(root, (str, Path)) or not str(root):
+            raise ValueError(f"plan_store must be a directory path, got {root!r}")
+        self.root = Path(root).expanduser()
+        if self.root.exists() and not self.root.is_dir():
+            raise ValueError(f"plan_store: {str(self.root)!r} is not a directory")
+        self.env_revision = int(env_revision)
+        self._namespaces: dict[tuple[str, str, str], Path] = {}
+        self.hits = 0
+        self.misses = 0
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"root": self.root, "env_revision": self.env_revision}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["root"], state["env_revision"])
+
+    def __repr__(self) -> str:
+        return f"PlanStore({str(self.root)!r}, env_revision={self.env_revision})"
+
+    # ------------------------------------------------------------------------------ layout
+    def namespace(self, split: str, vspec: str | Mapping, planner_key: str) -> Path:
+        """The folder of ``split``'s plans for vehicle ``vspec`` and planner ``planner_key``
+        (written with a ``namespace.json`` that says what it is)."""
+        vkey = canonical_json(vspec)
+        key = (split, vkey, planner_key)
+        hit = self._namespaces.get(key)
+        if hit is not None:
+            return hit
+        base = vspec if isinstance(vspec, str) else str(vspec.get("base", "df2204"))
+        content = (
+            "unbounded" if generator.split_size(split) is None
+            else generator.split_hash(split, base)
+        )
+        meta = {
+            "plan_format": PLAN_FORMAT,
+            "env_revision": self.env_revision,
+            "generator_version": generator.GENERATOR_VERSION,
+            "split": split,
+            "split_content": content,
+            "vehicle": vkey,
+            "planner": planner_key,
+        }
+        digest = hashlib.sha256(canonical_json(meta).encode()).hexdigest()[:24]
+        folder = self.root / f"f{PLAN_FORMAT}-r{self.env_revision}-{digest}"
+        info = folder / "namespace.json"
+        if not info.exists():
+            atomic_write_bytes(info, (json.dumps(meta, indent=1) + "\n").encode(), fsync=False)
+        self._namespaces[key] = folder
+        return folder
+
+    def path(self, split: str, index: int, vspec: str | Mapping, planner_key: str) -> Path:
+        return self.namespace(split, vspec, planner_key) / split / f"{int(index)}.plan"
+
+    # ------------------------------------------------------------------------------ records
+    def load(
+        self, split: str, index: int, vspec: str | Mapping, planner_key: str
+    ) -> PlanRecord | None:
+        """The stored record of ``split/index`` (None if absent or unreadable). The caller
+        checks ``scenario_sha`` against the scenario of ``attempt``."""
+        path = self.path(split, index, vspec, planner_key)
+        try:
+            with open(path, "rb") as fh:
+                data = fh.read(_MAX_RECORD_BYTES + 1)
+        except OSError:
+            self.misses += 1
+            return None
+        rec = None
+        if len(data) <= _MAX_RECORD_BYTES:
+            try:
+                rec = _SafeUnpickler(io.BytesIO(data)).load()
+            except Exception:  # truncated, foreign or refused: planned again, overwritten
+                rec = None
+        ok = (
+            isinstance(rec, PlanRecord) and rec.split == split and rec.index == int(index)
+            and getattr(rec.plan, "status", None) == "ok"
+        )
+        if ok:
+            self.hits += 1
+            return rec
+        self.misses += 1
+        return None
+
+    def save(self, record: PlanRecord, vspec: str | Mapping, planner_key: str) -> Path:
+        """Write ``record`` atomically (a concurrent reader sees the old file or this one)."""
+        path = self.path(record.split, record.index, vspec, planner_key)
+        data = pickle.dumps(record, protocol=pickle.HIGHEST_PROTOCOL)
+        return atomic_write_bytes(path, data, fsync=False)
+
+    def count(self, split: str, vspec: str | Mapping, planner_key: str) -> int:
+        """Number of stored records of ``split`` in this namespace."""
+        folder = self.namespace(split, vspec, planner_key) / split
+        try:
+            return sum(1 for e in os.scandir(folder) if e.name.endswith(".plan"))
+        except OSError:
+            return 0
