@@ -212,7 +212,7 @@ def test_unseeded_sub_envs_never_play_the_same_scenario_at_once():
             played.update(keys)
             envs.step(rng.uniform(-1, 1, (3, 2)).astype(np.float32))
         assert len(played) > 3
-        if split == "val":  # the unseeded sub-envs walk the split together from val/0
+        if split == "val":  # from val/0, 1, 2 (the scalar rule, skipping what is in play)
             assert {("val", i) for i in range(4)} <= played
 
 

@@ -726,6 +726,10 @@ class TractorAvoidEnv(gym.Env):
         """The split of the next generated scenario (config ``split`` or ``options["split"]``)."""
         return self._split
 
+    def next_index(self, split: str) -> int:
+        """The index an unseeded reset on bounded ``split`` would select (cycling)."""
+        return self._next_index[split]
+
     @property
     def episode_key(self) -> tuple[str, int] | None:
         """(split, index) of the episode's generated scenario; None for a user scenario or

@@ -12,8 +12,9 @@ batched here: the action array, the observations, rewards and flags, and the ste
 typed columns from the cores' values (no per-sub-env dict, no ``dtype=object`` columns); the
 scenario source (plans and collision worlds) is shared by the sub-envs, with the plan store.
 Sub-env resets follow the scalar env's rules (``docs/env.md``: a seed is a seed, ``seed % N``,
-``options["index"]``), per sub-env; unseeded sub-envs on a bounded split share one cursor and
-never play the same scenario at the same time (nor, while the pool allows, on ``train``).
+``options["index"]``), per sub-env; an unseeded sub-env skips the scenarios the others play, so
+unseeded sub-envs never play the same scenario at the same time (on ``train`` while the pool
+allows).
 """
 
 from __future__ import annotations
@@ -158,7 +159,6 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         self._autoreset = np.zeros(n, dtype=bool)  # NEXT_STEP: reset at the next step
         self._done = np.zeros(n, dtype=bool)  # DISABLED: ended, waiting for reset_mask
         self._unseeded = np.zeros(n, dtype=bool)  # scenario from the shared cursor / redraw
-        self._cursor: dict[str, int] = {s: 0 for s in generator.SPLITS}
         self._started = False
 
     # ------------------------------------------------------------------------------- scenarios
@@ -169,9 +169,10 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         }
 
     def _unseeded_index(self, k: int, options: Mapping[str, Any]) -> int | None:
-        """The index for an unseeded reset of sub-env ``k``: on a bounded split the shared
-        cursor's next scenario not in play (None when every one is), on ``train`` a draw from
-        the sub-env's ``np_random`` redrawn while in play (bounded by the pool)."""
+        """The index for an unseeded reset of sub-env ``k``: the scalar rule's (on a bounded
+        split the next index, cycling; on ``train`` a draw from the sub-env's ``np_random``),
+        moved on (bounded split) or redrawn (``train``, bounded by the pool) while another
+        sub-env plays it. None when every scenario of the split is in play."""
         env = self.envs[k]
         split = options.get("split", env.split)
         if split not in generator.SPLITS:
@@ -185,11 +186,10 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
                     break
                 index = env.draw_train_index()
             return index
-        start = self._cursor[split]
+        start = env.next_index(split)
         for step in range(size):
             index = (start + step) % size
             if index not in busy:
-                self._cursor[split] = (index + 1) % size
                 return index
         return None
 

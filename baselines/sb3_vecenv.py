@@ -1,0 +1,188 @@
+"""SB3 ``VecEnv`` over a Gymnasium ``VectorEnv`` (e.g. ``gym.make_vec("TractorAvoid-v0", N)``):
+one batched ``step`` per SB3 step, no per-sub-env Python envs.
+
+The Gymnasium env must autoreset in the same step (``AutoresetMode.SAME_STEP``: what SB3
+expects, a finished sub-env already holds its next episode's first observation);
+:func:`make_sb3_vec_env` builds TractorAvoid-v0 that way. Per SB3's convention, a finished
+sub-env's info holds ``terminal_observation`` (its last observation) and
+``TimeLimit.truncated`` (truncated and not terminated), and ``reset_infos`` the reset info of
+each sub-env. ``info_keys`` (default ``("is_success",)``) are copied from the batched info into
+the finished sub-envs' info dicts (SB3's Monitor / EvalCallback read ``is_success`` there), and
+``episode_metrics`` too when the env gives them; the other infos are empty dicts (building N
+dicts of every key each step would cost more than the env step).
+
+Imports only tractor_gym, gymnasium, numpy and stable_baselines3.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+)
+
+import tractor_gym
+
+__all__ = ["Sb3VecEnv", "make_sb3_vec_env"]
+
+
+def _row(batch: Mapping[str, Any], k: int) -> dict[str, Any]:
+    """Sub-env ``k``'s entries of a batched (Gymnasium vector) info dict."""
+    out: dict[str, Any] = {}
+    for key, val in batch.items():
+        if key.startswith("_"):
+            continue
+        mask = batch.get(f"_{key}")
+        if mask is not None and not mask[k]:
+            continue
+        if isinstance(val, Mapping):
+            out[key] = _row(val, k)
+        else:
+            v = val[k]
+            out[key] = v.item() if isinstance(v, np.generic) else v
+    return out
+
+
+class Sb3VecEnv(VecEnv):
+    """SB3 ``VecEnv`` view of a Gymnasium ``VectorEnv`` in SAME_STEP autoreset mode."""
+
+    def __init__(self, env: gym.vector.VectorEnv, info_keys: Iterable[str] = ("is_success",)):
+        mode = env.metadata.get("autoreset_mode")
+        if mode != AutoresetMode.SAME_STEP:
+            raise ValueError(
+                f"Sb3VecEnv needs a vector env with autoreset_mode SAME_STEP (SB3 expects the "
+                f"next episode's first observation at the end of an episode), got {mode!r}; "
+                "for TractorAvoid-v0 use make_sb3_vec_env or "
+                "gym.make_vec(..., autoreset_mode='same_step')"
+            )
+        self.env = env
+        self.info_keys = tuple(info_keys)
+        self._actions: np.ndarray | None = None
+        super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+
+    # ------------------------------------------------------------------------------- reset
+    def _reset_options(self) -> None:
+        self._options = [{} for _ in range(self.num_envs)]
+
+    def _batched_options(self) -> dict[str, Any] | None:
+        """SB3's per-env options as one Gymnasium options dict (``index`` / ``scenario`` may
+        differ per sub-env: TractorAvoid-v0's vector env takes them as sequences)."""
+        opts = self._options
+        if all(o == opts[0] for o in opts):
+            return dict(opts[0]) or None
+        keys = {k for o in opts for k in o}
+        out: dict[str, Any] = {}
+        for key in keys:
+            vals = [o.get(key) for o in opts]
+            if all(v == vals[0] for v in vals):
+                out[key] = vals[0]
+            elif key in ("index", "scenario"):
+                out[key] = vals
+            else:
+                raise ValueError(f"reset option {key!r} differs between sub-envs: {vals!r}")
+        return out
+
+    def reset(self) -> VecEnvObs:
+        seeds = self._seeds
+        seed = None if all(s is None for s in seeds) else list(seeds)
+        obs, info = self.env.reset(seed=seed, options=self._batched_options())
+        self.reset_infos = [_row(info, k) for k in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    # ------------------------------------------------------------------------------- step
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, terminated, truncated, info = self.env.step(self._actions)
+        dones = terminated | truncated
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if dones.any():
+            final_obs = info.get("final_obs")
+            final_info = info.get("final_info", {})
+            for k in np.flatnonzero(dones):
+                k = int(k)
+                row = infos[k]
+                row["terminal_observation"] = final_obs[k]
+                row["TimeLimit.truncated"] = bool(truncated[k] and not terminated[k])
+                for key in self.info_keys:
+                    if key in final_info and final_info.get(f"_{key}", np.ones(1, bool))[k]:
+                        v = final_info[key][k]
+                        row[key] = v.item() if isinstance(v, np.generic) else v
+                if "episode_metrics" in final_info:
+                    row["episode_metrics"] = _row(final_info["episode_metrics"], k)
+                self.reset_infos[k] = _row(info, k)
+        return obs, rewards.astype(np.float32), dones, infos
+
+    # ------------------------------------------------------------------------------- misc
+    def close(self) -> None:
+        self.env.close()
+
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        get = getattr(self.env, "get_attr", None)
+        if get is not None:
+            vals = list(get(attr_name))
+        else:  # a vector env without sub-envs: its own attribute for every index
+            vals = [getattr(self.env, attr_name)] * self.num_envs
+        return [vals[i] for i in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        if indices is not None or not hasattr(self.env, "set_attr"):
+            raise NotImplementedError("set_attr: only for every sub-env of a TractorAvoid vector env")
+        self.env.set_attr(attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        call = getattr(self.env, "call", None)
+        if call is None:
+            raise NotImplementedError(f"env_method: {type(self.env).__name__} has no call()")
+        vals = list(call(method_name, *method_args, **method_kwargs))
+        return [vals[i] for i in self._indices(indices)]
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        return [False] * len(self._indices(indices))
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        frames = self.env.render()
+        return list(frames) if frames is not None else [None] * self.num_envs
+
+
+def make_sb3_vec_env(
+    num_envs: int,
+    config: Mapping[str, Any] | None = None,
+    seed: int | None = None,
+    info_keys: Iterable[str] = ("is_success",),
+    **kwargs: Any,
+) -> Sb3VecEnv:
+    """TractorAvoid-v0's batched env (``gym.make_vec``, SAME_STEP autoreset) as an SB3 VecEnv;
+    ``seed``: sub-env k's first reset gets ``seed + k``; ``kwargs`` go to the vector env
+    (``plan_store=...``)."""
+    env = gym.make_vec(
+        tractor_gym.ENV_ID, num_envs=num_envs, config=dict(config or {}),
+        autoreset_mode="same_step", **kwargs,
+    )
+    venv = Sb3VecEnv(env, info_keys)
+    if seed is not None:
+        venv.seed(seed)
+    return venv

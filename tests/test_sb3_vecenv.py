@@ -1,0 +1,78 @@
+"""baselines.sb3_vecenv: SB3's VecEnv over the batched TractorAvoid-v0 (terminal_observation,
+TimeLimit.truncated, reset infos, seeds and options the SB3 way), and a small PPO learn on it."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from baselines.sb3_vecenv import Sb3VecEnv, make_sb3_vec_env
+from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+
+CFG = {"split": "val", "action_type": "steering", "realism": "ideal",
+       "max_lateral_error_m": 50.0}
+
+
+def test_terminal_observation_and_time_limit_the_sb3_way():
+    # sub-env 0 collides (val/0 straight), sub-env 1 is cut by the time limit (slow, val/1)
+    cfg = {**CFG, "time_limit_factor": 1.1}
+    venv = make_sb3_vec_env(2, cfg)
+    venv.seed(5)  # seeded sub-envs follow the scalar rules exactly (next index after a reset)
+    venv.set_options([{"index": 0}, {"index": 1}])
+    obs = venv.reset()
+    assert [r["scenario_id"] for r in venv.reset_infos] == ["val/0", "val/1"]
+    scalars = [TractorAvoidEnv(config=cfg) for _ in range(2)]
+    for k, s in enumerate(scalars):
+        np.testing.assert_array_equal(obs[k], s.reset(seed=5 + k, options={"index": k})[0])
+    acts = np.array([[0.0, 0.5], [0.0, -1.0]], np.float32)
+    seen = {}
+    for _ in range(5000):
+        obs, rew, dones, infos = venv.step(acts)
+        assert rew.dtype == np.float32 and len(infos) == 2
+        for k, s in enumerate(scalars):
+            if k in seen:
+                continue
+            o, r, te, tr, i = s.step(acts[k])
+            assert rew[k] == np.float32(r)
+            if dones[k]:
+                np.testing.assert_array_equal(infos[k]["terminal_observation"], o)
+                assert infos[k]["TimeLimit.truncated"] == (tr and not te)
+                assert infos[k]["is_success"] == i["is_success"]
+                m = infos[k]["episode_metrics"]
+                assert m["termination"] == i["episode_metrics"]["termination"]
+                # the returned obs is the next episode's first (SAME_STEP autoreset)
+                np.testing.assert_array_equal(obs[k], s.reset()[0])
+                assert venv.reset_infos[k]["scenario_id"] == f"val/{k + 1}"
+                seen[k] = m["termination"]
+            else:
+                np.testing.assert_array_equal(obs[k], o)
+        if len(seen) == 2:
+            break
+    assert seen == {0: "collision", 1: "time_limit"}
+    venv.close()
+
+
+def test_seeds_and_refusal_of_next_step_envs():
+    venv = make_sb3_vec_env(3, {"split": "test"}, seed=198)
+    venv.reset()
+    assert [r["scenario_id"] for r in venv.reset_infos] == ["test/198", "test/199", "test/0"]
+    assert venv.get_attr("split") == ["test"] * 3
+    assert venv.env_method("split_hash", "test", indices=[0])[0] == venv.env.envs[0].split_hash(
+        "test")
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        Sb3VecEnv(gym.make_vec("TractorAvoid-v0", num_envs=2))
+
+
+def test_sb3_ppo_learns_on_the_batched_env():
+    from stable_baselines3 import PPO
+
+    venv = make_sb3_vec_env(4, {"split": "train", "train_pool_size": 4}, seed=0)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0,
+                device="cpu", policy_kwargs={"net_arch": [16]})
+    model.learn(total_timesteps=128)
+    assert model.num_timesteps == 128
+    obs = venv.reset()
+    act, _ = model.predict(obs, deterministic=True)
+    assert act.shape == (4, 2)
+    venv.close()
