@@ -92,7 +92,12 @@ class Sb3VecEnv(VecEnv):
 
     def reset(self) -> VecEnvObs:
         seeds = self._seeds
-        seed = None if all(s is None for s in seeds) else list(seeds)
+        if all(s is None for s in seeds):
+            seed = None
+        elif all(s == seeds[0] + k for k, s in enumerate(seeds)):  # VecEnv.seed(s): s + k
+            seed = seeds[0]  # an int: sub-env k gets seed + k (natively batched envs take ints)
+        else:
+            seed = list(seeds)
         obs, info = self.env.reset(seed=seed, options=self._batched_options())
         self.reset_infos = [_row(info, k) for k in range(self.num_envs)]
         self._reset_seeds()

@@ -131,6 +131,8 @@ class ScenarioEntry:
     params: VehicleParams
     presets: dict[str, Realism]
     attempts: int
+    #: what the env derives from the entry under a config (paths, windows, encoder), by key
+    derived: dict[tuple, Any] = dataclasses.field(default_factory=dict)
 
 
 class ScenarioSource:

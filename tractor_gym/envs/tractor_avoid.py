@@ -238,8 +238,11 @@ class TractorAvoidEnv(gym.Env):
 
     ## Arguments
 
-    ``gym.make("TractorAvoid-v0", config={...}, render_mode=None|"human"|"rgb_array")``; see
-    :meth:`default_config` for every key and ``docs/env.md``. Scenario selection is explicit:
+    ``gym.make("TractorAvoid-v0", config={...}, render_mode=None|"human"|"rgb_array",
+    plan_store=None|DIR|False)``; see :meth:`default_config` for every key and ``docs/env.md``
+    (``plan_store``: plans kept on disk, :mod:`tractor_gym.envs.plan_store`; None reads
+    ``$TRACTOR_GYM_PLAN_STORE``). ``gym.make_vec("TractorAvoid-v0", num_envs=N)`` gives the
+    batched :class:`~tractor_gym.envs.vector.TractorAvoidVectorEnv` on this step. Scenario selection is explicit:
     ``reset(options={"index": i})`` or ``options={"scenario": "test/17"}``; any integer seed is
     valid on every split and seeds ``np_random``; a seeded reset without an index selects
     scenario ``seed % N`` of a bounded split (unseeded resets cycle; ``train`` draws from
@@ -437,30 +440,19 @@ class TractorAvoidEnv(gym.Env):
         self._pursuit = cfg.action_type == "pursuit"
         max_lat = cfg.max_lateral_error(L)
 
-        # paths: the verified min-snap path (truth) and the agent's reference
+        # paths (the verified min-snap path: truth; the agent's reference), detour windows
+        # and the observation encoder: pure functions of the entry and the config, built once
+        # per entry and shared by every episode (and sub-env) on it
         true_ref = _as_reference(plan.reference, "reference")
-        agent = _agent_reference(cfg.reference, plan, scen, true_ref)
-        self._agent_ref = agent
         la_max = _MIN_LOOKAHEAD_WHEELBASES * L
         if self._pursuit:
             la_max = max(self.action_mapper.first_high, la_max)
-        agent_ext = agent.extended(la_max + _EXTENSION_WHEELBASES * L)
-
-        # detour windows: in the verified path's arc length, mapped onto the agent's reference
-        self._windows_true = tuple((float(a), float(b)) for a, b in plan.detour_windows)
-        self._windows_agent = _windows_on(agent, true_ref, self._windows_true)
-
-        circles = [
-            (
-                float(o.enclosing_circle.center[0]),
-                float(o.enclosing_circle.center[1]),
-                float(o.enclosing_circle.radius),
-            )
-            for o in scen.obstacles
-        ]
-        self._encoder = ObservationEncoder(
-            cfg.observation, params, max_lat, agent_ext, agent.length, self._windows_agent, circles
-        )
+        dkey = (cfg.reference, la_max, repr(cfg.observation), max_lat)
+        derived = entry.derived.get(dkey)
+        if derived is None:
+            derived = entry.derived[dkey] = self._derived(entry, scen, true_ref, la_max, max_lat)
+        agent, agent_ext, self._windows_true, self._windows_agent, self._encoder = derived
+        self._agent_ref = agent
         x0, y0 = map(float, scen.track.start)
         h0 = float(scen.track.start_heading())
         self.sim = EpisodeSimulator(
@@ -504,6 +496,32 @@ class TractorAvoidEnv(gym.Env):
             sim.clearance_m,
         )
         self._episode_ready = True
+
+    def _derived(
+        self, entry: ScenarioEntry, scen: Any, true_ref: ReferencePath, la_max: float,
+        max_lat: float,
+    ) -> tuple[ReferencePath, ReferencePath, tuple, tuple, ObservationEncoder]:
+        """(agent reference, its extension, detour windows on the verified path and on the agent
+        reference, observation encoder) of an entry under this config."""
+        cfg, plan, L = self.env_config, entry.plan, entry.params.wheelbase_m
+        agent = _agent_reference(cfg.reference, plan, scen, true_ref)
+        agent_ext = agent.extended(la_max + _EXTENSION_WHEELBASES * L)
+        # detour windows: in the verified path's arc length, mapped onto the agent's reference
+        windows_true = tuple((float(a), float(b)) for a, b in plan.detour_windows)
+        windows_agent = _windows_on(agent, true_ref, windows_true)
+        circles = [
+            (
+                float(o.enclosing_circle.center[0]),
+                float(o.enclosing_circle.center[1]),
+                float(o.enclosing_circle.radius),
+            )
+            for o in scen.obstacles
+        ]
+        encoder = ObservationEncoder(
+            cfg.observation, entry.params, max_lat, agent_ext, agent.length, windows_agent,
+            circles,
+        )
+        return agent, agent_ext, windows_true, windows_agent, encoder
 
     def _reset_info(self, entry: ScenarioEntry, split: str | None, index: int | None, sid: str) -> dict:
         """Flat reset info: numpy scalars (``np.str_`` for names) and fixed-shape arrays; the
