@@ -41,6 +41,8 @@ _COLUMNS: tuple[tuple[str, type, tuple[int, ...]], ...] = tuple(
     (k, bool if k in _FLAGS else (np.int64 if k in _INTS else np.float64), _SHAPES.get(k, ()))
     for k in STEP_INFO_KEYS
 )
+_SCALAR_IDX = tuple(j for j, (_, _, shape) in enumerate(_COLUMNS) if not shape)
+_ARRAY_IDX = tuple(j for j, (_, _, shape) in enumerate(_COLUMNS) if shape)
 _PER_ENV_OPTIONS = ("index", "scenario")  # reset options that may be given per sub-env
 _TRAIN_REDRAWS = 64  # draws of an unseeded train index before accepting one in play
 
@@ -360,13 +362,20 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         out: dict[str, Any] = {}
         if not rows:
             return out
-        cols = list(zip(*rows, strict=True))
-        full = len(stepped) == n
-        if full:
-            for (key, dtype, _), col in zip(_COLUMNS, cols, strict=True):
-                out[key] = np.array(col, dtype=dtype)
+        if len(stepped) == n:
+            # the scalar values as one float64 matrix (exact for the flags and the small ints),
+            # the fixed-shape arrays stacked: a few numpy calls per step whatever N
+            mat = np.array([[row[j] for j in _SCALAR_IDX] for row in rows], dtype=np.float64)
+            for c, j in enumerate(_SCALAR_IDX):
+                key, dtype, _ = _COLUMNS[j]
+                col = mat[:, c]
+                out[key] = col.copy() if dtype is np.float64 else col.astype(dtype)
+            for j in _ARRAY_IDX:
+                out[_COLUMNS[j][0]] = np.array([row[j] for row in rows], dtype=np.float64)
+            for key, _, _ in _COLUMNS:
                 out[f"_{key}"] = np.ones(n, dtype=bool)
-            return out
+            return {key: out[key] for k in _COLUMNS for key in (k[0], f"_{k[0]}")}
+        cols = list(zip(*rows, strict=True))
         for (key, dtype, shape), col in zip(_COLUMNS, cols, strict=True):
             arr = np.zeros((n, *shape), dtype=dtype)
             arr[stepped] = np.array(col, dtype=dtype)
