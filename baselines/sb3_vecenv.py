@@ -31,10 +31,10 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 
 import tractor_gym
 
-__all__ = ["Sb3VecEnv", "make_sb3_vec_env"]
+__all__ = ["Sb3VecEnv", "info_row", "make_sb3_vec_env"]
 
 
-def _row(batch: Mapping[str, Any], k: int) -> dict[str, Any]:
+def info_row(batch: Mapping[str, Any], k: int) -> dict[str, Any]:
     """Sub-env ``k``'s entries of a batched (Gymnasium vector) info dict."""
     out: dict[str, Any] = {}
     for key, val in batch.items():
@@ -44,7 +44,7 @@ def _row(batch: Mapping[str, Any], k: int) -> dict[str, Any]:
         if mask is not None and not mask[k]:
             continue
         if isinstance(val, Mapping):
-            out[key] = _row(val, k)
+            out[key] = info_row(val, k)
         else:
             v = val[k]
             out[key] = v.item() if isinstance(v, np.generic) else v
@@ -99,7 +99,7 @@ class Sb3VecEnv(VecEnv):
         else:
             seed = list(seeds)
         obs, info = self.env.reset(seed=seed, options=self._batched_options())
-        self.reset_infos = [_row(info, k) for k in range(self.num_envs)]
+        self.reset_infos = [info_row(info, k) for k in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
         return obs
@@ -125,8 +125,8 @@ class Sb3VecEnv(VecEnv):
                         v = final_info[key][k]
                         row[key] = v.item() if isinstance(v, np.generic) else v
                 if "episode_metrics" in final_info:
-                    row["episode_metrics"] = _row(final_info["episode_metrics"], k)
-                self.reset_infos[k] = _row(info, k)
+                    row["episode_metrics"] = info_row(final_info["episode_metrics"], k)
+                self.reset_infos[k] = info_row(info, k)
         return obs, rewards.astype(np.float32), dones, infos
 
     # ------------------------------------------------------------------------------- misc

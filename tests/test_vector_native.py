@@ -230,6 +230,12 @@ def test_seeds_and_per_sub_env_scenarios_follow_the_scalar_rules():
         envs.reset(seed=[1, 2])
     with pytest.raises(ValueError, match=r"actions must have shape \(4, 2\)"):
         envs.step(np.zeros((3, 2)))
+    before = [e.sim.steps for e in envs.envs]
+    bad = np.zeros((4, 2), np.float32)
+    bad[2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"actions\[2\] must be finite"):
+        envs.step(bad)
+    assert [e.sim.steps for e in envs.envs] == before  # no sub-env moved
     with pytest.raises(ValueError, match="num_envs must be an integer"):
         TractorAvoidVectorEnv(num_envs=0)
 

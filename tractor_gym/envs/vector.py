@@ -266,6 +266,12 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
                 f"actions must have shape ({n}, {self.single_action_space.shape[0]}), "
                 f"got {acts.shape}"
             )
+        bad = ~np.isfinite(acts).all(axis=1) if acts.dtype.kind in "fc" else None
+        if bad is None and acts.dtype.kind not in "iub":
+            raise ValueError(f"actions must be numbers, got dtype {acts.dtype}")
+        if bad is not None and bad.any():  # before any sub-env moves: the batch stays in step
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"actions[{k}] must be finite, got {acts[k].tolist()}")
         mode = self.autoreset_mode
         if mode == AutoresetMode.DISABLED and self._done.any():
             raise RuntimeError(
