@@ -319,3 +319,47 @@ def test_the_whole_split_recipe_meets_each_scenario_once():
             if len(got[k]) < 2:
                 got[k].append(str(info["episode_metrics"]["scenario_id"][k]))
     assert sorted(s for g in got for s in g) == [f"test/{i}" for i in range(192, 200)]
+
+
+def _assert_same_info(a: dict, b: dict, where: str) -> None:
+    assert a.keys() == b.keys(), (where, sorted(set(a) ^ set(b)))
+    for key, va in a.items():
+        vb = b[key]
+        if isinstance(va, dict):
+            _assert_same_info(va, vb, f"{where}.{key}")
+        elif key == "final_obs":
+            for x, y in zip(va, vb, strict=True):
+                assert (x is None and y is None) or np.array_equal(x, y), where
+        else:
+            assert va.dtype == vb.dtype and va.shape == vb.shape, (where, key, va.dtype, vb.dtype)
+            if va.dtype == object:
+                assert [str(x) for x in va] == [str(x) for x in vb], (where, key)
+            else:
+                assert np.array_equal(va, vb, equal_nan=True), (where, key)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_info_layout_is_gymnasiums_sync_vector_envs(mode):
+    """Step by step, the native env's observations and info (keys, `_key` masks, dtypes,
+    values, final_obs / final_info, episode_metrics) equal Gymnasium's SyncVectorEnv over
+    scalar envs in the same autoreset mode, across episode ends."""
+    cfg = {"split": "val", "action_type": "steering", "realism": "ideal",
+           "max_lateral_error_m": 50.0}
+    nat = gym.make_vec(ID, num_envs=2, config=cfg, autoreset_mode=mode)
+    syn = gym.make_vec(ID, num_envs=2, vectorization_mode="sync", config=cfg,
+                       vector_kwargs={"autoreset_mode": mode})
+    oa, ia = nat.reset(seed=[0, 4])
+    ob, ib = syn.reset(seed=[0, 4])
+    assert np.array_equal(oa, ob)
+    _assert_same_info(ia, ib, "reset")
+    act = np.array([[0.0, 0.5], [0.5, 0.5]], dtype=np.float32)  # collision, boundary
+    ends = 0
+    for t in range(2000):
+        ra, rb = nat.step(act), syn.step(act)
+        for x, y in zip(ra[:4], rb[:4], strict=True):
+            assert np.array_equal(x, y), t
+        _assert_same_info(ra[4], rb[4], f"step {t}")
+        ends += int((ra[2] | ra[3]).sum())
+        if ends >= 3:
+            break
+    assert ends >= 3
