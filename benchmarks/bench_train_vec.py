@@ -1,6 +1,6 @@
 """Training-throughput benchmark (issue 21): SB3 PPO on the batched TractorAvoid-v0 beside the
 same PPO settings on Gymnasium's ``CartPoleVectorEnv`` through the same adapter
-(``baselines/sb3_vecenv.py``), and the shipped recipe's settings on scalar envs, in one run.
+(``baselines/training/sb3_vecenv.py``), and the shipped recipe's settings on scalar envs, in one run.
 
     PYTHONPATH=. python benchmarks/bench_train_vec.py [--n 256] [--n-steps 32]
         [--batch 8192] [--epochs 4] [--rollouts 3] [--store DIR] [--pool 256]
@@ -45,7 +45,7 @@ import tractor_gym
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from baselines.sb3_vecenv import Sb3VecEnv, make_sb3_vec_env  # noqa: E402
+from baselines.training.sb3_vecenv import Sb3VecEnv, make_sb3_vec_env  # noqa: E402
 
 TARGET_VS_CARTPOLE = 0.7
 TARGET_VS_SHIPPED = 5.0

@@ -1,4 +1,4 @@
-"""baselines.sb3_vecenv: SB3's VecEnv over the batched TractorAvoid-v0 (terminal_observation,
+"""baselines.training.sb3_vecenv: SB3's VecEnv over the batched TractorAvoid-v0 (terminal_observation,
 TimeLimit.truncated, reset infos, seeds and options the SB3 way), and a small PPO learn on it."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from baselines.sb3_vecenv import Sb3VecEnv, make_sb3_vec_env
+from baselines.training.sb3_vecenv import Sb3VecEnv, make_sb3_vec_env
 from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
 CFG = {"split": "val", "action_type": "steering", "realism": "ideal",

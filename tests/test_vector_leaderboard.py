@@ -1,14 +1,14 @@
 """The classical leaderboard rows through the batched env: each sub-env, driven by its own agent
-as ``baselines.evaluate.run_episode`` drives the scalar env, gives the scalar path's records."""
+as ``baselines.evaluation.episodes.run_episode`` drives the scalar env, gives the scalar path's records."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from baselines.agents import make_agent
-from baselines.evaluate import agent_info, effective_config, make_env, run_episode
-from baselines.sb3_vecenv import info_row
+from baselines.agents import agent_info, make_agent
+from baselines.evaluation.episodes import effective_config, make_env, run_episode
+from baselines.training.sb3_vecenv import info_row
 from tractor_gym.envs.vector import TractorAvoidVectorEnv
 
 INDICES = (0, 1, 2)

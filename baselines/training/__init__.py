@@ -10,9 +10,9 @@ pyproject.toml, checked by tests/test_architecture.py):
 
 - :mod:`~baselines.training.config` (hyperparameter files, ``--seeds``, ``--set``, curriculum)
   and :mod:`~baselines.training.progress` (progress lines; imports ``stable_baselines3``);
+- :mod:`~baselines.training.sb3_vecenv` (SB3's ``VecEnv`` over a Gymnasium ``VectorEnv``,
+  such as the natively batched TractorAvoid-v0; imports only ``tractor_gym`` and SB3);
 - :mod:`~baselines.training.envs` (the training VecEnv, through the learned interface);
-  an SB3 VecEnv adapter over a Gymnasium VectorEnv (importing only ``tractor_gym`` and SB3)
-  belongs here too;
 - :mod:`~baselines.training.callbacks` and :mod:`~baselines.training.curves`;
 - the commands: :mod:`~baselines.training.train_ppo`, :mod:`~baselines.training.screen`
   (``python -m baselines.learned``), :mod:`~baselines.training.ppo_report` (with
