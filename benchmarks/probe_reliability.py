@@ -175,7 +175,7 @@ def run_probe(p: Probe, work: Path) -> Result:
 # ------------------------------------------------------------------------------------ helpers
 def lb(*argv: str) -> Callable[[Path], int]:
     def run(d: Path) -> int:
-        from baselines.leaderboard import main
+        from baselines.evaluation.leaderboard import main
 
         return main(list(argv))
 
@@ -194,7 +194,7 @@ def accounted(n_records: int, n_failed: int) -> Callable[[Path, str], list[str]]
     summary exists (no silent end), and nothing counts twice."""
 
     def check(d: Path, err: str) -> list[str]:
-        from baselines.leaderboard import read_records
+        from baselines.evaluation.leaderboard import read_records
 
         out = d / "out"
         recs = read_records(out / "episodes.jsonl")
@@ -565,7 +565,7 @@ def probes(quick: bool) -> list[Probe]:
     # 9. train_ppo input faults
     def tp(*argv: str) -> Callable[[Path], int]:
         def run(d: Path) -> int:
-            from baselines.train_ppo import main
+            from baselines.training.train_ppo import main
 
             return main([*argv, "--out", str(d / "r")] if "--resume" not in argv else list(argv))
 
@@ -671,7 +671,7 @@ def sigstopped(d: Path) -> int:
 
 
 def race_check(d: Path, err: str) -> list[str]:
-    from baselines.leaderboard import read_records
+    from baselines.evaluation.leaderboard import read_records
 
     recs = read_records(d / "out" / "episodes.jsonl")
     keys = [(r["agent"], r["index"]) for r in recs]
@@ -777,8 +777,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--keep", action="store_true", help="keep the probes' directories")
     args = ap.parse_args(argv)
-    import baselines.leaderboard
-    import baselines.train_ppo  # noqa: F401
+    import baselines.evaluation.leaderboard
+    import baselines.training.train_ppo  # noqa: F401
     import tractor_gym.cli  # noqa: F401
 
     only = None if args.only is None else [w for w in args.only.split(",") if w]

@@ -62,7 +62,7 @@ def test_absurd_realism_is_refused_with_its_range(field):
 
 
 def test_dead_time_1e9_refused_by_the_leaderboard_cli(tmp_path, capsys):
-    from baselines.leaderboard import main
+    from baselines.evaluation.leaderboard import main
 
     rc = main(["--agents", "paper", "--episodes", "1", "--out", str(tmp_path / "o"),
                "--realism", '{"dead_time_s": 1e9}', "--no-progress", "--no-plots"])  # fmt: skip
@@ -177,7 +177,7 @@ def model_dir(tmp_path):
 
 
 def test_declared_net_arch_is_checked_before_allocation(model_dir):
-    from baselines import sb3_io
+    from baselines.agents import sb3_io
 
     meta = json.loads((model_dir / "agent.json").read_text())
     meta["policy_kwargs"]["net_arch"] = [20000, 20000]
@@ -199,7 +199,7 @@ def test_declared_net_arch_is_checked_before_allocation(model_dir):
 
 
 def test_model_dir_alias_bomb_and_python_tag_exit_2(model_dir, tmp_path, capsys):
-    from baselines.leaderboard import main
+    from baselines.evaluation.leaderboard import main
 
     (model_dir / "config.yaml").unlink()
     for text, what in ((BOMB, "alias"), ("a: !!python/name:os.system\n", "cannot parse YAML")):
@@ -215,7 +215,7 @@ def test_model_dir_alias_bomb_and_python_tag_exit_2(model_dir, tmp_path, capsys)
 def test_fingerprint_hashes_in_chunks_and_refuses_oversized(model_dir):
     import hashlib
 
-    from baselines import sb3_io
+    from baselines.agents import sb3_io
 
     h = hashlib.sha256()
     for name in ("agent.json", "policy.npz", "vecnormalize.npz"):

@@ -19,9 +19,10 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from baselines.agents import Agent, action_mapper_from
-from baselines.evaluate import Budget, Task, is_error, prepare_run, run_tasks
-from baselines.leaderboard import main, read_records
+from baselines.agents.base import Agent, action_mapper_from
+from baselines.evaluation.episodes import Budget, is_error
+from baselines.evaluation.leaderboard import main, read_records
+from baselines.evaluation.workers import Task, prepare_run, run_tasks
 
 ROOT = Path(__file__).resolve().parent.parent
 QUICK = ["--resamples", "100", "--no-progress", "--no-plots"]
@@ -353,7 +354,7 @@ def test_gallery_on_missing_indices_is_an_error(tmp_path, capsys):
 
 
 def test_train_ppo_input_faults_exit_2(tmp_path, capsys):
-    from baselines import train_ppo
+    from baselines.training import train_ppo
 
     rc = train_ppo.main(["--set", "n_envs=0", "--out", str(tmp_path / "r"), "--timesteps", "10"])
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]

@@ -1,4 +1,4 @@
-"""Leaderboard statistics (baselines.stats) against hand-computed values."""
+"""Leaderboard statistics (baselines.evaluation.stats) against hand-computed values."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats as sps
 
-from baselines import stats
+from baselines.evaluation import stats
 
 
 def test_wilson_k3_n10_matches_closed_form():

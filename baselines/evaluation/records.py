@@ -1,5 +1,5 @@
 """Leaderboard episode records: the score rule's per-episode values, ``episodes.jsonl`` /
-``episodes.csv`` I/O, and what resume and shard merging match records on (floor 6)."""
+``episodes.csv`` I/O, and what resume and shard merging match records on (floor 7)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluate import TIMING_FIELDS, episode_key, is_error, plain
+from baselines.evaluation.episodes import TIMING_FIELDS, episode_key, is_error, plain
 from tractor_gym.limits import read_json_file
 from tractor_gym.utils import atomic_write_text
 

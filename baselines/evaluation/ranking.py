@@ -1,5 +1,5 @@
 """Leaderboard ranking (score rule 2.0): rows of agents, paired comparisons with stratified
-bootstrap intervals, ranks with ties, and the ``summary.json`` document (floor 6)."""
+bootstrap intervals, ranks with ties, and the ``summary.json`` document (floor 7)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,20 @@ from typing import Any
 
 import numpy as np
 
-from baselines import stats
-from baselines.breakdown import CONDITION_KEYS, LEVEL_ORDER, condition_levels, condition_spread
-from baselines.evaluate import TIMING_FIELDS, is_error, plain
-from baselines.records import CONTINUOUS_METRICS, STRATA_KEYS, episode_values, stratum_levels
+from baselines.evaluation import stats
+from baselines.evaluation.breakdown import (
+    CONDITION_KEYS,
+    LEVEL_ORDER,
+    condition_levels,
+    condition_spread,
+)
+from baselines.evaluation.episodes import TIMING_FIELDS, is_error, plain
+from baselines.evaluation.records import (
+    CONTINUOUS_METRICS,
+    STRATA_KEYS,
+    episode_values,
+    stratum_levels,
+)
 
 __all__ = [
     "BOOTSTRAP_STRATUM",
@@ -371,7 +381,7 @@ def _group(row: Row, sel: Sequence[int], resamples: int, seed: int) -> dict[str,
 
 
 def _per_condition(row: Row, resamples: int, seed: int) -> dict[str, Any]:
-    """Per field condition and level (:func:`baselines.breakdown.condition_levels`): the same
+    """Per field condition and level (:func:`baselines.evaluation.breakdown.condition_levels`): the same
     statistics as per stratum; empty when the records carry no conditions."""
     out: dict[str, Any] = {}
     for key in CONDITION_KEYS:

@@ -1,5 +1,5 @@
 """Leaderboard plots: the lateral-error performance profile, the per-stratum bars and the
-trajectory gallery (matplotlib, Agg; each PNG written atomically) (floor 6).
+trajectory gallery (matplotlib, Agg; each PNG written atomically) (floor 7).
 
 Readable when agents differ by an order of magnitude: the profile's threshold axis is
 logarithmic, the stratum bars clip an outlier agent (its bars are cut at the axis top and
@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines import stats
-from baselines.records import STRATA_KEYS, episode_collision, episode_values
+from baselines.evaluation import stats
+from baselines.evaluation.records import STRATA_KEYS, episode_collision, episode_values
 from tractor_gym.utils import atomic_write_bytes
 
 __all__ = ["agent_styles", "clip_limit", "plot_gallery", "plot_profile", "plot_strata"]
