@@ -25,7 +25,6 @@ import argparse
 import io
 import json
 import os
-import resource
 import shutil
 import signal
 import subprocess
@@ -95,7 +94,8 @@ def run_probe(p: Probe, work: Path) -> Result:
     d.mkdir(parents=True, exist_ok=True)
     marker = f"TG_PROBE={os.getpid()}-{p.name}"
     err_path = d / "stderr.txt"
-    base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    # this process's resident memory now (kB): where a forked child's peak starts from
+    base_rss = int(Path("/proc/self/statm").read_text().split()[1]) * os.sysconf("SC_PAGE_SIZE") // 1024
     t0 = time.monotonic()
     pid = os.fork()
     if pid == 0:  # the child: the probe, its output to files
