@@ -372,7 +372,7 @@ def test_gentler_detour_where_the_tightest_leaves_the_boundary():
     (larger entry / exit radii) fits, and the plan says which attempt it used."""
     field = [(-10, -1.9), (70, -1.9), (70, 15), (-10, 15)]
     sc = make_scenario([(30.0, 0.0, 0.5)], boundary=field, start=(0.0, 0.0))
-    tight = plan(sc, config=PlannerConfig(gentler_detours=False))
+    tight = plan(sc, config=PlannerConfig(gentler_detours=False, narrower_detours=False))
     assert tight.status == "infeasible" and "no feasible side" in tight.reason
     assert "left" in tight.reason and "right" in tight.reason
     cfg = PlannerConfig()
@@ -442,3 +442,165 @@ def test_corridor_refinement_converges_without_another_knot_spacing():
     assert det.qp["max_corridor_violation_m"] <= 1e-3
     assert p.diagnostics["qp_iterations"] < 1000  # 1,680 + 240 before
     assert p.diagnostics["max_curvature"] <= p.diagnostics["curvature_limit"] * (1 + 1e-6)
+
+
+# ----------------------------------------------------------------------------------------------
+# issue 23: narrower detours before "infeasible", and a certificate for every refusal
+# seeded benchmark scenario 33 (benchmarks/planner_scenarios.py): DF2204, 3 m implement, the
+# field boundary 4.40 m beyond the polygon's near edge; every detour around its OFC leaves the
+# field (the corner swing of R_min turns), a long, shallow straight lateral shift fits
+_BENCH_33 = {
+    "name": "bench-1414-33",
+    "track": {"start": [-1.082350769369448, 3.917810371542224],
+              "end": [31.547620338245544, 54.2694239059287]},
+    "work_width": 3.0, "worked_side": "right", "safety_margin": 0.5,
+    "obstacles": [{"polygon": [[8.1855533155369, 21.42393609782087],
+                               [9.149068830074361, 17.667891021715615],
+                               [9.980869082526285, 18.85953278119613],
+                               [10.294066658763604, 20.018682032477383],
+                               [9.333920541931002, 20.866769360880646]]}],
+    "vehicle": "df2204", "speed": 1.0,
+    "boundary": [[-0.7704951499753143, -5.817246867801729], [40.56080158633701, 57.9614636090878],
+                 [32.56527521685148, 63.142902218762444],
+                 [-8.766021519460839, -0.6358082581270845]],
+}
+
+
+def test_lateral_shift_where_every_detour_leaves_the_boundary():
+    """Issue 23: the paper's concentric detours (and the gentler ladder and tangent rounding)
+    leave the field; the straight lateral shift plans ``ok``, verified, and the plan and its JSON
+    say which mode made it. ``narrower_detours=False`` keeps the paper's refusal."""
+    sc = scenario_from_mapping(_BENCH_33)
+    paper = plan(sc, config=PlannerConfig(narrower_detours=False))
+    assert paper.status == "infeasible" and "no feasible side" in paper.reason
+    cfg = PlannerConfig()
+    p = plan(sc, config=cfg)
+    assert p.status == "ok", p.reason
+    independent_checks(p, sc, cfg)
+    assert p.diagnostics["detour_mode"] == ["shift"]
+    assert "straight lateral shift" in p.ofcs[0].side_reason
+    (det,) = p.detours
+    assert det.mode == "shift" and det.initial.rounding == "shift"
+    roles = [sg.role for sg in det.initial.segments]
+    assert "plateau" in roles and roles[0] == "entry_arc" and roles[-1] == "exit_arc"
+    data = json.loads(json.dumps(p.to_dict()))
+    assert data["diagnostics"]["detour_mode"] == ["shift"]
+    assert data["detours"][0]["mode"] == "shift"
+    assert 0.0 <= p.diagnostics["boundary_margin_m"]
+    assert p.diagnostics["min_clearance_m"] >= cfg.clearance_min_m
+
+
+def test_tangent_rounding_before_the_shift():
+    """The stated order: concentric, its gentler ladder, tangent rounding, then a shift. With
+    the tree on the centre line and the boundary 1.9 m right, gentler concentric detours fit
+    (attempt > 0, concentric); without the gentler ladder tangent rounding is tried next."""
+    field = [(-10, -1.9), (70, -1.9), (70, 15), (-10, 15)]
+    sc = make_scenario([(30.0, 0.0, 0.5)], boundary=field, start=(0.0, 0.0))
+    p = plan(sc)
+    assert p.ok and p.diagnostics["detour_mode"] == ["concentric"]
+    cfg = PlannerConfig(gentler_detours=False)
+    q = plan(sc, config=cfg)
+    assert q.ok, q.reason
+    assert q.diagnostics["detour_mode"] in (["tangent"], ["shift"])
+    independent_checks(q, sc, cfg)
+    # where the concentric detour fits, the fallbacks change nothing
+    paper = load_scenario(builtin_scenario_path("paper"))
+    a, b = plan(paper), plan(paper, config=PlannerConfig(narrower_detours=False))
+    assert a.diagnostics["detour_mode"] == ["concentric"]
+    assert np.array_equal(a.reference.x, b.reference.x)
+    assert np.array_equal(a.reference.y, b.reference.y)
+
+
+def test_refusal_certificate_lateral_gap():
+    """A 1 m tree on the track between field boundaries 3 m either side: the gap beyond it is
+    2.00 m each side, the footprint needs 3.00 m (the implement, zero yaw) + clearance_min_m."""
+    field = [(-10, -3.0), (70, -3.0), (70, 3.0), (-10, 3.0)]
+    sc = make_scenario([(30.0, 0.0, 1.0)], boundary=field, start=(0.0, 0.0))
+    p = plan(sc)
+    assert p.status == "infeasible"
+    cert = p.diagnostics["certificate"]
+    assert cert["certified"] and cert["kind"] == "necessary"
+    assert p.diagnostics["planner_miss"] is False
+    (row,) = cert["obstacles"]
+    for side in ("left", "right"):
+        v = row["sides"][side]
+        assert v["fails_kind"] == "lateral"
+        assert v["room_m"] == pytest.approx(2.0, abs=1e-6)
+        assert v["needed_m"] == pytest.approx(3.2, abs=1e-9)
+        assert v["station_m"] == pytest.approx(30.0, abs=1e-6)
+        assert v["bounded_by"] == "the field boundary"
+    assert ("the gap between obstacle 0 and the field boundary is 2.00 m at station 30.0 m; "
+            "the footprint needs 3.20 m") in p.reason
+    json.dumps(p.to_dict())  # the certificate is plain JSON
+
+
+def test_refusal_certificate_along_track_room():
+    """An obstacle 6.5 m after A: a curvature-limited shift clear of it needs more run than the
+    1.7 m between A and the station where the footprint's front reaches it."""
+    p = plan(make_scenario([(6.5, 0.0, 0.5)]))
+    assert p.status == "infeasible"
+    cert = p.diagnostics["certificate"]
+    assert cert["certified"] and cert["kind"] == "necessary"
+    (row,) = cert["obstacles"]
+    veh = load_vehicle("df2204")[0]
+    r_eff = veh.min_turning_radius_m / PlannerConfig().curvature_margin
+    for v in row["sides"].values():
+        assert v["fails_kind"] == "along-track"
+        assert v["run_in_m"] == pytest.approx(6.5 - 4.817, abs=1e-6)
+        d = v["shift_in_m"]
+        assert d == pytest.approx(0.5 + 0.2 + 1.4565, abs=1e-6)  # reach + clearance + body
+        assert v["run_in_needed_m"] == pytest.approx(2 * math.sqrt(r_eff * d - d * d / 4))
+    assert "curvature <= K_max needs" in p.reason
+
+
+@settings(max_examples=12, deadline=None)
+@given(r=st.floats(0.1, 2.5), d=st.floats(-2.0, 2.0), s=st.floats(25.0, 35.0),
+       side=st.sampled_from([1, -1]), spare=st.floats(0.0, 2.0), other=st.floats(0.3, 3.0),
+       heading=st.floats(-math.pi, math.pi), vehicle=st.sampled_from(["df2204",
+                                                                      "mobile-platform"]))
+def test_room_enough_means_ok(r, d, s, side, spare, other, heading, vehicle):
+    """Issue 23's property: a single obstacle whose gap to the field boundary on one side is
+    wider than the footprint (zero yaw) plus clearance_min_m by a clear margin (1 m, scaled),
+    with along-track room far beyond a turn-radius shift, plans ``ok`` (verified)."""
+    k = 1.0 if vehicle == "df2204" else 0.296
+    w = 3.0 if vehicle == "df2204" else 0.8
+    r, d, s = r * k, d * k, s * k
+    reach = side * d + r
+    b_open = max(reach + w + 0.2 + k * (1.0 + spare), 1.9 * k)
+    b_other = max(max(-side * d + r, 0.0) + other * k, 1.9 * k)
+    left, right = (b_open, b_other) if side == 1 else (b_other, b_open)
+    length = 60.0 * k
+    field = [(-8 * k, -right), (length + 8 * k, -right), (length + 8 * k, left), (-8 * k, left)]
+    sc = make_scenario([(s, d, r)], boundary=field, start=(0.0, 0.0), vehicle=vehicle,
+                       length=length, work_width=w, safety=0.5 if k == 1.0 else 0.2,
+                       heading=heading)
+    cfg = PlannerConfig()
+    p = plan(sc, config=cfg)
+    event(str(p.diagnostics["detour_mode"]))
+    assert p.status == "ok", p.reason
+    independent_checks(p, sc, cfg)
+
+
+@pytest.mark.slow
+def test_seeded_set_refusals_are_certified():
+    """Issue 23 on the benchmark's seeded 500-set: at most 28 refusals (56 before), no plan the
+    paper's setting makes ok lost, and the refusals without a certificate (planner misses) are
+    the three known multi-obstacle ones (docs/planner.md)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from planner_scenarios import scenario_set
+
+    refused, misses = [], []
+    for i, data in enumerate(scenario_set(500)):
+        sc = scenario_from_mapping(data)
+        p = plan(sc)
+        if not p.ok:
+            refused.append(i)
+            assert "certificate" in p.diagnostics
+            if p.diagnostics["planner_miss"]:
+                misses.append(i)
+            assert plan(sc, config=PlannerConfig(narrower_detours=False)).status != "ok"
+    assert len(refused) <= 28
+    assert len(misses) <= 3, misses

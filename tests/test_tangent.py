@@ -314,3 +314,55 @@ def test_turn_radius_gives_a_gentler_c1_detour():
     assert gentle.s_G < tight.s_G and gentle.length > tight.length
     with pytest.raises(ValueError, match="turn_radius"):
         initial_path((0.0, 0.0), 0.0, ofc, 1, 5.0, turn_radius=4.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# straight lateral shift (issue 23)
+@settings(max_examples=40, deadline=None)
+@given(d=st.floats(0.05, 14.0), r1=st.floats(5.0, 60.0), r2=st.floats(5.0, 60.0),
+       plateau=st.floats(0.0, 20.0), heading=st.floats(-math.pi, math.pi),
+       side=st.sampled_from([1, -1]))
+def test_lateral_shift_geometry(d, r1, r2, plateau, heading, side):
+    """C1 junctions, the plateau at the shift at the track heading, back on the track at I, and
+    the S-curves' runs are :func:`s_curve_run` (the two-arc run, or 2R beyond d = 2R)."""
+    from tractor_gym.planning.tangent import lateral_shift_path, s_curve_run
+
+    x_e = 30.0
+    ip = lateral_shift_path((1.0, -2.0), heading, side, d, (x_e, x_e + plateau), r1, r2, 5.0)
+    t = np.array([math.cos(heading), math.sin(heading)])
+    n = np.array([-t[1], t[0]])
+    for a, b in zip(ip.segments[:-1], ip.segments[1:]):
+        assert np.allclose(a.end, b.start, atol=1e-9)
+        assert abs(a.heading_end - b.heading_start) < 1e-9
+    smp = ip.sample(0.05)
+    rel = smp.points - np.array([1.0, -2.0])
+    lat = side * (rel @ n)
+    assert lat.max() == pytest.approx(d, abs=1e-9)
+    assert lat.min() >= -1e-9
+    assert ip.s_G == pytest.approx(x_e - s_curve_run(d, r1), abs=1e-9)
+    assert ip.s_I == pytest.approx(x_e + plateau + s_curve_run(d, r2), abs=1e-9)
+    assert np.allclose(ip.I, np.array([1.0, -2.0]) + ip.s_I * t, atol=1e-9)
+    assert abs((smp.heading[-1] - heading + math.pi) % (2 * math.pi) - math.pi) < 1e-9
+    assert np.max(np.abs(smp.curvature)) <= 1.0 / min(r1, r2) + 1e-12
+    on = [sg for sg in ip.segments if sg.role == "plateau"]
+    if plateau > 1e-9:
+        assert len(on) == 1 and abs((on[0].heading_start - heading + math.pi) % (2 * math.pi)
+                                    - math.pi) < 1e-9
+
+
+def test_s_curve_run_and_radius():
+    from tractor_gym.planning.tangent import s_curve_radius, s_curve_run
+
+    # DESIGN-NOTES section 8: d = 3.16 m needs 15.6 m at R = 20 m and 22 m at R = 40 m
+    assert s_curve_run(3.16, 20.0) == pytest.approx(15.6, abs=0.05)
+    assert s_curve_run(3.16, 40.0) == pytest.approx(22.26, abs=0.01)  # "22 m"
+    assert s_curve_run(12.0, 5.0) == pytest.approx(10.0)  # d > 2R: two quarter circles
+    assert s_curve_run(-1.0, 5.0) == 0.0
+    r = s_curve_radius(3.16, 17.5)
+    assert s_curve_run(3.16, r) == pytest.approx(17.5)
+    # the inflection heading of the two-arc S is 2 atan(d / run)
+    assert math.acos(1 - 3.16 / (2 * r)) == pytest.approx(2 * math.atan(3.16 / 17.5))
+    with pytest.raises(ValueError, match="run"):
+        s_curve_radius(3.0, 2.0)
+    with pytest.raises(ValueError):
+        s_curve_run(1.0, 0.0)

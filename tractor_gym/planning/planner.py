@@ -41,14 +41,20 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from tractor_gym.geometry import ReferencePath, box_point_distance
 from tractor_gym.planning.minsnap import MinSnapSettings, PolynomialBasis, minimum_snap
 from tractor_gym.planning.ofc import OFC, obstacle_feature_circles, side_name, with_side
-from tractor_gym.planning.tangent import InitialPath, initial_path
+from tractor_gym.planning.tangent import (
+    InitialPath,
+    initial_path,
+    lateral_shift_path,
+    s_curve_radius,
+    s_curve_run,
+)
 from tractor_gym.utils import to_plain
 
 __all__ = ["Detour", "Plan", "PlannerConfig", "plan", "verify_path"]
@@ -79,6 +85,33 @@ _GENTLER_DETOURS: tuple[tuple[float, float | None], ...] = (
     (1.0, None), (1.5, None), (2.0, None), (3.0, None), (4.0, None), (6.0, None), (8.0, None),
     (4.0, 20.0))
 _ROUNDING = ("concentric", "tangent")
+# Straight lateral shifts tried last (``narrower_detours``): (plateau, share of the lateral slack
+# between the least offset that clears the group and the boundary's limit taken above the least
+# offset, share of the footprint's boundary distance the QP may move outward, whether approach_m
+# of straight track is kept before / after the S-curves). "full": the footprint at the track
+# heading over the members' whole along-track extent (plus clearance_min_m); "core": only while
+# it covers their extreme stations. A smaller outward share keeps the optimised path (and its
+# heading: a 4.8 m nose swings 8 cm per degree) closer to the shift, whose footprint is inside
+# the field. The last is the certificate's swing model (:meth:`_Planner._side_conditions`).
+_SHIFTS: tuple[tuple[str, float, float, bool], ...] = (
+    ("full", 0.5, 1.0, True), ("full", 0.5, 0.25, True), ("full", 0.2, 0.25, True),
+    ("core", 0.5, 0.25, True), ("core", 0.5, 0.05, True), ("core", 0.1, 0.05, True),
+    ("core", 0.0, 0.05, False))
+# the gentlest shift's S-curve radius, in R_min (a longer, shallower S gains little swing and
+# makes a longer QP)
+_SHIFT_RADIUS_CAP = 12.0
+_MODES = ("concentric", "tangent", "shift")
+
+
+class _Attempt(NamedTuple):
+    """One detour the ladder may try: ``mode`` concentric / tangent (rounding of the OFCs) with
+    entry / exit arcs of ``radius`` (m) and departure bound ``theta`` (rad), or a lateral shift
+    (``mode`` "shift", ``variant`` indexing ``_SHIFTS``)."""
+
+    mode: str
+    radius: float
+    theta: float
+    variant: int = 0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -112,6 +145,12 @@ class PlannerConfig:
     gentler_detours: when the tightest detour (R_min arcs) leaves the field boundary on both
         sides, try gentler ones (larger entry / exit radii, shallower departures) before giving up;
         False keeps the paper's tightest detour only.
+    narrower_detours: when the detours of ``rounding`` (and their gentler ladder) leave no
+        feasible side, try, in this order, tangent rounding (its tightest detour, then its gentler
+        ladder; skipped when ``rounding`` is already "tangent") and a straight lateral shift (an
+        S-curve onto a plateau at the track heading past the obstacles, :func:`lateral_shift_path`)
+        before giving up; the plan reports the mode used (``diagnostics["detour_mode"]``). False
+        keeps the paper's concentric rounding only (the paper reproduction's setting).
     max_qp_iterations: OSQP iterations one plan may spend over all its QPs (detours, refinements,
         knot spacings, retries); spent, the plan is infeasible and says so. The seeded benchmark
         set's plans need at most ~1,000 at ``qp_eps`` 1e-4 (about 13,000 at 1e-6): this only
@@ -139,6 +178,7 @@ class PlannerConfig:
     max_retries: int = 5
     qp_eps: float = 1e-4
     gentler_detours: bool = True
+    narrower_detours: bool = True
     max_qp_iterations: int = 50000
 
     def __post_init__(self) -> None:
@@ -173,9 +213,10 @@ class PlannerConfig:
             raise ValueError(f"planner.rounding must be one of {_ROUNDING}, got {self.rounding!r}")
         if not isinstance(self.degree, int) or isinstance(self.degree, bool) or self.degree < 5:
             raise ValueError(f"planner.degree must be an int >= 5, got {self.degree!r}")
-        if not isinstance(self.gentler_detours, bool):
-            raise ValueError(f"planner.gentler_detours must be true or false, got "
-                             f"{self.gentler_detours!r}")
+        for flag in ("gentler_detours", "narrower_detours"):
+            if not isinstance(getattr(self, flag), bool):
+                raise ValueError(f"planner.{flag} must be true or false, got "
+                                 f"{getattr(self, flag)!r}")
         if (not isinstance(self.max_qp_iterations, int) or isinstance(self.max_qp_iterations, bool)
                 or self.max_qp_iterations < 1):
             raise ValueError(f"planner.max_qp_iterations must be an int >= 1, got "
@@ -206,7 +247,9 @@ class Detour:
     """One optimised detour (world frame).
 
     ``s_range_m`` = (s_G, s_I) and ``qp_range_m`` = (start, end) of the optimised part along the
-    track (approaches included); ``initial`` the shortest-tangent path; ``qp`` the QP diagnostics;
+    track (approaches included); ``initial`` the initial path (shortest-tangent or, for ``mode``
+    "shift", a lateral shift); ``mode`` the detour kind (concentric / tangent / shift);
+    ``qp`` the QP diagnostics;
     ``coefficients`` / ``durations`` the polynomial (see ``MinSnapResult``; empty if it failed);
     ``knots`` (K, 2); the corridor at its samples: reference points ``corridor_points`` (M, 2), left
     normals ``corridor_normals`` (M, 2) and allowed offsets ``corridor_right_m`` /
@@ -226,9 +269,11 @@ class Detour:
     corridor_normals: np.ndarray
     corridor_right_m: np.ndarray
     corridor_left_m: np.ndarray
+    mode: str = "concentric"
 
     def to_dict(self) -> dict[str, Any]:
         return {
+            "mode": self.mode,
             "s_range_m": [float(v) for v in self.s_range_m],
             "qp_range_m": [float(v) for v in self.qp_range_m],
             "side": side_name(self.side),
@@ -550,6 +595,7 @@ class _Group:
     reason: str = ""
     path: InitialPath | None = None
     attempt: int = 0  # index into _Planner._attempts() of the detour used
+    mode: str = "concentric"  # the detour kind used (_MODES)
     exact: bool = False  # accepted on its exact footprint (the verification judges the boundary)
 
 
@@ -620,6 +666,8 @@ class _Planner:
         self.qp_iterations = 0  # spent over the whole plan (max_qp_iterations)
         self.basis: PolynomialBasis | None = None  # built by the first QP, reused by the rest
         self.exact_floor = 0  # first gentler attempt the exact-footprint ladder may use
+        self.attempt_list: list[_Attempt] | None = None  # _attempts(), built once
+        self.extents: dict[str, Any] | None = None  # _footprint_extents(), built once
         self.forced: set[int] = set()
         self.part_s: list[tuple[float, float]] = []
         self.part_s_total = 0.0
@@ -628,15 +676,19 @@ class _Planner:
 
     def _set_geometry(self) -> None:
         """Radii the geometry keeps: the outer layer, at least middle + clearance_min_m (so the
-        footprint clearance holds with a small safety margin), plus the retry inflation."""
+        footprint clearance holds with a small safety margin), plus the retry inflation; per
+        rounding (``geo_of``), ``geo`` the configured rounding's."""
         clr = self.cfg.clearance_min_m
-        geo = []
-        for o, f in zip(self.ofcs, self.infl):
-            base = max(o.outer_radius, o.middle_radius + clr)
-            if f > 0 and self.cfg.rounding == "concentric":
-                base = max(base, self.R)  # inflate the circle actually followed
-            geo.append(replace(o, outer_radius=base + float(f)))
-        self.geo = tuple(geo)
+        self.geo_of = {}
+        for rounding in _ROUNDING:
+            geo = []
+            for o, f in zip(self.ofcs, self.infl):
+                base = max(o.outer_radius, o.middle_radius + clr)
+                if f > 0 and rounding == "concentric":
+                    base = max(base, self.R)  # inflate the circle actually followed
+                geo.append(replace(o, outer_radius=base + float(f)))
+            self.geo_of[rounding] = tuple(geo)
+        self.geo = self.geo_of[self.cfg.rounding]
 
     def _curved_conflict(self, o: OFC) -> OFC:
         path = self.sc.track.path(0.25)
@@ -648,9 +700,13 @@ class _Planner:
     def run(self) -> Plan:
         """Plan; on a failed clearance check inflate the failing OFCs by the shortfall (the
         paper's OFC models the vehicle by its half width only: a long body or implement can still
-        touch a large obstacle when the path turns towards it) and plan again."""
+        touch a large obstacle when the path turns towards it) and plan again. With
+        ``narrower_detours``, a fallback detour (ladder attempt > 0) whose QP fails or whose
+        optimised path leaves the boundary makes the ladder walk on to the next attempt; these
+        walks are bounded by the ladder's length, not by ``max_retries``."""
         cfg = self.cfg
-        for attempt in range(cfg.max_retries + 1):
+        attempt = walks = 0
+        while True:
             t_geo = time.perf_counter()
             try:
                 groups = self._groups()
@@ -663,8 +719,22 @@ class _Planner:
             self.timing["ofc_tangent_ms"] += 1e3 * (time.perf_counter() - t_geo)
             out = self._optimise_and_verify(groups)
             detours, init_parts, ref, reason, checks, short = out
-            if not reason or attempt == cfg.max_retries:
+            if not reason:
                 break
+            if cfg.narrower_detours and walks < len(self._attempts()):
+                used = [g.attempt for g in groups if g.attempt > 0 or g.exact]
+                margin = checks.get("boundary_margin_m")
+                leaves = not short and margin is not None and margin < 0
+                if (used and (self.qp_failed or leaves)
+                        and max(used) + 1 < len(self._attempts())
+                        and self.qp_iterations < cfg.max_qp_iterations):
+                    self.exact_floor = max(used) + 1
+                    self.knot_try = 0
+                    walks += 1
+                    continue
+            if attempt == cfg.max_retries:
+                break
+            attempt += 1
             if self.qp_failed:  # another knot spacing (a different QP) before giving up
                 if (self.knot_try + 1 >= len(_KNOT_FACTORS)
                         or self.qp_iterations >= cfg.max_qp_iterations):
@@ -674,7 +744,7 @@ class _Planner:
             if not short:
                 # a gentler detour accepted on its exact footprint whose optimised path leaves
                 # the boundary: walk on to the next gentler attempt
-                exact = [g.attempt for g in groups if g.exact]
+                exact = [g.attempt for g in groups if g.exact or g.attempt > 0]
                 margin = checks.get("boundary_margin_m")
                 if (exact and margin is not None and margin < 0
                         and max(exact) + 1 < len(self._attempts())):
@@ -767,70 +837,123 @@ class _Planner:
         return side, (f"group {members}: smaller excursion on the {side_name(side)} "
                       f"({exc[side]:.2f} m vs {exc[-side]:.2f} m)")
 
-    def _attempts(self) -> list[tuple[float, float]]:
-        """(turn radius m, departure bound rad) per detour attempt: the tightest first, then the
-        gentler ones of ``_GENTLER_DETOURS`` (if ``gentler_detours``)."""
+    def _attempts(self) -> list[_Attempt]:
+        """The detours the ladder may try, in order: the tightest of ``rounding`` first, then its
+        gentler ones (``_GENTLER_DETOURS``, if ``gentler_detours``); with ``narrower_detours``
+        then tangent rounding's tightest and gentler ones (unless ``rounding`` is tangent) and
+        the straight lateral shifts of ``_SHIFTS``."""
+        if self.attempt_list is not None:
+            return self.attempt_list
         base = math.radians(self.cfg.max_departure_deg)
-        out = [(self.R, base)]
-        if self.cfg.gentler_detours:
-            for factor, deg in _GENTLER_DETOURS:
-                out.append((self.R * factor, base if deg is None else min(base, math.radians(deg))))
+
+        def ladder(mode: str, first: bool) -> list[_Attempt]:
+            out = [_Attempt(mode, self.R, base)] if first else []
+            if self.cfg.gentler_detours:
+                for factor, deg in _GENTLER_DETOURS[(0 if first else 1):]:
+                    out.append(_Attempt(mode, self.R * factor,
+                                        base if deg is None else min(base, math.radians(deg))))
+            return out
+
+        out = ladder(self.cfg.rounding, True)
+        if self.cfg.narrower_detours:
+            if self.cfg.rounding == "concentric":
+                out += [_Attempt("tangent", self.R, base), *ladder("tangent", False)]
+            out += [_Attempt("shift", math.nan, 0.0, k) for k in range(len(_SHIFTS))]
+        self.attempt_list = out
         return out
 
     def _solve_group(self, g: _Group) -> None:
         """Side and initial path of a group: the tightest detour on the preferred side, then on
         the other; if the field boundary closes both, gentler detours (larger entry / exit radii,
-        shallower departures) in the same order. Each is first checked with its footprint widened
-        by the corridor half size (the optimised path may move that far); if the boundary closes
-        every one that way, the ladder is walked again from ``self.exact_floor`` with the exact
-        footprint (``g.exact``), leaving the optimised path's boundary to the verification, which
-        moves on to the next attempt if it fails (see :meth:`run`)."""
+        shallower departures) in the same order; then (``narrower_detours``) tangent rounding and
+        straight lateral shifts (:meth:`_attempts`). The tightest is first checked with its
+        footprint widened by the corridor half size (the optimised path may move that far); if
+        the boundary closes it that way, the ladder is walked from ``self.exact_floor`` with the
+        exact footprint (``g.exact``), leaving the optimised path's boundary to the verification,
+        which moves on to the next attempt if it fails (see :meth:`run`). A mode whose attempt
+        the boundary closed on neither side (the track's ends did) is not walked further: a
+        gentler one of that mode is longer."""
         pref, why = self._preferred(g.members)
         failures: list[str] = []
         attempts = self._attempts()
-        ladder = [(0, self.cfg.corridor_half_size_m)]
-        if self.cfg.gentler_detours and self.sc.boundary is not None:
-            ladder += [(k, 0.0) for k in range(self.exact_floor, len(attempts))]
+        first_mode = attempts[0].mode
+        hs = self.cfg.corridor_half_size_m
+        ladder = []  # (attempt, widening): each mode's first widened, then exact
+        for k, att in enumerate(attempts):
+            if (k == 0 or k >= self.exact_floor) and (k == 0 or att.mode != attempts[k - 1].mode):
+                ladder.append((k, hs))
+            if k >= self.exact_floor and (att.mode != first_mode or (
+                    self.cfg.gentler_detours and self.sc.boundary is not None)):
+                ladder.append((k, 0.0))
         tightest: dict[int, InitialPath] = {}
-        hopeless: set[int] = set()  # sides no gentler detour can open (see _apex_leaves)
+        hopeless: set[tuple[str, int]] = set()  # (mode, side) no gentler one opens (_apex_leaves)
+        done: set[str] = set()  # modes not walked further
+        later: dict[tuple[str, int], str] = {}  # what the later modes met last, for the reason
         for attempt, widen in ladder:
-            radius, theta = attempts[attempt]
+            att = attempts[attempt]
+            if att.mode in done:
+                continue
             closed = 0
             for side in (pref, -pref):
-                if not widen and side in hopeless:
+                if not widen and (att.mode, side) in hopeless:
                     closed += 1
                     continue
                 try:
-                    path = (tightest[side] if attempt == 0 and side in tightest
-                            else self._fit(g.members, side, radius, theta))
+                    if att.mode == "shift":
+                        path = self._fit_shift(g.members, side, att.variant)
+                    else:
+                        path = (tightest[side] if attempt == 0 and side in tightest
+                                else self._fit(g.members, side, att.radius, att.theta, att.mode))
                 except _Infeasible as exc:
                     if attempt == 0 and widen:
                         failures.append(f"{side_name(side)}: {exc}")
+                    elif att.mode != first_mode:
+                        later[(att.mode, side)] = str(exc)
                     continue
                 if attempt == 0:
                     tightest[side] = path
                 msg = self._boundary_problem(path, widen)
-                if msg and widen and self._apex_leaves(path):
-                    hopeless.add(side)
+                if msg and widen and att.mode != "shift" and self._apex_leaves(path):
+                    hopeless.add((att.mode, side))
                 if msg:
                     closed += 1
                     if attempt == 0 and widen:
                         failures.append(f"{side_name(side)}: {msg}")
+                    elif att.mode != first_mode:
+                        later[(att.mode, side)] = msg
                     continue
                 g.side, g.path, g.attempt, g.exact = side, path, attempt, not widen
+                g.mode = att.mode
                 g.reason = why if side == pref else (
                     f"{why}; that side is closed ({failures[0]}), passing on the "
                     f"{side_name(side)}")
-                if attempt:
+                if att.mode == "shift":
+                    g.reason += (f"; straight lateral shift (attempt {attempt}: "
+                                 f"{path.extra_length:.2f} m longer, S-curve radius "
+                                 f"{path.turn_radius:.2f} m)")
+                elif att.mode != first_mode:
+                    g.reason += (f"; {att.mode} rounding (attempt {attempt}: turn radius "
+                                 f"{att.radius:.2f} m, departure <= "
+                                 f"{math.degrees(att.theta):.0f} deg)")
+                elif attempt:
                     g.reason += (f"; gentler detour (attempt {attempt}: turn radius "
-                                 f"{radius:.2f} m, departure <= {math.degrees(theta):.0f} deg)")
+                                 f"{att.radius:.2f} m, departure <= "
+                                 f"{math.degrees(att.theta):.0f} deg)")
                 return
-            if closed == 0:  # nothing the boundary closed: a gentler (longer) one cannot help
-                break
+            if closed == 0 and att.mode != "shift":
+                # nothing the boundary closed: a gentler (longer) one of this mode cannot help
+                done.add(att.mode)
         tried = ""
-        if len(attempts) > 1 and failures and all("boundary" in f for f in failures):
-            tried = (f"; gentler detours (turn radius up to {attempts[-1][0]:.2f} m, departure "
-                     f"down to {math.degrees(attempts[-1][1]):.0f} deg) do not fit either")
+        conc = [a for a in attempts if a.mode == first_mode]
+        if len(conc) > 1 and failures and all("boundary" in f for f in failures):
+            tried = (f"; gentler detours (turn radius up to {conc[-1].radius:.2f} m, departure "
+                     f"down to {math.degrees(conc[-1].theta):.0f} deg) do not fit either")
+        for mode in _MODES:
+            said = [f"{side_name(sd)}: {later[(mode, sd)]}" for sd in (pref, -pref)
+                    if (mode, sd) in later]
+            if said:
+                what = "a straight lateral shift" if mode == "shift" else f"{mode} rounding"
+                tried += f"; {what} does not fit either ({'; '.join(said)})"
         raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: "
                           + "; ".join(failures) + tried)
 
@@ -848,10 +971,12 @@ class _Planner:
                           [], self.shapes, boundary=self.sc.boundary)
         return res["boundary_margin_m"] < 0
 
-    def _fit(self, members: list[int], side: int, radius: float, base: float) -> InitialPath:
-        """Initial path with entry / exit arcs of ``radius`` and departure bound ``base`` (rad)
-        that fits on the track, steepening the tangents if it would leave A..B."""
-        group = [self.geo[i] for i in members]
+    def _fit(self, members: list[int], side: int, radius: float, base: float,
+             rounding: str) -> InitialPath:
+        """Initial path (OFCs rounded by ``rounding``) with entry / exit arcs of ``radius`` and
+        departure bound ``base`` (rad) that fits on the track, steepening the tangents if it
+        would leave A..B."""
+        group = [self.geo_of[rounding][i] for i in members]
         reach = [side * o.offset_m + o.outer_radius for o in group]
         if max(reach) <= 1e-9:
             raise _Infeasible("the group does not reach the track from this side")
@@ -861,7 +986,7 @@ class _Planner:
         path = None
         for _ in range(2 * len(angles)):
             path = initial_path(self.A, self.h, group, side, self.R, max_departure_rad=th_in,
-                                max_return_rad=th_out, rounding=self.cfg.rounding,
+                                max_return_rad=th_out, rounding=rounding,
                                 turn_radius=radius)
             bad_in, bad_out = path.s_G < -1e-9, path.s_I > self.L + 1e-9
             if not (bad_in or bad_out):
@@ -876,6 +1001,156 @@ class _Planner:
         where = (f"before A (s_G = {path.s_G:.2f} m)" if path.s_G < 0 else
                  f"past B (s_I = {path.s_I:.2f} m > track length {self.L:.2f} m)")
         raise _Infeasible(f"the detour around obstacle(s) {members} would leave the track {where}")
+
+    # ------------------------------------------------------------------ footprint and room
+    def _frame(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Track-frame coordinates (x along A -> B from A, y to its left) of points (N, 2)."""
+        rel = np.asarray(p, dtype=float).reshape(-1, 2) - self.A
+        return rel @ self.t, rel @ self.nrm
+
+    def _footprint_extents(self) -> dict[str, Any]:
+        """The footprint's extents in the rear-axle frame at zero yaw: ``width`` (m, the widest
+        shape), ``left`` / ``right`` (farthest point each side), ``front`` / ``rear`` (ahead of /
+        behind the axle), and per side the extent of the front-most and rear-most shapes."""
+        if self.extents is None:
+            xs = [sh[:, 0] for sh in self.shapes]
+            ys = [sh[:, 1] for sh in self.shapes]
+            fi = int(np.argmax([x.max() for x in xs]))
+            ri = int(np.argmin([x.min() for x in xs]))
+            self.extents = {
+                "width": max(float(y.max() - y.min()) for y in ys),
+                "left": max(float(y.max()) for y in ys), "right": max(float(-y.min()) for y in ys),
+                "front": float(xs[fi].max()), "rear": float(-xs[ri].min()),
+                # the extent towards side +1 / -1 of the front-most and rear-most shapes
+                "front_side": {1: float(ys[fi].max()), -1: float(-ys[fi].min())},
+                "rear_side": {1: float(ys[ri].max()), -1: float(-ys[ri].min())},
+            }
+        return self.extents
+
+    def _extreme(self, j: int, side: int) -> tuple[float, float, float, float]:
+        """Obstacle ``j``'s true shape in the track frame: its farthest reach towards ``side``
+        (side x lateral offset, m), the station of that point, and its along-track extent."""
+        obs = self.sc.obstacles[j]
+        if obs.kind == "circle":
+            x, y = self._frame(np.asarray(obs.center))
+            r = float(obs.radius)
+            return float(side * y[0] + r), float(x[0]), float(x[0] - r), float(x[0] + r)
+        x, y = self._frame(np.asarray(obs.vertices))
+        k = int(np.argmax(side * y))
+        return float(side * y[k]), float(x[k]), float(x.min()), float(x.max())
+
+    def _outside_field(self, j: int) -> bool:
+        """Whether obstacle ``j`` lies wholly outside the field boundary (False without one)."""
+        import shapely  # heavy import kept out of module start-up
+
+        if self.sc.boundary is None:
+            return False
+        obs = self.sc.obstacles[j]
+        geom = (shapely.Point(obs.center).buffer(float(obs.radius), 64)
+                if obs.kind == "circle" else shapely.Polygon(obs.vertices))
+        return not shapely.Polygon(np.asarray(self.sc.boundary, float)).intersects(geom)
+
+    def _room_beyond(self, j: int, side: int, station: float, reach: float
+                     ) -> tuple[float, str]:
+        """Free lateral room (m) beyond obstacle ``j``'s reach towards ``side`` at ``station``: to
+        the field boundary or the nearest other obstacle on that line (inf if neither; negative:
+        the obstacle reaches that far past the boundary), and what bounds it ("" for nothing)."""
+        import shapely  # heavy import kept out of module start-up
+
+        p0 = self.A + station * self.t + side * reach * self.nrm
+        far = 1e4
+        ray = shapely.LineString([p0, p0 + side * far * self.nrm])
+        best, what = math.inf, ""
+        if self.sc.boundary is not None:
+            ring = shapely.LinearRing(np.asarray(self.sc.boundary, float))
+            if not shapely.Polygon(ring).covers(shapely.Point(p0)):
+                return -float(shapely.distance(shapely.Point(p0), ring)), "the field boundary"
+            hit = ray.intersection(ring)
+            if not hit.is_empty:
+                best = float(shapely.distance(shapely.Point(p0), hit))
+                what = "the field boundary"
+        for k, obs in enumerate(self.sc.obstacles):
+            if k == j:
+                continue
+            geom = (shapely.Point(obs.center).buffer(float(obs.radius), 64)
+                    if obs.kind == "circle" else shapely.Polygon(obs.vertices))
+            hit = ray.intersection(geom)
+            if not hit.is_empty:
+                dk = float(shapely.distance(shapely.Point(p0), hit))
+                if dk < best:
+                    best, what = dk, f"obstacle {k}"
+        return best, what
+
+    def _boundary_limit(self, side: int, x0: float, x1: float) -> float:
+        """Least lateral distance (m) of the field boundary from the track towards ``side`` over
+        stations [x0, x1] (inf without a boundary)."""
+        if self.sc.boundary is None:
+            return math.inf
+        xs = np.linspace(x0, x1, max(2, math.ceil((x1 - x0) / 0.5) + 1))
+        return min(self._room_from_track(side, float(x)) for x in xs)
+
+    def _room_from_track(self, side: int, station: float) -> float:
+        import shapely  # heavy import kept out of module start-up
+
+        p0 = self.A + station * self.t
+        ray = shapely.LineString([p0, p0 + side * 1e4 * self.nrm])
+        hit = ray.intersection(shapely.LinearRing(np.asarray(self.sc.boundary, float)))
+        return math.inf if hit.is_empty else float(shapely.distance(shapely.Point(p0), hit))
+
+    def _fit_shift(self, members: list[int], side: int, variant: int) -> InitialPath:
+        """A straight lateral shift past the group on ``side`` (variant ``_SHIFTS[variant]``):
+        the plateau's offset is the least that keeps the QP corridor's distance from every
+        member's true shape (the middle layer's width + clearance_min_m + any retry inflation,
+        :meth:`_bounds_fn` with ``true_shapes``) and the footprint clearance_min_m from it at the
+        track heading, plus the variant's
+        share of the slack below the field boundary; its S-curves are the gentlest two-arc ones
+        that fit between A (B) and the plateau, radius >= 1 / K_max, capped at
+        ``_SHIFT_RADIUS_CAP`` R_min."""
+        plateau_kind, share, _, approach = _SHIFTS[variant]
+        ext = self._footprint_extents()
+        clr = self.cfg.clearance_min_m
+        w_in, w_out = ext["right" if side == 1 else "left"], ext["left" if side == 1 else "right"]
+        need, lo, hi, core_lo, core_hi = -math.inf, math.inf, -math.inf, math.inf, -math.inf
+        for i in members:
+            o = self.ofcs[i]
+            reach, x_star, x_lo, x_hi = self._extreme(i, side)
+            half = o.middle_radius - o.inner_radius  # the corridor's kept width (_bounds_fn)
+            need = max(need, reach + clr + max(w_in, half) + float(self.infl[i]))
+            lo, hi = min(lo, x_lo - clr), max(hi, x_hi + clr)
+            core_lo, core_hi = min(core_lo, x_star), max(core_hi, x_star)
+        if plateau_kind == "core":
+            lo, hi = core_lo, core_hi
+        x_e, x_f = lo - ext["front"], hi + ext["rear"]
+        limit = self._boundary_limit(side, x_e, x_f) - w_out
+        slack = limit - max(need, 0.0)
+        if slack < 0:
+            raise _Infeasible(
+                f"a straight lateral shift past obstacle(s) {members} needs the rear axle "
+                f"{need:.2f} m {side_name(side)} of the track, the field boundary allows "
+                f"{limit:.2f} m")
+        shift = max(need, 0.0) + (min(share * slack, self.cfg.corridor_half_size_m) if share
+                                  else 0.0)
+        shift = max(shift, 0.05 if share else 0.01)
+        r_eff, cap = 1.0 / self.kmax, _SHIFT_RADIUS_CAP * self.R
+        radii = []
+        for room in (x_e, self.L - x_f):
+            # keep approach_m of straight track before the S for the QP's zero-acceleration
+            # start (eq. 4), where that leaves a curvature-limited S
+            run = room - (self.cfg.approach_m if approach else 0.0)
+            if run < s_curve_run(shift, r_eff):
+                run = room
+            try:
+                rad = min(cap, max(r_eff, s_curve_radius(shift, run)))
+            except ValueError:
+                rad = r_eff
+            if s_curve_run(shift, rad) > run + 1e-9:
+                raise _Infeasible(
+                    f"a straight lateral shift by {shift:.2f} m past obstacle(s) {members} "
+                    f"needs {s_curve_run(shift, r_eff):.2f} m along the track "
+                    f"({'before' if not radii else 'after'} them), there are {run:.2f} m")
+            radii.append(rad)
+        return lateral_shift_path(self.A, self.h, side, shift, (x_e, x_f), radii[0], radii[1],
+                                  self.R, members)
 
     def _boundary_problem(self, path: InitialPath, grow: float) -> str:
         """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
@@ -893,14 +1168,46 @@ class _Planner:
         return ""
 
     # ------------------------------------------------------------------ QP
-    def _bounds_fn(self, ref_pts: np.ndarray):
+    def _boundary_caps(self, ref_pts: np.ndarray, tan: np.ndarray, share: float) -> np.ndarray:
+        """Per reference vertex: ``share`` x (the footprint's distance to the field boundary at
+        that pose, path heading, less 5 cm), clipped to [0, corridor_half_size_m]. Moving the
+        footprint by delta lowers its distance by at most delta, so an outward corridor bound of
+        this keeps a translated footprint inside (rotation is left to the verification)."""
+        import shapely  # heavy import kept out of module start-up
+
+        hd = np.arctan2(tan[:, 1], tan[:, 0])
+        hd = np.concatenate([hd, hd[-1:]])
+        ring = shapely.LinearRing(np.asarray(self.sc.boundary, dtype=float))
+        dist = np.full(len(ref_pts), math.inf)
+        for sh in self.shapes:
+            fp = _world_footprints(ref_pts[:, 0], ref_pts[:, 1], hd, sh)
+            d = shapely.distance(shapely.points(fp.reshape(-1, 2)), ring).reshape(fp.shape[:2])
+            dist = np.minimum(dist, d.min(axis=1))
+        return np.clip(share * (dist - 0.05), 0.0, self.cfg.corridor_half_size_m)
+
+    def _bounds_fn(self, ref_pts: np.ndarray, outward: int = 0, share: float = 1.0,
+                   true_shapes: bool = False):
+        """Lateral corridor bounds (right, left) along the reference polyline ``ref_pts``; with
+        ``outward`` (+1 left / -1 right) and a field boundary, that side's bound is also capped
+        by :meth:`_boundary_caps` (the narrower detour modes, which pass close to it). With
+        ``true_shapes`` (lateral shifts) a polygon obstacle keeps the path its middle layer's
+        width (middle - inner radius) + clearance_min_m from the polygon itself instead of from
+        its enclosing circle: the same argument on the true shape, which a shift passes closely."""
+        import shapely  # heavy import kept out of module start-up
+
         seg = np.diff(ref_pts, axis=0)
         seg_len = np.hypot(*seg.T)
         s_ref = np.concatenate([[0.0], np.cumsum(seg_len)])
         tan = seg / seg_len[:, None]
+        caps = (self._boundary_caps(ref_pts, tan, share)
+                if outward and self.sc.boundary is not None else None)
         cen = np.array([o.center for o in self.ofcs], dtype=float).reshape(-1, 2)
         keep = np.array([o.middle_radius + self.cfg.clearance_min_m + f
                          for o, f in zip(self.ofcs, self.infl)])
+        # per OFC: its polygon (true_shapes) and the distance kept from it, else None
+        polys = [shapely.Polygon(ob.vertices) if true_shapes and ob.kind != "circle" else None
+                 for ob in self.sc.obstacles]
+        inner = np.array([o.inner_radius for o in self.ofcs])
         hs = self.cfg.corridor_half_size_m
         # an OFC farther than keep + hs from every point of the reference caps nothing (its cap
         # is hs there): left out, exactly (a point between two vertices is at most half the
@@ -909,7 +1216,9 @@ class _Planner:
             near = np.min(np.hypot(ref_pts[:, None, 0] - cen[None, :, 0],
                                    ref_pts[:, None, 1] - cen[None, :, 1]), axis=0)
             reach = keep + hs + 0.5 * float(np.max(seg_len)) + 1e-6
-            cen, keep = cen[near < reach], keep[near < reach]
+            sel = np.flatnonzero(near < reach)
+            cen, keep = cen[sel], keep[sel]
+            polys, inner = [polys[k] for k in sel], inner[sel]
 
         def bounds(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             s = np.asarray(s, dtype=float)
@@ -919,9 +1228,19 @@ class _Planner:
             nn = np.stack([-tan[i, 1], tan[i, 0]], axis=-1)
             right = np.full(s.shape, hs)
             left = np.full(s.shape, hs)
-            for c, k in zip(cen, keep):
+            if caps is not None:  # the lower of the two vertices' caps around s
+                cap = np.minimum(caps[i], caps[i + 1])
+                if outward > 0:
+                    left = np.minimum(left, cap)
+                else:
+                    right = np.minimum(right, cap)
+            for c, k, poly, r_in in zip(cen, keep, polys, inner):
                 v = c - p
-                dist = np.hypot(v[..., 0], v[..., 1])
+                if poly is None:
+                    dist = np.hypot(v[..., 0], v[..., 1])
+                else:  # distance to the polygon, kept (middle - inner) + clearance + inflation
+                    pts = shapely.points(p.reshape(-1, 2))
+                    dist = shapely.distance(pts, poly).reshape(s.shape) + r_in
                 cap = np.clip(dist - k, 0.0, hs)
                 on_left = (v[..., 0] * nn[..., 0] + v[..., 1] * nn[..., 1]) > 0
                 left = np.where(on_left, np.minimum(left, cap), left)
@@ -947,7 +1266,10 @@ class _Planner:
         knots = np.column_stack([np.interp(sk, ref_s, ref_pts[:, 0]),
                                  np.interp(sk, ref_s, ref_pts[:, 1])])
         knots[0], knots[-1] = ref_pts[0], ref_pts[-1]
-        bounds = self._bounds_fn(ref_pts)
+        att = self._attempts()[g.attempt]
+        bounds = self._bounds_fn(ref_pts, g.side if g.mode != self.cfg.rounding else 0,
+                                 _SHIFTS[att.variant][2] if att.mode == "shift" else 1.0,
+                                 true_shapes=att.mode == "shift")
         # the QP aims a hair below K_max so that the 5 cm verification, denser than its own
         # curvature check, cannot find a 1e-6 excess between its check points
         st = MinSnapSettings(degree=cfg.degree, continuity=3, sample_spacing_m=cfg.sample_spacing_m,
@@ -992,7 +1314,7 @@ class _Planner:
             coefficients=(res.coefficients if res is not None and res.ok else np.zeros((0, 0, 2))),
             durations=(res.durations if res is not None and res.ok else np.zeros(0)),
             knots=knots, corridor_points=cp, corridor_normals=np.column_stack([-tv[:, 1], tv[:, 0]]),
-            corridor_right_m=right, corridor_left_m=left)
+            corridor_right_m=right, corridor_left_m=left, mode=g.mode)
         return det, samples
 
     def _ranges(self, groups: list[_Group]) -> list[tuple[float, float]]:
@@ -1155,6 +1477,166 @@ class _Planner:
                 merged.append(w)
         return tuple((float(a), float(b)) for a, b in merged)
 
+    # ------------------------------------------------------------------ refusal certificate
+    def _certificate(self) -> dict[str, Any]:
+        """Necessary conditions for a verified plan, in numbers, per obstacle and side (see ``docs/planner.md``, "Refusal certificates"). The footprint passes an obstacle's
+        farthest point towards a side (station x*) at the track heading ("zero yaw"); then
+
+        1. *lateral*: the free room beyond that point (to the field boundary or the next
+           obstacle on the line across the track) must hold the widest footprint shape plus
+           clearance_min_m (twice next to another obstacle);
+        2. *along-track*: the rear axle must be shifted far enough (clearing the point by
+           clearance_min_m) when the footprint's front reaches x*, starting from A on the track,
+           and again when its rear leaves x*, ending at B: no path with curvature <= K_max
+           shifts by d in less than :func:`s_curve_run` (d, 1 / K_max);
+        3. *corner swing* (a bound from the gentlest curvature-limited shift, not a proof): the
+           two-arc S-curves of the largest radius that fit those runs, with the plateau at that
+           shift, must keep the footprint inside the field.
+
+        A side fails if a condition fails; an obstacle both of whose sides fail is a
+        certificate. Otherwise every assignment of open sides to the obstacles (all of them,
+        conflicting or not, in station order) is tried: between two obstacles passed on opposite sides the rear axle
+        must cross from one shift to the other (4. *crossing*: at least :func:`s_curve_run` of
+        the lateral distance between the footprint's rear leaving one and its front reaching the
+        next); no assignment passing is a certificate too. ``certified`` says whether one was
+        found ("necessary": conditions 1, 2 and 4 only, "swing": the swing bound needed),
+        ``summary`` the first in words."""
+        if not self.straight or not self.sc.obstacles:
+            return {"certified": False, "kind": None, "summary": "", "obstacles": []}
+        ext = self._footprint_extents()
+        clr = self.cfg.clearance_min_m
+        r_eff = 1.0 / self.kmax
+        rows, found, kind = [], [], None
+        for j in range(len(self.sc.obstacles)):  # every obstacle: each must be passed somehow
+            if self._outside_field(j):
+                continue  # wholly outside the field: the boundary keeps the footprint off it
+            sides: dict[str, dict[str, Any]] = {}
+            for side in (1, -1):
+                sides[side_name(side)] = self._side_conditions(j, side, ext, clr, r_eff)
+            rows.append({"obstacle": j, "sides": sides})
+            if all(v["fails"] for v in sides.values()):
+                found.append(rows[-1])
+        texts = []
+        for row in found:
+            parts = [f"{nm}: {v['fails'][0]}" for nm, v in row["sides"].items()]
+            texts.append(f"obstacle {row['obstacle']} cannot be passed on either side ("
+                         + "; ".join(parts) + ")")
+            k = ("swing" if any(v["fails_kind"] == "swing" for v in row["sides"].values())
+                 else "necessary")
+            kind = k if kind in (None, k) else "swing"
+        crossing = None
+        if not found and len(rows) > 1:
+            crossing = self._crossings(rows, r_eff)
+            if crossing is not None:
+                texts.append(crossing["text"])
+                kind = crossing["kind"]
+        return {"certified": bool(texts), "kind": kind, "summary": texts[0] if texts else "",
+                "obstacles": rows, "crossing": crossing}
+
+    def _crossings(self, rows: list[dict[str, Any]], r_eff: float) -> dict[str, Any] | None:
+        """Condition 4 of :meth:`_certificate`: None if some assignment of open sides passes,
+        else the figures and the reason (every assignment's first failed crossing)."""
+        order = sorted(rows, key=lambda r: min(v["station_m"] for v in r["sides"].values()))
+        if len(order) > 10:  # 2^10 assignments at most
+            return None
+        opts = [[(sd, v) for sd, v in ((1, r["sides"]["left"]), (-1, r["sides"]["right"]))
+                 if not v["fails"]] for r in order]
+        swing_closed = any(v["fails_kind"] == "swing" for r in rows for v in r["sides"].values())
+        fails = []
+        for combo in itertools.product(*opts):
+            bad = None
+            for (a_row, (sa, va)), (b_row, (sb, vb)) in itertools.pairwise(zip(order, combo)):
+                if sa == sb:
+                    continue
+                lat = va["shift_out_m"] + vb["shift_in_m"]  # from side sa to side sb
+                x0 = va["station_m"] + self._footprint_extents()["rear"]
+                x1 = vb["station_m"] - self._footprint_extents()["front"]
+                need = s_curve_run(lat, r_eff)
+                if x1 - x0 < need:
+                    bad = (f"crossing from the {side_name(sa)} of obstacle {a_row['obstacle']} "
+                           f"to the {side_name(sb)} of obstacle {b_row['obstacle']} shifts the "
+                           f"rear axle {lat:.2f} m in {max(x1 - x0, 0.0):.1f} m (stations "
+                           f"{x0:.1f} to {x1:.1f} m); curvature <= K_max needs {need:.1f} m")
+                    break
+            if bad is None:
+                return None
+            fails.append(bad)
+        names = ", ".join(
+            f"obstacle {r['obstacle']} " + "/".join(side_name(sd) for sd, _ in o)
+            for r, o in zip(order, opts))
+        return {"kind": "swing" if swing_closed else "necessary", "assignments": len(fails),
+                "text": f"no assignment of sides passes (open: {names}): " + "; ".join(fails)}
+
+    def _side_conditions(self, j: int, side: int, ext: dict[str, Any], clr: float,
+                         r_eff: float) -> dict[str, Any]:
+        """The certificate's conditions for passing obstacle ``j`` on ``side`` (see
+        :meth:`_certificate`): figures and the failed ones in words."""
+        nm = side_name(side)
+        reach, x_star, _, _ = self._extreme(j, side)
+        room, what = self._room_beyond(j, side, x_star, reach)
+        need = ext["width"] + clr * (2.0 if what.startswith("obstacle") else 1.0)
+        out: dict[str, Any] = {"station_m": x_star, "reach_m": reach, "room_m": room,
+                               "bounded_by": what or None, "needed_m": need, "fails": [],
+                               "fails_kind": None}
+        if room < 0:
+            out["fails"].append(
+                f"obstacle {j} reaches {-room:.2f} m past the field boundary at station "
+                f"{x_star:.1f} m")
+            out["fails_kind"] = "lateral"
+            return out
+        if room < need:
+            out["fails"].append(
+                f"the gap between obstacle {j} and {what} is {room:.2f} m at station "
+                f"{x_star:.1f} m; the footprint needs {need:.2f} m ({ext['width']:.2f} m wide at "
+                f"zero yaw + clearance_min_m)")
+            out["fails_kind"] = "lateral"
+            return out
+        w_front = ext["front_side"][-side]  # extent towards the obstacle
+        w_rear = ext["rear_side"][-side]
+        d_in, d_out = reach + clr + w_front, reach + clr + w_rear
+        x_in, x_out = x_star - ext["front"], self.L - (x_star + ext["rear"])
+        need_in, need_out = s_curve_run(d_in, r_eff), s_curve_run(d_out, r_eff)
+        out.update(shift_in_m=d_in, shift_out_m=d_out, run_in_m=x_in, run_out_m=x_out,
+                   run_in_needed_m=need_in, run_out_needed_m=need_out)
+        for d, run, needed, where in ((d_in, x_in, need_in, "after A"),
+                                      (d_out, x_out, need_out, "before B")):
+            if d > 0 and run < needed:
+                out["fails"].append(
+                    f"the rear axle must be {d:.2f} m {nm} of the track (zero yaw) "
+                    f"{max(run, 0.0):.1f} m {where} to pass obstacle {j} at station "
+                    f"{x_star:.1f} m; curvature <= K_max needs {needed:.1f} m for that shift")
+                out["fails_kind"] = "along-track"
+                return out
+        if what != "the field boundary" or max(d_in, d_out) <= 0:
+            return out
+        d = max(d_in, d_out)
+        radii = []
+        for run in (x_in, x_out):
+            try:
+                radii.append(max(r_eff, s_curve_radius(d, run)))
+            except ValueError:
+                radii.append(r_eff)
+        try:
+            model = lateral_shift_path(self.A, self.h, side, d,
+                                       (x_star - ext["front"], x_star + ext["rear"]),
+                                       radii[0], radii[1], self.R, (j,))
+        except ValueError:
+            return out
+        smp = model.sample(0.1)
+        res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], self.shapes,
+                          boundary=self.sc.boundary, s=smp.s)
+        margin = float(res["boundary_margin_m"])
+        out.update(swing_radii_m=radii, swing_heading_deg=math.degrees(
+            max(model.departure_rad, model.return_rad)), swing_margin_m=margin)
+        if margin < 0:
+            out["fails"].append(
+                f"the gentlest curvature-limited shift by {d:.2f} m that fits (S-curve radii "
+                f"{radii[0]:.1f} / {radii[1]:.1f} m, heading up to "
+                f"{out['swing_heading_deg']:.0f} deg) swings the footprint {-margin:.2f} m "
+                f"past the field boundary (from s = {res['boundary_exit_s']:.1f} m)")
+            out["fails_kind"] = "swing"
+        return out
+
     def _fail(self, reason: str, groups: list[_Group]) -> Plan:
         tr = self.track_path
         return self._plan("infeasible", reason, (), tr, tr, (), {}, groups)
@@ -1213,12 +1695,22 @@ class _Planner:
             "ofc_inflation_m": [float(e) for e in self.infl],
             "retries": int(self.retries),
             "detour_attempts": [int(g.attempt) for g in groups if g.path is not None],
+            "detour_mode": [g.mode for g in groups if g.path is not None],
             "detour_turn_radius_m": [float(g.path.turn_radius) for g in groups
                                      if g.path is not None],
             "forced_into_detour": sorted(int(j) for j in self.forced),
             **self.timing,
             "total_time_ms": 1e3 * (time.perf_counter() - self.t0),
         }
+        if status != "ok":
+            cert = self._certificate()
+            diag["certificate"] = cert
+            diag["planner_miss"] = not cert["certified"]
+            if cert["certified"]:
+                reason += f"; certificate: {cert['summary']}"
+            else:
+                reason += ("; no certificate: every necessary condition checked holds (a "
+                           "planner miss)")
         return Plan(status=status, reason=reason, ofcs=tuple(ofcs), detours=detours,
                     track=self.track_path, initial=initial, reference=ref,
                     detour_windows=windows, diagnostics=diag, config=self.cfg)

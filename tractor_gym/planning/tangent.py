@@ -28,6 +28,15 @@ Gentler detours: ``turn_radius`` (>= R_min) replaces R_min as the radius of the 
 G-H and J-I only (the OFCs are still rounded to R_min); the planner uses it when the tightest detour
 leaves the field boundary. The construction is the same with the larger radius.
 
+Straight lateral shift (:func:`lateral_shift_path`, not in the paper): an S-curve of two arcs
+(radius ``turn_radius``) off the track to a lateral offset ``shift_m``, a straight *plateau* parallel
+to the track past the obstacles, and the mirrored S back. The planner tries it last, when no
+detour around the OFCs fits between the obstacles and a near field boundary: on the plateau the
+footprint is at the track heading (no corner swing), and a long, shallow S swings the front
+corners outward less than an R_min turn. :func:`s_curve_run` is the along-track run such a shift
+needs (the least any path with curvature <= 1 / R needs to shift by ``d`` and come back to the
+track heading): the planner's refusal certificates use the same formula.
+
 Every junction is C1 (position and heading continuous to ~1e-12); curvature jumps at junctions
 (the minimum-snap stage smooths them).
 """
@@ -43,7 +52,8 @@ import numpy as np
 
 from tractor_gym.planning.ofc import OFC, side_name
 
-__all__ = ["InitialPath", "PathSamples", "Segment", "initial_path"]
+__all__ = ["InitialPath", "PathSamples", "Segment", "initial_path", "lateral_shift_path",
+           "s_curve_radius", "s_curve_run"]
 
 _ROUNDING = ("concentric", "tangent")
 
@@ -65,7 +75,8 @@ class Segment:
     ``curvature`` is signed (left turn positive, 0 for lines); arcs have ``center`` and ``radius``
     and the polar angles ``angle_start`` / ``angle_end`` (rad) of their end points about the centre.
     ``role`` names the part: entry_arc (G-H), entry_line (H-E), wrap_arc / wrap_line (E-F),
-    exit_line (F-J), exit_arc (J-I).
+    exit_line (F-J), exit_arc (J-I); a lateral shift has entry_arc, entry_line, shift_arc (H-E,
+    back to the track heading), plateau (E-F), shift_arc (F-J), exit_line, exit_arc.
     """
 
     kind: str
@@ -585,3 +596,121 @@ def initial_path(
         rounding=rounding,
         turn_radius=Rt,
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# straight lateral shift
+# ----------------------------------------------------------------------------------------------
+def s_curve_run(shift_m: float, radius_m: float) -> float:
+    """Along-track run (m) of the shortest shift by ``shift_m`` from heading 0 back to heading 0
+    with curvature <= 1 / ``radius_m``: two arcs, ``2 sqrt(R d - d^2 / 4)`` for d <= 2R, else two
+    quarter circles joined by a lateral line (2R). No path with that curvature bound shifts by d
+    in a shorter run (0 for d <= 0)."""
+    d, r = float(shift_m), float(radius_m)
+    if not (math.isfinite(d) and math.isfinite(r) and r > 0):
+        raise ValueError(f"s_curve_run needs a finite shift and a radius > 0, got {d}, {r}")
+    if d <= 0.0:
+        return 0.0
+    if d >= 2.0 * r:
+        return 2.0 * r
+    return 2.0 * math.sqrt(r * d - 0.25 * d * d)
+
+
+def s_curve_radius(shift_m: float, run_m: float) -> float:
+    """Radius (m) of the two-arc S-curve that shifts by ``shift_m`` in exactly ``run_m`` along the
+    track (the gentlest two-arc shift in that run; its heading at the inflection is
+    ``2 atan(d / run)``); inf for d <= 0. Raises ValueError if run < d (no two-arc S fits)."""
+    d, x = float(shift_m), float(run_m)
+    if d <= 0.0:
+        return math.inf
+    if not x >= d:
+        raise ValueError(f"a two-arc shift by {d:.3f} m needs a run >= the shift, got {x:.3f} m")
+    return (x * x + d * d) / (4.0 * d)
+
+
+def lateral_shift_path(
+    track_start: Sequence[float],
+    track_heading: float,
+    side: int,
+    shift_m: float,
+    plateau_m: tuple[float, float],
+    turn_radius_in: float,
+    turn_radius_out: float,
+    r_min: float,
+    group_indices: Sequence[int] = (),
+) -> InitialPath:
+    """A straight lateral shift by ``shift_m`` (> 0) to ``side`` (+1 left, -1 right): a two-arc
+    S-curve of radius ``turn_radius_in`` ending at heading 0 at ``plateau_m[0]`` (arc length along
+    the track from A), the plateau to ``plateau_m[1]``, and the mirrored S of radius
+    ``turn_radius_out`` back onto the track (a quarter-circle S with a lateral line when the shift
+    exceeds twice the radius). G = start of the shift, H = its inflection, E / F the plateau's
+    ends, J the return's inflection, I its end. Both radii must be >= ``r_min``."""
+    if side not in (1, -1):
+        raise ValueError(f"side must be +1 (left) or -1 (right), got {side!r}")
+    d = float(shift_m)
+    x_e, x_f = (float(v) for v in plateau_m)
+    if not (math.isfinite(d) and d > 0):
+        raise ValueError(f"shift_m must be > 0, got {shift_m}")
+    if not (math.isfinite(x_e) and math.isfinite(x_f) and x_f >= x_e):
+        raise ValueError(f"plateau_m must be (start, end) with end >= start, got {plateau_m}")
+    for nm, v in (("turn_radius_in", turn_radius_in), ("turn_radius_out", turn_radius_out)):
+        if not (math.isfinite(v) and v >= r_min > 0):
+            raise ValueError(f"{nm} must be finite and >= r_min ({r_min}), got {v}")
+    a = np.asarray(track_start, dtype=float).reshape(2)
+    hd = float(track_heading)
+    ct, st = math.cos(hd), math.sin(hd)
+
+    def s_curve(rad: float) -> tuple[float, float]:
+        """(inflection heading, lateral line length) of the S with arcs ``rad``."""
+        if d >= 2.0 * rad:
+            return math.pi / 2, d - 2.0 * rad
+        return math.acos(1.0 - d / (2.0 * rad)), 0.0
+
+    raw: list[tuple] = []  # (kind, role, start (detour frame), heading, length, curvature)
+    r1, r2 = float(turn_radius_in), float(turn_radius_out)
+    psi1, l1 = s_curve(r1)
+    psi2, l2 = s_curve(r2)
+    x_g = x_e - s_curve_run(d, r1)
+    x_i = x_f + s_curve_run(d, r2)
+    g = np.array([x_g, 0.0])
+    h = g + r1 * np.array([math.sin(psi1), 1.0 - math.cos(psi1)])
+    h2 = h + l1 * np.array([math.cos(psi1), math.sin(psi1)])
+    e = np.array([x_e, d])
+    f = np.array([x_f, d])
+    j = np.array([x_i, 0.0]) + r2 * np.array([-math.sin(psi2), 1.0 - math.cos(psi2)])
+    j2 = j + l2 * np.array([-math.cos(psi2), math.sin(psi2)])  # start of the exit line
+    raw.append(("arc", "entry_arc", g, 0.0, r1 * psi1, 1.0 / r1))
+    raw.append(("line", "entry_line", h, psi1, l1, 0.0))
+    raw.append(("arc", "shift_arc", h2, psi1, r1 * psi1, -1.0 / r1))
+    raw.append(("line", "plateau", e, 0.0, x_f - x_e, 0.0))
+    raw.append(("arc", "shift_arc", f, 0.0, r2 * psi2, -1.0 / r2))
+    raw.append(("line", "exit_line", j2, -psi2, l2, 0.0))
+    raw.append(("arc", "exit_arc", j, -psi2, r2 * psi2, 1.0 / r2))
+
+    def world(p: np.ndarray) -> np.ndarray:
+        x, y = float(p[0]), side * float(p[1])
+        return np.array([a[0] + ct * x - st * y, a[1] + st * x + ct * y])
+
+    segs = []
+    for kind, role, start, heading, length, curv in raw:
+        if length <= 1e-12:
+            continue
+        w0 = world(start)
+        hw = hd + side * heading
+        if kind == "arc":
+            kw = side * curv
+            rad = 1.0 / abs(curv)
+            cw = w0 + rad * np.sign(kw) * np.array([-math.sin(hw), math.cos(hw)])
+            a0 = math.atan2(w0[1] - cw[1], w0[0] - cw[0])
+            segs.append(Segment(kind, role, (float(w0[0]), float(w0[1])), hw, float(length),
+                                float(kw), (float(cw[0]), float(cw[1])), rad, a0,
+                                a0 + kw * length))
+        else:
+            segs.append(Segment(kind, role, (float(w0[0]), float(w0[1])), hw, float(length), 0.0))
+    return InitialPath(
+        G=world(g), H=world(h), E=world(e), F=world(f), J=world(j), I=world(np.array([x_i, 0.0])),
+        segments=tuple(segs), length=float(sum(sg.length for sg in segs)), s_G=x_g, s_I=x_i,
+        side=int(side), r_min=float(r_min), departure_rad=psi1, return_rad=psi2,
+        track_start=a.copy(), track_heading=hd, wrap_centers=np.zeros((0, 2)),
+        wrap_radii=np.zeros(0), ofc_indices=(), group_indices=tuple(int(i) for i in group_indices),
+        rounded=(), rounding="shift", turn_radius=max(r1, r2))
