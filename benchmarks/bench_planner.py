@@ -15,9 +15,14 @@ same machine load. Printed, every row as new / old:
   scenario's time is its median over the rounds;
 * ``train reset CPU``: ``TractorAvoid-v0`` ``reset`` on ``train`` (a new scenario planned each
   time), CPU time (``time.process_time``), median over ``--resets`` seeds;
+* ``train plan CPU``: the planning itself, ``plan(generate("train", i))`` for the same number of
+  train indices, CPU time median (what a plan store cannot save the first time);
 * status counts on the set: ok, infeasible, "no feasible side", and the scenarios that were "no
-  feasible side" on the old tree and are ok now (recovered by gentler detours);
-* the detour attempts used (``diagnostics["detour_attempts"]``, new tree only).
+  feasible side" on the old tree and are ok now (recovered by gentler / narrower detours);
+* the detour attempts and modes used (``diagnostics["detour_attempts"]`` / ``["detour_mode"]``,
+  new tree only);
+* refusal certificates (issue 23, new tree): how many refusals carry a certificate of each kind,
+  and the *planner misses* (refusals without a failed necessary condition) with their figures.
 
 ``--profile-tail`` also profiles (cProfile, current tree) the slowest 5 % of the set.
 Absolute times depend on the machine and its load; quote the ratios. Nothing is asserted.
@@ -41,7 +46,8 @@ from reftree import default_ref, extract, run_worker  # benchmarks/ is on sys.pa
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-TARGETS = {"paper": 0.55, "set p95": 0.4, "set p99": 0.5, "train reset": 0.3}
+TARGETS = {"paper": 0.55, "set p95": 0.4, "set p99": 0.5, "train reset": 0.3,
+           "train plan": 0.3}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -75,10 +81,27 @@ def _worker(task: str, n: int, repeats: int) -> dict:
             p = plan(sc)
             cpu = 1e3 * (time.process_time() - c0)
             ms = 1e3 * (time.perf_counter() - t0)
+            cert = p.diagnostics.get("certificate") or {}
             rows.append({"ms": ms, "cpu_ms": cpu, "status": p.status, "reason": p.reason[:300],
                          "attempts": p.diagnostics.get("detour_attempts"),
-                         "retries": p.diagnostics.get("retries")})
+                         "modes": p.diagnostics.get("detour_mode"),
+                         "retries": p.diagnostics.get("retries"),
+                         "miss": p.diagnostics.get("planner_miss"),
+                         "cert_kind": cert.get("kind"),
+                         "cert": cert.get("summary", "")[:400],
+                         "tail": p.reason[-400:]})
         return {"rows": rows}
+    if task == "train-plan":
+        from tractor_gym.generator import generate
+
+        plan(generate("train", 999))  # warm-up
+        out = []
+        for i in range(repeats):
+            sc = generate("train", 1000 + i)
+            c0 = time.process_time()
+            plan(sc)
+            out.append(1e3 * (time.process_time() - c0))
+        return {"cpu_ms": out}
     if task == "reset":
         import gymnasium as gym
 
@@ -143,8 +166,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=30, help="paper-scenario plans per round")
     ap.add_argument("--resets", type=int, default=40, help="train resets per round")
     ap.add_argument("--new-ref", default=None, help="a commit instead of the working tree")
-    ap.add_argument("--only", nargs="*", default=["paper", "set", "reset"],
-                    choices=["paper", "set", "reset"])
+    ap.add_argument("--only", nargs="*", default=["paper", "set", "reset", "train-plan"],
+                    choices=["paper", "set", "reset", "train-plan"])
     ap.add_argument("--profile-tail", action="store_true")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--json", default=None, help=argparse.SUPPRESS)
@@ -178,6 +201,9 @@ def main() -> None:
                 if "reset" in args.only:
                     r = _run_worker(tree, "reset", 0, args.resets)
                     res[name]["reset"].append(statistics.median(r["cpu_ms"]))
+                if "train-plan" in args.only:
+                    r = _run_worker(tree, "train-plan", 0, args.resets)
+                    res[name]["train_plan"].append(statistics.median(r["cpu_ms"]))
             print(f"round {rnd + 1}/{args.rounds} done", file=sys.stderr)
 
     def per_scenario(name: str, key: str) -> list[float]:
@@ -197,6 +223,8 @@ def main() -> None:
                             f"{label} p99": _pct(ps, 99), f"{label} max": max(ps)})
         if "reset" in args.only:
             row["train reset CPU"] = min(res[name]["reset"])
+        if "train-plan" in args.only:
+            row["train plan CPU"] = min(res[name]["train_plan"])
         table.append(row)
     old, new = table
     print(f"\nplanner benchmark: new = {args.new_ref or 'working tree'}, old = {ref[:12]} ({sha}); {args.rounds} "
@@ -229,6 +257,19 @@ def main() -> None:
           f"{len(lost)} {lost[:20]}")
     att = collections.Counter(str(r.get("attempts")) for r in rows_new if r["status"] == "ok")
     print(f"detour attempts used by ok plans (new): {dict(att)}")
+    modes = collections.Counter(m for r in rows_new if r["status"] == "ok"
+                                for m in (r.get("modes") or []))
+    print(f"detour modes of ok plans' detours (new): {dict(modes)}")
+    refused = [i for i, r in enumerate(rows_new) if r["status"] != "ok"]
+    kinds = collections.Counter(str(rows_new[i].get("cert_kind")) for i in refused)
+    misses = [i for i in refused if rows_new[i].get("miss")]
+    print(f"refusals (new): {len(refused)}; certificates by kind {dict(kinds)}; planner misses "
+          f"(no failed necessary condition): {len(misses)} {misses}")
+    for i in misses:
+        print(f"  miss bench-{i}: ...{rows_new[i]['tail']}")
+    for i in refused[:3]:
+        if not rows_new[i].get("miss"):
+            print(f"  e.g. bench-{i}: {rows_new[i]['cert']}")
     if args.profile_tail:
         _profile_tail(args.n)
 

@@ -529,8 +529,11 @@ def test_refusal_certificate_lateral_gap():
         assert v["needed_m"] == pytest.approx(3.2, abs=1e-9)
         assert v["station_m"] == pytest.approx(30.0, abs=1e-6)
         assert v["bounded_by"] == "the field boundary"
-    assert ("the gap between obstacle 0 and the field boundary is 2.00 m at station 30.0 m; "
-            "the footprint needs 3.20 m") in p.reason
+    assert ("the gap between obstacle 0 and the field boundary is 2.00 m at station 30.0 m "
+            "(and none wider beyond); the footprint needs 3.20 m") in p.reason
+    # no detour is tried on a side whose gap is below the footprint's least width at any
+    # heading (the body's 2.913 m + clearance_min_m)
+    assert "least width at any heading + clearance_min_m (3.11 m)" in p.reason
     json.dumps(p.to_dict())  # the certificate is plain JSON
 
 

@@ -658,6 +658,7 @@ class _Planner:
         if not self.straight:
             self.ofcs = tuple(self._curved_conflict(o) for o in self.ofcs)
         self.infl = np.zeros(len(self.ofcs))
+        self.geo_version = -1
         self._set_geometry()
         self.timing: dict[str, float] = {"ofc_tangent_ms": 0.0, "qp_ms": 0.0, "verify_ms": 0.0}
         self.retries = 0
@@ -668,6 +669,9 @@ class _Planner:
         self.exact_floor = 0  # first gentler attempt the exact-footprint ladder may use
         self.attempt_list: list[_Attempt] | None = None  # _attempts(), built once
         self.extents: dict[str, Any] | None = None  # _footprint_extents(), built once
+        # the ladder's checks per (members, side, attempt, widening, geometry version): walking
+        # on after a failed verification re-groups, and must not redo them
+        self.ladder_cache: dict[tuple, tuple] = {}
         self.forced: set[int] = set()
         self.part_s: list[tuple[float, float]] = []
         self.part_s_total = 0.0
@@ -689,6 +693,7 @@ class _Planner:
                 geo.append(replace(o, outer_radius=base + float(f)))
             self.geo_of[rounding] = tuple(geo)
         self.geo = self.geo_of[self.cfg.rounding]
+        self.geo_version += 1  # keys the ladder cache
 
     def _curved_conflict(self, o: OFC) -> OFC:
         path = self.sc.track.path(0.25)
@@ -887,6 +892,12 @@ class _Planner:
                 ladder.append((k, 0.0))
         tightest: dict[int, InitialPath] = {}
         hopeless: set[tuple[str, int]] = set()  # (mode, side) no gentler one opens (_apex_leaves)
+        blocked = self._blocked_sides(g.members) if self.cfg.narrower_detours else {}
+        if len(blocked) == 2:
+            raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(
+                f"{side_name(sd)}: {blocked[sd]}" for sd in (pref, -pref)))
+        for sd, why_blocked in blocked.items():
+            failures.append(f"{side_name(sd)}: {why_blocked}")
         done: set[str] = set()  # modes not walked further
         later: dict[tuple[str, int], str] = {}  # what the later modes met last, for the reason
         for attempt, widen in ladder:
@@ -895,25 +906,38 @@ class _Planner:
                 continue
             closed = 0
             for side in (pref, -pref):
+                if side in blocked:
+                    closed += 1
+                    continue
                 if not widen and (att.mode, side) in hopeless:
                     closed += 1
                     continue
-                try:
-                    if att.mode == "shift":
-                        path = self._fit_shift(g.members, side, att.variant)
+                key = (tuple(g.members), side, attempt, widen, self.geo_version)
+                hit = self.ladder_cache.get(key)
+                if hit is None:  # (path or the reason it fails to exist, boundary problem, apex)
+                    try:
+                        if att.mode == "shift":
+                            path = self._fit_shift(g.members, side, att.variant)
+                        else:
+                            path = (tightest[side] if attempt == 0 and side in tightest else
+                                    self._fit(g.members, side, att.radius, att.theta, att.mode))
+                    except _Infeasible as exc:
+                        hit = (None, str(exc), False)
                     else:
-                        path = (tightest[side] if attempt == 0 and side in tightest
-                                else self._fit(g.members, side, att.radius, att.theta, att.mode))
-                except _Infeasible as exc:
+                        msg = self._boundary_problem(path, widen, att.mode != first_mode)
+                        hit = (path, msg, bool(msg and widen and att.mode != "shift"
+                                               and self._apex_leaves(path)))
+                    self.ladder_cache[key] = hit
+                path, msg, apex = hit
+                if path is None:
                     if attempt == 0 and widen:
-                        failures.append(f"{side_name(side)}: {exc}")
+                        failures.append(f"{side_name(side)}: {msg}")
                     elif att.mode != first_mode:
-                        later[(att.mode, side)] = str(exc)
+                        later[(att.mode, side)] = msg
                     continue
                 if attempt == 0:
                     tightest[side] = path
-                msg = self._boundary_problem(path, widen)
-                if msg and widen and att.mode != "shift" and self._apex_leaves(path):
+                if apex:
                     hopeless.add((att.mode, side))
                 if msg:
                     closed += 1
@@ -1039,6 +1063,29 @@ class _Planner:
         k = int(np.argmax(side * y))
         return float(side * y[k]), float(x[k]), float(x.min()), float(x.max())
 
+    def _blocked_sides(self, members: list[int]) -> dict[int, str]:
+        """Sides on which some member's gap cannot hold the footprint at any heading: the free
+        room across the track beyond the member's farthest point towards that side is less than
+        the least width any footprint shape shows at any yaw (min(width, length) of its
+        rectangle hull: the line across the track at that station cuts a crossing rectangle
+        through its centre in at least that) plus clearance_min_m (twice next to another
+        obstacle). No detour on such a side can pass the verification, so none is tried."""
+        out: dict[int, str] = {}
+        least = max(min(float(np.ptp(sh[:, 0])), float(np.ptp(sh[:, 1]))) for sh in self.shapes)
+        for side in (1, -1):
+            for j in members:
+                if self._outside_field(j):
+                    continue
+                reach, x_star, _, _ = self._extreme(j, side)
+                room, what, _, need = self._room_beyond(j, side, x_star, reach, least)
+                if room < need:
+                    out[side] = (f"the gap between obstacle {j} and {what} is {room:.2f} m at "
+                                 f"station {x_star:.1f} m (and none wider beyond), less than the "
+                                 f"footprint's least width at any heading + clearance_min_m "
+                                 f"({need:.2f} m)")
+                    break
+        return out
+
     def _outside_field(self, j: int) -> bool:
         """Whether obstacle ``j`` lies wholly outside the field boundary (False without one)."""
         import shapely  # heavy import kept out of module start-up
@@ -1050,25 +1097,32 @@ class _Planner:
                 if obs.kind == "circle" else shapely.Polygon(obs.vertices))
         return not shapely.Polygon(np.asarray(self.sc.boundary, float)).intersects(geom)
 
-    def _room_beyond(self, j: int, side: int, station: float, reach: float
-                     ) -> tuple[float, str]:
-        """Free lateral room (m) beyond obstacle ``j``'s reach towards ``side`` at ``station``: to
-        the field boundary or the nearest other obstacle on that line (inf if neither; negative:
-        the obstacle reaches that far past the boundary), and what bounds it ("" for nothing)."""
+    def _room_beyond(self, j: int, side: int, station: float, reach: float, width: float
+                     ) -> tuple[float, str, float, float]:
+        """The free room on the line across the track at ``station`` beyond obstacle ``j``'s
+        farthest point (``reach``, towards ``side``): the first gap between it and the field
+        boundary, cut by any other obstacle the line crosses, that holds ``width`` plus
+        clearance_min_m at each obstacle end. Returns (its length m, what bounds its far end,
+        its offset from the point m, the width it needs m); if no gap holds it, the adjacent
+        one's figures (offset 0). Length inf if nothing bounds it; negative if the point lies
+        that far outside the field."""
         import shapely  # heavy import kept out of module start-up
 
+        clr = self.cfg.clearance_min_m
         p0 = self.A + station * self.t + side * reach * self.nrm
-        far = 1e4
-        ray = shapely.LineString([p0, p0 + side * far * self.nrm])
-        best, what = math.inf, ""
+        u = side * self.nrm
+        ray = shapely.LineString([p0, p0 + 1e4 * u])
+        end, end_what = math.inf, ""
         if self.sc.boundary is not None:
             ring = shapely.LinearRing(np.asarray(self.sc.boundary, float))
             if not shapely.Polygon(ring).covers(shapely.Point(p0)):
-                return -float(shapely.distance(shapely.Point(p0), ring)), "the field boundary"
+                return (-float(shapely.distance(shapely.Point(p0), ring)), "the field boundary",
+                        0.0, width + clr)
             hit = ray.intersection(ring)
             if not hit.is_empty:
-                best = float(shapely.distance(shapely.Point(p0), hit))
-                what = "the field boundary"
+                end, end_what = float(shapely.distance(shapely.Point(p0), hit)), \
+                    "the field boundary"
+        cuts = []  # (from, to, obstacle) along the ray
         for k, obs in enumerate(self.sc.obstacles):
             if k == j:
                 continue
@@ -1076,26 +1130,36 @@ class _Planner:
                     if obs.kind == "circle" else shapely.Polygon(obs.vertices))
             hit = ray.intersection(geom)
             if not hit.is_empty:
-                dk = float(shapely.distance(shapely.Point(p0), hit))
-                if dk < best:
-                    best, what = dk, f"obstacle {k}"
-        return best, what
+                along = (shapely.get_coordinates(hit) - p0) @ u
+                if float(along.min()) < end:
+                    cuts.append((max(float(along.min()), 0.0), float(along.max()), k))
+        cuts.sort()
+        first = None
+        lo = 0.0
+        for a, b, k in [*cuts, (end, end, -1)]:
+            if a > lo - 1e-12:
+                what = end_what if k < 0 else f"obstacle {k}"
+                need = width + clr + (clr if k >= 0 else 0.0)
+                gap = (a - lo, what, lo, need)
+                first = first or gap
+                if a - lo >= need:
+                    return gap
+            lo = max(lo, b)
+        return first if first is not None else (0.0, end_what, 0.0, width + clr)
 
     def _boundary_limit(self, side: int, x0: float, x1: float) -> float:
         """Least lateral distance (m) of the field boundary from the track towards ``side`` over
         stations [x0, x1] (inf without a boundary)."""
+        import shapely  # heavy import kept out of module start-up
+
         if self.sc.boundary is None:
             return math.inf
         xs = np.linspace(x0, x1, max(2, math.ceil((x1 - x0) / 0.5) + 1))
-        return min(self._room_from_track(side, float(x)) for x in xs)
-
-    def _room_from_track(self, side: int, station: float) -> float:
-        import shapely  # heavy import kept out of module start-up
-
-        p0 = self.A + station * self.t
-        ray = shapely.LineString([p0, p0 + side * 1e4 * self.nrm])
-        hit = ray.intersection(shapely.LinearRing(np.asarray(self.sc.boundary, float)))
-        return math.inf if hit.is_empty else float(shapely.distance(shapely.Point(p0), hit))
+        p0 = self.A + xs[:, None] * self.t
+        rays = shapely.linestrings(np.stack([p0, p0 + side * 1e4 * self.nrm], axis=1))
+        hits = shapely.intersection(rays, shapely.LinearRing(np.asarray(self.sc.boundary, float)))
+        d = shapely.distance(shapely.points(p0), hits)
+        return float(np.min(np.where(np.isfinite(d), d, math.inf)))
 
     def _fit_shift(self, members: list[int], side: int, variant: int) -> InitialPath:
         """A straight lateral shift past the group on ``side`` (variant ``_SHIFTS[variant]``):
@@ -1152,14 +1216,23 @@ class _Planner:
         return lateral_shift_path(self.A, self.h, side, shift, (x_e, x_f), radii[0], radii[1],
                                   self.R, members)
 
-    def _boundary_problem(self, path: InitialPath, grow: float) -> str:
+    def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False) -> str:
         """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
-        boundary ("" if it does not)."""
+        boundary ("" if it does not). ``coarse`` (the narrower modes): first the footprints
+        every 1 m alone, whose leaving is leaving; only a path they keep inside is checked on
+        the 25 cm samples and their swept hulls."""
         if self.sc.boundary is None:
             return ""
-        smp = path.sample(0.25)
         wide = [np.column_stack([sh[:, 0], sh[:, 1] + np.sign(sh[:, 1]) * grow])
                 for sh in self.shapes]
+        if coarse:
+            smp = path.sample(1.0)
+            res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], wide,
+                              boundary=self.sc.boundary, s=smp.s)
+            if res["boundary_margin_m"] < 0:
+                return (f"the detour's footprint (+{grow:g} m corridor) leaves the field "
+                        f"boundary by at least {-res['boundary_margin_m']:.3f} m")
+        smp = path.sample(0.25)
         res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], wide,
                           boundary=self.sc.boundary, s=smp.s)
         if res["boundary_margin_m"] < 0:
@@ -1573,11 +1646,10 @@ class _Planner:
         :meth:`_certificate`): figures and the failed ones in words."""
         nm = side_name(side)
         reach, x_star, _, _ = self._extreme(j, side)
-        room, what = self._room_beyond(j, side, x_star, reach)
-        need = ext["width"] + clr * (2.0 if what.startswith("obstacle") else 1.0)
+        room, what, offset, need = self._room_beyond(j, side, x_star, reach, ext["width"])
         out: dict[str, Any] = {"station_m": x_star, "reach_m": reach, "room_m": room,
-                               "bounded_by": what or None, "needed_m": need, "fails": [],
-                               "fails_kind": None}
+                               "gap_offset_m": offset, "bounded_by": what or None,
+                               "needed_m": need, "fails": [], "fails_kind": None}
         if room < 0:
             out["fails"].append(
                 f"obstacle {j} reaches {-room:.2f} m past the field boundary at station "
@@ -1587,13 +1659,13 @@ class _Planner:
         if room < need:
             out["fails"].append(
                 f"the gap between obstacle {j} and {what} is {room:.2f} m at station "
-                f"{x_star:.1f} m; the footprint needs {need:.2f} m ({ext['width']:.2f} m wide at "
-                f"zero yaw + clearance_min_m)")
+                f"{x_star:.1f} m (and none wider beyond); the footprint needs {need:.2f} m "
+                f"({ext['width']:.2f} m wide at zero yaw + clearance_min_m)")
             out["fails_kind"] = "lateral"
             return out
         w_front = ext["front_side"][-side]  # extent towards the obstacle
         w_rear = ext["rear_side"][-side]
-        d_in, d_out = reach + clr + w_front, reach + clr + w_rear
+        d_in, d_out = reach + offset + clr + w_front, reach + offset + clr + w_rear
         x_in, x_out = x_star - ext["front"], self.L - (x_star + ext["rear"])
         need_in, need_out = s_curve_run(d_in, r_eff), s_curve_run(d_out, r_eff)
         out.update(shift_in_m=d_in, shift_out_m=d_out, run_in_m=x_in, run_out_m=x_out,
