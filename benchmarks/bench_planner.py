@@ -255,6 +255,14 @@ def main() -> None:
             if a["status"] == "ok" and b["status"] != "ok"]
     print(f"recovered 'no feasible side' -> ok: {len(rec)} of {len(was)}; ok -> not ok: "
           f"{len(lost)} {lost[:20]}")
+    same = [i for i, (a, b) in enumerate(zip(rows_old, rows_new)) if a["status"] == b["status"]]
+    if same and "set_rounds" in res["old"]:
+        for key in ("ms", "cpu_ms"):
+            po, pn = per_scenario("old", key), per_scenario("new", key)
+            xo, xn = [po[i] for i in same], [pn[i] for i in same]
+            print(f"like for like ({len(same)} scenarios of the same status on both trees), "
+                  f"{'wall' if key == 'ms' else 'CPU'}: p95 {_pct(xn, 95) / _pct(xo, 95):.3f}x, "
+                  f"p99 {_pct(xn, 99) / _pct(xo, 99):.3f}x")
     att = collections.Counter(str(r.get("attempts")) for r in rows_new if r["status"] == "ok")
     print(f"detour attempts used by ok plans (new): {dict(att)}")
     modes = collections.Counter(m for r in rows_new if r["status"] == "ok"
