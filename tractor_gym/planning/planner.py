@@ -14,6 +14,9 @@
    one (R_min arcs swing a rear-mounted implement and the body's front overhang outward), gentler
    ones (larger entry / exit radii, shallower departures) are tried before "infeasible"; the
    attempt used is reported (``diagnostics["detour_attempts"]``, ``["detour_turn_radius_m"]``).
+   Then (``narrower_detours``, issue 23) tangent rounding and its gentler ladder, then straight
+   lateral shifts (:func:`~tractor_gym.planning.tangent.lateral_shift_path`); the kind used is
+   ``diagnostics["detour_mode"]``.
 4. **Minimum snap** (section 2.1.3, eq. 1-17; :mod:`tractor_gym.planning.minsnap`): knots every
    ``knot_spacing_m`` along [G - approach, I + approach] of the initial path, boundary conditions
    eq. 4-5 on the track (unit tangent along the track, zero acceleration and jerk), continuity up
@@ -25,6 +28,8 @@
    obstacle's *true* shape, field boundary, end poses. A plan failing any check is
    ``"infeasible"`` with the check and the numbers in ``reason``; solver failures too, and a spent
    OSQP iteration budget (``max_qp_iterations``: the tail is bounded by work, never the clock).
+   Every refusal carries a certificate (``diagnostics["certificate"]``, :meth:`_Planner.
+   _certificate`): the necessary condition that fails, in numbers, or ``planner_miss``.
    Every reported clearance is the true minimum over the swept footprint (:func:`verify_path`).
 
 A plan depends only on its scenario, vehicle and config: nothing is kept between calls (the
@@ -1780,6 +1785,8 @@ class _Planner:
             diag["planner_miss"] = not cert["certified"]
             if cert["certified"]:
                 reason += f"; certificate: {cert['summary']}"
+            elif not self.straight:
+                reason += "; no certificate: the conditions are checked on straight tracks only"
             else:
                 reason += ("; no certificate: every necessary condition checked holds (a "
                            "planner miss)")
