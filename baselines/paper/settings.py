@@ -48,6 +48,9 @@ REALISMS = (
     "realistic",
     *(f"no_{e}" for e in EFFECTS),
 )
+#: The paper's planner: concentric rounding and its gentler ladder only (no tangent rounding or
+#: straight lateral shift before a refusal, issue 23), so the reproduction plans as the paper does.
+PAPER_PLANNER = {"narrower_detours": False}
 AGENTS = ("paper", "best-constant", "adaptive-pp", "rpp", "stanley")
 EXTRA_REALISMS = ("ideal", "realistic")  # the extra agents run under these only
 METRICS = ("lateral_mean_cm", "lateral_max_cm", "lateral_rmse_cm", "detour_lateral_mean_cm")

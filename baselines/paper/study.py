@@ -33,6 +33,7 @@ from baselines.paper.settings import (
     LATERAL_FRACTION,
     LONGITUDINAL_FRACTION,
     METRICS,
+    PAPER_PLANNER,
     QUICK_SENS_LOOKAHEAD_WB,
     QUICK_SENS_SPEEDS_MPS,
     QUICK_SWEEP_REALISMS,
@@ -97,7 +98,7 @@ def scenario_variants(
     rng = np.random.default_rng([seed, sum(map(ord, name))])
     env = None
     if check:
-        env = make_env({"vehicle": vehicle, "realism": "ideal"})
+        env = make_env({"vehicle": vehicle, "realism": "ideal", "planner": dict(PAPER_PLANNER)})
     attempts = 0
     while len(out) < n + 1:
         attempts += 1
@@ -170,6 +171,7 @@ def _env(vehicle: str, action_type: str) -> Any:
                 "realism": "ideal",
                 "action_type": action_type,
                 "record_trajectory": True,
+                "planner": dict(PAPER_PLANNER),
             }
         )
     return envs[key]
