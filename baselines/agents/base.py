@@ -28,11 +28,11 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-import yaml
 
 from tractor_gym import config_dir
 from tractor_gym.conditions import REALISM_FIELDS
 from tractor_gym.envs.actions import ActionMapper
+from tractor_gym.limits import read_yaml_file
 from tractor_gym.utils import did_you_mean
 
 __all__ = [
@@ -64,7 +64,7 @@ def load_agent_params(name: str, defaults: Mapping[str, Any]) -> dict[str, Any]:
     out = dict(defaults)
     path = agent_config_path(name)
     if path.is_file():
-        data = yaml.safe_load(path.read_text()) or {}
+        data = read_yaml_file(path, "agent config", mapping=True)
         params = data.get("params") or {}
         for key, val in params.items():
             if key not in defaults:

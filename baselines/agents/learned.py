@@ -18,17 +18,18 @@ heavy dependency, imported when a model is first loaded).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 import baselines.agents.sb3_io as sb3_io
 from baselines.agents.base import Agent
 from baselines.agents.interface import Interface, InterfaceSpec, residual_action_type, residual_base
 from tractor_gym.envs.config import default_config
 from tractor_gym.envs.observation import OBSERVATION_FIELDS, observation_fields
+from tractor_gym.limits import read_yaml_file
 
 __all__ = [
     "LEARNED_ROWS",
@@ -80,23 +81,25 @@ class SB3Agent(Agent):
         self.algo = self._read_algo()
         self._model: Any = None
         self.version = self._fingerprint()
+        if sb3_io.is_safe_dir(self.path):  # a bad file is the user's input: found here, exit 2
+            sb3_io.read_safe(self.path)
 
     def _read_env_config(self) -> dict[str, Any]:
         for fname in ("config.yaml", "env_config.yaml"):
             p = self.path / fname
-            if p.is_file():
-                data = yaml.safe_load(p.read_text()) or {}
+            if p.exists():  # (a FIFO or a directory there is refused by the reader)
+                data = read_yaml_file(p, "sb3 agent file", mapping=True)
                 if fname == "config.yaml":
-                    data = (data.get("hyperparams") or {}).get("env_config") or {}
-                cfg = {k: v for k, v in dict(data).items() if k != "split"}
-                return cfg
+                    data = _section(_section(data, "hyperparams", p), "env_config", p)
+                cfg = _section({"env_config": data}, "env_config", p)  # a mapping, or an error
+                return {k: v for k, v in cfg.items() if k != "split"}
         return {}
 
     def _read_algo(self) -> str:
         p = self.path / "config.yaml"
         if p.is_file():
-            data = yaml.safe_load(p.read_text()) or {}
-            algo = data.get("algo") or (data.get("hyperparams") or {}).get("algo")
+            data = read_yaml_file(p, "sb3 agent file", mapping=True)
+            algo = data.get("algo") or _section(data, "hyperparams", p).get("algo")
             if algo:
                 return str(algo).upper()
         return "PPO"
@@ -130,6 +133,17 @@ class SB3Agent(Agent):
         return state
 
 
+def _section(data: Mapping[str, Any], key: str, path: Path) -> dict[str, Any]:
+    """``data[key]`` as a mapping (missing or null: empty); a ValueError naming the file and
+    the key for anything else."""
+    val = data.get(key)
+    if val is None:
+        return {}
+    if not isinstance(val, Mapping):
+        raise ValueError(f"{path}: {key} must be a mapping, got {type(val).__name__}")
+    return dict(val)
+
+
 def resolve_models_dir(root: str | Path = PPO_MODELS_DIR) -> Path:
     """A relative ``root`` is looked up in the working directory, then in the checkout that
     holds this package (where the shipped models live)."""
@@ -144,7 +158,7 @@ def _has_interface(path: Path) -> bool:
     p = path / "config.yaml"
     if not p.is_file():
         return False
-    hp = (yaml.safe_load(p.read_text()) or {}).get("hyperparams") or {}
+    hp = _section(read_yaml_file(p, "sb3 agent file", mapping=True), "hyperparams", p)
     return bool(hp.get("interface"))
 
 
@@ -183,8 +197,11 @@ class LearnedAgent(Agent):
         self.path = Path(path)
         if not sb3_io.is_safe_dir(self.path):
             raise ValueError(f"learned agent: no agent.json + policy.npz in {self.path}")
-        cfg = yaml.safe_load((self.path / "config.yaml").read_text()) or {}
+        sb3_io.read_safe(self.path)  # a bad file is the user's input: found here, exit 2
+        cfg = read_yaml_file(self.path / "config.yaml", "learned agent file", mapping=True)
         hp = cfg.get("hyperparams") or {}
+        if not isinstance(hp, Mapping):
+            raise ValueError(f"{self.path / 'config.yaml'}: hyperparams must be a mapping")
         self.spec = InterfaceSpec.from_config(hp.get("interface"))
         self.env_config = {k: v for k, v in (hp.get("env_config") or {}).items() if k != "split"}
         if self.spec.residual is not None:

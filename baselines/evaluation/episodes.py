@@ -18,14 +18,31 @@ process pool are :mod:`baselines.evaluation.workers`. The evaluator
 - times the agent's ``act`` calls (``compute_ms_per_step``) and the episode (``wall_time_s``):
   the only fields of a record that differ between two runs of the same agent.
 
+**Time budgets** (:class:`Budget`; ``--step-budget`` / ``--episode-budget`` on the CLIs): an agent
+call (``reset`` or one ``act``) may take at most :data:`STEP_BUDGET_S` seconds and the agent's
+calls of one episode together :data:`EPISODE_BUDGET_S`. An agent over budget is stopped and its
+episode recorded as failed with ``phase: "timeout"``; the run goes on. The stop is a
+``SIGALRM`` raised inside the agent's code (a sleeping or looping agent returns at once); for an
+agent stuck in C code or swallowing the exception, the runner's watchdog
+(:mod:`baselines.evaluation.workers`) kills the worker :data:`HARD_KILL_GRACE_S` seconds after
+the deadline it publishes (:func:`publish_deadlines`).
+
+**Agent code that raises** ``SystemExit``, ``KeyboardInterrupt`` or any other exception gives
+an error record: the agent's failure, not the run's. The user's own Ctrl-C (SIGINT delivered to
+the runner, :func:`user_interrupts`) still stops the run.
+
 Imports: :mod:`baselines.agents` and ``tractor_gym``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import signal
+import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -37,7 +54,12 @@ from tractor_gym.utils import canonical_json, to_plain
 
 __all__ = [
     "ENV_ID",
+    "EPISODE_BUDGET_S",
+    "HARD_KILL_GRACE_S",
+    "STEP_BUDGET_S",
     "TIMING_FIELDS",
+    "AgentTimeout",
+    "Budget",
     "EpisodeError",
     "agent_fingerprint",
     "agent_info",
@@ -50,14 +72,147 @@ __all__ = [
     "is_privileged",
     "make_env",
     "plain",
+    "publish_deadlines",
     "resolved_config",
     "run_episode",
     "strip_info",
     "true_conditions_of",
+    "user_interrupted",
+    "user_interrupts",
 ]
 
 ENV_ID = "tractor_gym:TractorAvoid-v0"
 TIMING_FIELDS = ("compute_ms_per_step", "wall_time_s")
+
+#: Default budget of one agent call (``reset`` or one ``act``), s: the shipped agents take
+#: < 0.1 s a step (the MPC ~20 ms), the paper planner's reset < 2 s.
+STEP_BUDGET_S = 10.0
+#: Default budget of an agent's calls over one episode, s (a 2000-step episode at 0.1 s a step
+#: is 200 s).
+EPISODE_BUDGET_S = 600.0
+#: How long after a missed deadline the runner kills the worker of an agent that did not stop.
+HARD_KILL_GRACE_S = 2.0
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Time budgets of an agent (s; None: no limit): ``step_s`` per call (``reset`` or one
+    ``act``), ``episode_s`` for the calls of one episode together."""
+
+    step_s: float | None = STEP_BUDGET_S
+    episode_s: float | None = EPISODE_BUDGET_S
+
+    def __post_init__(self) -> None:
+        import math
+
+        for name in ("step_s", "episode_s"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0
+            ):
+                raise ValueError(
+                    f"budget.{name} must be a number of seconds > 0 (or None: no limit), got {v!r}"
+                )
+
+    @property
+    def active(self) -> bool:
+        return self.step_s is not None or self.episode_s is not None
+
+    @classmethod
+    def from_cli(cls, step_s: float, episode_s: float) -> Budget:
+        """From the CLI flags, where 0 means no limit."""
+        for flag, v in (("--step-budget", step_s), ("--episode-budget", episode_s)):
+            if not (v >= 0):
+                raise ValueError(f"{flag} must be >= 0 seconds (0: no limit), got {v!r}")
+        return cls(step_s or None, episode_s or None)
+
+
+class AgentTimeout(BaseException):
+    """Raised inside an agent's code when its budget runs out (a BaseException, so that an
+    agent's ``except Exception`` does not swallow it)."""
+
+
+_USER_SIGINT = threading.Event()
+
+
+def user_interrupted() -> bool:
+    """True once the user pressed Ctrl-C (SIGINT reached this process) during
+    :func:`run_tasks`: a KeyboardInterrupt is then the user's, not an agent's."""
+    return _USER_SIGINT.is_set()
+
+
+@contextlib.contextmanager
+def user_interrupts() -> Iterator[None]:
+    """While running tasks in the main thread, a SIGINT marks :func:`user_interrupted` and
+    raises KeyboardInterrupt as Python's default handler does."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _USER_SIGINT.clear()
+
+    def handler(signum: int, frame: Any) -> None:
+        _USER_SIGINT.set()
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main interpreter
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+# The deadline of the agent call in progress in this (worker) process, shared with the runner's
+# watchdog: [pid, deadline (time.monotonic, system-wide on one host), index, agent key number].
+_SLOT: dict[str, Any] = {}
+
+
+def publish_deadlines(slots: Any, i: int) -> None:
+    """In a worker process: publish the deadline of each agent call to ``slots[4 i + 1 ...]``
+    (the runner's watchdog reads it)."""
+    _SLOT.update(array=slots, i=int(i))
+
+
+def _set_deadline(deadline: float, index: int = -1, key_no: int = -1) -> None:
+    slot = _SLOT.get("array")
+    if slot is not None:
+        i = _SLOT["i"]
+        slot[4 * i + 1] = deadline
+        slot[4 * i + 2] = index
+        slot[4 * i + 3] = key_no
+
+
+def _on_alarm(signum: int, frame: Any) -> None:
+    raise AgentTimeout
+
+
+@contextlib.contextmanager
+def _deadline(limit_s: float | None, index: int, key_no: int) -> Any:
+    """Raise AgentTimeout inside the block after ``limit_s`` seconds (SIGALRM, main thread of
+    a process that can have one) and publish the deadline to the runner's watchdog."""
+    if limit_s is None:
+        yield
+        return
+    use_alarm = hasattr(signal, "setitimer") and (
+        threading.current_thread() is threading.main_thread()
+    )
+    _set_deadline(time.monotonic() + limit_s, index, key_no)
+    previous = None
+    if use_alarm:
+        previous = signal.signal(signal.SIGALRM, _on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, max(limit_s, 1e-3))
+    try:
+        yield
+    finally:
+        if use_alarm:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
+        _set_deadline(0.0)
 
 
 # --------------------------------------------------------------------------------------- utils
@@ -165,11 +320,68 @@ class EpisodeError(RuntimeError):
             "reset": "reset() raised",
             "act": "act() raised",
             "step": "env.step rejected the action returned by act()",
+            "timeout": "over its time budget",
         }[phase]
         super().__init__(
             f"agent {self.agent!r} on scenario index {self.index}, step {step}: {what}: "
             f"{type(cause).__name__}: {cause}"
         )
+
+
+def _agent_failure(
+    agent: Agent, index: int, phase: str, step: int, exc: BaseException
+) -> EpisodeError:
+    """The EpisodeError for what an agent's code raised; a KeyboardInterrupt of the user
+    (:func:`user_interrupted`) is re-raised: it stops the run, not the episode."""
+    if isinstance(exc, KeyboardInterrupt) and user_interrupted():
+        raise exc
+    return EpisodeError(agent, index, phase, step, exc)
+
+
+class _Clock:
+    """An episode's agent-time budget: the limit of the next call and the check after it."""
+
+    def __init__(self, agent: Agent, index: int, budget: Budget | None, key_no: int):
+        self.agent, self.index, self.key_no = agent, int(index), key_no
+        self.budget = budget if budget is not None and budget.active else None
+        self.used_s = 0.0
+
+    def limit(self) -> float | None:
+        b = self.budget
+        if b is None:
+            return None
+        left = None if b.episode_s is None else max(b.episode_s - self.used_s, 1e-3)
+        return b.step_s if left is None else left if b.step_s is None else min(b.step_s, left)
+
+    def call(self, fn: Callable[..., Any], *args: Any, phase: str, step: int) -> Any:
+        """``fn(*args)`` within the budget: EpisodeError (phase ``timeout``) when it ran out
+        (stopped, or returned late), (phase ``phase``) when the agent's code raised."""
+        limit = self.limit()
+        t0 = time.perf_counter()
+        try:
+            with _deadline(limit, self.index, self.key_no):
+                out = fn(*args)
+        except AgentTimeout:
+            raise self._timeout(step, time.perf_counter() - t0) from None
+        except BaseException as exc:  # the agent's code: its failure (the user's Ctrl-C: ours)
+            raise _agent_failure(self.agent, self.index, phase, step, exc) from exc
+        dt = time.perf_counter() - t0
+        self.used_s += dt
+        if limit is not None and dt > limit:
+            raise self._timeout(step, dt)
+        return out
+
+    def _timeout(self, step: int, dt: float) -> EpisodeError:
+        b = self.budget
+        assert b is not None
+        over_step = b.step_s is not None and dt >= b.step_s
+        what = (
+            f"one call took {dt:.2f} s > the step budget {b.step_s:g} s (--step-budget)"
+            if over_step
+            else f"its calls took {self.used_s + dt:.2f} s > the episode budget "
+            f"{b.episode_s:g} s (--episode-budget)"
+        )
+        return EpisodeError(self.agent, self.index, "timeout", step, TimeoutError(what))
 
 
 def run_episode(
@@ -178,10 +390,14 @@ def run_episode(
     index: int,
     record_trajectory: bool = False,
     options: Mapping[str, Any] | None = None,
+    budget: Budget | None = None,
+    key_no: int = -1,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One episode: ``env.reset(seed=index, options={"index": index, **options})`` (a user
     ``options["scenario"]`` takes ``index`` as its noise seed only), then the agent acts on what
-    :func:`agent_info` gives it until the episode ends.
+    :func:`agent_info` gives it until the episode ends. With ``budget`` the agent's calls are
+    timed against it (:class:`Budget`); an agent over budget, or whose code raises anything
+    (``SystemExit`` and ``KeyboardInterrupt`` included), raises :class:`EpisodeError`.
 
     Returns ``(result, reset_meta)``: result holds the episode metrics, the step count, the
     agent's compute time and (with ``record_trajectory``) the trajectory of the true rear-axle
@@ -202,25 +418,20 @@ def run_episode(
         "scenario": full.get("scenario"),
     }
     scene = _scene(full) if record_trajectory else None
-    try:
-        agent.reset(a_info)
-    except Exception as exc:
-        raise EpisodeError(agent, index, "reset", 0, exc) from exc
+    clock = _Clock(agent, index, budget, key_no)
+    clock.call(agent.reset, a_info, phase="reset", step=0)
     act_s = 0.0
     steps = 0
     xs: list[float] = []
     ys: list[float] = []
     while True:
         t0 = time.perf_counter()
-        try:
-            action = agent.act(obs, a_info)
-        except Exception as exc:
-            raise EpisodeError(agent, index, "act", steps, exc) from exc
+        action = clock.call(agent.act, obs, a_info, phase="act", step=steps)
         act_s += time.perf_counter() - t0
         try:
             obs, _reward, terminated, truncated, info = env.step(action)
-        except Exception as exc:
-            raise EpisodeError(agent, index, "step", steps, exc) from exc
+        except BaseException as exc:  # an action object's own code may raise anything
+            raise _agent_failure(agent, index, "step", steps, exc) from exc
         steps += 1
         if record_trajectory and "true_pose" in info:
             p = info["true_pose"]
@@ -250,7 +461,8 @@ def run_episode(
 
 def error_record(meta: Mapping[str, Any], index: int, message: str, phase: str) -> dict[str, Any]:
     """The record of an episode that failed: the agent's constant fields, the scenario and
-    ``error`` (``phase``: reset, act, step, episode, pickle or worker; ``message``). It has no
+    ``error`` (``phase``: reset, act, step, timeout, episode, pickle or worker; ``message``).
+    It has no
     ``metrics``; the summary lists its agent as failed (docs/leaderboard.md)."""
     rec: dict[str, Any] = dict(meta)
     rec["index"] = int(index)

@@ -35,10 +35,19 @@ import numpy as np
 
 from baselines.agents.base import Agent
 from baselines.agents.learned import LEARNED_ROWS, PPO_MODELS_DIR, ppo_members
-from baselines.agents.registry import BUILTIN_AGENTS, make_agent
+from baselines.agents.registry import make_agent
 from baselines.evaluation import stats
+from baselines.evaluation.cli_args import (
+    DEFAULT_OUT,
+    budget_args,
+    build_parser,
+    check_count,
+    merge_parser,
+    parse_realism,
+    parse_shard,
+)
 from baselines.evaluation.distributed import run_episodes_ray
-from baselines.evaluation.episodes import is_error, plain
+from baselines.evaluation.episodes import EPISODE_BUDGET_S, STEP_BUDGET_S, Budget, is_error, plain
 from baselines.evaluation.plots import plot_gallery, plot_profile, plot_strata
 from baselines.evaluation.ranking import (
     BOOTSTRAP_STRATUM,
@@ -55,6 +64,7 @@ from baselines.evaluation.records import (
     CONTINUOUS_METRICS,
     STRATA_KEYS,
     SUCCESS_MIN_SPEED_RATIO,
+    count_duplicates,
     current_records,
     episode_collision,
     episode_success,
@@ -70,7 +80,15 @@ from baselines.evaluation.report import (
     leaderboard_table,
     print_table,
 )
-from baselines.evaluation.rundir import EXIT_FAILED, EXIT_OK, RunDirError, RunLock, claim, cli
+from baselines.evaluation.rundir import (
+    EXIT_FAILED,
+    EXIT_OK,
+    RunDirError,
+    RunLock,
+    check_owner,
+    claim,
+    cli,
+)
 from baselines.evaluation.workers import (
     Task,
     check_jobs,
@@ -79,6 +97,7 @@ from baselines.evaluation.workers import (
     scenario_indices,
     split_unpicklable,
 )
+from tractor_gym.limits import read_json_file
 from tractor_gym.utils import atomic_write_text
 
 __all__ = [
@@ -117,7 +136,6 @@ __all__ = [
     "write_outputs",
 ]
 
-DEFAULT_OUT = Path("results/leaderboard")
 
 
 def _resolve_agents(
@@ -139,6 +157,11 @@ def _resolve_agents(
         else:
             agents = [make_agent(spec, trust_pickles=trust_pickles)]
         for a in agents:
+            if not isinstance(getattr(a, "name", None), str) or not a.name:
+                raise ValueError(
+                    f"--agents {spec}: the agent's name must be a non-empty string, got "
+                    f"{getattr(a, 'name', None)!r}"
+                )
             key = f"{a.name}#{getattr(a, 'member', '')}"
             if key in seen:
                 raise ValueError(
@@ -158,25 +181,6 @@ def gallery_indices(indices: Sequence[int], n: int) -> list[int]:
         return idx
     pos = np.round(np.linspace(0, len(idx) - 1, n)).astype(int)
     return sorted({idx[p] for p in pos})
-
-
-def _parse_shard(spec: str | None) -> tuple[int, int] | None:
-    if spec is None:
-        return None
-    try:
-        i, n = (int(x) for x in spec.split("/"))
-    except ValueError:
-        raise ValueError(f"--shard must look like i/n (e.g. 0/4), got {spec!r}") from None
-    if not (n >= 1 and 0 <= i < n):
-        raise ValueError(f"--shard i/n needs 0 <= i < n, got {spec!r}")
-    return i, n
-
-
-def _parse_realism(spec: str) -> Any:
-    s = spec.strip()
-    if s.startswith("{"):
-        return json.loads(s)
-    return s
 
 
 def run_leaderboard(
@@ -199,8 +203,12 @@ def run_leaderboard(
     backend: str = "local",
     trust_pickles: bool = False,
     overwrite: bool = False,
+    step_budget_s: float | None = STEP_BUDGET_S,
+    episode_budget_s: float | None = EPISODE_BUDGET_S,
 ) -> dict[str, Any]:
     """Run (or resume) a leaderboard and write every output file; returns the summary.
+    ``step_budget_s`` / ``episode_budget_s``: the agents' time budgets
+    (:class:`baselines.evaluation.episodes.Budget`; None: no limit).
     ``out`` is locked for the run (:mod:`baselines.evaluation.rundir`); an existing run there needs
     ``resume`` (same split, vehicle, realism, scenarios and shard) or ``overwrite``.
     ``trust_pickles`` lets ``sb3:``/``ppo`` agents load SB3's pickles (runs code from them).
@@ -215,7 +223,11 @@ def run_leaderboard(
     t0 = time.perf_counter()
     out = Path(out)
     scenario_indices(split, episodes)  # bad input fails before anything is written
-    _parse_shard(shard)
+    parse_shard(shard)
+    budget = Budget(step_budget_s, episode_budget_s)
+    check_count("--resamples", resamples, 1)
+    check_count("--gallery", gallery, 0)
+    check_count("--seed", seed, 0)
     with claim(
         out,
         marker=RUN_MARKERS,
@@ -227,7 +239,7 @@ def run_leaderboard(
     ):
         summary = _run_leaderboard(
             agents, split, episodes, vehicle, realism, out, jobs, shard, resume, seed,
-            resamples, gallery, plots, progress, command, quiet, backend, trust_pickles,
+            resamples, gallery, plots, progress, command, quiet, backend, trust_pickles, budget,
         )  # fmt: skip
     if not quiet:
         print(f"wrote {out}/ in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
@@ -259,9 +271,13 @@ def _check_resume(out: Path, run_info: Mapping[str, Any]) -> None:
     if not path.is_file():
         return
     try:
-        prev = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return
+        prev = read_json_file(path, "--resume: run file", mapping=True)
+    except ValueError as exc:
+        raise RunDirError(
+            f"--resume: {path} is not a leaderboard run file ({exc}); pass --overwrite to "
+            "replace the run, or choose another --out"
+        ) from None
+    _explain_agents(out, prev, run_info)
     for f in RESUME_FIELDS:
         a, b = plain(prev.get(f)), plain(run_info.get(f))
         if f == "indices" and set(a or []) <= set(b or []):
@@ -286,6 +302,25 @@ def _check_resume(out: Path, run_info: Mapping[str, Any]) -> None:
             )
 
 
+def _explain_agents(out: Path, prev: Mapping[str, Any], run_info: Mapping[str, Any]) -> None:
+    """Say which agents a ``--resume`` with another ``--agents`` keeps, adds and drops (the
+    dropped agents' records stay in episodes.jsonl; the summary is of this run's agents)."""
+    old = [str(a) for a in prev.get("agents") or []]
+    new = [str(a) for a in run_info.get("agents") or []]
+    if old == new:
+        return
+    keep = [a for a in new if a in old]
+    add = [a for a in new if a not in old]
+    drop = [a for a in old if a not in new]
+    print(
+        f"--resume: the run in {out} had --agents {','.join(old) or '(none)'}; keeping "
+        f"{', '.join(keep) or 'none'}, adding {', '.join(add) or 'none'}, dropping "
+        f"{', '.join(drop) or 'none'} from the summary (their records stay in "
+        "episodes.jsonl; resume with the old --agents to report them again)",
+        file=sys.stderr,
+    )
+
+
 def _run_leaderboard(
     agents: Sequence[str],
     split: str,
@@ -305,15 +340,16 @@ def _run_leaderboard(
     quiet: bool,
     backend: str,
     trust_pickles: bool,
+    budget: Budget,
 ) -> dict[str, Any]:
     pairs, skipped = _resolve_agents(agents, trust_pickles)
     for msg in skipped.values():
         print(msg, file=sys.stderr if quiet else sys.stdout)
     all_idx = scenario_indices(split, episodes)
-    sh = _parse_shard(shard)
+    sh = parse_shard(shard)
     indices = [i for i in all_idx if sh is None or i % sh[1] == sh[0]]
     gal = set(gallery_indices(all_idx, gallery))
-    run = prepare_run(dict(pairs), split, vehicle, realism)
+    run = prepare_run(dict(pairs), split, vehicle, realism, budget=budget)
     keys = {
         key: {
             f: run.meta[key][f]
@@ -325,6 +361,13 @@ def _run_leaderboard(
     existing = read_records(jsonl, repair=True) if resume else []
     if not resume:
         atomic_write_text(jsonl, "")
+    dup = count_duplicates(existing)
+    if dup:
+        print(
+            f"--resume: dropped {dup} duplicate record(s) of {len(existing)} in {jsonl} "
+            "(episodes written twice; each episode counts once)",
+            file=sys.stderr,
+        )
     done = {record_key(r) for r in existing if not is_error(r)}  # failed ones run again
 
     def wanted(key: str, index: int) -> bool:
@@ -358,6 +401,7 @@ def _run_leaderboard(
         "skipped": skipped,
         "command": command,
         "split_hash": next(iter(keys.values()))["split_hash"] if keys else None,
+        "budget": {"step_s": budget.step_s, "episode_s": budget.episode_s},
     }
     if resume:
         _check_resume(out, run_info)
@@ -370,23 +414,57 @@ def _run_leaderboard(
             f"{'backend=ray' if backend == 'ray' else f'jobs={jobs}'})",
             file=sys.stderr,
         )
+    _run_appending(out, jsonl, run, tasks, jobs, backend, progress, run_info, n_todo, quiet)
+    records = read_records(jsonl)
+    return write_outputs(out, records, run_info, plots=plots, quiet=quiet)
+
+
+def _run_appending(
+    out: Path,
+    jsonl: Path,
+    run: Any,
+    tasks: list[Task],
+    jobs: int,
+    backend: str,
+    progress: bool,
+    run_info: Mapping[str, Any],
+    n_todo: int,
+    quiet: bool,
+) -> None:
+    """Run ``tasks``, appending each record to ``jsonl`` as it comes (after checking that this
+    runner still owns ``out``); on the user's Ctrl-C, write the summary of the records so far
+    and re-raise."""
+    n_new = 0
     with jsonl.open("a") as fh:
 
         def append(rec: dict[str, Any]) -> None:
+            nonlocal n_new
+            check_owner(out)  # a runner that lost the lock writes nothing more
             fh.write(json.dumps(rec, allow_nan=False) + "\n")
             fh.flush()
+            n_new += 1
 
-        if backend == "ray":
-            run, tasks, errors = split_unpicklable(run, tasks)
-            for rec in errors:
-                append(rec)
-            run_episodes_ray(run, tasks, progress=progress, on_record=append, desc="leaderboard")
-        else:
-            run_tasks(
-                run, tasks, jobs=jobs, progress=progress, on_record=append, desc="leaderboard"
+        try:
+            if backend == "ray":
+                run, tasks, errors = split_unpicklable(run, tasks)
+                for rec in errors:
+                    append(rec)
+                run_episodes_ray(
+                    run, tasks, progress=progress, on_record=append, desc="leaderboard"
+                )
+            else:
+                run_tasks(
+                    run, tasks, jobs=jobs, progress=progress, on_record=append, desc="leaderboard"
+                )
+        except KeyboardInterrupt:  # the user's Ctrl-C: the summary of what ran, then stop
+            fh.flush()
+            print(
+                f"leaderboard: interrupted after {n_new} of {n_todo} episodes; writing the "
+                f"summary of the records so far ('--resume' continues the run in {out})",
+                file=sys.stderr,
             )
-    records = read_records(jsonl)
-    return write_outputs(out, records, run_info, plots=plots, quiet=quiet)
+            write_outputs(out, read_records(jsonl), run_info, plots=False, quiet=quiet)
+            raise
 
 
 def write_outputs(
@@ -398,11 +476,13 @@ def write_outputs(
 ) -> dict[str, Any]:
     """Every output file but ``episodes.jsonl`` (and ``run.json``) from the records of the run
     ``run_info``: csv, summary, plots, markdown; returns the summary."""
+    check_owner(out)
     cur = current_records(records, run_info)
+    resamples = run_info.get("resamples")
     summary = summarize(
         cur,
         run=run_info,
-        resamples=int(run_info.get("resamples") or stats.DEFAULT_RESAMPLES),
+        resamples=stats.DEFAULT_RESAMPLES if resamples is None else int(resamples),
         seed=int(run_info.get("seed") or 0),
     )
     write_csv(out / "episodes.csv", cur)
@@ -437,6 +517,13 @@ def merge(
     out = Path(out)
     merged, run_info = merge_shards(shard_dirs)
     run_info["command"] = command
+    dropped = run_info.pop("dropped_duplicates", 0)
+    if not quiet or dropped:
+        print(
+            f"merge: {len(merged)} records from {len(shard_dirs)} shard(s); dropped {dropped} "
+            "duplicate record(s) (an episode recorded twice counts once)",
+            file=sys.stderr,
+        )
     with claim(
         out,
         marker=RUN_MARKERS,
@@ -465,7 +552,11 @@ def collision_gallery(
     out = Path(out)
     if not (out / "run.json").is_file():
         raise RunDirError(f"gallery: {out} is not a leaderboard run directory (no run.json)")
-    info = json.loads((out / "run.json").read_text())
+    info = read_json_file(out / "run.json", "gallery: run file", mapping=True)
+    if not isinstance(info.get("indices"), list) or not isinstance(info.get("keys"), dict):
+        raise RunDirError(f"gallery: {out / 'run.json'} is not a leaderboard run file")
+    if max_scenarios < 1:
+        raise ValueError(f"gallery --max must be >= 1, got {max_scenarios}")
     cur = [
         r for r in current_records(read_records(out / "episodes.jsonl"), info) if not is_error(r)
     ]
@@ -473,6 +564,13 @@ def collision_gallery(
         hit = sorted({int(r["index"]) for r in cur if episode_collision(r.get("metrics") or {})})
         indices = hit[:max_scenarios]
     indices = [int(i) for i in indices]
+    missing = sorted(set(indices) - {int(i) for i in info["indices"]})
+    if missing:
+        raise ValueError(
+            f"gallery --indices: {missing[:10]} not among the run's {len(info['indices'])} "
+            f"scenarios (indices {min(info['indices'], default='-')}.."
+            f"{max(info['indices'], default='-')})"
+        )
     if not indices:
         return []
     pairs, _ = _resolve_agents(info["agents"])
@@ -499,92 +597,6 @@ def collision_gallery(
 # =============================================================================================
 # CLI
 # =============================================================================================
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m baselines.leaderboard",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        description="Evaluate agents on the held-out TractorAvoid-v0 scenarios and rank them "
-        "(safety first: collisions, then successes, then detour-window lateral RMSE IQM). "
-        "Subcommands: 'merge OUT SHARD_DIR...' merges --shard outputs; 'gallery OUT' draws the "
-        "scenarios where an agent collided.",
-    )
-    p.add_argument(
-        "--agents",
-        default=",".join(BUILTIN_AGENTS),
-        help="comma list: built-in names, 'sb3:DIR' or 'module:Class'",
-    )
-    p.add_argument("--split", default="test", help="held-out split: val (100) or test (200)")
-    p.add_argument(
-        "--episodes",
-        type=int,
-        default=None,
-        help="only the first N scenarios of the split; None = all",
-    )
-    p.add_argument("--vehicle", default="df2204", help="vehicle preset (configs/vehicles/)")
-    p.add_argument(
-        "--realism",
-        default="field",
-        help="'field' (each scenario's own drawn conditions and working speed), 'realistic', "
-        "'ideal' or a JSON mapping of overrides",
-    )
-    p.add_argument("--out", default=str(DEFAULT_OUT), help="run directory for the results")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes")
-    p.add_argument(
-        "--backend",
-        choices=["local", "ray"],
-        default="local",
-        help="local: this machine (--jobs processes); ray: Ray tasks on the cluster of "
-        "RAY_ADDRESS, else a local Ray instance",
-    )
-    p.add_argument(
-        "--shard", default=None, help="i/n: only scenarios with index %% n == i; None = all"
-    )
-    p.add_argument(
-        "--resume",
-        action="store_true",
-        help="keep OUT/episodes.jsonl and run only the missing and the failed episodes (the "
-        "run's split, vehicle, realism, --episodes and --shard must match)",
-    )
-    p.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="replace an existing run in OUT (without it, or --resume, an existing run is "
-        "an error)",
-    )
-    p.add_argument("--seed", type=int, default=stats.DEFAULT_SEED, help="bootstrap seed")
-    p.add_argument(
-        "--resamples",
-        type=int,
-        default=stats.DEFAULT_RESAMPLES,
-        help="bootstrap resamples (confidence intervals, paired rank ties)",
-    )
-    p.add_argument("--gallery", type=int, default=6, help="scenarios in gallery.png")
-    p.add_argument(
-        "--no-plots", action="store_true", help="skip profile.png, strata.png, gallery.png"
-    )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument(
-        "--trust-pickles",
-        action="store_true",
-        help="load sb3:DIR / ppo models from SB3's pickled model.zip + vecnormalize.pkl; this "
-        "RUNS CODE from those files: only for directories you trust; off = safe files only",
-    )
-    return p
-
-
-def _merge_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m baselines.leaderboard merge",
-        description="Merge the outputs of --shard runs.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    p.add_argument("out", help="run directory for the merged results")
-    p.add_argument("shards", nargs="+", help="the --out directories of the shard runs")
-    p.add_argument("--no-plots", action="store_true", help="skip the plots")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing run in OUT")
-    return p
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """The CLI; exit codes (docs/leaderboard.md): 0 ok, 1 some episodes failed, 2 bad input
     or usage (e.g. OUT in use or holding a run), 3 internal error (traceback in OUT/error.log
@@ -599,7 +611,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         if argv and argv[0] == "merge":
-            a = _merge_parser().parse_args(argv[1:])
+            a = merge_parser().parse_args(argv[1:])
             where["out"] = a.out
             summary = merge(
                 a.out, a.shards, command=command, plots=not a.no_plots, overwrite=a.overwrite
@@ -617,7 +629,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             g.add_argument("--max", type=int, default=6, help="most scenarios drawn")
             g.add_argument("--jobs", type=int, default=1, help="worker processes")
             a = g.parse_args(argv[1:])
-            idx = None if a.indices is None else [int(x) for x in a.indices.split(",") if x]
+            try:
+                idx = None if a.indices is None else [int(x) for x in a.indices.split(",") if x]
+            except ValueError:
+                raise ValueError(
+                    f"gallery --indices must be a comma list of integers, got {a.indices!r}"
+                ) from None
+            if idx == []:
+                raise ValueError("gallery --indices is empty")
             drawn = collision_gallery(a.out, idx, a.max, a.jobs)
             print(f"drew scenarios {drawn}" if drawn else "no collisions to draw")
             return EXIT_OK
@@ -631,7 +650,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             split=a.split,
             episodes=a.episodes,
             vehicle=a.vehicle,
-            realism=_parse_realism(a.realism),
+            realism=parse_realism(a.realism),
             out=a.out,
             jobs=a.jobs,
             shard=a.shard,
@@ -645,6 +664,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             command=command,
             backend=a.backend,
             overwrite=a.overwrite,
+            **budget_args(a),
         )
         return _status(summary)
 

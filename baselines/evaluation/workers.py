@@ -16,11 +16,12 @@ Imports: :mod:`baselines.agents`, :mod:`baselines.evaluation.episodes` and ``tra
 from __future__ import annotations
 
 import contextlib
-import multiprocessing as mp
 import os
 import pickle
 import queue as queue_mod
+import signal
 import sys
+import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -34,6 +35,8 @@ from baselines.agents.base import Agent, is_privileged
 from baselines.agents.registry import make_agent
 from baselines.evaluation.episodes import (
     ENV_ID,
+    HARD_KILL_GRACE_S,
+    Budget,
     EpisodeError,
     agent_fingerprint,
     config_hash,
@@ -43,8 +46,19 @@ from baselines.evaluation.episodes import (
     is_error,
     make_env,
     plain,
+    publish_deadlines,
     resolved_config,
     run_episode,
+    user_interrupted,
+    user_interrupts,
+)
+from baselines.evaluation.processes import (
+    die_with_runner,
+    init_parallel_worker,
+    kill_pids,
+    mp_context,
+    publish_pid,
+    single_worker_context,
 )
 from tractor_gym.generator import split_size
 from tractor_gym.utils import canonical_json, git_commit
@@ -62,6 +76,8 @@ __all__ = [
     "scenario_indices",
     "split_unpicklable",
 ]
+
+
 
 
 # --------------------------------------------------------------------------------------- tasks
@@ -84,6 +100,7 @@ class EvalRun:
     agents: dict[str, Agent]
     configs: dict[str, dict[str, Any]]
     meta: dict[str, dict[str, Any]] = field(default_factory=dict)  # per key: record fields
+    budget: Budget = field(default_factory=Budget)  # the agents' time budgets
 
 
 def limit_threads() -> None:
@@ -101,6 +118,8 @@ class EpisodeWorker:
     def __init__(self, run: EvalRun):
         self.run = run
         self.envs: dict[str, Any] = {}
+        self.key_no = {k: i for i, k in enumerate(run.meta or run.agents)}
+        self._pristine: dict[str, bytes] = {}  # agents as shipped, to restore after a timeout
 
     def env_for(self, key: str) -> Any:
         cfg = self.run.configs[key]
@@ -113,15 +132,29 @@ class EpisodeWorker:
         """Run every agent of ``task``; each record goes to ``emit`` as soon as its episode
         ends. Returns the number of records."""
         for key in task.keys:
+            agent = self.run.agents[key]
+            if key not in self._pristine:
+                with contextlib.suppress(Exception):  # (split_unpicklable checked it)
+                    self._pristine[key] = pickle.dumps(agent)
             try:
                 env = self.env_for(key)
                 result, reset_meta = run_episode(
-                    env, self.run.agents[key], task.index, task.trajectory
+                    env,
+                    agent,
+                    task.index,
+                    task.trajectory,
+                    budget=self.run.budget,
+                    key_no=self.key_no.get(key, -1),
                 )
             except EpisodeError as exc:
                 emit(error_record(self.run.meta[key], task.index, str(exc), exc.phase))
+                if exc.phase == "timeout" and key in self._pristine:
+                    # stopped in the middle of its code: the next episode gets a fresh copy
+                    self.run.agents[key] = pickle.loads(self._pristine[key])
                 continue
-            except Exception as exc:  # any failure is the episode's record
+            except BaseException as exc:  # any failure is the episode's record
+                if isinstance(exc, KeyboardInterrupt) and user_interrupted():
+                    raise
                 msg = (
                     f"agent {self.run.meta[key]['agent']!r} on scenario index {task.index}: "
                     f"{type(exc).__name__}: {exc}"
@@ -140,8 +173,14 @@ class EpisodeWorker:
 _POOL: dict[str, Any] = {}  # in a pool process of run_tasks: its EpisodeWorker and record queue
 
 
-def _init_pool_worker(payload: bytes, queue: Any) -> None:
+def _init_pool_worker(
+    payload: bytes, queue: Any, runner_pid: int = 0, slots: Any = None, slot_next: Any = None
+) -> None:
+    if runner_pid:
+        die_with_runner(runner_pid)
     limit_threads()
+    if slots is not None and slot_next is not None:
+        publish_deadlines(slots, publish_pid(slots, slot_next))
     _POOL["worker"] = EpisodeWorker(pickle.loads(payload))
     _POOL["queue"] = queue
 
@@ -156,14 +195,33 @@ def prepare_run(
     vehicle: str,
     realism: Any,
     env_extra: Mapping[str, Any] | None = None,
+    budget: Budget | None = None,
 ) -> EvalRun:
     """Configs and constant record fields of every agent key (builds one env per distinct
-    config to read its resolved config and the split's content hash)."""
+    config to read its resolved config and the split's content hash); ``budget``: the agents'
+    time budgets (default :class:`Budget`). An agent whose ``name`` is not a non-empty string,
+    or whose ``params()`` raises, is a ValueError naming it."""
     configs: dict[str, dict[str, Any]] = {}
     meta: dict[str, dict[str, Any]] = {}
     cache: dict[str, tuple[str, str, dict[str, Any]]] = {}
     commit = git_commit()
     for key, agent in agents.items():
+        name = getattr(agent, "name", None)
+        if not isinstance(name, str) or not name:
+            raise ValueError(
+                f"agent {key!r}: its name must be a non-empty string, got {name!r} "
+                f"({type(agent).__name__}.name)"
+            )
+        try:
+            params = plain(agent.params() if hasattr(agent, "params") else {})
+            canonical_json(params)
+        except BaseException as exc:  # the agent's code
+            if isinstance(exc, KeyboardInterrupt) and user_interrupted():
+                raise
+            raise ValueError(
+                f"agent {name!r}: params() failed or is not JSON-like: "
+                f"{type(exc).__name__}: {exc}"
+            ) from None
         cfg = effective_config(agent, split, vehicle, realism, env_extra)
         configs[key] = cfg
         h = canonical_json(cfg)
@@ -181,7 +239,7 @@ def prepare_run(
             "member": str(getattr(agent, "member", "") or ""),
             "agent_version": str(getattr(agent, "version", "")),
             "agent_fingerprint": agent_fingerprint(agent),
-            "agent_params": plain(agent.params() if hasattr(agent, "params") else {}),
+            "agent_params": params,
             "uses_map": bool(getattr(agent, "uses_map", False)),
             "privileged": is_privileged(agent),
             "git_commit": commit,
@@ -194,16 +252,7 @@ def prepare_run(
             "vehicle": vehicle,
             "realism": plain(realism),
         }
-    return EvalRun(dict(agents), configs, meta)
-
-
-def _mp_context() -> Any:
-    methods = mp.get_all_start_methods()
-    if "forkserver" in methods:
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["baselines.evaluation.workers", "tractor_gym.envs.tractor_avoid"])
-        return ctx
-    return mp.get_context("spawn")
+    return EvalRun(dict(agents), configs, meta, budget if budget is not None else Budget())
 
 
 def check_jobs(jobs: int) -> int:
@@ -239,14 +288,28 @@ def parallel_map(
         for item in items:
             done(fn(item))
         return results
-    with ProcessPoolExecutor(
-        min(jobs, len(items)), mp_context=_mp_context(), initializer=initializer, initargs=initargs
-    ) as pool:
+    n_proc = min(jobs, len(items))
+    ctx = mp_context()
+    pids = ctx.Array("d", 4 * n_proc, lock=False)  # the workers' pids (slots of 4, as the pool's)
+    pid_next = ctx.Value("i", 0)
+    pool = ProcessPoolExecutor(
+        n_proc,
+        mp_context=ctx,
+        initializer=init_parallel_worker,
+        initargs=(os.getpid(), pids, pid_next, initializer, initargs),
+    )
+    normal = False
+    try:
         pending = {pool.submit(fn, item) for item in items}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
                 done(fut.result())
+        normal = True
+    finally:
+        if not normal:  # an error or Ctrl-C: a worker may be deep in a long item
+            kill_pids(pids[4 * i] for i in range(min(int(pid_next.value), n_proc)))
+        pool.shutdown(wait=True, cancel_futures=True)
     return results
 
 
@@ -260,7 +323,9 @@ def split_unpicklable(
     for key, agent in run.agents.items():
         try:
             pickle.loads(pickle.dumps(agent))
-        except Exception as exc:  # any pickling failure is the agent's
+        except BaseException as exc:  # any pickling failure is the agent's (its __reduce__...)
+            if isinstance(exc, KeyboardInterrupt) and user_interrupted():
+                raise
             bad[key] = (
                 f"agent {run.meta[key]['agent']!r} cannot be pickled (each worker, also with "
                 f"jobs=1, runs a pickled copy): {type(exc).__name__}: {exc}"
@@ -277,6 +342,7 @@ def split_unpicklable(
         {k: a for k, a in run.agents.items() if k not in bad},
         {k: c for k, c in run.configs.items() if k not in bad},
         {k: m for k, m in run.meta.items() if k not in bad},
+        run.budget,
     )
     left = [
         Task(t.index, ks, t.trajectory)
@@ -292,16 +358,33 @@ WORKER_RETRIES = 1
 
 
 def _pool_generation(
-    payload: bytes, tasks: Sequence[Task], n_proc: int, got: Callable[[dict[str, Any]], None]
+    run: EvalRun,
+    payload: bytes,
+    tasks: Sequence[Task],
+    n_proc: int,
+    got: Callable[[dict[str, Any]], None],
+    ctx: Any = None,
 ) -> list[Task]:
-    """Run ``tasks`` over a fresh pool of ``n_proc`` workers, records to ``got``. Returns []
+    """Run ``tasks`` over a fresh pool of ``n_proc`` workers (of the multiprocessing context
+    ``ctx``, default :func:`mp_context`), records to ``got``. Returns []
     when every task finished, else the tasks that were running when a worker died (the pool
     is then shut down; the caller re-runs what has no record: the suspects alone, the rest in
-    the next pool)."""
-    ctx = _mp_context()
+    the next pool).
+
+    The watchdog: each worker publishes the deadline of the agent call it is in; a worker
+    still in it :data:`HARD_KILL_GRACE_S` after the deadline (its agent ignored SIGALRM) gets
+    its episode recorded as ``timeout`` and is killed. On any exit but the normal one (an
+    error, the user's Ctrl-C) every worker is killed before the pool is shut down."""
+    ctx = ctx or mp_context()
     q = ctx.Queue()
+    slots = ctx.Array("d", 4 * n_proc, lock=False)  # per worker: pid, deadline, index, key no
+    slot_next = ctx.Value("i", 0)
+    keys = list(run.meta or run.agents)
     pool = ProcessPoolExecutor(
-        n_proc, mp_context=ctx, initializer=_init_pool_worker, initargs=(payload, q)
+        n_proc,
+        mp_context=ctx,
+        initializer=_init_pool_worker,
+        initargs=(payload, q, os.getpid(), slots, slot_next),
     )
     futs = {pool.submit(_pool_task, t): t for t in tasks}
     broken: list[Task] = []
@@ -313,15 +396,38 @@ def _pool_generation(
         got(q.get(timeout=timeout))
         n += 1
 
+    def watchdog() -> None:
+        now = time.monotonic()
+        for i in range(min(int(slot_next.value), n_proc)):
+            pid, deadline, index, key_no = slots[4 * i : 4 * i + 4]
+            if deadline <= 0 or now <= deadline + HARD_KILL_GRACE_S or not 0 <= key_no < len(keys):
+                continue
+            key = keys[int(key_no)]
+            meta = run.meta[key]
+            b = run.budget
+            msg = (
+                f"agent {meta['agent']!r} on scenario index {int(index)}: over its time budget "
+                f"(step {b.step_s} s, episode {b.episode_s} s; --step-budget, --episode-budget) "
+                f"and still running {HARD_KILL_GRACE_S:g} s later (it ignored the stop): its "
+                "worker process was killed"
+            )
+            got(error_record(meta, int(index), msg, "timeout"))
+            slots[4 * i + 1] = 0.0
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(int(pid), signal.SIGKILL)
+
     running: set[int] = set()  # ids of the tasks in the workers at the last look
 
     def is_broken(f: Any) -> bool:
         return f.done() and isinstance(f.exception(), BrokenProcessPool)
 
+    normal = False
     try:
         while True:
             with contextlib.suppress(queue_mod.Empty):
                 take(0.1)
+            if run.budget.active:
+                watchdog()
             if any(is_broken(f) for f in futs):
                 # a dead worker fails every pending task: the suspects are those that were
                 # running (the others go back to the queue), else all of them
@@ -339,7 +445,10 @@ def _pool_generation(
                 take(10.0 if not broken else 0.5)
             except queue_mod.Empty:
                 break
+        normal = True
     finally:
+        if not normal:
+            kill_pids(slots[4 * i] for i in range(min(int(slot_next.value), n_proc)))
         pool.shutdown(wait=True, cancel_futures=True)
         q.close()
     return broken
@@ -352,6 +461,10 @@ def _run_pool(
     detected by the pool at once: the episodes it may have been running are re-run, one per
     fresh worker, and an episode whose worker dies again is recorded as failed."""
     payload = pickle.dumps(run)
+    ctx = single_worker_context() if jobs == 1 else mp_context()
+    for stream in (sys.stdout, sys.stderr):  # a forked worker must not repeat buffered text
+        with contextlib.suppress(Exception):
+            stream.flush()
     have: set[tuple[int, str]] = set()
     by_ident = {(m["agent"], m["member"]): k for k, m in run.meta.items()}
 
@@ -373,7 +486,7 @@ def _run_pool(
     todo = list(tasks)
     while todo:
         before = len(have)
-        suspects = missing(_pool_generation(payload, todo, min(jobs, len(todo)), got))
+        suspects = missing(_pool_generation(run, payload, todo, min(jobs, len(todo)), got, ctx))
         if not suspects and len(have) == before:
             suspects = missing(todo)  # no progress at all: run each alone (always ends)
         suspect_ids = {(t.index, k) for t in suspects for k in t.keys}
@@ -381,7 +494,7 @@ def _run_pool(
             for k in t.keys:
                 single = Task(t.index, (k,), t.trajectory)
                 for _attempt in range(WORKER_RETRIES):
-                    if not missing(_pool_generation(payload, [single], 1, got)):
+                    if not missing(_pool_generation(run, payload, [single], 1, got, ctx)):
                         break
                 if (t.index, k) not in have:
                     msg = (
@@ -434,18 +547,19 @@ def run_tasks(
 
     worker = None
     try:
-        run, tasks, errors = split_unpicklable(run, tasks)
-        for rec in errors:
-            done(rec)
-        if not tasks:
-            pass
-        elif jobs == 1:  # (with jobs >= 2 even one task runs in a worker: it may kill it)
-            limit_threads()
-            worker = EpisodeWorker(pickle.loads(pickle.dumps(run)))
-            for t in tasks:
-                worker.run_task(t, done)
-        else:
-            _run_pool(run, tasks, jobs, done)
+        with user_interrupts():
+            run, tasks, errors = split_unpicklable(run, tasks)
+            for rec in errors:
+                done(rec)
+            if not tasks:
+                pass
+            elif jobs == 1 and not run.budget.active:  # in this process: nothing can stop it
+                limit_threads()
+                worker = EpisodeWorker(pickle.loads(pickle.dumps(run)))
+                for t in tasks:
+                    worker.run_task(t, done)
+            else:  # in workers (one with jobs=1: where an agent over budget can be stopped)
+                _run_pool(run, tasks, jobs, done)
     finally:
         if bar is not None:
             bar.close()
@@ -469,6 +583,7 @@ def evaluate(
     env_config: Mapping[str, Any] | None = None,
     trajectories: Iterable[int] = (),
     on_record: Callable[[dict[str, Any]], None] | None = None,
+    budget: Budget | None = None,
 ) -> list[dict]:
     """Evaluate one agent (an :class:`Agent` or a spec for :func:`make_agent`) on scenarios of
     ``split``: ``indices`` if given, else the first ``episodes`` (default: all of the split).
@@ -478,13 +593,15 @@ def evaluate(
     its content hash, index, scenario_id, strata, plan status, ``metrics`` (every episode
     metric of the env), steps, ``compute_ms_per_step`` (the agent's ``act`` time) and
     ``wall_time_s``; with ``trajectories`` (indices) also the true trajectory and the scene.
+    ``budget``: the agent's time budgets (:class:`Budget`; default on, so the agent runs in a
+    worker process also with ``jobs=1``; ``Budget(None, None)``: no limit, in this process).
     Deterministic: the same agent on the same scenarios gives the same records except the
     timing fields (:data:`TIMING_FIELDS`).
     """
     agent = make_agent(agent)
     idx = scenario_indices(split, episodes, indices)
     key = f"{agent.name}#{getattr(agent, 'member', '')}"
-    run = prepare_run({key: agent}, split, vehicle, realism, env_config)
+    run = prepare_run({key: agent}, split, vehicle, realism, env_config, budget)
     traj = set(int(i) for i in trajectories)
     tasks = [Task(i, (key,), i in traj) for i in idx]
     return run_tasks(run, tasks, jobs, progress, on_record, desc=agent.name)

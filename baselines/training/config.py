@@ -14,9 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from tractor_gym import config_dir
+from tractor_gym.limits import parse_yaml, read_yaml_file
 from tractor_gym.utils import did_you_mean
 
 __all__ = [
@@ -25,11 +24,13 @@ __all__ = [
     "FULL_ENV_ID",
     "algo_class",
     "algo_name",
+    "check_hyperparams",
     "curriculum_stages",
     "load_hyperparams",
     "parse_overrides",
     "parse_seeds",
     "ppo_kwargs",
+    "read_run_config",
 ]
 
 ENV_ID = "TractorAvoid-v0"
@@ -43,10 +44,47 @@ def _config_path() -> Path:
 def load_hyperparams(env_id: str = ENV_ID, path: str | Path | None = None) -> dict[str, Any]:
     """Hyperparameters of ``env_id`` from ``configs/ppo.yaml`` (or ``path``)."""
     path = Path(path) if path is not None else _config_path()
-    data = yaml.safe_load(path.read_text())
+    data = read_yaml_file(path, "--config", mapping=True)
     if env_id not in data:
         raise ValueError(f"{path}: no hyperparameters for env id {env_id!r} (has {sorted(data)})")
     return copy.deepcopy(data[env_id])
+
+
+#: Hyperparameters that must be integers >= 1 (a bad one is exit 2 before anything is built).
+POSITIVE_INT_KEYS = ("n_envs", "n_timesteps", "n_steps", "batch_size", "n_epochs")
+
+
+def check_hyperparams(hp: Any, where: str = "hyperparams") -> dict[str, Any]:
+    """``hp`` as a mapping whose counts (:data:`POSITIVE_INT_KEYS`, where present) are
+    integers >= 1 and whose ``env_config`` / ``policy_kwargs`` are mappings; a ValueError
+    naming the field otherwise."""
+    if not isinstance(hp, dict):
+        raise ValueError(f"{where} must be a mapping, got {type(hp).__name__}")
+    for key in POSITIVE_INT_KEYS:
+        if key in hp:
+            v = hp[key]
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{where}.{key} must be an integer >= 1, got {v!r}")
+    for key in ("env_config", "policy_kwargs", "interface"):
+        if hp.get(key) is not None and not isinstance(hp[key], dict):
+            raise ValueError(f"{where}.{key} must be a mapping, got {hp[key]!r}")
+    return hp
+
+
+def read_run_config(path: str | Path, flag: str) -> dict[str, Any]:
+    """A trained run's ``config.yaml`` (bounded read): ``env_id``, ``seed`` and
+    ``hyperparams`` checked; a ValueError naming ``flag`` and the field for a file that is not
+    a run's."""
+    rec = read_yaml_file(path, flag, mapping=True)
+    for key, kind in (("env_id", str), ("seed", int), ("hyperparams", dict)):
+        v = rec.get(key)
+        if isinstance(v, bool) or not isinstance(v, kind):
+            raise ValueError(
+                f"{flag} {str(path)!r}: not a training run's config.yaml ({key} must be a "
+                f"{kind.__name__}, got {type(v).__name__})"
+            )
+    check_hyperparams(rec["hyperparams"], f"{flag} hyperparams")
+    return rec
 
 
 def parse_seeds(spec: str) -> list[int]:
@@ -180,6 +218,6 @@ def parse_overrides(items: Sequence[str], hp: dict[str, Any] | None = None) -> d
             node = node.setdefault(p, {})
             if not isinstance(node, dict):
                 raise ValueError(f"--set {item!r}: {p!r} is not a mapping")
-        node[parts[-1]] = yaml.safe_load(val)
+        node[parts[-1]] = parse_yaml(val, f"--set {key}")
         touched.append(parts[0])
     return {k: hp[k] for k in touched}

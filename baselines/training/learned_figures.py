@@ -46,6 +46,7 @@ from baselines.evaluation.rundir import cli
 from baselines.evaluation.workers import evaluate
 from tractor_gym.conditions import FieldConditions
 from tractor_gym.geometry import ReferencePath
+from tractor_gym.limits import read_yaml_file
 from tractor_gym.utils import atomic_write_bytes, did_you_mean
 
 __all__ = [
@@ -337,9 +338,9 @@ def reference_on_eval_episodes(run: str | Path, agent: str) -> float:
     """The mean detour RMSE (cm) of a leaderboard ``agent`` on the evaluation episodes of
     ``run`` (its config's ``eval`` split, scenarios 0..n-1, the run's realism and vehicle): the
     line a learned run's evaluations are read against."""
-    import yaml
 
-    hp = (yaml.safe_load((Path(run) / "config.yaml").read_text()) or {}).get("hyperparams") or {}
+    hp = read_yaml_file(Path(run) / "config.yaml", "run config", mapping=True).get("hyperparams")
+    hp = hp if isinstance(hp, dict) else {}
     ev = hp.get("eval") or {}
     env = hp.get("env_config") or {}
     recs = evaluate(

@@ -24,6 +24,7 @@ from baselines.evaluation.episodes import is_error
 from baselines.evaluation.ranking import BOOTSTRAP_STRATUM, Row
 from baselines.evaluation.records import current_records, read_records, stratum_levels
 from baselines.evaluation.stats import DEFAULT_RESAMPLES, DEFAULT_SEED, iqm, paired_bootstrap_diff
+from tractor_gym.limits import read_json_file
 
 __all__ = [
     "DEFAULT_ORACLE",
@@ -189,7 +190,7 @@ def load_oracle(
     run's records')."""
     if not path.is_file():
         return None, f"no oracle file {path} (run `python -m baselines.oracle` on this split)"
-    doc = json.loads(path.read_text())
+    doc = read_json_file(path, "ppo_report", mapping=True)
     if doc.get("split") != split:
         return None, f"{path} is for split {doc.get('split')!r}, the run for {split!r}"
     if json.dumps(doc.get("realism"), sort_keys=True) != json.dumps(realism, sort_keys=True):
@@ -278,12 +279,12 @@ def _records(run_dir: Path) -> tuple[list[dict], dict[str, Any]]:
     records = read_records(run_dir / "episodes.jsonl")
     run_info: dict[str, Any] = {}
     if (run_dir / "run.json").is_file():
-        run_info = json.loads((run_dir / "run.json").read_text())
+        run_info = read_json_file(run_dir / "run.json", "ppo_report", mapping=True)
         if run_info.get("keys") and run_info.get("indices") is not None:
             records = current_records(records, run_info)
     summary = {}
     if (run_dir / "summary.json").is_file():
-        summary = json.loads((run_dir / "summary.json").read_text())
+        summary = read_json_file(run_dir / "summary.json", "ppo_report", mapping=True)
     if summary.get("failed"):
         raise ValueError(
             f"{run_dir}: the run has failed episodes ({', '.join(summary['failed'])}): re-run "

@@ -49,16 +49,18 @@ from baselines.training.config import (
     ENV_ID,
     algo_class,
     algo_name,
+    check_hyperparams,
     curriculum_stages,
     load_hyperparams,
     parse_overrides,
     parse_seeds,
     ppo_kwargs,
+    read_run_config,
 )
 from baselines.training.curves import summarize_seeds, write_learning_curve
 from baselines.training.envs import make_env
 from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
-from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit
+from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit, to_plain
 
 __all__ = ["load_hyperparams", "main", "make_env", "parse_seeds", "train"]
 
@@ -198,7 +200,9 @@ def _train(
         "device": device,
         "threads": threads,
     }
-    atomic_write_text(out / "config.yaml", yaml.safe_dump(record, sort_keys=False))
+    # to_plain: fresh containers, so that YAML writes no anchors/aliases (which the bounded
+    # reader of a resume refuses)
+    atomic_write_text(out / "config.yaml", yaml.safe_dump(to_plain(record), sort_keys=False))
     atomic_write_text(out / "versions.json", json.dumps(_versions(), indent=2) + "\n")
 
     callbacks, eval_env, eval_cb = make_callbacks(hp, env_id, out, seed, n, env_config)
@@ -261,7 +265,7 @@ def _run_hyperparams(
     recorded ones or the YAML's with ``overrides``; then ``timesteps`` and the residual base's
     parameters recorded."""
     if resume:
-        saved = yaml.safe_load((out / "config.yaml").read_text())
+        saved = read_run_config(out / "config.yaml", "--resume")
         hp = saved["hyperparams"]
         env_id = saved["env_id"]
         seed = saved["seed"]
@@ -272,9 +276,10 @@ def _run_hyperparams(
         for k, v in (overrides or {}).items():
             hp[k] = v
         if n_envs is not None:
-            hp["n_envs"] = int(n_envs)
+            hp["n_envs"] = n_envs
     if timesteps is not None:
-        hp["n_timesteps"] = int(timesteps)
+        hp["n_timesteps"] = timesteps
+    check_hyperparams(hp)
     iface = hp.get("interface")
     if iface and iface.get("residual") and iface.get("residual_params") is None:
         # record the base agent's parameters: a later retuning of configs/agents/ must not
@@ -537,7 +542,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         if args.from_run:  # the recorded hyperparameters replace the YAML's entirely
-            rec = yaml.safe_load(Path(args.from_run).read_text())
+            rec = read_run_config(args.from_run, "--from-run")
             out = args.out or f"runs/ppo/{rec['env_id']}/seed{rec['seed']}"
             where["out"] = out
             common["env_id"] = rec["env_id"]
