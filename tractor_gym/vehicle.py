@@ -42,7 +42,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+from tractor_gym import kernels
 from tractor_gym.geometry import wrap_angle
+from tractor_gym.kernels import physics_substeps
 from tractor_gym.utils import did_you_mean
 
 __all__ = [
@@ -607,6 +609,20 @@ class Tractor:
         self._accel_step = params.max_accel_mps2 * dt if realism.accel_limit else math.inf
         self._walk_step = realism.slip_walk_sigma_rad * math.sqrt(dt)
         self._rk4 = realism.integrator == "rk4"
+        kp = np.empty(kernels.N_PHYSICS_PARAMS)  # the constants of physics_substeps
+        kp[kernels.P_DT] = dt
+        kp[kernels.P_INV_L] = self._inv_L
+        kp[kernels.P_N_DELAY] = self._n_delay
+        kp[kernels.P_STEER_GAIN] = self._steer_gain
+        kp[kernels.P_STEER_STEP] = self._steer_step
+        kp[kernels.P_SPEED_GAIN] = self._speed_gain
+        kp[kernels.P_ACCEL_STEP] = self._accel_step
+        kp[kernels.P_WALK_STEP] = self._walk_step
+        kp[kernels.P_WALK_MAX] = realism.slip_max_rad
+        kp[kernels.P_BIAS] = realism.slip_bias_rad
+        kp[kernels.P_RK4] = 1.0 if self._rk4 else 0.0
+        self._kparams = kp
+        self._pose_buf = np.empty((0, 3))  # the substep poses of the last step_n
         self.reset(0.0, 0.0, 0.0, 0.0, None)
 
     # ---------------------------------------------------------------- state
@@ -649,9 +665,9 @@ class Tractor:
         self._delta, self._v = steer, speed
         self._walk = 0.0
         self._k = 0
-        self._fifo = [steer] * self._n_delay
+        self._fifo = np.full(self._n_delay, steer)
         self._fifo_i = 0
-        self._normals: list[float] = []
+        self._normals = np.empty(0)
         self._normal_i = 0
         self._sensor_normals: list[float] = []
         self._sensor_i = 0
@@ -684,12 +700,17 @@ class Tractor:
         """Simulated time since reset."""
         return self._k * self.physics_dt_s
 
-    def _refill_normals(self) -> list[float]:
+    def _refill_normals(self, n: int) -> int:
+        """Make at least ``n`` unused slip-walk normals available (the unused rest followed by
+        fresh blocks: the same sequence as drawing them one by one); returns the next index."""
         if self._slip_rng is None:
             raise RuntimeError("Tractor: realism has a slip walk; call reset(..., rng=...) first")
-        self._normals = self._slip_rng.standard_normal(_NORMAL_BLOCK).tolist()
+        rest = self._normals[self._normal_i:]
+        blocks = -(-(n - len(rest)) // _NORMAL_BLOCK)
+        fresh = self._slip_rng.standard_normal(blocks * _NORMAL_BLOCK)
+        self._normals = np.concatenate((rest, fresh)) if len(rest) else fresh
         self._normal_i = 0
-        return self._normals
+        return 0
 
     # ---------------------------------------------------------------- dynamics
     def step(self, steer_cmd_rad: float, speed_cmd_mps: float) -> VehicleState:
@@ -734,99 +755,25 @@ class Tractor:
         elif vc > self._max_speed:
             vc = self._max_speed
 
-        # locals for speed
-        x, y, phi, d, v, walk = self._x, self._y, self._phi, self._delta, self._v, self._walk
-        dt = self.physics_dt_s
-        half_dt = 0.5 * dt
-        inv_L = self._inv_L
-        nd = self._n_delay
-        fifo = self._fifo
-        fi = self._fifo_i
-        sg = self._steer_gain
-        lag = sg != 1.0
-        rstep = self._steer_step
-        vg = self._speed_gain
-        vlag = vg != 1.0
-        astep = self._accel_step
-        wstep = self._walk_step
-        r = self.realism
-        wmax = r.slip_max_rad
-        bias = r.slip_bias_rad
-        normals = self._normals
         ni = self._normal_i
-        nn = len(normals)
-        rk4 = self._rk4
-        sin, cos, tan = math.sin, math.cos, math.tan
-        pi, two_pi = math.pi, _TWO_PI
-
-        for _ in range(n):
-            # steering: dead time -> lag -> rate limit (command already clamped)
-            if nd:
-                u = fifo[fi]
-                fifo[fi] = sc
-                fi += 1
-                if fi == nd:
-                    fi = 0
-            else:
-                u = sc
-            target = d + (u - d) * sg if lag else u
-            dd = target - d
-            if dd > rstep:
-                d += rstep
-            elif dd < -rstep:
-                d -= rstep
-            else:
-                d = target
-            # speed: lag -> acceleration limit
-            target = v + (vc - v) * vg if vlag else vc
-            dv = target - v
-            if dv > astep:
-                v += astep
-            elif dv < -astep:
-                v -= astep
-            else:
-                v = target
-            # slip: bounded (reflected) random walk around the bias
-            if wstep:
-                if ni >= nn:
-                    normals = self._refill_normals()
-                    ni = 0
-                    nn = len(normals)
-                walk += wstep * normals[ni]
-                ni += 1
-                if walk > wmax:
-                    walk = 2.0 * wmax - walk
-                    if walk < -wmax:
-                        walk = -wmax
-                elif walk < -wmax:
-                    walk = -2.0 * wmax - walk
-                    if walk > wmax:
-                        walk = wmax
-            th = phi + bias + walk
-            h = v * tan(d) * inv_L * half_dt  # half the heading change over the step
-            if rk4:  # classical RK4; phi' is constant over the step, so k2 == k3
-                c = v * dt / 6.0
-                cm, sm = cos(th + h), sin(th + h)
-                x += c * (cos(th) + 4.0 * cm + cos(th + 2.0 * h))
-                y += c * (sin(th) + 4.0 * sm + sin(th + 2.0 * h))
-            else:  # exact arc: chord of length 2 R sin(h) along the mid-step direction
-                chord = v * dt * (sin(h) / h if (h > 1e-4 or h < -1e-4) else 1.0 - h * h / 6.0)
-                x += chord * cos(th + h)
-                y += chord * sin(th + h)
-            phi += 2.0 * h
-            if phi >= pi:  # keep heading in [-pi, pi) at every step (step == step_n)
-                phi -= two_pi
-            elif phi < -pi:
-                phi += two_pi
-            if poses is not None:
-                poses.append((x, y, phi))
+        if self._walk_step and ni + n > len(self._normals):
+            ni = self._refill_normals(n)
+        buf = self._pose_buf
+        if buf.shape[0] < n:
+            buf = self._pose_buf = np.empty((n, 3))
+        x, y, phi, d, v, walk, fi, ni = physics_substeps(
+            self._x, self._y, self._phi, self._delta, self._v, self._walk, self._fifo_i, ni,
+            sc, vc, n, self._kparams, self._fifo, self._normals, buf,
+        )
+        if poses is not None:
+            poses.extend(map(tuple, buf[:n].tolist()))
 
         self._x, self._y, self._phi = x, y, phi
         self._delta, self._v, self._walk = d, v, walk
         self._fifo_i = fi
         self._normal_i = ni
         self._k += n
-        return VehicleState(x, y, phi, d, v, bias + walk)
+        return VehicleState(x, y, phi, d, v, self.realism.slip_bias_rad + walk)
 
     # ---------------------------------------------------------------- sensors
     def _advance_noise(self) -> _Noise:

@@ -1,0 +1,206 @@
+"""Compiled per-step kernels (numba, ``cache=True``): the one copy of the hot loops.
+
+Floor 0: numpy, math and numba only. :mod:`tractor_gym.vehicle` (the bicycle, actuator and slip
+substeps) and :mod:`tractor_gym.geometry` (the hinted per-step path projection) call these
+functions and hold no second copy of their equations, so the scalar env, every sub-env of the
+batched env and the model-based agents' copies of the vehicle all step through the same machine
+code.
+
+Equality with the pure-Python formulas they replaced is kept bit for bit: no ``fastmath``
+(numba's default: no reassociation, no fused multiply-add contraction), and every expression in
+the operation order of the Python it replaced (``math.sin``/``cos``/``tan`` compile to the same
+libm calls). ``cache=True`` writes the machine code next to this file (``__pycache__``), so only
+the first import on a machine pays the compile (see ``docs/env.md``, "Compiled kernels").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "N_PHYSICS_PARAMS",
+    "P_ACCEL_STEP",
+    "P_BIAS",
+    "P_DT",
+    "P_INV_L",
+    "P_N_DELAY",
+    "P_RK4",
+    "P_SPEED_GAIN",
+    "P_STEER_GAIN",
+    "P_STEER_STEP",
+    "P_WALK_MAX",
+    "P_WALK_STEP",
+    "physics_substeps",
+    "project_near",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+# layout of the physics-constants vector (float64) that physics_substeps reads
+P_DT = 0  # physics step, s
+P_INV_L = 1  # 1 / wheelbase, 1/m
+P_N_DELAY = 2  # steering dead time in physics steps (length of the FIFO)
+P_STEER_GAIN = 3  # first-order steering lag gain per step (1 = no lag)
+P_STEER_STEP = 4  # steering rate limit per step, rad (may be inf)
+P_SPEED_GAIN = 5  # first-order speed lag gain per step (1 = no lag)
+P_ACCEL_STEP = 6  # acceleration limit per step, m/s (may be inf)
+P_WALK_STEP = 7  # slip-walk standard deviation per step, rad (0 = no walk)
+P_WALK_MAX = 8  # reflecting bound of the walk, rad (may be inf)
+P_BIAS = 9  # constant side-slip angle, rad
+P_RK4 = 10  # 1.0: classical RK4, 0.0: exact arc
+N_PHYSICS_PARAMS = 11
+
+
+@njit(cache=True)
+def physics_substeps(
+    x: float, y: float, phi: float, d: float, v: float, walk: float, fi: int, ni: int,
+    sc: float, vc: float, n: int, p: np.ndarray, fifo: np.ndarray, normals: np.ndarray,
+    poses: np.ndarray,
+) -> tuple[float, float, float, float, float, float, int, int]:
+    """``n`` physics steps of the rear-axle bicycle with the clamped commands ``sc`` (rad) and
+    ``vc`` (m/s) held (see :mod:`tractor_gym.vehicle` for the model and the order of the
+    effects). ``p`` holds the constants (``P_*`` layout), ``fifo`` the dead-time FIFO (written
+    in place, next slot ``fi``), ``normals`` the slip walk's standard normals (next one ``ni``;
+    the caller guarantees ``n`` of them when the walk is on); row ``k`` of ``poses`` (n, 3) gets
+    the true (x, y, heading) after step ``k``. Returns the new (x, y, phi, delta, v, walk, fi,
+    ni)."""
+    dt = p[P_DT]
+    half_dt = 0.5 * dt
+    inv_L = p[P_INV_L]
+    nd = int(p[P_N_DELAY])
+    sg = p[P_STEER_GAIN]
+    lag = sg != 1.0
+    rstep = p[P_STEER_STEP]
+    vg = p[P_SPEED_GAIN]
+    vlag = vg != 1.0
+    astep = p[P_ACCEL_STEP]
+    wstep = p[P_WALK_STEP]
+    wmax = p[P_WALK_MAX]
+    bias = p[P_BIAS]
+    rk4 = p[P_RK4] != 0.0
+    pi = math.pi
+    for k in range(n):
+        # steering: dead time -> lag -> rate limit (command already clamped)
+        if nd:
+            u = fifo[fi]
+            fifo[fi] = sc
+            fi += 1
+            if fi == nd:
+                fi = 0
+        else:
+            u = sc
+        target = d + (u - d) * sg if lag else u
+        dd = target - d
+        if dd > rstep:
+            d += rstep
+        elif dd < -rstep:
+            d -= rstep
+        else:
+            d = target
+        # speed: lag -> acceleration limit
+        target = v + (vc - v) * vg if vlag else vc
+        dv = target - v
+        if dv > astep:
+            v += astep
+        elif dv < -astep:
+            v -= astep
+        else:
+            v = target
+        # slip: bounded (reflected) random walk around the bias
+        if wstep:
+            walk += wstep * normals[ni]
+            ni += 1
+            if walk > wmax:
+                walk = 2.0 * wmax - walk
+                if walk < -wmax:
+                    walk = -wmax
+            elif walk < -wmax:
+                walk = -2.0 * wmax - walk
+                if walk > wmax:
+                    walk = wmax
+        th = phi + bias + walk
+        h = v * math.tan(d) * inv_L * half_dt  # half the heading change over the step
+        if rk4:  # classical RK4; phi' is constant over the step, so k2 == k3
+            c = v * dt / 6.0
+            cm, sm = math.cos(th + h), math.sin(th + h)
+            x += c * (math.cos(th) + 4.0 * cm + math.cos(th + 2.0 * h))
+            y += c * (math.sin(th) + 4.0 * sm + math.sin(th + 2.0 * h))
+        else:  # exact arc: chord of length 2 R sin(h) along the mid-step direction
+            chord = v * dt * (math.sin(h) / h if (h > 1e-4 or h < -1e-4) else 1.0 - h * h / 6.0)
+            x += chord * math.cos(th + h)
+            y += chord * math.sin(th + h)
+        phi += 2.0 * h
+        if phi >= pi:  # keep heading in [-pi, pi) at every step
+            phi -= _TWO_PI
+        elif phi < -pi:
+            phi += _TWO_PI
+        poses[k, 0] = x
+        poses[k, 1] = y
+        poses[k, 2] = phi
+    return x, y, phi, d, v, walk, fi, ni
+
+
+@njit(cache=True)
+def _seg_d2(x: float, y: float, seg: np.ndarray, j: int) -> float:
+    """Squared distance from (x, y) to segment ``j`` (rows x, y, unit tangent x, y, length)."""
+    px, py = x - seg[j, 0], y - seg[j, 1]
+    tx, ty, lj = seg[j, 2], seg[j, 3], seg[j, 4]
+    t = px * tx + py * ty
+    t = 0.0 if t < 0.0 else (lj if t > lj else t)
+    ex, ey = px - t * tx, py - t * ty
+    return ex * ex + ey * ey
+
+
+@njit(cache=True)
+def project_near(
+    x: float, y: float, index_hint: int, window: int, seg: np.ndarray, s_arr: np.ndarray,
+    heading: np.ndarray, curvature: np.ndarray,
+) -> tuple[float, float, float, float, int]:
+    """Projection of (x, y) on a polyline searched around segment ``index_hint``: ``window``
+    segments either side, extended while the minimum sits at the window's edge. ``seg`` (n, 5)
+    rows: start x, start y, unit tangent x, y, length of each segment; ``s_arr``, ``heading``,
+    ``curvature`` per sample (n + 1). Returns (s, lateral error, path heading, curvature,
+    segment index); see :meth:`tractor_gym.geometry.ReferencePath.project_near`."""
+    n = seg.shape[0]
+    lo = index_hint - window if index_hint > window else 0
+    hi = index_hint + window + 1
+    if hi > n:
+        hi = n
+    best = math.inf
+    bj = lo
+    for j in range(lo, hi):
+        d2 = _seg_d2(x, y, seg, j)
+        if d2 < best:
+            best, bj = d2, j
+    while bj == hi - 1 and hi < n:  # minimum at the forward edge: keep going
+        d2 = _seg_d2(x, y, seg, hi)
+        hi += 1
+        if d2 < best:
+            best, bj = d2, hi - 1
+    while bj == lo and lo > 0:  # ... or at the backward edge
+        d2 = _seg_d2(x, y, seg, lo - 1)
+        lo -= 1
+        if d2 <= best:
+            best, bj = d2, lo
+        else:
+            break
+    i = bj
+    px, py = x - seg[i, 0], y - seg[i, 1]
+    along = px * seg[i, 2] + py * seg[i, 3]
+    lj = seg[i, 4]
+    if (i == 0 and along < 0.0) or (i == n - 1 and along > lj):
+        tj = along
+    else:
+        tj = 0.0 if along < 0.0 else (lj if along > lj else along)
+    s = s_arr[i] + tj
+    lateral = seg[i, 2] * py - seg[i, 3] * px
+    frac = tj / lj
+    frac = 0.0 if frac < 0.0 else (1.0 if frac > 1.0 else frac)
+    hd = heading[i] + frac * (heading[i + 1] - heading[i])
+    curv = curvature[i] + frac * (curvature[i + 1] - curvature[i])
+    if s < 0.0 or s > s_arr[n]:
+        curv = 0.0
+    return s, lateral, hd, curv, i
