@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from tractor_gym import kernels
+
 __all__ = [
     "Circle",
     "Projection",
@@ -562,7 +564,8 @@ class ReferencePath:
 
     # ---------------------------------------------------------------- per-step (scalar) queries
     # numpy's per-call overhead dominates on one-point queries: these twins of project and the
-    # Euclidean goal_point run on Python lists (built on first use) with the same formulas.
+    # Euclidean goal_point run compiled (tractor_gym.kernels) or on Python lists (built on first
+    # use) with the same formulas.
     _HINT_WINDOW = 3  # segments searched either side of the hint before following the minimum
 
     def _lists(self) -> tuple[list[float], ...]:
@@ -577,16 +580,6 @@ class ReferencePath:
             object.__setattr__(self, "_py", py)
             return py
 
-    def _segments(self) -> list[tuple[float, float, float, float, float]]:
-        """(x, y, unit tangent x, y, length) of every segment, one tuple each (project_near)."""
-        try:
-            return self._segs  # type: ignore[attr-defined,has-type]
-        except AttributeError:
-            X, Y, _, _, _, TX, TY, LN = self._lists()
-            segs = list(zip(X, Y, TX, TY, LN))
-            object.__setattr__(self, "_segs", segs)
-            return segs
-
     def project_near(
         self, x: float, y: float, index_hint: int
     ) -> tuple[float, float, float, float, int]:
@@ -595,66 +588,23 @@ class ReferencePath:
         while the minimum sits at the window's edge. Agrees with :meth:`project` to rounding when
         both find the same segment."""
         try:
-            SEG = self._segs  # type: ignore[attr-defined]
+            seg, s, h, k = self._kernel_arrays  # type: ignore[attr-defined,has-type]
         except AttributeError:
-            SEG = self._segments()
-        n = len(SEG)
-        w = self._HINT_WINDOW
-        lo = index_hint - w if index_hint > w else 0
-        hi = index_hint + w + 1
-        if hi > n:
-            hi = n
-        best = math.inf
-        bj = lo
-        for j in range(lo, hi):
-            xj, yj, tx, ty, lj = SEG[j]
-            px, py = x - xj, y - yj
-            t = px * tx + py * ty
-            t = 0.0 if t < 0.0 else (lj if t > lj else t)
-            ex, ey = px - t * tx, py - t * ty
-            d2 = ex * ex + ey * ey
-            if d2 < best:
-                best, bj = d2, j
-        while bj == hi - 1 and hi < n:  # minimum at the forward edge: keep going
-            xj, yj, tx, ty, lj = SEG[hi]
-            px, py = x - xj, y - yj
-            t = px * tx + py * ty
-            t = 0.0 if t < 0.0 else (lj if t > lj else t)
-            ex, ey = px - t * tx, py - t * ty
-            d2 = ex * ex + ey * ey
-            hi += 1
-            if d2 < best:
-                best, bj = d2, hi - 1
-        while bj == lo and lo > 0:  # ... or at the backward edge
-            xj, yj, tx, ty, lj = SEG[lo - 1]
-            px, py = x - xj, y - yj
-            t = px * tx + py * ty
-            t = 0.0 if t < 0.0 else (lj if t > lj else t)
-            ex, ey = px - t * tx, py - t * ty
-            d2 = ex * ex + ey * ey
-            lo -= 1
-            if d2 <= best:
-                best, bj = d2, lo
-            else:
-                break
-        X, Y, S, H, K, TX, TY, LN = self._py  # type: ignore[attr-defined]
-        i = bj
-        px, py = x - X[i], y - Y[i]
-        along = px * TX[i] + py * TY[i]
-        lj = LN[i]
-        if (i == 0 and along < 0.0) or (i == n - 1 and along > lj):
-            tj = along
-        else:
-            tj = 0.0 if along < 0.0 else (lj if along > lj else along)
-        s = S[i] + tj
-        lateral = TX[i] * py - TY[i] * px
-        frac = tj / lj
-        frac = 0.0 if frac < 0.0 else (1.0 if frac > 1.0 else frac)
-        heading = H[i] + frac * (H[i + 1] - H[i])
-        curv = K[i] + frac * (K[i + 1] - K[i])
-        if s < 0.0 or s > S[-1]:
-            curv = 0.0
-        return s, lateral, heading, curv, i
+            seg, s, h, k = self._kernel_args()
+        return kernels.project_near(x, y, index_hint, self._HINT_WINDOW, seg, s, h, k)
+
+    def _kernel_args(self) -> tuple[np.ndarray, ...]:
+        """(segments (n, 5): x, y, unit tangent x, y, length; s; heading; curvature) as the
+        writable float64 arrays :func:`~tractor_gym.kernels.project_near` is compiled for (built
+        on first use)."""
+        seg = np.column_stack([self.x[:-1], self.y[:-1], self._tx, self._ty, self._seg_len])
+        f64 = np.float64
+        args = (
+            np.array(seg, dtype=f64, order="C"), np.array(self.s, dtype=f64),
+            np.array(self.heading, dtype=f64), np.array(self.curvature, dtype=f64),
+        )
+        object.__setattr__(self, "_kernel_arrays", args)
+        return args
 
     def position_at(self, s: float) -> tuple[float, float]:
         """(x, y) at arc length ``s`` (linear between samples, straight beyond the ends)."""

@@ -1,0 +1,88 @@
+"""The compiled kernels give, bit for bit, the numbers of the same code run by the Python
+interpreter (``py_func``): no fastmath, no fused multiply-add, libm's sin/cos/tan."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tractor_gym import kernels
+from tractor_gym.geometry import ReferencePath
+from tractor_gym.vehicle import Realism, Tractor, load_vehicle
+
+
+def _params(rk4: bool, nd: int, rate: float, walk: float) -> np.ndarray:
+    p = np.empty(kernels.N_PHYSICS_PARAMS)
+    p[kernels.P_DT] = 0.01
+    p[kernels.P_INV_L] = 1.0 / 2.3
+    p[kernels.P_N_DELAY] = nd
+    p[kernels.P_STEER_GAIN] = 1.0 - math.exp(-0.01 / 0.15)
+    p[kernels.P_STEER_STEP] = rate * 0.01
+    p[kernels.P_SPEED_GAIN] = 1.0 - math.exp(-0.01 / 0.5)
+    p[kernels.P_ACCEL_STEP] = 0.8 * 0.01
+    p[kernels.P_WALK_STEP] = walk * 0.1
+    p[kernels.P_WALK_MAX] = 0.03
+    p[kernels.P_BIAS] = 0.01
+    p[kernels.P_RK4] = 1.0 if rk4 else 0.0
+    return p
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(
+    rk4=st.booleans(), nd=st.integers(0, 4), rate=st.sampled_from([0.3, 2.0, math.inf]),
+    walk=st.sampled_from([0.0, 0.02]), seed=st.integers(0, 2**32),
+)
+def test_physics_substeps_compiled_equals_interpreted(rk4, nd, rate, walk, seed):
+    rng = np.random.default_rng(seed)
+    p = _params(rk4, nd, rate, walk)
+    normals = rng.standard_normal(400)
+    fifo_a, fifo_b = np.zeros(nd), np.zeros(nd)
+    poses_a, poses_b = np.empty((10, 3)), np.empty((10, 3))
+    sa = sb = (1.0, -2.0, 3.1, 0.0, 0.5, 0.0, 0, 0)
+    for _ in range(40):
+        sc, vc = float(rng.uniform(-0.6, 0.6)), float(rng.uniform(0.0, 3.0))
+        sa = kernels.physics_substeps(*sa, sc, vc, 10, p, fifo_a, normals, poses_a)
+        sb = kernels.physics_substeps.py_func(*sb, sc, vc, 10, p, fifo_b, normals, poses_b)
+        assert tuple(map(float, sa)) == tuple(map(float, sb))
+        np.testing.assert_array_equal(poses_a, poses_b)
+        np.testing.assert_array_equal(fifo_a, fifo_b)
+        assert -math.pi <= sa[2] < math.pi
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32))
+def test_project_near_compiled_equals_interpreted(seed):
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 3.0 * math.pi, 400)
+    path = ReferencePath.from_samples(8.0 * t, 5.0 * np.sin(t))
+    args = path._kernel_args()
+    hint = 0
+    for x in np.linspace(-5.0, 80.0, 60):
+        y = float(rng.uniform(-8.0, 8.0))
+        a = kernels.project_near(float(x), y, hint, 3, *args)
+        b = kernels.project_near.py_func(float(x), y, hint, 3, *args)
+        assert tuple(map(float, a)) == tuple(map(float, b))
+        full = path.project(float(x), y)
+        if a[4] == full.index:  # the same segment: the same projection as the full search
+            assert a[0] == full.s and a[1] == full.lateral_error
+        hint = a[4]
+
+
+def test_tractor_refills_slip_normals_in_sequence():
+    """Normals drawn ahead in blocks (the kernel needs n of them at once) follow the generator's
+    one sequence: a run in steps of 7 equals a run in steps of 1."""
+    params = load_vehicle("df2204")[0]
+    realism = Realism(
+        dead_time_s=0.03, steer_tau_s=0.1, slip_walk_sigma_rad=0.02, slip_max_rad=0.05
+    )
+    a, b = Tractor(params, realism), Tractor(params, realism)
+    a.reset(0.0, 0.0, 0.0, 1.0, np.random.default_rng(3))
+    b.reset(0.0, 0.0, 0.0, 1.0, np.random.default_rng(3))
+    for k in range(600):
+        a.step_n(0.1 * math.sin(k / 9), 1.5, 7)
+        for _ in range(7):
+            b.step_n(0.1 * math.sin(k / 9), 1.5, 1)
+    assert a.state == b.state
