@@ -86,3 +86,22 @@ def test_tractor_refills_slip_normals_in_sequence():
         for _ in range(7):
             b.step_n(0.1 * math.sin(k / 9), 1.5, 1)
     assert a.state == b.state
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32), m=st.integers(0, 6))
+def test_circle_clearance_compiled_equals_interpreted(seed, m):
+    rng = np.random.default_rng(seed)
+    circles = np.column_stack([rng.uniform(-20, 20, (m, 2)), rng.uniform(0.2, 3.0, m)])
+    is_circle = rng.uniform(size=m) < 0.5
+    rects = np.array([[-1.0, 4.8, -1.45, 1.45], [-3.5, -2.0, -1.5, 1.5]])
+    for _ in range(30):
+        x, y, h = (float(v) for v in rng.uniform(-15, 15, 3))
+        c, s = math.cos(h), math.sin(h)
+        a = kernels.circle_clearance(x, y, c, s, circles, is_circle, rects, 5.0)
+        b = kernels.circle_clearance.py_func(x, y, c, s, circles, is_circle, rects, 5.0)
+        assert a == b
+        qx, qy = (float(v) for v in rng.uniform(-6, 6, 2))
+        assert kernels.box_point_distance(qx, qy, -1.0, 4.8, -1.45, 1.45) == (
+            kernels.box_point_distance.py_func(qx, qy, -1.0, 4.8, -1.45, 1.45)
+        )

@@ -42,6 +42,7 @@ import numpy as np
 import pymunk
 from numpy.typing import ArrayLike
 
+from tractor_gym import kernels
 from tractor_gym.geometry import box_point_distance, convex_distance, polygon_area
 from tractor_gym.scenario import Obstacle, Scenario
 from tractor_gym.vehicle import VehicleParams
@@ -257,6 +258,10 @@ class CollisionWorld:
         self._ucx, self._ucy = map(float, (lo + hi) / 2.0)
         self._ur = float(np.hypot(*(hi - lo)) / 2.0)
         self._uoff = math.hypot(self._ucx, self._ucy)
+        # the same as arrays for kernels.circle_clearance
+        self._k_circles = np.array(self._obs_circles, dtype=np.float64).reshape(-1, 3)
+        self._k_is_circle = np.array(self._obs_is_circle, dtype=np.bool_)
+        self._k_rects = np.array(self._rects, dtype=np.float64).reshape(-1, 4)
         self._pose = (0.0, 0.0, 0.0)
         self._synced = False
         self._free = (0.0, 0.0, -math.inf)  # sweep prefilter cache: (x, y, free radius)
@@ -442,27 +447,10 @@ class CollisionWorld:
         circles, a lower bound for polygons): the input of :meth:`could_touch`. Moves the world
         to the pose only in the polygon case.
         """
-        best = self.clearance_range_m
-        gap_lb = math.inf
         c, s = math.cos(heading), math.sin(heading)
-        need_world = False
-        rects = self._rects
-        for (cx, cy, r), is_circle in zip(self._obs_circles, self._obs_is_circle, strict=True):
-            dx, dy = cx - x, cy - y
-            lx, ly = c * dx + s * dy, c * dy - s * dx
-            d = math.inf
-            for rect in rects:
-                dd = box_point_distance(lx, ly, rect)
-                if dd < d:
-                    d = dd
-            d -= r
-            if d < gap_lb:
-                gap_lb = d
-            if is_circle:
-                if d < best:
-                    best = d if d > 0.0 else 0.0
-            elif d < best:
-                need_world = True
+        best, gap_lb, need_world = kernels.circle_clearance(
+            x, y, c, s, self._k_circles, self._k_is_circle, self._k_rects, self.clearance_range_m
+        )
         if need_world:
             self.set_pose(x, y, heading)
             best = self._exact_obstacle_distance(x, y, c, s, best)

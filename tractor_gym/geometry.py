@@ -56,14 +56,12 @@ def box_point_distance(
     """Distance (m) from point(s) (qx, qy) to the axis-aligned box ``(x0, x1, y0, y1)``, 0 inside.
 
     The one rectangle-circle formula: a circle of radius r centred at q (in the rectangle's frame)
-    lies ``box_point_distance(q) - r`` from the rectangle. Floats give a float (pure Python, the
-    per-step hot path), arrays an array.
+    lies ``box_point_distance(q) - r`` from the rectangle. Floats give a float (the compiled
+    :func:`tractor_gym.kernels.box_point_distance`, the per-step hot path), arrays an array.
     """
     x0, x1, y0, y1 = box
     if type(qx) is float and type(qy) is float:
-        ex = x0 - qx if qx < x0 else (qx - x1 if qx > x1 else 0.0)
-        ey = y0 - qy if qy < y0 else (qy - y1 if qy > y1 else 0.0)
-        return math.sqrt(ex * ex + ey * ey)
+        return kernels.box_point_distance(qx, qy, x0, x1, y0, y1)
     ex = np.maximum(np.maximum(x0 - qx, qx - x1), 0.0)
     ey = np.maximum(np.maximum(y0 - qy, qy - y1), 0.0)
     return np.hypot(ex, ey)

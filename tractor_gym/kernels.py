@@ -33,6 +33,8 @@ __all__ = [
     "P_STEER_STEP",
     "P_WALK_MAX",
     "P_WALK_STEP",
+    "box_point_distance",
+    "circle_clearance",
     "physics_substeps",
     "project_near",
 ]
@@ -204,3 +206,45 @@ def project_near(
     if s < 0.0 or s > s_arr[n]:
         curv = 0.0
     return s, lateral, hd, curv, i
+
+
+@njit(cache=True)
+def box_point_distance(qx: float, qy: float, x0: float, x1: float, y0: float, y1: float) -> float:
+    """Distance (m) from point (qx, qy) to the axis-aligned box [x0, x1] x [y0, y1], 0 inside
+    (the scalar case of :func:`tractor_gym.geometry.box_point_distance`)."""
+    ex = x0 - qx if qx < x0 else (qx - x1 if qx > x1 else 0.0)
+    ey = y0 - qy if qy < y0 else (qy - y1 if qy > y1 else 0.0)
+    return math.sqrt(ex * ex + ey * ey)
+
+
+@njit(cache=True)
+def circle_clearance(
+    x: float, y: float, c: float, s: float, circles: np.ndarray, is_circle: np.ndarray,
+    rects: np.ndarray, best: float,
+) -> tuple[float, float, bool]:
+    """The closed-form part of
+    :meth:`tractor_gym.collision.CollisionWorld.obstacle_clearance` at pose (x, y) with heading
+    cosine and sine (c, s): for every obstacle's enclosing circle (rows cx, cy, r of
+    ``circles``), its least distance to the vehicle parts' boxes (rows x0, x1, y0, y1 of
+    ``rects``, rear-axle frame). Returns (clearance: ``best`` lowered by the circle obstacles,
+    gap: the least such distance of all obstacles, True when a polygon obstacle's circle comes
+    within the clearance and needs the exact distance)."""
+    gap_lb = math.inf
+    need_world = False
+    for j in range(circles.shape[0]):
+        dx, dy = circles[j, 0] - x, circles[j, 1] - y
+        lx, ly = c * dx + s * dy, c * dy - s * dx
+        d = math.inf
+        for k in range(rects.shape[0]):
+            dd = box_point_distance(lx, ly, rects[k, 0], rects[k, 1], rects[k, 2], rects[k, 3])
+            if dd < d:
+                d = dd
+        d -= circles[j, 2]
+        if d < gap_lb:
+            gap_lb = d
+        if is_circle[j]:
+            if d < best:
+                best = d if d > 0.0 else 0.0
+        elif d < best:
+            need_world = True
+    return best, gap_lb, need_world
