@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tractor_gym import kernels
-from tractor_gym.geometry import ReferencePath
+from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+from tractor_gym.geometry import ReferencePath, wrap_angle
 from tractor_gym.vehicle import Realism, Tractor, load_vehicle
 
 
@@ -105,3 +106,37 @@ def test_circle_clearance_compiled_equals_interpreted(seed, m):
         assert kernels.box_point_distance(qx, qy, -1.0, 4.8, -1.45, 1.45) == (
             kernels.box_point_distance.py_func(qx, qy, -1.0, 4.8, -1.45, 1.45)
         )
+
+
+def test_wrap_angle_equals_geometry_bit_for_bit():
+    rng = np.random.default_rng(5)
+    vals = [*rng.uniform(-12.0, 12.0, 3000).tolist(), math.pi, -math.pi, 0.0, -0.0, 3 * math.pi]
+    for a in vals:
+        w = kernels.wrap_angle(a)
+        assert math.copysign(1.0, w) == math.copysign(1.0, wrap_angle(a)) and w == wrap_angle(a)
+
+
+@settings(max_examples=6, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32), action_type=st.sampled_from(["pursuit", "steering"]))
+def test_encode_observation_compiled_equals_interpreted(seed, action_type):
+    """The observation of whole episodes (random actions: obstacles near and far, detour
+    windows ahead and behind) is the interpreted kernel's, bit for bit."""
+    env = TractorAvoidEnv(config={"split": "test", "action_type": action_type}, plan_store=False)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed, options={"index": seed % 20})
+    enc = env._encoder
+    for _ in range(300):
+        obs, _, te, tr, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        sim, m = env.sim, env.sim.measurement
+        args = (
+            sim.sensed[0], sim.sensed[1], sim.sensed[2], m.x_m, m.y_m, m.heading_rad,
+            m.speed_mps, m.steer_rad, env._steer_cmd, *env._last_action, enc._kparams,
+            enc._curv_grid, enc._curv_offsets, enc._obstacles, enc._windows, enc._low, enc._high,
+        )
+        a = kernels.encode_observation(*args)
+        b = kernels.encode_observation.py_func(*args)
+        np.testing.assert_array_equal(a, obs)
+        np.testing.assert_array_equal(a, b)
+        assert a.dtype == b.dtype == np.float32
+        if te or tr:
+            break

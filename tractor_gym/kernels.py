@@ -248,3 +248,122 @@ def circle_clearance(
         elif d < best:
             need_world = True
     return best, gap_lb, need_world
+
+
+@njit(cache=True)
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle (rad) to [-pi, pi) (Python's float modulo: the scalar case of
+    :func:`tractor_gym.geometry.wrap_angle`)."""
+    return (angle + math.pi) % _TWO_PI - math.pi
+
+
+# layout of the observation constants (float64) that encode_observation reads
+O_MAX_LAT = 0  # max_lateral_error_m
+O_V_MAX = 1  # vehicle max speed, m/s
+O_MAX_STEER = 2  # vehicle max steering angle, rad
+O_AGENT_LEN = 3  # length of the agent's (unextended) reference, m
+O_OBS_RANGE = 4  # obstacle range, m
+O_DETOUR_RANGE = 5  # detour-window range, m
+O_N_OBS = 6  # obstacle slots
+O_GRID = 7  # spacing of the curvature table, m
+N_OBS_PARAMS = 8
+
+
+@njit(cache=True)
+def encode_observation(  # the fields of tractor_gym.envs.observation.observation_fields
+    s: float, lat: float, path_h: float, x: float, y: float, hd: float, speed: float,
+    steer: float, steer_cmd: float, a0: float, a1: float, p: np.ndarray, grid: np.ndarray,
+    offsets: np.ndarray, obstacles: np.ndarray, windows: np.ndarray, low: np.ndarray,
+    high: np.ndarray,
+) -> np.ndarray:
+    """The observation vector (float32, clipped to [low, high]) of
+    :class:`tractor_gym.envs.observation.ObservationEncoder` from the sensed pose (x, y, hd),
+    its projection (s, lat, path_h) on the agent's reference, speed, steering, the last
+    steering command and the last (clipped) action. ``p``: constants (``O_*`` layout);
+    ``grid``: curvature table; ``offsets``: curvature look-ahead distances, m; ``obstacles``
+    (M, 3): enclosing circles cx, cy, r; ``windows`` (W, 2): detour windows in arc length."""
+    max_steer = p[O_MAX_STEER]
+    n_off = offsets.shape[0]
+    n_obs = int(p[O_N_OBS])
+    vals = np.empty(7 + n_off + 4 * n_obs + 3)
+    vals[0] = lat / p[O_MAX_LAT]
+    vals[1] = wrap_angle(hd - path_h) / (0.5 * math.pi)
+    vals[2] = speed / p[O_V_MAX]
+    vals[3] = steer / max_steer
+    vals[4] = steer_cmd / max_steer
+    vals[5] = a0
+    vals[6] = a1
+    k = 7
+    ng = grid.shape[0] - 1
+    length = p[O_AGENT_LEN]
+    step = p[O_GRID]
+    for j in range(n_off):
+        sd = s + offsets[j]
+        if sd <= length:
+            i = int(sd / step + 0.5)
+            vals[k] = grid[0 if i < 0 else (ng if i > ng else i)]
+        else:
+            vals[k] = 0.0
+        k += 1
+    if n_obs:
+        c, sn = math.cos(hd), math.sin(hd)
+        rng = p[O_OBS_RANGE]
+        m = obstacles.shape[0]
+        near = np.empty((m, 4))  # (gap, local x, local y, radius), sorted by rows
+        nn = 0
+        for j in range(m):
+            dx, dy = obstacles[j, 0] - x, obstacles[j, 1] - y
+            r = obstacles[j, 2]
+            gap = math.hypot(dx, dy) - r
+            if gap <= rng:
+                row0, row1, row2, row3 = gap, c * dx + sn * dy, c * dy - sn * dx, r
+                q = nn  # insertion in lexicographic row order (Python's tuple sort)
+                while q > 0 and _row_less(row0, row1, row2, row3, near, q - 1):
+                    near[q, :] = near[q - 1, :]
+                    q -= 1
+                near[q, 0], near[q, 1], near[q, 2], near[q, 3] = row0, row1, row2, row3
+                nn += 1
+        for i in range(n_obs):
+            if i < nn:
+                vals[k] = near[i, 1] / rng
+                vals[k + 1] = near[i, 2] / rng
+                vals[k + 2] = near[i, 3] / rng
+                vals[k + 3] = 1.0
+            else:
+                vals[k] = vals[k + 1] = vals[k + 2] = vals[k + 3] = 0.0
+            k += 4
+    d0, d1 = 1.0, 1.0
+    dr = p[O_DETOUR_RANGE]
+    for j in range(windows.shape[0]):
+        a, b = windows[j, 0], windows[j, 1]
+        if b > s:
+            v = a - s
+            if 0.0 > v:  # max(a - s, 0.0) as Python evaluates it
+                v = 0.0
+            d0 = v / dr
+            d1 = (b - s) / dr
+            break
+    vals[k] = d0
+    vals[k + 1] = d1
+    vals[k + 2] = s / length
+    out = np.empty(vals.shape[0], dtype=np.float32)
+    for i in range(vals.shape[0]):  # clipping after the float32 cast (bounds exact in float32)
+        f = np.float32(vals[i])
+        if f < low[i]:
+            f = low[i]
+        if f > high[i]:
+            f = high[i]
+        out[i] = f
+    return out
+
+
+@njit(cache=True)
+def _row_less(r0: float, r1: float, r2: float, r3: float, rows: np.ndarray, q: int) -> bool:
+    """(r0, r1, r2, r3) < rows[q] in lexicographic order."""
+    if r0 != rows[q, 0]:
+        return r0 < rows[q, 0]
+    if r1 != rows[q, 1]:
+        return r1 < rows[q, 1]
+    if r2 != rows[q, 2]:
+        return r2 < rows[q, 2]
+    return r3 < rows[q, 3]

@@ -8,22 +8,19 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from tractor_gym import kernels
 from tractor_gym.envs.config import default_config
-from tractor_gym.geometry import ReferencePath, wrap_angle
+from tractor_gym.geometry import ReferencePath
 from tractor_gym.vehicle import Measurement, VehicleParams
 
 __all__ = ["CURVATURE_GRID_M", "OBSERVATION_FIELDS", "ObservationEncoder", "observation_fields"]
 
-_HALF_PI = 0.5 * math.pi
 CURVATURE_GRID_M = 0.05  # spacing (m) of the curvature look-up table of the agent's reference
-_GRID = CURVATURE_GRID_M
-_ABSENT = (0.0, 0.0, 0.0, 0.0)  # dx, dy, radius, present of an obstacle slot left empty
 
 
 def observation_fields(obs_cfg: Mapping[str, Any] | Any) -> tuple[list[str], np.ndarray, np.ndarray]:
@@ -92,25 +89,32 @@ class ObservationEncoder:
         windows: Sequence[tuple[float, float]],
         obstacles: Sequence[tuple[float, float, float]],
     ) -> None:
-        self._low, self._high = _bounds(
+        low, high = _bounds(
             tuple(obs_cfg.curvature_lookahead_wheelbases), int(obs_cfg.n_obstacles)
         )
+        # writable float32 copies: the kernel is compiled for one array type
+        self._low, self._high = np.array(low), np.array(high)
         L = params.wheelbase_m
-        self._max_lat = max_lateral_error_m
-        self._v_max = params.max_speed_mps
-        self._max_steer = params.max_steer_rad
-        self._agent_len = agent_length_m
         # curvature look-up table (x R_min, clipped) on a uniform grid of the extended path
         n_grid = int(agent_ref.length / CURVATURE_GRID_M) + 2
         grid_s = np.arange(n_grid) * CURVATURE_GRID_M
         kap = agent_ref.curvature_at(grid_s) * params.min_turning_radius_m
-        self._curv_grid = np.clip(kap, -1.0, 1.0).tolist()
-        self._curv_offsets = [d * L for d in obs_cfg.curvature_lookahead_wheelbases]
-        self._windows = tuple(windows)
-        self._obstacles = list(obstacles)
-        self._n_obs = obs_cfg.n_obstacles
-        self._obs_range = obs_cfg.obstacle_range_wheelbases * L
-        self._detour_range = obs_cfg.detour_range_wheelbases * L
+        self._curv_grid = np.clip(kap, -1.0, 1.0)
+        self._curv_offsets = np.array(
+            [d * L for d in obs_cfg.curvature_lookahead_wheelbases], dtype=np.float64
+        )
+        self._windows = np.array(windows, dtype=np.float64).reshape(-1, 2)
+        self._obstacles = np.array(obstacles, dtype=np.float64).reshape(-1, 3)
+        kp = np.empty(kernels.N_OBS_PARAMS)  # the constants of kernels.encode_observation
+        kp[kernels.O_MAX_LAT] = max_lateral_error_m
+        kp[kernels.O_V_MAX] = params.max_speed_mps
+        kp[kernels.O_MAX_STEER] = params.max_steer_rad
+        kp[kernels.O_AGENT_LEN] = agent_length_m
+        kp[kernels.O_OBS_RANGE] = obs_cfg.obstacle_range_wheelbases * L
+        kp[kernels.O_DETOUR_RANGE] = obs_cfg.detour_range_wheelbases * L
+        kp[kernels.O_N_OBS] = obs_cfg.n_obstacles
+        kp[kernels.O_GRID] = CURVATURE_GRID_M
+        self._kparams = kp
 
     def encode(
         self,
@@ -122,54 +126,9 @@ class ObservationEncoder:
         """The observation for sensed state ``meas`` whose projection on the agent's reference is
         ``sensed`` = (s, lateral error, path heading, ...), after command ``steer_cmd_rad`` and
         (clipped) action ``last_action``."""
-        s, lat, path_h = sensed[0], sensed[1], sensed[2]
-        hd = meas.heading_rad
-        max_steer = self._max_steer
-        vals = [
-            lat / self._max_lat,
-            wrap_angle(hd - path_h) / _HALF_PI,
-            meas.speed_mps / self._v_max,
-            meas.steer_rad / max_steer,
-            steer_cmd_rad / max_steer,
-            last_action[0],
-            last_action[1],
-        ]
-        append = vals.append
-        grid = self._curv_grid
-        ng = len(grid) - 1
-        length = self._agent_len
-        for d in self._curv_offsets:
-            sd = s + d
-            i = int(sd / _GRID + 0.5)
-            append(grid[0 if i < 0 else (ng if i > ng else i)] if sd <= length else 0.0)
-        n_obs = self._n_obs
-        if n_obs:
-            x, y = meas.x_m, meas.y_m
-            c, sn = math.cos(hd), math.sin(hd)
-            rng = self._obs_range
-            near = []
-            for cx, cy, r in self._obstacles:
-                dx, dy = cx - x, cy - y
-                gap = math.hypot(dx, dy) - r
-                if gap <= rng:
-                    near.append((gap, c * dx + sn * dy, c * dy - sn * dx, r))
-            if len(near) > 1:
-                near.sort()
-            for i in range(n_obs):
-                if i < len(near):
-                    _, lx, ly, r = near[i]
-                    vals += (lx / rng, ly / rng, r / rng, 1.0)
-                else:
-                    vals += _ABSENT
-        d0, d1 = 1.0, 1.0
-        for a, b in self._windows:
-            if b > s:
-                d0 = max(a - s, 0.0) / self._detour_range
-                d1 = (b - s) / self._detour_range
-                break
-        vals += (d0, d1, s / length)
-        # clipping after the float32 cast equals casting the clipped value (the bounds are exact
-        # in float32 and rounding is monotonic)
-        out = np.array(vals, dtype=np.float32)
-        np.maximum(out, self._low, out=out)
-        return np.minimum(out, self._high, out=out)
+        return kernels.encode_observation(
+            sensed[0], sensed[1], sensed[2], meas.x_m, meas.y_m, meas.heading_rad,
+            meas.speed_mps, meas.steer_rad, steer_cmd_rad, last_action[0], last_action[1],
+            self._kparams, self._curv_grid, self._curv_offsets, self._obstacles, self._windows,
+            self._low, self._high,
+        )
