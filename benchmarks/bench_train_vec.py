@@ -1,24 +1,32 @@
-"""Training-throughput benchmark (issue 21): SB3 PPO on the batched TractorAvoid-v0 beside the
-same PPO settings on Gymnasium's ``CartPoleVectorEnv`` through the same adapter
-(``baselines/training/sb3_vecenv.py``), and the shipped recipe's settings on scalar envs, in one run.
+"""Training-throughput benchmark (issue 21): SB3 PPO with the shipped `ppo` recipe's learned
+interface on the batched TractorAvoid-v0 (what ``train_ppo`` now trains on), beside the same PPO
+settings on Gymnasium's ``CartPoleVectorEnv`` through the same adapter
+(``baselines/training/sb3_vecenv.py``), and the recipe as ``train_ppo`` ran it before (scalar
+envs in SB3's DummyVecEnv), in one run.
 
     PYTHONPATH=. python benchmarks/bench_train_vec.py [--n 256] [--n-steps 32]
         [--batch 8192] [--epochs 4] [--rollouts 3] [--store DIR] [--pool 256]
 
 One core for the measured process (pinned; ``torch.set_num_threads(1)``). Rows, each PPO
 ``learn`` of ``--rollouts`` rollouts timed in CPU and wall seconds (model built off the clock;
-VecNormalize on observations and rewards, MlpPolicy 64-64, as the shipped recipe):
+VecNormalize on observations and rewards as the recipe; ``train_pool_size`` plans in a warm
+plan store for every TractorAvoid row):
 
-* ``tractor batched``: ``make_sb3_vec_env(N)`` on ``train`` (``train_pool_size`` plans in a warm
-  plan store), random-init policy, large batch (n_steps x N per rollout, ``--batch``,
-  ``--epochs``);
-* ``cartpole batched``: the same settings on ``CartPoleVectorEnv`` (N) made same-step (a
+* ``ppo recipe batched``: ``baselines.training.envs.make_env`` as ``train_ppo`` builds it
+  (``vec_env: batched``: the native vector env, the batched interface of
+  ``configs/ppo-adaptive.yaml`` -- 8 steps of history, the adaptive-pp residual, the detour
+  term --, the SB3 adapter, VecMonitor) with N envs and the recipe's PPO settings (gSDE, gamma,
+  lambda, clip, target_kl, learning rate, 64-64 net, start at the base) but a large batch
+  (``--n-steps`` x N per rollout, ``--batch``, ``--epochs``);
+* ``cartpole batched``: the same PPO settings on ``CartPoleVectorEnv`` (N) made same-step (a
   finished sub-env is reset inside the step, as SB3 expects: :class:`SameStepCartPole`) behind
-  the same adapter: the target is >= 0.7x its steps/s;
-* ``tractor shipped``: the shipped ``configs/ppo.yaml`` settings for TractorAvoid-v0 (4 scalar
-  envs in SB3's DummyVecEnv, n_steps 1024, batch 256, 10 epochs, its env config; without the
-  learned interface of ``baselines.learned``, whose wrappers are scalar), the issue's "today":
-  the target is >= 5x its steps/s.
+  the same adapter (gSDE and the start at the base dropped: CartPole's actions are discrete):
+  the target is >= 0.7x its steps/s;
+* ``ppo recipe before``: ``configs/ppo-adaptive.yaml`` exactly as ``train_ppo`` ran it before
+  (``vec_env: dummy``: 4 scalar envs, each through the scalar interface and a Monitor, in a
+  DummyVecEnv; n_steps 1024, batch 256, 10 epochs): the target is >= 5x its steps/s;
+* ``raw batched``: the batched env without the interface (the recipe's env config and large-batch
+  settings): what the interface costs.
 
 Quote the ratios (the machine is shared). Nothing is asserted.
 """
@@ -40,21 +48,17 @@ import numpy as np
 from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 from gymnasium.vector import AutoresetMode
 
-import tractor_gym
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from baselines.training.sb3_vecenv import Sb3VecEnv, make_sb3_vec_env  # noqa: E402
+from baselines.training.config import ENV_ID, load_hyperparams, ppo_kwargs  # noqa: E402
+from baselines.training.envs import make_env  # noqa: E402
+from baselines.training.sb3_vecenv import Sb3VecEnv  # noqa: E402
+from baselines.training.train_ppo import init_policy_mean  # noqa: E402
 
 TARGET_VS_CARTPOLE = 0.7
 TARGET_VS_SHIPPED = 5.0
-#: the shipped recipe's TractorAvoid-v0 env config (configs/ppo.yaml)
-SHIPPED_ENV = {
-    "split": "train", "action_type": "pursuit", "realism": "realistic",
-    "action": {"lookahead_wheelbases": [0.25, 1.25], "speed_nominal_ratio": [0.6, 1.4]},
-    "reward": {"lateral_scale_m": 0.02},
-}
+RECIPE = ROOT / "configs" / "ppo-adaptive.yaml"
 
 
 class SameStepCartPole(CartPoleVectorEnv):
@@ -88,16 +92,29 @@ def _pin() -> int:
     return cpus[-1]
 
 
-def _ppo(venv, n_steps: int, batch: int, epochs: int, seed: int = 0):
+def _recipe() -> dict:
+    return load_hyperparams(ENV_ID, RECIPE)
+
+
+def _ppo(venv, hp: dict, seed: int = 0, discrete: bool = False):
+    """The recipe's PPO (``hp``: its hyperparameters, maybe with a large batch) on ``venv``, as
+    train_ppo builds it (VecNormalize, policy_kwargs, the start at the base)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
-    return PPO(
-        "MlpPolicy", venv, n_steps=n_steps, batch_size=batch, n_epochs=epochs, seed=seed,
-        device="cpu", policy_kwargs={"net_arch": {"pi": [64, 64], "vf": [64, 64]}},
-        learning_rate=1e-4, gamma=0.995, verbose=0,
-    )
+    norm = hp["normalize"]
+    venv = VecNormalize(venv, norm_obs=norm["norm_obs"], norm_reward=norm["norm_reward"],
+                        clip_obs=norm["clip_obs"], gamma=hp["gamma"])
+    kw = ppo_kwargs(hp)
+    pk = dict(hp["policy_kwargs"])
+    if discrete:  # gSDE and a Gaussian's std have no meaning for CartPole's discrete actions
+        kw.pop("use_sde", None)
+        kw.pop("sde_sample_freq", None)
+        pk.pop("log_std_init", None)
+    model = PPO(hp["policy"], venv, seed=seed, device="cpu", verbose=0, policy_kwargs=pk, **kw)
+    if hp.get("init_zero") and not discrete:
+        init_policy_mean(model, "zero", hp["env_config"])
+    return model
 
 
 def _timed_learn(model, steps: int) -> dict:
@@ -129,36 +146,41 @@ def main() -> None:
          "--config", json.dumps({"train_pool_size": args.pool})],
         check=True, cwd=ROOT,
     )
+    os.environ["TRACTOR_GYM_PLAN_STORE"] = store  # every TractorAvoid row reads the warm store
     cpu = _pin()
+    hp = _recipe()
+    large = {**hp, "n_envs": args.n, "n_steps": args.n_steps, "batch_size": args.batch,
+             "n_epochs": args.epochs}
     print(f"measuring on CPU {cpu}, torch threads {torch.get_num_threads()}, load average "
-          f"{os.getloadavg()[0]:.2f}; PPO n_steps {args.n_steps} x {args.n} envs, batch "
-          f"{args.batch}, {args.epochs} epochs, {args.rollouts} rollouts")
+          f"{os.getloadavg()[0]:.2f}; recipe {RECIPE.name}; large batch: n_steps {args.n_steps} "
+          f"x {args.n} envs, batch {args.batch}, {args.epochs} epochs, {args.rollouts} rollouts")
     per = args.n_steps * args.n * args.rollouts
+    cfg = {**hp["env_config"], "train_pool_size": args.pool, "plan_cache_size": args.pool}
     rows = {}
-    cfg = {"split": "train", "train_pool_size": args.pool, "plan_cache_size": args.pool}
-    tv = make_sb3_vec_env(args.n, cfg, seed=0, plan_store=store)
-    rows["tractor batched"] = _timed_learn(_ppo(tv, args.n_steps, args.batch, args.epochs), per)
+    tv = make_env(ENV_ID, args.n, 0, cfg, "batched", interface=hp["interface"])
+    rows["ppo recipe batched"] = _timed_learn(_ppo(tv, large), per)
     cv = Sb3VecEnv(SameStepCartPole(num_envs=args.n), info_keys=())
     cv.seed(0)
-    rows["cartpole batched"] = _timed_learn(_ppo(cv, args.n_steps, args.batch, args.epochs), per)
-    from stable_baselines3.common.env_util import make_vec_env
-
-    shipped_cfg = {**SHIPPED_ENV, "train_pool_size": args.pool}
-    sv = make_vec_env(tractor_gym.ENV_ID, n_envs=4, seed=0,
-                      env_kwargs={"config": shipped_cfg, "plan_store": store})
-    rows["tractor shipped"] = _timed_learn(
-        _ppo(sv, 1024, 256, 10), 1024 * 4 * args.shipped_rollouts
+    rows["cartpole batched"] = _timed_learn(_ppo(cv, large, discrete=True), per)
+    sv = make_env(ENV_ID, hp["n_envs"], 0, cfg, "dummy", interface=hp["interface"])
+    rows["ppo recipe before"] = _timed_learn(
+        _ppo(sv, hp), hp["n_steps"] * hp["n_envs"] * args.shipped_rollouts
     )
+    rv = make_env(ENV_ID, args.n, 0, cfg, "batched")
+    raw = {**large, "interface": None, "init_zero": False}
+    rows["raw batched"] = _timed_learn(_ppo(rv, raw), per)
     for name, r in rows.items():
-        print(f"{name:18s} {r['steps']:7d} steps  {r['cpu_s']:7.1f} s CPU  {r['wall_s']:7.1f} s "
+        print(f"{name:19s} {r['steps']:7d} steps  {r['cpu_s']:7.1f} s CPU  {r['wall_s']:7.1f} s "
               f"wall  {r['steps_per_cpu_s']:9,.0f} steps/CPU-s")
-    a = rows["tractor batched"]["steps_per_cpu_s"]
+    a = rows["ppo recipe batched"]["steps_per_cpu_s"]
     vs_c = a / rows["cartpole batched"]["steps_per_cpu_s"]
-    vs_s = a / rows["tractor shipped"]["steps_per_cpu_s"]
-    print(f"tractor batched / cartpole batched = {vs_c:.3f}x (target >= {TARGET_VS_CARTPOLE}x: "
+    vs_s = a / rows["ppo recipe before"]["steps_per_cpu_s"]
+    vs_r = a / rows["raw batched"]["steps_per_cpu_s"]
+    print(f"ppo recipe batched / cartpole batched  = {vs_c:.3f}x (target >= {TARGET_VS_CARTPOLE}x: "
           f"{'met' if vs_c >= TARGET_VS_CARTPOLE else 'MISSED'})")
-    print(f"tractor batched / tractor shipped  = {vs_s:.2f}x (target >= {TARGET_VS_SHIPPED}x: "
+    print(f"ppo recipe batched / ppo recipe before = {vs_s:.2f}x (target >= {TARGET_VS_SHIPPED}x: "
           f"{'met' if vs_s >= TARGET_VS_SHIPPED else 'MISSED'})")
+    print(f"ppo recipe batched / raw batched       = {vs_r:.2f}x (the interface's cost)")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 

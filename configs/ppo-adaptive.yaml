@@ -14,7 +14,7 @@ TractorAvoid-v0:
   n_timesteps: 500000
   policy: MlpPolicy
   n_envs: 4
-  vec_env: dummy
+  vec_env: batched         # the native vector env and the batched interface (baselines/training/envs.py)
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   env_config:
     split: train

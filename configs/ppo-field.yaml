@@ -13,7 +13,7 @@ TractorAvoid-v0:
   n_timesteps: 800000
   policy: MlpPolicy
   n_envs: 4
-  vec_env: dummy
+  vec_env: batched
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   env_config:
     split: train

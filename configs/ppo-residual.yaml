@@ -12,7 +12,7 @@ TractorAvoid-v0:
   n_timesteps: 400000
   policy: MlpPolicy
   n_envs: 4
-  vec_env: dummy
+  vec_env: dummy           # scalar: the mpc residual solves an OSQP problem per sub-env (no batched path)
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   env_config:
     split: train

@@ -7,7 +7,7 @@ TractorAvoid-v0:
   n_timesteps: 150000
   policy: MlpPolicy
   n_envs: 4
-  vec_env: dummy            # dummy | subproc (subproc loses for cheap envs on 2 cores: benchmarks/bench_ppo.py)
+  vec_env: batched          # batched (native vector env) | dummy | subproc (baselines/training/envs.py)
   normalize:
     norm_obs: true
     norm_reward: true

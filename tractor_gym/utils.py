@@ -1,7 +1,8 @@
 """Small helpers every floor may use (floor 0: imports nothing from tractor_gym).
 
 One copy of each: the JSON-ready conversion, canonical JSON, atomic file writes, the git commit of
-the checkout, and the "did you mean" hint of error messages. Angle wrapping lives in
+the checkout, the "did you mean" hint of error messages, and one row of a batched (Gymnasium
+vector env) info dict. Angle wrapping lives in
 :func:`tractor_gym.geometry.wrap_angle`.
 """
 
@@ -27,6 +28,7 @@ __all__ = [
     "canonical_json",
     "did_you_mean",
     "git_commit",
+    "info_row",
     "to_plain",
 ]
 
@@ -137,3 +139,21 @@ def did_you_mean(value: Any, options: Iterable[Any], cutoff: float = 0.6) -> str
     """
     close = difflib.get_close_matches(str(value), [str(o) for o in options], n=1, cutoff=cutoff)
     return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def info_row(batch: Mapping[str, Any], k: int) -> dict[str, Any]:
+    """Sub-env ``k``'s entries of a batched (Gymnasium vector) info dict: the keys whose ``_key``
+    mask holds row ``k`` (nested mappings row by row), numpy scalars as Python numbers."""
+    out: dict[str, Any] = {}
+    for key, val in batch.items():
+        if key.startswith("_"):
+            continue
+        mask = batch.get(f"_{key}")
+        if mask is not None and not mask[k]:
+            continue
+        if isinstance(val, Mapping):
+            out[key] = info_row(val, k)
+        else:
+            v = val[k]
+            out[key] = v.item() if isinstance(v, np.generic) else v
+    return out

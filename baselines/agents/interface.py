@@ -57,16 +57,20 @@ import numpy as np
 
 from baselines.agents.base import Agent, agent_info, load_agent_params, strip_info
 from baselines.agents.model_based import make_model_based, nominal_parameters
-from baselines.agents.pursuit import PURSUIT_DEFAULTS, build_builtin
+from baselines.agents.pursuit import PURSUIT_DEFAULTS, adaptive_lookahead_m, build_builtin
+from tractor_gym.envs.actions import to_unit
 from tractor_gym.envs.observation import observation_fields
 from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier
-from tractor_gym.utils import did_you_mean
+from tractor_gym.utils import did_you_mean, info_row
 
 __all__ = [
+    "BATCHED_BASES",
     "HISTORY_FIELDS",
     "Interface",
     "InterfaceSpec",
+    "InterfaceVectorEnv",
     "InterfaceWrapper",
+    "batch_unsupported",
     "residual_action_type",
     "residual_base",
     "wrap_env",
@@ -385,3 +389,225 @@ def wrap_env(env: gym.Env, spec: Mapping[str, Any] | None) -> gym.Env:
     """``env`` through the interface ``spec`` (unchanged when it is trivial)."""
     s = InterfaceSpec.from_config(spec)
     return env if s.trivial else InterfaceWrapper(env, s)
+
+
+# ------------------------------------------------------------------------- batched interface
+#: residual bases whose per-step rule runs on arrays (:class:`InterfaceVectorEnv`); the others
+#: (``rpp``: a path search per step; ``mpc`` / ``pp-dc``: an OSQP solve or a filter per step)
+#: train on the scalar path (``batch_unsupported``)
+BATCHED_BASES = ("adaptive-pp", "best-constant", "paper")
+
+
+def batch_unsupported(spec: InterfaceSpec | Mapping[str, Any] | None) -> str | None:
+    """Why ``spec`` cannot run batched over N sub-envs (:class:`InterfaceVectorEnv`), or None
+    when it can. Not batched: a residual on ``mpc`` / ``pp-dc`` / ``rpp`` (per sub-env solvers
+    and searches), ``estimates`` (a Kalman filter and a steering identification per sub-env)
+    and ``repeat`` > 1 (sub-envs would end inside a held decision at different control steps)."""
+    s = spec if isinstance(spec, InterfaceSpec) else InterfaceSpec.from_config(spec)
+    if s.residual is not None and s.residual not in BATCHED_BASES:
+        return f"interface.residual {s.residual!r} runs per sub-env (batched: {BATCHED_BASES})"
+    if s.estimates:
+        return "interface.estimates runs a course filter and a steering identification per sub-env"
+    if s.repeat != 1:
+        return f"interface.repeat {s.repeat} > 1 holds decisions across sub-env episode ends"
+    return None
+
+
+class _BatchedBase:
+    """A pursuit residual base (:data:`BATCHED_BASES`) for N sub-envs: each sub-env's agent is
+    reset as the scalar interface resets it (its first action from its own ``act``), then every
+    step's action comes from the same rule on arrays (adaptive-pp:
+    :func:`~baselines.agents.pursuit.adaptive_lookahead_m` and
+    :func:`~tractor_gym.envs.actions.to_unit`; the constant bases keep their reset action)."""
+
+    def __init__(self, spec: InterfaceSpec, n: int):
+        self.agents = [residual_base(spec.residual, spec.residual_params) for _ in range(n)]
+        self.adaptive = spec.residual == "adaptive-pp"
+        # per sub-env: look-ahead bounds (m), target speed (m/s), the action ranges
+        self.lo_m, self.hi_m, self.speed_mps = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.ranges = np.zeros((n, 4))  # first_low, first_high, speed_low, speed_high
+        self.t_la_s = np.array([getattr(a, "t_la_s", 0.0) for a in self.agents])
+
+    def reset_row(self, k: int, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        agent = self.agents[k]
+        agent.reset(dict(info))
+        if self.adaptive:
+            wb = agent.wheelbase
+            self.lo_m[k], self.hi_m[k] = agent.l_min_wb * wb, agent.l_max_wb * wb
+            self.speed_mps[k] = agent.speed_ratio * agent.nominal
+            c = agent.codec
+            self.ranges[k] = (c.first_low, c.first_high, c.speed_low_mps, c.speed_high_mps)
+        return np.asarray(agent.act(obs, dict(info)), np.float32)
+
+    def act(self, prev: np.ndarray, speed_mps: np.ndarray, rows: np.ndarray) -> None:
+        """``prev[rows]`` <- the base action at the sensed speeds ``speed_mps`` (N,)."""
+        if not self.adaptive or not rows.any():
+            return
+        r = self.ranges[rows]
+        ld = adaptive_lookahead_m(speed_mps[rows], self.t_la_s[rows], self.lo_m[rows], self.hi_m[rows])
+        a = np.stack(
+            [to_unit(ld, r[:, 0], r[:, 1]), to_unit(self.speed_mps[rows], r[:, 2], r[:, 3])], axis=-1
+        )
+        prev[rows] = np.clip(a.astype(np.float32), -1.0, 1.0)
+
+
+class InterfaceVectorEnv(gym.vector.VectorWrapper):
+    """A same-step TractorAvoid-v0 vector env (``gym.make_vec(..., autoreset_mode="same_step")``)
+    seen through an :class:`InterfaceSpec`, every sub-env as :class:`InterfaceWrapper` sees its
+    scalar env: the same policy observations, env actions and rewards (tests/test_interface_vec.py),
+    with the per-step work (history, smoothing, residual, oscillation and detour terms) done on
+    (N, ...) arrays. Resets (the base agent's reset, the detour windows) run per sub-env.
+
+    A finished sub-env's policy observation goes to ``info["final_obs"]`` (what
+    :class:`baselines.training.sb3_vecenv.Sb3VecEnv` hands SB3 as ``terminal_observation``); the
+    returned observation is its next episode's first. ``info["final_info"]["env_return"]``: the
+    finished episode's sum of the env's own rewards (before the interface's training-only
+    terms; what SB3's ``Monitor`` inside the scalar wrapper records). Specs that :func:`batch_unsupported`
+    rejects raise a ValueError (train them on the scalar path)."""
+
+    def __init__(self, env: gym.vector.VectorEnv, spec: InterfaceSpec | Mapping[str, Any]):
+        super().__init__(env)
+        self.interface_spec = s = spec if isinstance(spec, InterfaceSpec) else InterfaceSpec.from_config(spec)
+        why = batch_unsupported(s)
+        if why is not None:
+            raise ValueError(f"InterfaceVectorEnv: {why}; use the scalar InterfaceWrapper")
+        mode = env.metadata.get("autoreset_mode")
+        if mode != gym.vector.AutoresetMode.SAME_STEP:
+            raise ValueError(f"InterfaceVectorEnv needs autoreset_mode SAME_STEP, got {mode!r}")
+        self.subenvs = env.unwrapped.envs  # the scalar cores (reference, detour windows)
+        names = list(env.unwrapped.observation_fields)
+        one = Interface(s, names)  # the spaces and the field indices, as the scalar interface's
+        self._hist_idx, self._steer_cmd_idx, self._n_base = one._hist_idx, one._steer_cmd_idx, one._n_base
+        self.single_observation_space = one.observation_space(env.single_observation_space)
+        self.single_action_space = one.action_space(env.single_action_space)
+        n = self.num_envs
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
+        self.base = _BatchedBase(s, n) if s.residual is not None else None
+        self._agent = self.base.agents[0] if self.base is not None else Agent()
+        n_obs, n_act = env.single_observation_space.shape[0], self.single_action_space.shape[0]
+        self._hist = np.zeros((n, max(s.history, 1), len(self._hist_idx)), np.float32)
+        self._last_obs = np.zeros((n, n_obs), np.float32)
+        self._a = np.zeros((n, n_act), np.float32)
+        self._has_a = np.zeros(n, bool)
+        self._base_action = np.zeros((n, max(self._n_base, 1)), np.float32)
+        self._cmd_prev, self._d_prev = np.zeros(n), np.zeros(n)
+        self._length_m, self._window_m, self._s_m = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._windows = np.full((n, 0, 2), np.nan)
+        self._env_return = np.zeros(n)  # the env's own reward summed over the episode so far
+
+    # ------------------------------------------------------------------------------ reset
+    def _reset_row(self, k: int, obs: np.ndarray, info: dict[str, Any]) -> None:
+        """Sub-env ``k``'s interface state at its episode's start (InterfaceWrapper.reset and
+        Interface.reset)."""
+        sub = self.subenvs[k]
+        self._length_m[k] = float(sub.reference["s"][-1])
+        wins = tuple(sub.detour_windows)
+        self._window_m[k] = sum(b - a for a, b in wins)
+        self._s_m[k] = 0.0
+        self._env_return[k] = 0.0
+        if len(wins) > self._windows.shape[1]:
+            grow = np.full((self.num_envs, len(wins) - self._windows.shape[1], 2), np.nan)
+            self._windows = np.concatenate([self._windows, grow], axis=1)
+        self._windows[k] = np.nan
+        if wins:
+            self._windows[k, : len(wins)] = wins
+        self._hist[k] = obs[self._hist_idx]
+        self._has_a[k] = False
+        self._cmd_prev[k] = float(obs[self._steer_cmd_idx])
+        self._d_prev[k] = 0.0
+        if self.base is not None:
+            self._base_action[k] = self.base.reset_row(k, obs, agent_info(info, self._agent, sub))
+
+    def _policy_obs(self, obs: np.ndarray) -> np.ndarray:
+        self._last_obs = obs
+        parts = [obs]
+        h = self.interface_spec.history
+        if h:
+            parts.append(self._hist[:, -h:].reshape(len(obs), -1))
+        if self.base is not None:
+            parts.append(self._base_action[:, : self._n_base])
+        return np.concatenate(parts, axis=1).astype(np.float32)
+
+    def reset(self, *, seed: Any = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        obs = np.asarray(obs, np.float32)
+        for k in range(self.num_envs):
+            self._reset_row(k, obs[k], info_row(info, k))
+        return self._policy_obs(obs), info
+
+    # ------------------------------------------------------------------------------- step
+    def _env_actions(self, actions: np.ndarray) -> np.ndarray:
+        s = self.interface_spec
+        u = np.clip(np.asarray(actions, np.float32).reshape(self.num_envs, -1), -1.0, 1.0)
+        if s.smoothing == 0.0:
+            a = u
+        else:
+            a = np.where(self._has_a[:, None], s.smoothing * self._a + (1.0 - s.smoothing) * u, u)
+        self._a = a
+        self._has_a[:] = True
+        if self.base is None:
+            return a.astype(np.float32)
+        act = self._base_action.copy()
+        n = self._n_base
+        act[:, :n] = np.clip(act[:, :n] + s.residual_scale * a[:, :n], -1.0, 1.0)
+        return act
+
+    def _step_column(self, info: dict[str, Any], key: str, done: np.ndarray) -> np.ndarray:
+        """Info column ``key`` of this step for every sub-env (a finished sub-env's from
+        ``final_info``: the top level holds its next episode's reset info)."""
+        col = np.array(info[key], dtype=np.float64)
+        if done.any():
+            col[done] = info["final_info"][key][done]
+        return col
+
+    def step(self, actions: Any):
+        s = self.interface_spec
+        obs, rewards, terminated, truncated, info = self.env.step(self._env_actions(actions))
+        done = terminated | truncated
+        step_obs = np.array(obs, np.float32)
+        if done.any():
+            final = info["final_obs"]
+            for k in np.flatnonzero(done):
+                step_obs[k] = final[k]
+        total = np.asarray(rewards, np.float64).copy()
+        self._env_return += total
+        if s.oscillation_penalty:
+            cmd = step_obs[:, self._steer_cmd_idx].astype(np.float64)
+            d = cmd - self._cmd_prev
+            self._cmd_prev = cmd
+            pen = s.oscillation_penalty * np.maximum(0.0, -d * self._d_prev)
+            self._d_prev = d
+            total = total - pen
+        if s.detour_weight:
+            total = total - self._detour_cost(info, done)
+        if s.history:  # the observation before this step's joins the history
+            self._hist = np.roll(self._hist, -1, axis=1)
+            self._hist[:, -1] = self._last_obs[:, self._hist_idx]
+        if self.base is not None:
+            self.base.act(self._base_action, self._step_column(info, "speed_mps", done), ~done)
+        pobs = self._policy_obs(step_obs)
+        if done.any():
+            ret = np.where(done, self._env_return, 0.0)
+            final = np.full(self.num_envs, None, dtype=object)
+            for k in np.flatnonzero(done):
+                k = int(k)
+                final[k] = pobs[k].copy()
+                self._reset_row(k, np.asarray(obs[k], np.float32), info_row(info, k))
+            final_info = {**info["final_info"], "env_return": ret, "_env_return": done.copy()}
+            info = {**info, "final_obs": final, "final_info": final_info}
+            pobs = self._policy_obs(np.asarray(obs, np.float32))
+        return pobs, total, terminated, truncated, info
+
+    def _detour_cost(self, info: dict[str, Any], done: np.ndarray) -> np.ndarray:
+        """The detour-window term of this step per sub-env (InterfaceWrapper.detour_cost)."""
+        w = self.interface_spec.detour_weight
+        s = self._step_column(info, "progress", done) * self._length_m
+        ds, self._s_m = s - self._s_m, s
+        with np.errstate(invalid="ignore"):
+            inside = ((self._windows[:, :, 0] <= s[:, None]) & (s[:, None] <= self._windows[:, :, 1])).any(axis=1)
+        e = self._step_column(info, "true_lateral_error", done) / 0.02
+        live = inside & (self._window_m > 0.0)
+        cost = np.zeros(self.num_envs)
+        cost[live] = w * e[live] * e[live] * np.maximum(ds[live], 0.0) / self._window_m[live]
+        return cost

@@ -36,6 +36,7 @@ __all__ = [
     "ConstantPursuitAgent",
     "RegulatedPursuitAgent",
     "StanleyAgent",
+    "adaptive_lookahead_m",
     "build_builtin",
     "builtin_defaults",
 ]
@@ -91,6 +92,12 @@ class ConstantPursuitAgent(_PursuitBase):
         return {"lookahead_wb": self.lookahead_wb, "speed_ratio": self.speed_ratio}
 
 
+def adaptive_lookahead_m(speed_mps: Any, t_la_s: Any, lo_m: Any, hi_m: Any) -> Any:
+    """adaptive-pp's look-ahead ``L_d = clamp(v t_la, L_min, L_max)`` in m (floats or arrays:
+    the learned interface's batched residual base applies it to N sub-envs at once)."""
+    return np.minimum(np.maximum(speed_mps * t_la_s, lo_m), hi_m)
+
+
 class AdaptivePursuitAgent(_PursuitBase):
     """Velocity-scaled look-ahead: ``L_d = clamp(v t_la, L_min, L_max)`` with ``v`` the sensed
     speed; constant target speed ``speed_ratio`` x nominal."""
@@ -114,7 +121,7 @@ class AdaptivePursuitAgent(_PursuitBase):
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         v = float(info.get("speed_mps", 0.0) or 0.0)
         lo, hi = self.l_min_wb * self.wheelbase, self.l_max_wb * self.wheelbase
-        ld = min(max(v * self.t_la_s, lo), hi)
+        ld = float(adaptive_lookahead_m(v, self.t_la_s, lo, hi))
         return self.codec.to_action(ld, self.speed_ratio * self.nominal)
 
     def params(self) -> dict[str, Any]:

@@ -9,19 +9,25 @@ sub-env's info holds ``terminal_observation`` (its last observation) and
 each sub-env. ``info_keys`` (default ``("is_success",)``) are copied from the batched info into
 the finished sub-envs' info dicts (SB3's Monitor / EvalCallback read ``is_success`` there), and
 ``episode_metrics`` too when the env gives them; the other infos are empty dicts (building N
-dicts of every key each step would cost more than the env step).
+dicts of every key each step would cost more than the env step). ``monitor`` /
+``monitor_file``: the adapter records finished episodes as SB3's ``Monitor`` does (``episode`` in
+the info, rows of a ``*.monitor.csv``), so that SB3's own wrappers see the same layers as over a
+``DummyVecEnv`` of monitored envs (``sync_envs_normalization`` walks both in step).
 
 Imports only tractor_gym, gymnasium, numpy and stable_baselines3.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnv,
     VecEnvIndices,
@@ -30,31 +36,21 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 import tractor_gym
+from tractor_gym.utils import info_row
 
 __all__ = ["Sb3VecEnv", "info_row", "make_sb3_vec_env"]
-
-
-def info_row(batch: Mapping[str, Any], k: int) -> dict[str, Any]:
-    """Sub-env ``k``'s entries of a batched (Gymnasium vector) info dict."""
-    out: dict[str, Any] = {}
-    for key, val in batch.items():
-        if key.startswith("_"):
-            continue
-        mask = batch.get(f"_{key}")
-        if mask is not None and not mask[k]:
-            continue
-        if isinstance(val, Mapping):
-            out[key] = info_row(val, k)
-        else:
-            v = val[k]
-            out[key] = v.item() if isinstance(v, np.generic) else v
-    return out
 
 
 class Sb3VecEnv(VecEnv):
     """SB3 ``VecEnv`` view of a Gymnasium ``VectorEnv`` in SAME_STEP autoreset mode."""
 
-    def __init__(self, env: gym.vector.VectorEnv, info_keys: Iterable[str] = ("is_success",)):
+    def __init__(
+        self,
+        env: gym.vector.VectorEnv,
+        info_keys: Iterable[str] = ("is_success",),
+        monitor: bool = False,
+        monitor_file: str | Path | None = None,
+    ):
         mode = env.metadata.get("autoreset_mode")
         if mode != AutoresetMode.SAME_STEP:
             raise ValueError(
@@ -67,6 +63,18 @@ class Sb3VecEnv(VecEnv):
         self.info_keys = tuple(info_keys)
         self._actions: np.ndarray | None = None
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+        self.monitor = monitor or monitor_file is not None
+        self._ep_return = np.zeros(self.num_envs)
+        self._ep_length = np.zeros(self.num_envs, dtype=np.int64)
+        self._t_start = time.time()
+        self._writer = None
+        if monitor_file is not None:
+            Path(monitor_file).parent.mkdir(parents=True, exist_ok=True)
+            self._writer = ResultsWriter(
+                str(monitor_file),
+                header={"t_start": self._t_start, "env_id": str(getattr(env, "spec", None))},
+                extra_keys=tuple(k for k in self.info_keys if k == "is_success"),
+            )
 
     # ------------------------------------------------------------------------------- reset
     def _reset_options(self) -> None:
@@ -99,6 +107,8 @@ class Sb3VecEnv(VecEnv):
         else:
             seed = list(seeds)
         obs, info = self.env.reset(seed=seed, options=self._batched_options())
+        self._ep_return[:] = 0.0
+        self._ep_length[:] = 0
         self.reset_infos = [info_row(info, k) for k in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
@@ -127,10 +137,35 @@ class Sb3VecEnv(VecEnv):
                 if "episode_metrics" in final_info:
                     row["episode_metrics"] = info_row(final_info["episode_metrics"], k)
                 self.reset_infos[k] = info_row(info, k)
+        if self.monitor:
+            self._record(rewards, dones, infos)
         return obs, rewards.astype(np.float32), dones, infos
+
+    def _record(self, rewards: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        """SB3 ``Monitor``'s record of each finished episode, in its info (``episode``: return
+        ``r`` rounded to 6 digits, length ``l``, time ``t``, ``is_success``) and as a row of
+        ``monitor_file``. The return is the vector env's ``env_return`` where it reports one
+        (the env's own reward, e.g. before a learned interface's training-only terms, as a
+        ``Monitor`` inside the scalar interface wrapper sees it), else the rewards' sum."""
+        self._ep_return += rewards
+        self._ep_length += 1
+        for k in np.flatnonzero(dones):
+            row = infos[k]
+            ret = row.pop("env_return", self._ep_return[k])
+            ep = {"r": round(float(ret), 6), "l": int(self._ep_length[k]),
+                  "t": round(time.time() - self._t_start, 6)}
+            if "is_success" in row:
+                ep["is_success"] = row["is_success"]
+            row["episode"] = ep
+            self._ep_return[k] = 0.0
+            self._ep_length[k] = 0
+            if self._writer is not None:
+                self._writer.write_row(ep)
 
     # ------------------------------------------------------------------------------- misc
     def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
         self.env.close()
 
     def _indices(self, indices: VecEnvIndices) -> list[int]:

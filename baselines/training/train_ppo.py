@@ -56,7 +56,7 @@ from baselines.training.config import (
     ppo_kwargs,
 )
 from baselines.training.curves import summarize_seeds, write_learning_curve
-from baselines.training.envs import make_env
+from baselines.training.envs import make_env, scalar_reason
 from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit
 
@@ -181,7 +181,7 @@ def _train(
         n,
         seed,
         env_config,
-        hp.get("vec_env", "dummy"),
+        hp.get("vec_env", "batched"),
         monitor_dir=str(out / "monitor"),
         interface=hp.get("interface"),
     )
@@ -197,6 +197,7 @@ def _train(
         + " ".join(argv if argv is not None else sys.argv[1:]),
         "device": device,
         "threads": threads,
+        "env_path": _env_path(hp, env_id),
     }
     atomic_write_text(out / "config.yaml", yaml.safe_dump(record, sort_keys=False))
     atomic_write_text(out / "versions.json", json.dumps(_versions(), indent=2) + "\n")
@@ -244,6 +245,17 @@ def _train(
         eval_env.close()
     print(f"{out}: {stats['timesteps']} timesteps in {wall:.0f} s ({fps:.0f} fps)")
     return out
+
+
+def _env_path(hp: dict[str, Any], env_id: str) -> str:
+    """How the training envs step (printed, and recorded in config.yaml): ``batched`` (the
+    native vector env and the batched interface) or the scalar ``dummy`` / ``subproc`` path, with
+    the reason where ``vec_env: batched`` falls back to it (baselines/training/envs.py)."""
+    vec = hp.get("vec_env", "batched")
+    why = scalar_reason(env_id, hp.get("interface")) if vec == "batched" else None
+    path = f"dummy (the scalar path: {why})" if why else vec
+    print(f"training envs: {int(hp['n_envs'])} x {env_id}, {path}")
+    return path
 
 
 def _run_hyperparams(
@@ -379,7 +391,7 @@ def _swap_env(model: Any, old: Any, env_id: str, n: int, seed: int, cfg: dict, h
         n,
         seed + model.num_timesteps,
         cfg,
-        hp.get("vec_env", "dummy"),
+        hp.get("vec_env", "batched"),
         monitor_dir=str(out / "monitor" / f"from{model.num_timesteps}"),
         interface=hp.get("interface"),
     )

@@ -12,7 +12,13 @@ import numpy as np
 from tractor_gym.envs.config import default_action_config, range_pair
 from tractor_gym.vehicle import VehicleParams
 
-__all__ = ["ActionMapper", "parse_action"]
+__all__ = ["ActionMapper", "parse_action", "to_unit"]
+
+
+def to_unit(value: Any, low: Any, high: Any) -> Any:
+    """``value`` in ``[low, high]`` mapped linearly to ``[-1, 1]`` (floats or arrays; not
+    clipped): the inverse of one component of :meth:`ActionMapper.map_unit`."""
+    return 2.0 * (value - low) / (high - low) - 1.0
 
 
 def _clip_unit(a: float) -> float:
@@ -125,11 +131,6 @@ class ActionMapper:
 
     def to_action(self, first: float, speed_mps: float) -> np.ndarray:
         """The action (float32, clipped to [-1, 1]) that maps to ``(first, speed_mps)``."""
-        a0 = 2.0 * (float(first) - self.first_low) / (self.first_high - self.first_low) - 1.0
-        a1 = (
-            2.0
-            * (float(speed_mps) - self.speed_low_mps)
-            / (self.speed_high_mps - self.speed_low_mps)
-            - 1.0
-        )
+        a0 = to_unit(float(first), self.first_low, self.first_high)
+        a1 = to_unit(float(speed_mps), self.speed_low_mps, self.speed_high_mps)
         return np.clip(np.array([a0, a1], dtype=np.float32), -1.0, 1.0)
