@@ -8,7 +8,8 @@ envs in SB3's DummyVecEnv), in one run.
         [--batch 8192] [--epochs 4] [--rollouts 3] [--store DIR] [--pool 256]
 
 One core for the measured process (pinned; ``torch.set_num_threads(1)``). Rows, each PPO
-``learn`` of ``--rollouts`` rollouts timed in CPU and wall seconds (model built off the clock;
+``learn`` of ``--rollouts`` rollouts timed in CPU and wall seconds, the steady state of a long run
+(model built, first reset of the sub-envs and one rollout off the clock, printed apart;
 VecNormalize on observations and rewards as the recipe; ``train_pool_size`` plans in a warm
 plan store for every TractorAvoid row):
 
@@ -117,12 +118,19 @@ def _ppo(venv, hp: dict, seed: int = 0, discrete: bool = False):
     return model
 
 
-def _timed_learn(model, steps: int) -> dict:
+def _timed_learn(model, steps: int, warmup: int) -> dict:
+    """CPU and wall time of ``learn(steps)`` after an untimed ``learn(warmup)`` (the first
+    reset of every sub-env -- N plan-store reads -- and one rollout, timed apart: ``warm_cpu_s``)."""
+    t_cpu = time.process_time()
+    model.learn(total_timesteps=warmup)
+    warm = time.process_time() - t_cpu
+    done = model.num_timesteps
     t_cpu, t_wall = time.process_time(), time.perf_counter()
-    model.learn(total_timesteps=steps)
+    model.learn(total_timesteps=steps, reset_num_timesteps=False)
     cpu, wall = time.process_time() - t_cpu, time.perf_counter() - t_wall
-    return {"steps": int(model.num_timesteps), "cpu_s": cpu, "wall_s": wall,
-            "steps_per_cpu_s": model.num_timesteps / cpu}
+    n = model.num_timesteps - done
+    return {"steps": int(n), "cpu_s": cpu, "wall_s": wall, "steps_per_cpu_s": n / cpu,
+            "warm_cpu_s": warm, "warm_steps": int(done)}
 
 
 def main() -> None:
@@ -158,20 +166,21 @@ def main() -> None:
     cfg = {**hp["env_config"], "train_pool_size": args.pool, "plan_cache_size": args.pool}
     rows = {}
     tv = make_env(ENV_ID, args.n, 0, cfg, "batched", interface=hp["interface"])
-    rows["ppo recipe batched"] = _timed_learn(_ppo(tv, large), per)
+    one = args.n_steps * args.n  # one rollout
+    rows["ppo recipe batched"] = _timed_learn(_ppo(tv, large), per, one)
     cv = Sb3VecEnv(SameStepCartPole(num_envs=args.n), info_keys=())
     cv.seed(0)
-    rows["cartpole batched"] = _timed_learn(_ppo(cv, large, discrete=True), per)
+    rows["cartpole batched"] = _timed_learn(_ppo(cv, large, discrete=True), per, one)
     sv = make_env(ENV_ID, hp["n_envs"], 0, cfg, "dummy", interface=hp["interface"])
-    rows["ppo recipe before"] = _timed_learn(
-        _ppo(sv, hp), hp["n_steps"] * hp["n_envs"] * args.shipped_rollouts
-    )
+    before = hp["n_steps"] * hp["n_envs"]
+    rows["ppo recipe before"] = _timed_learn(_ppo(sv, hp), before * args.shipped_rollouts, before)
     rv = make_env(ENV_ID, args.n, 0, cfg, "batched")
     raw = {**large, "interface": None, "init_zero": False}
-    rows["raw batched"] = _timed_learn(_ppo(rv, raw), per)
+    rows["raw batched"] = _timed_learn(_ppo(rv, raw), per, one)
     for name, r in rows.items():
         print(f"{name:19s} {r['steps']:7d} steps  {r['cpu_s']:7.1f} s CPU  {r['wall_s']:7.1f} s "
-              f"wall  {r['steps_per_cpu_s']:9,.0f} steps/CPU-s")
+              f"wall  {r['steps_per_cpu_s']:9,.0f} steps/CPU-s  (warm-up {r['warm_steps']} "
+              f"steps, {r['warm_cpu_s']:.1f} s CPU, off the clock)")
     a = rows["ppo recipe batched"]["steps_per_cpu_s"]
     vs_c = a / rows["cartpole batched"]["steps_per_cpu_s"]
     vs_s = a / rows["ppo recipe before"]["steps_per_cpu_s"]
