@@ -27,7 +27,8 @@ plan store for every TractorAvoid row):
   (``vec_env: dummy``: 4 scalar envs, each through the scalar interface and a Monitor, in a
   DummyVecEnv; n_steps 1024, batch 256, 10 epochs): the target is >= 5x its steps/s;
 * ``raw batched``: the batched env without the interface (the recipe's env config and large-batch
-  settings): what the interface costs.
+  settings; the policy commands the look-ahead and speed itself, so it drives other episodes:
+  not a measure of the interface's own cost, which a profile puts at ~2 % of the batched row).
 
 Quote the ratios (the machine is shared). Nothing is asserted.
 """
@@ -189,7 +190,7 @@ def main() -> None:
           f"{'met' if vs_c >= TARGET_VS_CARTPOLE else 'MISSED'})")
     print(f"ppo recipe batched / ppo recipe before = {vs_s:.2f}x (target >= {TARGET_VS_SHIPPED}x: "
           f"{'met' if vs_s >= TARGET_VS_SHIPPED else 'MISSED'})")
-    print(f"ppo recipe batched / raw batched       = {vs_r:.2f}x (the interface's cost)")
+    print(f"ppo recipe batched / raw batched       = {vs_r:.2f}x (other episodes: see the docstring)")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 
