@@ -185,3 +185,27 @@ def test_what_cannot_be_batched_trains_on_the_scalar_path(tmp_path):
     assert sorted(p.name for p in (tmp_path / "m").iterdir()) == ["0.monitor.csv", "1.monitor.csv"]
     with pytest.raises(ValueError, match="vec_env"):
         make_env(ENV_ID, 1, 0, None, "batch")
+
+
+def test_train_ppo_records_the_path_and_monitors_the_batched_run(tmp_path):
+    """A short train_ppo run of the `ppo` recipe trains batched (config.yaml's env_path, one
+    monitor file whose episodes feed the learning curve); the `mpc` residual records the
+    fallback to the scalar path."""
+    from baselines.training.train_ppo import train
+
+    small = {"n_steps": 512, "batch_size": 128, "n_epochs": 1, "eval": None, "checkpoint_freq": 0}
+    out = train(seed=0, out=tmp_path / "ppo", timesteps=2048, n_envs=4, progress_bar=False,
+                config_path=config_dir() / "ppo-adaptive.yaml", overrides=small, argv=["--t"])
+    rec = yaml.safe_load((out / "config.yaml").read_text())
+    assert rec["env_path"] == "batched"
+    lines = (out / "monitor" / "batched.monitor.csv").read_text().splitlines()
+    assert lines[1] == "r,l,t,is_success" and len(lines) >= 3  # a header and finished episodes
+    curve = (out / "learning_curve.csv").read_text()
+    assert curve.count("train_episode_reward") == len(lines) - 2
+    small = {**small, "n_steps": 64, "batch_size": 64}
+    out = train(seed=0, out=tmp_path / "res", timesteps=128, n_envs=2, progress_bar=False,
+                config_path=config_dir() / "ppo-residual.yaml",
+                overrides={**small, "vec_env": "batched"}, argv=["--t"])
+    rec = yaml.safe_load((out / "config.yaml").read_text())
+    assert rec["env_path"].startswith("dummy (the scalar path: interface.residual 'mpc'")
+    assert (out / "monitor" / "0.monitor.csv").is_file()
