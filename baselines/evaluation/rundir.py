@@ -119,16 +119,19 @@ def _pid_alive(pid: int) -> bool:
 def read_lock(path: Path) -> dict[str, Any] | None:
     """The lock file's content with ``heartbeat`` set to its modification time (None: no lock;
     ``{"heartbeat": mtime}`` only: unreadable or not a lock written by :class:`RunLock`)."""
+    # One open file for both: a stat of the path and a read of it could see two generations of
+    # the lock (a taker replacing it in between), pairing the new token with the old heartbeat.
     try:
-        beat = os.stat(path).st_mtime
-        text = path.read_text()
+        with open(path, "rb") as f:
+            beat = os.fstat(f.fileno()).st_mtime
+            raw = f.read(65_537)
     except FileNotFoundError:
         return None
     except OSError:
         return {}
     try:
-        doc = json.loads(text) if len(text) < 65_536 else {}
-    except json.JSONDecodeError:
+        doc = json.loads(raw) if len(raw) <= 65_536 else {}
+    except (json.JSONDecodeError, UnicodeDecodeError):
         doc = {}
     doc = doc if isinstance(doc, dict) else {}
     doc["heartbeat"] = beat
