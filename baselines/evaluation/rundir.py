@@ -4,7 +4,8 @@
 A command that writes a run directory (``leaderboard``, ``merge``, ``tune``, ``train_ppo``,
 ``reproduce_paper``, ``ppo_report``) holds :class:`RunLock` on it: ``OUT/.lock``, a JSON file
 naming the host, the PID, the command and the runner's ``token``, created complete and at once
-(``os.link`` of a written temp file: exclusive on one host and on NFS) and never rewritten. Its
+(``os.link`` of a written temp file: exclusive where link(2) is atomic, as locally and on NFS;
+tested on one host) and never rewritten. Its
 *heartbeat* is the file's modification time, refreshed every :data:`HEARTBEAT_S` seconds with
 ``os.utime`` by a daemon thread (touching never replaces the file, so a runner that lost the
 lock cannot overwrite its successor's).
