@@ -91,6 +91,25 @@ def test_lock_of_another_host_is_judged_by_its_heartbeat(tmp_path):
     assert not lock.exists()
 
 
+def test_a_dead_pid_counts_only_in_the_same_process_space(tmp_path):
+    """Same host name but another PID namespace or boot (two containers sharing a volume): the
+    PID says nothing there, so a fresh heartbeat keeps the lock; in this process space a dead PID
+    makes it stale at once."""
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    lock = tmp_path / LOCK_NAME
+    doc = {"host": socket.gethostname(), "space": "another-boot:1", "pid": dead.pid, "token": "t"}
+    lock.write_text(json.dumps(doc))
+    assert rundir.process_space() != "another-boot:1"
+    with pytest.raises(RunDirBusy, match="in use"):
+        RunLock(tmp_path).acquire()
+    lock.unlink()
+    lock.write_text(json.dumps({**doc, "space": rundir.process_space()}))
+    with RunLock(tmp_path) as held:
+        assert json.loads(lock.read_text())["space"] == rundir.process_space()
+        assert held.owns()
+
+
 def test_heartbeat_from_the_future_is_stale_after_the_timeout(tmp_path):
     lock = tmp_path / LOCK_NAME
     lock.write_text(json.dumps({"host": "other-node", "pid": 1, "token": "t"}))

@@ -10,7 +10,8 @@ tested on one host) and never rewritten. Its
 ``os.utime`` by a daemon thread (touching never replaces the file, so a runner that lost the
 lock cannot overwrite its successor's).
 
-A lock is stale when its PID is gone on this host, or its heartbeat is more than
+A lock is stale when its PID is gone in this process space (host name, boot and PID namespace:
+:func:`process_space`), or its heartbeat is more than
 :data:`STALE_AFTER_S` seconds old *or* more than that ahead of this host's clock (no live runner
 writes a heartbeat from the future; clock skew up to the timeout is tolerated). Taking a stale
 lock over, and releasing one's own, first claims the lock's generation: ``OUT/.lock.claim-<hash
@@ -139,10 +140,28 @@ def read_lock(path: Path) -> dict[str, Any] | None:
     return doc
 
 
+def process_space() -> str:
+    """Where a PID means one process: this boot of this kernel and this PID namespace. Two
+    containers may share a host name (and a volume) but not a PID namespace; a PID test across
+    them would judge a live runner dead."""
+    parts = []
+    for path, read in (
+        ("/proc/sys/kernel/random/boot_id", lambda p: Path(p).read_text().strip()),
+        ("/proc/self/ns/pid", lambda p: str(os.stat(p).st_ino)),
+    ):
+        try:
+            parts.append(read(path))
+        except OSError:
+            parts.append("?")
+    return ":".join(parts)
+
+
 def lock_is_stale(doc: dict[str, Any], stale_after_s: float = STALE_AFTER_S) -> bool:
-    """True when the lock's owner is gone: its PID is not alive on this host, or its heartbeat
-    is more than ``stale_after_s`` old or ahead of this clock (any host)."""
-    if doc.get("host") == socket.gethostname() and isinstance(doc.get("pid"), int):
+    """True when the lock's owner is gone: its PID is not alive in this process space (same
+    host name, boot and PID namespace: :func:`process_space`), or its heartbeat is more than
+    ``stale_after_s`` old or ahead of this clock (any host)."""
+    same_space = doc.get("host") == socket.gethostname() and doc.get("space") == process_space()
+    if same_space and isinstance(doc.get("pid"), int):
         if not _pid_alive(doc["pid"]):
             return True
     beat = doc.get("heartbeat")
@@ -239,6 +258,7 @@ class RunLock:
         self.token = f"{host}:{pid}:{time.time_ns()}:{os.urandom(4).hex()}"
         self._doc = {
             "host": host,
+            "space": process_space(),
             "pid": pid,
             "command": self.command,
             "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
