@@ -71,6 +71,11 @@ __all__ = [
     "InterfaceVectorEnv",
     "InterfaceWrapper",
     "batch_unsupported",
+    "detour_costs",
+    "env_actions",
+    "oscillation_penalties",
+    "policy_observations",
+    "push_history",
     "residual_action_type",
     "residual_base",
     "wrap_env",
@@ -172,6 +177,97 @@ class InterfaceSpec:
         )
 
 
+# --------------------------------------------------------------------- the interface's math
+# Each formula once, on (N, ...) arrays: InterfaceVectorEnv calls them on its N sub-envs, the
+# scalar Interface / InterfaceWrapper on one row, so both paths compute the same floats.
+
+_ONE_ROW = np.ones(1, bool)  # the scalar path's has_prev: its a_prev is None until it has one
+NO_WINDOW = (np.inf, -np.inf)  # the padding of a detour-window array: an interval nothing lies in
+
+
+def env_actions(
+    spec: InterfaceSpec,
+    u: np.ndarray,
+    a_prev: np.ndarray | None,
+    has_prev: np.ndarray,
+    base_action: np.ndarray | None,
+    n_base: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The env's actions from the policy's actions ``u`` (N, A): ``u`` clipped to [-1, 1] and
+    smoothed, ``a = s a_prev + (1 - s) u``, on the rows with a previous action (``has_prev``
+    (N,) bool; ``a_prev`` (N, A) float32, None: no row has one); with a residual base
+    (``base_action`` (N, B) float32, its first ``n_base`` columns moved) ``clip(base +
+    residual_scale a, -1, 1)``. Returns (``a`` float32 (N, A), the env's actions float32)."""
+    u = np.clip(np.asarray(u, np.float32).reshape(len(has_prev), -1), -1.0, 1.0)
+    s = spec.smoothing
+    if s == 0.0 or a_prev is None:
+        a = u
+    else:
+        a = np.where(has_prev[:, None], s * a_prev + (1.0 - s) * u, u)
+    if base_action is None:
+        return a, a.astype(np.float32)
+    act = base_action.copy()
+    act[:, :n_base] = np.clip(act[:, :n_base] + spec.residual_scale * a[:, :n_base], -1.0, 1.0)
+    return a, act
+
+
+def oscillation_penalties(
+    weight: float, cmd: np.ndarray, cmd_prev: np.ndarray, d_prev: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The oscillation-onset penalty ``w max(0, -d_t d_{t-1})`` (N,) float64 of a step with
+    normalised steering commands ``cmd`` (N,) float64 after ``cmd_prev``, and the command's
+    change ``d`` (N,) (the next step's ``d_prev``)."""
+    d = cmd - cmd_prev
+    return weight * np.maximum(0.0, -d * d_prev), d
+
+
+def detour_costs(
+    weight: float,
+    progress: np.ndarray,
+    length_m: np.ndarray,
+    s_prev_m: np.ndarray,
+    lateral_error_m: np.ndarray,
+    windows_m: np.ndarray,
+    window_m: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The detour-window term ``w (e / 0.02 m)^2 max(ds, 0) / W`` (N,) float64 of one step, for
+    arc lengths ``s = progress length_m`` inside a window (``windows_m`` (N, K, 2) start, end,
+    padded with :data:`NO_WINDOW`), ``ds = s - s_prev_m``, ``e`` the true lateral error (m),
+    ``W = window_m`` (N,) the windows' total length (0: no windows, no cost). Returns (cost,
+    ``s`` (m): the next step's ``s_prev_m``)."""
+    s = progress * length_m
+    cost = np.zeros(len(s))
+    if weight == 0.0:
+        return cost, s
+    inside = ((windows_m[:, :, 0] <= s[:, None]) & (s[:, None] <= windows_m[:, :, 1])).any(axis=1)
+    e = lateral_error_m / 0.02
+    step_m = np.maximum(s - s_prev_m, 0.0)
+    np.divide(weight * e * e * step_m, window_m, out=cost, where=inside & (window_m > 0.0))
+    return cost, s
+
+
+def push_history(hist: np.ndarray, obs: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """The history (N, H, F) one control step on: the oldest row out, the fields ``idx`` of
+    ``obs`` (N, n_obs) in as the newest."""
+    out = np.empty_like(hist)  # np.roll(hist, -1, axis=1) with the newest row overwritten
+    out[:, :-1] = hist[:, 1:]
+    out[:, -1] = obs[:, idx]
+    return out
+
+
+def policy_observations(
+    obs: np.ndarray, hist: np.ndarray, history: int, extras: Sequence[np.ndarray] = ()
+) -> np.ndarray:
+    """The policy's observations (N, M) float32: the env's ``obs`` (N, n_obs), the last
+    ``history`` rows of ``hist`` (N, H, F) flattened (none for 0), then ``extras`` (each (N, k):
+    estimates, the base action)."""
+    parts = [obs]
+    if history:
+        parts.append(hist[:, -history:].reshape(len(obs), -1))
+    parts.extend(extras)
+    return np.concatenate(parts, axis=1, dtype=np.float32)
+
+
 class Estimates:
     """Slip and steering-chain estimates from sensed data (picklable): :meth:`reset` with the
     reset info, :meth:`step` with each step's info (``sensed_pose``, ``speed_mps``,
@@ -268,12 +364,14 @@ class Interface:
     # --------------------------------------------------------------------------- episode
     def reset(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
         obs = np.asarray(obs, np.float32)
-        self._hist = np.tile(obs[self._hist_idx], (max(self.spec.history, 1), 1))
+        # one row of the batched state (the functions above): history (1, H, F), the previous
+        # smoothed action (1, A), the previous steering command and its change (1,) float64
+        self._hist = np.tile(obs[self._hist_idx], (1, max(self.spec.history, 1), 1))
         self._k = 0
         self._a: np.ndarray | None = None
         self._u: np.ndarray | None = None
-        self._d_prev = 0.0
-        self._cmd_prev = float(obs[self._steer_cmd_idx])
+        self._d_prev = np.zeros(1)
+        self._cmd_prev = np.array([float(obs[self._steer_cmd_idx])])
         if self.est is not None:
             self.est.reset(info)
         if self.base is not None:
@@ -292,23 +390,15 @@ class Interface:
     def env_action(self, u: np.ndarray) -> np.ndarray:
         """The env's action for this control step from the policy's action ``u`` (held over
         ``repeat`` steps by the caller)."""
-        u = np.clip(np.asarray(u, np.float32).reshape(-1), -1.0, 1.0)
-        s = self.spec.smoothing
-        a = u if (self._a is None or s == 0.0) else s * self._a + (1.0 - s) * u
-        self._a = a
+        base = None if self.base is None else self._base_action[None]
+        self._a, act = env_actions(self.spec, u, self._a, _ONE_ROW, base, self._n_base)
         self._k += 1
-        if self.base is None:
-            return a.astype(np.float32)
-        act = self._base_action.copy()
-        n = self._n_base
-        act[:n] = np.clip(act[:n] + self.spec.residual_scale * a[:n], -1.0, 1.0)
-        return act
+        return act[0]
 
     def observe(self, obs: np.ndarray, info: Mapping[str, Any], done: bool = False) -> np.ndarray:
         obs = np.asarray(obs, np.float32)
         if self.spec.history:
-            self._hist = np.roll(self._hist, -1, axis=0)
-            self._hist[-1] = self._last_obs[self._hist_idx]
+            self._hist = push_history(self._hist, self._last_obs, self._hist_idx)
         if self.est is not None and not done:
             self.est.step(info)
         if self.base is not None and not done:
@@ -317,23 +407,21 @@ class Interface:
 
     def penalty(self, obs: np.ndarray) -> float:
         """The oscillation-onset penalty of the step that led to ``obs`` (training only)."""
-        cmd = float(obs[self._steer_cmd_idx])
-        d = cmd - self._cmd_prev
+        cmd = np.array([float(obs[self._steer_cmd_idx])])
+        p, self._d_prev = oscillation_penalties(
+            self.spec.oscillation_penalty, cmd, self._cmd_prev, self._d_prev
+        )
         self._cmd_prev = cmd
-        p = self.spec.oscillation_penalty * max(0.0, -d * self._d_prev)
-        self._d_prev = d
-        return p
+        return float(p[0])
 
     def _policy_obs(self, obs: np.ndarray) -> np.ndarray:
-        self._last_obs = obs
-        parts = [obs]
-        if self.spec.history:
-            parts.append(self._hist[-self.spec.history :].reshape(-1))
+        self._last_obs = obs[None]
+        extras = []
         if self.est is not None:
-            parts.append(self.est.features())
+            extras.append(self.est.features()[None])
         if self.base is not None:
-            parts.append(self._base_action[: self._n_base])
-        return np.concatenate(parts).astype(np.float32)
+            extras.append(self._base_action[None, : self._n_base])
+        return policy_observations(self._last_obs, self._hist, self.spec.history, extras)[0]
 
 
 def _obs_names(env: Any) -> list[str]:
@@ -357,27 +445,35 @@ class InterfaceWrapper(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         base = self.iface.base or Agent()
         env = self.env.unwrapped
-        self._length_m = float(env.reference["s"][-1])
-        self._windows = tuple(env.detour_windows)
-        self._window_m = sum(b - a for a, b in self._windows)
-        self._s_m = 0.0
+        wins = tuple(env.detour_windows)
+        # one row of InterfaceVectorEnv's detour state (detour_costs)
+        self._length_m = np.array([float(env.reference["s"][-1])])
+        self._windows = np.array(wins, dtype=np.float64).reshape(1, -1, 2)
+        self._window_m = np.array([sum(b - a for a, b in wins)], dtype=np.float64)
+        self._s_m = np.zeros(1)
         return self.iface.reset(obs, agent_info(info, base, self.env)), info
 
     def detour_cost(self, info: Mapping[str, Any]) -> float:
         """The detour-window term of one step (``detour_weight``, training only)."""
-        s = float(info["progress"]) * self._length_m
-        ds, self._s_m = s - self._s_m, s
-        w = self.interface_spec.detour_weight
-        if w == 0.0 or self._window_m <= 0.0 or not any(a <= s <= b for a, b in self._windows):
-            return 0.0
-        e = float(info["true_lateral_error"]) / 0.02
-        return w * e * e * max(ds, 0.0) / self._window_m
+        cost, self._s_m = detour_costs(
+            self.interface_spec.detour_weight,
+            np.array([float(info["progress"])]),
+            self._length_m,
+            self._s_m,
+            np.array([float(info["true_lateral_error"])]),
+            self._windows,
+            self._window_m,
+        )
+        return float(cost[0])
 
     def step(self, action):
+        s = self.interface_spec
         total = 0.0
-        for _ in range(self.interface_spec.repeat):
+        for _ in range(s.repeat):
             obs, r, terminated, truncated, info = self.env.step(self.iface.env_action(action))
-            total += float(r) - self.iface.penalty(obs) - self.detour_cost(info)
+            # as InterfaceVectorEnv.step: a term with weight 0 is skipped (x - 0.0 is x)
+            pen = self.iface.penalty(obs) if s.oscillation_penalty else 0.0
+            total += float(r) - pen - (self.detour_cost(info) if s.detour_weight else 0.0)
             done = terminated or truncated
             pobs = self.iface.observe(obs, strip_info(info), done)
             if done:
@@ -456,7 +552,9 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
     seen through an :class:`InterfaceSpec`, every sub-env as :class:`InterfaceWrapper` sees its
     scalar env: the same policy observations, env actions and rewards (tests/test_interface_vec.py),
     with the per-step work (history, smoothing, residual, oscillation and detour terms) done on
-    (N, ...) arrays. Resets (the base agent's reset, the detour windows) run per sub-env.
+    (N, ...) arrays by the functions the scalar path calls on one row (:func:`env_actions`,
+    :func:`oscillation_penalties`, :func:`detour_costs`, :func:`push_history`,
+    :func:`policy_observations`). Resets (the base agent's reset, the detour windows) run per sub-env.
 
     A finished sub-env's policy observation goes to ``info["final_obs"]`` (what
     :class:`baselines.training.sb3_vecenv.Sb3VecEnv` hands SB3 as ``terminal_observation``); the
@@ -493,7 +591,7 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self._base_action = np.zeros((n, max(self._n_base, 1)), np.float32)
         self._cmd_prev, self._d_prev = np.zeros(n), np.zeros(n)
         self._length_m, self._window_m, self._s_m = np.zeros(n), np.zeros(n), np.zeros(n)
-        self._windows = np.full((n, 0, 2), np.nan)
+        self._windows = np.full((n, 0, 2), NO_WINDOW)
         self._env_return = np.zeros(n)  # the env's own reward summed over the episode so far
 
     # ------------------------------------------------------------------------------ reset
@@ -507,9 +605,9 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self._s_m[k] = 0.0
         self._env_return[k] = 0.0
         if len(wins) > self._windows.shape[1]:
-            grow = np.full((self.num_envs, len(wins) - self._windows.shape[1], 2), np.nan)
+            grow = np.full((self.num_envs, len(wins) - self._windows.shape[1], 2), NO_WINDOW)
             self._windows = np.concatenate([self._windows, grow], axis=1)
-        self._windows[k] = np.nan
+        self._windows[k] = NO_WINDOW
         if wins:
             self._windows[k, : len(wins)] = wins
         self._hist[k] = obs[self._hist_idx]
@@ -521,13 +619,8 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
 
     def _policy_obs(self, obs: np.ndarray) -> np.ndarray:
         self._last_obs = obs
-        parts = [obs]
-        h = self.interface_spec.history
-        if h:
-            parts.append(self._hist[:, -h:].reshape(len(obs), -1))
-        if self.base is not None:
-            parts.append(self._base_action[:, : self._n_base])
-        return np.concatenate(parts, axis=1).astype(np.float32)
+        extras = [] if self.base is None else [self._base_action[:, : self._n_base]]
+        return policy_observations(obs, self._hist, self.interface_spec.history, extras)
 
     def reset(self, *, seed: Any = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -538,19 +631,9 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
 
     # ------------------------------------------------------------------------------- step
     def _env_actions(self, actions: np.ndarray) -> np.ndarray:
-        s = self.interface_spec
-        u = np.clip(np.asarray(actions, np.float32).reshape(self.num_envs, -1), -1.0, 1.0)
-        if s.smoothing == 0.0:
-            a = u
-        else:
-            a = np.where(self._has_a[:, None], s.smoothing * self._a + (1.0 - s.smoothing) * u, u)
-        self._a = a
+        base = None if self.base is None else self._base_action
+        self._a, act = env_actions(self.interface_spec, actions, self._a, self._has_a, base, self._n_base)
         self._has_a[:] = True
-        if self.base is None:
-            return a.astype(np.float32)
-        act = self._base_action.copy()
-        n = self._n_base
-        act[:, :n] = np.clip(act[:, :n] + s.residual_scale * a[:, :n], -1.0, 1.0)
         return act
 
     def _step_column(self, info: dict[str, Any], key: str, done: np.ndarray) -> np.ndarray:
@@ -574,16 +657,13 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self._env_return += total
         if s.oscillation_penalty:
             cmd = step_obs[:, self._steer_cmd_idx].astype(np.float64)
-            d = cmd - self._cmd_prev
+            pen, self._d_prev = oscillation_penalties(s.oscillation_penalty, cmd, self._cmd_prev, self._d_prev)
             self._cmd_prev = cmd
-            pen = s.oscillation_penalty * np.maximum(0.0, -d * self._d_prev)
-            self._d_prev = d
             total = total - pen
         if s.detour_weight:
             total = total - self._detour_cost(info, done)
         if s.history:  # the observation before this step's joins the history
-            self._hist = np.roll(self._hist, -1, axis=1)
-            self._hist[:, -1] = self._last_obs[:, self._hist_idx]
+            self._hist = push_history(self._hist, self._last_obs, self._hist_idx)
         if self.base is not None:
             self.base.act(self._base_action, self._step_column(info, "speed_mps", done), ~done)
         pobs = self._policy_obs(step_obs)
@@ -601,13 +681,13 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
 
     def _detour_cost(self, info: dict[str, Any], done: np.ndarray) -> np.ndarray:
         """The detour-window term of this step per sub-env (InterfaceWrapper.detour_cost)."""
-        w = self.interface_spec.detour_weight
-        s = self._step_column(info, "progress", done) * self._length_m
-        ds, self._s_m = s - self._s_m, s
-        with np.errstate(invalid="ignore"):
-            inside = ((self._windows[:, :, 0] <= s[:, None]) & (s[:, None] <= self._windows[:, :, 1])).any(axis=1)
-        e = self._step_column(info, "true_lateral_error", done) / 0.02
-        live = inside & (self._window_m > 0.0)
-        cost = np.zeros(self.num_envs)
-        cost[live] = w * e[live] * e[live] * np.maximum(ds[live], 0.0) / self._window_m[live]
+        cost, self._s_m = detour_costs(
+            self.interface_spec.detour_weight,
+            self._step_column(info, "progress", done),
+            self._length_m,
+            self._s_m,
+            self._step_column(info, "true_lateral_error", done),
+            self._windows,
+            self._window_m,
+        )
         return cost
