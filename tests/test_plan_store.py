@@ -4,8 +4,10 @@ train included), never uses a stale or foreign record, survives concurrent fille
 
 from __future__ import annotations
 
+import io
 import os
 import pickle
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -14,7 +16,13 @@ import pytest
 
 import tractor_gym.planning.planner as planner_mod
 from tractor_gym.cli import main as cli_main
-from tractor_gym.envs.plan_store import PLAN_STORE_ENV, PlanRecord, PlanStore
+from tractor_gym.envs.plan_store import (
+    PLAN_STORE_ENV,
+    RECORD_GLOBALS,
+    PlanRecord,
+    PlanStore,
+    loads_record,
+)
 from tractor_gym.envs.tractor_avoid import ENV_REVISION, TractorAvoidEnv
 from tractor_gym.envs.vector import TractorAvoidVectorEnv
 
@@ -90,14 +98,68 @@ def test_stale_foreign_and_broken_records_are_never_used(tmp_path, monkeypatch):
     # truncated, and a pickle that would run code: refused, planned again
     for bad in (path.read_bytes()[:100], pickle.dumps(os.system)):
         path.write_bytes(bad)
-        assert ps.load("val", 3, "df2204", pkey) is None
-        fresh = TractorAvoidEnv(config={"split": "val"}, plan_store=store)
-        _same(_episode(fresh, 0, index=3), ref)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the refusal warns (tested below)
+            assert ps.load("val", 3, "df2204", pkey) is None
+            fresh = TractorAvoidEnv(config={"split": "val"}, plan_store=store)
+            _same(_episode(fresh, 0, index=3), ref)
     with pytest.raises(ValueError, match="plan_store must be a directory path"):
         TractorAvoidEnv(plan_store=True)
     (tmp_path / "file").write_text("x")
     with pytest.raises(ValueError, match="is not a directory"):
         TractorAvoidEnv(plan_store=tmp_path / "file")
+
+
+class _Reduce:
+    """Pickles as the call ``func(*args)`` (what a forged record would hold)."""
+
+    def __init__(self, func, *args) -> None:
+        self.func, self.args = func, args
+
+    def __reduce__(self):
+        return self.func, self.args
+
+
+def test_records_load_only_the_allowlisted_globals(tmp_path):
+    store = tmp_path / "plans"
+    env = TractorAvoidEnv(config={"split": "val"}, plan_store=store)
+    ref = _episode(env, 0, index=3)
+    pkey = repr(env.env_config.planner_config())
+    ps = PlanStore(store, ENV_REVISION)
+    path = ps.path("val", 3, "df2204", pkey)
+    good = path.read_bytes()
+    sha = loads_record(good).scenario_sha
+    # the globals a real record references are all allowlisted (the plan classes among them)
+    names: set[tuple[str, str]] = set()
+
+    class Recording(pickle.Unpickler):
+        def find_class(self, module, name):
+            names.add((module, name))
+            return super().find_class(module, name)
+
+    Recording(io.BytesIO(good)).load()
+    assert ("tractor_gym.planning.planner", "Plan") in names and names <= RECORD_GLOBALS
+    assert isinstance(loads_record(good), PlanRecord)
+    assert ("numpy", "memmap") not in RECORD_GLOBALS
+    target = tmp_path / "created-by-a-record.bin"
+    forged = {
+        "numpy.memmap": _Reduce(np.memmap, str(target), np.uint8, "w+", 0, (16,)),
+        "tractor_gym.envs.plan_store.PlanStore": _Reduce(PlanStore, str(tmp_path / "x"), 1),
+        "tractor_gym.envs.tractor_avoid.TractorAvoidEnv": _Reduce(TractorAvoidEnv),
+    }
+    for name, obj in forged.items():
+        data = pickle.dumps(PlanRecord("val", 3, 0, (), "0" * 64, obj))
+        with pytest.raises(pickle.UnpicklingError, match=f"refusing to load {name} "):
+            loads_record(data)
+        path.write_bytes(data)
+        with pytest.warns(UserWarning, match=f"refusing to load {name} .* planning it again"):
+            assert ps.load("val", 3, "df2204", pkey) is None
+        fresh = TractorAvoidEnv(config={"split": "val"}, plan_store=store)
+        with pytest.warns(UserWarning, match=f"refusing to load {name} "):
+            _same(_episode(fresh, 0, index=3), ref)
+        assert fresh.scenarios.store.hits == 0
+        assert ps.load("val", 3, "df2204", pkey).scenario_sha == sha  # planned again, rewritten
+    assert not target.exists() and not (tmp_path / "x").exists()
 
 
 def _fill(store: str) -> int:

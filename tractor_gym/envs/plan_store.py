@@ -13,8 +13,12 @@ concurrent workers filling the same store see whole files; two writers of one sc
 the same plan. The store changes no episode: a record holds the attempt the planner used and
 the strata of the infeasible draws before it (replayed into ``redraw_stats``).
 
-Records are pickles read by an unpickler that builds only numpy arrays and tractor-gym classes
-(no functions), so a store cannot run code; still, use stores you (or your cluster) wrote.
+Records are pickles read by an unpickler with an exact allowlist (:data:`RECORD_GLOBALS`): numpy
+arrays, dtypes and scalars through numpy's own pickle helpers, and the few plan dataclasses a
+record holds; anything else (``numpy.memmap``, which opens files, any other class or function)
+is refused and the scenario planned again. The allowed classes are rebuilt from their fields
+(no constructor runs), but a record is still trusted data: a forged one can hold a wrong plan
+whose scenario hash matches, so use stores you (or your cluster) wrote.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import io
 import json
 import os
 import pickle
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +38,8 @@ from tractor_gym import generator
 from tractor_gym.utils import atomic_write_bytes, canonical_json
 
 __all__ = [
-    "PLAN_FORMAT", "PLAN_STORE_ENV", "PlanRecord", "PlanStore", "make_plan_store", "scenario_sha",
+    "PLAN_FORMAT", "PLAN_STORE_ENV", "RECORD_GLOBALS", "PlanRecord", "PlanStore", "loads_record",
+    "make_plan_store", "scenario_sha",
 ]
 
 #: version of the record layout; a change invalidates every stored plan
@@ -41,11 +47,25 @@ PLAN_FORMAT = 1
 #: environment variable naming the default store directory (``plan_store=None``)
 PLAN_STORE_ENV = "TRACTOR_GYM_PLAN_STORE"
 _MAX_RECORD_BYTES = 64 * 2**20  # a record larger than this is not read (a plan is ~0.1-1 MB)
-_BUILTINS = frozenset(
-    ("tuple", "list", "dict", "set", "frozenset", "float", "int", "complex", "bool", "str",
-     "bytes", "bytearray", "slice", "range", "object")
+#: every (module, name) a record's pickle may reference, found by pickling real records (of all
+#: three splits) and listing the globals they load; numpy 1.x spells ``numpy._core`` as
+#: ``numpy.core``, and arrays pickled below protocol 5 use ``ndarray`` + ``_reconstruct``
+RECORD_GLOBALS = frozenset(
+    [("numpy", "ndarray"), ("numpy", "dtype")]
+    + [(f"numpy.{core}.multiarray", name) for core in ("_core", "core")
+       for name in ("_reconstruct", "scalar")]
+    + [(f"numpy.{core}.numeric", "_frombuffer") for core in ("_core", "core")]
+    + [
+        ("tractor_gym.envs.plan_store", "PlanRecord"),
+        ("tractor_gym.geometry", "ReferencePath"),
+        ("tractor_gym.planning.ofc", "OFC"),
+        ("tractor_gym.planning.planner", "Detour"),
+        ("tractor_gym.planning.planner", "Plan"),
+        ("tractor_gym.planning.planner", "PlannerConfig"),
+        ("tractor_gym.planning.tangent", "InitialPath"),
+        ("tractor_gym.planning.tangent", "Segment"),
+    ]
 )
-_NUMPY_FUNCS = frozenset(("_reconstruct", "scalar", "_frombuffer"))
 
 
 def make_plan_store(spec: str | Path | bool | None, env_revision: int) -> PlanStore | None:
@@ -79,22 +99,21 @@ class PlanRecord:
 
 
 class _SafeUnpickler(pickle.Unpickler):
-    """Builds numpy arrays and classes of tractor_gym (and plain builtins), nothing else."""
+    """Loads only the globals of :data:`RECORD_GLOBALS`, nothing else."""
 
     def find_class(self, module: str, name: str) -> Any:
-        if module == "builtins" and name in _BUILTINS:
+        if (module, name) in RECORD_GLOBALS:
             return super().find_class(module, name)
-        if module == "copyreg" and name == "_reconstructor":
-            return super().find_class(module, name)
-        if module.split(".")[0] == "numpy":
-            obj = super().find_class(module, name)
-            if isinstance(obj, type) or name in _NUMPY_FUNCS:
-                return obj
-        if module == "tractor_gym" or module.startswith("tractor_gym."):
-            obj = super().find_class(module, name)
-            if isinstance(obj, type):
-                return obj
-        raise pickle.UnpicklingError(f"plan store: refusing to load {module}.{name}")
+        raise pickle.UnpicklingError(
+            f"plan store: refusing to load {module}.{name} (not one of the numpy helpers or "
+            "plan classes a record holds)"
+        )
+
+
+def loads_record(data: bytes) -> Any:
+    """Unpickle a record's bytes with the allowlist of :data:`RECORD_GLOBALS`; a pickle that
+    references anything else raises ``pickle.UnpicklingError`` naming it (before it is built)."""
+    return _SafeUnpickler(io.BytesIO(data)).load()
 
 
 class PlanStore:
@@ -175,8 +194,11 @@ class PlanStore:
         rec = None
         if len(data) <= _MAX_RECORD_BYTES:
             try:
-                rec = _SafeUnpickler(io.BytesIO(data)).load()
-            except Exception:  # truncated, foreign or refused: planned again, overwritten
+                rec = loads_record(data)
+            except pickle.UnpicklingError as exc:  # refused (or broken): planned again
+                if "refusing to load" in str(exc):
+                    warnings.warn(f"{exc} in {path}; planning it again", stacklevel=2)
+            except Exception:  # truncated or foreign: planned again, overwritten
                 rec = None
         ok = (
             isinstance(rec, PlanRecord) and rec.split == split and rec.index == int(index)
