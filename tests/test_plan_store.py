@@ -4,6 +4,7 @@ train included), never uses a stale or foreign record, survives concurrent fille
 
 from __future__ import annotations
 
+import errno
 import io
 import os
 import pickle
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import tractor_gym.envs.plan_store as plan_store_mod
 import tractor_gym.planning.planner as planner_mod
 from tractor_gym.cli import main as cli_main
 from tractor_gym.envs.plan_store import (
@@ -198,3 +200,57 @@ def test_plans_fill_command(tmp_path, capsys):
         assert cli_main(["plans", "fill", "--split", "val", "--store", store, *bad]) == 2
         err = capsys.readouterr().err
         assert msg in err and err.count("\n") == 1, err
+
+
+def _refuse_writes(monkeypatch, exc: BaseException) -> list[Path]:
+    """Make every store write raise ``exc`` (root ignores chmod, so a read-only or full store
+    is simulated here); returns the paths a write was tried for."""
+    tried: list[Path] = []
+
+    def write(path, data, *, fsync=True):
+        tried.append(Path(path))
+        raise exc
+
+    monkeypatch.setattr(plan_store_mod, "atomic_write_bytes", write)
+    return tried
+
+
+@pytest.mark.parametrize("err", [errno.EROFS, errno.EACCES, errno.ENOSPC])
+def test_a_failing_store_write_warns_once_and_changes_no_episode(
+    tmp_path, monkeypatch, capsys, err
+):
+    plain_env = TractorAvoidEnv(config={"split": "val"}, plan_store=False)
+    plain = [_episode(plain_env, 0, index=i) for i in (0, 1, 2)]
+    tried = _refuse_writes(monkeypatch, OSError(err, os.strerror(err)))
+    env = TractorAvoidEnv(config={"split": "val"}, plan_store=tmp_path / "plans")
+    with pytest.warns(UserWarning, match="cannot write .*episodes are unchanged") as caught:
+        got = [_episode(env, 0, index=i) for i in (0, 1, 2)]
+    assert len([w for w in caught if "cannot write" in str(w.message)]) == 1
+    for a, b in zip(plain, got, strict=True):
+        _same(a, b)
+    assert len(tried) == 1 and env.scenarios.store.write_error.errno == err
+    assert not list(tmp_path.rglob("*.plan"))
+    # filling a store that cannot be written is an error of the command (exit 2, one line)
+    with pytest.warns(UserWarning, match="cannot write"):
+        assert cli_main(["plans", "fill", "--split", "val", "--indices", "0:2", "--store",
+                         str(tmp_path / "other"), "--quiet"]) == 2
+    out = capsys.readouterr().err
+    assert out == f"tractor-gym plans: error: [Errno {err}] {os.strerror(err)}\n"
+
+
+def test_a_read_only_store_is_read_without_writing(tmp_path, monkeypatch):
+    store = tmp_path / "plans"
+    env = TractorAvoidEnv(config={"split": "val"}, plan_store=store)
+    ref = [_episode(env, 0, index=i) for i in (0, 1)]
+    assert len(list(store.rglob("namespace.json"))) == 1
+    tried = _refuse_writes(monkeypatch, AssertionError("a write on the read path"))
+    monkeypatch.setattr(planner_mod, "plan", lambda *a, **k: pytest.fail("planned"))
+    warm = TractorAvoidEnv(config={"split": "val"}, plan_store=store)
+    for i, r in zip((0, 1), ref, strict=True):
+        _same(_episode(warm, 0, index=i), r)
+    assert warm.scenarios.store.hits == 2 and tried == []
+    # a namespace never written (no namespace.json): a miss, still no write on the read path
+    pkey = repr(env.env_config.planner_config())
+    ps = PlanStore(tmp_path / "empty", ENV_REVISION)
+    assert ps.load("val", 0, "df2204", pkey) is None and ps.count("val", "df2204", pkey) == 0
+    assert tried == [] and not (tmp_path / "empty").exists()

@@ -314,6 +314,8 @@ def _fill_chunk(config: dict, store: str, split: str, indices: list[int]) -> tup
     for index in indices:
         before = source.store.hits
         source.generated(split, index, env.config["vehicle"], cfg.planner_config(), 1)
+        if source.store.write_error is not None:  # the env carries on; filling cannot
+            raise source.store.write_error
         if source.store.hits > before:
             found += 1
         else:

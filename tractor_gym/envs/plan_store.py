@@ -120,7 +120,8 @@ class PlanStore:
     """Plans of generated scenarios under ``root`` (see the module docstring).
 
     ``env_revision`` is the env's result revision (part of every namespace). ``load`` returns a
-    :class:`PlanRecord` or None (absent, stale, unreadable); ``save`` writes one atomically.
+    :class:`PlanRecord` or None (absent, stale, unreadable) and writes nothing; ``save`` writes one
+    atomically, and a failed write only warns (:attr:`write_error`).
     Picklable (as its root and revision).
     """
 
@@ -131,7 +132,9 @@ class PlanStore:
         if self.root.exists() and not self.root.is_dir():
             raise ValueError(f"plan_store: {str(self.root)!r} is not a directory")
         self.env_revision = int(env_revision)
-        self._namespaces: dict[tuple[str, str, str], Path] = {}
+        self._namespaces: dict[tuple[str, str, str], tuple[Path, dict[str, Any]]] = {}
+        #: the first failed write (None if none): later saves are skipped, plans still read
+        self.write_error: OSError | None = None
         self.hits = 0
         self.misses = 0
 
@@ -147,7 +150,13 @@ class PlanStore:
     # ------------------------------------------------------------------------------ layout
     def namespace(self, split: str, vspec: str | Mapping, planner_key: str) -> Path:
         """The folder of ``split``'s plans for vehicle ``vspec`` and planner ``planner_key``
-        (written with a ``namespace.json`` that says what it is)."""
+        (:meth:`save` writes a ``namespace.json`` there that says what it is; reading writes
+        nothing, so a read-only store can be read)."""
+        return self._namespace(split, vspec, planner_key)[0]
+
+    def _namespace(
+        self, split: str, vspec: str | Mapping, planner_key: str
+    ) -> tuple[Path, dict[str, Any]]:
         vkey = canonical_json(vspec)
         key = (split, vkey, planner_key)
         hit = self._namespaces.get(key)
@@ -169,11 +178,8 @@ class PlanStore:
         }
         digest = hashlib.sha256(canonical_json(meta).encode()).hexdigest()[:24]
         folder = self.root / f"f{PLAN_FORMAT}-r{self.env_revision}-{digest}"
-        info = folder / "namespace.json"
-        if not info.exists():
-            atomic_write_bytes(info, (json.dumps(meta, indent=1) + "\n").encode(), fsync=False)
-        self._namespaces[key] = folder
-        return folder
+        self._namespaces[key] = (folder, meta)
+        return folder, meta
 
     def path(self, split: str, index: int, vspec: str | Mapping, planner_key: str) -> Path:
         return self.namespace(split, vspec, planner_key) / split / f"{int(index)}.plan"
@@ -210,11 +216,31 @@ class PlanStore:
         self.misses += 1
         return None
 
-    def save(self, record: PlanRecord, vspec: str | Mapping, planner_key: str) -> Path:
-        """Write ``record`` atomically (a concurrent reader sees the old file or this one)."""
-        path = self.path(record.split, record.index, vspec, planner_key)
+    def save(self, record: PlanRecord, vspec: str | Mapping, planner_key: str) -> Path | None:
+        """Write ``record`` atomically (a concurrent reader sees the old file or this one), and
+        the namespace's ``namespace.json`` if it has none. The store is a cache: a write that
+        fails (read-only, permission denied, disk full) warns once, is kept in
+        :attr:`write_error`, and this store writes nothing more (None); planning goes on as
+        without a store."""
+        if self.write_error is not None:
+            return None
+        folder, meta = self._namespace(record.split, vspec, planner_key)
+        path = folder / record.split / f"{int(record.index)}.plan"
         data = pickle.dumps(record, protocol=pickle.HIGHEST_PROTOCOL)
-        return atomic_write_bytes(path, data, fsync=False)
+        try:
+            info = folder / "namespace.json"
+            if not info.exists():
+                text = json.dumps(meta, indent=1) + "\n"
+                atomic_write_bytes(info, text.encode(), fsync=False)
+            return atomic_write_bytes(path, data, fsync=False)
+        except OSError as exc:
+            self.write_error = exc
+            warnings.warn(
+                f"plan store {str(self.root)!r}: cannot write ({exc}); plans are no longer "
+                "stored by this process (episodes are unchanged)",
+                stacklevel=2,
+            )
+            return None
 
     def count(self, split: str, vspec: str | Mapping, planner_key: str) -> int:
         """Number of stored records of ``split`` in this namespace."""
