@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import pickle
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -214,6 +215,32 @@ def test_unseeded_sub_envs_never_play_the_same_scenario_at_once():
         assert len(played) > 3
         if split == "val":  # from val/0, 1, 2 (the scalar rule, skipping what is in play)
             assert {("val", i) for i in range(4)} <= played
+
+
+def test_numpy_seeds_are_ints_and_bad_seeds_name_the_entry():
+    envs = _vec(4, {"split": "test"})
+    obs, info = envs.reset(seed=[5, 6, 7, 8])
+    for seed in (np.arange(5, 9), [np.int64(5), np.uint32(6), 7, np.int8(8)], np.int64(5),
+                 (5, 6, 7, 8)):
+        o, i = envs.reset(seed=seed)
+        assert np.array_equal(o, obs) and list(i["scenario_id"]) == list(info["scenario_id"])
+        assert list(i["scenario_id"]) == ["test/5", "test/6", "test/7", "test/8"]
+    _, i = envs.reset(seed=[None, np.int64(50), None, 3])
+    assert list(i["scenario_id"])[1::2] == ["test/50", "test/3"]
+    for seed, msg in (
+        ([1, -2, 3, 4], "reset seed[1] must be an integer >= 0 or None, got -2"),
+        (np.array([1.0, 2.0, 3.0, 4.0]), "reset seed[0] must be an integer >= 0 or None, "
+         "got np.float64(1.0)"),
+        ([1, 2, 3, True], "reset seed[3] must be an integer >= 0 or None, got True"),
+        ([1, 2, "3", 4], "reset seed[2] must be an integer >= 0 or None, got '3'"),
+        (np.zeros((4, 2), int), "reset seed[0] must be an integer >= 0 or None, got array("),
+        (np.arange(3), "reset seed: a list must have num_envs = 4 seeds, got 3"),
+        (-1, "reset seed must be an integer >= 0, .* got -1"),
+        (2.0, "reset seed must be an integer >= 0, .* got 2.0"),
+        ("1234", "reset seed must be an integer >= 0, .* got '1234'"),
+    ):
+        with pytest.raises(ValueError, match=re.escape(msg) if "*" not in msg else msg):
+            envs.reset(seed=seed)
 
 
 def test_seeds_and_per_sub_env_scenarios_follow_the_scalar_rules():

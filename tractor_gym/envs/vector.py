@@ -47,6 +47,36 @@ _PER_ENV_OPTIONS = ("index", "scenario")  # reset options that may be given per 
 _TRAIN_REDRAWS = 64  # draws of an unseeded train index before accepting one in play
 
 
+def _is_seed(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and (
+        value >= 0
+    )
+
+
+def _reset_seeds(seed: Any, n: int) -> list[int | None]:
+    """The sub-envs' seeds of ``reset(seed=...)`` as Python ints (or None): one integer seeds
+    sub-env k with ``seed + k``; a sequence (or array) holds one integer or None per sub-env.
+    Anything else, a negative or a non-integer, is a ValueError naming it."""
+    if seed is None:
+        return [None] * n
+    if _is_seed(seed):
+        return [int(seed) + k for k in range(n)]
+    if isinstance(seed, (int, float, np.number, np.bool_, str, bytes)) or not isinstance(
+        seed, (Sequence, np.ndarray)
+    ):
+        raise ValueError(
+            f"reset seed must be an integer >= 0, a sequence of num_envs = {n} such integers "
+            f"(or None), or None, got {seed!r}"
+        )
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise ValueError(f"reset seed: a list must have num_envs = {n} seeds, got {len(seeds)}")
+    for k, value in enumerate(seeds):
+        if value is not None and not _is_seed(value):
+            raise ValueError(f"reset seed[{k}] must be an integer >= 0 or None, got {value!r}")
+    return [None if value is None else int(value) for value in seeds]
+
+
 def _per_env(options: Mapping[str, Any], n: int) -> list[dict[str, Any]]:
     """The reset options of each sub-env: ``index`` and ``scenario`` may be sequences of ``n``
     (one per sub-env; ``None`` entries leave that sub-env's choice to the rules)."""
@@ -210,20 +240,11 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
     def reset(
         self,
         *,
-        seed: int | Sequence[int | None] | None = None,
+        seed: int | Sequence[int | None] | np.ndarray | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + k for k in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(
-                    f"reset seed: a list must have num_envs = {n} seeds, got {len(seeds)}"
-                )
+        seeds = _reset_seeds(seed, n)
         if seed is not None:  # the vector env's own generator (unused by the sub-envs)
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seeds[0])
         options = {} if options is None else dict(options)
