@@ -3,7 +3,9 @@ interpreter (``py_func``): no fastmath, no fused multiply-add, libm's sin/cos/ta
 
 from __future__ import annotations
 
+import ast
 import math
+from pathlib import Path
 
 import numpy as np
 from hypothesis import given, settings
@@ -140,3 +142,13 @@ def test_encode_observation_compiled_equals_interpreted(seed, action_type):
         assert a.dtype == b.dtype == np.float32
         if te or tr:
             break
+
+
+def test_all_names_every_public_kernel_and_constant():
+    tree = ast.parse(Path(kernels.__file__).read_text())
+    public = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
+    public |= {t.id for node in tree.body if isinstance(node, ast.Assign)
+               for t in node.targets if isinstance(t, ast.Name)}
+    public = {n for n in public if not n.startswith("_")}
+    assert {"encode_observation", "wrap_angle", "O_GRID", "N_OBS_PARAMS"} <= public
+    assert sorted(kernels.__all__) == sorted(public)

@@ -21,7 +21,16 @@ import numpy as np
 from numba import njit
 
 __all__ = [
+    "N_OBS_PARAMS",
     "N_PHYSICS_PARAMS",
+    "O_AGENT_LEN",
+    "O_DETOUR_RANGE",
+    "O_GRID",
+    "O_MAX_LAT",
+    "O_MAX_STEER",
+    "O_N_OBS",
+    "O_OBS_RANGE",
+    "O_V_MAX",
     "P_ACCEL_STEP",
     "P_BIAS",
     "P_DT",
@@ -35,8 +44,10 @@ __all__ = [
     "P_WALK_STEP",
     "box_point_distance",
     "circle_clearance",
+    "encode_observation",
     "physics_substeps",
     "project_near",
+    "wrap_angle",
 ]
 
 _TWO_PI = 2.0 * math.pi
