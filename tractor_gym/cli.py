@@ -22,6 +22,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+
+from tractor_gym._resources import config_dir
+from tractor_gym.plotting import save_plan_figure
+from tractor_gym.utils import atomic_write_text
+
 __all__ = ["COMMANDS", "EXIT_CODES", "build_parser", "main", "resolve_scenario"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
@@ -36,6 +42,7 @@ EXIT_CODES: dict[int, str] = {
 
 def resolve_scenario(spec: str) -> Any:
     """Load a scenario from a file path, or a shipped scenario by name (``paper``)."""
+    # start-up: here, not at the top, so that `tractor-gym --help` imports no numba/scipy
     from tractor_gym.scenario import builtin_scenario_path, load_scenario
 
     p = Path(spec)
@@ -56,6 +63,7 @@ def _parse_value(text: str) -> Any:
 
 
 def _planner_config(pairs: Sequence[str]) -> Any:
+    # start-up: here, not at the top, so that `tractor-gym --help` imports no numba/scipy
     from tractor_gym.planning.planner import PlannerConfig
 
     values: dict[str, Any] = {}
@@ -68,8 +76,6 @@ def _planner_config(pairs: Sequence[str]) -> Any:
 
 
 def _write_json_atomic(data: Any, path: Path) -> None:
-    from tractor_gym.utils import atomic_write_text
-
     atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
 
 
@@ -148,6 +154,7 @@ def _configure_plan(p: argparse.ArgumentParser) -> None:
 
 
 def _run_plan(args: argparse.Namespace) -> int:
+    # start-up: here, not at the top, so that `tractor-gym --help` imports no OSQP/numba
     from tractor_gym.planning.planner import plan
 
     _check_output("--out", args.out)
@@ -158,8 +165,6 @@ def _run_plan(args: argparse.Namespace) -> int:
     if args.out is not None:
         _write_json_atomic(result.to_dict(), args.out)
     if args.plot is not None:
-        from tractor_gym.plotting import save_plan_figure
-
         save_plan_figure(result, args.plot, scenario)
     if not args.quiet or result.status != "ok":
         print(summary(result, scenario.name))
@@ -193,9 +198,7 @@ def _configure_demo(p: argparse.ArgumentParser) -> None:
 
 def _paper_lookahead_wb(default: float = 0.5) -> float:
     """The `paper` agent's tuned look-ahead (wheelbases), read from configs/agents/paper.yaml."""
-    import yaml
-
-    from tractor_gym._resources import config_dir
+    import yaml  # start-up: only the demo reads YAML
 
     path = config_dir() / "agents" / "paper.yaml"
     if not path.is_file():
@@ -217,10 +220,6 @@ _ENDINGS = {
 
 def _run_demo(args: argparse.Namespace) -> int:
     """Plan the scenario, drive it with pure pursuit at a fixed look-ahead, print the errors."""
-    import gymnasium as gym
-
-    import tractor_gym  # noqa: F401  (registers the env)
-
     _check_output("--video", args.video)
     scenario = resolve_scenario(args.scenario)
     vehicle = args.vehicle or (scenario.vehicle if isinstance(scenario.vehicle, str) else "df2204")
@@ -306,6 +305,7 @@ def _configure_plans(p: argparse.ArgumentParser) -> None:
 
 def _fill_chunk(config: dict, store: str, split: str, indices: list[int]) -> tuple[int, int]:
     """Plan ``indices`` of ``split`` into ``store``: (planned, already stored)."""
+    # start-up: here, not at the top, so that `tractor-gym --help` imports no env (numba)
     from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
     env = TractorAvoidEnv(config={**config, "split": split}, plan_store=store)
@@ -326,8 +326,9 @@ def _fill_chunk(config: dict, store: str, split: str, indices: list[int]) -> tup
 def _run_plans(args: argparse.Namespace) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
-    from tqdm import tqdm
+    from tqdm import tqdm  # start-up: only this command shows a bar
 
+    # start-up: here, not at the top, so that `tractor-gym --help` imports no numba/scipy
     from tractor_gym import generator
     from tractor_gym.envs.plan_store import PLAN_STORE_ENV
 
@@ -346,6 +347,7 @@ def _run_plans(args: argparse.Namespace) -> int:
     size = generator.split_size(args.split)  # raises for an unknown split
     if size is not None and indices.stop > size:
         raise ValueError(f"--indices {args.indices}: split {args.split} has {size} scenarios")
+    # start-up: here, not at the top, so that `tractor-gym --help` imports no env (numba)
     from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
     TractorAvoidEnv(config={**config, "split": args.split}, plan_store=store)  # validates
