@@ -42,8 +42,11 @@ def test_terminal_observation_and_time_limit_the_sb3_way():
                 m = infos[k]["episode_metrics"]
                 assert m["termination"] == i["episode_metrics"]["termination"]
                 # the returned obs is the next episode's first (SAME_STEP autoreset)
-                np.testing.assert_array_equal(obs[k], s.reset()[0])
+                o_next, i_next = s.reset()
+                np.testing.assert_array_equal(obs[k], o_next)
+                # the next episode's reset info alone (not the ended one's final_obs/final_info)
                 assert venv.reset_infos[k]["scenario_id"] == f"val/{k + 1}"
+                assert set(venv.reset_infos[k]) == set(i_next)
                 seen[k] = m["termination"]
             else:
                 np.testing.assert_array_equal(obs[k], o)
@@ -76,3 +79,4 @@ def test_sb3_ppo_learns_on_the_batched_env():
     act, _ = model.predict(obs, deterministic=True)
     assert act.shape == (4, 2)
     venv.close()
+

@@ -40,6 +40,9 @@ from tractor_gym.utils import info_row
 
 __all__ = ["Sb3VecEnv", "info_row", "make_sb3_vec_env"]
 
+#: the SAME_STEP info's entries of the episode that ended (not part of the next one's reset info)
+_FINAL_KEYS = frozenset(("final_obs", "_final_obs", "final_info", "_final_info"))
+
 
 class Sb3VecEnv(VecEnv):
     """SB3 ``VecEnv`` view of a Gymnasium ``VectorEnv`` in SAME_STEP autoreset mode."""
@@ -125,6 +128,7 @@ class Sb3VecEnv(VecEnv):
         if dones.any():
             final_obs = info.get("final_obs")
             final_info = info.get("final_info", {})
+            reset_info = {key: v for key, v in info.items() if key not in _FINAL_KEYS}
             for k in np.flatnonzero(dones):
                 k = int(k)
                 row = infos[k]
@@ -136,7 +140,7 @@ class Sb3VecEnv(VecEnv):
                         row[key] = v.item() if isinstance(v, np.generic) else v
                 if "episode_metrics" in final_info:
                     row["episode_metrics"] = info_row(final_info["episode_metrics"], k)
-                self.reset_infos[k] = info_row(info, k)
+                self.reset_infos[k] = info_row(reset_info, k)
         if self.monitor:
             self._record(rewards, dones, infos)
         return obs, rewards.astype(np.float32), dones, infos
