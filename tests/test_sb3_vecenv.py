@@ -80,3 +80,38 @@ def test_sb3_ppo_learns_on_the_batched_env():
     assert act.shape == (4, 2)
     venv.close()
 
+
+class _Fixed:
+    """A policy giving one action to every sub-env (for ``evaluate_policy``)."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.tile(np.array([0.0, 0.5], np.float32), (len(obs), 1)), state
+
+
+def test_a_monitoring_adapter_reports_monitor_and_is_scored_by_its_episodes():
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    plain = make_sb3_vec_env(2, CFG, seed=0)
+    assert plain.env_is_wrapped(Monitor) == [False, False]
+    with pytest.warns(UserWarning, match="not wrapped with a ``Monitor``"):
+        evaluate_policy(_Fixed(), plain, n_eval_episodes=2)
+    venv = Sb3VecEnv(gym.make_vec("TractorAvoid-v0", num_envs=2, config=CFG,
+                                  autoreset_mode="same_step"), monitor=True)
+    venv.seed(0)
+    assert venv.env_is_wrapped(Monitor) == [True, True]
+    assert venv.env_is_wrapped(gym.Wrapper, indices=[1]) == [True]  # a Monitor is one
+    assert venv.env_is_wrapped(gym.wrappers.TimeLimit) == [False, False]
+    rewards, lengths = evaluate_policy(_Fixed(), venv, n_eval_episodes=2, warn=True,
+                                       return_episode_rewards=True)
+    # the scalar env's episodes (seed 0 and 1: val/0 and val/1, straight into the obstacle)
+    for k in range(2):
+        env = TractorAvoidEnv(config=CFG)
+        env.reset(seed=k)
+        ret, n = 0.0, 0
+        while True:
+            _, r, te, tr, _ = env.step(np.array([0.0, 0.5], np.float32))
+            ret, n = ret + r, n + 1
+            if te or tr:
+                break
+        assert lengths[k] == n and rewards[k] == pytest.approx(round(ret, 6), abs=1e-6)

@@ -27,7 +27,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.monitor import ResultsWriter
+from stable_baselines3.common.monitor import Monitor, ResultsWriter
 from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnv,
     VecEnvIndices,
@@ -205,7 +205,14 @@ class Sb3VecEnv(VecEnv):
     def env_is_wrapped(
         self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
     ) -> list[bool]:
-        return [False] * len(self._indices(indices))
+        """As over a ``DummyVecEnv`` of ``Monitor``-wrapped envs when this adapter records the
+        episodes (``monitor``): True for ``Monitor`` and the classes it derives from (SB3's
+        ``is_wrapped`` is an isinstance test on each wrapper layer), so ``evaluate_policy``
+        scores the ``episode`` infos; else, and for any other wrapper, False."""
+        wrapped = self.monitor and isinstance(wrapper_class, type) and issubclass(
+            Monitor, wrapper_class
+        )
+        return [bool(wrapped)] * len(self._indices(indices))
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         frames = self.env.render()
