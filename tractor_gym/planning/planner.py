@@ -1230,19 +1230,14 @@ class _Planner:
             return ""
         wide = [np.column_stack([sh[:, 0], sh[:, 1] + np.sign(sh[:, 1]) * grow])
                 for sh in self.shapes]
-        if coarse:
-            smp = path.sample(1.0)
+        for step in (1.0, 0.25) if coarse else (0.25,):
+            smp = path.sample(step)
             res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], wide,
                               boundary=self.sc.boundary, s=smp.s)
-            if res["boundary_margin_m"] < 0:
+            if res["boundary_margin_m"] < 0:  # the 1 m footprints alone bound it from below
                 return (f"the detour's footprint (+{grow:g} m corridor) leaves the field "
-                        f"boundary by at least {-res['boundary_margin_m']:.3f} m")
-        smp = path.sample(0.25)
-        res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], wide,
-                          boundary=self.sc.boundary, s=smp.s)
-        if res["boundary_margin_m"] < 0:
-            return (f"the detour's footprint (+{grow:g} m corridor) leaves the field boundary by "
-                    f"{-res['boundary_margin_m']:.3f} m")
+                        f"boundary by {'at least ' if step > 0.25 else ''}"
+                        f"{-res['boundary_margin_m']:.3f} m")
         return ""
 
     # ------------------------------------------------------------------ QP
