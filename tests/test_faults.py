@@ -10,8 +10,8 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
+from agents_for_tests import StraightAgent
 
-from baselines.agents.base import Agent, action_mapper_from
 from baselines.evaluation import leaderboard
 from baselines.evaluation.episodes import TIMING_FIELDS, is_error
 from baselines.evaluation.leaderboard import main, read_records
@@ -19,23 +19,7 @@ from baselines.evaluation.leaderboard import main, read_records
 QUICK = ["--resamples", "100", "--no-progress", "--no-plots"]
 
 
-class _Straight(Agent):
-    """Straight ahead at the nominal speed (the base of the faulty agents)."""
-
-    name = "straight"
-    env_config: ClassVar[dict] = {"action_type": "steering", "max_lateral_error_m": 100.0}
-
-    def reset(self, info: dict) -> None:
-        self.codec = action_mapper_from(info)
-        self.v = float(info["nominal_speed_mps"])
-        self.steps = 0
-
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        self.steps += 1
-        return self.codec.to_action(0.0, self.v)
-
-
-class RaisingAgent(_Straight):
+class RaisingAgent(StraightAgent):
     name = "raising"
 
     def act(self, obs, info):
@@ -44,7 +28,7 @@ class RaisingAgent(_Straight):
         return super().act(obs, info)
 
 
-class NaNAgent(_Straight):
+class NaNAgent(StraightAgent):
     name = "nan-action"
 
     def act(self, obs, info):
@@ -52,28 +36,28 @@ class NaNAgent(_Straight):
         return np.array([np.nan, np.nan])
 
 
-class NoneAgent(_Straight):
+class NoneAgent(StraightAgent):
     name = "none-action"
 
     def act(self, obs, info):
         return None
 
 
-class ShapeAgent(_Straight):
+class ShapeAgent(StraightAgent):
     name = "wrong-shape"
 
     def act(self, obs, info):
         return np.zeros(5)
 
 
-class UnpicklableAgent(_Straight):
+class UnpicklableAgent(StraightAgent):
     name = "unpicklable"
 
     def __init__(self):
         self.hook = lambda x: x  # a lambda cannot be pickled
 
 
-class ExitingAgent(_Straight):
+class ExitingAgent(StraightAgent):
     """Kills its worker process (only ever run with --jobs 2)."""
 
     name = "exiting"
@@ -82,7 +66,7 @@ class ExitingAgent(_Straight):
         os._exit(7)
 
 
-class FlakyAgent(_Straight):
+class FlakyAgent(StraightAgent):
     """Fails on the scenarios in ``fail_on`` (a class attribute the test changes)."""
 
     name = "flaky"

@@ -18,31 +18,14 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
+from agents_for_tests import StraightAgent
 
-from baselines.agents.base import Agent, action_mapper_from
 from baselines.evaluation.episodes import Budget, is_error
 from baselines.evaluation.leaderboard import main, read_records
 from baselines.evaluation.workers import Task, prepare_run, run_tasks
 
 ROOT = Path(__file__).resolve().parent.parent
 QUICK = ["--resamples", "100", "--no-progress", "--no-plots"]
-
-
-class StraightAgent(Agent):
-    """Straight ahead at the nominal speed (the base of the misbehaving agents)."""
-
-    name = "straight"
-    env_config: ClassVar[dict] = {"action_type": "steering", "max_lateral_error_m": 100.0}
-
-    def reset(self, info: dict) -> None:
-        self.codec = action_mapper_from(info)
-        self.v = float(info["nominal_speed_mps"])
-        self.steps = 0
-
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        self.steps += 1
-        return self.codec.to_action(0.0, self.v)
-
 
 
 class SleepyAgent(StraightAgent):
