@@ -15,13 +15,12 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from typing import Any
 
 __all__ = [
     "ORPHAN_POLL_S",
     "die_with_runner",
-    "init_parallel_worker",
     "kill_pids",
     "mp_context",
     "publish_pid",
@@ -67,20 +66,6 @@ def publish_pid(slots: Any, slot_next: Any) -> int:
         slot_next.value += 1
     slots[4 * i] = os.getpid()
     return i
-
-
-def init_parallel_worker(
-    runner_pid: int,
-    slots: Any,
-    slot_next: Any,
-    initializer: Callable[..., None],
-    initargs: tuple,
-) -> None:
-    """A :func:`parallel_map` worker: dies with its runner, publishes its pid (for the runner
-    to kill it on an error or Ctrl-C), then ``initializer(*initargs)``."""
-    die_with_runner(runner_pid)
-    publish_pid(slots, slot_next)
-    initializer(*initargs)
 
 
 def mp_context() -> Any:

@@ -54,7 +54,6 @@ from baselines.evaluation.episodes import (
 )
 from baselines.evaluation.processes import (
     die_with_runner,
-    init_parallel_worker,
     kill_pids,
     mp_context,
     publish_pid,
@@ -173,14 +172,29 @@ class EpisodeWorker:
 _POOL: dict[str, Any] = {}  # in a pool process of run_tasks: its EpisodeWorker and record queue
 
 
-def _init_pool_worker(
-    payload: bytes, queue: Any, runner_pid: int = 0, slots: Any = None, slot_next: Any = None
+def _init_worker(
+    runner_pid: int,
+    slots: Any,
+    slot_next: Any,
+    deadlines: bool,
+    initializer: Callable[..., None],
+    initargs: tuple,
 ) -> None:
-    if runner_pid:
-        die_with_runner(runner_pid)
+    """A worker of this module's pools (:func:`parallel_map`'s and the episode pool's): dies
+    with its runner, publishes its pid in ``slots`` (for the runner to kill it on an error or
+    Ctrl-C) and, with ``deadlines``, the deadline of each agent call (for the watchdog), then
+    ``initializer(*initargs)``."""
+    die_with_runner(runner_pid)
+    i = publish_pid(slots, slot_next)
+    if deadlines:
+        publish_deadlines(slots, i)
+    initializer(*initargs)
+
+
+def _init_episode_worker(payload: bytes, queue: Any) -> None:
+    """The episode pool's worker: one thread (:func:`limit_threads`), the run's EpisodeWorker
+    (unpickled after the limit: agents may import torch) and the record queue."""
     limit_threads()
-    if slots is not None and slot_next is not None:
-        publish_deadlines(slots, publish_pid(slots, slot_next))
     _POOL["worker"] = EpisodeWorker(pickle.loads(payload))
     _POOL["queue"] = queue
 
@@ -295,8 +309,8 @@ def parallel_map(
     pool = ProcessPoolExecutor(
         n_proc,
         mp_context=ctx,
-        initializer=init_parallel_worker,
-        initargs=(os.getpid(), pids, pid_next, initializer, initargs),
+        initializer=_init_worker,
+        initargs=(os.getpid(), pids, pid_next, False, initializer, initargs),
     )
     normal = False
     try:
@@ -383,8 +397,8 @@ def _pool_generation(
     pool = ProcessPoolExecutor(
         n_proc,
         mp_context=ctx,
-        initializer=_init_pool_worker,
-        initargs=(payload, q, os.getpid(), slots, slot_next),
+        initializer=_init_worker,
+        initargs=(os.getpid(), slots, slot_next, True, _init_episode_worker, (payload, q)),
     )
     futs = {pool.submit(_pool_task, t): t for t in tasks}
     broken: list[Task] = []
