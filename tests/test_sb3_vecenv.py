@@ -42,8 +42,11 @@ def test_terminal_observation_and_time_limit_the_sb3_way():
                 m = infos[k]["episode_metrics"]
                 assert m["termination"] == i["episode_metrics"]["termination"]
                 # the returned obs is the next episode's first (SAME_STEP autoreset)
-                np.testing.assert_array_equal(obs[k], s.reset()[0])
+                o_next, i_next = s.reset()
+                np.testing.assert_array_equal(obs[k], o_next)
+                # the next episode's reset info alone (not the ended one's final_obs/final_info)
                 assert venv.reset_infos[k]["scenario_id"] == f"val/{k + 1}"
+                assert set(venv.reset_infos[k]) == set(i_next)
                 seen[k] = m["termination"]
             else:
                 np.testing.assert_array_equal(obs[k], o)
@@ -76,3 +79,39 @@ def test_sb3_ppo_learns_on_the_batched_env():
     act, _ = model.predict(obs, deterministic=True)
     assert act.shape == (4, 2)
     venv.close()
+
+
+class _Fixed:
+    """A policy giving one action to every sub-env (for ``evaluate_policy``)."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.tile(np.array([0.0, 0.5], np.float32), (len(obs), 1)), state
+
+
+def test_a_monitoring_adapter_reports_monitor_and_is_scored_by_its_episodes():
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    plain = make_sb3_vec_env(2, CFG, seed=0)
+    assert plain.env_is_wrapped(Monitor) == [False, False]
+    with pytest.warns(UserWarning, match="not wrapped with a ``Monitor``"):
+        evaluate_policy(_Fixed(), plain, n_eval_episodes=2)
+    venv = Sb3VecEnv(gym.make_vec("TractorAvoid-v0", num_envs=2, config=CFG,
+                                  autoreset_mode="same_step"), monitor=True)
+    venv.seed(0)
+    assert venv.env_is_wrapped(Monitor) == [True, True]
+    assert venv.env_is_wrapped(gym.Wrapper, indices=[1]) == [True]  # a Monitor is one
+    assert venv.env_is_wrapped(gym.wrappers.TimeLimit) == [False, False]
+    rewards, lengths = evaluate_policy(_Fixed(), venv, n_eval_episodes=2, warn=True,
+                                       return_episode_rewards=True)
+    # the scalar env's episodes (seed 0 and 1: val/0 and val/1, straight into the obstacle)
+    for k in range(2):
+        env = TractorAvoidEnv(config=CFG)
+        env.reset(seed=k)
+        ret, n = 0.0, 0
+        while True:
+            _, r, te, tr, _ = env.step(np.array([0.0, 0.5], np.float32))
+            ret, n = ret + r, n + 1
+            if te or tr:
+                break
+        assert lengths[k] == n and rewards[k] == pytest.approx(round(ret, 6), abs=1e-6)

@@ -27,7 +27,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.monitor import ResultsWriter
+from stable_baselines3.common.monitor import Monitor, ResultsWriter
 from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnv,
     VecEnvIndices,
@@ -39,6 +39,9 @@ import tractor_gym
 from tractor_gym.utils import info_row
 
 __all__ = ["Sb3VecEnv", "info_row", "make_sb3_vec_env"]
+
+#: the SAME_STEP info's entries of the episode that ended (not part of the next one's reset info)
+_FINAL_KEYS = frozenset(("final_obs", "_final_obs", "final_info", "_final_info"))
 
 
 class Sb3VecEnv(VecEnv):
@@ -125,6 +128,7 @@ class Sb3VecEnv(VecEnv):
         if dones.any():
             final_obs = info.get("final_obs")
             final_info = info.get("final_info", {})
+            reset_info = {key: v for key, v in info.items() if key not in _FINAL_KEYS}
             for k in np.flatnonzero(dones):
                 k = int(k)
                 row = infos[k]
@@ -136,7 +140,7 @@ class Sb3VecEnv(VecEnv):
                         row[key] = v.item() if isinstance(v, np.generic) else v
                 if "episode_metrics" in final_info:
                     row["episode_metrics"] = info_row(final_info["episode_metrics"], k)
-                self.reset_infos[k] = info_row(info, k)
+                self.reset_infos[k] = info_row(reset_info, k)
         if self.monitor:
             self._record(rewards, dones, infos)
         return obs, rewards.astype(np.float32), dones, infos
@@ -201,7 +205,14 @@ class Sb3VecEnv(VecEnv):
     def env_is_wrapped(
         self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
     ) -> list[bool]:
-        return [False] * len(self._indices(indices))
+        """As over a ``DummyVecEnv`` of ``Monitor``-wrapped envs when this adapter records the
+        episodes (``monitor``): True for ``Monitor`` and the classes it derives from (SB3's
+        ``is_wrapped`` is an isinstance test on each wrapper layer), so ``evaluate_policy``
+        scores the ``episode`` infos; else, and for any other wrapper, False."""
+        wrapped = self.monitor and isinstance(wrapper_class, type) and issubclass(
+            Monitor, wrapper_class
+        )
+        return [bool(wrapped)] * len(self._indices(indices))
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         frames = self.env.render()
