@@ -3,11 +3,13 @@
     python benchmarks/bench_ppo.py [--timesteps 8192] [--envs 1,2,4]
     python benchmarks/bench_ppo.py --configs configs/ppo-field.yaml,configs/ppo-residual.yaml --envs 4 --no-subproc
 
-Frames per second of ``PPO.learn`` (rollouts + updates, configs/ppo.yaml hyperparameters,
+Frames per second of ``PPO.learn`` (rollouts + updates, the first release's hyperparameters,
+``configs/ppo-realistic.yaml``: the env without the learned interface, the plain-env reference,
 ``device="cpu"``, ``torch.set_num_threads(1)``) with 1, 2 and 4 envs, in-process (DummyVecEnv) and
 in subprocesses (SubprocVecEnv, forkserver). The target is TractorAvoid >= 0.5x CartPole's fps.
 ``--configs``: also each listed training config (its interface, e.g. history or an ``mpc``
-residual, and its algorithm), beside the default one in the same run.
+residual, and its algorithm; ``configs/ppo.yaml`` is the default ``ppo`` recipe), beside the
+plain-env reference in the same run.
 Timings on a shared 2-core machine are noisy: read the ratios, measured side by side.
 """
 
@@ -20,9 +22,13 @@ import torch
 
 from baselines.training.callbacks import make_env
 from baselines.training.config import algo_class, load_hyperparams, ppo_kwargs
+from tractor_gym import config_dir
+
+#: the plain-env reference (TractorAvoid-v0 and CartPole-v1 with the same settings)
+REFERENCE = str(config_dir() / "ppo-realistic.yaml")
 
 
-def fps(env_id: str, n_envs: int, vec: str, timesteps: int, config: str | None = None) -> float:
+def fps(env_id: str, n_envs: int, vec: str, timesteps: int, config: str = REFERENCE) -> float:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -72,7 +78,7 @@ def main() -> None:
             f_base = fps("TractorAvoid-v0", n, "dummy", args.timesteps)
             f_cfg = fps("TractorAvoid-v0", n, "dummy", args.timesteps, cfg)
             print(
-                f"{cfg} n_envs={n}: {f_cfg:7.0f} fps beside configs/ppo.yaml {f_base:7.0f} fps,"
+                f"{cfg} n_envs={n}: {f_cfg:7.0f} fps beside configs/ppo-realistic.yaml {f_base:7.0f} fps,"
                 f" ratio {f_cfg / f_base:.2f}",
                 flush=True,
             )

@@ -43,12 +43,16 @@ def tiny_run(out: Path, timesteps: int = 256, **over) -> Path:
 
 
 def load(run: Path):
+    """The run's model and a val env as it trained (its env config, seen through its
+    interface: the default recipe's residual on adaptive-pp and history)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
     from baselines.training.callbacks import make_env
 
-    venv = make_env("TractorAvoid-v0", 1, 0, {"split": "val"}, "dummy")
+    hp = yaml.safe_load((run / "config.yaml").read_text())["hyperparams"]
+    cfg = {**hp["env_config"], "split": "val"}
+    venv = make_env("TractorAvoid-v0", 1, 0, cfg, "dummy", interface=hp.get("interface"))
     venv = VecNormalize.load(str(run / "vecnormalize.pkl"), venv)
     venv.training = False
     venv.norm_reward = False
@@ -458,11 +462,12 @@ def test_curriculum_and_off_policy_algorithms(tmp_path: Path) -> None:
     )
     assert json.loads((run / "train_stats.json").read_text())["timesteps"] == 256
     assert (run / "monitor" / "from128").is_dir()  # the second stage's episodes
-    sac = train(
+    sac = train(  # on the plain env (the first release's recipe): init_action through SAC's squash
         seed=1,
         out=tmp_path / "sac",
         timesteps=200,
         n_envs=1,
+        config_path=ROOT / "configs" / "ppo-realistic.yaml",
         overrides={"algo": "sac", "learning_starts": 100, "batch_size": 32, "eval": None,
                    "checkpoint_freq": 0, "init_action": {"lookahead_wb": 0.4, "speed_ratio": 0.85}},
         progress_bar=False,

@@ -59,10 +59,10 @@ from baselines.training.config import (
 )
 from baselines.training.curves import summarize_seeds, write_learning_curve
 from baselines.training.envs import make_env, scalar_reason
-from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+from baselines.training.policy_init import init_policy_mean
 from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit, to_plain
 
-__all__ = ["load_hyperparams", "main", "make_env", "parse_seeds", "train"]
+__all__ = ["init_policy_mean", "load_hyperparams", "main", "make_env", "parse_seeds", "train"]
 
 
 def _versions() -> dict[str, str]:
@@ -410,57 +410,6 @@ def _swap_env(model: Any, old: Any, env_id: str, n: int, seed: int, cfg: dict, h
     model.set_env(venv)
     old.close()
     return venv
-
-
-def init_policy_mean(
-    model: Any, init: dict[str, float] | str, env_config: dict[str, Any]
-) -> None:
-    """Start the Gaussian policy's mean at a given (look-ahead, speed) for every observation.
-
-    ``init`` = ``{"lookahead_wb": L_d / wheelbase, "speed_ratio": v / nominal}`` is mapped into
-    the normalised action with the env's action ranges (``env_config["action"]`` over the env's
-    defaults); the policy head's weights are scaled down 100x and its bias set to that action, so
-    training starts from that constant tracker (e.g. the tuned best-constant) and learns to adapt
-    from there instead of from the middle of the action box.
-    """
-    import torch  # optional heavy dependency (the rl extra)
-
-    head = _policy_head(model)
-    if init == "zero":  # the middle of the action box: a residual's "add nothing"
-        with torch.no_grad():
-            head.weight.mul_(0.01)
-            head.bias.zero_()
-        return
-    acfg = dict(TractorAvoidEnv.default_config()["action"])
-    acfg.update((env_config or {}).get("action") or {})
-    lo_l, hi_l = acfg["lookahead_wheelbases"]
-    lo_v, hi_v = acfg["speed_nominal_ratio"]
-    target = []
-    for name, (lo, hi) in (("lookahead_wb", (lo_l, hi_l)), ("speed_ratio", (lo_v, hi_v))):
-        v = float(init[name])
-        if not lo <= v <= hi:
-            raise ValueError(f"init_action.{name} = {v} lies outside the action range [{lo}, {hi}]")
-        target.append(2.0 * (v - lo) / (hi - lo) - 1.0)
-    if getattr(model, "actor", None) is not None and hasattr(model.actor, "mu"):
-        target = [float(np.arctanh(np.clip(t, -0.999, 0.999))) for t in target]  # SAC/TD3 squash
-    with torch.no_grad():
-        head.weight.mul_(0.01)
-        head.bias.copy_(torch.as_tensor(target, dtype=head.bias.dtype))
-    if getattr(model, "actor_target", None) is not None:
-        model.actor_target.load_state_dict(model.actor.state_dict())
-
-
-def _policy_head(model: Any) -> Any:
-    """The last linear layer of the policy's mean: PPO's ``action_net``, SAC's ``actor.mu``,
-    TD3's last layer of ``actor.mu``."""
-    import torch
-
-    if hasattr(model.policy, "action_net"):
-        return model.policy.action_net
-    mu = model.actor.mu
-    if isinstance(mu, torch.nn.Linear):
-        return mu
-    return [m for m in mu if isinstance(m, torch.nn.Linear)][-1]
 
 
 def _latest_checkpoint(out: Path) -> tuple[Path, Path]:
