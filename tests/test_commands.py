@@ -24,6 +24,7 @@ COMMANDS = (
     "tune",
     "ppo_report",
     "learned_figures",
+    "zoo",
 )
 SCRIPTS = ("tractor-gym-leaderboard", "tractor-gym-train-ppo")
 

@@ -182,7 +182,7 @@ def fake_zoo_run(root: Path, hp: dict) -> Path:
 
 
 def test_zoo_folder_carries_the_interface(tmp_path: Path) -> None:
-    """``python -m baselines.training.zoo folder RUN OUT``: the model and VecNormalize copied and
+    """``python -m baselines.zoo folder RUN OUT``: the model and VecNormalize copied and
     a config.yaml from which ``sb3:OUT`` rebuilds the interface (the env config, the wrapper's
     keys, the residual base's parameters); an OUT that holds a model is refused."""
     from baselines.agents.registry import make_agent
@@ -270,7 +270,7 @@ def test_rl_zoo3_train_then_enjoy(tmp_path: Path) -> None:
     m = re.search(r"^Success rate: ([\d.]+)%$", out, re.M)
     assert m and 0.0 <= float(m.group(1)) <= 100.0
 
-    run(["-m", "baselines.training.zoo", "folder", str(exp), "zoo-ppo"], tmp_path)
+    run(["-m", "baselines.zoo", "folder", str(exp), "zoo-ppo"], tmp_path)
     out = run(["-m", "baselines.sb3_io", "convert", "zoo-ppo"], tmp_path).stdout
     assert '"n_actions_differing": 0' in out
     agent = make_agent(f"sb3:{tmp_path / 'zoo-ppo'}")

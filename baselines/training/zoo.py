@@ -8,7 +8,7 @@ into a folder that ``sb3:FOLDER`` scores.
 ``rl_zoo3.enjoy``, outside SB3's ``Monitor``, as train_ppo's scalar path does) and
 :class:`InitZeroCallback` as its ``callback`` (the policy starts as the residual's base agent).
 
-``python -m baselines.training.zoo folder RUN OUT`` copies a zoo run's ``TractorAvoid-v0.zip`` and
+``python -m baselines.zoo folder RUN OUT`` copies a zoo run's ``TractorAvoid-v0.zip`` and
 ``vecnormalize.pkl`` into OUT and writes ``OUT/config.yaml`` (``hyperparams.env_config`` and
 ``hyperparams.interface`` from the run's own ``config.yml``, the residual base's parameters as
 tuned now, which is what the wrapper used when the run trained) for ``python -m baselines.sb3_io
@@ -169,7 +169,7 @@ def gather_run(run: str | Path, out: str | Path, env_id: str = ENV_ID) -> Path:
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(
-        prog="python -m baselines.training.zoo",
+        prog="python -m baselines.zoo",
         description="Gather an rl_zoo3.train run into a folder for 'python -m baselines.sb3_io "
         "convert' and the leaderboard's sb3:FOLDER.",
     )
