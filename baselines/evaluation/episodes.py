@@ -345,6 +345,7 @@ class _Clock:
         self.agent, self.index, self.key_no = agent, int(index), key_no
         self.budget = budget if budget is not None and budget.active else None
         self.used_s = 0.0
+        self.last_s = 0.0  # the agent's own time in the last call (s), without the timer's cost
 
     def limit(self) -> float | None:
         b = self.budget
@@ -360,7 +361,9 @@ class _Clock:
         t0 = time.perf_counter()
         try:
             with _deadline(limit, self.index, self.key_no):
+                t_fn = time.perf_counter()
                 out = fn(*args)
+                self.last_s = time.perf_counter() - t_fn
         except AgentTimeout:
             raise self._timeout(step, time.perf_counter() - t0) from None
         except BaseException as exc:  # the agent's code: its failure (the user's Ctrl-C: ours)
@@ -425,9 +428,8 @@ def run_episode(
     xs: list[float] = []
     ys: list[float] = []
     while True:
-        t0 = time.perf_counter()
         action = clock.call(agent.act, obs, a_info, phase="act", step=steps)
-        act_s += time.perf_counter() - t0
+        act_s += clock.last_s  # the agent's compute only, not the budget timer around it
         try:
             obs, _reward, terminated, truncated, info = env.step(action)
         except BaseException as exc:  # an action object's own code may raise anything
