@@ -590,20 +590,61 @@ def _room_enough_plan(r, d, s, side, spare, other, heading, vehicle):
     return p
 
 
-# The property is drawn with a fixed seed (derandomize): an unseeded run found the miss below,
-# which fails it, and the default suite must not pass or fail by the draw. The miss stays visible
-# here as a strict xfail until the planner plans it (then this test fails and comes out).
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="known planner miss (issue 23): "
-                   "the footprint leaves the boundary by 0.035 m and no necessary condition fails")
-def test_room_enough_known_miss():
-    _room_enough_plan(1.0, 2.0, 34.0, 1, 0.0, 1.0, 0.0, "df2204")
+# The property is drawn with a fixed seed (derandomize) so that the default suite cannot pass
+# or fail by the draw. An unseeded run found the counterexample below (it was a strict xfail
+# while it was a planner miss): every single-plateau shift left the boundary 1.9 m right of the
+# track (the 4.8 m nose overshoots the track on the return S); the second pass's stepped shift
+# with unequal arcs (a gentle last arc) plans it.
+def test_room_enough_counterexample_plans():
+    p = _room_enough_plan(1.0, 2.0, 34.0, 1, 0.0, 1.0, 0.0, "df2204")
+    assert p.diagnostics["detour_mode"] == ["stepped"]
+    assert p.diagnostics["boundary_margin_m"] >= 0.0
+    assert p.diagnostics.get("planner_miss") is None  # ok plans carry no certificate
+
+
+def _seeded(i):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from planner_scenarios import scenario_set
+
+    return scenario_from_mapping(scenario_set(i + 1)[i])
+
+
+@pytest.mark.parametrize("index, sides", [(84, None), (165, {0: "left", 2: "right"})])
+def test_stepped_shift_plans_the_former_misses(index, sides):
+    """Issue 23's planner misses on the seeded set: bench-1414-84 (a shift to the right whose
+    equal-arc S-curves swing the footprint 0.01 m past the boundary) and bench-1414-165 (obstacle 0 open
+    on its left only, obstacle 2 on its right only: the path threads between them). Both plan
+    ``ok`` with a stepped shift, verified independently; the paper's setting still refuses."""
+    sc = _seeded(index)
+    cfg = PlannerConfig()
+    p = plan(sc, config=cfg)
+    assert p.status == "ok", p.reason
+    independent_checks(p, sc, cfg)
+    assert "stepped" in p.diagnostics["detour_mode"]
+    det = next(d for d in p.detours if d.mode == "stepped")
+    assert "stepped shift" in p.ofcs[det.ofc_indices[0]].side_reason
+    arcs = [sg.radius for sg in det.initial.segments if sg.kind == "arc"]
+    if sides:  # a plateau each side of the track, joined by a step
+        for i, name in sides.items():
+            assert side_name_of(p.ofcs[i].side) == name
+        assert any(sg.role == "step_arc" for sg in det.initial.segments)
+    else:  # one plateau; unequal arcs keep the nose's overshoot off the near boundary
+        assert max(arcs) > 4 * min(arcs)
+    assert plan(sc, config=PlannerConfig(narrower_detours=False)).status == "infeasible"
+
+
+def side_name_of(side):
+    return "left" if side == 1 else "right"
 
 
 @pytest.mark.slow
 def test_seeded_set_refusals_are_certified():
     """Issue 23 on the benchmark's seeded 500-set: at most 28 refusals (56 before), no plan the
-    paper's setting makes ok lost, and the refusals without a certificate (planner misses) are
-    the three known multi-obstacle ones (docs/planner.md)."""
+    paper's setting makes ok lost, and at most one refusal without a certificate (a planner
+    miss: bench-1414-386, docs/planner.md)."""
     import sys
     from pathlib import Path
 
@@ -621,4 +662,4 @@ def test_seeded_set_refusals_are_certified():
                 misses.append(i)
             assert plan(sc, config=PlannerConfig(narrower_detours=False)).status != "ok"
     assert len(refused) <= 28
-    assert len(misses) <= 3, misses
+    assert len(misses) <= 1, misses

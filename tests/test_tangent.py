@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import example, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from tractor_gym.planning.ofc import OFC
@@ -366,3 +366,57 @@ def test_s_curve_run_and_radius():
         s_curve_radius(3.0, 2.0)
     with pytest.raises(ValueError):
         s_curve_run(1.0, 0.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(y1=st.floats(-6.0, 6.0), y2=st.floats(-6.0, 6.0), gap=st.floats(0.0, 10.0),
+       r=st.floats(5.0, 30.0), split=st.floats(0.2, 0.8), heading=st.floats(-math.pi, math.pi))
+def test_stepped_shift_geometry(y1, y2, gap, r, split, heading):
+    """Two plateaus (either side, any step between them, equal or unequal arcs): C1 junctions,
+    each plateau at its offset at the track heading, the middle S centred between them and no
+    shorter than its run, back on the track at I; a too short gap is a ValueError."""
+    from tractor_gym.planning.tangent import s_curve_run, stepped_shift_path
+
+    assume(abs(y1) > 1e-3 and abs(y2) > 1e-3)
+    d = abs(y2 - y1)
+    run = s_curve_run(d, r)
+    x1 = 30.0 + 5.0
+    x2 = x1 + run + gap
+    radii = [r, (2 * r * split, 2 * r * (1 - split)) if 2 * r * min(split, 1 - split) >= 5.0
+             else r, r]
+    if not isinstance(radii[1], float):  # an unequal S's run
+        ra, rb = radii[1]
+        psi = math.acos(1 - d / (ra + rb)) if d < ra + rb else math.pi / 2
+        run = (ra + rb) * math.sin(psi) if d < ra + rb else ra + rb
+        x2 = x1 + run + gap
+    ip = stepped_shift_path((1.0, -2.0), heading, [(y1, 30.0, x1), (y2, x2, x2 + 4.0)], radii,
+                            5.0, (0, 1))
+    t = np.array([math.cos(heading), math.sin(heading)])
+    n = np.array([-t[1], t[0]])
+    for a, b in zip(ip.segments[:-1], ip.segments[1:]):
+        assert np.allclose(a.end, b.start, atol=1e-9)
+        assert abs(a.heading_end - b.heading_start) < 1e-9
+    smp = ip.sample(0.05)
+    rel = smp.points - np.array([1.0, -2.0])
+    along, lat = rel @ t, rel @ n
+    for y, lo, hi in ((y1, 30.0, x1 + 0.5 * gap), (y2, x2 - 0.5 * gap, x2 + 4.0)):
+        on = (along > lo + 1e-6) & (along < hi - 1e-6)
+        assert np.allclose(lat[on], y, atol=1e-9)
+    assert np.allclose(ip.I, np.array([1.0, -2.0]) + ip.s_I * t, atol=1e-9)
+    assert abs((smp.heading[-1] - heading + math.pi) % (2 * math.pi) - math.pi) < 1e-9
+    assert ip.side == (1 if (y1 if abs(y1) >= abs(y2) else y2) > 0 else -1)
+    if d > 1e-3:
+        with pytest.raises(ValueError, match="needs"):
+            stepped_shift_path((1.0, -2.0), heading,
+                               [(y1, 30.0, x1), (y2, x1 + 0.5 * run, x1 + run + 4.0)], [r, r, r],
+                               5.0)
+
+
+def test_lateral_shift_is_the_one_level_stepped_shift():
+    """lateral_shift_path is stepped_shift_path with one level: the same segments, bitwise."""
+    from tractor_gym.planning.tangent import lateral_shift_path, stepped_shift_path
+
+    a = lateral_shift_path((1.0, -2.0), 0.7, -1, 3.2, (30.0, 41.0), 20.0, 33.0, 5.0, (2,))
+    b = stepped_shift_path((1.0, -2.0), 0.7, [(-3.2, 30.0, 41.0)], [20.0, 33.0], 5.0, (2,))
+    assert a.segments == b.segments and a.s_G == b.s_G and a.s_I == b.s_I
+    assert np.array_equal(a.sample(0.05).points, b.sample(0.05).points)

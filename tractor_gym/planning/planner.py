@@ -59,6 +59,7 @@ from tractor_gym.planning.tangent import (
     lateral_shift_path,
     s_curve_radius,
     s_curve_run,
+    stepped_shift_path,
 )
 from tractor_gym.utils import to_plain
 
@@ -105,7 +106,19 @@ _SHIFTS: tuple[tuple[str, float, float, bool], ...] = (
 # the gentlest shift's S-curve radius, in R_min (a longer, shallower S gains little swing and
 # makes a longer QP)
 _SHIFT_RADIUS_CAP = 12.0
-_MODES = ("concentric", "tangent", "shift")
+# Stepped shifts (``narrower_detours``, tried only when everything above failed: a second pass,
+# so no plan made before changes): a plateau per cluster of group members at the offset that
+# clears them, each member passed on a side of its own (every assignment of sides the members'
+# zero-yaw gaps leave open, fewest side changes first), consecutive plateaus joined by two-arc
+# S-curves (:func:`stepped_shift_path`). (plateau as in ``_SHIFTS``, share of the lateral slack,
+# share of the footprint's boundary distance the QP may move towards the boundary.)
+# Last field: the S-curves' two arcs split to balance the overhangs' swing against the room
+# beyond each level (:meth:`_Planner._split_radii`), else equal.
+_STEPS: tuple[tuple[str, float, float, bool], ...] = (
+    ("full", 0.5, 0.25, False), ("full", 0.5, 0.25, True), ("full", 0.2, 0.05, True),
+    ("core", 0.5, 0.05, True), ("core", 0.0, 0.05, True), ("core", 0.0, 0.05, False))
+_STEP_MAX_MEMBERS = 8  # every assignment of sides (2^n) up to this many members, else one side
+_MODES = ("concentric", "tangent", "shift", "stepped")
 
 
 class _Attempt(NamedTuple):
@@ -602,6 +615,7 @@ class _Group:
     attempt: int = 0  # index into _Planner._attempts() of the detour used
     mode: str = "concentric"  # the detour kind used (_MODES)
     exact: bool = False  # accepted on its exact footprint (the verification judges the boundary)
+    sides: dict[int, int] = field(default_factory=dict)  # per member, where they differ (stepped)
 
 
 @functools.lru_cache(maxsize=16)
@@ -672,6 +686,12 @@ class _Planner:
         self.qp_iterations = 0  # spent over the whole plan (max_qp_iterations)
         self.basis: PolynomialBasis | None = None  # built by the first QP, reused by the rest
         self.exact_floor = 0  # first gentler attempt the exact-footprint ladder may use
+        # the second pass (:meth:`run`): stepped shifts in the ladder, and per group (members)
+        # a floor above its tightest detour where that failed the verification
+        self.second_pass = False
+        self.group_floor: dict[tuple[int, ...], int] = {}
+        self.cert: dict[str, Any] | None = None  # _certificate(), computed once
+        self.infl_base = np.zeros(len(self.ofcs))  # the inflation the second pass started with
         self.attempt_list: list[_Attempt] | None = None  # _attempts(), built once
         self.extents: dict[str, Any] | None = None  # _footprint_extents(), built once
         # the ladder's checks per (members, side, attempt, widening, geometry version): walking
@@ -713,7 +733,49 @@ class _Planner:
         touch a large obstacle when the path turns towards it) and plan again. With
         ``narrower_detours``, a fallback detour (ladder attempt > 0) whose QP fails or whose
         optimised path leaves the boundary makes the ladder walk on to the next attempt; these
-        walks are bounded by the ladder's length, not by ``max_retries``."""
+        walks are bounded by the ladder's length, not by ``max_retries``.
+
+        With ``narrower_detours``, a plan this leaves infeasible gets a second pass (nothing
+        planned ok by the first changes): unless the refusal certificate's necessary conditions
+        already rule every pass out, the ladder is walked again with the stepped shifts
+        (``_STEPS``) at its end, and a group whose tightest detour passed the widened check but
+        failed the verification walks its ladder from the next attempt."""
+        out = self._walk()
+        if out[0] and self._second_pass_worthwhile(out):
+            retries = self.retries
+            self.second_pass, self.attempt_list = True, None
+            self.infl_base = self.infl.copy()
+            groups = out[1] or []
+            margin = out[5].get("boundary_margin_m")
+            if groups and (self.qp_failed or (margin is not None and margin < 0)):
+                for g in groups:
+                    if g.path is not None and g.attempt == 0 and not g.exact:
+                        self.group_floor[tuple(g.members)] = 1
+            self.knot_try = 0
+            out = self._walk()
+            self.retries += retries
+        reason, groups, detours, init_parts, ref, checks = out
+        if groups is None:
+            return self._fail(reason, groups=[])
+        initial = (self.track_path if init_parts is None
+                   else self._assemble(init_parts)[0])
+        return self._finish(groups, detours, initial, initial if ref is None else ref, reason,
+                            checks)
+
+    def _second_pass_worthwhile(self, out: tuple) -> bool:
+        """Whether a refused first pass gets the second (see :meth:`run`): narrower detours on a
+        straight track with some conflict, OSQP budget left, and no certificate from the
+        necessary conditions alone (a "swing" certificate is a model bound, not a proof)."""
+        cfg = self.cfg
+        if not (cfg.narrower_detours and self.straight and self.qp_iterations
+                < cfg.max_qp_iterations and any(o.conflicts for o in self.ofcs)):
+            return False
+        cert = self._certificate()
+        return not (cert["certified"] and cert["kind"] == "necessary")
+
+    def _walk(self) -> tuple:
+        """One pass of :meth:`run`: (reason, groups (None: refused before any detour was
+        built), detours, initial parts, reference, checks)."""
         cfg = self.cfg
         attempt = walks = 0
         while True:
@@ -722,10 +784,10 @@ class _Planner:
                 groups = self._groups()
             except _Infeasible as exc:
                 self.timing["ofc_tangent_ms"] += 1e3 * (time.perf_counter() - t_geo)
-                return self._fail(str(exc), groups=[])
+                return str(exc), None, [], None, None, {}
             except (ValueError, ArithmeticError) as exc:  # degenerate geometry: never crash
                 self.timing["ofc_tangent_ms"] += 1e3 * (time.perf_counter() - t_geo)
-                return self._fail(f"initial path construction failed: {exc}", groups=[])
+                return f"initial path construction failed: {exc}", None, [], None, None, {}
             self.timing["ofc_tangent_ms"] += 1e3 * (time.perf_counter() - t_geo)
             out = self._optimise_and_verify(groups)
             detours, init_parts, ref, reason, checks, short = out
@@ -771,10 +833,7 @@ class _Planner:
         if reason and self.qp_iterations >= cfg.max_qp_iterations:
             reason += (f"; OSQP iteration budget spent ({self.qp_iterations} of "
                        f"max_qp_iterations = {cfg.max_qp_iterations})")
-        initial = (self.track_path if init_parts is None
-                   else self._assemble(init_parts)[0])
-        return self._finish(groups, detours, initial, initial if ref is None else ref, reason,
-                            checks)
+        return reason, groups, detours, init_parts, ref, checks
 
     # ------------------------------------------------------------------ grouping and sides
     def _groups(self) -> list[_Group]:
@@ -869,6 +928,8 @@ class _Planner:
             if self.cfg.rounding == "concentric":
                 out += [_Attempt("tangent", self.R, base), *ladder("tangent", False)]
             out += [_Attempt("shift", math.nan, 0.0, k) for k in range(len(_SHIFTS))]
+            if self.second_pass:
+                out += [_Attempt("stepped", math.nan, 0.0, k) for k in range(len(_STEPS))]
         self.attempt_list = out
         return out
 
@@ -889,16 +950,23 @@ class _Planner:
         first_mode = attempts[0].mode
         hs = self.cfg.corridor_half_size_m
         ladder = []  # (attempt, widening): each mode's first widened, then exact
+        key_g = tuple(g.members)
+        floor = max(self.exact_floor, self.group_floor.get(key_g, 0))
+        first = key_g not in self.group_floor  # its tightest detour failed the verification
         for k, att in enumerate(attempts):
-            if (k == 0 or k >= self.exact_floor) and (k == 0 or att.mode != attempts[k - 1].mode):
+            if att.mode == "stepped":  # judged on the exact footprint only
+                if k >= floor:
+                    ladder.append((k, 0.0))
+                continue
+            if ((k == 0 and first) or k >= floor) and (k == 0 or att.mode != attempts[k - 1].mode):
                 ladder.append((k, hs))
-            if k >= self.exact_floor and (att.mode != first_mode or (
+            if k >= floor and (att.mode != first_mode or (
                     self.cfg.gentler_detours and self.sc.boundary is not None)):
                 ladder.append((k, 0.0))
         tightest: dict[int, InitialPath] = {}
         hopeless: set[tuple[str, int]] = set()  # (mode, side) no gentler one opens (_apex_leaves)
         blocked = self._blocked_sides(g.members) if self.cfg.narrower_detours else {}
-        if len(blocked) == 2:
+        if len(blocked) == 2 and not self.second_pass:  # (stepped shifts pass sides per member)
             raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(
                 f"{side_name(sd)}: {blocked[sd]}" for sd in (pref, -pref)))
         for sd, why_blocked in blocked.items():
@@ -908,6 +976,12 @@ class _Planner:
         for attempt, widen in ladder:
             att = attempts[attempt]
             if att.mode in done:
+                continue
+            if att.mode == "stepped":
+                msg = self._solve_stepped(g, attempt, why)
+                if not msg:
+                    return
+                later[("stepped", pref)] = msg
                 continue
             closed = 0
             for side in (pref, -pref):
@@ -981,7 +1055,8 @@ class _Planner:
             said = [f"{side_name(sd)}: {later[(mode, sd)]}" for sd in (pref, -pref)
                     if (mode, sd) in later]
             if said:
-                what = "a straight lateral shift" if mode == "shift" else f"{mode} rounding"
+                what = {"shift": "a straight lateral shift", "stepped": "a stepped shift"}.get(
+                    mode, f"{mode} rounding")
                 tried += f"; {what} does not fit either ({'; '.join(said)})"
         raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: "
                           + "; ".join(failures) + tried)
@@ -1221,6 +1296,188 @@ class _Planner:
         return lateral_shift_path(self.A, self.h, side, shift, (x_e, x_f), radii[0], radii[1],
                                   self.R, members)
 
+    def _solve_stepped(self, g: _Group, attempt: int, why: str) -> str:
+        """Try the stepped shifts of ``_STEPS[variant]`` (``attempt``) for group ``g``: every
+        assignment of sides to its members that their zero-yaw gaps leave open (condition 1 of
+        the certificates), fewest side changes first, then most members on their own OFC side;
+        the first whose path exists and keeps its exact footprint inside the field is taken
+        ("" returned, ``g`` set). Otherwise the reason of the first that came closest."""
+        att = self._attempts()[attempt]
+        members = sorted(g.members, key=lambda i: self.ofcs[i].s_along_m)
+        opts = []
+        ext = self._footprint_extents()
+        for i in members:
+            sides = []
+            for sd in (self.ofcs[i].side, -self.ofcs[i].side):
+                reach, x_star, _, _ = self._extreme(i, sd)
+                room, _, _, need = self._room_beyond(i, sd, x_star, reach, ext["width"])
+                if room >= need or self._outside_field(i):
+                    sides.append(sd)
+            if not sides:
+                return f"obstacle {i} has no side with room for the footprint at zero yaw"
+            opts.append(sides)
+        if len(members) > _STEP_MAX_MEMBERS:
+            combos = [c for c in (tuple(1 for _ in members), tuple(-1 for _ in members))
+                      if all(sd in o for sd, o in zip(c, opts))]
+        else:
+            combos = list(itertools.product(*opts))
+        own = [self.ofcs[i].side for i in members]
+        combos.sort(key=lambda c: (sum(a != b for a, b in itertools.pairwise(c)),
+                                   sum(a != b for a, b in zip(c, own))))
+        first_msg = ""
+        for combo in combos:
+            key = (tuple(members), combo, attempt, 0.0, self.geo_version)
+            hit = self.ladder_cache.get(key)
+            if hit is None:
+                try:
+                    path = self._fit_stepped(members, combo, att.variant)
+                except _Infeasible as exc:
+                    hit = (None, str(exc), False)
+                else:
+                    hit = (path, self._boundary_problem(path, 0.0, True), False)
+                self.ladder_cache[key] = hit
+            path, msg, _ = hit
+            if path is None or msg:
+                first_msg = first_msg or msg
+                continue
+            g.side, g.path, g.attempt, g.exact, g.mode = path.side, path, attempt, True, "stepped"
+            g.sides = {i: sd for i, sd in zip(members, combo) if sd != path.side}
+            passes = ", ".join(f"obstacle {i} on its {side_name(sd)}"
+                               for i, sd in zip(members, combo))
+            g.reason = (f"{why}; no detour fits on one side: stepped shift (attempt {attempt}: "
+                        f"{passes}; "
+                        f"{path.extra_length:.2f} m longer, S-curve radius up to "
+                        f"{path.turn_radius:.2f} m)")
+            return ""
+        return first_msg or "no assignment of sides leaves a stepped shift inside the field"
+
+    def _fit_stepped(self, members: list[int], sides: Sequence[int], variant: int
+                     ) -> InitialPath:
+        """A stepped shift (``_STEPS[variant]``) passing each member on its side in ``sides``:
+        per member the offset bound of :meth:`_fit_shift` (a lower bound on the signed offset
+        for a member passed on its left, an upper one on its right) over its plateau; members
+        whose plateaus overlap share one, bounded also by the field boundary; each plateau's
+        offset is the least step from the previous one (the track before the first) within its
+        bounds plus the variant's share of the slack away from the members (the middle where
+        members lie both sides); the S-curves between
+        plateaus are the gentlest two-arc ones in the room between them (radius >= 1 / K_max,
+        at most ``_SHIFT_RADIUS_CAP`` R_min), keeping ``approach_m`` of track after A and before
+        B where that fits."""
+        plateau_kind, share, _, balanced = _STEPS[variant]
+        ext = self._footprint_extents()
+        clr = self.cfg.clearance_min_m
+        hs = self.cfg.corridor_half_size_m
+        items = []
+        for i, sd in zip(members, sides):
+            o = self.ofcs[i]
+            reach, x_star, x_lo, x_hi = self._extreme(i, sd)
+            half = o.middle_radius - o.inner_radius  # the corridor's kept width (_bounds_fn)
+            # the inflation of this pass only: the first pass's grew around other detours
+            need = reach + clr + max(ext["right" if sd == 1 else "left"], half) \
+                + max(float(self.infl[i] - self.infl_base[i]), 0.0)
+            lo, hi = (x_lo - clr, x_hi + clr) if plateau_kind == "full" else (x_star, x_star)
+            items.append((lo - ext["front"], hi + ext["rear"], sd, need))
+        items.sort()
+        clusters: list[list] = []  # [x0, x1, least signed offset, greatest, sides]
+        for x0, x1, sd, need in items:
+            if clusters and x0 <= clusters[-1][1]:
+                c = clusters[-1]
+                c[1] = max(c[1], x1)
+            else:
+                c = [x0, x1, -math.inf, math.inf, set()]
+                clusters.append(c)
+            if sd == 1:
+                c[2] = max(c[2], need)
+            else:
+                c[3] = min(c[3], -need)
+            c[4].add(sd)
+        levels: list[tuple[float, float, float]] = []
+        for x0, x1, y_lo, y_hi, sds in clusters:
+            y_hi = min(y_hi, self._boundary_limit(1, x0, x1) - ext["left"])
+            y_lo = max(y_lo, -(self._boundary_limit(-1, x0, x1) - ext["right"]))
+            if y_lo > y_hi:
+                raise _Infeasible(
+                    f"a stepped shift finds no offset between stations {x0:.1f} and {x1:.1f} m: "
+                    f"the rear axle must be >= {y_lo:.2f} m and <= {y_hi:.2f} m left of the "
+                    f"track")
+            # the least step from the previous level (the track before the first)
+            base = min(max(levels[-1][0] if levels else 0.0, y_lo), y_hi)
+            if sds == {1}:
+                y = base + min(share * (y_hi - base), hs)
+            elif sds == {-1}:
+                y = base - min(share * (base - y_lo), hs)
+            else:
+                y = 0.5 * (y_lo + y_hi)
+            if levels and abs(levels[-1][0] - y) < 1e-9:
+                levels[-1] = (y, levels[-1][1], x1)
+            else:
+                levels.append((y, x0, x1))
+        x_first, x_last = 0.0, self.L  # the shift starts after / ends before these stations
+        while levels and abs(levels[0][0]) < 1e-9:  # on the track already: the shift after it
+            x_first = levels.pop(0)[2]
+        while levels and abs(levels[-1][0]) < 1e-9:
+            x_last = levels.pop()[1]
+        if not levels:
+            raise _Infeasible("a stepped shift is the track itself here")
+        r_eff, cap = 1.0 / self.kmax, _SHIFT_RADIUS_CAP * self.R
+        radii = []
+        ys = [0.0, *[v[0] for v in levels], 0.0]
+        for k in range(len(levels) + 1):
+            x_a = levels[k - 1][2] if k else x_first
+            x_b = levels[k][1] if k < len(levels) else x_last
+            dy = abs(ys[k + 1] - ys[k])
+            run = x_b - x_a
+            at_end = (k == 0 and x_first == 0.0) or (k == len(levels) and x_last == self.L)
+            if at_end and run - self.cfg.approach_m >= s_curve_run(dy, r_eff):
+                run -= self.cfg.approach_m
+            if run < s_curve_run(dy, r_eff) - 1e-9:
+                raise _Infeasible(
+                    f"a stepped shift by {dy:.2f} m between stations {x_a:.1f} and {x_b:.1f} m "
+                    f"needs {s_curve_run(dy, r_eff):.2f} m along the track, there are "
+                    f"{max(run, 0.0):.2f} m")
+            try:
+                rad = min(cap, max(r_eff, s_curve_radius(dy, run)))
+            except ValueError:
+                rad = r_eff
+            if balanced and dy > 0 and self.sc.boundary is not None:
+                radii.append(self._split_radii(ys[k], ys[k + 1], x_a, x_b, rad, r_eff, cap))
+            else:
+                radii.append(rad)
+        try:
+            return stepped_shift_path(self.A, self.h, levels, radii, self.R, members)
+        except ValueError as exc:
+            raise _Infeasible(f"a stepped shift does not fit: {exc}") from exc
+
+    def _split_radii(self, y_a: float, y_b: float, x_a: float, x_b: float, rad: float,
+                     r_eff: float, cap: float) -> tuple[float, float]:
+        """The two arcs' radii (r1 + r2 = 2 ``rad``, each in [1 / K_max, cap]) of the S from
+        offset ``y_a`` (left of ``x_a``) to ``y_b`` (from ``x_b``) that best keeps the footprint's
+        swing inside the field at zero-yaw room: on the first arc the rear overhang b swings
+        about b^2 / 2 r1 back past ``y_a``, on the second the front one a^2 / 2 r2 past ``y_b``
+        (the room each has: the field boundary's distance beyond the footprint at that level)."""
+        ext = self._footprint_extents()
+        sg = 1 if y_b > y_a else -1
+        mid = 0.5 * (x_a + x_b)
+
+        def room(side: int, y: float, x0: float, x1: float) -> float:
+            edge = side * y + ext["left" if side == 1 else "right"]
+            return self._boundary_limit(side, max(0.0, x0), min(self.L, x1)) - edge
+
+        lo_x, hi_x = max(0.0, x_a - 0.0), mid
+        r_start = room(-sg, y_a, lo_x - ext["rear"], hi_x + ext["front"])
+        r_end = room(sg, y_b, mid - ext["rear"], min(self.L, x_b) + ext["front"])
+        b2, a2 = ext["rear"] ** 2, ext["front"] ** 2
+        both = 2.0 * rad
+        lo, hi = max(r_eff, both - cap), min(cap, both - r_eff)
+        if hi <= lo:
+            return rad, rad
+        best, pick = -math.inf, (rad, rad)
+        for r1 in np.linspace(lo, hi, 41):
+            score = min(r_start - b2 / (2.0 * r1), r_end - a2 / (2.0 * (both - r1)))
+            if score > best + 1e-9:
+                best, pick = score, (float(r1), float(both - r1))
+        return pick
+
     def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False) -> str:
         """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
         boundary ("" if it does not). ``coarse`` (the narrower modes): first the footprints
@@ -1261,8 +1518,8 @@ class _Planner:
     def _bounds_fn(self, ref_pts: np.ndarray, outward: int = 0, share: float = 1.0,
                    true_shapes: bool = False):
         """Lateral corridor bounds (right, left) along the reference polyline ``ref_pts``; with
-        ``outward`` (+1 left / -1 right) and a field boundary, that side's bound is also capped
-        by :meth:`_boundary_caps` (the narrower detour modes, which pass close to it). With
+        ``outward`` (+1 left / -1 right; 2 both) and a field boundary, that side's bound is also
+        capped by :meth:`_boundary_caps` (the narrower detour modes, which pass close to it). With
         ``true_shapes`` (lateral shifts) a polygon obstacle keeps the path its middle layer's
         width (middle - inner radius) + clearance_min_m from the polygon itself instead of from
         its enclosing circle: the same argument on the true shape, which a shift passes closely."""
@@ -1303,7 +1560,9 @@ class _Planner:
             left = np.full(s.shape, hs)
             if caps is not None:  # the lower of the two vertices' caps around s
                 cap = np.minimum(caps[i], caps[i + 1])
-                if outward > 0:
+                if outward > 1:  # both (a stepped shift: the boundary may lie either way)
+                    left, right = np.minimum(left, cap), np.minimum(right, cap)
+                elif outward > 0:
                     left = np.minimum(left, cap)
                 else:
                     right = np.minimum(right, cap)
@@ -1340,9 +1599,12 @@ class _Planner:
                                  np.interp(sk, ref_s, ref_pts[:, 1])])
         knots[0], knots[-1] = ref_pts[0], ref_pts[-1]
         att = self._attempts()[g.attempt]
-        bounds = self._bounds_fn(ref_pts, g.side if g.mode != self.cfg.rounding else 0,
-                                 _SHIFTS[att.variant][2] if att.mode == "shift" else 1.0,
-                                 true_shapes=att.mode == "shift")
+        if att.mode == "stepped":  # sides per member: the boundary caps both bounds
+            bounds = self._bounds_fn(ref_pts, 2, _STEPS[att.variant][2], true_shapes=True)
+        else:
+            bounds = self._bounds_fn(ref_pts, g.side if g.mode != self.cfg.rounding else 0,
+                                     _SHIFTS[att.variant][2] if att.mode == "shift" else 1.0,
+                                     true_shapes=att.mode == "shift")
         # the QP aims a hair below K_max so that the 5 cm verification, denser than its own
         # curvature check, cannot find a 1e-6 excess between its check points
         st = MinSnapSettings(degree=cfg.degree, continuity=3, sample_spacing_m=cfg.sample_spacing_m,
@@ -1573,7 +1835,13 @@ class _Planner:
         the lateral distance between the footprint's rear leaving one and its front reaching the
         next); no assignment passing is a certificate too. ``certified`` says whether one was
         found ("necessary": conditions 1, 2 and 4 only, "swing": the swing bound needed),
-        ``summary`` the first in words."""
+        ``summary`` the first in words. Computed once per plan (it depends on the scenario
+        only)."""
+        if self.cert is None:
+            self.cert = self._compute_certificate()
+        return self.cert
+
+    def _compute_certificate(self) -> dict[str, Any]:
         if not self.straight or not self.sc.obstacles:
             return {"certified": False, "kind": None, "summary": "", "obstacles": []}
         ext = self._footprint_extents()
@@ -1729,9 +1997,10 @@ class _Planner:
             if g.path is None:
                 continue
             for i in g.members:
-                why = g.reason if len(g.members) > 1 or g.side != ofcs[i].side else \
+                side_i = g.sides.get(i, g.side)
+                why = g.reason if len(g.members) > 1 or side_i != ofcs[i].side else \
                     ofcs[i].side_reason
-                ofcs[i] = with_side(ofcs[i], g.side, why)
+                ofcs[i] = with_side(ofcs[i], side_i, why)
             clr = self.cfg.clearance_min_m
             for i in g.path.ofc_indices:  # judged on the true OFC (before any retry inflation)
                 rounded[i] = max(ofcs[i].outer_radius, ofcs[i].middle_radius + clr) < self.R

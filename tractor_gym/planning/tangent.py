@@ -53,7 +53,7 @@ import numpy as np
 from tractor_gym.planning.ofc import OFC, side_name
 
 __all__ = ["InitialPath", "PathSamples", "Segment", "initial_path", "lateral_shift_path",
-           "s_curve_radius", "s_curve_run"]
+           "s_curve_radius", "s_curve_run", "stepped_shift_path"]
 
 _ROUNDING = ("concentric", "tangent")
 
@@ -644,51 +644,130 @@ def lateral_shift_path(
     the track from A), the plateau to ``plateau_m[1]``, and the mirrored S of radius
     ``turn_radius_out`` back onto the track (a quarter-circle S with a lateral line when the shift
     exceeds twice the radius). G = start of the shift, H = its inflection, E / F the plateau's
-    ends, J the return's inflection, I its end. Both radii must be >= ``r_min``."""
+    ends, J the return's inflection, I its end. Both radii must be >= ``r_min``. The one-level
+    case of :func:`stepped_shift_path`."""
     if side not in (1, -1):
         raise ValueError(f"side must be +1 (left) or -1 (right), got {side!r}")
     d = float(shift_m)
-    x_e, x_f = (float(v) for v in plateau_m)
     if not (math.isfinite(d) and d > 0):
         raise ValueError(f"shift_m must be > 0, got {shift_m}")
-    if not (math.isfinite(x_e) and math.isfinite(x_f) and x_f >= x_e):
-        raise ValueError(f"plateau_m must be (start, end) with end >= start, got {plateau_m}")
-    for nm, v in (("turn_radius_in", turn_radius_in), ("turn_radius_out", turn_radius_out)):
-        if not (math.isfinite(v) and v >= r_min > 0):
-            raise ValueError(f"{nm} must be finite and >= r_min ({r_min}), got {v}")
+    return stepped_shift_path(track_start, track_heading, [(side * d, *plateau_m)],
+                              [turn_radius_in, turn_radius_out], r_min, group_indices)
+
+
+def stepped_shift_path(
+    track_start: Sequence[float],
+    track_heading: float,
+    levels: Sequence[tuple[float, float, float]],
+    turn_radii: Sequence[float | tuple[float, float]],
+    r_min: float,
+    group_indices: Sequence[int] = (),
+) -> InitialPath:
+    """A staircase of straight lateral shifts: ``levels`` = [(offset_m, start_m, end_m), ...] in
+    station order, each a *plateau* parallel to the track at ``offset_m`` (signed, + left of the
+    track; != 0 for the first and the last) from station ``start_m`` to ``end_m`` (arc length
+    along the track from A); consecutive plateaus (and the track before the first and after the
+    last) are joined by two-arc S-curves of radius ``turn_radii[k]`` (len(levels) + 1 of them,
+    each >= ``r_min``; a quarter-circle S with a lateral line when a step exceeds twice the
+    radius), or of radii ``(first, second)``: an unequal S, whose step d takes the run
+    ``(r1 + r2) sin(psi)`` with ``cos(psi) = 1 - d / (r1 + r2)`` (a body overhang x swings about
+    x^2 / 2r outside each arc: a larger second radius keeps the front from overshooting the new
+    level, a larger first one the rear from swinging back past the old). The first S ends at the
+    first plateau's start, the last starts at the last
+    plateau's end, a middle S is centred in the gap between its plateaus (which must hold its
+    run, :func:`s_curve_run`). G / I: start / end of the whole shift, H / J the first / last
+    inflection, E / F the first plateau's start / the last plateau's end; ``side`` the sign of
+    the largest offset. Lets one detour pass obstacles at different offsets, or on different
+    sides (a plateau between them)."""
+    if len(levels) < 1 or len(turn_radii) != len(levels) + 1:
+        raise ValueError(f"stepped_shift_path needs >= 1 level and one radius more than levels, "
+                         f"got {len(levels)} levels and {len(turn_radii)} radii")
+    lv = [(float(y), float(x0), float(x1)) for y, x0, x1 in levels]
+    for k, (y, x0, x1) in enumerate(lv):
+        if not (math.isfinite(y) and math.isfinite(x0) and math.isfinite(x1) and x1 >= x0):
+            raise ValueError(f"levels[{k}] must be (offset, start, end) with end >= start, got "
+                             f"{levels[k]}")
+    if lv[0][0] == 0.0 or lv[-1][0] == 0.0:
+        raise ValueError("the first and the last level's offset must be != 0")
+    pairs = []
+    for k, v in enumerate(turn_radii):
+        ra, rb = (v, v) if np.isscalar(v) else v
+        for r in (ra, rb):
+            if not (math.isfinite(r) and r >= r_min > 0):
+                raise ValueError(f"turn_radii[{k}] must be finite and >= r_min ({r_min}), got "
+                                 f"{v}")
+        pairs.append((float(ra), float(rb)))
     a = np.asarray(track_start, dtype=float).reshape(2)
     hd = float(track_heading)
     ct, st = math.cos(hd), math.sin(hd)
 
-    def s_curve(rad: float) -> tuple[float, float]:
-        """(inflection heading, lateral line length) of the S with arcs ``rad``."""
-        if d >= 2.0 * rad:
-            return math.pi / 2, d - 2.0 * rad
-        return math.acos(1.0 - d / (2.0 * rad)), 0.0
+    def s_curve(d: float, ra: float, rb: float) -> tuple[float, float, float]:
+        """(inflection heading, lateral line length, run) of the S shifting by ``d`` > 0 with
+        arcs ``ra`` then ``rb``."""
+        if ra == rb:
+            run = s_curve_run(d, ra)
+            if d >= 2.0 * ra:
+                return math.pi / 2, d - 2.0 * ra, run
+            return math.acos(1.0 - d / (2.0 * ra)), 0.0, run
+        both = ra + rb
+        if d >= both:
+            return math.pi / 2, d - both, both
+        psi = math.acos(1.0 - d / both)
+        return psi, 0.0, both * math.sin(psi)
 
-    raw: list[tuple] = []  # (kind, role, start (detour frame), heading, length, curvature)
-    r1, r2 = float(turn_radius_in), float(turn_radius_out)
-    psi1, l1 = s_curve(r1)
-    psi2, l2 = s_curve(r2)
-    x_g = x_e - s_curve_run(d, r1)
-    x_i = x_f + s_curve_run(d, r2)
-    g = np.array([x_g, 0.0])
-    h = g + r1 * np.array([math.sin(psi1), 1.0 - math.cos(psi1)])
-    h2 = h + l1 * np.array([math.cos(psi1), math.sin(psi1)])
-    e = np.array([x_e, d])
-    f = np.array([x_f, d])
-    j = np.array([x_i, 0.0]) + r2 * np.array([-math.sin(psi2), 1.0 - math.cos(psi2)])
-    j2 = j + l2 * np.array([-math.cos(psi2), math.sin(psi2)])  # start of the exit line
-    raw.append(("arc", "entry_arc", g, 0.0, r1 * psi1, 1.0 / r1))
-    raw.append(("line", "entry_line", h, psi1, l1, 0.0))
-    raw.append(("arc", "shift_arc", h2, psi1, r1 * psi1, -1.0 / r1))
-    raw.append(("line", "plateau", e, 0.0, x_f - x_e, 0.0))
-    raw.append(("arc", "shift_arc", f, 0.0, r2 * psi2, -1.0 / r2))
-    raw.append(("line", "exit_line", j2, -psi2, l2, 0.0))
-    raw.append(("arc", "exit_arc", j, -psi2, r2 * psi2, 1.0 / r2))
+    # (kind, role, start (track frame: x along, y to the left), heading, length, curvature)
+    raw: list[tuple] = []
+    inflections: list[np.ndarray] = []
+    heads: list[float] = []
+    ends = [(0.0, -math.inf), *[(y, x0) for y, x0, _ in lv]]  # (offset, station it is reached)
+    starts = [*[(y, x1) for y, _, x1 in lv], (0.0, math.inf)]  # (offset, station it is left)
+    x_g = x_i = math.nan
+    n = len(lv)
+    for k in range(n + 1):
+        y_a, x_a = starts[k - 1] if k else (0.0, -math.inf)
+        y_b, x_b = ends[k + 1] if k < n else (0.0, math.inf)
+        ra, rb = pairs[k]
+        d = abs(y_b - y_a)
+        sg = 1.0 if y_b > y_a else -1.0
+        psi, ln, run = s_curve(d, ra, rb) if d > 0 else (0.0, 0.0, 0.0)
+        if k == n:  # back onto the track: built backwards from its end (x_a + run)
+            x_i = x_a + run
+            end = np.array([x_i, y_b])
+            j = end + rb * np.array([-math.sin(psi), -sg * (1.0 - math.cos(psi))])
+            j2 = j + ln * np.array([-math.cos(psi), -sg * math.sin(psi)])
+            raw.append(("line", "plateau", np.array([lv[-1][1], y_a]), 0.0, x_a - lv[-1][1], 0.0))
+            raw.append(("arc", "shift_arc", np.array([x_a, y_a]), 0.0, ra * psi, sg / ra))
+            raw.append(("line", "exit_line", j2, sg * psi, ln, 0.0))
+            raw.append(("arc", "exit_arc", j, sg * psi, rb * psi, -sg / rb))
+            inflections.append(j)
+            heads.append(psi)
+            continue
+        if k == 0:
+            x0 = x_b - run
+            x_g = x0
+        else:
+            if d > 0 and x_b - x_a < run - 1e-9:
+                raise ValueError(f"the step from level {k - 1} to level {k} ({d:.3f} m) needs "
+                                 f"{run:.3f} m along the track, the plateaus leave "
+                                 f"{x_b - x_a:.3f} m")
+            x0 = x_a + 0.5 * ((x_b - x_a) - run) if d > 0 else x_b
+            raw.append(("line", "plateau", np.array([lv[k - 1][1], y_a]), 0.0,
+                        x0 - lv[k - 1][1], 0.0))
+        if d <= 0:
+            continue
+        g = np.array([x0, y_a])
+        h = g + ra * np.array([math.sin(psi), sg * (1.0 - math.cos(psi))])
+        h2 = h + ln * np.array([math.cos(psi), sg * math.sin(psi)])
+        raw.append(("arc", "entry_arc" if k == 0 else "step_arc", g, 0.0, ra * psi, sg / ra))
+        raw.append(("line", "entry_line" if k == 0 else "step_line", h, sg * psi, ln, 0.0))
+        raw.append(("arc", "shift_arc", h2, sg * psi, rb * psi, -sg / rb))
+        inflections.append(h)
+        heads.append(psi)
+        if k > 0:  # the next plateau starts where this S ends
+            lv[k] = (lv[k][0], x0 + run, lv[k][2])
 
     def world(p: np.ndarray) -> np.ndarray:
-        x, y = float(p[0]), side * float(p[1])
+        x, y = float(p[0]), float(p[1])
         return np.array([a[0] + ct * x - st * y, a[1] + st * x + ct * y])
 
     segs = []
@@ -696,9 +775,9 @@ def lateral_shift_path(
         if length <= 1e-12:
             continue
         w0 = world(start)
-        hw = hd + side * heading
+        hw = hd + heading
         if kind == "arc":
-            kw = side * curv
+            kw = curv
             rad = 1.0 / abs(curv)
             cw = w0 + rad * np.sign(kw) * np.array([-math.sin(hw), math.cos(hw)])
             a0 = math.atan2(w0[1] - cw[1], w0[0] - cw[0])
@@ -707,10 +786,14 @@ def lateral_shift_path(
                                 a0 + kw * length))
         else:
             segs.append(Segment(kind, role, (float(w0[0]), float(w0[1])), hw, float(length), 0.0))
+    big = max(lv, key=lambda v: abs(v[0]))[0]
     return InitialPath(
-        G=world(g), H=world(h), E=world(e), F=world(f), J=world(j), I=world(np.array([x_i, 0.0])),
+        G=world(np.array([x_g, 0.0])), H=world(inflections[0]),
+        E=world(np.array([lv[0][1], lv[0][0]])), F=world(np.array([lv[-1][2], lv[-1][0]])),
+        J=world(inflections[-1]), I=world(np.array([x_i, 0.0])),
         segments=tuple(segs), length=float(sum(sg.length for sg in segs)), s_G=x_g, s_I=x_i,
-        side=int(side), r_min=float(r_min), departure_rad=psi1, return_rad=psi2,
-        track_start=a.copy(), track_heading=hd, wrap_centers=np.zeros((0, 2)),
-        wrap_radii=np.zeros(0), ofc_indices=(), group_indices=tuple(int(i) for i in group_indices),
-        rounded=(), rounding="shift", turn_radius=max(r1, r2))
+        side=1 if big > 0 else -1, r_min=float(r_min), departure_rad=heads[0],
+        return_rad=heads[-1], track_start=a.copy(), track_heading=hd,
+        wrap_centers=np.zeros((0, 2)), wrap_radii=np.zeros(0), ofc_indices=(),
+        group_indices=tuple(int(i) for i in group_indices), rounded=(), rounding="shift",
+        turn_radius=max(max(ab) for ab in pairs))
