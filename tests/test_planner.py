@@ -556,7 +556,7 @@ def test_refusal_certificate_along_track_room():
     assert "curvature <= K_max needs" in p.reason
 
 
-@settings(max_examples=12, deadline=None, derandomize=True)
+@settings(max_examples=24, deadline=None, derandomize=True)
 @given(r=st.floats(0.1, 2.5), d=st.floats(-2.0, 2.0), s=st.floats(25.0, 35.0),
        side=st.sampled_from([1, -1]), spare=st.floats(0.0, 2.0), other=st.floats(0.3, 3.0),
        heading=st.floats(-math.pi, math.pi), vehicle=st.sampled_from(["df2204",
@@ -640,11 +640,28 @@ def side_name_of(side):
     return "left" if side == 1 else "right"
 
 
+def test_refusal_certificate_assignment_swing():
+    """bench-1414-386 (DF2204): obstacle 1 passes only on its right (rear axle >= 2.67 m
+    right), obstacle 2 only on its left (<= 1.88 m right), 11.5 m later; the crossing of 0.79 m
+    has the run a curvature-limited S needs, but the gentlest such S swings the implement's
+    rear 0.15 m past the boundary 4.45 m right of the track: a "swing" certificate (condition
+    5), no planner miss."""
+    p = plan(_seeded(386))
+    assert p.status == "infeasible"
+    assert p.diagnostics["planner_miss"] is False
+    cert = p.diagnostics["certificate"]
+    assert cert["certified"] and cert["kind"] == "swing"
+    assert cert["crossing"]["assignments"] == 1
+    assert ("passing obstacle 1 on its right, obstacle 2 on its left: the gentlest "
+            "curvature-limited stepped shift for them (offsets -2.67, -1.88 m left) swings the "
+            "footprint 0.15 m past the field boundary") in p.reason
+    json.dumps(p.to_dict())
+
+
 @pytest.mark.slow
 def test_seeded_set_refusals_are_certified():
     """Issue 23 on the benchmark's seeded 500-set: at most 28 refusals (56 before), no plan the
-    paper's setting makes ok lost, and at most one refusal without a certificate (a planner
-    miss: bench-1414-386, docs/planner.md)."""
+    paper's setting makes ok lost, and every refusal certified (no planner miss)."""
     import sys
     from pathlib import Path
 
@@ -661,5 +678,5 @@ def test_seeded_set_refusals_are_certified():
             if p.diagnostics["planner_miss"]:
                 misses.append(i)
             assert plan(sc, config=PlannerConfig(narrower_detours=False)).status != "ok"
-    assert len(refused) <= 28
-    assert len(misses) <= 1, misses
+    assert len(refused) <= 16  # 18 before the second pass (stepped shifts)
+    assert not misses, misses

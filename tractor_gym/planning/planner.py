@@ -117,7 +117,8 @@ _SHIFT_RADIUS_CAP = 12.0
 _STEPS: tuple[tuple[str, float, float, bool], ...] = (
     ("full", 0.5, 0.25, False), ("full", 0.5, 0.25, True), ("full", 0.2, 0.05, True),
     ("core", 0.5, 0.05, True), ("core", 0.0, 0.05, True), ("core", 0.0, 0.05, False))
-_STEP_MAX_MEMBERS = 8  # every assignment of sides (2^n) up to this many members, else one side
+_STEP_MAX_MEMBERS = 8
+_MAX_SWING_MODELS = 32  # assignments whose swing model (certificate condition 5) is computed  # every assignment of sides (2^n) up to this many members, else one side
 _MODES = ("concentric", "tangent", "shift", "stepped")
 
 
@@ -1412,6 +1413,18 @@ class _Planner:
                 levels[-1] = (y, levels[-1][1], x1)
             else:
                 levels.append((y, x0, x1))
+        return self._levels_path(levels, members, _SHIFT_RADIUS_CAP * self.R,
+                                 self.cfg.approach_m, balanced)
+
+    def _levels_path(self, levels: list[tuple[float, float, float]], members: Sequence[int],
+                     cap: float, approach: float, balanced: bool) -> InitialPath:
+        """The stepped shift through ``levels`` [(signed offset m, start, end)] in station order
+        (levels at offset 0 before the first / after the last shifted one only bound where the
+        shift may start / must end): per step the gentlest two-arc S in the room between the
+        levels (radius >= 1 / K_max, at most ``cap``; ``approach`` m of track kept after A and
+        before B where that still fits), its arcs split by :meth:`_split_radii` if
+        ``balanced``. Raises _Infeasible if a step has too little room."""
+        levels = list(levels)
         x_first, x_last = 0.0, self.L  # the shift starts after / ends before these stations
         while levels and abs(levels[0][0]) < 1e-9:  # on the track already: the shift after it
             x_first = levels.pop(0)[2]
@@ -1419,7 +1432,7 @@ class _Planner:
             x_last = levels.pop()[1]
         if not levels:
             raise _Infeasible("a stepped shift is the track itself here")
-        r_eff, cap = 1.0 / self.kmax, _SHIFT_RADIUS_CAP * self.R
+        r_eff = 1.0 / self.kmax
         radii = []
         ys = [0.0, *[v[0] for v in levels], 0.0]
         for k in range(len(levels) + 1):
@@ -1428,8 +1441,8 @@ class _Planner:
             dy = abs(ys[k + 1] - ys[k])
             run = x_b - x_a
             at_end = (k == 0 and x_first == 0.0) or (k == len(levels) and x_last == self.L)
-            if at_end and run - self.cfg.approach_m >= s_curve_run(dy, r_eff):
-                run -= self.cfg.approach_m
+            if at_end and run - approach >= s_curve_run(dy, r_eff):
+                run -= approach
             if run < s_curve_run(dy, r_eff) - 1e-9:
                 raise _Infeasible(
                     f"a stepped shift by {dy:.2f} m between stations {x_a:.1f} and {x_b:.1f} m "
@@ -1469,6 +1482,8 @@ class _Planner:
         b2, a2 = ext["rear"] ** 2, ext["front"] ** 2
         both = 2.0 * rad
         lo, hi = max(r_eff, both - cap), min(cap, both - r_eff)
+        if not (math.isfinite(r_start) or math.isfinite(r_end)):
+            return rad, rad
         if hi <= lo:
             return rad, rad
         best, pick = -math.inf, (rad, rad)
@@ -1884,6 +1899,7 @@ class _Planner:
                  if not v["fails"]] for r in order]
         swing_closed = any(v["fails_kind"] == "swing" for r in rows for v in r["sides"].values())
         fails = []
+        models = 0  # swing models computed (condition 5), at most _MAX_SWING_MODELS
         for combo in itertools.product(*opts):
             bad = None
             for (a_row, (sa, va)), (b_row, (sb, vb)) in itertools.pairwise(zip(order, combo)):
@@ -1900,13 +1916,75 @@ class _Planner:
                            f"{x0:.1f} to {x1:.1f} m); curvature <= K_max needs {need:.1f} m")
                     break
             if bad is None:
-                return None
+                models += 1
+                if models > _MAX_SWING_MODELS or self.sc.boundary is None:
+                    return None
+                bad = self._assignment_swing(order, combo)
+                if bad is None:
+                    return None
+                swing_closed = True
             fails.append(bad)
         names = ", ".join(
             f"obstacle {r['obstacle']} " + "/".join(side_name(sd) for sd, _ in o)
             for r, o in zip(order, opts))
         return {"kind": "swing" if swing_closed else "necessary", "assignments": len(fails),
                 "text": f"no assignment of sides passes (open: {names}): " + "; ".join(fails)}
+
+    def _assignment_swing(self, order: list[dict[str, Any]], combo: Sequence[tuple]
+                          ) -> str | None:
+        """Condition 5 of :meth:`_certificate` (a bound from a model, like condition 3): the
+        obstacles passed on the sides of ``combo`` (in station order ``order``), each shift held
+        while the footprint covers the obstacle's farthest point (zero yaw: condition 2's
+        shift), the least step from one to the next; the gentlest two-arc S-curves in the room
+        between them (no radius cap, no approach kept; equal arcs, or split to balance the
+        overhangs' swing: the better of the two) must keep the footprint inside the field
+        (sampled every 10 cm). None if they do, else the failure in words."""
+        ext = self._footprint_extents()
+        clusters: list[list] = []  # [x0, x1, least signed offset, greatest, obstacles]
+        for row, (sd, v) in zip(order, combo):
+            d = max(v["shift_in_m"], v["shift_out_m"])
+            x0, x1 = v["station_m"] - ext["front"], v["station_m"] + ext["rear"]
+            if clusters and x0 <= clusters[-1][1]:
+                c = clusters[-1]
+                c[1] = max(c[1], x1)
+            else:
+                c = [x0, x1, -math.inf, math.inf, []]
+                clusters.append(c)
+            if sd == 1:
+                c[2] = max(c[2], d)
+            else:
+                c[3] = min(c[3], -d)
+            c[4].append(row["obstacle"])
+        levels, y = [], 0.0
+        for x0, x1, lo, hi, obs in clusters:
+            if lo > hi:
+                return (f"obstacles {obs} passed on those sides need the rear axle >= {lo:.2f} m "
+                        f"and <= {hi:.2f} m left of the track at once (stations {x0:.1f} to "
+                        f"{x1:.1f} m)")
+            y = min(max(y, lo), hi)
+            levels.append((y, x0, x1))
+        names = ", ".join(f"obstacle {r['obstacle']} on its {side_name(sd)}"
+                          for r, (sd, _) in zip(order, combo))
+        best, exit_s, where = -math.inf, None, ""
+        for balanced in (False, True):
+            try:
+                model = self._levels_path(levels, [r["obstacle"] for r in order], math.inf,
+                                          0.0, balanced)
+            except _Infeasible as exc:
+                where = where or str(exc)
+                continue
+            smp = model.sample(0.1)
+            res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], self.shapes,
+                              boundary=self.sc.boundary, s=smp.s)
+            if float(res["boundary_margin_m"]) > best:
+                best, exit_s = float(res["boundary_margin_m"]), res["boundary_exit_s"]
+        if best >= 0:
+            return None
+        if best > -math.inf:
+            where = ("the gentlest curvature-limited stepped shift for them (offsets "
+                     + ", ".join(f"{lv[0]:.2f}" for lv in levels) + " m left) swings the "
+                     f"footprint {-best:.2f} m past the field boundary (from s = {exit_s:.1f} m)")
+        return f"passing {names}: {where}"
 
     def _side_conditions(self, j: int, side: int, ext: dict[str, Any], clr: float,
                          r_eff: float) -> dict[str, Any]:
