@@ -15,7 +15,9 @@
    ones (larger entry / exit radii, shallower departures) are tried before "infeasible"; the
    attempt used is reported (``diagnostics["detour_attempts"]``, ``["detour_turn_radius_m"]``).
    Then (``narrower_detours``, issue 23) tangent rounding and its gentler ladder, then straight
-   lateral shifts (:func:`~tractor_gym.planning.tangent.lateral_shift_path`); the kind used is
+   lateral shifts (:func:`~tractor_gym.planning.tangent.lateral_shift_path`); a plan still
+   refused gets a second pass with stepped shifts (sides per obstacle,
+   :func:`~tractor_gym.planning.tangent.stepped_shift_path`); the kind used is
    ``diagnostics["detour_mode"]``.
 4. **Minimum snap** (section 2.1.3, eq. 1-17; :mod:`tractor_gym.planning.minsnap`): knots every
    ``knot_spacing_m`` along [G - approach, I + approach] of the initial path, boundary conditions
@@ -434,6 +436,26 @@ def _pair_hulls(fp: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return shapely.convex_hull(shapely.multipoints(np.concatenate([fp[idx], fp[j]], axis=1)))
 
 
+@functools.lru_cache(maxsize=64)
+def _boundary_frame(data: bytes, shape: tuple[int, ...]
+                    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """A field boundary (the bytes and shape of its float64 (V, 2) array) counter-clockwise, and
+    for a strictly convex one its edges' inward unit normals and offsets (None otherwise):
+    computed once per boundary (read-only arrays)."""
+    poly_pts = np.frombuffer(data, dtype=float).reshape(shape)
+    area2 = float(np.sum(poly_pts[:, 0] * np.roll(poly_pts[:, 1], -1)
+                         - np.roll(poly_pts[:, 0], -1) * poly_pts[:, 1]))
+    ccw = poly_pts if area2 > 0 else poly_pts[::-1]
+    if not _convex_ccw(ccw):
+        return ccw, None, None
+    e = np.roll(ccw, -1, axis=0) - ccw
+    inward = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(*e.T)[:, None]
+    off = np.einsum("ed,ed->e", inward, ccw)
+    inward.flags.writeable = False
+    off.flags.writeable = False
+    return ccw, inward, off
+
+
 def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
                      reach: list[float], boundary: np.ndarray) -> tuple[float, float | None]:
     """Least distance of the swept footprint to the field boundary (negative: how far it leaves)
@@ -444,14 +466,9 @@ def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
     import shapely
 
     poly_pts = np.asarray(boundary, dtype=float)
-    area2 = float(np.sum(poly_pts[:, 0] * np.roll(poly_pts[:, 1], -1)
-                         - np.roll(poly_pts[:, 0], -1) * poly_pts[:, 1]))
-    ccw = poly_pts if area2 > 0 else poly_pts[::-1]
+    ccw, inward, off = _boundary_frame(poly_pts.tobytes(), poly_pts.shape)
     n = len(pts)
-    if _convex_ccw(ccw):
-        e = np.roll(ccw, -1, axis=0) - ccw
-        inward = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(*e.T)[:, None]
-        off = np.einsum("ed,ed->e", inward, ccw)
+    if inward is not None:
         margin, exit_i = math.inf, None
         outside_v = []
         for fp in fps:
@@ -494,6 +511,19 @@ def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
                if np.any(outside) else 0.0)
         margin = min(margin, -max(far, 1e-9))
     return margin, exit_s
+
+
+def _swept_boundary_margin(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: np.ndarray,
+                           shapes: Sequence[np.ndarray], boundary: np.ndarray) -> float:
+    """``verify_path(x, y, heading, [], shapes, boundary=boundary, s=s)["boundary_margin_m"]``,
+    the same arithmetic without the obstacle pass (the planner's boundary checks of initial
+    paths)."""
+    x, y, heading = (np.asarray(v, dtype=float) for v in (x, y, heading))
+    locals_ = [np.asarray(sh, dtype=float) for sh in shapes]
+    reach = [float(np.max(np.hypot(*sh.T))) for sh in locals_]
+    cos_sin = (np.cos(heading), np.sin(heading))
+    fps = [_world_footprints(x, y, heading, sh, cos_sin) for sh in locals_]
+    return _boundary_margin(np.column_stack([x, y]), s, fps, reach, boundary)[0]
 
 
 def verify_path(
@@ -678,7 +708,6 @@ class _Planner:
         if not self.straight:
             self.ofcs = tuple(self._curved_conflict(o) for o in self.ofcs)
         self.infl = np.zeros(len(self.ofcs))
-        self.geo_version = -1
         self._set_geometry()
         self.timing: dict[str, float] = {"ofc_tangent_ms": 0.0, "qp_ms": 0.0, "verify_ms": 0.0}
         self.retries = 0
@@ -693,6 +722,7 @@ class _Planner:
         self.group_floor: dict[tuple[int, ...], int] = {}
         self.cert: dict[str, Any] | None = None  # _certificate(), computed once
         self.infl_base = np.zeros(len(self.ofcs))  # the inflation the second pass started with
+        self.blocked_cache: dict[tuple, str] = {}  # _blocked_side(), per (members, side)
         self.attempt_list: list[_Attempt] | None = None  # _attempts(), built once
         self.extents: dict[str, Any] | None = None  # _footprint_extents(), built once
         # the ladder's checks per (members, side, attempt, widening, geometry version): walking
@@ -719,7 +749,12 @@ class _Planner:
                 geo.append(replace(o, outer_radius=base + float(f)))
             self.geo_of[rounding] = tuple(geo)
         self.geo = self.geo_of[self.cfg.rounding]
-        self.geo_version += 1  # keys the ladder cache
+
+    def _geo_key(self, members: Sequence[int]) -> tuple:
+        """What a group's detours depend on beyond the scenario (the ladder cache's key): its
+        members' retry inflation (and the second pass's start), not the other OFCs'."""
+        idx = list(members)
+        return (tuple(self.infl[idx].tolist()), tuple(self.infl_base[idx].tolist()))
 
     def _curved_conflict(self, o: OFC) -> OFC:
         path = self.sc.track.path(0.25)
@@ -946,7 +981,7 @@ class _Planner:
         the boundary closed on neither side (the track's ends did) is not walked further: a
         gentler one of that mode is longer."""
         pref, why = self._preferred(g.members)
-        failures: list[str] = []
+        failures: list[str] = []  # the ladder's; all_failures() puts the blocked sides first
         attempts = self._attempts()
         first_mode = attempts[0].mode
         hs = self.cfg.corridor_half_size_m
@@ -966,12 +1001,22 @@ class _Planner:
                 ladder.append((k, 0.0))
         tightest: dict[int, InitialPath] = {}
         hopeless: set[tuple[str, int]] = set()  # (mode, side) no gentler one opens (_apex_leaves)
-        blocked = self._blocked_sides(g.members) if self.cfg.narrower_detours else {}
-        if len(blocked) == 2 and not self.second_pass:  # (stepped shifts pass sides per member)
+        # the sides closed at any heading (_blocked_side), each judged when first needed
+        closed_at_any: dict[int, str] = {}
+
+        def blocked(sd: int) -> str:
+            if sd not in closed_at_any:
+                closed_at_any[sd] = (self._blocked_side(tuple(g.members), sd)
+                                     if self.cfg.narrower_detours else "")
+            return closed_at_any[sd]
+
+        def all_failures() -> list[str]:
+            return [f"{side_name(sd)}: {blocked(sd)}" for sd in (1, -1) if blocked(sd)] + failures
+
+        if blocked(pref) and blocked(-pref) and not self.second_pass:
+            # (stepped shifts, in the second pass, pass sides per member)
             raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(
-                f"{side_name(sd)}: {blocked[sd]}" for sd in (pref, -pref)))
-        for sd, why_blocked in blocked.items():
-            failures.append(f"{side_name(sd)}: {why_blocked}")
+                f"{side_name(sd)}: {blocked(sd)}" for sd in (pref, -pref)))
         done: set[str] = set()  # modes not walked further
         later: dict[tuple[str, int], str] = {}  # what the later modes met last, for the reason
         for attempt, widen in ladder:
@@ -986,13 +1031,13 @@ class _Planner:
                 continue
             closed = 0
             for side in (pref, -pref):
-                if side in blocked:
+                if blocked(side):
                     closed += 1
                     continue
                 if not widen and (att.mode, side) in hopeless:
                     closed += 1
                     continue
-                key = (tuple(g.members), side, attempt, widen, self.geo_version)
+                key = (tuple(g.members), side, attempt, widen, self._geo_key(g.members))
                 hit = self.ladder_cache.get(key)
                 if hit is None:  # (path or the reason it fails to exist, boundary problem, apex)
                     try:
@@ -1029,7 +1074,7 @@ class _Planner:
                 g.side, g.path, g.attempt, g.exact = side, path, attempt, not widen
                 g.mode = att.mode
                 g.reason = why if side == pref else (
-                    f"{why}; that side is closed ({failures[0]}), passing on the "
+                    f"{why}; that side is closed ({all_failures()[0]}), passing on the "
                     f"{side_name(side)}")
                 if att.mode == "shift":
                     g.reason += (f"; straight lateral shift (attempt {attempt}: "
@@ -1049,6 +1094,7 @@ class _Planner:
                 done.add(att.mode)
         tried = ""
         conc = [a for a in attempts if a.mode == first_mode]
+        failures = all_failures()
         if len(conc) > 1 and failures and all("boundary" in f for f in failures):
             tried = (f"; gentler detours (turn radius up to {conc[-1].radius:.2f} m, departure "
                      f"down to {math.degrees(conc[-1].theta):.0f} deg) do not fit either")
@@ -1072,9 +1118,9 @@ class _Planner:
             return False
         smp = path.sample(0.25)
         k = int(np.argmax(path.side * ((smp.points - self.A) @ self.nrm)))
-        res = verify_path(smp.points[k:k + 1, 0], smp.points[k:k + 1, 1], smp.heading[k:k + 1],
-                          [], self.shapes, boundary=self.sc.boundary)
-        return res["boundary_margin_m"] < 0
+        return _swept_boundary_margin(smp.points[k:k + 1, 0], smp.points[k:k + 1, 1],
+                                      smp.heading[k:k + 1], smp.s[k:k + 1], self.shapes,
+                                      self.sc.boundary) < 0
 
     def _fit(self, members: list[int], side: int, radius: float, base: float,
              rounding: str) -> InitialPath:
@@ -1144,27 +1190,34 @@ class _Planner:
         k = int(np.argmax(side * y))
         return float(side * y[k]), float(x[k]), float(x.min()), float(x.max())
 
-    def _blocked_sides(self, members: list[int]) -> dict[int, str]:
-        """Sides on which some member's gap cannot hold the footprint at any heading: the free
-        room across the track beyond the member's farthest point towards that side is less than
-        the least width any footprint shape shows at any yaw (min(width, length) of its
-        rectangle hull: the line across the track at that station cuts a crossing rectangle
-        through its centre in at least that) plus clearance_min_m (twice next to another
-        obstacle). No detour on such a side can pass the verification, so none is tried."""
-        out: dict[int, str] = {}
+    def _blocked_side(self, members: tuple[int, ...], side: int) -> str:
+        """Why ``side`` is closed to the group ``members`` at any heading ("" if it is not):
+        some member's gap cannot hold the footprint at any heading: the free room across the
+        track beyond the member's farthest point towards that side is less than the least width
+        any footprint shape shows at any yaw (min(width, length) of its rectangle hull: the line
+        across the track at that station cuts a crossing rectangle through its centre in at
+        least that) plus clearance_min_m (twice next to another obstacle). No detour on such a
+        side can pass the verification, so none is tried. Never without a field boundary (the
+        room beyond the last obstacle is then unbounded). Kept per plan: it depends on the
+        scenario only."""
+        if self.sc.boundary is None:
+            return ""
+        key = (members, side)
+        if key in self.blocked_cache:
+            return self.blocked_cache[key]
         least = max(min(float(np.ptp(sh[:, 0])), float(np.ptp(sh[:, 1]))) for sh in self.shapes)
-        for side in (1, -1):
-            for j in members:
-                if self._outside_field(j):
-                    continue
-                reach, x_star, _, _ = self._extreme(j, side)
-                room, what, _, need = self._room_beyond(j, side, x_star, reach, least)
-                if room < need:
-                    out[side] = (f"the gap between obstacle {j} and {what} is {room:.2f} m at "
-                                 f"station {x_star:.1f} m (and none wider beyond), less than the "
-                                 f"footprint's least width at any heading + clearance_min_m "
-                                 f"({need:.2f} m)")
-                    break
+        out = ""
+        for j in members:
+            if self._outside_field(j):
+                continue
+            reach, x_star, _, _ = self._extreme(j, side)
+            room, what, _, need = self._room_beyond(j, side, x_star, reach, least)
+            if room < need:
+                out = (f"the gap between obstacle {j} and {what} is {room:.2f} m at station "
+                       f"{x_star:.1f} m (and none wider beyond), less than the footprint's "
+                       f"least width at any heading + clearance_min_m ({need:.2f} m)")
+                break
+        self.blocked_cache[key] = out
         return out
 
     def _outside_field(self, j: int) -> bool:
@@ -1327,7 +1380,7 @@ class _Planner:
                                    sum(a != b for a, b in zip(c, own))))
         first_msg = ""
         for combo in combos:
-            key = (tuple(members), combo, attempt, 0.0, self.geo_version)
+            key = (tuple(members), combo, attempt, 0.0, self._geo_key(members))
             hit = self.ladder_cache.get(key)
             if hit is None:
                 try:
@@ -1504,12 +1557,11 @@ class _Planner:
                 for sh in self.shapes]
         for step in (1.0, 0.25) if coarse else (0.25,):
             smp = path.sample(step)
-            res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], wide,
-                              boundary=self.sc.boundary, s=smp.s)
-            if res["boundary_margin_m"] < 0:  # the 1 m footprints alone bound it from below
+            margin = _swept_boundary_margin(smp.points[:, 0], smp.points[:, 1], smp.heading,
+                                            smp.s, wide, self.sc.boundary)
+            if margin < 0:  # the 1 m footprints alone bound it from below
                 return (f"the detour's footprint (+{grow:g} m corridor) leaves the field "
-                        f"boundary by {'at least ' if step > 0.25 else ''}"
-                        f"{-res['boundary_margin_m']:.3f} m")
+                        f"boundary by {'at least ' if step > 0.25 else ''}{-margin:.3f} m")
         return ""
 
     # ------------------------------------------------------------------ QP
