@@ -22,7 +22,9 @@ same machine load. Printed, every row as new / old:
 * the detour attempts and modes used (``diagnostics["detour_attempts"]`` / ``["detour_mode"]``,
   new tree only);
 * refusal certificates (issue 23, new tree): how many refusals carry a certificate of each kind,
-  and the *planner misses* (refusals without a failed necessary condition) with their figures.
+  and the *planner misses* (refusals without a failed necessary condition) with their figures;
+* what the slowest 5 % of the set (new tree, CPU) are: plans the old tree refused, plans on a
+  fallback detour, plans on the tightest one, refusals.
 
 ``--profile-tail`` also profiles (cProfile, current tree) the slowest 5 % of the set.
 Absolute times depend on the machine and its load; quote the ratios. Nothing is asserted.
@@ -263,6 +265,16 @@ def main() -> None:
             print(f"like for like ({len(same)} scenarios of the same status on both trees), "
                   f"{'wall' if key == 'ms' else 'CPU'}: p95 {_pct(xn, 95) / _pct(xo, 95):.3f}x, "
                   f"p99 {_pct(xn, 99) / _pct(xo, 99):.3f}x")
+    if "set_rounds" in res["old"]:  # what the tail is made of (new tree, CPU)
+        pn = per_scenario("new", "cpu_ms")
+        tail = sorted(range(len(pn)), key=lambda i: -pn[i])[: max(1, len(pn) // 20)]
+        kinds = collections.Counter(
+            "recovered" if i in rec else "refused" if rows_new[i]["status"] != "ok"
+            else "walked" if any(a for a in (rows_new[i].get("attempts") or [])) else "tightest"
+            for i in tail)
+        print(f"slowest 5 % of the set (new, CPU >= {pn[tail[-1]]:.1f} ms): {dict(kinds)} "
+              "(recovered: refused by the old tree; walked: a fallback detour; tightest: "
+              "attempt 0)")
     att = collections.Counter(str(r.get("attempts")) for r in rows_new if r["status"] == "ok")
     print(f"detour attempts used by ok plans (new): {dict(att)}")
     modes = collections.Counter(m for r in rows_new if r["status"] == "ok"
