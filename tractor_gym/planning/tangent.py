@@ -286,20 +286,23 @@ def _entry_at(c: np.ndarray, r: np.ndarray, R: float, theta: float) -> _Entry:
     return _Entry(theta, k, o1, np.array([x1, 0.0]), h, e, float(_u(theta) @ (e - h)))
 
 
-def _ell_k(c: np.ndarray, r: np.ndarray, R: float, theta: float, tol: float
+def _ell_k(circles: list[tuple[float, float, float]], R: float, theta: float, tol: float
            ) -> tuple[float, int]:
-    """Straight-part length ``ell`` and contact circle ``k`` of :func:`_entry_at` (scalar math,
-    for the bisection)."""
+    """Straight-part length ``ell`` and contact circle ``k`` of :func:`_entry_at` (scalar math
+    on the circles as (x, y, r) floats, for the bisection: the same operations, in the same
+    order, as the array form, so the same values)."""
     ct, st = math.cos(theta), math.sin(theta)
-    sup = c[:, 1] * ct - c[:, 0] * st + r
-    k = int(np.argmax(sup))
-    m = float(sup[k])
-    tie = np.nonzero(sup >= m - tol)[0]
+    sup = [cy * ct - cx * st + rr for cx, cy, rr in circles]
+    m = max(sup)
+    k = sup.index(m)  # the first maximum, as np.argmax
+    tie = [i for i, v in enumerate(sup) if v >= m - tol]
     if len(tie) > 1:
-        k = int(tie[np.argmax(c[tie, 0] * ct + c[tie, 1] * st)])
+        along = [circles[i][0] * ct + circles[i][1] * st for i in tie]
+        k = tie[along.index(max(along))]
     x1 = -(m + R * (1.0 - ct)) / st
     hx, hy = x1 + R * st, R - R * ct  # H = O1 - R n(theta)
-    ex, ey = c[k, 0] - r[k] * st, c[k, 1] + r[k] * ct  # E = c_k + r_k n(theta)
+    cx, cy, rr = circles[k]
+    ex, ey = cx - rr * st, cy + rr * ct  # E = c_k + r_k n(theta)
     return ct * (ex - hx) + st * (ey - hy), k
 
 
@@ -313,15 +316,16 @@ def _entry(c: np.ndarray, r: np.ndarray, R: float, theta_max: float) -> _Entry:
     # circle: it is the contact, no bisection needed)
     lo, hi = 1e-9, theta_max
     tol = _TIE_REL * _scale(c, r)
+    circles = [(float(a), float(b), float(q)) for (a, b), q in zip(c, r)]
     for _ in range(80 if len(c) > 1 else 0):
         mid = 0.5 * (lo + hi)
-        if _ell_k(c, r, R, mid, tol)[0] >= 0.0:
+        if _ell_k(circles, R, mid, tol)[0] >= 0.0:
             lo = mid
         else:
             hi = mid
         if hi - lo < 1e-13:
             break
-    k_lo, k_hi = _ell_k(c, r, R, lo, tol)[1], _ell_k(c, r, R, hi, tol)[1]
+    k_lo, k_hi = _ell_k(circles, R, lo, tol)[1], _ell_k(circles, R, hi, tol)[1]
     if k_lo != k_hi:
         # ell jumps where the contact switches (the line becomes the outer tangent of two
         # circles, k_hi met first): O1 touches that hull edge between them; the path joins it
