@@ -152,3 +152,147 @@ def test_all_names_every_public_kernel_and_constant():
     public = {n for n in public if not n.startswith("_")}
     assert {"encode_observation", "wrap_angle", "O_GRID", "N_OBS_PARAMS"} <= public
     assert sorted(kernels.__all__) == sorted(public)
+
+
+def test_py_hypot_is_cpythons_math_hypot_bit_for_bit():
+    """Over every magnitude (subnormal to huge, ratios 1e-9 to 1e3) and the special values, the
+    compiled hypot is ``math.hypot``'s float; libm's (``np.hypot``) is not, on this sample."""
+    rng = np.random.default_rng(11)
+    libm_differs = 0
+    for scale in (1e-310, 1e-300, 1e-8, 1.0, 7.0, 1e6, 1e300):
+        xs = (rng.standard_normal(20_000) * scale).tolist()
+        ys = (rng.standard_normal(20_000) * scale
+              * rng.choice([1e-9, 1e-3, 1.0, 1e3], 20_000)).tolist()
+        for x, y in zip(xs, ys, strict=True):
+            want = math.hypot(x, y)
+            assert kernels.py_hypot(x, y) == want, (x, y)
+            libm_differs += float(np.hypot(x, y)) != want
+    assert libm_differs > 0  # the reason py_hypot exists
+    specials = [0.0, -0.0, 5e-324, 2.2250738585072014e-308, 1e308, math.inf, -math.inf, math.nan]
+    for x in specials:
+        for y in specials:
+            got, want = kernels.py_hypot(x, y), math.hypot(x, y)
+            assert got == want or (math.isnan(got) and math.isnan(want)), (x, y)
+
+
+def _convex_distance_python(a, b):
+    """geometry.convex_distance as it was in Python before it was compiled (the reference)."""
+    def overlap(a, b):
+        axes = []
+        for poly in (a, b):
+            n = len(poly)
+            for i in range(n if n > 2 else n - 1):
+                (ax, ay), (bx, by) = poly[i], poly[(i + 1) % n]
+                axes.append((ay - by, bx - ax))
+                if n == 2:
+                    axes.append((bx - ax, by - ay))
+        if not axes:
+            return a[0] == b[0]
+        for nx, ny in axes:
+            if nx == 0.0 and ny == 0.0:
+                continue
+            pa = [x * nx + y * ny for x, y in a]
+            pb = [x * nx + y * ny for x, y in b]
+            if max(pa) < min(pb) or max(pb) < min(pa):
+                return False
+        return True
+
+    if overlap(a, b):
+        return 0.0
+    best = math.inf
+    for p, q in ((a, b), (b, a)):
+        n = len(q)
+        edges = []
+        for i in range(n if n > 2 else n - 1 if n == 2 else 0):
+            (ax, ay), (bx, by) = q[i], q[(i + 1) % n]
+            dx, dy = bx - ax, by - ay
+            edges.append((ax, ay, dx, dy, dx * dx + dy * dy))
+        for px, py in p:
+            for ax, ay, dx, dy, l2 in edges:
+                t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
+                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                best = min(best, math.hypot(ax + t * dx - px, ay + t * dy - py))
+    if best == math.inf:
+        (ax, ay), (bx, by) = a[0], b[0]
+        best = math.hypot(bx - ax, by - ay)
+    return best
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32), n=st.integers(1, 7), m=st.integers(1, 7),
+       dx=st.floats(-6, 6), dy=st.floats(-6, 6), snap=st.booleans())
+def test_convex_distance_compiled_equals_the_python_formula(seed, n, m, dx, dy, snap):
+    """The compiled convex distance (points, segments, polygons; apart, touching, overlapping;
+    integer-snapped vertices give exact touches and parallel edges) is the Python formula's
+    float."""
+    from tractor_gym.geometry import convex_distance
+
+    rng = np.random.default_rng(seed)
+
+    def poly(k, cx, cy):
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+        r = rng.uniform(0.5, 3.0)
+        pts = np.column_stack([cx + r * np.cos(ang), cy + r * np.sin(ang)])
+        return [tuple(map(float, v)) for v in (np.round(pts) if snap else pts)]
+
+    a, b = poly(n, 0.0, 0.0), poly(m, dx, dy)
+    assert convex_distance(a, b) == _convex_distance_python(a, b)
+    assert convex_distance(b, a) == _convex_distance_python(b, a)
+
+
+def _goal_point_near_python(path, s, ld, vx, vy):
+    """ReferencePath.goal_point_near as it was in Python before it was compiled (the
+    reference; math.hypot decides the first branch)."""
+    import bisect
+
+    from tractor_gym.geometry import _circle_segment_exit, _extension_exit, _position
+
+    X, Y, S, H = (a.tolist() for a in (path.x, path.y, path.s, path.heading))
+    length, L2 = S[-1], ld * ld
+    px, py = _position(s, X, Y, S, H)
+    d0 = math.hypot(px - vx, py - vy)
+    if d0 * d0 >= L2:
+        return _position(s + ld, X, Y, S, H)
+    n = len(S)
+    s0 = s if s > 0.0 else 0.0
+    i0 = bisect.bisect_right(S, s0)
+    i1 = bisect.bisect_right(S, s + 3.0 * ld)
+    skip = bisect.bisect_left(S, s + (ld - d0) - 1e-9, i0) - 1
+    j = skip if skip > i0 else i0
+    last = i1 if i1 < n - 1 else n - 1
+    while j <= last:
+        dx, dy = X[j] - vx, Y[j] - vy
+        if dx * dx + dy * dy >= L2:
+            ax, ay = _position(s0, X, Y, S, H) if j == i0 else (X[j - 1], Y[j - 1])
+            bx, by = X[j], Y[j]
+            t = _circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
+            if t is not None:
+                return ax + t * (bx - ax), ay + t * (by - ay)
+            break
+        j += 1
+    base = (s if s > length else length) - length
+    hit = _extension_exit(X[-1], Y[-1], H[-1], base, vx, vy, L2)
+    if hit is not None:
+        return hit[0], hit[1]
+    return _position(s + ld, X, Y, S, H)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32))
+def test_goal_point_near_compiled_equals_the_python_formula(seed):
+    """The compiled goal point is the Python formula's, bit for bit: vehicles near and off the
+    path (including exactly ``ld`` from the point at ``s``, where the first branch flips),
+    before the start, past the end, short and long look-aheads."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 2.0 * math.pi, int(rng.integers(3, 300)))
+    path = ReferencePath.from_samples(
+        rng.uniform(3.0, 9.0) * t, rng.uniform(0.0, 6.0) * np.sin(t * rng.uniform(0.5, 2.0)))
+    for _ in range(60):
+        s = float(rng.uniform(-3.0, path.length + 5.0))
+        ld = float(rng.choice([0.05, 0.5, 2.0, 9.0, 40.0]) * rng.uniform(0.5, 1.5))
+        px, py = path.position_at(s)
+        a = float(rng.uniform(-math.pi, math.pi))
+        r = ld if rng.uniform() < 0.3 else float(rng.uniform(0.0, 2.0 * ld))
+        vx, vy = px + r * math.cos(a), py + r * math.sin(a)
+        got = path.goal_point_near(s, ld, vx, vy)
+        assert tuple(map(float, got)) == _goal_point_near_python(path, s, ld, vx, vy)

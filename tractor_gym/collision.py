@@ -262,6 +262,14 @@ class CollisionWorld:
         self._k_circles = np.array(self._obs_circles, dtype=np.float64).reshape(-1, 3)
         self._k_is_circle = np.array(self._obs_is_circle, dtype=np.bool_)
         self._k_rects = np.array(self._rects, dtype=np.float64).reshape(-1, 4)
+        # ... and for kernels.exact_obstacle_distance: the parts' polygons and every obstacle
+        # shape's points, zero-padded, with their counts
+        self._k_parts, self._k_n_part = _padded(self._part_vertices)
+        self._k_shapes, self._k_n_shape = _padded([e[3] for e in self._obs_exact])
+        self._k_shape_circles = np.array(
+            [e[:3] for e in self._obs_exact], dtype=np.float64).reshape(-1, 3)
+        self._k_shape_radius = np.array(
+            [math.nan if e[4] is None else e[4] for e in self._obs_exact], dtype=np.float64)
         self._pose = (0.0, 0.0, 0.0)
         self._synced = False
         self._free = (0.0, 0.0, -math.inf)  # sweep prefilter cache: (x, y, free radius)
@@ -453,32 +461,12 @@ class CollisionWorld:
         )
         if need_world:
             self.set_pose(x, y, heading)
-            best = self._exact_obstacle_distance(x, y, c, s, best)
+            best = kernels.exact_obstacle_distance(
+                x, y, c, s, best, self._k_parts, self._k_n_part, self._k_rects,
+                self._k_shapes, self._k_n_shape, self._k_shape_circles, self._k_shape_radius,
+                _PRUNE_MARGIN_M,
+            )
         return best, gap_lb
-
-    def _exact_obstacle_distance(
-        self, x: float, y: float, c: float, s: float, best: float
-    ) -> float:
-        """``min(best, clearance(include_boundary=False))`` at pose (x, y) with heading cosine
-        and sine (c, s), for ``best <= clearance_range_m``, without asking pymunk: the shapes
-        Chipmunk's rounded query would find are those within the range, and of these only the
-        ones whose prefilter circle lies within ``best`` (plus a rounding margin) of a part's
-        bounding box can beat ``best``; each is measured as :meth:`clearance` measures it."""
-        for local, rect in zip(self._part_vertices, self._rects, strict=True):
-            part = None
-            for cx, cy, r, pts, rad in self._obs_exact:
-                dx, dy = cx - x, cy - y
-                if box_point_distance(c * dx + s * dy, c * dy - s * dx, rect) - r > (
-                        best + _PRUNE_MARGIN_M):
-                    continue
-                if part is None:
-                    part = [(x + c * px - s * py, y + s * px + c * py) for px, py in local]
-                d = convex_distance(part, pts)
-                if rad is not None:
-                    d = max(d - rad, 0.0)
-                if d < best:
-                    best = d
-        return best
 
     def could_touch(
         self, x: float, y: float, heading: float, move_m: float, obstacle_gap_m: float
@@ -538,6 +526,15 @@ class CollisionWorld:
         x, y, h = self._pose
         return (f"CollisionWorld({self.scenario.name!r}, {self.vehicle_params.name!r}, "
                 f"{len(self.scenario.obstacles)} obstacles, pose=({x:.3f}, {y:.3f}, {h:.3f}))")
+
+
+def _padded(polys: Sequence[Sequence[tuple[float, float]]]) -> tuple[np.ndarray, np.ndarray]:
+    """(P, V, 2) float64 array of the point lists (zero-padded to the longest), their lengths."""
+    width = max((len(p) for p in polys), default=1)
+    out = np.zeros((len(polys), width, 2), dtype=np.float64)
+    for k, pts in enumerate(polys):
+        out[k, : len(pts)] = pts
+    return out, np.array([len(p) for p in polys], dtype=np.int64)
 
 
 def _shape_points(shape: pymunk.Shape) -> tuple[list[tuple[float, float]], float | None]:

@@ -74,62 +74,12 @@ def convex_distance(
     is a segment, a 1-vertex list a point), 0 when they touch or overlap.
 
     Exact: separating-axis test on every edge normal for overlap, else the least vertex-to-edge
-    distance of either polygon to the other (pure Python: a handful of vertices per call).
+    distance of either polygon to the other (compiled: :func:`tractor_gym.kernels.convex_distance`,
+    with CPython's ``math.hypot`` bit for bit).
     """
-    if _convex_overlap(a, b):
-        return 0.0
-    best = math.inf
-    hypot = math.hypot
-    for p, q in ((a, b), (b, a)):
-        n = len(q)
-        edges = []  # (ax, ay, dx, dy, |d|^2) of q's edges, then each vertex of p to each edge
-        for i in range(n if n > 2 else n - 1 if n == 2 else 0):
-            ax, ay = q[i]
-            bx, by = q[(i + 1) % n]
-            dx, dy = bx - ax, by - ay
-            edges.append((ax, ay, dx, dy, dx * dx + dy * dy))
-        for px, py in p:
-            for ax, ay, dx, dy, l2 in edges:
-                t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
-                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-                d = hypot(ax + t * dx - px, ay + t * dy - py)
-                if d < best:
-                    best = d
-    if best == math.inf:  # two points
-        (ax, ay), (bx, by) = a[0], b[0]
-        best = math.hypot(bx - ax, by - ay)
-    return best
-
-
-def _convex_overlap(a: Sequence[tuple[float, float]], b: Sequence[tuple[float, float]]) -> bool:
-    """True unless some edge normal of ``a`` or ``b`` (or, for two segments/points, the normal of
-    the line joining them) separates the two convex sets; touching counts as overlap."""
-    axes: list[tuple[float, float]] = []
-    for poly in (a, b):
-        n = len(poly)
-        for i in range(n if n > 2 else n - 1):
-            (ax, ay), (bx, by) = poly[i], poly[(i + 1) % n]
-            axes.append((ay - by, bx - ax))
-            if n == 2:  # a segment is also separated along its own direction
-                axes.append((bx - ax, by - ay))
-    if not axes:
-        return a[0] == b[0]
-    for nx, ny in axes:
-        if nx == 0.0 and ny == 0.0:
-            continue
-        amin = amax = a[0][0] * nx + a[0][1] * ny
-        for x, y in a[1:]:
-            v = x * nx + y * ny
-            amin = v if v < amin else amin
-            amax = v if v > amax else amax
-        bmin = bmax = b[0][0] * nx + b[0][1] * ny
-        for x, y in b[1:]:
-            v = x * nx + y * ny
-            bmin = v if v < bmin else bmin
-            bmax = v if v > bmax else bmax
-        if amax < bmin or bmax < amin:
-            return False
-    return True
+    pa = np.asarray(a, dtype=np.float64).reshape(-1, 2)
+    pb = np.asarray(b, dtype=np.float64).reshape(-1, 2)
+    return kernels.convex_distance(pa, len(pa), pb, len(pb))
 
 
 def _finite_points(points: ArrayLike, name: str, min_points: int = 1) -> np.ndarray:
@@ -614,45 +564,14 @@ class ReferencePath:
     ) -> tuple[float, float]:
         """(x, y) of ``goal_point(s, lookahead_m, "euclidean", (vx, vy))``; skips the samples that
         provably lie inside the look-ahead circle (arc distance < L_d - distance to the point at
-        ``s``)."""
+        ``s``). Compiled: :func:`tractor_gym.kernels.goal_point_near`."""
         try:
-            X, Y, S, H, _, _, _, _ = self._py  # type: ignore[attr-defined]
+            X, Y, S, H = self._goal_arrays  # type: ignore[attr-defined,has-type]
         except AttributeError:
-            X, Y, S, H, _, _, _, _ = self._lists()
-        length = S[-1]
-        ld = lookahead_m
-        L2 = ld * ld
-        px, py = _position(s, X, Y, S, H)
-        d0 = math.hypot(px - vx, py - vy)
-        if d0 * d0 >= L2:
-            return _position(s + ld, X, Y, S, H)
-        n = len(S)
-        s0 = s if s > 0.0 else 0.0
-        i0 = bisect.bisect_right(S, s0)
-        i1 = bisect.bisect_right(S, s + 3.0 * ld)
-        # samples with s_j - s < ld - d0 are strictly inside the circle: skip them
-        skip = bisect.bisect_left(S, s + (ld - d0) - 1e-9, i0) - 1
-        j = skip if skip > i0 else i0
-        last = i1 if i1 < n - 1 else n - 1
-        while j <= last:
-            dx, dy = X[j] - vx, Y[j] - vy
-            if dx * dx + dy * dy >= L2:
-                if j == i0:
-                    ax, ay = _position(s0, X, Y, S, H)
-                else:
-                    ax, ay = X[j - 1], Y[j - 1]
-                bx, by = X[j], Y[j]
-                t = _circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
-                if t is not None:
-                    return ax + t * (bx - ax), ay + t * (by - ay)
-                break
-            j += 1
-        # beyond the sampled end: the straight extension
-        base = (s if s > length else length) - length
-        hit = _extension_exit(X[-1], Y[-1], H[-1], base, vx, vy, L2)
-        if hit is not None:
-            return hit[0], hit[1]
-        return _position(s + ld, X, Y, S, H)
+            X, Y, S, H = (np.ascontiguousarray(a, dtype=np.float64)
+                          for a in (self.x, self.y, self.s, self.heading))
+            object.__setattr__(self, "_goal_arrays", (X, Y, S, H))
+        return kernels.goal_point_near(s, lookahead_m, vx, vy, X, Y, S, H)
 
     # ---------------------------------------------------------------- goal point
     def goal_point(

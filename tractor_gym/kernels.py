@@ -16,6 +16,7 @@ the first import on a machine pays the compile (see ``docs/env.md``, "Compiled k
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 from numba import njit
@@ -44,9 +45,14 @@ __all__ = [
     "P_WALK_STEP",
     "box_point_distance",
     "circle_clearance",
+    "convex_distance",
+    "convex_overlap",
     "encode_observation",
+    "exact_obstacle_distance",
+    "goal_point_near",
     "physics_substeps",
     "project_near",
+    "py_hypot",
     "wrap_angle",
 ]
 
@@ -378,3 +384,340 @@ def _row_less(r0: float, r1: float, r2: float, r3: float, rows: np.ndarray, q: i
     if r2 != rows[q, 2]:
         return r2 < rows[q, 2]
     return r3 < rows[q, 3]
+
+
+# --------------------------------------------------------------------------------------------------
+# CPython's math.hypot, bit for bit
+# --------------------------------------------------------------------------------------------------
+_SPLIT = 134217729.0  # 2**27 + 1: Veltkamp's splitter for binary64
+_DBL_MIN = 2.2250738585072014e-308
+# CPython < 3.12 treats a subnormal maximum by division (3.12: rescaling by DBL_MIN)
+_PY_LT_312 = sys.version_info < (3, 12)
+
+
+@njit(cache=True)
+def _two_product(x: float, y: float) -> tuple[float, float]:
+    """(x * y rounded, its exact rounding error): Dekker's product on Veltkamp halves (equal to
+    ``fma(x, y, -x * y)`` for the scaled operands of :func:`py_hypot`, which cannot overflow)."""
+    z = x * y
+    cx = _SPLIT * x
+    xh = cx - (cx - x)
+    xl = x - xh
+    cy = _SPLIT * y
+    yh = cy - (cy - y)
+    yl = y - yh
+    zz = ((xh * yh - z) + xh * yl + xl * yh) + xl * yl
+    return z, zz
+
+
+@njit(cache=True)
+def _norm2(a: float, b: float, mx: float) -> float:
+    """CPython's ``vector_norm`` of the two non-negative finite values (a, b) with maximum
+    ``mx`` > 0 and normal: scaled to [0.5, 1), squared and summed error-free, one differential
+    correction of the square root (Objects/mathmodule.c, 3.10+)."""
+    max_e = math.frexp(mx)[1]
+    scale = math.ldexp(1.0, -max_e)
+    csum = 1.0
+    frac1 = 0.0
+    frac2 = 0.0
+    for v in (a, b):
+        x = v * scale
+        hi, lo = _two_product(x, x)
+        sm = csum + hi
+        frac1 += lo
+        frac2 += (csum - sm) + hi
+        csum = sm
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_product(-h, h)
+    sm = csum + hi
+    frac1 += lo
+    frac2 += (csum - sm) + hi
+    csum = sm
+    x = csum - 1.0 + (frac1 + frac2)
+    h += x / (2.0 * h)
+    return h / scale
+
+
+@njit(cache=True)
+def _norm2_tiny(a: float, b: float, mx: float) -> float:
+    """CPython 3.11's ``vector_norm`` branch for a maximum below 2**-1024 (``ldexp(1.0, -max_e)``
+    would overflow): the values divided by the maximum, squared and summed compensated."""
+    csum = 1.0
+    frac = 0.0
+    for v in (a, b):
+        x = v / mx
+        x = x * x
+        old = csum
+        csum += x
+        frac += (old - csum) + x
+    return mx * math.sqrt(csum - 1.0 + frac)
+
+
+@njit(cache=True)
+def py_hypot(x: float, y: float) -> float:
+    """``math.hypot(x, y)`` exactly as CPython computes it (not libm's ``hypot``, which numba's
+    ``math.hypot`` calls and which differs from it in the last bit for some inputs)."""
+    a = abs(x)
+    b = abs(y)
+    found_nan = a != a or b != b
+    mx = 0.0
+    if a > mx:
+        mx = a
+    if b > mx:
+        mx = b
+    if math.isinf(mx):
+        return mx
+    if found_nan:
+        return math.nan
+    if mx == 0.0:
+        return mx
+    if math.frexp(mx)[1] < -1023:  # ldexp(1.0, -max_e) would overflow
+        if _PY_LT_312:
+            return _norm2_tiny(a, b, mx)
+        return _DBL_MIN * _norm2(a / _DBL_MIN, b / _DBL_MIN, mx / _DBL_MIN)
+    return _norm2(a, b, mx)
+
+
+# --------------------------------------------------------------------------------------------------
+# convex polygon distance (geometry.convex_distance) and the per-step exact obstacle distance
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _n_edges(n: int) -> int:
+    """Edges of an n-vertex list: a polygon's n, a segment's 1, a point's 0."""
+    return n if n > 2 else (n - 1 if n == 2 else 0)
+
+
+@njit(cache=True)
+def _separated(a: np.ndarray, na: int, b: np.ndarray, nb: int, nx: float, ny: float) -> bool:
+    """True when the axis (nx, ny) separates a[:na] and b[:nb] (touching is not separated)."""
+    if nx == 0.0 and ny == 0.0:
+        return False
+    amin = amax = a[0, 0] * nx + a[0, 1] * ny
+    for i in range(1, na):
+        v = a[i, 0] * nx + a[i, 1] * ny
+        amin = v if v < amin else amin
+        amax = v if v > amax else amax
+    bmin = bmax = b[0, 0] * nx + b[0, 1] * ny
+    for i in range(1, nb):
+        v = b[i, 0] * nx + b[i, 1] * ny
+        bmin = v if v < bmin else bmin
+        bmax = v if v > bmax else bmax
+    return amax < bmin or bmax < amin
+
+
+@njit(cache=True)
+def convex_overlap(a: np.ndarray, na: int, b: np.ndarray, nb: int) -> bool:
+    """True unless an edge normal of a[:na] or b[:nb] (rows x, y; a segment also along its own
+    direction) separates the two convex sets; touching counts as overlap. Two points overlap
+    when equal. The axes in the order of :func:`tractor_gym.geometry.convex_distance`'s."""
+    if na < 2 and nb < 2:
+        return a[0, 0] == b[0, 0] and a[0, 1] == b[0, 1]
+    for side in range(2):
+        p, n = (a, na) if side == 0 else (b, nb)
+        for i in range(n if n > 2 else n - 1):
+            j = i + 1 if i + 1 < n else 0
+            ax, ay, bx, by = p[i, 0], p[i, 1], p[j, 0], p[j, 1]
+            if _separated(a, na, b, nb, ay - by, bx - ax):
+                return False
+            if n == 2 and _separated(a, na, b, nb, bx - ax, by - ay):
+                return False
+    return True
+
+
+@njit(cache=True)
+def _vertex_edge_min(p: np.ndarray, np_: int, q: np.ndarray, nq: int, best: float) -> float:
+    """``best`` lowered by the distance of every vertex of p[:np_] to every edge of q[:nq]."""
+    ne = _n_edges(nq)
+    for k in range(np_):
+        px, py = p[k, 0], p[k, 1]
+        for i in range(ne):
+            j = i + 1 if i + 1 < nq else 0
+            ax, ay = q[i, 0], q[i, 1]
+            dx, dy = q[j, 0] - ax, q[j, 1] - ay
+            l2 = dx * dx + dy * dy
+            t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            d = py_hypot(ax + t * dx - px, ay + t * dy - py)
+            if d < best:
+                best = d
+    return best
+
+
+@njit(cache=True)
+def convex_distance(a: np.ndarray, na: int, b: np.ndarray, nb: int) -> float:
+    """Distance (m) between the convex polygons a[:na] and b[:nb] (rows x, y, either winding; 2
+    rows a segment, 1 a point), 0 when they touch or overlap: the separating-axis test, else the
+    least vertex-to-edge distance either way (the formulas of
+    :func:`tractor_gym.geometry.convex_distance`, which calls this)."""
+    if convex_overlap(a, na, b, nb):
+        return 0.0
+    best = _vertex_edge_min(a, na, b, nb, math.inf)
+    best = _vertex_edge_min(b, nb, a, na, best)
+    if best == math.inf:  # two points
+        best = py_hypot(b[0, 0] - a[0, 0], b[0, 1] - a[0, 1])
+    return best
+
+
+@njit(cache=True)
+def exact_obstacle_distance(
+    x: float, y: float, c: float, s: float, best: float, parts: np.ndarray, n_part: np.ndarray,
+    rects: np.ndarray, shapes: np.ndarray, n_shape: np.ndarray, circ: np.ndarray,
+    radius: np.ndarray, margin: float,
+) -> float:
+    """``best`` lowered by the exact distance from the vehicle parts at pose (x, y) with heading
+    cosine and sine (c, s) to every obstacle shape whose prefilter circle lies within ``best +
+    margin`` of the part's bounding box (the loop of
+    :meth:`tractor_gym.collision.CollisionWorld._exact_obstacle_distance`). ``parts`` (P, V, 2):
+    part polygons in the rear-axle frame (``n_part`` vertices each), ``rects`` (P, 4) their boxes
+    x0, x1, y0, y1; ``shapes`` (M, K, 2): obstacle shapes' points (``n_shape`` each), ``circ``
+    (M, 3) their prefilter circles, ``radius`` (M,) the circle's radius (NaN: a polygon)."""
+    world = np.empty((parts.shape[1], 2))
+    for k in range(parts.shape[0]):
+        x0, x1, y0, y1 = rects[k, 0], rects[k, 1], rects[k, 2], rects[k, 3]
+        nv = n_part[k]
+        placed = False
+        for j in range(shapes.shape[0]):
+            dx, dy = circ[j, 0] - x, circ[j, 1] - y
+            if box_point_distance(c * dx + s * dy, c * dy - s * dx, x0, x1, y0, y1) - circ[
+                    j, 2] > best + margin:
+                continue
+            if not placed:
+                for i in range(nv):
+                    px, py = parts[k, i, 0], parts[k, i, 1]
+                    world[i, 0] = x + c * px - s * py
+                    world[i, 1] = y + s * px + c * py
+                placed = True
+            d = convex_distance(world, nv, shapes[j], n_shape[j])
+            r = radius[j]
+            if r == r:  # a circle: the distance to its centre minus the radius, >= 0
+                d = d - r
+                if 0.0 > d:
+                    d = 0.0
+            if d < best:
+                best = d
+    return best
+
+
+# --------------------------------------------------------------------------------------------------
+# the Euclidean pure-pursuit goal point (geometry.ReferencePath.goal_point_near)
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _bisect_right(a: np.ndarray, v: float, lo: int) -> int:
+    """Python's ``bisect.bisect_right(a, v, lo)`` on a sorted float64 array."""
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if v < a[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@njit(cache=True)
+def _bisect_left(a: np.ndarray, v: float, lo: int) -> int:
+    """Python's ``bisect.bisect_left(a, v, lo)`` on a sorted float64 array."""
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _position(
+    s: float, X: np.ndarray, Y: np.ndarray, S: np.ndarray, H: np.ndarray
+) -> tuple[float, float]:
+    """(x, y) at arc length s of the sampled path: linear between samples, straight beyond the
+    ends."""
+    n = S.shape[0]
+    length = S[n - 1]
+    if s <= 0.0:
+        h = H[0]
+        return X[0] + s * math.cos(h), Y[0] + s * math.sin(h)
+    if s >= length:
+        h = H[n - 1]
+        d = s - length
+        return X[n - 1] + d * math.cos(h), Y[n - 1] + d * math.sin(h)
+    j = _bisect_right(S, s, 0) - 1
+    f = (s - S[j]) / (S[j + 1] - S[j])
+    return X[j] + f * (X[j + 1] - X[j]), Y[j] + f * (Y[j + 1] - Y[j])
+
+
+@njit(cache=True)
+def _circle_segment_exit(
+    vx: float, vy: float, ax: float, ay: float, bx: float, by: float, L2: float
+) -> float:
+    """Parameter t in [0, 1] where segment a->b leaves the circle |p - v|^2 = L2 (a inside);
+    -1.0 when it does not."""
+    dx, dy = bx - ax, by - ay
+    wx, wy = ax - vx, ay - vy
+    a = dx * dx + dy * dy
+    if a <= 0.0:
+        return -1.0
+    b = wx * dx + wy * dy
+    c = wx * wx + wy * wy - L2
+    disc = b * b - a * c
+    if disc < 0.0:
+        return -1.0
+    t = (-b + math.sqrt(disc)) / a
+    if 0.0 > t:  # min(max(t, 0.0), 1.0) as Python evaluates it
+        t = 0.0
+    if 1.0 < t:
+        t = 1.0
+    return t
+
+
+@njit(cache=True)
+def goal_point_near(
+    s: float, ld: float, vx: float, vy: float, X: np.ndarray, Y: np.ndarray, S: np.ndarray,
+    H: np.ndarray,
+) -> tuple[float, float]:
+    """(x, y) of the Euclidean pure-pursuit goal point ``ld`` (m) ahead of arc length ``s`` seen
+    from the vehicle at (vx, vy) on the sampled path (X, Y, S, H), straight beyond its end; see
+    :meth:`tractor_gym.geometry.ReferencePath.goal_point_near` (the distance to the point at
+    ``s`` is CPython's ``math.hypot``, :func:`py_hypot`, as in the Python it replaced)."""
+    n = S.shape[0]
+    length = S[n - 1]
+    L2 = ld * ld
+    px, py = _position(s, X, Y, S, H)
+    d0 = py_hypot(px - vx, py - vy)
+    if d0 * d0 >= L2:
+        return _position(s + ld, X, Y, S, H)
+    s0 = s if s > 0.0 else 0.0
+    i0 = _bisect_right(S, s0, 0)
+    i1 = _bisect_right(S, s + 3.0 * ld, 0)
+    # samples with s_j - s < ld - d0 are strictly inside the circle: skip them
+    skip = _bisect_left(S, s + (ld - d0) - 1e-9, i0) - 1
+    j = skip if skip > i0 else i0
+    last = i1 if i1 < n - 1 else n - 1
+    while j <= last:
+        dx, dy = X[j] - vx, Y[j] - vy
+        if dx * dx + dy * dy >= L2:
+            if j == i0:
+                ax, ay = _position(s0, X, Y, S, H)
+            else:
+                ax, ay = X[j - 1], Y[j - 1]
+            bx, by = X[j], Y[j]
+            t = _circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
+            if t >= 0.0:
+                return ax + t * (bx - ax), ay + t * (by - ay)
+            break
+        j += 1
+    # beyond the sampled end: the straight extension, from `base` m past the end
+    base = (s if s > length else length) - length
+    eh = H[n - 1]
+    ux, uy = math.cos(eh), math.sin(eh)
+    ax, ay = X[n - 1] + base * ux, Y[n - 1] + base * uy
+    wx, wy = ax - vx, ay - vy
+    b = wx * ux + wy * uy
+    c = wx * wx + wy * wy - L2
+    disc = b * b - c
+    if disc >= 0.0:
+        t = -b + math.sqrt(disc)
+        if t >= 0.0:
+            return ax + t * ux, ay + t * uy
+    return _position(s + ld, X, Y, S, H)
