@@ -296,3 +296,42 @@ def test_goal_point_near_compiled_equals_the_python_formula(seed):
         vx, vy = px + r * math.cos(a), py + r * math.sin(a)
         got = path.goal_point_near(s, ld, vx, vy)
         assert tuple(map(float, got)) == _goal_point_near_python(path, s, ld, vx, vy)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32))
+def test_pure_pursuit_compiled_equals_the_python_formula(seed):
+    """control.pure_pursuit_steer (compiled) is the Python formula's float: goals ahead, beside,
+    behind (full lock) and on the vehicle, and the env's pursuit_command is goal point + steer."""
+    rng = np.random.default_rng(seed)
+    L, ms = 2.3, 0.6
+
+    def python(x, y, h, gx, gy):
+        dx, dy = gx - x, gy - y
+        chord = math.hypot(dx, dy)
+        if chord < 1e-9:
+            return 0.0, 0.0, 0.0
+        alpha = wrap_angle(math.atan2(dy, dx) - h)
+        if abs(alpha) >= 0.5 * math.pi:
+            delta = math.copysign(ms, alpha)
+        else:
+            delta = math.atan2(2.0 * L * math.sin(alpha), chord)
+        return min(max(delta, -ms), ms), chord, alpha
+
+    from tractor_gym.control import pure_pursuit_steer
+
+    for _ in range(200):
+        x, y, h = (float(v) for v in rng.uniform(-5, 5, 3))
+        r = float(rng.choice([0.0, 1e-10, 0.3, 4.0]))
+        a = float(rng.uniform(-math.pi, math.pi))
+        gx, gy = x + r * math.cos(a), y + r * math.sin(a)
+        assert pure_pursuit_steer(x, y, h, gx, gy, L, ms) == python(x, y, h, gx, gy)
+    t = np.linspace(0.0, 2.0 * math.pi, 200)
+    path = ReferencePath.from_samples(8.0 * t, 4.0 * np.sin(t))
+    for _ in range(50):
+        s = float(rng.uniform(0.0, path.length))
+        px, py = path.position_at(s)
+        x, y, h, ld = px + rng.normal(), py + rng.normal(), float(rng.normal()), 3.0
+        gx, gy = path.goal_point_near(s, ld, x, y)
+        want = (pure_pursuit_steer(x, y, h, gx, gy, L, ms)[0], gx, gy)
+        assert kernels.pursuit_command(s, ld, x, y, h, *path.sampled_arrays(), L, ms) == want

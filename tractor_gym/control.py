@@ -9,12 +9,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from tractor_gym import kernels
 from tractor_gym.geometry import ReferencePath, wrap_angle
 
 __all__ = ["PursuitCommand", "pure_pursuit", "pure_pursuit_steer", "stanley"]
-
-_HALF_PI = 0.5 * math.pi  # |bearing| from which the goal is behind: full lock
-
 
 @dataclass(frozen=True)
 class PursuitCommand:
@@ -45,22 +43,12 @@ def pure_pursuit_steer(
     eq. 23: delta = atan(2 L sin(alpha) / L_d), with L_d the *actual* chord from the rear axle to the
     goal point (not the nominal look-ahead). alpha is the goal's bearing relative to the heading.
     A goal behind the vehicle (|alpha| > pi/2) gives full lock towards it. Returns
-    (delta, chord, alpha).
+    (delta, chord, alpha); compiled: :func:`tractor_gym.kernels.pure_pursuit_steer`.
     """
-    dx, dy = goal_x - x, goal_y - y
-    chord = math.hypot(dx, dy)
-    if chord < 1e-9:
-        return 0.0, 0.0, 0.0
-    alpha = float(wrap_angle(math.atan2(dy, dx) - heading))
-    if abs(alpha) >= _HALF_PI:
-        delta = math.copysign(max_steer_rad, alpha)
-    else:
-        delta = math.atan2(2.0 * wheelbase_m * math.sin(alpha), chord)
-    if delta > max_steer_rad:
-        delta = max_steer_rad
-    elif delta < -max_steer_rad:
-        delta = -max_steer_rad
-    return delta, chord, alpha
+    return kernels.pure_pursuit_steer(
+        float(x), float(y), float(heading), float(goal_x), float(goal_y), float(wheelbase_m),
+        float(max_steer_rad),
+    )
 
 
 def pure_pursuit(

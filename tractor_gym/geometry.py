@@ -568,10 +568,19 @@ class ReferencePath:
         try:
             X, Y, S, H = self._goal_arrays  # type: ignore[attr-defined,has-type]
         except AttributeError:
-            X, Y, S, H = (np.ascontiguousarray(a, dtype=np.float64)
-                          for a in (self.x, self.y, self.s, self.heading))
-            object.__setattr__(self, "_goal_arrays", (X, Y, S, H))
+            X, Y, S, H = self.sampled_arrays()
         return kernels.goal_point_near(s, lookahead_m, vx, vy, X, Y, S, H)
+
+    def sampled_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(x, y, s, heading) as the contiguous float64 arrays the compiled per-step queries
+        (:func:`~tractor_gym.kernels.goal_point_near`) take (built on first use)."""
+        try:
+            return self._goal_arrays  # type: ignore[attr-defined,has-type]
+        except AttributeError:
+            arrs = tuple(np.array(a, dtype=np.float64, order="C")
+                         for a in (self.x, self.y, self.s, self.heading))
+            object.__setattr__(self, "_goal_arrays", arrs)
+            return arrs  # type: ignore[return-value]
 
     # ---------------------------------------------------------------- goal point
     def goal_point(

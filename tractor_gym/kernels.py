@@ -52,6 +52,8 @@ __all__ = [
     "goal_point_near",
     "physics_substeps",
     "project_near",
+    "pure_pursuit_steer",
+    "pursuit_command",
     "py_hypot",
     "wrap_angle",
 ]
@@ -721,3 +723,45 @@ def goal_point_near(
         if t >= 0.0:
             return ax + t * ux, ay + t * uy
     return _position(s + ld, X, Y, S, H)
+
+
+# --------------------------------------------------------------------------------------------------
+# pure pursuit (control.pure_pursuit_steer) and the env's pursuit command
+# --------------------------------------------------------------------------------------------------
+_HALF_PI = 0.5 * math.pi
+
+
+@njit(cache=True)
+def pure_pursuit_steer(
+    x: float, y: float, heading: float, goal_x: float, goal_y: float, wheelbase_m: float,
+    max_steer_rad: float,
+) -> tuple[float, float, float]:
+    """(delta rad, chord m, alpha rad) of pure pursuit from the rear axle at (x, y, heading) to
+    the goal point (paper eq. 22-23, the actual chord; a goal behind gives full lock); see
+    :func:`tractor_gym.control.pure_pursuit_steer`, which calls this."""
+    dx, dy = goal_x - x, goal_y - y
+    chord = py_hypot(dx, dy)
+    if chord < 1e-9:
+        return 0.0, 0.0, 0.0
+    alpha = wrap_angle(math.atan2(dy, dx) - heading)
+    if abs(alpha) >= _HALF_PI:
+        delta = math.copysign(max_steer_rad, alpha)
+    else:
+        delta = math.atan2(2.0 * wheelbase_m * math.sin(alpha), chord)
+    if delta > max_steer_rad:
+        delta = max_steer_rad
+    elif delta < -max_steer_rad:
+        delta = -max_steer_rad
+    return delta, chord, alpha
+
+
+@njit(cache=True)
+def pursuit_command(
+    s: float, lookahead_m: float, x: float, y: float, heading: float, X: np.ndarray,
+    Y: np.ndarray, S: np.ndarray, H: np.ndarray, wheelbase_m: float, max_steer_rad: float,
+) -> tuple[float, float, float]:
+    """(steering command rad, goal x, goal y): :func:`pure_pursuit_steer` from the sensed pose
+    (x, y, heading) to :func:`goal_point_near` ``lookahead_m`` ahead of arc length ``s`` on the
+    sampled path (X, Y, S, H): the env's pursuit step in one call."""
+    gx, gy = goal_point_near(s, lookahead_m, x, y, X, Y, S, H)
+    return pure_pursuit_steer(x, y, heading, gx, gy, wheelbase_m, max_steer_rad)[0], gx, gy

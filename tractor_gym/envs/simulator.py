@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tractor_gym import kernels
 from tractor_gym.collision import CollisionWorld
-from tractor_gym.control import pure_pursuit_steer
 from tractor_gym.geometry import ReferencePath, wrap_angle
 from tractor_gym.vehicle import Measurement, Realism, Tractor, VehicleParams, VehicleState
 
@@ -75,6 +75,7 @@ class EpisodeSimulator:
         self._L = params.wheelbase_m
         self._max_steer = params.max_steer_rad
         self._true_len = true_ref.length
+        self._agent_path = agent_ref.sampled_arrays()  # (x, y, s, heading) for pursuit_command
         # Sweep prefilter: in one control step every vehicle point moves at most
         # v_max T (1 + r_veh tan(max_steer) / L) (translation plus rotation about the rear axle),
         # so a step that starts farther than that from everything cannot touch anything.
@@ -110,12 +111,14 @@ class EpisodeSimulator:
     # ------------------------------------------------------------------------------- commands
     def pursuit_steer(self, lookahead_m: float) -> tuple[float, float, float]:
         """(steering command rad, goal x, goal y): pure pursuit from the sensed pose to the
-        Euclidean goal point ``lookahead_m`` ahead on the agent's reference."""
+        Euclidean goal point ``lookahead_m`` ahead on the agent's reference (one compiled call,
+        :func:`~tractor_gym.kernels.pursuit_command`: :meth:`ReferencePath.goal_point_near` and
+        :func:`~tractor_gym.control.pure_pursuit_steer`)."""
         m = self.measurement
-        x, y = m.x_m, m.y_m
-        gx, gy = self.agent_ref.goal_point_near(self.sensed[0], lookahead_m, x, y)
-        steer = pure_pursuit_steer(x, y, m.heading_rad, gx, gy, self._L, self._max_steer)[0]
-        return steer, gx, gy
+        return kernels.pursuit_command(
+            self.sensed[0], lookahead_m, m.x_m, m.y_m, m.heading_rad, *self._agent_path,
+            self._L, self._max_steer,
+        )
 
     # ------------------------------------------------------------------------------- physics
     def _swept_substeps(
