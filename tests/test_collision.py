@@ -328,3 +328,41 @@ def test_obstacle_clearance_bit_identical_to_the_pymunk_query(x: float, y: float
     for world in (WORLD, SMALL_RANGE_WORLD):
         assert world.obstacle_clearance(x, y, h)[0] == _obstacle_clearance_via_pymunk(
             world, x, y, h)
+
+
+def _could_touch_python(world: CollisionWorld, x: float, y: float, h: float, move: float,
+                        gap: float) -> bool:
+    """CollisionWorld.could_touch as it was in Python before it was compiled (the reference)."""
+    if gap <= move:
+        return True
+    reach = world.vehicle_radius_m + move
+    c, s = math.cos(h), math.sin(h)
+    corners = [(x + c * px - s * py, y + s * px + c * py) for px, py in world._corners]
+    for ax, ay, bx, by, nx, ny in world._edges:
+        ex, ey = bx - ax, by - ay
+        t = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        dx, dy = ax + t * ex - x, ay + t * ey - y
+        if dx * dx + dy * dy > reach * reach:
+            continue
+        sd = [(cx - ax) * nx + (cy - ay) * ny for cx, cy in corners]
+        if min(sd) > move or max(sd) < -move:
+            continue
+        return True
+    return False
+
+
+@settings(max_examples=120, deadline=None)
+@given(x=st.floats(-60, 60), y=st.floats(-55, 55), h=st.floats(-math.pi, math.pi),
+       move=st.floats(0.05, 3.0), collided=st.booleans())
+def test_step_clearance_is_obstacle_clearance_and_the_python_could_touch(
+        x: float, y: float, h: float, move: float, collided: bool) -> None:
+    """The fused per-step call gives obstacle_clearance's clearance (0 after a contact) and the
+    Python prefilter's answer, near obstacles and across the boundary edges."""
+    for world in (WORLD, SMALL_RANGE_WORLD):
+        clear, gap = world.obstacle_clearance(x, y, h)
+        if collided:
+            clear, gap = 0.0, 0.0
+        want = _could_touch_python(world, x, y, h, move, gap)
+        assert world.could_touch(x, y, h, move, gap) == want
+        assert world.step_clearance(x, y, h, move, collided) == (clear, want)

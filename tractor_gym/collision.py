@@ -270,6 +270,9 @@ class CollisionWorld:
             [e[:3] for e in self._obs_exact], dtype=np.float64).reshape(-1, 3)
         self._k_shape_radius = np.array(
             [math.nan if e[4] is None else e[4] for e in self._obs_exact], dtype=np.float64)
+        # ... and for kernels.could_touch: the boundary edges and the parts' corners
+        self._k_edges = np.array(self._edges, dtype=np.float64).reshape(-1, 6)
+        self._k_corners = np.array(self._corners, dtype=np.float64).reshape(-1, 2)
         self._pose = (0.0, 0.0, 0.0)
         self._synced = False
         self._free = (0.0, 0.0, -math.inf)  # sweep prefilter cache: (x, y, free radius)
@@ -480,35 +483,27 @@ class CollisionWorld:
         side of the edge's line, their least distance to the line. Either gap > ``move_m`` rules
         contact out.
         """
-        D = move_m
-        if obstacle_gap_m <= D:
-            return True
-        world_corners = None
-        reach = self.vehicle_radius_m + D
-        for ax, ay, bx, by, nx, ny in self._edges:
-            ex, ey = bx - ax, by - ay
-            t = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
-            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-            dx, dy = ax + t * ex - x, ay + t * ey - y
-            if dx * dx + dy * dy > reach * reach:
-                continue
-            if world_corners is None:
-                c, s = math.cos(heading), math.sin(heading)
-                world_corners = [
-                    (x + c * px - s * py, y + s * px + c * py) for px, py in self._corners
-                ]
-            lo = math.inf
-            hi = -math.inf
-            for cx, cy in world_corners:
-                sd = (cx - ax) * nx + (cy - ay) * ny
-                if sd < lo:
-                    lo = sd
-                if sd > hi:
-                    hi = sd
-            if lo > D or hi < -D:
-                continue
-            return True
-        return False
+        return kernels.could_touch(
+            float(x), float(y), float(heading), float(move_m), float(obstacle_gap_m),
+            self._k_edges, self._k_corners, self.vehicle_radius_m,
+        )
+
+    def step_clearance(
+        self, x: float, y: float, heading: float, move_m: float, collided: bool
+    ) -> tuple[float, bool]:
+        """(clearance, could touch) at the end of a control step in one compiled call: the
+        clearance of :meth:`obstacle_clearance` (0 after a contact, ``collided``) and
+        :meth:`could_touch` with its gap (0 after a contact) for a move of ``move_m``. Moves
+        the world to the pose where :meth:`obstacle_clearance` would."""
+        best, touch, need = kernels.step_clearance(
+            x, y, heading, collided, move_m, self.clearance_range_m, self._k_circles,
+            self._k_is_circle, self._k_rects, self._k_parts, self._k_n_part, self._k_shapes,
+            self._k_n_shape, self._k_shape_circles, self._k_shape_radius, _PRUNE_MARGIN_M,
+            self._k_edges, self._k_corners, self.vehicle_radius_m,
+        )
+        if need:
+            self.set_pose(x, y, heading)
+        return best, touch
 
     # ------------------------------------------------------------------ pickling
     def __getstate__(self) -> dict[str, Any]:

@@ -47,6 +47,7 @@ __all__ = [
     "circle_clearance",
     "convex_distance",
     "convex_overlap",
+    "could_touch",
     "encode_observation",
     "exact_obstacle_distance",
     "goal_point_near",
@@ -55,6 +56,7 @@ __all__ = [
     "pure_pursuit_steer",
     "pursuit_command",
     "py_hypot",
+    "step_clearance",
     "wrap_angle",
 ]
 
@@ -765,3 +767,76 @@ def pursuit_command(
     sampled path (X, Y, S, H): the env's pursuit step in one call."""
     gx, gy = goal_point_near(s, lookahead_m, x, y, X, Y, S, H)
     return pure_pursuit_steer(x, y, heading, gx, gy, wheelbase_m, max_steer_rad)[0], gx, gy
+
+
+# --------------------------------------------------------------------------------------------------
+# the per-step contact prefilter and clearance (collision.CollisionWorld.could_touch,
+# obstacle_clearance) in one call
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def could_touch(
+    x: float, y: float, heading: float, move_m: float, obstacle_gap_m: float,
+    edges: np.ndarray, corners: np.ndarray, vehicle_radius_m: float,
+) -> bool:
+    """False only if no contact is possible while every vehicle point moves at most ``move_m``
+    from pose (x, y, heading): see :meth:`tractor_gym.collision.CollisionWorld.could_touch`.
+    ``edges`` (E, 6): boundary edges a x, a y, b x, b y, inward unit normal x, y; ``corners``
+    (C, 2): the parts' corners in the rear-axle frame."""
+    D = move_m
+    if obstacle_gap_m <= D:
+        return True
+    placed = False
+    wc = np.empty((corners.shape[0], 2))
+    reach = vehicle_radius_m + D
+    for e in range(edges.shape[0]):
+        ax, ay, bx, by, nx, ny = (edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3],
+                                  edges[e, 4], edges[e, 5])
+        ex, ey = bx - ax, by - ay
+        t = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        dx, dy = ax + t * ex - x, ay + t * ey - y
+        if dx * dx + dy * dy > reach * reach:
+            continue
+        if not placed:
+            c, s = math.cos(heading), math.sin(heading)
+            for i in range(corners.shape[0]):
+                px, py = corners[i, 0], corners[i, 1]
+                wc[i, 0] = x + c * px - s * py
+                wc[i, 1] = y + s * px + c * py
+            placed = True
+        lo = math.inf
+        hi = -math.inf
+        for i in range(corners.shape[0]):
+            sd = (wc[i, 0] - ax) * nx + (wc[i, 1] - ay) * ny
+            if sd < lo:
+                lo = sd
+            if sd > hi:
+                hi = sd
+        if lo > D or hi < -D:
+            continue
+        return True
+    return False
+
+
+@njit(cache=True)
+def step_clearance(
+    x: float, y: float, heading: float, collided: bool, move_m: float, range_m: float,
+    circles: np.ndarray, is_circle: np.ndarray, rects: np.ndarray, parts: np.ndarray,
+    n_part: np.ndarray, shapes: np.ndarray, n_shape: np.ndarray, shape_circles: np.ndarray,
+    shape_radius: np.ndarray, margin: float, edges: np.ndarray, corners: np.ndarray,
+    vehicle_radius_m: float,
+) -> tuple[float, bool, bool]:
+    """The end of a control step at pose (x, y, heading): (clearance m, whether the next step
+    could touch anything, whether the exact polygon distance was needed). The clearance is
+    :func:`circle_clearance` lowered by :func:`exact_obstacle_distance` (0 after a contact,
+    ``collided``), the prefilter :func:`could_touch` with its gap (0 after a contact)."""
+    if collided:
+        best, gap, need = 0.0, 0.0, False
+    else:
+        c, s = math.cos(heading), math.sin(heading)
+        best, gap, need = circle_clearance(x, y, c, s, circles, is_circle, rects, range_m)
+        if need:
+            best = exact_obstacle_distance(x, y, c, s, best, parts, n_part, rects, shapes,
+                                           n_shape, shape_circles, shape_radius, margin)
+    touch = could_touch(x, y, heading, move_m, gap, edges, corners, vehicle_radius_m)
+    return best, touch, need

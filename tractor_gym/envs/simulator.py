@@ -189,13 +189,10 @@ class EpisodeSimulator:
         self.measurement = meas
         self.sensed = self.agent_ref.project_near(meas.x_m, meas.y_m, self.sensed[4])
 
-        world = self.world
-        if collided:
-            clearance, gap = 0.0, 0.0
-        else:
-            clearance, gap = world.obstacle_clearance(x, y, h)
+        clearance, self._sweep_next = self.world.step_clearance(
+            x, y, h, self.step_reach_m, collided
+        )
         self.clearance_m = clearance
-        self._sweep_next = world.could_touch(x, y, h, self.step_reach_m, gap)
         return StepOutcome(
             st, step_len, collided, boundary, contact_t, contact_index,
             s_true, e_true, he_true, ds, clearance,
