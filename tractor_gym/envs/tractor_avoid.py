@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import operator
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
@@ -56,13 +57,19 @@ __all__ = [
     "ENV_REVISION",
     "NOMINAL_FIELDS",
     "OBSERVATION_FIELDS",
+    "STEP_INFO_ARRAYS",
+    "STEP_INFO_FLAGS",
+    "STEP_INFO_INTS",
     "STEP_INFO_KEYS",
+    "STEP_INFO_LAYOUT",
+    "STEP_INFO_WIDTH",
     "TERMINATIONS",
     "ActionMapper",
     "ArrayBundle",
     "EnvConfig",
     "TractorAvoidEnv",
     "default_config",
+    "step_info",
     "validate_config",
 ]
 
@@ -91,6 +98,56 @@ STEP_INFO_KEYS: tuple[str, ...] = (
     "reward_time", "reward_comfort", "reward_collision", "reward_off_path", "reward_success",
     "action_clipped", "termination_code",
 )
+#: the step-info keys that are flags (Python bool in the scalar info, bool columns batched)
+STEP_INFO_FLAGS = frozenset(("collision", "collision_boundary", "is_success", "action_clipped"))
+#: the step-info keys that are integers (np.int64)
+STEP_INFO_INTS = frozenset(("collision_index", "termination_code"))
+#: the step-info keys that are fixed-shape float arrays, with their length
+STEP_INFO_ARRAYS = {"true_pose": 3, "sensed_pose": 3, "lookahead_point": 2}
+#: (key, first column, width) of each step-info value in the float64 row of
+#: :meth:`TractorAvoidEnv.advance` (flags 0/1, integers exact in float64)
+STEP_INFO_LAYOUT: tuple[tuple[str, int, int], ...] = tuple(
+    (key, sum(STEP_INFO_ARRAYS.get(k, 1) for k in STEP_INFO_KEYS[:j]), STEP_INFO_ARRAYS.get(key, 1))
+    for j, key in enumerate(STEP_INFO_KEYS)
+)
+STEP_INFO_WIDTH = sum(width for _, _, width in STEP_INFO_LAYOUT)
+_ROW_FLOATS = [off for key, off, w in STEP_INFO_LAYOUT
+               if w == 1 and key not in STEP_INFO_FLAGS and key not in STEP_INFO_INTS]
+_ROW_FLAGS = [off for key, off, _ in STEP_INFO_LAYOUT if key in STEP_INFO_FLAGS]
+_ROW_INTS = [off for key, off, _ in STEP_INFO_LAYOUT if key in STEP_INFO_INTS]
+
+
+def _row_assembly() -> tuple[Any, ...]:
+    """(getter, array slices): ``getter`` picks each key's value, in STEP_INFO_KEYS order, from
+    the list ``floats + flags + ints + arrays`` that :func:`step_info` builds from a row."""
+    nf, nb, ni = len(_ROW_FLOATS), len(_ROW_FLAGS), len(_ROW_INTS)
+    slices = [slice(off, off + w) for key, off, w in STEP_INFO_LAYOUT if key in STEP_INFO_ARRAYS]
+    pos, arr = [], 0
+    for key, off, _w in STEP_INFO_LAYOUT:
+        if key in STEP_INFO_ARRAYS:
+            pos.append(nf + nb + ni + arr)
+            arr += 1
+        elif key in STEP_INFO_FLAGS:
+            pos.append(nf + _ROW_FLAGS.index(off))
+        elif key in STEP_INFO_INTS:
+            pos.append(nf + nb + _ROW_INTS.index(off))
+        else:
+            pos.append(_ROW_FLOATS.index(off))
+    return operator.itemgetter(*pos), tuple(slices)
+
+
+_ROW_GET, _ROW_SLICES = _row_assembly()
+
+
+def step_info(row: np.ndarray) -> dict[str, Any]:
+    """The scalar env's step info from a row of :meth:`TractorAvoidEnv.advance`: np.float64
+    scalars, Python bools for the flags, np.int64 for the integers and float64 arrays (copies),
+    keys in :data:`STEP_INFO_KEYS` order."""
+    items = list(row[_ROW_FLOATS])
+    items += (row[_ROW_FLAGS] != 0.0).tolist()
+    items += list(row[_ROW_INTS].astype(np.int64))
+    items += [row[sl].copy() for sl in _ROW_SLICES]
+    return dict(zip(STEP_INFO_KEYS, _ROW_GET(items), strict=True))
 
 
 
@@ -608,17 +665,18 @@ class TractorAvoidEnv(gym.Env):
 
     # ------------------------------------------------------------------------------- step
     def step(self, action: Any):
-        obs, reward, terminated, truncated, values = self.advance(action)
-        info = dict(zip(STEP_INFO_KEYS, values, strict=True))
+        obs, reward, terminated, truncated, row = self.advance(action)
+        info = step_info(row)
         if terminated or truncated:
             info["episode_metrics"] = dict(self._final_metrics)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
 
-    def advance(self, action: Any) -> tuple[np.ndarray, float, bool, bool, tuple]:
+    def advance(self, action: Any) -> tuple[np.ndarray, float, bool, bool, np.ndarray]:
         """:meth:`step` without building the info dict: (observation, reward, terminated,
-        truncated, the step info's values in :data:`STEP_INFO_KEYS` order). The one step of
+        truncated, the step info as one float64 row laid out as :data:`STEP_INFO_LAYOUT`;
+        :func:`step_info` makes the dict of it). The one step of
         the scalar env and of every sub-env of :class:`~tractor_gym.envs.vector.TractorAvoidVectorEnv`;
         at the episode's end :meth:`episode_metrics` returns the metrics."""
         if not self._episode_ready:
@@ -645,67 +703,58 @@ class TractorAvoidEnv(gym.Env):
         rules = self._rules
         end = rules.end(out, rec.collisions, rec.path_length_m, sim.time_s)
         reward, terms = rules.reward(out, steer_cmd - prev_cmd, end)
-        values = self._step_values(out, end, terms, first, v_cmd, clipped)
+        row = self._step_row(out, end, terms, first, v_cmd, clipped)
         obs = self._encoder.encode(sim.measurement, sim.sensed, steer_cmd, last_action)
-        return obs, float(reward), end.terminated, end.truncated, values
+        return obs, float(reward), end.terminated, end.truncated, row
 
-    def _step_values(
+    def _step_row(
         self, out: Any, end: Any, terms: dict, first: float, v_cmd: float, clipped: bool
-    ) -> tuple:
-        """The step info's values in :data:`STEP_INFO_KEYS` order: numeric numpy scalars, Python
-        bools for the flags (a vector env stacks them as bool columns; ``np.bool_`` would become
-        ``dtype=object``) and fixed-shape arrays (0 or -1 where no value exists; never NaN, so
-        that seeded episodes compare equal; no strings, which batching clients such as torchrl
-        refuse). At the episode's end the metrics go to ``self._final_metrics``."""
+    ) -> np.ndarray:
+        """The step info as one float64 row (:data:`STEP_INFO_LAYOUT`: flags 0/1, integers
+        exact; 0 or -1 where no value exists, never NaN, so that seeded episodes compare
+        equal). At the episode's end the metrics go to ``self._final_metrics``."""
         sim, st = self.sim, out.state
         meas = sim.measurement
-        f64 = np.float64
         collided = bool(out.collided)
         terminated, truncated = end.terminated, end.truncated
         done = terminated or truncated
         if self._pursuit:
-            lookahead, point = f64(first), np.array(self._lookahead_pt)
+            lookahead = first
+            gx, gy = self._lookahead_pt
         else:
-            lookahead, point = f64(0.0), np.zeros(2)
-        rp, rl, rt, rc, rcol, roff, rs = terms.values()  # in REWARD_TERMS order
-        values = (
-            f64(sim.time_s),  # t_s
-            np.array(sim.pose),  # true_pose
-            f64(out.lateral_error_m),  # true_lateral_error
-            f64(out.heading_error_rad),  # true_heading_error
-            np.array((meas.x_m, meas.y_m, meas.heading_rad)),  # sensed_pose
-            f64(st.speed_mps),  # speed_mps
-            f64(st.steer_rad),  # steer_rad
-            f64(self._steer_cmd),  # steer_cmd_rad
-            f64(v_cmd),  # target_speed_mps
+            lookahead = gx = gy = 0.0
+        x, y, h = sim.pose
+        row = np.array((
+            sim.time_s,  # t_s
+            x, y, h,  # true_pose
+            out.lateral_error_m,  # true_lateral_error
+            out.heading_error_rad,  # true_heading_error
+            meas.x_m, meas.y_m, meas.heading_rad,  # sensed_pose
+            st.speed_mps,  # speed_mps
+            st.steer_rad,  # steer_rad
+            self._steer_cmd,  # steer_cmd_rad
+            v_cmd,  # target_speed_mps
             lookahead,  # lookahead_m
-            point,  # lookahead_point
-            f64(sim.s_progress_m / self._true_len),  # progress
-            f64(out.clearance_m),  # min_clearance_m
+            gx, gy,  # lookahead_point
+            sim.s_progress_m / self._true_len,  # progress
+            out.clearance_m,  # min_clearance_m
             collided,  # collision
-            f64(1.0 if collided else 0.0),  # cost
-            f64(out.contact_time_s if collided else -1.0),  # collision_time_s
+            1.0 if collided else 0.0,  # cost
+            out.contact_time_s if collided else -1.0,  # collision_time_s
             collided and bool(out.boundary_hit),  # collision_boundary
-            np.int64(  # collision_index
-                out.contact_index if collided and out.contact_index is not None else -1
-            ),
+            # collision_index
+            out.contact_index if collided and out.contact_index is not None else -1,
             bool(end.success),  # is_success
-            f64(rp),  # reward_progress
-            f64(rl),  # reward_lateral
-            f64(rt),  # reward_time
-            f64(rc),  # reward_comfort
-            f64(rcol),  # reward_collision
-            f64(roff),  # reward_off_path
-            f64(rs),  # reward_success
+            *terms.values(),  # reward_progress ... reward_success (REWARD_TERMS order)
             bool(clipped),  # action_clipped
-            np.int64(TERMINATIONS.index(end.termination) if done else 0),  # termination_code
-        )
+            TERMINATIONS.index(end.termination) if done else 0,  # termination_code
+        ), dtype=np.float64)
         if done:
             self._done = True
             self._final_metrics = self._metrics(
                 end.termination, end.reached_end, end.success
             )
-        return values
+        return row
 
     def _metrics(self, termination: str, reached_end: bool, success: bool) -> dict[str, Any]:
         sim = self.sim

@@ -29,20 +29,23 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from tractor_gym import generator
-from tractor_gym.envs.tractor_avoid import STEP_INFO_KEYS, TractorAvoidEnv
+from tractor_gym.envs.tractor_avoid import (
+    STEP_INFO_ARRAYS,
+    STEP_INFO_FLAGS,
+    STEP_INFO_INTS,
+    STEP_INFO_LAYOUT,
+    STEP_INFO_WIDTH,
+    TractorAvoidEnv,
+)
 
 __all__ = ["TractorAvoidVectorEnv"]
 
-_FLAGS = frozenset(("collision", "collision_boundary", "is_success", "action_clipped"))
-_INTS = frozenset(("collision_index", "termination_code"))
-_SHAPES = {"true_pose": (3,), "sensed_pose": (3,), "lookahead_point": (2,)}
-#: (key, dtype, shape) of every step-info column
-_COLUMNS: tuple[tuple[str, type, tuple[int, ...]], ...] = tuple(
-    (k, bool if k in _FLAGS else (np.int64 if k in _INTS else np.float64), _SHAPES.get(k, ()))
-    for k in STEP_INFO_KEYS
+#: (key, dtype, first column, width) of every step-info column in the rows of advance
+_COLUMNS: tuple[tuple[str, type, int, int], ...] = tuple(
+    (key, bool if key in STEP_INFO_FLAGS else (np.int64 if key in STEP_INFO_INTS else np.float64),
+     off, width)
+    for key, off, width in STEP_INFO_LAYOUT
 )
-_SCALAR_IDX = tuple(j for j, (_, _, shape) in enumerate(_COLUMNS) if not shape)
-_ARRAY_IDX = tuple(j for j, (_, _, shape) in enumerate(_COLUMNS) if shape)
 _PER_ENV_OPTIONS = ("index", "scenario")  # reset options that may be given per sub-env
 _TRAIN_REDRAWS = 64  # draws of an unseeded train index before accepting one in play
 
@@ -188,6 +191,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         self.observation_fields = first.observation_fields
         self._obs = np.zeros((n, *self.single_observation_space.shape), dtype=np.float32)
+        self._rows = np.zeros((n, STEP_INFO_WIDTH))  # the step info rows of advance
         self._autoreset = np.zeros(n, dtype=bool)  # NEXT_STEP: reset at the next step
         self._done = np.zeros(n, dtype=bool)  # DISABLED: ended, waiting for reset_mask
         self._unseeded = np.zeros(n, dtype=bool)  # scenario from the shared cursor / redraw
@@ -303,7 +307,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
         stepped: list[int] = []
-        rows: list[tuple] = []
+        rows = self._rows
         reset_infos: dict[str, Any] = {}
         metrics: dict[str, Any] = {}
         ended: list[int] = []
@@ -315,13 +319,13 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
                 obs[k], info = self._reset_one(k, None, {})
                 reset_infos = self._add_info(reset_infos, info, k)
                 continue
-            o, r, te, tr, values = envs[k].advance(acts[k])
+            o, r, te, tr, row = envs[k].advance(acts[k])
             obs[k] = o
             rewards[k] = r
             terminated[k] = te
             truncated[k] = tr
             stepped.append(k)
-            rows.append(values)
+            rows[k] = row
             if te or tr:
                 ended.append(k)
                 metrics = self._add_info(metrics, envs[k].episode_metrics(), k)
@@ -382,34 +386,32 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         infos["_final_info"] = mask.copy()
         return infos
 
-    def _columns(self, stepped: list[int], rows: list[tuple]) -> dict[str, Any]:
-        """The step info of the stepped sub-envs as typed columns with ``_key`` masks (rows of
-        sub-envs reset in this step hold zeros and mask False, as Gymnasium's vector envs do)."""
+    def _columns(self, stepped: list[int], rows: np.ndarray) -> dict[str, Any]:
+        """The step info of the stepped sub-envs (their rows of ``rows``, the step info rows of
+        :meth:`TractorAvoidEnv.advance`) as typed columns with ``_key`` masks (rows of sub-envs
+        reset in this step hold zeros and mask False, as Gymnasium's vector envs do)."""
         n = self.num_envs
         out: dict[str, Any] = {}
-        if not rows:
+        if not stepped:
             return out
-        if len(stepped) == n:
-            # the scalar values as one float64 matrix (exact for the flags and the small ints),
-            # the fixed-shape arrays stacked: a few numpy calls per step whatever N
-            mat = np.array([[row[j] for j in _SCALAR_IDX] for row in rows], dtype=np.float64)
-            for c, j in enumerate(_SCALAR_IDX):
-                key, dtype, _ = _COLUMNS[j]
-                col = mat[:, c]
-                out[key] = col.copy() if dtype is np.float64 else col.astype(dtype)
-            for j in _ARRAY_IDX:
-                out[_COLUMNS[j][0]] = np.array([row[j] for row in rows], dtype=np.float64)
-            for key, _, _ in _COLUMNS:
-                out[f"_{key}"] = np.ones(n, dtype=bool)
-            return {key: out[key] for k in _COLUMNS for key in (k[0], f"_{k[0]}")}
-        cols = list(zip(*rows, strict=True))
-        for (key, dtype, shape), col in zip(_COLUMNS, cols, strict=True):
-            arr = np.zeros((n, *shape), dtype=dtype)
-            arr[stepped] = np.array(col, dtype=dtype)
-            m = np.zeros(n, dtype=bool)
-            m[stepped] = True
-            out[key] = arr
-            out[f"_{key}"] = m
+        every = len(stepped) == n
+        if every:
+            mat = rows
+            mask = np.ones(n, dtype=bool)
+        else:
+            mat = np.zeros_like(rows)
+            mat[stepped] = rows[stepped]
+            mask = np.zeros(n, dtype=bool)
+            mask[stepped] = True
+        for key, dtype, off, width in _COLUMNS:
+            if key in STEP_INFO_ARRAYS:
+                col = mat[:, off:off + width].copy()
+            elif dtype is np.float64:
+                col = mat[:, off].copy()
+            else:
+                col = mat[:, off].astype(dtype)
+            out[key] = col
+            out[f"_{key}"] = mask.copy()
         return out
 
     # ------------------------------------------------------------------------------- misc
