@@ -335,3 +335,23 @@ def test_pure_pursuit_compiled_equals_the_python_formula(seed):
         gx, gy = path.goal_point_near(s, ld, x, y)
         want = (pure_pursuit_steer(x, y, h, gx, gy, L, ms)[0], gx, gy)
         assert kernels.pursuit_command(s, ld, x, y, h, *path.sampled_arrays(), L, ms) == want
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32))
+def test_truth_step_is_the_projection_and_the_python_clamps(seed):
+    """truth_step = math.hypot's step length, project_near, geometry.wrap_angle and Python's
+    min(max(s, 0), length), bit for bit, before the start, along and past the end."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 3.0 * math.pi, 300)
+    path = ReferencePath.from_samples(8.0 * t, 5.0 * np.sin(t))
+    hint, s_prev, x0, y0 = 0, 0.0, 0.0, 0.0
+    for x in np.linspace(-6.0, path.points[-1, 0] + 6.0, 80).tolist():
+        y, h = float(rng.uniform(-8.0, 8.0)), float(rng.uniform(-7.0, 7.0))
+        got = kernels.truth_step(x, y, h, x0, y0, hint, *path.projection_args(), path.length,
+                                 s_prev)
+        s, lat, ph, _, idx = path.project_near(x, y, hint)
+        s_new = min(max(s, 0.0), path.length)
+        assert got == (math.hypot(x - x0, y - y0), s, lat, wrap_angle(h - ph), s_new,
+                       s_new - s_prev, idx)
+        hint, s_prev, x0, y0 = idx, s_new, x, y

@@ -541,6 +541,15 @@ class ReferencePath:
             seg, s, h, k = self._kernel_args()
         return kernels.project_near(x, y, index_hint, self._HINT_WINDOW, seg, s, h, k)
 
+    def projection_args(self) -> tuple[int | np.ndarray, ...]:
+        """The trailing arguments of :func:`~tractor_gym.kernels.project_near` for this path:
+        (search window, segments, s, heading, curvature), as :meth:`project_near` passes them."""
+        try:
+            arrs = self._kernel_arrays  # type: ignore[attr-defined,has-type]
+        except AttributeError:
+            arrs = self._kernel_args()
+        return (self._HINT_WINDOW, *arrs)
+
     def _kernel_args(self) -> tuple[np.ndarray, ...]:
         """(segments (n, 5): x, y, unit tangent x, y, length; s; heading; curvature) as the
         writable float64 arrays :func:`~tractor_gym.kernels.project_near` is compiled for (built

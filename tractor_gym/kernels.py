@@ -57,6 +57,7 @@ __all__ = [
     "pursuit_command",
     "py_hypot",
     "step_clearance",
+    "truth_step",
     "wrap_angle",
 ]
 
@@ -840,3 +841,28 @@ def step_clearance(
                                            n_shape, shape_circles, shape_radius, margin)
     touch = could_touch(x, y, heading, move_m, gap, edges, corners, vehicle_radius_m)
     return best, touch, need
+
+
+# --------------------------------------------------------------------------------------------------
+# the truth of a control step (envs.simulator.EpisodeSimulator.step)
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def truth_step(
+    x: float, y: float, heading: float, x0: float, y0: float, index_hint: int, window: int,
+    seg: np.ndarray, s_arr: np.ndarray, path_heading: np.ndarray, curvature: np.ndarray,
+    length_m: float, s_prev: float,
+) -> tuple[float, float, float, float, float, float, int]:
+    """The truth after a control step that moved the rear axle from (x0, y0) to (x, y, heading):
+    (straight-line step length, arc length s on the verified path (unclamped), signed lateral
+    error, heading error (wrapped), s clamped to [0, ``length_m``], its change from ``s_prev``,
+    segment index) with :func:`project_near` (its path arguments) around ``index_hint``."""
+    step_len = py_hypot(x - x0, y - y0)
+    s, lat, ph, _, idx = project_near(x, y, index_hint, window, seg, s_arr, path_heading,
+                                      curvature)
+    he = wrap_angle(heading - ph)
+    s_new = s
+    if 0.0 > s_new:  # min(max(s, 0.0), length_m) as Python evaluates it
+        s_new = 0.0
+    if length_m < s_new:
+        s_new = length_m
+    return step_len, s, lat, he, s_new, s_new - s_prev, idx

@@ -15,7 +15,7 @@ import numpy as np
 
 from tractor_gym import kernels
 from tractor_gym.collision import CollisionWorld
-from tractor_gym.geometry import ReferencePath, wrap_angle
+from tractor_gym.geometry import ReferencePath
 from tractor_gym.vehicle import Measurement, Realism, Tractor, VehicleParams, VehicleState
 
 __all__ = ["EpisodeSimulator", "StepOutcome"]
@@ -76,6 +76,7 @@ class EpisodeSimulator:
         self._max_steer = params.max_steer_rad
         self._true_len = true_ref.length
         self._agent_path = agent_ref.sampled_arrays()  # (x, y, s, heading) for pursuit_command
+        self._true_proj = true_ref.projection_args()  # for truth_step
         # Sweep prefilter: in one control step every vehicle point moves at most
         # v_max T (1 + r_veh tan(max_steer) / L) (translation plus rotation about the rear axle),
         # so a step that starts farther than that from everything cannot touch anything.
@@ -173,16 +174,14 @@ class EpisodeSimulator:
         self.time_s = self.steps * self.control_dt_s
         x, y, h = st.x_m, st.y_m, st.heading_rad
         self.pose = (x, y, h)
-        step_len = math.hypot(x - x0, y - y0)
 
-        # truth on the verified path
-        s_true, e_true, path_h, _, self._true_idx = self.true_ref.project_near(
-            x, y, self._true_idx
+        # truth on the verified path (one compiled call: step length, projection, clamped s)
+        step_len, s_true, e_true, he_true, self.s_progress_m, ds, self._true_idx = (
+            kernels.truth_step(
+                x, y, h, x0, y0, self._true_idx, *self._true_proj, self._true_len,
+                self.s_progress_m,
+            )
         )
-        he_true = wrap_angle(h - path_h)
-        s_new = min(max(s_true, 0.0), self._true_len)
-        ds = s_new - self.s_progress_m
-        self.s_progress_m = s_new
 
         # sensors on the agent's reference
         meas = self.tractor.measure()
