@@ -390,3 +390,39 @@ def test_info_layout_is_gymnasiums_sync_vector_envs(mode):
         if ends >= 3:
             break
     assert ends >= 3
+
+
+def test_step_info_reads_the_row_as_the_layout_says():
+    """step_info (written out for speed) reads each key at the column STEP_INFO_LAYOUT gives
+    it, with the scalar env's types, in STEP_INFO_KEYS order; the layout covers the row."""
+    from tractor_gym.envs.tractor_avoid import (
+        STEP_INFO_ARRAYS,
+        STEP_INFO_FLAGS,
+        STEP_INFO_INTS,
+        STEP_INFO_LAYOUT,
+        STEP_INFO_WIDTH,
+        step_info,
+    )
+
+    assert [k for k, _, _ in STEP_INFO_LAYOUT] == list(STEP_INFO_KEYS)
+    assert sum(w for _, _, w in STEP_INFO_LAYOUT) == STEP_INFO_WIDTH == 33
+    for bit in (0.0, 1.0):
+        row = np.arange(STEP_INFO_WIDTH, dtype=np.float64) + 0.25
+        for key, off, _ in STEP_INFO_LAYOUT:
+            if key in STEP_INFO_FLAGS:
+                row[off] = bit
+            elif key in STEP_INFO_INTS:
+                row[off] = -1.0 if bit else 7.0
+        info = step_info(row)
+        assert list(info) == list(STEP_INFO_KEYS)
+        for key, off, width in STEP_INFO_LAYOUT:
+            val = info[key]
+            if key in STEP_INFO_ARRAYS:
+                assert width == STEP_INFO_ARRAYS[key] and val.dtype == np.float64
+                assert val.tolist() == row[off:off + width].tolist()
+            elif key in STEP_INFO_FLAGS:
+                assert type(val) is bool and val == bool(bit)
+            elif key in STEP_INFO_INTS:
+                assert type(val) is np.int64 and val == row[off]
+            else:
+                assert type(val) is np.float64 and val == row[off]

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import operator
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
@@ -111,44 +110,47 @@ STEP_INFO_LAYOUT: tuple[tuple[str, int, int], ...] = tuple(
     for j, key in enumerate(STEP_INFO_KEYS)
 )
 STEP_INFO_WIDTH = sum(width for _, _, width in STEP_INFO_LAYOUT)
-_ROW_FLOATS = [off for key, off, w in STEP_INFO_LAYOUT
-               if w == 1 and key not in STEP_INFO_FLAGS and key not in STEP_INFO_INTS]
-_ROW_FLAGS = [off for key, off, _ in STEP_INFO_LAYOUT if key in STEP_INFO_FLAGS]
-_ROW_INTS = [off for key, off, _ in STEP_INFO_LAYOUT if key in STEP_INFO_INTS]
-
-
-def _row_assembly() -> tuple[Any, ...]:
-    """(getter, array slices): ``getter`` picks each key's value, in STEP_INFO_KEYS order, from
-    the list ``floats + flags + ints + arrays`` that :func:`step_info` builds from a row."""
-    nf, nb, ni = len(_ROW_FLOATS), len(_ROW_FLAGS), len(_ROW_INTS)
-    slices = [slice(off, off + w) for key, off, w in STEP_INFO_LAYOUT if key in STEP_INFO_ARRAYS]
-    pos, arr = [], 0
-    for key, off, _w in STEP_INFO_LAYOUT:
-        if key in STEP_INFO_ARRAYS:
-            pos.append(nf + nb + ni + arr)
-            arr += 1
-        elif key in STEP_INFO_FLAGS:
-            pos.append(nf + _ROW_FLAGS.index(off))
-        elif key in STEP_INFO_INTS:
-            pos.append(nf + nb + _ROW_INTS.index(off))
-        else:
-            pos.append(_ROW_FLOATS.index(off))
-    return operator.itemgetter(*pos), tuple(slices)
-
-
-_ROW_GET, _ROW_SLICES = _row_assembly()
 
 
 def step_info(row: np.ndarray) -> dict[str, Any]:
-    """The scalar env's step info from a row of :meth:`TractorAvoidEnv.advance`: np.float64
-    scalars, Python bools for the flags, np.int64 for the integers and float64 arrays (copies),
-    keys in :data:`STEP_INFO_KEYS` order."""
-    items = list(row[_ROW_FLOATS])
-    items += (row[_ROW_FLAGS] != 0.0).tolist()
-    items += list(row[_ROW_INTS].astype(np.int64))
-    items += [row[sl].copy() for sl in _ROW_SLICES]
-    return dict(zip(STEP_INFO_KEYS, _ROW_GET(items), strict=True))
-
+    """The scalar env's step info from a row of :meth:`TractorAvoidEnv.advance`
+    (:data:`STEP_INFO_LAYOUT`): np.float64 scalars, Python bools for the flags, np.int64 for the
+    integers, float64 arrays (views of the row, which is the step's own), keys in
+    :data:`STEP_INFO_KEYS` order. Written out (a dict display is the fastest way to build it);
+    tests/test_vector_native.py checks it against the layout."""
+    f = list(row)  # np.float64 scalars
+    v = row.tolist()
+    i64 = np.int64
+    return {
+        "t_s": f[0],
+        "true_pose": row[1:4],
+        "true_lateral_error": f[4],
+        "true_heading_error": f[5],
+        "sensed_pose": row[6:9],
+        "speed_mps": f[9],
+        "steer_rad": f[10],
+        "steer_cmd_rad": f[11],
+        "target_speed_mps": f[12],
+        "lookahead_m": f[13],
+        "lookahead_point": row[14:16],
+        "progress": f[16],
+        "min_clearance_m": f[17],
+        "collision": v[18] != 0.0,
+        "cost": f[19],
+        "collision_time_s": f[20],
+        "collision_boundary": v[21] != 0.0,
+        "collision_index": i64(v[22]),
+        "is_success": v[23] != 0.0,
+        "reward_progress": f[24],
+        "reward_lateral": f[25],
+        "reward_time": f[26],
+        "reward_comfort": f[27],
+        "reward_collision": f[28],
+        "reward_off_path": f[29],
+        "reward_success": f[30],
+        "action_clipped": v[31] != 0.0,
+        "termination_code": i64(v[32]),
+    }
 
 
 def _as_reference(obj: Any, name: str) -> ReferencePath:
