@@ -336,7 +336,7 @@ def encode_observation(  # the fields of tractor_gym.envs.observation.observatio
         for j in range(m):
             dx, dy = obstacles[j, 0] - x, obstacles[j, 1] - y
             r = obstacles[j, 2]
-            gap = math.hypot(dx, dy) - r
+            gap = py_hypot(dx, dy) - r  # CPython's math.hypot, as the Python it replaced
             if gap <= rng:
                 row0, row1, row2, row3 = gap, c * dx + sn * dy, c * dy - sn * dx, r
                 q = nn  # insertion in lexicographic row order (Python's tuple sort)
