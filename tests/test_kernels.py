@@ -355,3 +355,19 @@ def test_truth_step_is_the_projection_and_the_python_clamps(seed):
         assert got == (math.hypot(x - x0, y - y0), s, lat, wrap_angle(h - ph), s_new,
                        s_new - s_prev, idx)
         hint, s_prev, x0, y0 = idx, s_new, x, y
+
+
+def test_sensed_pose_is_the_python_formula():
+    """Tractor.measure's compiled pose = the formula it replaced, bit for bit (offsets, errors,
+    headings across the wrap)."""
+    rng = np.random.default_rng(8)
+    for _ in range(3000):
+        x, y = (float(v) for v in rng.uniform(-100, 100, 2))
+        phi = float(rng.uniform(-math.pi, math.pi))
+        ox, oy = float(rng.choice([0.0, 1.2])), float(rng.choice([0.0, -0.3]))
+        ex, ey, eh = (float(v) for v in rng.normal(0.0, 0.05, 3))
+        c, s = math.cos(phi), math.sin(phi)
+        ax, ay, ph = x + c * ox - s * oy + ex, y + s * ox + c * oy + ey, phi + eh
+        cn, sn = math.cos(ph), math.sin(ph)
+        want = (ax - (cn * ox - sn * oy), ay - (sn * ox + cn * oy), wrap_angle(ph))
+        assert kernels.sensed_pose(x, y, phi, ox, oy, ex, ey, eh) == want

@@ -56,6 +56,7 @@ __all__ = [
     "pure_pursuit_steer",
     "pursuit_command",
     "py_hypot",
+    "sensed_pose",
     "step_clearance",
     "truth_step",
     "wrap_angle",
@@ -866,3 +867,22 @@ def truth_step(
     if length_m < s_new:
         s_new = length_m
     return step_len, s, lat, he, s_new, s_new - s_prev, idx
+
+
+# --------------------------------------------------------------------------------------------------
+# the sensed pose (vehicle.Tractor.measure)
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def sensed_pose(
+    x: float, y: float, phi: float, ox: float, oy: float, ex: float, ey: float, eh: float
+) -> tuple[float, float, float]:
+    """(x, y, heading) that the sensors report for the rear axle at (x, y, phi): the antenna at
+    offset (ox, oy) (rear-axle frame, m) read with position errors (ex, ey) (m) and heading
+    error eh (rad), mapped back to the rear axle with the noisy heading, heading wrapped to
+    [-pi, pi) (see :meth:`tractor_gym.vehicle.Tractor.measure`)."""
+    c, s = math.cos(phi), math.sin(phi)
+    ax = x + c * ox - s * oy + ex  # noisy antenna position
+    ay = y + s * ox + c * oy + ey
+    ph = phi + eh  # noisy heading
+    cn, sn = math.cos(ph), math.sin(ph)
+    return ax - (cn * ox - sn * oy), ay - (sn * ox + cn * oy), wrap_angle(ph)

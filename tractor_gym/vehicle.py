@@ -845,19 +845,8 @@ class Tractor:
         """Sensor reading now (taking it twice at the same time returns the same reading)."""
         nz = self._advance_noise()
         ox, oy = self.realism.antenna_offset_m
-        phi = self._phi
-        c, s = math.cos(phi), math.sin(phi)
-        ax = self._x + c * ox - s * oy + nz.ex  # noisy antenna position
-        ay = self._y + s * ox + c * oy + nz.ey
-        ph = phi + nz.eh  # noisy heading
-        cn, sn = math.cos(ph), math.sin(ph)
-        return Measurement(  # x_m, y_m, heading_rad, speed_mps, steer_rad
-            ax - (cn * ox - sn * oy),
-            ay - (sn * ox + cn * oy),
-            wrap_angle(ph),
-            self._v,
-            self._delta,
-        )
+        mx, my, mh = kernels.sensed_pose(self._x, self._y, self._phi, ox, oy, nz.ex, nz.ey, nz.eh)
+        return Measurement(mx, my, mh, self._v, self._delta)  # x_m, y_m, heading_rad, speed, steer
 
     def __repr__(self) -> str:
         return (
