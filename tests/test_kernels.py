@@ -371,3 +371,24 @@ def test_sensed_pose_is_the_python_formula():
         cn, sn = math.cos(ph), math.sin(ph)
         want = (ax - (cn * ox - sn * oy), ay - (sn * ox + cn * oy), wrap_angle(ph))
         assert kernels.sensed_pose(x, y, phi, ox, oy, ex, ey, eh) == want
+
+
+def test_the_per_step_measurement_is_a_frozen_measurement():
+    """Tractor.measure's fast-built reading is an ordinary Measurement: equal to one built by
+    its constructor, hashable, frozen, with the dataclass's fields."""
+    import dataclasses
+
+    import pytest
+
+    from tractor_gym.vehicle import Measurement
+
+    params = load_vehicle("df2204")[0]
+    tr = Tractor(params, Realism(gnss_sigma_m=0.02, heading_sigma_rad=0.01))
+    tr.reset(1.0, 2.0, 0.3, 1.5, np.random.default_rng(0))
+    tr.step_n(0.1, 1.5, 10)
+    m = tr.measure()
+    again = Measurement(m.x_m, m.y_m, m.heading_rad, m.speed_mps, m.steer_rad)
+    assert type(m) is Measurement and m == again and hash(m) == hash(again)
+    assert dataclasses.astuple(m) == dataclasses.astuple(again) and repr(m) == repr(again)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.x_m = 0.0  # type: ignore[misc]

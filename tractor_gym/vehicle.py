@@ -605,6 +605,24 @@ class Measurement:
     steer_rad: float
 
 
+def _measurement(x: float, y: float, h: float, v: float, d: float) -> Measurement:
+    """``Measurement(x, y, h, v, d)`` built the fast way for the per-step reading: the frozen
+    dataclass's generated ``__init__`` sets each field through ``object.__setattr__`` (~2 us a
+    step); this fills the instance dict directly, which is all that ``__init__`` does (no
+    defaults, no ``__post_init__``). The instance is the same: equal, hashable, frozen."""
+    m = _new_object(Measurement)
+    fields = m.__dict__
+    fields["x_m"] = x
+    fields["y_m"] = y
+    fields["heading_rad"] = h
+    fields["speed_mps"] = v
+    fields["steer_rad"] = d
+    return m
+
+
+_new_object = object.__new__
+
+
 @dataclass
 class _Noise:  # Gauss-Markov sensor errors and when they were last advanced
     ex: float = 0.0
@@ -846,7 +864,7 @@ class Tractor:
         nz = self._advance_noise()
         ox, oy = self.realism.antenna_offset_m
         mx, my, mh = kernels.sensed_pose(self._x, self._y, self._phi, ox, oy, nz.ex, nz.ey, nz.eh)
-        return Measurement(mx, my, mh, self._v, self._delta)  # x_m, y_m, heading_rad, speed, steer
+        return _measurement(mx, my, mh, self._v, self._delta)
 
     def __repr__(self) -> str:
         return (
