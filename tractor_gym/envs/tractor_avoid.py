@@ -718,6 +718,7 @@ class TractorAvoidEnv(gym.Env):
         sim, st = self.sim, out.state
         meas = sim.measurement
         collided = bool(out.collided)
+        cost = 1.0 if collided else 0.0
         terminated, truncated = end.terminated, end.truncated
         done = terminated or truncated
         if self._pursuit:
@@ -740,17 +741,17 @@ class TractorAvoidEnv(gym.Env):
             gx, gy,  # lookahead_point
             sim.s_progress_m / self._true_len,  # progress
             out.clearance_m,  # min_clearance_m
-            collided,  # collision
-            1.0 if collided else 0.0,  # cost
+            cost,  # collision
+            cost,  # cost
             out.contact_time_s if collided else -1.0,  # collision_time_s
-            collided and bool(out.boundary_hit),  # collision_boundary
+            1.0 if collided and out.boundary_hit else 0.0,  # collision_boundary
             # collision_index
-            out.contact_index if collided and out.contact_index is not None else -1,
-            bool(end.success),  # is_success
+            float(out.contact_index) if collided and out.contact_index is not None else -1.0,
+            1.0 if end.success else 0.0,  # is_success
             *terms.values(),  # reward_progress ... reward_success (REWARD_TERMS order)
-            bool(clipped),  # action_clipped
-            TERMINATIONS.index(end.termination) if done else 0,  # termination_code
-        ), dtype=np.float64)
+            1.0 if clipped else 0.0,  # action_clipped
+            float(TERMINATIONS.index(end.termination)) if done else 0.0,  # termination_code
+        ), dtype=np.float64)  # Python floats only: numpy converts them fastest
         if done:
             self._done = True
             self._final_metrics = self._metrics(
