@@ -152,3 +152,243 @@ def test_all_names_every_public_kernel_and_constant():
     public = {n for n in public if not n.startswith("_")}
     assert {"encode_observation", "wrap_angle", "O_GRID", "N_OBS_PARAMS"} <= public
     assert sorted(kernels.__all__) == sorted(public)
+
+
+def test_py_hypot_is_cpythons_math_hypot_bit_for_bit():
+    """Over every magnitude (subnormal to huge, ratios 1e-9 to 1e3) and the special values, the
+    compiled hypot is ``math.hypot``'s float; libm's (``np.hypot``) is not, on this sample."""
+    rng = np.random.default_rng(11)
+    libm_differs = 0
+    for scale in (1e-310, 1e-300, 1e-8, 1.0, 7.0, 1e6, 1e300):
+        xs = (rng.standard_normal(20_000) * scale).tolist()
+        ys = (rng.standard_normal(20_000) * scale
+              * rng.choice([1e-9, 1e-3, 1.0, 1e3], 20_000)).tolist()
+        for x, y in zip(xs, ys, strict=True):
+            want = math.hypot(x, y)
+            assert kernels.py_hypot(x, y) == want, (x, y)
+            libm_differs += float(np.hypot(x, y)) != want
+    assert libm_differs > 0  # the reason py_hypot exists
+    specials = [0.0, -0.0, 5e-324, 2.2250738585072014e-308, 1e308, math.inf, -math.inf, math.nan]
+    for x in specials:
+        for y in specials:
+            got, want = kernels.py_hypot(x, y), math.hypot(x, y)
+            assert got == want or (math.isnan(got) and math.isnan(want)), (x, y)
+
+
+def _convex_distance_python(a, b):
+    """geometry.convex_distance as it was in Python before it was compiled (the reference)."""
+    def overlap(a, b):
+        axes = []
+        for poly in (a, b):
+            n = len(poly)
+            for i in range(n if n > 2 else n - 1):
+                (ax, ay), (bx, by) = poly[i], poly[(i + 1) % n]
+                axes.append((ay - by, bx - ax))
+                if n == 2:
+                    axes.append((bx - ax, by - ay))
+        if not axes:
+            return a[0] == b[0]
+        for nx, ny in axes:
+            if nx == 0.0 and ny == 0.0:
+                continue
+            pa = [x * nx + y * ny for x, y in a]
+            pb = [x * nx + y * ny for x, y in b]
+            if max(pa) < min(pb) or max(pb) < min(pa):
+                return False
+        return True
+
+    if overlap(a, b):
+        return 0.0
+    best = math.inf
+    for p, q in ((a, b), (b, a)):
+        n = len(q)
+        edges = []
+        for i in range(n if n > 2 else n - 1 if n == 2 else 0):
+            (ax, ay), (bx, by) = q[i], q[(i + 1) % n]
+            dx, dy = bx - ax, by - ay
+            edges.append((ax, ay, dx, dy, dx * dx + dy * dy))
+        for px, py in p:
+            for ax, ay, dx, dy, l2 in edges:
+                t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
+                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                best = min(best, math.hypot(ax + t * dx - px, ay + t * dy - py))
+    if best == math.inf:
+        (ax, ay), (bx, by) = a[0], b[0]
+        best = math.hypot(bx - ax, by - ay)
+    return best
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32), n=st.integers(1, 7), m=st.integers(1, 7),
+       dx=st.floats(-6, 6), dy=st.floats(-6, 6), snap=st.booleans())
+def test_convex_distance_compiled_equals_the_python_formula(seed, n, m, dx, dy, snap):
+    """The compiled convex distance (points, segments, polygons; apart, touching, overlapping;
+    integer-snapped vertices give exact touches and parallel edges) is the Python formula's
+    float."""
+    from tractor_gym.geometry import convex_distance
+
+    rng = np.random.default_rng(seed)
+
+    def poly(k, cx, cy):
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+        r = rng.uniform(0.5, 3.0)
+        pts = np.column_stack([cx + r * np.cos(ang), cy + r * np.sin(ang)])
+        return [tuple(map(float, v)) for v in (np.round(pts) if snap else pts)]
+
+    a, b = poly(n, 0.0, 0.0), poly(m, dx, dy)
+    assert convex_distance(a, b) == _convex_distance_python(a, b)
+    assert convex_distance(b, a) == _convex_distance_python(b, a)
+
+
+def _goal_point_near_python(path, s, ld, vx, vy):
+    """ReferencePath.goal_point_near as it was in Python before it was compiled (the
+    reference; math.hypot decides the first branch)."""
+    import bisect
+
+    from tractor_gym.geometry import _circle_segment_exit, _extension_exit, _position
+
+    X, Y, S, H = (a.tolist() for a in (path.x, path.y, path.s, path.heading))
+    length, L2 = S[-1], ld * ld
+    px, py = _position(s, X, Y, S, H)
+    d0 = math.hypot(px - vx, py - vy)
+    if d0 * d0 >= L2:
+        return _position(s + ld, X, Y, S, H)
+    n = len(S)
+    s0 = s if s > 0.0 else 0.0
+    i0 = bisect.bisect_right(S, s0)
+    i1 = bisect.bisect_right(S, s + 3.0 * ld)
+    skip = bisect.bisect_left(S, s + (ld - d0) - 1e-9, i0) - 1
+    j = skip if skip > i0 else i0
+    last = i1 if i1 < n - 1 else n - 1
+    while j <= last:
+        dx, dy = X[j] - vx, Y[j] - vy
+        if dx * dx + dy * dy >= L2:
+            ax, ay = _position(s0, X, Y, S, H) if j == i0 else (X[j - 1], Y[j - 1])
+            bx, by = X[j], Y[j]
+            t = _circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
+            if t is not None:
+                return ax + t * (bx - ax), ay + t * (by - ay)
+            break
+        j += 1
+    base = (s if s > length else length) - length
+    hit = _extension_exit(X[-1], Y[-1], H[-1], base, vx, vy, L2)
+    if hit is not None:
+        return hit[0], hit[1]
+    return _position(s + ld, X, Y, S, H)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32))
+def test_goal_point_near_compiled_equals_the_python_formula(seed):
+    """The compiled goal point is the Python formula's, bit for bit: vehicles near and off the
+    path (including exactly ``ld`` from the point at ``s``, where the first branch flips),
+    before the start, past the end, short and long look-aheads."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 2.0 * math.pi, int(rng.integers(3, 300)))
+    path = ReferencePath.from_samples(
+        rng.uniform(3.0, 9.0) * t, rng.uniform(0.0, 6.0) * np.sin(t * rng.uniform(0.5, 2.0)))
+    for _ in range(60):
+        s = float(rng.uniform(-3.0, path.length + 5.0))
+        ld = float(rng.choice([0.05, 0.5, 2.0, 9.0, 40.0]) * rng.uniform(0.5, 1.5))
+        px, py = path.position_at(s)
+        a = float(rng.uniform(-math.pi, math.pi))
+        r = ld if rng.uniform() < 0.3 else float(rng.uniform(0.0, 2.0 * ld))
+        vx, vy = px + r * math.cos(a), py + r * math.sin(a)
+        got = path.goal_point_near(s, ld, vx, vy)
+        assert tuple(map(float, got)) == _goal_point_near_python(path, s, ld, vx, vy)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32))
+def test_pure_pursuit_compiled_equals_the_python_formula(seed):
+    """control.pure_pursuit_steer (compiled) is the Python formula's float: goals ahead, beside,
+    behind (full lock) and on the vehicle, and the env's pursuit_command is goal point + steer."""
+    rng = np.random.default_rng(seed)
+    L, ms = 2.3, 0.6
+
+    def python(x, y, h, gx, gy):
+        dx, dy = gx - x, gy - y
+        chord = math.hypot(dx, dy)
+        if chord < 1e-9:
+            return 0.0, 0.0, 0.0
+        alpha = wrap_angle(math.atan2(dy, dx) - h)
+        if abs(alpha) >= 0.5 * math.pi:
+            delta = math.copysign(ms, alpha)
+        else:
+            delta = math.atan2(2.0 * L * math.sin(alpha), chord)
+        return min(max(delta, -ms), ms), chord, alpha
+
+    from tractor_gym.control import pure_pursuit_steer
+
+    for _ in range(200):
+        x, y, h = (float(v) for v in rng.uniform(-5, 5, 3))
+        r = float(rng.choice([0.0, 1e-10, 0.3, 4.0]))
+        a = float(rng.uniform(-math.pi, math.pi))
+        gx, gy = x + r * math.cos(a), y + r * math.sin(a)
+        assert pure_pursuit_steer(x, y, h, gx, gy, L, ms) == python(x, y, h, gx, gy)
+    t = np.linspace(0.0, 2.0 * math.pi, 200)
+    path = ReferencePath.from_samples(8.0 * t, 4.0 * np.sin(t))
+    for _ in range(50):
+        s = float(rng.uniform(0.0, path.length))
+        px, py = path.position_at(s)
+        x, y, h, ld = px + rng.normal(), py + rng.normal(), float(rng.normal()), 3.0
+        gx, gy = path.goal_point_near(s, ld, x, y)
+        want = (pure_pursuit_steer(x, y, h, gx, gy, L, ms)[0], gx, gy)
+        assert kernels.pursuit_command(s, ld, x, y, h, *path.sampled_arrays(), L, ms) == want
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32))
+def test_truth_step_is_the_projection_and_the_python_clamps(seed):
+    """truth_step = math.hypot's step length, project_near, geometry.wrap_angle and Python's
+    min(max(s, 0), length), bit for bit, before the start, along and past the end."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 3.0 * math.pi, 300)
+    path = ReferencePath.from_samples(8.0 * t, 5.0 * np.sin(t))
+    hint, s_prev, x0, y0 = 0, 0.0, 0.0, 0.0
+    for x in np.linspace(-6.0, path.points[-1, 0] + 6.0, 80).tolist():
+        y, h = float(rng.uniform(-8.0, 8.0)), float(rng.uniform(-7.0, 7.0))
+        got = kernels.truth_step(x, y, h, x0, y0, hint, *path.projection_args(), path.length,
+                                 s_prev)
+        s, lat, ph, _, idx = path.project_near(x, y, hint)
+        s_new = min(max(s, 0.0), path.length)
+        assert got == (math.hypot(x - x0, y - y0), s, lat, wrap_angle(h - ph), s_new,
+                       s_new - s_prev, idx)
+        hint, s_prev, x0, y0 = idx, s_new, x, y
+
+
+def test_sensed_pose_is_the_python_formula():
+    """Tractor.measure's compiled pose = the formula it replaced, bit for bit (offsets, errors,
+    headings across the wrap)."""
+    rng = np.random.default_rng(8)
+    for _ in range(3000):
+        x, y = (float(v) for v in rng.uniform(-100, 100, 2))
+        phi = float(rng.uniform(-math.pi, math.pi))
+        ox, oy = float(rng.choice([0.0, 1.2])), float(rng.choice([0.0, -0.3]))
+        ex, ey, eh = (float(v) for v in rng.normal(0.0, 0.05, 3))
+        c, s = math.cos(phi), math.sin(phi)
+        ax, ay, ph = x + c * ox - s * oy + ex, y + s * ox + c * oy + ey, phi + eh
+        cn, sn = math.cos(ph), math.sin(ph)
+        want = (ax - (cn * ox - sn * oy), ay - (sn * ox + cn * oy), wrap_angle(ph))
+        assert kernels.sensed_pose(x, y, phi, ox, oy, ex, ey, eh) == want
+
+
+def test_the_per_step_measurement_is_a_frozen_measurement():
+    """Tractor.measure's fast-built reading is an ordinary Measurement: equal to one built by
+    its constructor, hashable, frozen, with the dataclass's fields."""
+    import dataclasses
+
+    import pytest
+
+    from tractor_gym.vehicle import Measurement
+
+    params = load_vehicle("df2204")[0]
+    tr = Tractor(params, Realism(gnss_sigma_m=0.02, heading_sigma_rad=0.01))
+    tr.reset(1.0, 2.0, 0.3, 1.5, np.random.default_rng(0))
+    tr.step_n(0.1, 1.5, 10)
+    m = tr.measure()
+    again = Measurement(m.x_m, m.y_m, m.heading_rad, m.speed_mps, m.steer_rad)
+    assert type(m) is Measurement and m == again and hash(m) == hash(again)
+    assert dataclasses.astuple(m) == dataclasses.astuple(again) and repr(m) == repr(again)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.x_m = 0.0  # type: ignore[misc]

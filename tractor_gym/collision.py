@@ -262,6 +262,17 @@ class CollisionWorld:
         self._k_circles = np.array(self._obs_circles, dtype=np.float64).reshape(-1, 3)
         self._k_is_circle = np.array(self._obs_is_circle, dtype=np.bool_)
         self._k_rects = np.array(self._rects, dtype=np.float64).reshape(-1, 4)
+        # ... and for kernels.exact_obstacle_distance: the parts' polygons and every obstacle
+        # shape's points, zero-padded, with their counts
+        self._k_parts, self._k_n_part = _padded(self._part_vertices)
+        self._k_shapes, self._k_n_shape = _padded([e[3] for e in self._obs_exact])
+        self._k_shape_circles = np.array(
+            [e[:3] for e in self._obs_exact], dtype=np.float64).reshape(-1, 3)
+        self._k_shape_radius = np.array(
+            [math.nan if e[4] is None else e[4] for e in self._obs_exact], dtype=np.float64)
+        # ... and for kernels.could_touch: the boundary edges and the parts' corners
+        self._k_edges = np.array(self._edges, dtype=np.float64).reshape(-1, 6)
+        self._k_corners = np.array(self._corners, dtype=np.float64).reshape(-1, 2)
         self._pose = (0.0, 0.0, 0.0)
         self._synced = False
         self._free = (0.0, 0.0, -math.inf)  # sweep prefilter cache: (x, y, free radius)
@@ -453,32 +464,12 @@ class CollisionWorld:
         )
         if need_world:
             self.set_pose(x, y, heading)
-            best = self._exact_obstacle_distance(x, y, c, s, best)
+            best = kernels.exact_obstacle_distance(
+                x, y, c, s, best, self._k_parts, self._k_n_part, self._k_rects,
+                self._k_shapes, self._k_n_shape, self._k_shape_circles, self._k_shape_radius,
+                _PRUNE_MARGIN_M,
+            )
         return best, gap_lb
-
-    def _exact_obstacle_distance(
-        self, x: float, y: float, c: float, s: float, best: float
-    ) -> float:
-        """``min(best, clearance(include_boundary=False))`` at pose (x, y) with heading cosine
-        and sine (c, s), for ``best <= clearance_range_m``, without asking pymunk: the shapes
-        Chipmunk's rounded query would find are those within the range, and of these only the
-        ones whose prefilter circle lies within ``best`` (plus a rounding margin) of a part's
-        bounding box can beat ``best``; each is measured as :meth:`clearance` measures it."""
-        for local, rect in zip(self._part_vertices, self._rects, strict=True):
-            part = None
-            for cx, cy, r, pts, rad in self._obs_exact:
-                dx, dy = cx - x, cy - y
-                if box_point_distance(c * dx + s * dy, c * dy - s * dx, rect) - r > (
-                        best + _PRUNE_MARGIN_M):
-                    continue
-                if part is None:
-                    part = [(x + c * px - s * py, y + s * px + c * py) for px, py in local]
-                d = convex_distance(part, pts)
-                if rad is not None:
-                    d = max(d - rad, 0.0)
-                if d < best:
-                    best = d
-        return best
 
     def could_touch(
         self, x: float, y: float, heading: float, move_m: float, obstacle_gap_m: float
@@ -492,35 +483,27 @@ class CollisionWorld:
         side of the edge's line, their least distance to the line. Either gap > ``move_m`` rules
         contact out.
         """
-        D = move_m
-        if obstacle_gap_m <= D:
-            return True
-        world_corners = None
-        reach = self.vehicle_radius_m + D
-        for ax, ay, bx, by, nx, ny in self._edges:
-            ex, ey = bx - ax, by - ay
-            t = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
-            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-            dx, dy = ax + t * ex - x, ay + t * ey - y
-            if dx * dx + dy * dy > reach * reach:
-                continue
-            if world_corners is None:
-                c, s = math.cos(heading), math.sin(heading)
-                world_corners = [
-                    (x + c * px - s * py, y + s * px + c * py) for px, py in self._corners
-                ]
-            lo = math.inf
-            hi = -math.inf
-            for cx, cy in world_corners:
-                sd = (cx - ax) * nx + (cy - ay) * ny
-                if sd < lo:
-                    lo = sd
-                if sd > hi:
-                    hi = sd
-            if lo > D or hi < -D:
-                continue
-            return True
-        return False
+        return kernels.could_touch(
+            float(x), float(y), float(heading), float(move_m), float(obstacle_gap_m),
+            self._k_edges, self._k_corners, self.vehicle_radius_m,
+        )
+
+    def step_clearance(
+        self, x: float, y: float, heading: float, move_m: float, collided: bool
+    ) -> tuple[float, bool]:
+        """(clearance, could touch) at the end of a control step in one compiled call: the
+        clearance of :meth:`obstacle_clearance` (0 after a contact, ``collided``) and
+        :meth:`could_touch` with its gap (0 after a contact) for a move of ``move_m``. Moves
+        the world to the pose where :meth:`obstacle_clearance` would."""
+        best, touch, need = kernels.step_clearance(
+            x, y, heading, collided, move_m, self.clearance_range_m, self._k_circles,
+            self._k_is_circle, self._k_rects, self._k_parts, self._k_n_part, self._k_shapes,
+            self._k_n_shape, self._k_shape_circles, self._k_shape_radius, _PRUNE_MARGIN_M,
+            self._k_edges, self._k_corners, self.vehicle_radius_m,
+        )
+        if need:
+            self.set_pose(x, y, heading)
+        return best, touch
 
     # ------------------------------------------------------------------ pickling
     def __getstate__(self) -> dict[str, Any]:
@@ -538,6 +521,15 @@ class CollisionWorld:
         x, y, h = self._pose
         return (f"CollisionWorld({self.scenario.name!r}, {self.vehicle_params.name!r}, "
                 f"{len(self.scenario.obstacles)} obstacles, pose=({x:.3f}, {y:.3f}, {h:.3f}))")
+
+
+def _padded(polys: Sequence[Sequence[tuple[float, float]]]) -> tuple[np.ndarray, np.ndarray]:
+    """(P, V, 2) float64 array of the point lists (zero-padded to the longest), their lengths."""
+    width = max((len(p) for p in polys), default=1)
+    out = np.zeros((len(polys), width, 2), dtype=np.float64)
+    for k, pts in enumerate(polys):
+        out[k, : len(pts)] = pts
+    return out, np.array([len(p) for p in polys], dtype=np.int64)
 
 
 def _shape_points(shape: pymunk.Shape) -> tuple[list[tuple[float, float]], float | None]:

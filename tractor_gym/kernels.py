@@ -16,6 +16,7 @@ the first import on a machine pays the compile (see ``docs/env.md``, "Compiled k
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 from numba import njit
@@ -44,9 +45,20 @@ __all__ = [
     "P_WALK_STEP",
     "box_point_distance",
     "circle_clearance",
+    "convex_distance",
+    "convex_overlap",
+    "could_touch",
     "encode_observation",
+    "exact_obstacle_distance",
+    "goal_point_near",
     "physics_substeps",
     "project_near",
+    "pure_pursuit_steer",
+    "pursuit_command",
+    "py_hypot",
+    "sensed_pose",
+    "step_clearance",
+    "truth_step",
     "wrap_angle",
 ]
 
@@ -325,7 +337,7 @@ def encode_observation(  # the fields of tractor_gym.envs.observation.observatio
         for j in range(m):
             dx, dy = obstacles[j, 0] - x, obstacles[j, 1] - y
             r = obstacles[j, 2]
-            gap = math.hypot(dx, dy) - r
+            gap = py_hypot(dx, dy) - r  # CPython's math.hypot, as the Python it replaced
             if gap <= rng:
                 row0, row1, row2, row3 = gap, c * dx + sn * dy, c * dy - sn * dx, r
                 q = nn  # insertion in lexicographic row order (Python's tuple sort)
@@ -378,3 +390,499 @@ def _row_less(r0: float, r1: float, r2: float, r3: float, rows: np.ndarray, q: i
     if r2 != rows[q, 2]:
         return r2 < rows[q, 2]
     return r3 < rows[q, 3]
+
+
+# --------------------------------------------------------------------------------------------------
+# CPython's math.hypot, bit for bit
+# --------------------------------------------------------------------------------------------------
+_SPLIT = 134217729.0  # 2**27 + 1: Veltkamp's splitter for binary64
+_DBL_MIN = 2.2250738585072014e-308
+# CPython < 3.12 treats a subnormal maximum by division (3.12: rescaling by DBL_MIN)
+_PY_LT_312 = sys.version_info < (3, 12)
+
+
+@njit(cache=True)
+def _two_product(x: float, y: float) -> tuple[float, float]:
+    """(x * y rounded, its exact rounding error): Dekker's product on Veltkamp halves (equal to
+    ``fma(x, y, -x * y)`` for the scaled operands of :func:`py_hypot`, which cannot overflow)."""
+    z = x * y
+    cx = _SPLIT * x
+    xh = cx - (cx - x)
+    xl = x - xh
+    cy = _SPLIT * y
+    yh = cy - (cy - y)
+    yl = y - yh
+    zz = ((xh * yh - z) + xh * yl + xl * yh) + xl * yl
+    return z, zz
+
+
+@njit(cache=True)
+def _norm2(a: float, b: float, mx: float) -> float:
+    """CPython's ``vector_norm`` of the two non-negative finite values (a, b) with maximum
+    ``mx`` > 0 and normal: scaled to [0.5, 1), squared and summed error-free, one differential
+    correction of the square root (Objects/mathmodule.c, 3.10+)."""
+    max_e = math.frexp(mx)[1]
+    scale = math.ldexp(1.0, -max_e)
+    csum = 1.0
+    frac1 = 0.0
+    frac2 = 0.0
+    for v in (a, b):
+        x = v * scale
+        hi, lo = _two_product(x, x)
+        sm = csum + hi
+        frac1 += lo
+        frac2 += (csum - sm) + hi
+        csum = sm
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_product(-h, h)
+    sm = csum + hi
+    frac1 += lo
+    frac2 += (csum - sm) + hi
+    csum = sm
+    x = csum - 1.0 + (frac1 + frac2)
+    h += x / (2.0 * h)
+    return h / scale
+
+
+@njit(cache=True)
+def _norm2_tiny(a: float, b: float, mx: float) -> float:
+    """CPython 3.11's ``vector_norm`` branch for a maximum below 2**-1024 (``ldexp(1.0, -max_e)``
+    would overflow): the values divided by the maximum, squared and summed compensated."""
+    csum = 1.0
+    frac = 0.0
+    for v in (a, b):
+        x = v / mx
+        x = x * x
+        old = csum
+        csum += x
+        frac += (old - csum) + x
+    return mx * math.sqrt(csum - 1.0 + frac)
+
+
+@njit(cache=True)
+def py_hypot(x: float, y: float) -> float:
+    """``math.hypot(x, y)`` exactly as CPython computes it (not libm's ``hypot``, which numba's
+    ``math.hypot`` calls and which differs from it in the last bit for some inputs)."""
+    a = abs(x)
+    b = abs(y)
+    found_nan = a != a or b != b
+    mx = 0.0
+    if a > mx:
+        mx = a
+    if b > mx:
+        mx = b
+    if math.isinf(mx):
+        return mx
+    if found_nan:
+        return math.nan
+    if mx == 0.0:
+        return mx
+    if math.frexp(mx)[1] < -1023:  # ldexp(1.0, -max_e) would overflow
+        if _PY_LT_312:
+            return _norm2_tiny(a, b, mx)
+        return _DBL_MIN * _norm2(a / _DBL_MIN, b / _DBL_MIN, mx / _DBL_MIN)
+    return _norm2(a, b, mx)
+
+
+# --------------------------------------------------------------------------------------------------
+# convex polygon distance (geometry.convex_distance) and the per-step exact obstacle distance
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _n_edges(n: int) -> int:
+    """Edges of an n-vertex list: a polygon's n, a segment's 1, a point's 0."""
+    return n if n > 2 else (n - 1 if n == 2 else 0)
+
+
+@njit(cache=True)
+def _separated(a: np.ndarray, na: int, b: np.ndarray, nb: int, nx: float, ny: float) -> bool:
+    """True when the axis (nx, ny) separates a[:na] and b[:nb] (touching is not separated)."""
+    if nx == 0.0 and ny == 0.0:
+        return False
+    amin = amax = a[0, 0] * nx + a[0, 1] * ny
+    for i in range(1, na):
+        v = a[i, 0] * nx + a[i, 1] * ny
+        amin = v if v < amin else amin
+        amax = v if v > amax else amax
+    bmin = bmax = b[0, 0] * nx + b[0, 1] * ny
+    for i in range(1, nb):
+        v = b[i, 0] * nx + b[i, 1] * ny
+        bmin = v if v < bmin else bmin
+        bmax = v if v > bmax else bmax
+    return amax < bmin or bmax < amin
+
+
+@njit(cache=True)
+def convex_overlap(a: np.ndarray, na: int, b: np.ndarray, nb: int) -> bool:
+    """True unless an edge normal of a[:na] or b[:nb] (rows x, y; a segment also along its own
+    direction) separates the two convex sets; touching counts as overlap. Two points overlap
+    when equal. The axes in the order of :func:`tractor_gym.geometry.convex_distance`'s."""
+    if na < 2 and nb < 2:
+        return a[0, 0] == b[0, 0] and a[0, 1] == b[0, 1]
+    for side in range(2):
+        p, n = (a, na) if side == 0 else (b, nb)
+        for i in range(n if n > 2 else n - 1):
+            j = i + 1 if i + 1 < n else 0
+            ax, ay, bx, by = p[i, 0], p[i, 1], p[j, 0], p[j, 1]
+            if _separated(a, na, b, nb, ay - by, bx - ax):
+                return False
+            if n == 2 and _separated(a, na, b, nb, bx - ax, by - ay):
+                return False
+    return True
+
+
+@njit(cache=True)
+def _vertex_edge_min(p: np.ndarray, np_: int, q: np.ndarray, nq: int, best: float) -> float:
+    """``best`` lowered by the distance of every vertex of p[:np_] to every edge of q[:nq]."""
+    ne = _n_edges(nq)
+    for k in range(np_):
+        px, py = p[k, 0], p[k, 1]
+        for i in range(ne):
+            j = i + 1 if i + 1 < nq else 0
+            ax, ay = q[i, 0], q[i, 1]
+            dx, dy = q[j, 0] - ax, q[j, 1] - ay
+            l2 = dx * dx + dy * dy
+            t = 0.0 if l2 <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / l2
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            d = py_hypot(ax + t * dx - px, ay + t * dy - py)
+            if d < best:
+                best = d
+    return best
+
+
+@njit(cache=True)
+def convex_distance(a: np.ndarray, na: int, b: np.ndarray, nb: int) -> float:
+    """Distance (m) between the convex polygons a[:na] and b[:nb] (rows x, y, either winding; 2
+    rows a segment, 1 a point), 0 when they touch or overlap: the separating-axis test, else the
+    least vertex-to-edge distance either way (the formulas of
+    :func:`tractor_gym.geometry.convex_distance`, which calls this)."""
+    if convex_overlap(a, na, b, nb):
+        return 0.0
+    best = _vertex_edge_min(a, na, b, nb, math.inf)
+    best = _vertex_edge_min(b, nb, a, na, best)
+    if best == math.inf:  # two points
+        best = py_hypot(b[0, 0] - a[0, 0], b[0, 1] - a[0, 1])
+    return best
+
+
+@njit(cache=True)
+def exact_obstacle_distance(
+    x: float, y: float, c: float, s: float, best: float, parts: np.ndarray, n_part: np.ndarray,
+    rects: np.ndarray, shapes: np.ndarray, n_shape: np.ndarray, circ: np.ndarray,
+    radius: np.ndarray, margin: float,
+) -> float:
+    """``best`` lowered by the exact distance from the vehicle parts at pose (x, y) with heading
+    cosine and sine (c, s) to every obstacle shape whose prefilter circle lies within ``best +
+    margin`` of the part's bounding box (the loop of
+    :meth:`tractor_gym.collision.CollisionWorld._exact_obstacle_distance`). ``parts`` (P, V, 2):
+    part polygons in the rear-axle frame (``n_part`` vertices each), ``rects`` (P, 4) their boxes
+    x0, x1, y0, y1; ``shapes`` (M, K, 2): obstacle shapes' points (``n_shape`` each), ``circ``
+    (M, 3) their prefilter circles, ``radius`` (M,) the circle's radius (NaN: a polygon)."""
+    world = np.empty((parts.shape[1], 2))
+    for k in range(parts.shape[0]):
+        x0, x1, y0, y1 = rects[k, 0], rects[k, 1], rects[k, 2], rects[k, 3]
+        nv = n_part[k]
+        placed = False
+        for j in range(shapes.shape[0]):
+            dx, dy = circ[j, 0] - x, circ[j, 1] - y
+            if box_point_distance(c * dx + s * dy, c * dy - s * dx, x0, x1, y0, y1) - circ[
+                    j, 2] > best + margin:
+                continue
+            if not placed:
+                for i in range(nv):
+                    px, py = parts[k, i, 0], parts[k, i, 1]
+                    world[i, 0] = x + c * px - s * py
+                    world[i, 1] = y + s * px + c * py
+                placed = True
+            d = convex_distance(world, nv, shapes[j], n_shape[j])
+            r = radius[j]
+            if r == r:  # a circle: the distance to its centre minus the radius, >= 0
+                d = d - r
+                if 0.0 > d:
+                    d = 0.0
+            if d < best:
+                best = d
+    return best
+
+
+# --------------------------------------------------------------------------------------------------
+# the Euclidean pure-pursuit goal point (geometry.ReferencePath.goal_point_near)
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _bisect_right(a: np.ndarray, v: float, lo: int) -> int:
+    """Python's ``bisect.bisect_right(a, v, lo)`` on a sorted float64 array."""
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if v < a[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@njit(cache=True)
+def _bisect_left(a: np.ndarray, v: float, lo: int) -> int:
+    """Python's ``bisect.bisect_left(a, v, lo)`` on a sorted float64 array."""
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _position(
+    s: float, X: np.ndarray, Y: np.ndarray, S: np.ndarray, H: np.ndarray
+) -> tuple[float, float]:
+    """(x, y) at arc length s of the sampled path: linear between samples, straight beyond the
+    ends."""
+    n = S.shape[0]
+    length = S[n - 1]
+    if s <= 0.0:
+        h = H[0]
+        return X[0] + s * math.cos(h), Y[0] + s * math.sin(h)
+    if s >= length:
+        h = H[n - 1]
+        d = s - length
+        return X[n - 1] + d * math.cos(h), Y[n - 1] + d * math.sin(h)
+    j = _bisect_right(S, s, 0) - 1
+    f = (s - S[j]) / (S[j + 1] - S[j])
+    return X[j] + f * (X[j + 1] - X[j]), Y[j] + f * (Y[j + 1] - Y[j])
+
+
+@njit(cache=True)
+def _circle_segment_exit(
+    vx: float, vy: float, ax: float, ay: float, bx: float, by: float, L2: float
+) -> float:
+    """Parameter t in [0, 1] where segment a->b leaves the circle |p - v|^2 = L2 (a inside);
+    -1.0 when it does not."""
+    dx, dy = bx - ax, by - ay
+    wx, wy = ax - vx, ay - vy
+    a = dx * dx + dy * dy
+    if a <= 0.0:
+        return -1.0
+    b = wx * dx + wy * dy
+    c = wx * wx + wy * wy - L2
+    disc = b * b - a * c
+    if disc < 0.0:
+        return -1.0
+    t = (-b + math.sqrt(disc)) / a
+    if 0.0 > t:  # min(max(t, 0.0), 1.0) as Python evaluates it
+        t = 0.0
+    if 1.0 < t:
+        t = 1.0
+    return t
+
+
+@njit(cache=True)
+def goal_point_near(
+    s: float, ld: float, vx: float, vy: float, X: np.ndarray, Y: np.ndarray, S: np.ndarray,
+    H: np.ndarray,
+) -> tuple[float, float]:
+    """(x, y) of the Euclidean pure-pursuit goal point ``ld`` (m) ahead of arc length ``s`` seen
+    from the vehicle at (vx, vy) on the sampled path (X, Y, S, H), straight beyond its end; see
+    :meth:`tractor_gym.geometry.ReferencePath.goal_point_near` (the distance to the point at
+    ``s`` is CPython's ``math.hypot``, :func:`py_hypot`, as in the Python it replaced)."""
+    n = S.shape[0]
+    length = S[n - 1]
+    L2 = ld * ld
+    px, py = _position(s, X, Y, S, H)
+    d0 = py_hypot(px - vx, py - vy)
+    if d0 * d0 >= L2:
+        return _position(s + ld, X, Y, S, H)
+    s0 = s if s > 0.0 else 0.0
+    i0 = _bisect_right(S, s0, 0)
+    i1 = _bisect_right(S, s + 3.0 * ld, 0)
+    # samples with s_j - s < ld - d0 are strictly inside the circle: skip them
+    skip = _bisect_left(S, s + (ld - d0) - 1e-9, i0) - 1
+    j = skip if skip > i0 else i0
+    last = i1 if i1 < n - 1 else n - 1
+    while j <= last:
+        dx, dy = X[j] - vx, Y[j] - vy
+        if dx * dx + dy * dy >= L2:
+            if j == i0:
+                ax, ay = _position(s0, X, Y, S, H)
+            else:
+                ax, ay = X[j - 1], Y[j - 1]
+            bx, by = X[j], Y[j]
+            t = _circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
+            if t >= 0.0:
+                return ax + t * (bx - ax), ay + t * (by - ay)
+            break
+        j += 1
+    # beyond the sampled end: the straight extension, from `base` m past the end
+    base = (s if s > length else length) - length
+    eh = H[n - 1]
+    ux, uy = math.cos(eh), math.sin(eh)
+    ax, ay = X[n - 1] + base * ux, Y[n - 1] + base * uy
+    wx, wy = ax - vx, ay - vy
+    b = wx * ux + wy * uy
+    c = wx * wx + wy * wy - L2
+    disc = b * b - c
+    if disc >= 0.0:
+        t = -b + math.sqrt(disc)
+        if t >= 0.0:
+            return ax + t * ux, ay + t * uy
+    return _position(s + ld, X, Y, S, H)
+
+
+# --------------------------------------------------------------------------------------------------
+# pure pursuit (control.pure_pursuit_steer) and the env's pursuit command
+# --------------------------------------------------------------------------------------------------
+_HALF_PI = 0.5 * math.pi
+
+
+@njit(cache=True)
+def pure_pursuit_steer(
+    x: float, y: float, heading: float, goal_x: float, goal_y: float, wheelbase_m: float,
+    max_steer_rad: float,
+) -> tuple[float, float, float]:
+    """(delta rad, chord m, alpha rad) of pure pursuit from the rear axle at (x, y, heading) to
+    the goal point (paper eq. 22-23, the actual chord; a goal behind gives full lock); see
+    :func:`tractor_gym.control.pure_pursuit_steer`, which calls this."""
+    dx, dy = goal_x - x, goal_y - y
+    chord = py_hypot(dx, dy)
+    if chord < 1e-9:
+        return 0.0, 0.0, 0.0
+    alpha = wrap_angle(math.atan2(dy, dx) - heading)
+    if abs(alpha) >= _HALF_PI:
+        delta = math.copysign(max_steer_rad, alpha)
+    else:
+        delta = math.atan2(2.0 * wheelbase_m * math.sin(alpha), chord)
+    if delta > max_steer_rad:
+        delta = max_steer_rad
+    elif delta < -max_steer_rad:
+        delta = -max_steer_rad
+    return delta, chord, alpha
+
+
+@njit(cache=True)
+def pursuit_command(
+    s: float, lookahead_m: float, x: float, y: float, heading: float, X: np.ndarray,
+    Y: np.ndarray, S: np.ndarray, H: np.ndarray, wheelbase_m: float, max_steer_rad: float,
+) -> tuple[float, float, float]:
+    """(steering command rad, goal x, goal y): :func:`pure_pursuit_steer` from the sensed pose
+    (x, y, heading) to :func:`goal_point_near` ``lookahead_m`` ahead of arc length ``s`` on the
+    sampled path (X, Y, S, H): the env's pursuit step in one call."""
+    gx, gy = goal_point_near(s, lookahead_m, x, y, X, Y, S, H)
+    return pure_pursuit_steer(x, y, heading, gx, gy, wheelbase_m, max_steer_rad)[0], gx, gy
+
+
+# --------------------------------------------------------------------------------------------------
+# the per-step contact prefilter and clearance (collision.CollisionWorld.could_touch,
+# obstacle_clearance) in one call
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def could_touch(
+    x: float, y: float, heading: float, move_m: float, obstacle_gap_m: float,
+    edges: np.ndarray, corners: np.ndarray, vehicle_radius_m: float,
+) -> bool:
+    """False only if no contact is possible while every vehicle point moves at most ``move_m``
+    from pose (x, y, heading): see :meth:`tractor_gym.collision.CollisionWorld.could_touch`.
+    ``edges`` (E, 6): boundary edges a x, a y, b x, b y, inward unit normal x, y; ``corners``
+    (C, 2): the parts' corners in the rear-axle frame."""
+    D = move_m
+    if obstacle_gap_m <= D:
+        return True
+    placed = False
+    wc = np.empty((corners.shape[0], 2))
+    reach = vehicle_radius_m + D
+    for e in range(edges.shape[0]):
+        ax, ay, bx, by, nx, ny = (edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3],
+                                  edges[e, 4], edges[e, 5])
+        ex, ey = bx - ax, by - ay
+        t = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        dx, dy = ax + t * ex - x, ay + t * ey - y
+        if dx * dx + dy * dy > reach * reach:
+            continue
+        if not placed:
+            c, s = math.cos(heading), math.sin(heading)
+            for i in range(corners.shape[0]):
+                px, py = corners[i, 0], corners[i, 1]
+                wc[i, 0] = x + c * px - s * py
+                wc[i, 1] = y + s * px + c * py
+            placed = True
+        lo = math.inf
+        hi = -math.inf
+        for i in range(corners.shape[0]):
+            sd = (wc[i, 0] - ax) * nx + (wc[i, 1] - ay) * ny
+            if sd < lo:
+                lo = sd
+            if sd > hi:
+                hi = sd
+        if lo > D or hi < -D:
+            continue
+        return True
+    return False
+
+
+@njit(cache=True)
+def step_clearance(
+    x: float, y: float, heading: float, collided: bool, move_m: float, range_m: float,
+    circles: np.ndarray, is_circle: np.ndarray, rects: np.ndarray, parts: np.ndarray,
+    n_part: np.ndarray, shapes: np.ndarray, n_shape: np.ndarray, shape_circles: np.ndarray,
+    shape_radius: np.ndarray, margin: float, edges: np.ndarray, corners: np.ndarray,
+    vehicle_radius_m: float,
+) -> tuple[float, bool, bool]:
+    """The end of a control step at pose (x, y, heading): (clearance m, whether the next step
+    could touch anything, whether the exact polygon distance was needed). The clearance is
+    :func:`circle_clearance` lowered by :func:`exact_obstacle_distance` (0 after a contact,
+    ``collided``), the prefilter :func:`could_touch` with its gap (0 after a contact)."""
+    if collided:
+        best, gap, need = 0.0, 0.0, False
+    else:
+        c, s = math.cos(heading), math.sin(heading)
+        best, gap, need = circle_clearance(x, y, c, s, circles, is_circle, rects, range_m)
+        if need:
+            best = exact_obstacle_distance(x, y, c, s, best, parts, n_part, rects, shapes,
+                                           n_shape, shape_circles, shape_radius, margin)
+    touch = could_touch(x, y, heading, move_m, gap, edges, corners, vehicle_radius_m)
+    return best, touch, need
+
+
+# --------------------------------------------------------------------------------------------------
+# the truth of a control step (envs.simulator.EpisodeSimulator.step)
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def truth_step(
+    x: float, y: float, heading: float, x0: float, y0: float, index_hint: int, window: int,
+    seg: np.ndarray, s_arr: np.ndarray, path_heading: np.ndarray, curvature: np.ndarray,
+    length_m: float, s_prev: float,
+) -> tuple[float, float, float, float, float, float, int]:
+    """The truth after a control step that moved the rear axle from (x0, y0) to (x, y, heading):
+    (straight-line step length, arc length s on the verified path (unclamped), signed lateral
+    error, heading error (wrapped), s clamped to [0, ``length_m``], its change from ``s_prev``,
+    segment index) with :func:`project_near` (its path arguments) around ``index_hint``."""
+    step_len = py_hypot(x - x0, y - y0)
+    s, lat, ph, _, idx = project_near(x, y, index_hint, window, seg, s_arr, path_heading,
+                                      curvature)
+    he = wrap_angle(heading - ph)
+    s_new = s
+    if 0.0 > s_new:  # min(max(s, 0.0), length_m) as Python evaluates it
+        s_new = 0.0
+    if length_m < s_new:
+        s_new = length_m
+    return step_len, s, lat, he, s_new, s_new - s_prev, idx
+
+
+# --------------------------------------------------------------------------------------------------
+# the sensed pose (vehicle.Tractor.measure)
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def sensed_pose(
+    x: float, y: float, phi: float, ox: float, oy: float, ex: float, ey: float, eh: float
+) -> tuple[float, float, float]:
+    """(x, y, heading) that the sensors report for the rear axle at (x, y, phi): the antenna at
+    offset (ox, oy) (rear-axle frame, m) read with position errors (ex, ey) (m) and heading
+    error eh (rad), mapped back to the rear axle with the noisy heading, heading wrapped to
+    [-pi, pi) (see :meth:`tractor_gym.vehicle.Tractor.measure`)."""
+    c, s = math.cos(phi), math.sin(phi)
+    ax = x + c * ox - s * oy + ex  # noisy antenna position
+    ay = y + s * ox + c * oy + ey
+    ph = phi + eh  # noisy heading
+    cn, sn = math.cos(ph), math.sin(ph)
+    return ax - (cn * ox - sn * oy), ay - (sn * ox + cn * oy), wrap_angle(ph)

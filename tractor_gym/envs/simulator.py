@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tractor_gym import kernels
 from tractor_gym.collision import CollisionWorld
-from tractor_gym.control import pure_pursuit_steer
-from tractor_gym.geometry import ReferencePath, wrap_angle
+from tractor_gym.geometry import ReferencePath
 from tractor_gym.vehicle import Measurement, Realism, Tractor, VehicleParams, VehicleState
 
 __all__ = ["EpisodeSimulator", "StepOutcome"]
@@ -75,6 +75,8 @@ class EpisodeSimulator:
         self._L = params.wheelbase_m
         self._max_steer = params.max_steer_rad
         self._true_len = true_ref.length
+        self._agent_path = agent_ref.sampled_arrays()  # (x, y, s, heading) for pursuit_command
+        self._true_proj = true_ref.projection_args()  # for truth_step
         # Sweep prefilter: in one control step every vehicle point moves at most
         # v_max T (1 + r_veh tan(max_steer) / L) (translation plus rotation about the rear axle),
         # so a step that starts farther than that from everything cannot touch anything.
@@ -110,12 +112,14 @@ class EpisodeSimulator:
     # ------------------------------------------------------------------------------- commands
     def pursuit_steer(self, lookahead_m: float) -> tuple[float, float, float]:
         """(steering command rad, goal x, goal y): pure pursuit from the sensed pose to the
-        Euclidean goal point ``lookahead_m`` ahead on the agent's reference."""
+        Euclidean goal point ``lookahead_m`` ahead on the agent's reference (one compiled call,
+        :func:`~tractor_gym.kernels.pursuit_command`: :meth:`ReferencePath.goal_point_near` and
+        :func:`~tractor_gym.control.pure_pursuit_steer`)."""
         m = self.measurement
-        x, y = m.x_m, m.y_m
-        gx, gy = self.agent_ref.goal_point_near(self.sensed[0], lookahead_m, x, y)
-        steer = pure_pursuit_steer(x, y, m.heading_rad, gx, gy, self._L, self._max_steer)[0]
-        return steer, gx, gy
+        return kernels.pursuit_command(
+            self.sensed[0], lookahead_m, m.x_m, m.y_m, m.heading_rad, *self._agent_path,
+            self._L, self._max_steer,
+        )
 
     # ------------------------------------------------------------------------------- physics
     def _swept_substeps(
@@ -170,29 +174,24 @@ class EpisodeSimulator:
         self.time_s = self.steps * self.control_dt_s
         x, y, h = st.x_m, st.y_m, st.heading_rad
         self.pose = (x, y, h)
-        step_len = math.hypot(x - x0, y - y0)
 
-        # truth on the verified path
-        s_true, e_true, path_h, _, self._true_idx = self.true_ref.project_near(
-            x, y, self._true_idx
+        # truth on the verified path (one compiled call: step length, projection, clamped s)
+        step_len, s_true, e_true, he_true, self.s_progress_m, ds, self._true_idx = (
+            kernels.truth_step(
+                x, y, h, x0, y0, self._true_idx, *self._true_proj, self._true_len,
+                self.s_progress_m,
+            )
         )
-        he_true = wrap_angle(h - path_h)
-        s_new = min(max(s_true, 0.0), self._true_len)
-        ds = s_new - self.s_progress_m
-        self.s_progress_m = s_new
 
         # sensors on the agent's reference
         meas = self.tractor.measure()
         self.measurement = meas
         self.sensed = self.agent_ref.project_near(meas.x_m, meas.y_m, self.sensed[4])
 
-        world = self.world
-        if collided:
-            clearance, gap = 0.0, 0.0
-        else:
-            clearance, gap = world.obstacle_clearance(x, y, h)
+        clearance, self._sweep_next = self.world.step_clearance(
+            x, y, h, self.step_reach_m, collided
+        )
         self.clearance_m = clearance
-        self._sweep_next = world.could_touch(x, y, h, self.step_reach_m, gap)
         return StepOutcome(
             st, step_len, collided, boundary, contact_t, contact_index,
             s_true, e_true, he_true, ds, clearance,
