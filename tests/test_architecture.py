@@ -67,7 +67,7 @@ def _contract(status: dict[str, str], start: str) -> str:
 # ------------------------------------------------------------------------------ import contract
 def test_the_import_contract_holds() -> None:
     code, status = _lint_imports(ROOT)
-    assert len(status) == 10, status  # every contract of pyproject.toml ran
+    assert len(status) == 11, status  # every contract of pyproject.toml ran
     assert code == 0 and not _broken(status), status
 
 
@@ -98,6 +98,12 @@ def test_the_contract_fails_on_a_planted_cycle(tmp_path: Path) -> None:
         # floor 0 reaching up to floor 3 (render imports nothing: no cycle, only the floor)
         ("tractor_gym/limits.py", "import tractor_gym.render", ["tractor_gym floors"]),
         ("tractor_gym/render.py", "from baselines.evaluation import stats", ["tractor_gym never"]),
+        # inside planning: the verification reaching up to the planner (a cycle as well)
+        (
+            "tractor_gym/planning/verify.py",
+            "from tractor_gym.planning.planner import plan",
+            ["tractor_gym.planning:", ACYCLIC],
+        ),
         # inside agents: the base reaching up to the plugins (which import nothing: no cycle)
         (
             "baselines/agents/base.py",

@@ -17,8 +17,9 @@ from tractor_gym.planning.ofc import (
     track_frame,
     with_side,
 )
-from tractor_gym.planning.planner import Detour, Plan, PlannerConfig, plan, verify_path
+from tractor_gym.planning.planner import Detour, Plan, PlannerConfig, plan
 from tractor_gym.planning.tangent import InitialPath, PathSamples, Segment, initial_path
+from tractor_gym.planning.verify import verify_path
 
 __all__ = [
     "OFC",
