@@ -30,8 +30,9 @@
    obstacle's *true* shape, field boundary, end poses. A plan failing any check is
    ``"infeasible"`` with the check and the numbers in ``reason``; solver failures too, and a spent
    OSQP iteration budget (``max_qp_iterations``: the tail is bounded by work, never the clock).
-   Every refusal carries a certificate (``diagnostics["certificate"]``, :meth:`_Planner.
-   _certificate`): the necessary condition that fails, in numbers, or ``planner_miss``.
+   Every refusal carries a certificate (``diagnostics["certificate"]``,
+   :func:`~tractor_gym.planning.certificate.refusal_certificate`): the necessary condition that
+   fails, in numbers, or ``planner_miss``.
    Every reported clearance is the true minimum over the swept footprint (:func:`verify_path`).
 
 A plan depends only on its scenario, vehicle and config: nothing is kept between calls (the
@@ -53,15 +54,16 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from tractor_gym.geometry import ReferencePath
+from tractor_gym.planning.certificate import refusal_certificate
 from tractor_gym.planning.minsnap import MinSnapSettings, PolynomialBasis, minimum_snap
 from tractor_gym.planning.ofc import OFC, obstacle_feature_circles, side_name, with_side
+from tractor_gym.planning.room import Infeasible, TrackRoom
 from tractor_gym.planning.tangent import (
     InitialPath,
     initial_path,
     lateral_shift_path,
     s_curve_radius,
     s_curve_run,
-    stepped_shift_path,
 )
 from tractor_gym.planning.verify import swept_boundary_margin, verify_path, world_footprints
 from tractor_gym.utils import to_plain
@@ -101,7 +103,8 @@ _ROUNDING = ("concentric", "tangent")
 # heading over the members' whole along-track extent (plus clearance_min_m); "core": only while
 # it covers their extreme stations. A smaller outward share keeps the optimised path (and its
 # heading: a 4.8 m nose swings 8 cm per degree) closer to the shift, whose footprint is inside
-# the field. The last is the certificate's swing model (:meth:`_Planner._side_conditions`).
+# the field. The last is the certificate's swing model (``_side_conditions`` in
+# :mod:`tractor_gym.planning.certificate`).
 _SHIFTS: tuple[tuple[str, float, float, bool], ...] = (
     ("full", 0.5, 1.0, True), ("full", 0.5, 0.25, True), ("full", 0.2, 0.25, True),
     ("core", 0.5, 0.25, True), ("core", 0.5, 0.05, True), ("core", 0.1, 0.05, True),
@@ -116,12 +119,11 @@ _SHIFT_RADIUS_CAP = 12.0
 # S-curves (:func:`stepped_shift_path`). (plateau as in ``_SHIFTS``, share of the lateral slack,
 # share of the footprint's boundary distance the QP may move towards the boundary.)
 # Last field: the S-curves' two arcs split to balance the overhangs' swing against the room
-# beyond each level (:meth:`_Planner._split_radii`), else equal.
+# beyond each level (:meth:`~tractor_gym.planning.room.TrackRoom.split_radii`), else equal.
 _STEPS: tuple[tuple[str, float, float, bool], ...] = (
     ("full", 0.5, 0.25, False), ("full", 0.5, 0.25, True), ("full", 0.2, 0.05, True),
     ("core", 0.5, 0.05, True), ("core", 0.0, 0.05, True), ("core", 0.0, 0.05, False))
-_STEP_MAX_MEMBERS = 8
-_MAX_SWING_MODELS = 32  # assignments whose swing model (certificate condition 5) is computed  # every assignment of sides (2^n) up to this many members, else one side
+_STEP_MAX_MEMBERS = 8  # every assignment of sides (2^n) up to this many members, else one side
 _MODES = ("concentric", "tangent", "shift", "stepped")
 
 
@@ -368,10 +370,6 @@ def _path_from(points: np.ndarray, heading: np.ndarray, curvature: np.ndarray) -
 # ----------------------------------------------------------------------------------------------
 # planning
 # ----------------------------------------------------------------------------------------------
-class _Infeasible(Exception):
-    pass
-
-
 @dataclass
 class _Group:
     members: list[int]
@@ -435,6 +433,11 @@ class _Planner:
         self.straight = bool(np.all(np.abs(lat) < 1e-6) and np.all(np.diff(along) > 0))
         self.shapes = [np.asarray(veh.body.polygon(), float),
                        np.asarray(veh.implement.polygon(scenario.work_width), float)]
+        self.room = TrackRoom(
+            origin=self.A, tangent=self.t, normal=self.nrm, heading_rad=self.h, length_m=self.L,
+            r_min_m=self.R, curvature_max=self.kmax, shapes=tuple(self.shapes),
+            obstacles=scenario.obstacles, boundary=scenario.boundary,
+            clearance_min_m=cfg.clearance_min_m)
         body_w = float(veh.body.width_m)
         self.ofcs = obstacle_feature_circles(
             scenario.obstacles, pts, work_width=float(scenario.work_width), body_width=body_w,
@@ -459,7 +462,6 @@ class _Planner:
         self.infl_base = np.zeros(len(self.ofcs))  # the inflation the second pass started with
         self.blocked_cache: dict[tuple, str] = {}  # _blocked_side(), per (members, side)
         self.attempt_list: list[_Attempt] | None = None  # _attempts(), built once
-        self.extents: dict[str, Any] | None = None  # _footprint_extents(), built once
         # the ladder's checks per (members, side, attempt, widening, geometry version): walking
         # on after a failed verification re-groups, and must not redo them
         self.ladder_cache: dict[tuple, tuple] = {}
@@ -553,7 +555,7 @@ class _Planner:
             t_geo = time.perf_counter()
             try:
                 groups = self._groups()
-            except _Infeasible as exc:
+            except Infeasible as exc:
                 self.timing["ofc_tangent_ms"] += 1e3 * (time.perf_counter() - t_geo)
                 return str(exc), None, [], None, None, {}
             except (ValueError, ArithmeticError) as exc:  # degenerate geometry: never crash
@@ -612,7 +614,7 @@ class _Planner:
         if not conflicting:
             return []
         if not self.straight:
-            raise _Infeasible(
+            raise Infeasible(
                 f"obstacles {conflicting} conflict with a curved (polyline) track; the planner "
                 f"builds detours on straight tracks only")
         groups = [_Group([i]) for i in conflicting]
@@ -657,7 +659,7 @@ class _Planner:
                     break
             if not changed:
                 return groups
-        raise _Infeasible("obstacle grouping did not settle (too many interfering obstacles)")
+        raise Infeasible("obstacle grouping did not settle (too many interfering obstacles)")
 
     def _preferred(self, members: list[int]) -> tuple[int, str]:
         ofcs = [self.ofcs[i] for i in members]
@@ -750,7 +752,7 @@ class _Planner:
 
         if blocked(pref) and blocked(-pref) and not self.second_pass:
             # (stepped shifts, in the second pass, pass sides per member)
-            raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(
+            raise Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(
                 f"{side_name(sd)}: {blocked(sd)}" for sd in (pref, -pref)))
         done: set[str] = set()  # modes not walked further
         later: dict[tuple[str, int], str] = {}  # what the later modes met last, for the reason
@@ -781,7 +783,7 @@ class _Planner:
                         else:
                             path = (tightest[side] if attempt == 0 and side in tightest else
                                     self._fit(g.members, side, att.radius, att.theta, att.mode))
-                    except _Infeasible as exc:
+                    except Infeasible as exc:
                         hit = (None, str(exc), False)
                     else:
                         msg = self._boundary_problem(path, widen, att.mode != first_mode)
@@ -840,7 +842,7 @@ class _Planner:
                 what = {"shift": "a straight lateral shift", "stepped": "a stepped shift"}.get(
                     mode, f"{mode} rounding")
                 tried += f"; {what} does not fit either ({'; '.join(said)})"
-        raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: "
+        raise Infeasible(f"no feasible side for obstacle(s) {g.members}: "
                           + "; ".join(failures) + tried)
 
     def _apex_leaves(self, path: InitialPath) -> bool:
@@ -865,7 +867,7 @@ class _Planner:
         group = [self.geo_of[rounding][i] for i in members]
         reach = [side * o.offset_m + o.outer_radius for o in group]
         if max(reach) <= 1e-9:
-            raise _Infeasible("the group does not reach the track from this side")
+            raise Infeasible("the group does not reach the track from this side")
         angles = sorted({base, *[a for a in (math.radians(v) for v in _STEEPER_DEPARTURES_DEG)
                                  if a > base]})
         th_in = th_out = base
@@ -886,149 +888,15 @@ class _Planner:
         assert path is not None
         where = (f"before A (s_G = {path.s_G:.2f} m)" if path.s_G < 0 else
                  f"past B (s_I = {path.s_I:.2f} m > track length {self.L:.2f} m)")
-        raise _Infeasible(f"the detour around obstacle(s) {members} would leave the track {where}")
+        raise Infeasible(f"the detour around obstacle(s) {members} would leave the track {where}")
 
     # ------------------------------------------------------------------ footprint and room
-    def _frame(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Track-frame coordinates (x along A -> B from A, y to its left) of points (N, 2)."""
-        rel = np.asarray(p, dtype=float).reshape(-1, 2) - self.A
-        return rel @ self.t, rel @ self.nrm
-
-    def _footprint_extents(self) -> dict[str, Any]:
-        """The footprint's extents in the rear-axle frame at zero yaw: ``width`` (m, the widest
-        shape), ``left`` / ``right`` (farthest point each side), ``front`` / ``rear`` (ahead of /
-        behind the axle), and per side the extent of the front-most and rear-most shapes."""
-        if self.extents is None:
-            xs = [sh[:, 0] for sh in self.shapes]
-            ys = [sh[:, 1] for sh in self.shapes]
-            fi = int(np.argmax([x.max() for x in xs]))
-            ri = int(np.argmin([x.min() for x in xs]))
-            self.extents = {
-                "width": max(float(y.max() - y.min()) for y in ys),
-                "left": max(float(y.max()) for y in ys), "right": max(float(-y.min()) for y in ys),
-                "front": float(xs[fi].max()), "rear": float(-xs[ri].min()),
-                # the extent towards side +1 / -1 of the front-most and rear-most shapes
-                "front_side": {1: float(ys[fi].max()), -1: float(-ys[fi].min())},
-                "rear_side": {1: float(ys[ri].max()), -1: float(-ys[ri].min())},
-            }
-        return self.extents
-
-    def _extreme(self, j: int, side: int) -> tuple[float, float, float, float]:
-        """Obstacle ``j``'s true shape in the track frame: its farthest reach towards ``side``
-        (side x lateral offset, m), the station of that point, and its along-track extent."""
-        obs = self.sc.obstacles[j]
-        if obs.kind == "circle":
-            x, y = self._frame(np.asarray(obs.center))
-            r = float(obs.radius)
-            return float(side * y[0] + r), float(x[0]), float(x[0] - r), float(x[0] + r)
-        x, y = self._frame(np.asarray(obs.vertices))
-        k = int(np.argmax(side * y))
-        return float(side * y[k]), float(x[k]), float(x.min()), float(x.max())
-
     def _blocked_side(self, members: tuple[int, ...], side: int) -> str:
-        """Why ``side`` is closed to the group ``members`` at any heading ("" if it is not):
-        some member's gap cannot hold the footprint at any heading: the free room across the
-        track beyond the member's farthest point towards that side is less than the least width
-        any footprint shape shows at any yaw (min(width, length) of its rectangle hull: the line
-        across the track at that station cuts a crossing rectangle through its centre in at
-        least that) plus clearance_min_m (twice next to another obstacle). No detour on such a
-        side can pass the verification, so none is tried. Never without a field boundary (the
-        room beyond the last obstacle is then unbounded). Kept per plan: it depends on the
-        scenario only."""
-        if self.sc.boundary is None:
-            return ""
+        """:meth:`TrackRoom.blocked_side`, kept per plan (it depends on the scenario only)."""
         key = (members, side)
-        if key in self.blocked_cache:
-            return self.blocked_cache[key]
-        least = max(min(float(np.ptp(sh[:, 0])), float(np.ptp(sh[:, 1]))) for sh in self.shapes)
-        out = ""
-        for j in members:
-            if self._outside_field(j):
-                continue
-            reach, x_star, _, _ = self._extreme(j, side)
-            room, what, _, need = self._room_beyond(j, side, x_star, reach, least)
-            if room < need:
-                out = (f"the gap between obstacle {j} and {what} is {room:.2f} m at station "
-                       f"{x_star:.1f} m (and none wider beyond), less than the footprint's "
-                       f"least width at any heading + clearance_min_m ({need:.2f} m)")
-                break
-        self.blocked_cache[key] = out
-        return out
-
-    def _outside_field(self, j: int) -> bool:
-        """Whether obstacle ``j`` lies wholly outside the field boundary (False without one)."""
-        import shapely  # heavy import kept out of module start-up
-
-        if self.sc.boundary is None:
-            return False
-        obs = self.sc.obstacles[j]
-        geom = (shapely.Point(obs.center).buffer(float(obs.radius), 64)
-                if obs.kind == "circle" else shapely.Polygon(obs.vertices))
-        return not shapely.Polygon(np.asarray(self.sc.boundary, float)).intersects(geom)
-
-    def _room_beyond(self, j: int, side: int, station: float, reach: float, width: float
-                     ) -> tuple[float, str, float, float]:
-        """The free room on the line across the track at ``station`` beyond obstacle ``j``'s
-        farthest point (``reach``, towards ``side``): the first gap between it and the field
-        boundary, cut by any other obstacle the line crosses, that holds ``width`` plus
-        clearance_min_m at each obstacle end. Returns (its length m, what bounds its far end,
-        its offset from the point m, the width it needs m); if no gap holds it, the adjacent
-        one's figures (offset 0). Length inf if nothing bounds it; negative if the point lies
-        that far outside the field."""
-        import shapely  # heavy import kept out of module start-up
-
-        clr = self.cfg.clearance_min_m
-        p0 = self.A + station * self.t + side * reach * self.nrm
-        u = side * self.nrm
-        ray = shapely.LineString([p0, p0 + 1e4 * u])
-        end, end_what = math.inf, ""
-        if self.sc.boundary is not None:
-            ring = shapely.LinearRing(np.asarray(self.sc.boundary, float))
-            if not shapely.Polygon(ring).covers(shapely.Point(p0)):
-                return (-float(shapely.distance(shapely.Point(p0), ring)), "the field boundary",
-                        0.0, width + clr)
-            hit = ray.intersection(ring)
-            if not hit.is_empty:
-                end, end_what = float(shapely.distance(shapely.Point(p0), hit)), \
-                    "the field boundary"
-        cuts = []  # (from, to, obstacle) along the ray
-        for k, obs in enumerate(self.sc.obstacles):
-            if k == j:
-                continue
-            geom = (shapely.Point(obs.center).buffer(float(obs.radius), 64)
-                    if obs.kind == "circle" else shapely.Polygon(obs.vertices))
-            hit = ray.intersection(geom)
-            if not hit.is_empty:
-                along = (shapely.get_coordinates(hit) - p0) @ u
-                if float(along.min()) < end:
-                    cuts.append((max(float(along.min()), 0.0), float(along.max()), k))
-        cuts.sort()
-        first = None
-        lo = 0.0
-        for a, b, k in [*cuts, (end, end, -1)]:
-            if a > lo - 1e-12:
-                what = end_what if k < 0 else f"obstacle {k}"
-                need = width + clr + (clr if k >= 0 else 0.0)
-                gap = (a - lo, what, lo, need)
-                first = first or gap
-                if a - lo >= need:
-                    return gap
-            lo = max(lo, b)
-        return first if first is not None else (0.0, end_what, 0.0, width + clr)
-
-    def _boundary_limit(self, side: int, x0: float, x1: float) -> float:
-        """Least lateral distance (m) of the field boundary from the track towards ``side`` over
-        stations [x0, x1] (inf without a boundary)."""
-        import shapely  # heavy import kept out of module start-up
-
-        if self.sc.boundary is None:
-            return math.inf
-        xs = np.linspace(x0, x1, max(2, math.ceil((x1 - x0) / 0.5) + 1))
-        p0 = self.A + xs[:, None] * self.t
-        rays = shapely.linestrings(np.stack([p0, p0 + side * 1e4 * self.nrm], axis=1))
-        hits = shapely.intersection(rays, shapely.LinearRing(np.asarray(self.sc.boundary, float)))
-        d = shapely.distance(shapely.points(p0), hits)
-        return float(np.min(np.where(np.isfinite(d), d, math.inf)))
+        if key not in self.blocked_cache:
+            self.blocked_cache[key] = self.room.blocked_side(members, side)
+        return self.blocked_cache[key]
 
     def _fit_shift(self, members: list[int], side: int, variant: int) -> InitialPath:
         """A straight lateral shift past the group on ``side`` (variant ``_SHIFTS[variant]``):
@@ -1040,13 +908,13 @@ class _Planner:
         that fit between A (B) and the plateau, radius >= 1 / K_max, capped at
         ``_SHIFT_RADIUS_CAP`` R_min."""
         plateau_kind, share, _, approach = _SHIFTS[variant]
-        ext = self._footprint_extents()
+        ext = self.room.extents
         clr = self.cfg.clearance_min_m
         w_in, w_out = ext["right" if side == 1 else "left"], ext["left" if side == 1 else "right"]
         need, lo, hi, core_lo, core_hi = -math.inf, math.inf, -math.inf, math.inf, -math.inf
         for i in members:
             o = self.ofcs[i]
-            reach, x_star, x_lo, x_hi = self._extreme(i, side)
+            reach, x_star, x_lo, x_hi = self.room.extreme(i, side)
             half = o.middle_radius - o.inner_radius  # the corridor's kept width (_bounds_fn)
             need = max(need, reach + clr + max(w_in, half) + float(self.infl[i]))
             lo, hi = min(lo, x_lo - clr), max(hi, x_hi + clr)
@@ -1054,10 +922,10 @@ class _Planner:
         if plateau_kind == "core":
             lo, hi = core_lo, core_hi
         x_e, x_f = lo - ext["front"], hi + ext["rear"]
-        limit = self._boundary_limit(side, x_e, x_f) - w_out
+        limit = self.room.boundary_limit(side, x_e, x_f) - w_out
         slack = limit - max(need, 0.0)
         if slack < 0:
-            raise _Infeasible(
+            raise Infeasible(
                 f"a straight lateral shift past obstacle(s) {members} needs the rear axle "
                 f"{need:.2f} m {side_name(side)} of the track, the field boundary allows "
                 f"{limit:.2f} m")
@@ -1077,7 +945,7 @@ class _Planner:
             except ValueError:
                 rad = r_eff
             if s_curve_run(shift, rad) > run + 1e-9:
-                raise _Infeasible(
+                raise Infeasible(
                     f"a straight lateral shift by {shift:.2f} m past obstacle(s) {members} "
                     f"needs {s_curve_run(shift, r_eff):.2f} m along the track "
                     f"({'before' if not radii else 'after'} them), there are {run:.2f} m")
@@ -1094,13 +962,13 @@ class _Planner:
         att = self._attempts()[attempt]
         members = sorted(g.members, key=lambda i: self.ofcs[i].s_along_m)
         opts = []
-        ext = self._footprint_extents()
+        ext = self.room.extents
         for i in members:
             sides = []
             for sd in (self.ofcs[i].side, -self.ofcs[i].side):
-                reach, x_star, _, _ = self._extreme(i, sd)
-                room, _, _, need = self._room_beyond(i, sd, x_star, reach, ext["width"])
-                if room >= need or self._outside_field(i):
+                reach, x_star, _, _ = self.room.extreme(i, sd)
+                room, _, _, need = self.room.room_beyond(i, sd, x_star, reach, ext["width"])
+                if room >= need or self.room.outside_field(i):
                     sides.append(sd)
             if not sides:
                 return f"obstacle {i} has no side with room for the footprint at zero yaw"
@@ -1120,7 +988,7 @@ class _Planner:
             if hit is None:
                 try:
                     path = self._fit_stepped(members, combo, att.variant)
-                except _Infeasible as exc:
+                except Infeasible as exc:
                     hit = (None, str(exc), False)
                 else:
                     hit = (path, self._boundary_problem(path, 0.0, True), False)
@@ -1153,13 +1021,13 @@ class _Planner:
         at most ``_SHIFT_RADIUS_CAP`` R_min), keeping ``approach_m`` of track after A and before
         B where that fits."""
         plateau_kind, share, _, balanced = _STEPS[variant]
-        ext = self._footprint_extents()
+        ext = self.room.extents
         clr = self.cfg.clearance_min_m
         hs = self.cfg.corridor_half_size_m
         items = []
         for i, sd in zip(members, sides):
             o = self.ofcs[i]
-            reach, x_star, x_lo, x_hi = self._extreme(i, sd)
+            reach, x_star, x_lo, x_hi = self.room.extreme(i, sd)
             half = o.middle_radius - o.inner_radius  # the corridor's kept width (_bounds_fn)
             # the inflation of this pass only: the first pass's grew around other detours
             need = reach + clr + max(ext["right" if sd == 1 else "left"], half) \
@@ -1182,10 +1050,10 @@ class _Planner:
             c[4].add(sd)
         levels: list[tuple[float, float, float]] = []
         for x0, x1, y_lo, y_hi, sds in clusters:
-            y_hi = min(y_hi, self._boundary_limit(1, x0, x1) - ext["left"])
-            y_lo = max(y_lo, -(self._boundary_limit(-1, x0, x1) - ext["right"]))
+            y_hi = min(y_hi, self.room.boundary_limit(1, x0, x1) - ext["left"])
+            y_lo = max(y_lo, -(self.room.boundary_limit(-1, x0, x1) - ext["right"]))
             if y_lo > y_hi:
-                raise _Infeasible(
+                raise Infeasible(
                     f"a stepped shift finds no offset between stations {x0:.1f} and {x1:.1f} m: "
                     f"the rear axle must be >= {y_lo:.2f} m and <= {y_hi:.2f} m left of the "
                     f"track")
@@ -1201,85 +1069,8 @@ class _Planner:
                 levels[-1] = (y, levels[-1][1], x1)
             else:
                 levels.append((y, x0, x1))
-        return self._levels_path(levels, members, _SHIFT_RADIUS_CAP * self.R,
+        return self.room.levels_path(levels, members, _SHIFT_RADIUS_CAP * self.R,
                                  self.cfg.approach_m, balanced)
-
-    def _levels_path(self, levels: list[tuple[float, float, float]], members: Sequence[int],
-                     cap: float, approach: float, balanced: bool) -> InitialPath:
-        """The stepped shift through ``levels`` [(signed offset m, start, end)] in station order
-        (levels at offset 0 before the first / after the last shifted one only bound where the
-        shift may start / must end): per step the gentlest two-arc S in the room between the
-        levels (radius >= 1 / K_max, at most ``cap``; ``approach`` m of track kept after A and
-        before B where that still fits), its arcs split by :meth:`_split_radii` if
-        ``balanced``. Raises _Infeasible if a step has too little room."""
-        levels = list(levels)
-        x_first, x_last = 0.0, self.L  # the shift starts after / ends before these stations
-        while levels and abs(levels[0][0]) < 1e-9:  # on the track already: the shift after it
-            x_first = levels.pop(0)[2]
-        while levels and abs(levels[-1][0]) < 1e-9:
-            x_last = levels.pop()[1]
-        if not levels:
-            raise _Infeasible("a stepped shift is the track itself here")
-        r_eff = 1.0 / self.kmax
-        radii = []
-        ys = [0.0, *[v[0] for v in levels], 0.0]
-        for k in range(len(levels) + 1):
-            x_a = levels[k - 1][2] if k else x_first
-            x_b = levels[k][1] if k < len(levels) else x_last
-            dy = abs(ys[k + 1] - ys[k])
-            run = x_b - x_a
-            at_end = (k == 0 and x_first == 0.0) or (k == len(levels) and x_last == self.L)
-            if at_end and run - approach >= s_curve_run(dy, r_eff):
-                run -= approach
-            if run < s_curve_run(dy, r_eff) - 1e-9:
-                raise _Infeasible(
-                    f"a stepped shift by {dy:.2f} m between stations {x_a:.1f} and {x_b:.1f} m "
-                    f"needs {s_curve_run(dy, r_eff):.2f} m along the track, there are "
-                    f"{max(run, 0.0):.2f} m")
-            try:
-                rad = min(cap, max(r_eff, s_curve_radius(dy, run)))
-            except ValueError:
-                rad = r_eff
-            if balanced and dy > 0 and self.sc.boundary is not None:
-                radii.append(self._split_radii(ys[k], ys[k + 1], x_a, x_b, rad, r_eff, cap))
-            else:
-                radii.append(rad)
-        try:
-            return stepped_shift_path(self.A, self.h, levels, radii, self.R, members)
-        except ValueError as exc:
-            raise _Infeasible(f"a stepped shift does not fit: {exc}") from exc
-
-    def _split_radii(self, y_a: float, y_b: float, x_a: float, x_b: float, rad: float,
-                     r_eff: float, cap: float) -> tuple[float, float]:
-        """The two arcs' radii (r1 + r2 = 2 ``rad``, each in [1 / K_max, cap]) of the S from
-        offset ``y_a`` (left of ``x_a``) to ``y_b`` (from ``x_b``) that best keeps the footprint's
-        swing inside the field at zero-yaw room: on the first arc the rear overhang b swings
-        about b^2 / 2 r1 back past ``y_a``, on the second the front one a^2 / 2 r2 past ``y_b``
-        (the room each has: the field boundary's distance beyond the footprint at that level)."""
-        ext = self._footprint_extents()
-        sg = 1 if y_b > y_a else -1
-        mid = 0.5 * (x_a + x_b)
-
-        def room(side: int, y: float, x0: float, x1: float) -> float:
-            edge = side * y + ext["left" if side == 1 else "right"]
-            return self._boundary_limit(side, max(0.0, x0), min(self.L, x1)) - edge
-
-        lo_x, hi_x = max(0.0, x_a - 0.0), mid
-        r_start = room(-sg, y_a, lo_x - ext["rear"], hi_x + ext["front"])
-        r_end = room(sg, y_b, mid - ext["rear"], min(self.L, x_b) + ext["front"])
-        b2, a2 = ext["rear"] ** 2, ext["front"] ** 2
-        both = 2.0 * rad
-        lo, hi = max(r_eff, both - cap), min(cap, both - r_eff)
-        if not (math.isfinite(r_start) or math.isfinite(r_end)):
-            return rad, rad
-        if hi <= lo:
-            return rad, rad
-        best, pick = -math.inf, (rad, rad)
-        for r1 in np.linspace(lo, hi, 41):
-            score = min(r_start - b2 / (2.0 * r1), r_end - a2 / (2.0 * (both - r1)))
-            if score > best + 1e-9:
-                best, pick = score, (float(r1), float(both - r1))
-        return pick
 
     def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False) -> str:
         """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
@@ -1616,231 +1407,11 @@ class _Planner:
 
     # ------------------------------------------------------------------ refusal certificate
     def _certificate(self) -> dict[str, Any]:
-        """Necessary conditions for a verified plan, in numbers, per obstacle and side (see ``docs/planner.md``, "Refusal certificates"). The footprint passes an obstacle's
-        farthest point towards a side (station x*) at the track heading ("zero yaw"); then
-
-        1. *lateral*: the free room beyond that point (to the field boundary or the next
-           obstacle on the line across the track) must hold the widest footprint shape plus
-           clearance_min_m (twice next to another obstacle);
-        2. *along-track*: the rear axle must be shifted far enough (clearing the point by
-           clearance_min_m) when the footprint's front reaches x*, starting from A on the track,
-           and again when its rear leaves x*, ending at B: no path with curvature <= K_max
-           shifts by d in less than :func:`s_curve_run` (d, 1 / K_max);
-        3. *corner swing* (a bound from the gentlest curvature-limited shift, not a proof): the
-           two-arc S-curves of the largest radius that fit those runs, with the plateau at that
-           shift, must keep the footprint inside the field.
-
-        A side fails if a condition fails; an obstacle both of whose sides fail is a
-        certificate. Otherwise every assignment of open sides to the obstacles (all of them,
-        conflicting or not, in station order) is tried: between two obstacles passed on opposite sides the rear axle
-        must cross from one shift to the other (4. *crossing*: at least :func:`s_curve_run` of
-        the lateral distance between the footprint's rear leaving one and its front reaching the
-        next); no assignment passing is a certificate too. ``certified`` says whether one was
-        found ("necessary": conditions 1, 2 and 4 only, "swing": the swing bound needed),
-        ``summary`` the first in words. Computed once per plan (it depends on the scenario
-        only)."""
+        """:func:`~tractor_gym.planning.certificate.refusal_certificate` of this plan, computed
+        once (it depends on the scenario only)."""
         if self.cert is None:
-            self.cert = self._compute_certificate()
+            self.cert = refusal_certificate(self.room, self.straight)
         return self.cert
-
-    def _compute_certificate(self) -> dict[str, Any]:
-        if not self.straight or not self.sc.obstacles:
-            return {"certified": False, "kind": None, "summary": "", "obstacles": []}
-        ext = self._footprint_extents()
-        clr = self.cfg.clearance_min_m
-        r_eff = 1.0 / self.kmax
-        rows, found, kind = [], [], None
-        for j in range(len(self.sc.obstacles)):  # every obstacle: each must be passed somehow
-            if self._outside_field(j):
-                continue  # wholly outside the field: the boundary keeps the footprint off it
-            sides: dict[str, dict[str, Any]] = {}
-            for side in (1, -1):
-                sides[side_name(side)] = self._side_conditions(j, side, ext, clr, r_eff)
-            rows.append({"obstacle": j, "sides": sides})
-            if all(v["fails"] for v in sides.values()):
-                found.append(rows[-1])
-        texts = []
-        for row in found:
-            parts = [f"{nm}: {v['fails'][0]}" for nm, v in row["sides"].items()]
-            texts.append(f"obstacle {row['obstacle']} cannot be passed on either side ("
-                         + "; ".join(parts) + ")")
-            k = ("swing" if any(v["fails_kind"] == "swing" for v in row["sides"].values())
-                 else "necessary")
-            kind = k if kind in (None, k) else "swing"
-        crossing = None
-        if not found and len(rows) > 1:
-            crossing = self._crossings(rows, r_eff)
-            if crossing is not None:
-                texts.append(crossing["text"])
-                kind = crossing["kind"]
-        return {"certified": bool(texts), "kind": kind, "summary": texts[0] if texts else "",
-                "obstacles": rows, "crossing": crossing}
-
-    def _crossings(self, rows: list[dict[str, Any]], r_eff: float) -> dict[str, Any] | None:
-        """Condition 4 of :meth:`_certificate`: None if some assignment of open sides passes,
-        else the figures and the reason (every assignment's first failed crossing)."""
-        order = sorted(rows, key=lambda r: min(v["station_m"] for v in r["sides"].values()))
-        if len(order) > 10:  # 2^10 assignments at most
-            return None
-        opts = [[(sd, v) for sd, v in ((1, r["sides"]["left"]), (-1, r["sides"]["right"]))
-                 if not v["fails"]] for r in order]
-        swing_closed = any(v["fails_kind"] == "swing" for r in rows for v in r["sides"].values())
-        fails = []
-        models = 0  # swing models computed (condition 5), at most _MAX_SWING_MODELS
-        for combo in itertools.product(*opts):
-            bad = None
-            for (a_row, (sa, va)), (b_row, (sb, vb)) in itertools.pairwise(zip(order, combo)):
-                if sa == sb:
-                    continue
-                lat = va["shift_out_m"] + vb["shift_in_m"]  # from side sa to side sb
-                x0 = va["station_m"] + self._footprint_extents()["rear"]
-                x1 = vb["station_m"] - self._footprint_extents()["front"]
-                need = s_curve_run(lat, r_eff)
-                if x1 - x0 < need:
-                    bad = (f"crossing from the {side_name(sa)} of obstacle {a_row['obstacle']} "
-                           f"to the {side_name(sb)} of obstacle {b_row['obstacle']} shifts the "
-                           f"rear axle {lat:.2f} m in {max(x1 - x0, 0.0):.1f} m (stations "
-                           f"{x0:.1f} to {x1:.1f} m); curvature <= K_max needs {need:.1f} m")
-                    break
-            if bad is None:
-                models += 1
-                if models > _MAX_SWING_MODELS or self.sc.boundary is None:
-                    return None
-                bad = self._assignment_swing(order, combo)
-                if bad is None:
-                    return None
-                swing_closed = True
-            fails.append(bad)
-        names = ", ".join(
-            f"obstacle {r['obstacle']} " + "/".join(side_name(sd) for sd, _ in o)
-            for r, o in zip(order, opts))
-        return {"kind": "swing" if swing_closed else "necessary", "assignments": len(fails),
-                "text": f"no assignment of sides passes (open: {names}): " + "; ".join(fails)}
-
-    def _assignment_swing(self, order: list[dict[str, Any]], combo: Sequence[tuple]
-                          ) -> str | None:
-        """Condition 5 of :meth:`_certificate` (a bound from a model, like condition 3): the
-        obstacles passed on the sides of ``combo`` (in station order ``order``), each shift held
-        while the footprint covers the obstacle's farthest point (zero yaw: condition 2's
-        shift), the least step from one to the next; the gentlest two-arc S-curves in the room
-        between them (no radius cap, no approach kept; equal arcs, or split to balance the
-        overhangs' swing: the better of the two) must keep the footprint inside the field
-        (sampled every 10 cm). None if they do, else the failure in words."""
-        ext = self._footprint_extents()
-        clusters: list[list] = []  # [x0, x1, least signed offset, greatest, obstacles]
-        for row, (sd, v) in zip(order, combo):
-            d = max(v["shift_in_m"], v["shift_out_m"])
-            x0, x1 = v["station_m"] - ext["front"], v["station_m"] + ext["rear"]
-            if clusters and x0 <= clusters[-1][1]:
-                c = clusters[-1]
-                c[1] = max(c[1], x1)
-            else:
-                c = [x0, x1, -math.inf, math.inf, []]
-                clusters.append(c)
-            if sd == 1:
-                c[2] = max(c[2], d)
-            else:
-                c[3] = min(c[3], -d)
-            c[4].append(row["obstacle"])
-        levels, y = [], 0.0
-        for x0, x1, lo, hi, obs in clusters:
-            if lo > hi:
-                return (f"obstacles {obs} passed on those sides need the rear axle >= {lo:.2f} m "
-                        f"and <= {hi:.2f} m left of the track at once (stations {x0:.1f} to "
-                        f"{x1:.1f} m)")
-            y = min(max(y, lo), hi)
-            levels.append((y, x0, x1))
-        names = ", ".join(f"obstacle {r['obstacle']} on its {side_name(sd)}"
-                          for r, (sd, _) in zip(order, combo))
-        best, exit_s, where = -math.inf, None, ""
-        for balanced in (False, True):
-            try:
-                model = self._levels_path(levels, [r["obstacle"] for r in order], math.inf,
-                                          0.0, balanced)
-            except _Infeasible as exc:
-                where = where or str(exc)
-                continue
-            smp = model.sample(0.1)
-            res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], self.shapes,
-                              boundary=self.sc.boundary, s=smp.s)
-            if float(res["boundary_margin_m"]) > best:
-                best, exit_s = float(res["boundary_margin_m"]), res["boundary_exit_s"]
-        if best >= 0:
-            return None
-        if best > -math.inf:
-            where = ("the gentlest curvature-limited stepped shift for them (offsets "
-                     + ", ".join(f"{lv[0]:.2f}" for lv in levels) + " m left) swings the "
-                     f"footprint {-best:.2f} m past the field boundary (from s = {exit_s:.1f} m)")
-        return f"passing {names}: {where}"
-
-    def _side_conditions(self, j: int, side: int, ext: dict[str, Any], clr: float,
-                         r_eff: float) -> dict[str, Any]:
-        """The certificate's conditions for passing obstacle ``j`` on ``side`` (see
-        :meth:`_certificate`): figures and the failed ones in words."""
-        nm = side_name(side)
-        reach, x_star, _, _ = self._extreme(j, side)
-        room, what, offset, need = self._room_beyond(j, side, x_star, reach, ext["width"])
-        out: dict[str, Any] = {"station_m": x_star, "reach_m": reach, "room_m": room,
-                               "gap_offset_m": offset, "bounded_by": what or None,
-                               "needed_m": need, "fails": [], "fails_kind": None}
-        if room < 0:
-            out["fails"].append(
-                f"obstacle {j} reaches {-room:.2f} m past the field boundary at station "
-                f"{x_star:.1f} m")
-            out["fails_kind"] = "lateral"
-            return out
-        if room < need:
-            out["fails"].append(
-                f"the gap between obstacle {j} and {what} is {room:.2f} m at station "
-                f"{x_star:.1f} m (and none wider beyond); the footprint needs {need:.2f} m "
-                f"({ext['width']:.2f} m wide at zero yaw + clearance_min_m)")
-            out["fails_kind"] = "lateral"
-            return out
-        w_front = ext["front_side"][-side]  # extent towards the obstacle
-        w_rear = ext["rear_side"][-side]
-        d_in, d_out = reach + offset + clr + w_front, reach + offset + clr + w_rear
-        x_in, x_out = x_star - ext["front"], self.L - (x_star + ext["rear"])
-        need_in, need_out = s_curve_run(d_in, r_eff), s_curve_run(d_out, r_eff)
-        out.update(shift_in_m=d_in, shift_out_m=d_out, run_in_m=x_in, run_out_m=x_out,
-                   run_in_needed_m=need_in, run_out_needed_m=need_out)
-        for d, run, needed, where in ((d_in, x_in, need_in, "after A"),
-                                      (d_out, x_out, need_out, "before B")):
-            if d > 0 and run < needed:
-                out["fails"].append(
-                    f"the rear axle must be {d:.2f} m {nm} of the track (zero yaw) "
-                    f"{max(run, 0.0):.1f} m {where} to pass obstacle {j} at station "
-                    f"{x_star:.1f} m; curvature <= K_max needs {needed:.1f} m for that shift")
-                out["fails_kind"] = "along-track"
-                return out
-        if what != "the field boundary" or max(d_in, d_out) <= 0:
-            return out
-        d = max(d_in, d_out)
-        radii = []
-        for run in (x_in, x_out):
-            try:
-                radii.append(max(r_eff, s_curve_radius(d, run)))
-            except ValueError:
-                radii.append(r_eff)
-        try:
-            model = lateral_shift_path(self.A, self.h, side, d,
-                                       (x_star - ext["front"], x_star + ext["rear"]),
-                                       radii[0], radii[1], self.R, (j,))
-        except ValueError:
-            return out
-        smp = model.sample(0.1)
-        res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], self.shapes,
-                          boundary=self.sc.boundary, s=smp.s)
-        margin = float(res["boundary_margin_m"])
-        out.update(swing_radii_m=radii, swing_heading_deg=math.degrees(
-            max(model.departure_rad, model.return_rad)), swing_margin_m=margin)
-        if margin < 0:
-            out["fails"].append(
-                f"the gentlest curvature-limited shift by {d:.2f} m that fits (S-curve radii "
-                f"{radii[0]:.1f} / {radii[1]:.1f} m, heading up to "
-                f"{out['swing_heading_deg']:.0f} deg) swings the footprint {-margin:.2f} m "
-                f"past the field boundary (from s = {res['boundary_exit_s']:.1f} m)")
-            out["fails_kind"] = "swing"
-        return out
 
     def _fail(self, reason: str, groups: list[_Group]) -> Plan:
         tr = self.track_path
