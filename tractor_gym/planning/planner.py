@@ -58,13 +58,8 @@ from tractor_gym.planning.certificate import refusal_certificate
 from tractor_gym.planning.minsnap import MinSnapSettings, PolynomialBasis, minimum_snap
 from tractor_gym.planning.ofc import OFC, obstacle_feature_circles, side_name, with_side
 from tractor_gym.planning.room import Infeasible, TrackRoom
-from tractor_gym.planning.tangent import (
-    InitialPath,
-    initial_path,
-    lateral_shift_path,
-    s_curve_radius,
-    s_curve_run,
-)
+from tractor_gym.planning.shifts import SHIFTS, STEPS, fit_shift, fit_stepped
+from tractor_gym.planning.tangent import InitialPath, initial_path
 from tractor_gym.planning.verify import swept_boundary_margin, verify_path, world_footprints
 from tractor_gym.utils import to_plain
 
@@ -96,33 +91,6 @@ _GENTLER_DETOURS: tuple[tuple[float, float | None], ...] = (
     (1.0, None), (1.5, None), (2.0, None), (3.0, None), (4.0, None), (6.0, None), (8.0, None),
     (4.0, 20.0))
 _ROUNDING = ("concentric", "tangent")
-# Straight lateral shifts tried last (``narrower_detours``): (plateau, share of the lateral slack
-# between the least offset that clears the group and the boundary's limit taken above the least
-# offset, share of the footprint's boundary distance the QP may move outward, whether approach_m
-# of straight track is kept before / after the S-curves). "full": the footprint at the track
-# heading over the members' whole along-track extent (plus clearance_min_m); "core": only while
-# it covers their extreme stations. A smaller outward share keeps the optimised path (and its
-# heading: a 4.8 m nose swings 8 cm per degree) closer to the shift, whose footprint is inside
-# the field. The last is the certificate's swing model (``_side_conditions`` in
-# :mod:`tractor_gym.planning.certificate`).
-_SHIFTS: tuple[tuple[str, float, float, bool], ...] = (
-    ("full", 0.5, 1.0, True), ("full", 0.5, 0.25, True), ("full", 0.2, 0.25, True),
-    ("core", 0.5, 0.25, True), ("core", 0.5, 0.05, True), ("core", 0.1, 0.05, True),
-    ("core", 0.0, 0.05, False))
-# the gentlest shift's S-curve radius, in R_min (a longer, shallower S gains little swing and
-# makes a longer QP)
-_SHIFT_RADIUS_CAP = 12.0
-# Stepped shifts (``narrower_detours``, tried only when everything above failed: a second pass,
-# so no plan made before changes): a plateau per cluster of group members at the offset that
-# clears them, each member passed on a side of its own (every assignment of sides the members'
-# zero-yaw gaps leave open, fewest side changes first), consecutive plateaus joined by two-arc
-# S-curves (:func:`stepped_shift_path`). (plateau as in ``_SHIFTS``, share of the lateral slack,
-# share of the footprint's boundary distance the QP may move towards the boundary.)
-# Last field: the S-curves' two arcs split to balance the overhangs' swing against the room
-# beyond each level (:meth:`~tractor_gym.planning.room.TrackRoom.split_radii`), else equal.
-_STEPS: tuple[tuple[str, float, float, bool], ...] = (
-    ("full", 0.5, 0.25, False), ("full", 0.5, 0.25, True), ("full", 0.2, 0.05, True),
-    ("core", 0.5, 0.05, True), ("core", 0.0, 0.05, True), ("core", 0.0, 0.05, False))
 _STEP_MAX_MEMBERS = 8  # every assignment of sides (2^n) up to this many members, else one side
 _MODES = ("concentric", "tangent", "shift", "stepped")
 
@@ -130,7 +98,7 @@ _MODES = ("concentric", "tangent", "shift", "stepped")
 class _Attempt(NamedTuple):
     """One detour the ladder may try: ``mode`` concentric / tangent (rounding of the OFCs) with
     entry / exit arcs of ``radius`` (m) and departure bound ``theta`` (rad), or a lateral shift
-    (``mode`` "shift", ``variant`` indexing ``_SHIFTS``)."""
+    (``mode`` "shift", ``variant`` indexing ``SHIFTS``)."""
 
     mode: str
     radius: float
@@ -511,7 +479,7 @@ class _Planner:
         With ``narrower_detours``, a plan this leaves infeasible gets a second pass (nothing
         planned ok by the first changes): unless the refusal certificate's necessary conditions
         already rule every pass out, the ladder is walked again with the stepped shifts
-        (``_STEPS``) at its end, and a group whose tightest detour passed the widened check but
+        (``STEPS``) at its end, and a group whose tightest detour passed the widened check but
         failed the verification walks its ladder from the next attempt."""
         out = self._walk()
         if out[0] and self._second_pass_worthwhile(out):
@@ -683,7 +651,7 @@ class _Planner:
         """The detours the ladder may try, in order: the tightest of ``rounding`` first, then its
         gentler ones (``_GENTLER_DETOURS``, if ``gentler_detours``); with ``narrower_detours``
         then tangent rounding's tightest and gentler ones (unless ``rounding`` is tangent) and
-        the straight lateral shifts of ``_SHIFTS``."""
+        the straight lateral shifts of ``SHIFTS``."""
         if self.attempt_list is not None:
             return self.attempt_list
         base = math.radians(self.cfg.max_departure_deg)
@@ -700,9 +668,9 @@ class _Planner:
         if self.cfg.narrower_detours:
             if self.cfg.rounding == "concentric":
                 out += [_Attempt("tangent", self.R, base), *ladder("tangent", False)]
-            out += [_Attempt("shift", math.nan, 0.0, k) for k in range(len(_SHIFTS))]
+            out += [_Attempt("shift", math.nan, 0.0, k) for k in range(len(SHIFTS))]
             if self.second_pass:
-                out += [_Attempt("stepped", math.nan, 0.0, k) for k in range(len(_STEPS))]
+                out += [_Attempt("stepped", math.nan, 0.0, k) for k in range(len(STEPS))]
         self.attempt_list = out
         return out
 
@@ -899,62 +867,12 @@ class _Planner:
         return self.blocked_cache[key]
 
     def _fit_shift(self, members: list[int], side: int, variant: int) -> InitialPath:
-        """A straight lateral shift past the group on ``side`` (variant ``_SHIFTS[variant]``):
-        the plateau's offset is the least that keeps the QP corridor's distance from every
-        member's true shape (the middle layer's width + clearance_min_m + any retry inflation,
-        :meth:`_bounds_fn` with ``true_shapes``) and the footprint clearance_min_m from it at the
-        track heading, plus the variant's
-        share of the slack below the field boundary; its S-curves are the gentlest two-arc ones
-        that fit between A (B) and the plateau, radius >= 1 / K_max, capped at
-        ``_SHIFT_RADIUS_CAP`` R_min."""
-        plateau_kind, share, _, approach = _SHIFTS[variant]
-        ext = self.room.extents
-        clr = self.cfg.clearance_min_m
-        w_in, w_out = ext["right" if side == 1 else "left"], ext["left" if side == 1 else "right"]
-        need, lo, hi, core_lo, core_hi = -math.inf, math.inf, -math.inf, math.inf, -math.inf
-        for i in members:
-            o = self.ofcs[i]
-            reach, x_star, x_lo, x_hi = self.room.extreme(i, side)
-            half = o.middle_radius - o.inner_radius  # the corridor's kept width (_bounds_fn)
-            need = max(need, reach + clr + max(w_in, half) + float(self.infl[i]))
-            lo, hi = min(lo, x_lo - clr), max(hi, x_hi + clr)
-            core_lo, core_hi = min(core_lo, x_star), max(core_hi, x_star)
-        if plateau_kind == "core":
-            lo, hi = core_lo, core_hi
-        x_e, x_f = lo - ext["front"], hi + ext["rear"]
-        limit = self.room.boundary_limit(side, x_e, x_f) - w_out
-        slack = limit - max(need, 0.0)
-        if slack < 0:
-            raise Infeasible(
-                f"a straight lateral shift past obstacle(s) {members} needs the rear axle "
-                f"{need:.2f} m {side_name(side)} of the track, the field boundary allows "
-                f"{limit:.2f} m")
-        shift = max(need, 0.0) + (min(share * slack, self.cfg.corridor_half_size_m) if share
-                                  else 0.0)
-        shift = max(shift, 0.05 if share else 0.01)
-        r_eff, cap = 1.0 / self.kmax, _SHIFT_RADIUS_CAP * self.R
-        radii = []
-        for room in (x_e, self.L - x_f):
-            # keep approach_m of straight track before the S for the QP's zero-acceleration
-            # start (eq. 4), where that leaves a curvature-limited S
-            run = room - (self.cfg.approach_m if approach else 0.0)
-            if run < s_curve_run(shift, r_eff):
-                run = room
-            try:
-                rad = min(cap, max(r_eff, s_curve_radius(shift, run)))
-            except ValueError:
-                rad = r_eff
-            if s_curve_run(shift, rad) > run + 1e-9:
-                raise Infeasible(
-                    f"a straight lateral shift by {shift:.2f} m past obstacle(s) {members} "
-                    f"needs {s_curve_run(shift, r_eff):.2f} m along the track "
-                    f"({'before' if not radii else 'after'} them), there are {run:.2f} m")
-            radii.append(rad)
-        return lateral_shift_path(self.A, self.h, side, shift, (x_e, x_f), radii[0], radii[1],
-                                  self.R, members)
+        """:func:`~tractor_gym.planning.shifts.fit_shift` for this plan."""
+        return fit_shift(self.room, self.ofcs, self.infl, members, side, variant,
+                         self.cfg.corridor_half_size_m, self.cfg.approach_m)
 
     def _solve_stepped(self, g: _Group, attempt: int, why: str) -> str:
-        """Try the stepped shifts of ``_STEPS[variant]`` (``attempt``) for group ``g``: every
+        """Try the stepped shifts of ``STEPS[variant]`` (``attempt``) for group ``g``: every
         assignment of sides to its members that their zero-yaw gaps leave open (condition 1 of
         the certificates), fewest side changes first, then most members on their own OFC side;
         the first whose path exists and keeps its exact footprint inside the field is taken
@@ -1010,67 +928,10 @@ class _Planner:
 
     def _fit_stepped(self, members: list[int], sides: Sequence[int], variant: int
                      ) -> InitialPath:
-        """A stepped shift (``_STEPS[variant]``) passing each member on its side in ``sides``:
-        per member the offset bound of :meth:`_fit_shift` (a lower bound on the signed offset
-        for a member passed on its left, an upper one on its right) over its plateau; members
-        whose plateaus overlap share one, bounded also by the field boundary; each plateau's
-        offset is the least step from the previous one (the track before the first) within its
-        bounds plus the variant's share of the slack away from the members (the middle where
-        members lie both sides); the S-curves between
-        plateaus are the gentlest two-arc ones in the room between them (radius >= 1 / K_max,
-        at most ``_SHIFT_RADIUS_CAP`` R_min), keeping ``approach_m`` of track after A and before
-        B where that fits."""
-        plateau_kind, share, _, balanced = _STEPS[variant]
-        ext = self.room.extents
-        clr = self.cfg.clearance_min_m
-        hs = self.cfg.corridor_half_size_m
-        items = []
-        for i, sd in zip(members, sides):
-            o = self.ofcs[i]
-            reach, x_star, x_lo, x_hi = self.room.extreme(i, sd)
-            half = o.middle_radius - o.inner_radius  # the corridor's kept width (_bounds_fn)
-            # the inflation of this pass only: the first pass's grew around other detours
-            need = reach + clr + max(ext["right" if sd == 1 else "left"], half) \
-                + max(float(self.infl[i] - self.infl_base[i]), 0.0)
-            lo, hi = (x_lo - clr, x_hi + clr) if plateau_kind == "full" else (x_star, x_star)
-            items.append((lo - ext["front"], hi + ext["rear"], sd, need))
-        items.sort()
-        clusters: list[list] = []  # [x0, x1, least signed offset, greatest, sides]
-        for x0, x1, sd, need in items:
-            if clusters and x0 <= clusters[-1][1]:
-                c = clusters[-1]
-                c[1] = max(c[1], x1)
-            else:
-                c = [x0, x1, -math.inf, math.inf, set()]
-                clusters.append(c)
-            if sd == 1:
-                c[2] = max(c[2], need)
-            else:
-                c[3] = min(c[3], -need)
-            c[4].add(sd)
-        levels: list[tuple[float, float, float]] = []
-        for x0, x1, y_lo, y_hi, sds in clusters:
-            y_hi = min(y_hi, self.room.boundary_limit(1, x0, x1) - ext["left"])
-            y_lo = max(y_lo, -(self.room.boundary_limit(-1, x0, x1) - ext["right"]))
-            if y_lo > y_hi:
-                raise Infeasible(
-                    f"a stepped shift finds no offset between stations {x0:.1f} and {x1:.1f} m: "
-                    f"the rear axle must be >= {y_lo:.2f} m and <= {y_hi:.2f} m left of the "
-                    f"track")
-            # the least step from the previous level (the track before the first)
-            base = min(max(levels[-1][0] if levels else 0.0, y_lo), y_hi)
-            if sds == {1}:
-                y = base + min(share * (y_hi - base), hs)
-            elif sds == {-1}:
-                y = base - min(share * (base - y_lo), hs)
-            else:
-                y = 0.5 * (y_lo + y_hi)
-            if levels and abs(levels[-1][0] - y) < 1e-9:
-                levels[-1] = (y, levels[-1][1], x1)
-            else:
-                levels.append((y, x0, x1))
-        return self.room.levels_path(levels, members, _SHIFT_RADIUS_CAP * self.R,
-                                 self.cfg.approach_m, balanced)
+        """:func:`~tractor_gym.planning.shifts.fit_stepped` for this plan (the inflation of this
+        pass only counts)."""
+        return fit_stepped(self.room, self.ofcs, self.infl, self.infl_base, members, sides,
+                           variant, self.cfg.corridor_half_size_m, self.cfg.approach_m)
 
     def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False) -> str:
         """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
@@ -1193,10 +1054,10 @@ class _Planner:
         knots[0], knots[-1] = ref_pts[0], ref_pts[-1]
         att = self._attempts()[g.attempt]
         if att.mode == "stepped":  # sides per member: the boundary caps both bounds
-            bounds = self._bounds_fn(ref_pts, 2, _STEPS[att.variant][2], true_shapes=True)
+            bounds = self._bounds_fn(ref_pts, 2, STEPS[att.variant][2], true_shapes=True)
         else:
             bounds = self._bounds_fn(ref_pts, g.side if g.mode != self.cfg.rounding else 0,
-                                     _SHIFTS[att.variant][2] if att.mode == "shift" else 1.0,
+                                     SHIFTS[att.variant][2] if att.mode == "shift" else 1.0,
                                      true_shapes=att.mode == "shift")
         # the QP aims a hair below K_max so that the 5 cm verification, denser than its own
         # curvature check, cannot find a 1e-6 excess between its check points
