@@ -47,7 +47,7 @@ import functools
 import itertools
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, NamedTuple
 
@@ -55,12 +55,13 @@ import numpy as np
 
 from tractor_gym.geometry import ReferencePath
 from tractor_gym.planning.certificate import refusal_certificate
+from tractor_gym.planning.corridor import corridor_bounds
 from tractor_gym.planning.minsnap import MinSnapSettings, PolynomialBasis, minimum_snap
 from tractor_gym.planning.ofc import OFC, obstacle_feature_circles, side_name, with_side
 from tractor_gym.planning.room import Infeasible, TrackRoom
 from tractor_gym.planning.shifts import SHIFTS, STEPS, fit_shift, fit_stepped
 from tractor_gym.planning.tangent import InitialPath, initial_path
-from tractor_gym.planning.verify import swept_boundary_margin, verify_path, world_footprints
+from tractor_gym.planning.verify import swept_boundary_margin, verify_path
 from tractor_gym.utils import to_plain
 
 __all__ = ["Detour", "Plan", "PlannerConfig", "plan", "verify_path"]
@@ -952,88 +953,13 @@ class _Planner:
         return ""
 
     # ------------------------------------------------------------------ QP
-    def _boundary_caps(self, ref_pts: np.ndarray, tan: np.ndarray, share: float) -> np.ndarray:
-        """Per reference vertex: ``share`` x (the footprint's distance to the field boundary at
-        that pose, path heading, less 5 cm), clipped to [0, corridor_half_size_m]. Moving the
-        footprint by delta lowers its distance by at most delta, so an outward corridor bound of
-        this keeps a translated footprint inside (rotation is left to the verification)."""
-        import shapely  # heavy import kept out of module start-up
-
-        hd = np.arctan2(tan[:, 1], tan[:, 0])
-        hd = np.concatenate([hd, hd[-1:]])
-        ring = shapely.LinearRing(np.asarray(self.sc.boundary, dtype=float))
-        dist = np.full(len(ref_pts), math.inf)
-        for sh in self.shapes:
-            fp = world_footprints(ref_pts[:, 0], ref_pts[:, 1], hd, sh)
-            d = shapely.distance(shapely.points(fp.reshape(-1, 2)), ring).reshape(fp.shape[:2])
-            dist = np.minimum(dist, d.min(axis=1))
-        return np.clip(share * (dist - 0.05), 0.0, self.cfg.corridor_half_size_m)
-
     def _bounds_fn(self, ref_pts: np.ndarray, outward: int = 0, share: float = 1.0,
-                   true_shapes: bool = False):
-        """Lateral corridor bounds (right, left) along the reference polyline ``ref_pts``; with
-        ``outward`` (+1 left / -1 right; 2 both) and a field boundary, that side's bound is also
-        capped by :meth:`_boundary_caps` (the narrower detour modes, which pass close to it). With
-        ``true_shapes`` (lateral shifts) a polygon obstacle keeps the path its middle layer's
-        width (middle - inner radius) + clearance_min_m from the polygon itself instead of from
-        its enclosing circle: the same argument on the true shape, which a shift passes closely."""
-        import shapely  # heavy import kept out of module start-up
-
-        seg = np.diff(ref_pts, axis=0)
-        seg_len = np.hypot(*seg.T)
-        s_ref = np.concatenate([[0.0], np.cumsum(seg_len)])
-        tan = seg / seg_len[:, None]
-        caps = (self._boundary_caps(ref_pts, tan, share)
-                if outward and self.sc.boundary is not None else None)
-        cen = np.array([o.center for o in self.ofcs], dtype=float).reshape(-1, 2)
-        keep = np.array([o.middle_radius + self.cfg.clearance_min_m + f
-                         for o, f in zip(self.ofcs, self.infl)])
-        # per OFC: its polygon (true_shapes) and the distance kept from it, else None
-        polys = [shapely.Polygon(ob.vertices) if true_shapes and ob.kind != "circle" else None
-                 for ob in self.sc.obstacles]
-        inner = np.array([o.inner_radius for o in self.ofcs])
-        hs = self.cfg.corridor_half_size_m
-        # an OFC farther than keep + hs from every point of the reference caps nothing (its cap
-        # is hs there): left out, exactly (a point between two vertices is at most half the
-        # longest step closer than both)
-        if len(cen):
-            near = np.min(np.hypot(ref_pts[:, None, 0] - cen[None, :, 0],
-                                   ref_pts[:, None, 1] - cen[None, :, 1]), axis=0)
-            reach = keep + hs + 0.5 * float(np.max(seg_len)) + 1e-6
-            sel = np.flatnonzero(near < reach)
-            cen, keep = cen[sel], keep[sel]
-            polys, inner = [polys[k] for k in sel], inner[sel]
-
-        def bounds(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            s = np.asarray(s, dtype=float)
-            i = np.clip(np.searchsorted(s_ref, s, side="right") - 1, 0, len(seg) - 1)
-            f = (s - s_ref[i]) / seg_len[i]
-            p = ref_pts[i] + f[..., None] * seg[i]
-            nn = np.stack([-tan[i, 1], tan[i, 0]], axis=-1)
-            right = np.full(s.shape, hs)
-            left = np.full(s.shape, hs)
-            if caps is not None:  # the lower of the two vertices' caps around s
-                cap = np.minimum(caps[i], caps[i + 1])
-                if outward > 1:  # both (a stepped shift: the boundary may lie either way)
-                    left, right = np.minimum(left, cap), np.minimum(right, cap)
-                elif outward > 0:
-                    left = np.minimum(left, cap)
-                else:
-                    right = np.minimum(right, cap)
-            for c, k, poly, r_in in zip(cen, keep, polys, inner):
-                v = c - p
-                if poly is None:
-                    dist = np.hypot(v[..., 0], v[..., 1])
-                else:  # distance to the polygon, kept (middle - inner) + clearance + inflation
-                    pts = shapely.points(p.reshape(-1, 2))
-                    dist = shapely.distance(pts, poly).reshape(s.shape) + r_in
-                cap = np.clip(dist - k, 0.0, hs)
-                on_left = (v[..., 0] * nn[..., 0] + v[..., 1] * nn[..., 1]) > 0
-                left = np.where(on_left, np.minimum(left, cap), left)
-                right = np.where(on_left, right, np.minimum(right, cap))
-            return right, left
-
-        return bounds
+                   true_shapes: bool = False
+                   ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """:func:`~tractor_gym.planning.corridor.corridor_bounds` for this plan's OFCs and their
+        current inflation."""
+        return corridor_bounds(self.room, self.ofcs, self.infl, ref_pts,
+                               self.cfg.corridor_half_size_m, outward, share, true_shapes)
 
     def _detour(self, g: _Group, lo: float, hi: float, ref_pts: np.ndarray
                 ) -> tuple[Detour, dict | None]:
