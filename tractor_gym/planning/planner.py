@@ -56,12 +56,13 @@ import numpy as np
 from tractor_gym.geometry import ReferencePath
 from tractor_gym.planning.certificate import refusal_certificate
 from tractor_gym.planning.corridor import corridor_bounds
+from tractor_gym.planning.detours import apex_leaves, boundary_problem, fit_detour
 from tractor_gym.planning.minsnap import MinSnapSettings, PolynomialBasis, minimum_snap
 from tractor_gym.planning.ofc import OFC, obstacle_feature_circles, side_name, with_side
 from tractor_gym.planning.room import Infeasible, TrackRoom
 from tractor_gym.planning.shifts import SHIFTS, STEPS, fit_shift, fit_stepped
-from tractor_gym.planning.tangent import InitialPath, initial_path
-from tractor_gym.planning.verify import swept_boundary_margin, verify_path
+from tractor_gym.planning.tangent import InitialPath
+from tractor_gym.planning.verify import verify_path
 from tractor_gym.utils import to_plain
 
 __all__ = ["Detour", "Plan", "PlannerConfig", "plan", "verify_path"]
@@ -79,9 +80,6 @@ _UNKNOWN_OVERLAP_DEPTH_M = 0.3
 # the QP aims a hair below K_max so that the 5 cm verification, denser than the QP's own curvature
 # check points, cannot find a 1e-6 excess between them
 _QP_CURVATURE_FACTOR = 1.0 - 5e-4
-# steeper departure angles tried when the detour would start before A or end past B (a steeper
-# tangent shortens the detour window)
-_STEEPER_DEPARTURES_DEG = (60.0, 75.0, 90.0)
 # Gentler detours tried, in order, when the tightest one (R_min arcs at max_departure_deg) leaves
 # the field boundary on both sides: (entry / exit arc radius / R_min, departure-angle bound in deg,
 # None = max_departure_deg); the first repeats the tightest, judged on its exact footprint instead
@@ -815,49 +813,15 @@ class _Planner:
                           + "; ".join(failures) + tried)
 
     def _apex_leaves(self, path: InitialPath) -> bool:
-        """Whether the footprint at the detour's apex (the pose farthest from the track, on the
-        wrap around the OFCs, heading along the track) leaves the field boundary. Every detour
-        of any turn radius or departure angle passes that pose - the wrap circles are rounded to
-        R_min whatever the turn radius, and the hull's tangent turns from +theta to -theta through
-        the track direction - so then no gentler detour can fit on that side."""
-        if self.sc.boundary is None:
-            return False
-        smp = path.sample(0.25)
-        k = int(np.argmax(path.side * ((smp.points - self.A) @ self.nrm)))
-        return swept_boundary_margin(smp.points[k:k + 1, 0], smp.points[k:k + 1, 1],
-                                      smp.heading[k:k + 1], smp.s[k:k + 1], self.shapes,
-                                      self.sc.boundary) < 0
+        """:func:`~tractor_gym.planning.detours.apex_leaves` for this plan."""
+        return apex_leaves(self.room, path)
 
     def _fit(self, members: list[int], side: int, radius: float, base: float,
              rounding: str) -> InitialPath:
-        """Initial path (OFCs rounded by ``rounding``) with entry / exit arcs of ``radius`` and
-        departure bound ``base`` (rad) that fits on the track, steepening the tangents if it
-        would leave A..B."""
-        group = [self.geo_of[rounding][i] for i in members]
-        reach = [side * o.offset_m + o.outer_radius for o in group]
-        if max(reach) <= 1e-9:
-            raise Infeasible("the group does not reach the track from this side")
-        angles = sorted({base, *[a for a in (math.radians(v) for v in _STEEPER_DEPARTURES_DEG)
-                                 if a > base]})
-        th_in = th_out = base
-        path = None
-        for _ in range(2 * len(angles)):
-            path = initial_path(self.A, self.h, group, side, self.R, max_departure_rad=th_in,
-                                max_return_rad=th_out, rounding=rounding,
-                                turn_radius=radius)
-            bad_in, bad_out = path.s_G < -1e-9, path.s_I > self.L + 1e-9
-            if not (bad_in or bad_out):
-                return path
-            if bad_in and th_in < angles[-1]:
-                th_in = angles[angles.index(th_in) + 1]
-            elif bad_out and th_out < angles[-1]:
-                th_out = angles[angles.index(th_out) + 1]
-            else:
-                break
-        assert path is not None
-        where = (f"before A (s_G = {path.s_G:.2f} m)" if path.s_G < 0 else
-                 f"past B (s_I = {path.s_I:.2f} m > track length {self.L:.2f} m)")
-        raise Infeasible(f"the detour around obstacle(s) {members} would leave the track {where}")
+        """:func:`~tractor_gym.planning.detours.fit_detour` on this plan's geometry for
+        ``rounding``."""
+        return fit_detour(self.room, self.geo_of[rounding], members, side, radius, base,
+                          rounding)
 
     # ------------------------------------------------------------------ footprint and room
     def _blocked_side(self, members: tuple[int, ...], side: int) -> str:
@@ -935,22 +899,8 @@ class _Planner:
                            variant, self.cfg.corridor_half_size_m, self.cfg.approach_m)
 
     def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False) -> str:
-        """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
-        boundary ("" if it does not). ``coarse`` (the narrower modes): first the footprints
-        every 1 m alone, whose leaving is leaving; only a path they keep inside is checked on
-        the 25 cm samples and their swept hulls."""
-        if self.sc.boundary is None:
-            return ""
-        wide = [np.column_stack([sh[:, 0], sh[:, 1] + np.sign(sh[:, 1]) * grow])
-                for sh in self.shapes]
-        for step in (1.0, 0.25) if coarse else (0.25,):
-            smp = path.sample(step)
-            margin = swept_boundary_margin(smp.points[:, 0], smp.points[:, 1], smp.heading,
-                                            smp.s, wide, self.sc.boundary)
-            if margin < 0:  # the 1 m footprints alone bound it from below
-                return (f"the detour's footprint (+{grow:g} m corridor) leaves the field "
-                        f"boundary by {'at least ' if step > 0.25 else ''}{-margin:.3f} m")
-        return ""
+        """:func:`~tractor_gym.planning.detours.boundary_problem` for this plan."""
+        return boundary_problem(self.room, path, grow, coarse)
 
     # ------------------------------------------------------------------ QP
     def _bounds_fn(self, ref_pts: np.ndarray, outward: int = 0, share: float = 1.0,
