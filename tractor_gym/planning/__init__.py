@@ -1,5 +1,9 @@
-"""Obstacle-avoidance planning after Zhao et al. (floor 4): OFCs, shortest-tangent initial path,
-minimum snap and the verified end-to-end planner (``plan``)."""
+"""Obstacle-avoidance planning after Zhao et al. (floor 3): OFCs (``ofc``), shortest-tangent
+initial path (``tangent``), minimum snap (``minsnap``), the path verification (``verify``), the
+room around the obstacles (``room``), refusal certificates (``certificate``), lateral / stepped
+shifts (``shifts``), the QP corridor (``corridor``), tangent detours on the track (``detours``)
+and the verified end-to-end planner (``planner.plan``); the modules' order is the
+``tractor-gym-planning`` import contract."""
 
 from tractor_gym.planning.minsnap import (
     MinSnapQP,

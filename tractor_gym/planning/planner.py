@@ -1,4 +1,5 @@
-"""The paper's obstacle-avoidance planner, end to end, with verification (floor 4).
+"""The paper's obstacle-avoidance planner, end to end, with verification (floor 3; the top of
+:mod:`tractor_gym.planning`: the orchestration over its modules).
 
 ``plan(scenario)`` turns a scenario into a verified reference path A -> B:
 
@@ -10,19 +11,21 @@
    A group passes on the un-worked side if any member's centre lies in the working track, otherwise
    on the side needing the smaller excursion; a side the field boundary closes is never taken.
 3. **Initial path** (Fig. 5): the shortest-tangent detour G-H-E-F-J-I around the group's OFCs
-   (:mod:`tractor_gym.planning.tangent`). If the field boundary closes both sides to the tightest
+   (:mod:`tractor_gym.planning.tangent`, fitted to A..B by :mod:`tractor_gym.planning.detours`).
+   If the field boundary closes both sides to the tightest
    one (R_min arcs swing a rear-mounted implement and the body's front overhang outward), gentler
    ones (larger entry / exit radii, shallower departures) are tried before "infeasible"; the
    attempt used is reported (``diagnostics["detour_attempts"]``, ``["detour_turn_radius_m"]``).
    Then (``narrower_detours``, issue 23) tangent rounding and its gentler ladder, then straight
-   lateral shifts (:func:`~tractor_gym.planning.tangent.lateral_shift_path`); a plan still
+   lateral shifts (:func:`~tractor_gym.planning.shifts.fit_shift`); a plan still
    refused gets a second pass with stepped shifts (sides per obstacle,
-   :func:`~tractor_gym.planning.tangent.stepped_shift_path`); the kind used is
+   :func:`~tractor_gym.planning.shifts.fit_stepped`); the kind used is
    ``diagnostics["detour_mode"]``.
 4. **Minimum snap** (section 2.1.3, eq. 1-17; :mod:`tractor_gym.planning.minsnap`): knots every
    ``knot_spacing_m`` along [G - approach, I + approach] of the initial path, boundary conditions
    eq. 4-5 on the track (unit tangent along the track, zero acceleration and jerk), continuity up
-   to jerk (eq. 6), a corridor in the path's frame (eq. 8; "axis" = the paper's box) whose
+   to jerk (eq. 6), a corridor in the path's frame (eq. 8, :mod:`tractor_gym.planning.corridor`;
+   "axis" = the paper's box) whose
    obstacle-side bound never lets the path into an OFC's middle layer plus ``clearance_min_m``,
    and the sound curvature bound ``K_max = curvature_margin / R_min`` (eq. 9/14).
 5. **Verification** on the dense result (<= ``dense_spacing_m`` apart): exact curvature, swept
@@ -33,7 +36,8 @@
    Every refusal carries a certificate (``diagnostics["certificate"]``,
    :func:`~tractor_gym.planning.certificate.refusal_certificate`): the necessary condition that
    fails, in numbers, or ``planner_miss``.
-   Every reported clearance is the true minimum over the swept footprint (:func:`verify_path`).
+   Every reported clearance is the true minimum over the swept footprint
+   (:func:`~tractor_gym.planning.verify.verify_path`).
 
 A plan depends only on its scenario, vehicle and config: nothing is kept between calls (the
 degree's constant QP blocks, :class:`~tractor_gym.planning.minsnap.PolynomialBasis`, live in the
