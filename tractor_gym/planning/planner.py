@@ -1,4 +1,5 @@
-"""The paper's obstacle-avoidance planner, end to end, with verification (floor 4).
+"""The paper's obstacle-avoidance planner, end to end, with verification (floor 3; the top of
+:mod:`tractor_gym.planning`: the orchestration over its modules).
 
 ``plan(scenario)`` turns a scenario into a verified reference path A -> B:
 
@@ -10,19 +11,21 @@
    A group passes on the un-worked side if any member's centre lies in the working track, otherwise
    on the side needing the smaller excursion; a side the field boundary closes is never taken.
 3. **Initial path** (Fig. 5): the shortest-tangent detour G-H-E-F-J-I around the group's OFCs
-   (:mod:`tractor_gym.planning.tangent`). If the field boundary closes both sides to the tightest
+   (:mod:`tractor_gym.planning.tangent`, fitted to A..B by :mod:`tractor_gym.planning.detours`).
+   If the field boundary closes both sides to the tightest
    one (R_min arcs swing a rear-mounted implement and the body's front overhang outward), gentler
    ones (larger entry / exit radii, shallower departures) are tried before "infeasible"; the
    attempt used is reported (``diagnostics["detour_attempts"]``, ``["detour_turn_radius_m"]``).
    Then (``narrower_detours``, issue 23) tangent rounding and its gentler ladder, then straight
-   lateral shifts (:func:`~tractor_gym.planning.tangent.lateral_shift_path`); a plan still
+   lateral shifts (:func:`~tractor_gym.planning.shifts.fit_shift`); a plan still
    refused gets a second pass with stepped shifts (sides per obstacle,
-   :func:`~tractor_gym.planning.tangent.stepped_shift_path`); the kind used is
+   :func:`~tractor_gym.planning.shifts.fit_stepped`); the kind used is
    ``diagnostics["detour_mode"]``.
 4. **Minimum snap** (section 2.1.3, eq. 1-17; :mod:`tractor_gym.planning.minsnap`): knots every
    ``knot_spacing_m`` along [G - approach, I + approach] of the initial path, boundary conditions
    eq. 4-5 on the track (unit tangent along the track, zero acceleration and jerk), continuity up
-   to jerk (eq. 6), a corridor in the path's frame (eq. 8; "axis" = the paper's box) whose
+   to jerk (eq. 6), a corridor in the path's frame (eq. 8, :mod:`tractor_gym.planning.corridor`;
+   "axis" = the paper's box) whose
    obstacle-side bound never lets the path into an OFC's middle layer plus ``clearance_min_m``,
    and the sound curvature bound ``K_max = curvature_margin / R_min`` (eq. 9/14).
 5. **Verification** on the dense result (<= ``dense_spacing_m`` apart): exact curvature, swept
@@ -30,9 +33,11 @@
    obstacle's *true* shape, field boundary, end poses. A plan failing any check is
    ``"infeasible"`` with the check and the numbers in ``reason``; solver failures too, and a spent
    OSQP iteration budget (``max_qp_iterations``: the tail is bounded by work, never the clock).
-   Every refusal carries a certificate (``diagnostics["certificate"]``, :meth:`_Planner.
-   _certificate`): the necessary condition that fails, in numbers, or ``planner_miss``.
-   Every reported clearance is the true minimum over the swept footprint (:func:`verify_path`).
+   Every refusal carries a certificate (``diagnostics["certificate"]``,
+   :func:`~tractor_gym.planning.certificate.refusal_certificate`): the necessary condition that
+   fails, in numbers, or ``planner_miss``.
+   Every reported clearance is the true minimum over the swept footprint
+   (:func:`~tractor_gym.planning.verify.verify_path`).
 
 A plan depends only on its scenario, vehicle and config: nothing is kept between calls (the
 degree's constant QP blocks, :class:`~tractor_gym.planning.minsnap.PolynomialBasis`, live in the
@@ -46,23 +51,22 @@ import functools
 import itertools
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from tractor_gym.geometry import ReferencePath, box_point_distance
+from tractor_gym.geometry import ReferencePath
+from tractor_gym.planning.certificate import refusal_certificate
+from tractor_gym.planning.corridor import corridor_bounds
+from tractor_gym.planning.detours import apex_leaves, boundary_problem, fit_detour
 from tractor_gym.planning.minsnap import MinSnapSettings, PolynomialBasis, minimum_snap
 from tractor_gym.planning.ofc import OFC, obstacle_feature_circles, side_name, with_side
-from tractor_gym.planning.tangent import (
-    InitialPath,
-    initial_path,
-    lateral_shift_path,
-    s_curve_radius,
-    s_curve_run,
-    stepped_shift_path,
-)
+from tractor_gym.planning.room import Infeasible, TrackRoom
+from tractor_gym.planning.shifts import SHIFTS, STEPS, fit_shift, fit_stepped
+from tractor_gym.planning.tangent import InitialPath
+from tractor_gym.planning.verify import verify_path
 from tractor_gym.utils import to_plain
 
 __all__ = ["Detour", "Plan", "PlannerConfig", "plan", "verify_path"]
@@ -80,9 +84,6 @@ _UNKNOWN_OVERLAP_DEPTH_M = 0.3
 # the QP aims a hair below K_max so that the 5 cm verification, denser than the QP's own curvature
 # check points, cannot find a 1e-6 excess between them
 _QP_CURVATURE_FACTOR = 1.0 - 5e-4
-# steeper departure angles tried when the detour would start before A or end past B (a steeper
-# tangent shortens the detour window)
-_STEEPER_DEPARTURES_DEG = (60.0, 75.0, 90.0)
 # Gentler detours tried, in order, when the tightest one (R_min arcs at max_departure_deg) leaves
 # the field boundary on both sides: (entry / exit arc radius / R_min, departure-angle bound in deg,
 # None = max_departure_deg); the first repeats the tightest, judged on its exact footprint instead
@@ -93,41 +94,14 @@ _GENTLER_DETOURS: tuple[tuple[float, float | None], ...] = (
     (1.0, None), (1.5, None), (2.0, None), (3.0, None), (4.0, None), (6.0, None), (8.0, None),
     (4.0, 20.0))
 _ROUNDING = ("concentric", "tangent")
-# Straight lateral shifts tried last (``narrower_detours``): (plateau, share of the lateral slack
-# between the least offset that clears the group and the boundary's limit taken above the least
-# offset, share of the footprint's boundary distance the QP may move outward, whether approach_m
-# of straight track is kept before / after the S-curves). "full": the footprint at the track
-# heading over the members' whole along-track extent (plus clearance_min_m); "core": only while
-# it covers their extreme stations. A smaller outward share keeps the optimised path (and its
-# heading: a 4.8 m nose swings 8 cm per degree) closer to the shift, whose footprint is inside
-# the field. The last is the certificate's swing model (:meth:`_Planner._side_conditions`).
-_SHIFTS: tuple[tuple[str, float, float, bool], ...] = (
-    ("full", 0.5, 1.0, True), ("full", 0.5, 0.25, True), ("full", 0.2, 0.25, True),
-    ("core", 0.5, 0.25, True), ("core", 0.5, 0.05, True), ("core", 0.1, 0.05, True),
-    ("core", 0.0, 0.05, False))
-# the gentlest shift's S-curve radius, in R_min (a longer, shallower S gains little swing and
-# makes a longer QP)
-_SHIFT_RADIUS_CAP = 12.0
-# Stepped shifts (``narrower_detours``, tried only when everything above failed: a second pass,
-# so no plan made before changes): a plateau per cluster of group members at the offset that
-# clears them, each member passed on a side of its own (every assignment of sides the members'
-# zero-yaw gaps leave open, fewest side changes first), consecutive plateaus joined by two-arc
-# S-curves (:func:`stepped_shift_path`). (plateau as in ``_SHIFTS``, share of the lateral slack,
-# share of the footprint's boundary distance the QP may move towards the boundary.)
-# Last field: the S-curves' two arcs split to balance the overhangs' swing against the room
-# beyond each level (:meth:`_Planner._split_radii`), else equal.
-_STEPS: tuple[tuple[str, float, float, bool], ...] = (
-    ("full", 0.5, 0.25, False), ("full", 0.5, 0.25, True), ("full", 0.2, 0.05, True),
-    ("core", 0.5, 0.05, True), ("core", 0.0, 0.05, True), ("core", 0.0, 0.05, False))
-_STEP_MAX_MEMBERS = 8
-_MAX_SWING_MODELS = 32  # assignments whose swing model (certificate condition 5) is computed  # every assignment of sides (2^n) up to this many members, else one side
+_STEP_MAX_MEMBERS = 8  # every assignment of sides (2^n) up to this many members, else one side
 _MODES = ("concentric", "tangent", "shift", "stepped")
 
 
 class _Attempt(NamedTuple):
     """One detour the ladder may try: ``mode`` concentric / tangent (rounding of the OFCs) with
     entry / exit arcs of ``radius`` (m) and departure bound ``theta`` (rad), or a lateral shift
-    (``mode`` "shift", ``variant`` indexing ``_SHIFTS``)."""
+    (``mode`` "shift", ``variant`` indexing ``SHIFTS``)."""
 
     mode: str
     radius: float
@@ -355,16 +329,6 @@ def _straight(a: np.ndarray, b: np.ndarray, spacing: float) -> np.ndarray:
     return a + t * (b - a)
 
 
-def _world_footprints(x: np.ndarray, y: np.ndarray, h: np.ndarray, local: np.ndarray,
-                      cos_sin: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-    """(N, V, 2) world vertices of a local polygon (V, 2) at poses (x, y, h); ``cos_sin``: the
-    headings' cosines and sines when the caller has them."""
-    c, s = (np.cos(h), np.sin(h)) if cos_sin is None else cos_sin
-    c, s = c[:, None], s[:, None]
-    lx, ly = local[None, :, 0], local[None, :, 1]
-    return np.stack([x[:, None] + c * lx - s * ly, y[:, None] + s * lx + c * ly], axis=2)
-
-
 def _path_from(points: np.ndarray, heading: np.ndarray, curvature: np.ndarray) -> ReferencePath:
     d = np.hypot(*np.diff(points, axis=0).T)
     keep = np.concatenate([[True], d > 1e-9])
@@ -375,277 +339,8 @@ def _path_from(points: np.ndarray, heading: np.ndarray, curvature: np.ndarray) -
 
 
 # ----------------------------------------------------------------------------------------------
-# verification
-# ----------------------------------------------------------------------------------------------
-def _rect_of(local: np.ndarray) -> tuple[float, float, float, float] | None:
-    """(x0, x1, y0, y1) if the local polygon is an axis-aligned rectangle, else None."""
-    if local.shape != (4, 2):
-        return None
-    xs, ys = np.unique(local[:, 0]), np.unique(local[:, 1])
-    if len(xs) != 2 or len(ys) != 2:
-        return None
-    corners = {(float(a), float(b)) for a in xs for b in ys}
-    if corners != {(float(a), float(b)) for a, b in local}:
-        return None
-    return float(xs[0]), float(xs[1]), float(ys[0]), float(ys[1])
-
-
-def _sample_distances(x: np.ndarray, y: np.ndarray, cos_sin: tuple[np.ndarray, np.ndarray],
-                      idx: np.ndarray, rect: tuple[float, float, float, float] | None,
-                      fp: np.ndarray, obs: Any) -> np.ndarray:
-    """Distance of the footprint at poses ``idx`` to the obstacle's true shape. Overlaps give <= 0
-    (rectangle-circle: minus the depth of the overlap, up to the radius; shapely: 0). ``rect``:
-    the footprint as an axis-aligned rectangle (:func:`_rect_of`) or None; ``cos_sin``: the
-    cosines and sines of every pose's heading."""
-    import shapely
-
-    if obs.kind == "circle" and rect is not None:
-        cx, cy = obs.center
-        dx, dy = cx - x[idx], cy - y[idx]
-        c, s = cos_sin[0][idx], cos_sin[1][idx]
-        qx, qy = c * dx + s * dy, -s * dx + c * dy
-        return box_point_distance(qx, qy, rect) - float(obs.radius)
-    polys = shapely.polygons(fp[idx])
-    if obs.kind == "circle":
-        return shapely.distance(polys, shapely.Point(*obs.center)) - obs.radius
-    return shapely.distance(polys, shapely.Polygon(obs.vertices))
-
-
-def _smallest3(v: np.ndarray) -> np.ndarray:
-    """``np.argsort(v, kind="stable")[:3]`` (the three least, ties by index) without a full sort."""
-    if len(v) <= 3:
-        return np.argsort(v, kind="stable")
-    third = float(np.max(v[np.argpartition(v, 2)[:3]]))
-    cand = np.flatnonzero(v <= third)
-    return cand[np.argsort(v[cand], kind="stable")][:3]
-
-
-def _convex_ccw(poly: np.ndarray) -> bool:
-    """True if the closed polygon (V, 2), counter-clockwise, is strictly convex."""
-    e = np.roll(poly, -1, axis=0) - poly
-    cross = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
-    return bool(np.all(cross > 0))
-
-
-def _pair_hulls(fp: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Convex hulls (shapely) of the footprints at poses i and i + 1, for i in ``idx``: the area
-    swept between the samples, up to the arc sagitta."""
-    import shapely
-
-    j = np.minimum(idx + 1, len(fp) - 1)
-    return shapely.convex_hull(shapely.multipoints(np.concatenate([fp[idx], fp[j]], axis=1)))
-
-
-@functools.lru_cache(maxsize=64)
-def _boundary_frame(data: bytes, shape: tuple[int, ...]
-                    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """A field boundary (the bytes and shape of its float64 (V, 2) array) counter-clockwise, and
-    for a strictly convex one its edges' inward unit normals and offsets (None otherwise):
-    computed once per boundary (read-only arrays)."""
-    poly_pts = np.frombuffer(data, dtype=float).reshape(shape)
-    area2 = float(np.sum(poly_pts[:, 0] * np.roll(poly_pts[:, 1], -1)
-                         - np.roll(poly_pts[:, 0], -1) * poly_pts[:, 1]))
-    ccw = poly_pts if area2 > 0 else poly_pts[::-1]
-    if not _convex_ccw(ccw):
-        return ccw, None, None
-    e = np.roll(ccw, -1, axis=0) - ccw
-    inward = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(*e.T)[:, None]
-    off = np.einsum("ed,ed->e", inward, ccw)
-    inward.flags.writeable = False
-    off.flags.writeable = False
-    return ccw, inward, off
-
-
-def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
-                     reach: list[float], boundary: np.ndarray) -> tuple[float, float | None]:
-    """Least distance of the swept footprint to the field boundary (negative: how far it leaves)
-    and the arc length of the first pose pair that leaves (None if none). Exact on the swept
-    hulls: for a convex field in closed form over the footprint vertices (every hull vertex is
-    one, and an affine distance to an edge line is least at a vertex), else with shapely on the
-    pose pairs whose lower bound (axle distance - reach - step) could hold the minimum."""
-    import shapely
-
-    poly_pts = np.asarray(boundary, dtype=float)
-    ccw, inward, off = _boundary_frame(poly_pts.tobytes(), poly_pts.shape)
-    n = len(pts)
-    if inward is not None:
-        margin, exit_i = math.inf, None
-        outside_v = []
-        for fp in fps:
-            sd = np.min(fp @ inward.T - off, axis=2)  # (N, V): signed distance, inside > 0
-            margin = min(margin, float(np.min(sd)))
-            out_pose = np.nonzero(np.min(sd, axis=1) < 0)[0]
-            if len(out_pose):
-                first = max(int(out_pose[0]) - 1, 0)  # the pair (i - 1, i) leaves already
-                exit_i = first if exit_i is None else min(exit_i, first)
-                outside_v.append(fp[sd < 0])
-        if exit_i is None:
-            return margin, None
-        v = np.concatenate(outside_v)
-        # the farthest of them by shapely, as over all, on the few that can be it: the
-        # segments' distances in closed form are shapely's to rounding (1e-9 m of slack)
-        a = ccw[None, :, :]
-        ab = np.roll(ccw, -1, axis=0)[None, :, :] - a
-        t = np.clip(np.einsum("med,med->me", v[:, None, :] - a, ab)
-                    / np.einsum("med,med->me", ab, ab), 0.0, 1.0)
-        near = np.min(np.hypot(*(v[:, None, :] - a - t[..., None] * ab).transpose(2, 0, 1)),
-                      axis=1)
-        v = v[near >= float(np.max(near)) - 1e-9]
-        far = float(np.max(shapely.distance(shapely.points(v), shapely.LinearRing(ccw))))
-        return -max(far, 1e-9), float(s[exit_i])
-    poly = shapely.Polygon(ccw)
-    ring = poly.exterior
-    shapely.prepare(poly)
-    d_pts = shapely.distance(shapely.points(pts), ring)
-    inside = shapely.contains_xy(poly, pts[:, 0], pts[:, 1])
-    step = np.concatenate([np.hypot(*np.diff(pts, axis=0).T), [0.0]])
-    d_pair = np.minimum(d_pts, np.concatenate([d_pts[1:], d_pts[-1:]])) - step
-    in_pair = inside & np.concatenate([inside[1:], inside[-1:]])
-    margin, exit_s = math.inf, None
-    for fp, rch in zip(fps, reach):
-        lb = np.where(in_pair, d_pair - rch, -math.inf)
-        probe = _smallest3(lb)
-        upper = float(np.min(shapely.distance(_pair_hulls(fp, probe), ring)))
-        risky = np.nonzero(lb <= upper)[0]
-        hull = _pair_hulls(fp, risky)
-        covered = shapely.covered_by(hull, poly)
-        if np.all(covered):
-            margin = min(margin, float(np.min(shapely.distance(hull, ring))))
-            continue
-        bad = risky[~covered]
-        exit_s = float(s[bad[0]]) if exit_s is None else min(exit_s, float(s[bad[0]]))
-        v = np.concatenate([fp[bad], fp[np.minimum(bad + 1, n - 1)]]).reshape(-1, 2)
-        outside = ~shapely.contains_xy(poly, v[:, 0], v[:, 1])
-        far = (float(np.max(shapely.distance(shapely.points(v[outside]), ring)))
-               if np.any(outside) else 0.0)
-        margin = min(margin, -max(far, 1e-9))
-    return margin, exit_s
-
-
-def _swept_boundary_margin(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: np.ndarray,
-                           shapes: Sequence[np.ndarray], boundary: np.ndarray) -> float:
-    """``verify_path(x, y, heading, [], shapes, boundary=boundary, s=s)["boundary_margin_m"]``,
-    the same arithmetic without the obstacle pass (the planner's boundary checks of initial
-    paths)."""
-    x, y, heading = (np.asarray(v, dtype=float) for v in (x, y, heading))
-    locals_ = [np.asarray(sh, dtype=float) for sh in shapes]
-    reach = [float(np.max(np.hypot(*sh.T))) for sh in locals_]
-    cos_sin = (np.cos(heading), np.sin(heading))
-    fps = [_world_footprints(x, y, heading, sh, cos_sin) for sh in locals_]
-    return _boundary_margin(np.column_stack([x, y]), s, fps, reach, boundary)[0]
-
-
-def verify_path(
-    x: np.ndarray,
-    y: np.ndarray,
-    heading: np.ndarray,
-    obstacles: Sequence[Any],
-    shapes: Sequence[np.ndarray],
-    *,
-    boundary: np.ndarray | None = None,
-    s: np.ndarray | None = None,
-    enclosing: Sequence[tuple[tuple[float, float], float]] | None = None,
-) -> dict[str, Any]:
-    """Swept-footprint distances of a sampled rear-axle path.
-
-    ``shapes``: footprint polygons (V, 2) in the rear-axle frame (body, implement). For each
-    obstacle and shape, a pose's distance is bounded below by its axle's distance to the
-    obstacle's enclosing circle minus the radius and the shape's reach; distances are computed
-    exactly (rectangle-to-circle in closed form, shapely otherwise) at every pose whose bound does
-    not exceed an exact distance found near the closest pose (plus the largest vertex step), so the
-    sampled minimum is exact. Then consecutive poses that could hold the minimum (their distance,
-    or its bound, minus the largest vertex displacement between them does not exceed it) are
-    joined by the convex hull of their two footprints - the swept area between the samples, up to
-    a negligible arc sagitta - and the minimum is taken over those hulls too. Returns
-    ``clearance_m`` per obstacle (distance of the swept footprint to the obstacle's true shape, 0
-    if it touches; the true minimum, whatever its size), ``clearance_s`` (arc length where it is
-    smallest), ``clearance_signed_m`` and, with a boundary, ``boundary_margin_m`` (least distance of
-    the swept footprint to the boundary, negative if it leaves) and ``boundary_exit_s``.
-    ``enclosing``: the obstacles' enclosing circles ((centre, radius) each) when the caller has
-    them (the planner: its OFCs' inner layers), else computed here.
-    """
-    import shapely
-
-    x, y, heading = (np.asarray(v, dtype=float) for v in (x, y, heading))
-    n = len(x)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))]) if s is None else s
-    locals_ = [np.asarray(sh, dtype=float) for sh in shapes]
-    reach = [float(np.max(np.hypot(*sh.T))) for sh in locals_]
-    pts = np.column_stack([x, y])
-    out: dict[str, Any] = {"clearance_m": [], "clearance_s": [], "clearance_signed_m": []}
-    cos_sin = (np.cos(heading), np.sin(heading))
-    fps = [_world_footprints(x, y, heading, sh, cos_sin) for sh in locals_]
-    rects = [_rect_of(sh) for sh in locals_]
-    # largest vertex displacement from pose i to i+1, per shape
-    steps = [fp[1:] - fp[:-1] for fp in fps]
-    disp = [np.max(np.hypot(st[..., 0], st[..., 1]), axis=1) if n > 1 else np.zeros(0)
-            for st in steps]
-    all_poses = np.arange(n)
-
-    if enclosing is None:
-        enclosing = [(o.enclosing_circle.center, o.enclosing_circle.radius) for o in obstacles]
-    elif len(enclosing) != len(obstacles):
-        raise ValueError(f"enclosing must hold one circle per obstacle ({len(obstacles)}), got "
-                         f"{len(enclosing)}")
-    for obs, (circ_c, circ_r) in zip(obstacles, enclosing):
-        cen = np.asarray(circ_c, dtype=float)
-        dist_c = np.hypot(pts[:, 0] - cen[0], pts[:, 1] - cen[1]) - float(circ_r)
-        geom = (shapely.Point(float(cen[0]), float(cen[1])) if obs.kind == "circle"
-                else shapely.Polygon(obs.vertices))
-        rad = float(obs.radius) if obs.kind == "circle" else 0.0
-        best, best_s, signed = math.inf, 0.0, math.inf
-        for rect, fp, dp, rch in zip(rects, fps, disp, reach):
-            lb = dist_c - rch  # the footprint lies within `rch` of the axle
-            step = float(np.max(dp)) if len(dp) else 0.0
-            # an upper bound on the minimum without shapely: footprint vertices and edge
-            # midpoints of the 3 closest poses against the obstacle (circle: exact point
-            # distance; polygon: its nearest vertex)
-            probe = _smallest3(lb)
-            fpp = fp[probe]
-            cand = np.concatenate([fpp, 0.5 * (fpp + np.roll(fpp, -1, axis=1))], axis=1)
-            cand = cand.reshape(-1, 2)
-            if obs.kind == "circle":
-                upper = float(np.min(np.hypot(*(cand - cen).T))) - rad
-            else:
-                vv = np.asarray(obs.vertices, dtype=float)
-                upper = float(np.sqrt(np.min(np.sum((cand[:, None, :] - vv[None]) ** 2, axis=2))))
-            near = np.nonzero(lb <= max(upper, 0.0) + step)[0]
-            d = lb.copy()  # a lower bound where not computed (> the minimum + step there)
-            d[near] = _sample_distances(x, y, cos_sin, near, rect, fp, obs)
-            k = int(near[np.argmin(d[near])])
-            signed = min(signed, float(d[k]))
-            d = np.maximum(d, 0.0)
-            dmin = float(d[k])
-            if dmin < best:
-                best, best_s = dmin, float(s[k])
-            if n > 1:
-                # a hull point is within b D of footprint i and (1 - b) D of footprint i + 1
-                # (D = the largest vertex step, b its weight on i + 1), so its distance is at
-                # least max(d_i - b D, d_i+1 - (1 - b) D) >= this, for any b and any shape
-                lo_, hi_ = np.minimum(d[:-1], d[1:]), np.maximum(d[:-1], d[1:])
-                pair = np.where(hi_ - lo_ <= dp, 0.5 * (lo_ + hi_ - dp), lo_)
-                cand = all_poses[:-1][pair <= dmin + 1e-12]
-                if len(cand):
-                    hd = np.maximum(shapely.distance(_pair_hulls(fp, cand), geom) - rad, 0.0)
-                    kk = int(np.argmin(hd))
-                    if hd[kk] < best:
-                        best, best_s = float(hd[kk]), float(s[cand[kk]])
-        out["clearance_m"].append(best)
-        out["clearance_signed_m"].append(min(signed, best))
-        out["clearance_s"].append(best_s)
-    if boundary is not None:
-        out["boundary_margin_m"], out["boundary_exit_s"] = _boundary_margin(pts, s, fps, reach,
-                                                                            boundary)
-    return out
-
-
-# ----------------------------------------------------------------------------------------------
 # planning
 # ----------------------------------------------------------------------------------------------
-class _Infeasible(Exception):
-    pass
-
-
 @dataclass
 class _Group:
     members: list[int]
@@ -709,6 +404,11 @@ class _Planner:
         self.straight = bool(np.all(np.abs(lat) < 1e-6) and np.all(np.diff(along) > 0))
         self.shapes = [np.asarray(veh.body.polygon(), float),
                        np.asarray(veh.implement.polygon(scenario.work_width), float)]
+        self.room = TrackRoom(
+            origin=self.A, tangent=self.t, normal=self.nrm, heading_rad=self.h, length_m=self.L,
+            r_min_m=self.R, curvature_max=self.kmax, shapes=tuple(self.shapes),
+            obstacles=scenario.obstacles, boundary=scenario.boundary,
+            clearance_min_m=cfg.clearance_min_m)
         body_w = float(veh.body.width_m)
         self.ofcs = obstacle_feature_circles(
             scenario.obstacles, pts, work_width=float(scenario.work_width), body_width=body_w,
@@ -733,7 +433,6 @@ class _Planner:
         self.infl_base = np.zeros(len(self.ofcs))  # the inflation the second pass started with
         self.blocked_cache: dict[tuple, str] = {}  # _blocked_side(), per (members, side)
         self.attempt_list: list[_Attempt] | None = None  # _attempts(), built once
-        self.extents: dict[str, Any] | None = None  # _footprint_extents(), built once
         # the ladder's checks per (members, side, attempt, widening, geometry version): walking
         # on after a failed verification re-groups, and must not redo them
         self.ladder_cache: dict[tuple, tuple] = {}
@@ -783,7 +482,7 @@ class _Planner:
         With ``narrower_detours``, a plan this leaves infeasible gets a second pass (nothing
         planned ok by the first changes): unless the refusal certificate's necessary conditions
         already rule every pass out, the ladder is walked again with the stepped shifts
-        (``_STEPS``) at its end, and a group whose tightest detour passed the widened check but
+        (``STEPS``) at its end, and a group whose tightest detour passed the widened check but
         failed the verification walks its ladder from the next attempt."""
         out = self._walk()
         if out[0] and self._second_pass_worthwhile(out):
@@ -827,7 +526,7 @@ class _Planner:
             t_geo = time.perf_counter()
             try:
                 groups = self._groups()
-            except _Infeasible as exc:
+            except Infeasible as exc:
                 self.timing["ofc_tangent_ms"] += 1e3 * (time.perf_counter() - t_geo)
                 return str(exc), None, [], None, None, {}
             except (ValueError, ArithmeticError) as exc:  # degenerate geometry: never crash
@@ -886,7 +585,7 @@ class _Planner:
         if not conflicting:
             return []
         if not self.straight:
-            raise _Infeasible(
+            raise Infeasible(
                 f"obstacles {conflicting} conflict with a curved (polyline) track; the planner "
                 f"builds detours on straight tracks only")
         groups = [_Group([i]) for i in conflicting]
@@ -931,7 +630,7 @@ class _Planner:
                     break
             if not changed:
                 return groups
-        raise _Infeasible("obstacle grouping did not settle (too many interfering obstacles)")
+        raise Infeasible("obstacle grouping did not settle (too many interfering obstacles)")
 
     def _preferred(self, members: list[int]) -> tuple[int, str]:
         ofcs = [self.ofcs[i] for i in members]
@@ -955,7 +654,7 @@ class _Planner:
         """The detours the ladder may try, in order: the tightest of ``rounding`` first, then its
         gentler ones (``_GENTLER_DETOURS``, if ``gentler_detours``); with ``narrower_detours``
         then tangent rounding's tightest and gentler ones (unless ``rounding`` is tangent) and
-        the straight lateral shifts of ``_SHIFTS``."""
+        the straight lateral shifts of ``SHIFTS``."""
         if self.attempt_list is not None:
             return self.attempt_list
         base = math.radians(self.cfg.max_departure_deg)
@@ -972,9 +671,9 @@ class _Planner:
         if self.cfg.narrower_detours:
             if self.cfg.rounding == "concentric":
                 out += [_Attempt("tangent", self.R, base), *ladder("tangent", False)]
-            out += [_Attempt("shift", math.nan, 0.0, k) for k in range(len(_SHIFTS))]
+            out += [_Attempt("shift", math.nan, 0.0, k) for k in range(len(SHIFTS))]
             if self.second_pass:
-                out += [_Attempt("stepped", math.nan, 0.0, k) for k in range(len(_STEPS))]
+                out += [_Attempt("stepped", math.nan, 0.0, k) for k in range(len(STEPS))]
         self.attempt_list = out
         return out
 
@@ -1024,7 +723,7 @@ class _Planner:
 
         if blocked(pref) and blocked(-pref) and not self.second_pass:
             # (stepped shifts, in the second pass, pass sides per member)
-            raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(
+            raise Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(
                 f"{side_name(sd)}: {blocked(sd)}" for sd in (pref, -pref)))
         done: set[str] = set()  # modes not walked further
         later: dict[tuple[str, int], str] = {}  # what the later modes met last, for the reason
@@ -1055,7 +754,7 @@ class _Planner:
                         else:
                             path = (tightest[side] if attempt == 0 and side in tightest else
                                     self._fit(g.members, side, att.radius, att.theta, att.mode))
-                    except _Infeasible as exc:
+                    except Infeasible as exc:
                         hit = (None, str(exc), False)
                     else:
                         msg = self._boundary_problem(path, widen, att.mode != first_mode)
@@ -1114,253 +813,35 @@ class _Planner:
                 what = {"shift": "a straight lateral shift", "stepped": "a stepped shift"}.get(
                     mode, f"{mode} rounding")
                 tried += f"; {what} does not fit either ({'; '.join(said)})"
-        raise _Infeasible(f"no feasible side for obstacle(s) {g.members}: "
+        raise Infeasible(f"no feasible side for obstacle(s) {g.members}: "
                           + "; ".join(failures) + tried)
 
     def _apex_leaves(self, path: InitialPath) -> bool:
-        """Whether the footprint at the detour's apex (the pose farthest from the track, on the
-        wrap around the OFCs, heading along the track) leaves the field boundary. Every detour
-        of any turn radius or departure angle passes that pose - the wrap circles are rounded to
-        R_min whatever the turn radius, and the hull's tangent turns from +theta to -theta through
-        the track direction - so then no gentler detour can fit on that side."""
-        if self.sc.boundary is None:
-            return False
-        smp = path.sample(0.25)
-        k = int(np.argmax(path.side * ((smp.points - self.A) @ self.nrm)))
-        return _swept_boundary_margin(smp.points[k:k + 1, 0], smp.points[k:k + 1, 1],
-                                      smp.heading[k:k + 1], smp.s[k:k + 1], self.shapes,
-                                      self.sc.boundary) < 0
+        """:func:`~tractor_gym.planning.detours.apex_leaves` for this plan."""
+        return apex_leaves(self.room, path)
 
     def _fit(self, members: list[int], side: int, radius: float, base: float,
              rounding: str) -> InitialPath:
-        """Initial path (OFCs rounded by ``rounding``) with entry / exit arcs of ``radius`` and
-        departure bound ``base`` (rad) that fits on the track, steepening the tangents if it
-        would leave A..B."""
-        group = [self.geo_of[rounding][i] for i in members]
-        reach = [side * o.offset_m + o.outer_radius for o in group]
-        if max(reach) <= 1e-9:
-            raise _Infeasible("the group does not reach the track from this side")
-        angles = sorted({base, *[a for a in (math.radians(v) for v in _STEEPER_DEPARTURES_DEG)
-                                 if a > base]})
-        th_in = th_out = base
-        path = None
-        for _ in range(2 * len(angles)):
-            path = initial_path(self.A, self.h, group, side, self.R, max_departure_rad=th_in,
-                                max_return_rad=th_out, rounding=rounding,
-                                turn_radius=radius)
-            bad_in, bad_out = path.s_G < -1e-9, path.s_I > self.L + 1e-9
-            if not (bad_in or bad_out):
-                return path
-            if bad_in and th_in < angles[-1]:
-                th_in = angles[angles.index(th_in) + 1]
-            elif bad_out and th_out < angles[-1]:
-                th_out = angles[angles.index(th_out) + 1]
-            else:
-                break
-        assert path is not None
-        where = (f"before A (s_G = {path.s_G:.2f} m)" if path.s_G < 0 else
-                 f"past B (s_I = {path.s_I:.2f} m > track length {self.L:.2f} m)")
-        raise _Infeasible(f"the detour around obstacle(s) {members} would leave the track {where}")
+        """:func:`~tractor_gym.planning.detours.fit_detour` on this plan's geometry for
+        ``rounding``."""
+        return fit_detour(self.room, self.geo_of[rounding], members, side, radius, base,
+                          rounding)
 
     # ------------------------------------------------------------------ footprint and room
-    def _frame(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Track-frame coordinates (x along A -> B from A, y to its left) of points (N, 2)."""
-        rel = np.asarray(p, dtype=float).reshape(-1, 2) - self.A
-        return rel @ self.t, rel @ self.nrm
-
-    def _footprint_extents(self) -> dict[str, Any]:
-        """The footprint's extents in the rear-axle frame at zero yaw: ``width`` (m, the widest
-        shape), ``left`` / ``right`` (farthest point each side), ``front`` / ``rear`` (ahead of /
-        behind the axle), and per side the extent of the front-most and rear-most shapes."""
-        if self.extents is None:
-            xs = [sh[:, 0] for sh in self.shapes]
-            ys = [sh[:, 1] for sh in self.shapes]
-            fi = int(np.argmax([x.max() for x in xs]))
-            ri = int(np.argmin([x.min() for x in xs]))
-            self.extents = {
-                "width": max(float(y.max() - y.min()) for y in ys),
-                "left": max(float(y.max()) for y in ys), "right": max(float(-y.min()) for y in ys),
-                "front": float(xs[fi].max()), "rear": float(-xs[ri].min()),
-                # the extent towards side +1 / -1 of the front-most and rear-most shapes
-                "front_side": {1: float(ys[fi].max()), -1: float(-ys[fi].min())},
-                "rear_side": {1: float(ys[ri].max()), -1: float(-ys[ri].min())},
-            }
-        return self.extents
-
-    def _extreme(self, j: int, side: int) -> tuple[float, float, float, float]:
-        """Obstacle ``j``'s true shape in the track frame: its farthest reach towards ``side``
-        (side x lateral offset, m), the station of that point, and its along-track extent."""
-        obs = self.sc.obstacles[j]
-        if obs.kind == "circle":
-            x, y = self._frame(np.asarray(obs.center))
-            r = float(obs.radius)
-            return float(side * y[0] + r), float(x[0]), float(x[0] - r), float(x[0] + r)
-        x, y = self._frame(np.asarray(obs.vertices))
-        k = int(np.argmax(side * y))
-        return float(side * y[k]), float(x[k]), float(x.min()), float(x.max())
-
     def _blocked_side(self, members: tuple[int, ...], side: int) -> str:
-        """Why ``side`` is closed to the group ``members`` at any heading ("" if it is not):
-        some member's gap cannot hold the footprint at any heading: the free room across the
-        track beyond the member's farthest point towards that side is less than the least width
-        any footprint shape shows at any yaw (min(width, length) of its rectangle hull: the line
-        across the track at that station cuts a crossing rectangle through its centre in at
-        least that) plus clearance_min_m (twice next to another obstacle). No detour on such a
-        side can pass the verification, so none is tried. Never without a field boundary (the
-        room beyond the last obstacle is then unbounded). Kept per plan: it depends on the
-        scenario only."""
-        if self.sc.boundary is None:
-            return ""
+        """:meth:`TrackRoom.blocked_side`, kept per plan (it depends on the scenario only)."""
         key = (members, side)
-        if key in self.blocked_cache:
-            return self.blocked_cache[key]
-        least = max(min(float(np.ptp(sh[:, 0])), float(np.ptp(sh[:, 1]))) for sh in self.shapes)
-        out = ""
-        for j in members:
-            if self._outside_field(j):
-                continue
-            reach, x_star, _, _ = self._extreme(j, side)
-            room, what, _, need = self._room_beyond(j, side, x_star, reach, least)
-            if room < need:
-                out = (f"the gap between obstacle {j} and {what} is {room:.2f} m at station "
-                       f"{x_star:.1f} m (and none wider beyond), less than the footprint's "
-                       f"least width at any heading + clearance_min_m ({need:.2f} m)")
-                break
-        self.blocked_cache[key] = out
-        return out
-
-    def _outside_field(self, j: int) -> bool:
-        """Whether obstacle ``j`` lies wholly outside the field boundary (False without one)."""
-        import shapely  # heavy import kept out of module start-up
-
-        if self.sc.boundary is None:
-            return False
-        obs = self.sc.obstacles[j]
-        geom = (shapely.Point(obs.center).buffer(float(obs.radius), 64)
-                if obs.kind == "circle" else shapely.Polygon(obs.vertices))
-        return not shapely.Polygon(np.asarray(self.sc.boundary, float)).intersects(geom)
-
-    def _room_beyond(self, j: int, side: int, station: float, reach: float, width: float
-                     ) -> tuple[float, str, float, float]:
-        """The free room on the line across the track at ``station`` beyond obstacle ``j``'s
-        farthest point (``reach``, towards ``side``): the first gap between it and the field
-        boundary, cut by any other obstacle the line crosses, that holds ``width`` plus
-        clearance_min_m at each obstacle end. Returns (its length m, what bounds its far end,
-        its offset from the point m, the width it needs m); if no gap holds it, the adjacent
-        one's figures (offset 0). Length inf if nothing bounds it; negative if the point lies
-        that far outside the field."""
-        import shapely  # heavy import kept out of module start-up
-
-        clr = self.cfg.clearance_min_m
-        p0 = self.A + station * self.t + side * reach * self.nrm
-        u = side * self.nrm
-        ray = shapely.LineString([p0, p0 + 1e4 * u])
-        end, end_what = math.inf, ""
-        if self.sc.boundary is not None:
-            ring = shapely.LinearRing(np.asarray(self.sc.boundary, float))
-            if not shapely.Polygon(ring).covers(shapely.Point(p0)):
-                return (-float(shapely.distance(shapely.Point(p0), ring)), "the field boundary",
-                        0.0, width + clr)
-            hit = ray.intersection(ring)
-            if not hit.is_empty:
-                end, end_what = float(shapely.distance(shapely.Point(p0), hit)), \
-                    "the field boundary"
-        cuts = []  # (from, to, obstacle) along the ray
-        for k, obs in enumerate(self.sc.obstacles):
-            if k == j:
-                continue
-            geom = (shapely.Point(obs.center).buffer(float(obs.radius), 64)
-                    if obs.kind == "circle" else shapely.Polygon(obs.vertices))
-            hit = ray.intersection(geom)
-            if not hit.is_empty:
-                along = (shapely.get_coordinates(hit) - p0) @ u
-                if float(along.min()) < end:
-                    cuts.append((max(float(along.min()), 0.0), float(along.max()), k))
-        cuts.sort()
-        first = None
-        lo = 0.0
-        for a, b, k in [*cuts, (end, end, -1)]:
-            if a > lo - 1e-12:
-                what = end_what if k < 0 else f"obstacle {k}"
-                need = width + clr + (clr if k >= 0 else 0.0)
-                gap = (a - lo, what, lo, need)
-                first = first or gap
-                if a - lo >= need:
-                    return gap
-            lo = max(lo, b)
-        return first if first is not None else (0.0, end_what, 0.0, width + clr)
-
-    def _boundary_limit(self, side: int, x0: float, x1: float) -> float:
-        """Least lateral distance (m) of the field boundary from the track towards ``side`` over
-        stations [x0, x1] (inf without a boundary)."""
-        import shapely  # heavy import kept out of module start-up
-
-        if self.sc.boundary is None:
-            return math.inf
-        xs = np.linspace(x0, x1, max(2, math.ceil((x1 - x0) / 0.5) + 1))
-        p0 = self.A + xs[:, None] * self.t
-        rays = shapely.linestrings(np.stack([p0, p0 + side * 1e4 * self.nrm], axis=1))
-        hits = shapely.intersection(rays, shapely.LinearRing(np.asarray(self.sc.boundary, float)))
-        d = shapely.distance(shapely.points(p0), hits)
-        return float(np.min(np.where(np.isfinite(d), d, math.inf)))
+        if key not in self.blocked_cache:
+            self.blocked_cache[key] = self.room.blocked_side(members, side)
+        return self.blocked_cache[key]
 
     def _fit_shift(self, members: list[int], side: int, variant: int) -> InitialPath:
-        """A straight lateral shift past the group on ``side`` (variant ``_SHIFTS[variant]``):
-        the plateau's offset is the least that keeps the QP corridor's distance from every
-        member's true shape (the middle layer's width + clearance_min_m + any retry inflation,
-        :meth:`_bounds_fn` with ``true_shapes``) and the footprint clearance_min_m from it at the
-        track heading, plus the variant's
-        share of the slack below the field boundary; its S-curves are the gentlest two-arc ones
-        that fit between A (B) and the plateau, radius >= 1 / K_max, capped at
-        ``_SHIFT_RADIUS_CAP`` R_min."""
-        plateau_kind, share, _, approach = _SHIFTS[variant]
-        ext = self._footprint_extents()
-        clr = self.cfg.clearance_min_m
-        w_in, w_out = ext["right" if side == 1 else "left"], ext["left" if side == 1 else "right"]
-        need, lo, hi, core_lo, core_hi = -math.inf, math.inf, -math.inf, math.inf, -math.inf
-        for i in members:
-            o = self.ofcs[i]
-            reach, x_star, x_lo, x_hi = self._extreme(i, side)
-            half = o.middle_radius - o.inner_radius  # the corridor's kept width (_bounds_fn)
-            need = max(need, reach + clr + max(w_in, half) + float(self.infl[i]))
-            lo, hi = min(lo, x_lo - clr), max(hi, x_hi + clr)
-            core_lo, core_hi = min(core_lo, x_star), max(core_hi, x_star)
-        if plateau_kind == "core":
-            lo, hi = core_lo, core_hi
-        x_e, x_f = lo - ext["front"], hi + ext["rear"]
-        limit = self._boundary_limit(side, x_e, x_f) - w_out
-        slack = limit - max(need, 0.0)
-        if slack < 0:
-            raise _Infeasible(
-                f"a straight lateral shift past obstacle(s) {members} needs the rear axle "
-                f"{need:.2f} m {side_name(side)} of the track, the field boundary allows "
-                f"{limit:.2f} m")
-        shift = max(need, 0.0) + (min(share * slack, self.cfg.corridor_half_size_m) if share
-                                  else 0.0)
-        shift = max(shift, 0.05 if share else 0.01)
-        r_eff, cap = 1.0 / self.kmax, _SHIFT_RADIUS_CAP * self.R
-        radii = []
-        for room in (x_e, self.L - x_f):
-            # keep approach_m of straight track before the S for the QP's zero-acceleration
-            # start (eq. 4), where that leaves a curvature-limited S
-            run = room - (self.cfg.approach_m if approach else 0.0)
-            if run < s_curve_run(shift, r_eff):
-                run = room
-            try:
-                rad = min(cap, max(r_eff, s_curve_radius(shift, run)))
-            except ValueError:
-                rad = r_eff
-            if s_curve_run(shift, rad) > run + 1e-9:
-                raise _Infeasible(
-                    f"a straight lateral shift by {shift:.2f} m past obstacle(s) {members} "
-                    f"needs {s_curve_run(shift, r_eff):.2f} m along the track "
-                    f"({'before' if not radii else 'after'} them), there are {run:.2f} m")
-            radii.append(rad)
-        return lateral_shift_path(self.A, self.h, side, shift, (x_e, x_f), radii[0], radii[1],
-                                  self.R, members)
+        """:func:`~tractor_gym.planning.shifts.fit_shift` for this plan."""
+        return fit_shift(self.room, self.ofcs, self.infl, members, side, variant,
+                         self.cfg.corridor_half_size_m, self.cfg.approach_m)
 
     def _solve_stepped(self, g: _Group, attempt: int, why: str) -> str:
-        """Try the stepped shifts of ``_STEPS[variant]`` (``attempt``) for group ``g``: every
+        """Try the stepped shifts of ``STEPS[variant]`` (``attempt``) for group ``g``: every
         assignment of sides to its members that their zero-yaw gaps leave open (condition 1 of
         the certificates), fewest side changes first, then most members on their own OFC side;
         the first whose path exists and keeps its exact footprint inside the field is taken
@@ -1368,13 +849,13 @@ class _Planner:
         att = self._attempts()[attempt]
         members = sorted(g.members, key=lambda i: self.ofcs[i].s_along_m)
         opts = []
-        ext = self._footprint_extents()
+        ext = self.room.extents
         for i in members:
             sides = []
             for sd in (self.ofcs[i].side, -self.ofcs[i].side):
-                reach, x_star, _, _ = self._extreme(i, sd)
-                room, _, _, need = self._room_beyond(i, sd, x_star, reach, ext["width"])
-                if room >= need or self._outside_field(i):
+                reach, x_star, _, _ = self.room.extreme(i, sd)
+                room, _, _, need = self.room.room_beyond(i, sd, x_star, reach, ext["width"])
+                if room >= need or self.room.outside_field(i):
                     sides.append(sd)
             if not sides:
                 return f"obstacle {i} has no side with room for the footprint at zero yaw"
@@ -1394,7 +875,7 @@ class _Planner:
             if hit is None:
                 try:
                     path = self._fit_stepped(members, combo, att.variant)
-                except _Infeasible as exc:
+                except Infeasible as exc:
                     hit = (None, str(exc), False)
                 else:
                     hit = (path, self._boundary_problem(path, 0.0, True), False)
@@ -1416,246 +897,23 @@ class _Planner:
 
     def _fit_stepped(self, members: list[int], sides: Sequence[int], variant: int
                      ) -> InitialPath:
-        """A stepped shift (``_STEPS[variant]``) passing each member on its side in ``sides``:
-        per member the offset bound of :meth:`_fit_shift` (a lower bound on the signed offset
-        for a member passed on its left, an upper one on its right) over its plateau; members
-        whose plateaus overlap share one, bounded also by the field boundary; each plateau's
-        offset is the least step from the previous one (the track before the first) within its
-        bounds plus the variant's share of the slack away from the members (the middle where
-        members lie both sides); the S-curves between
-        plateaus are the gentlest two-arc ones in the room between them (radius >= 1 / K_max,
-        at most ``_SHIFT_RADIUS_CAP`` R_min), keeping ``approach_m`` of track after A and before
-        B where that fits."""
-        plateau_kind, share, _, balanced = _STEPS[variant]
-        ext = self._footprint_extents()
-        clr = self.cfg.clearance_min_m
-        hs = self.cfg.corridor_half_size_m
-        items = []
-        for i, sd in zip(members, sides):
-            o = self.ofcs[i]
-            reach, x_star, x_lo, x_hi = self._extreme(i, sd)
-            half = o.middle_radius - o.inner_radius  # the corridor's kept width (_bounds_fn)
-            # the inflation of this pass only: the first pass's grew around other detours
-            need = reach + clr + max(ext["right" if sd == 1 else "left"], half) \
-                + max(float(self.infl[i] - self.infl_base[i]), 0.0)
-            lo, hi = (x_lo - clr, x_hi + clr) if plateau_kind == "full" else (x_star, x_star)
-            items.append((lo - ext["front"], hi + ext["rear"], sd, need))
-        items.sort()
-        clusters: list[list] = []  # [x0, x1, least signed offset, greatest, sides]
-        for x0, x1, sd, need in items:
-            if clusters and x0 <= clusters[-1][1]:
-                c = clusters[-1]
-                c[1] = max(c[1], x1)
-            else:
-                c = [x0, x1, -math.inf, math.inf, set()]
-                clusters.append(c)
-            if sd == 1:
-                c[2] = max(c[2], need)
-            else:
-                c[3] = min(c[3], -need)
-            c[4].add(sd)
-        levels: list[tuple[float, float, float]] = []
-        for x0, x1, y_lo, y_hi, sds in clusters:
-            y_hi = min(y_hi, self._boundary_limit(1, x0, x1) - ext["left"])
-            y_lo = max(y_lo, -(self._boundary_limit(-1, x0, x1) - ext["right"]))
-            if y_lo > y_hi:
-                raise _Infeasible(
-                    f"a stepped shift finds no offset between stations {x0:.1f} and {x1:.1f} m: "
-                    f"the rear axle must be >= {y_lo:.2f} m and <= {y_hi:.2f} m left of the "
-                    f"track")
-            # the least step from the previous level (the track before the first)
-            base = min(max(levels[-1][0] if levels else 0.0, y_lo), y_hi)
-            if sds == {1}:
-                y = base + min(share * (y_hi - base), hs)
-            elif sds == {-1}:
-                y = base - min(share * (base - y_lo), hs)
-            else:
-                y = 0.5 * (y_lo + y_hi)
-            if levels and abs(levels[-1][0] - y) < 1e-9:
-                levels[-1] = (y, levels[-1][1], x1)
-            else:
-                levels.append((y, x0, x1))
-        return self._levels_path(levels, members, _SHIFT_RADIUS_CAP * self.R,
-                                 self.cfg.approach_m, balanced)
-
-    def _levels_path(self, levels: list[tuple[float, float, float]], members: Sequence[int],
-                     cap: float, approach: float, balanced: bool) -> InitialPath:
-        """The stepped shift through ``levels`` [(signed offset m, start, end)] in station order
-        (levels at offset 0 before the first / after the last shifted one only bound where the
-        shift may start / must end): per step the gentlest two-arc S in the room between the
-        levels (radius >= 1 / K_max, at most ``cap``; ``approach`` m of track kept after A and
-        before B where that still fits), its arcs split by :meth:`_split_radii` if
-        ``balanced``. Raises _Infeasible if a step has too little room."""
-        levels = list(levels)
-        x_first, x_last = 0.0, self.L  # the shift starts after / ends before these stations
-        while levels and abs(levels[0][0]) < 1e-9:  # on the track already: the shift after it
-            x_first = levels.pop(0)[2]
-        while levels and abs(levels[-1][0]) < 1e-9:
-            x_last = levels.pop()[1]
-        if not levels:
-            raise _Infeasible("a stepped shift is the track itself here")
-        r_eff = 1.0 / self.kmax
-        radii = []
-        ys = [0.0, *[v[0] for v in levels], 0.0]
-        for k in range(len(levels) + 1):
-            x_a = levels[k - 1][2] if k else x_first
-            x_b = levels[k][1] if k < len(levels) else x_last
-            dy = abs(ys[k + 1] - ys[k])
-            run = x_b - x_a
-            at_end = (k == 0 and x_first == 0.0) or (k == len(levels) and x_last == self.L)
-            if at_end and run - approach >= s_curve_run(dy, r_eff):
-                run -= approach
-            if run < s_curve_run(dy, r_eff) - 1e-9:
-                raise _Infeasible(
-                    f"a stepped shift by {dy:.2f} m between stations {x_a:.1f} and {x_b:.1f} m "
-                    f"needs {s_curve_run(dy, r_eff):.2f} m along the track, there are "
-                    f"{max(run, 0.0):.2f} m")
-            try:
-                rad = min(cap, max(r_eff, s_curve_radius(dy, run)))
-            except ValueError:
-                rad = r_eff
-            if balanced and dy > 0 and self.sc.boundary is not None:
-                radii.append(self._split_radii(ys[k], ys[k + 1], x_a, x_b, rad, r_eff, cap))
-            else:
-                radii.append(rad)
-        try:
-            return stepped_shift_path(self.A, self.h, levels, radii, self.R, members)
-        except ValueError as exc:
-            raise _Infeasible(f"a stepped shift does not fit: {exc}") from exc
-
-    def _split_radii(self, y_a: float, y_b: float, x_a: float, x_b: float, rad: float,
-                     r_eff: float, cap: float) -> tuple[float, float]:
-        """The two arcs' radii (r1 + r2 = 2 ``rad``, each in [1 / K_max, cap]) of the S from
-        offset ``y_a`` (left of ``x_a``) to ``y_b`` (from ``x_b``) that best keeps the footprint's
-        swing inside the field at zero-yaw room: on the first arc the rear overhang b swings
-        about b^2 / 2 r1 back past ``y_a``, on the second the front one a^2 / 2 r2 past ``y_b``
-        (the room each has: the field boundary's distance beyond the footprint at that level)."""
-        ext = self._footprint_extents()
-        sg = 1 if y_b > y_a else -1
-        mid = 0.5 * (x_a + x_b)
-
-        def room(side: int, y: float, x0: float, x1: float) -> float:
-            edge = side * y + ext["left" if side == 1 else "right"]
-            return self._boundary_limit(side, max(0.0, x0), min(self.L, x1)) - edge
-
-        lo_x, hi_x = max(0.0, x_a - 0.0), mid
-        r_start = room(-sg, y_a, lo_x - ext["rear"], hi_x + ext["front"])
-        r_end = room(sg, y_b, mid - ext["rear"], min(self.L, x_b) + ext["front"])
-        b2, a2 = ext["rear"] ** 2, ext["front"] ** 2
-        both = 2.0 * rad
-        lo, hi = max(r_eff, both - cap), min(cap, both - r_eff)
-        if not (math.isfinite(r_start) or math.isfinite(r_end)):
-            return rad, rad
-        if hi <= lo:
-            return rad, rad
-        best, pick = -math.inf, (rad, rad)
-        for r1 in np.linspace(lo, hi, 41):
-            score = min(r_start - b2 / (2.0 * r1), r_end - a2 / (2.0 * (both - r1)))
-            if score > best + 1e-9:
-                best, pick = score, (float(r1), float(both - r1))
-        return pick
+        """:func:`~tractor_gym.planning.shifts.fit_stepped` for this plan (the inflation of this
+        pass only counts)."""
+        return fit_stepped(self.room, self.ofcs, self.infl, self.infl_base, members, sides,
+                           variant, self.cfg.corridor_half_size_m, self.cfg.approach_m)
 
     def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False) -> str:
-        """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
-        boundary ("" if it does not). ``coarse`` (the narrower modes): first the footprints
-        every 1 m alone, whose leaving is leaving; only a path they keep inside is checked on
-        the 25 cm samples and their swept hulls."""
-        if self.sc.boundary is None:
-            return ""
-        wide = [np.column_stack([sh[:, 0], sh[:, 1] + np.sign(sh[:, 1]) * grow])
-                for sh in self.shapes]
-        for step in (1.0, 0.25) if coarse else (0.25,):
-            smp = path.sample(step)
-            margin = _swept_boundary_margin(smp.points[:, 0], smp.points[:, 1], smp.heading,
-                                            smp.s, wide, self.sc.boundary)
-            if margin < 0:  # the 1 m footprints alone bound it from below
-                return (f"the detour's footprint (+{grow:g} m corridor) leaves the field "
-                        f"boundary by {'at least ' if step > 0.25 else ''}{-margin:.3f} m")
-        return ""
+        """:func:`~tractor_gym.planning.detours.boundary_problem` for this plan."""
+        return boundary_problem(self.room, path, grow, coarse)
 
     # ------------------------------------------------------------------ QP
-    def _boundary_caps(self, ref_pts: np.ndarray, tan: np.ndarray, share: float) -> np.ndarray:
-        """Per reference vertex: ``share`` x (the footprint's distance to the field boundary at
-        that pose, path heading, less 5 cm), clipped to [0, corridor_half_size_m]. Moving the
-        footprint by delta lowers its distance by at most delta, so an outward corridor bound of
-        this keeps a translated footprint inside (rotation is left to the verification)."""
-        import shapely  # heavy import kept out of module start-up
-
-        hd = np.arctan2(tan[:, 1], tan[:, 0])
-        hd = np.concatenate([hd, hd[-1:]])
-        ring = shapely.LinearRing(np.asarray(self.sc.boundary, dtype=float))
-        dist = np.full(len(ref_pts), math.inf)
-        for sh in self.shapes:
-            fp = _world_footprints(ref_pts[:, 0], ref_pts[:, 1], hd, sh)
-            d = shapely.distance(shapely.points(fp.reshape(-1, 2)), ring).reshape(fp.shape[:2])
-            dist = np.minimum(dist, d.min(axis=1))
-        return np.clip(share * (dist - 0.05), 0.0, self.cfg.corridor_half_size_m)
-
     def _bounds_fn(self, ref_pts: np.ndarray, outward: int = 0, share: float = 1.0,
-                   true_shapes: bool = False):
-        """Lateral corridor bounds (right, left) along the reference polyline ``ref_pts``; with
-        ``outward`` (+1 left / -1 right; 2 both) and a field boundary, that side's bound is also
-        capped by :meth:`_boundary_caps` (the narrower detour modes, which pass close to it). With
-        ``true_shapes`` (lateral shifts) a polygon obstacle keeps the path its middle layer's
-        width (middle - inner radius) + clearance_min_m from the polygon itself instead of from
-        its enclosing circle: the same argument on the true shape, which a shift passes closely."""
-        import shapely  # heavy import kept out of module start-up
-
-        seg = np.diff(ref_pts, axis=0)
-        seg_len = np.hypot(*seg.T)
-        s_ref = np.concatenate([[0.0], np.cumsum(seg_len)])
-        tan = seg / seg_len[:, None]
-        caps = (self._boundary_caps(ref_pts, tan, share)
-                if outward and self.sc.boundary is not None else None)
-        cen = np.array([o.center for o in self.ofcs], dtype=float).reshape(-1, 2)
-        keep = np.array([o.middle_radius + self.cfg.clearance_min_m + f
-                         for o, f in zip(self.ofcs, self.infl)])
-        # per OFC: its polygon (true_shapes) and the distance kept from it, else None
-        polys = [shapely.Polygon(ob.vertices) if true_shapes and ob.kind != "circle" else None
-                 for ob in self.sc.obstacles]
-        inner = np.array([o.inner_radius for o in self.ofcs])
-        hs = self.cfg.corridor_half_size_m
-        # an OFC farther than keep + hs from every point of the reference caps nothing (its cap
-        # is hs there): left out, exactly (a point between two vertices is at most half the
-        # longest step closer than both)
-        if len(cen):
-            near = np.min(np.hypot(ref_pts[:, None, 0] - cen[None, :, 0],
-                                   ref_pts[:, None, 1] - cen[None, :, 1]), axis=0)
-            reach = keep + hs + 0.5 * float(np.max(seg_len)) + 1e-6
-            sel = np.flatnonzero(near < reach)
-            cen, keep = cen[sel], keep[sel]
-            polys, inner = [polys[k] for k in sel], inner[sel]
-
-        def bounds(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            s = np.asarray(s, dtype=float)
-            i = np.clip(np.searchsorted(s_ref, s, side="right") - 1, 0, len(seg) - 1)
-            f = (s - s_ref[i]) / seg_len[i]
-            p = ref_pts[i] + f[..., None] * seg[i]
-            nn = np.stack([-tan[i, 1], tan[i, 0]], axis=-1)
-            right = np.full(s.shape, hs)
-            left = np.full(s.shape, hs)
-            if caps is not None:  # the lower of the two vertices' caps around s
-                cap = np.minimum(caps[i], caps[i + 1])
-                if outward > 1:  # both (a stepped shift: the boundary may lie either way)
-                    left, right = np.minimum(left, cap), np.minimum(right, cap)
-                elif outward > 0:
-                    left = np.minimum(left, cap)
-                else:
-                    right = np.minimum(right, cap)
-            for c, k, poly, r_in in zip(cen, keep, polys, inner):
-                v = c - p
-                if poly is None:
-                    dist = np.hypot(v[..., 0], v[..., 1])
-                else:  # distance to the polygon, kept (middle - inner) + clearance + inflation
-                    pts = shapely.points(p.reshape(-1, 2))
-                    dist = shapely.distance(pts, poly).reshape(s.shape) + r_in
-                cap = np.clip(dist - k, 0.0, hs)
-                on_left = (v[..., 0] * nn[..., 0] + v[..., 1] * nn[..., 1]) > 0
-                left = np.where(on_left, np.minimum(left, cap), left)
-                right = np.where(on_left, right, np.minimum(right, cap))
-            return right, left
-
-        return bounds
+                   true_shapes: bool = False
+                   ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """:func:`~tractor_gym.planning.corridor.corridor_bounds` for this plan's OFCs and their
+        current inflation."""
+        return corridor_bounds(self.room, self.ofcs, self.infl, ref_pts,
+                               self.cfg.corridor_half_size_m, outward, share, true_shapes)
 
     def _detour(self, g: _Group, lo: float, hi: float, ref_pts: np.ndarray
                 ) -> tuple[Detour, dict | None]:
@@ -1676,10 +934,10 @@ class _Planner:
         knots[0], knots[-1] = ref_pts[0], ref_pts[-1]
         att = self._attempts()[g.attempt]
         if att.mode == "stepped":  # sides per member: the boundary caps both bounds
-            bounds = self._bounds_fn(ref_pts, 2, _STEPS[att.variant][2], true_shapes=True)
+            bounds = self._bounds_fn(ref_pts, 2, STEPS[att.variant][2], true_shapes=True)
         else:
             bounds = self._bounds_fn(ref_pts, g.side if g.mode != self.cfg.rounding else 0,
-                                     _SHIFTS[att.variant][2] if att.mode == "shift" else 1.0,
+                                     SHIFTS[att.variant][2] if att.mode == "shift" else 1.0,
                                      true_shapes=att.mode == "shift")
         # the QP aims a hair below K_max so that the 5 cm verification, denser than its own
         # curvature check, cannot find a 1e-6 excess between its check points
@@ -1890,231 +1148,11 @@ class _Planner:
 
     # ------------------------------------------------------------------ refusal certificate
     def _certificate(self) -> dict[str, Any]:
-        """Necessary conditions for a verified plan, in numbers, per obstacle and side (see ``docs/planner.md``, "Refusal certificates"). The footprint passes an obstacle's
-        farthest point towards a side (station x*) at the track heading ("zero yaw"); then
-
-        1. *lateral*: the free room beyond that point (to the field boundary or the next
-           obstacle on the line across the track) must hold the widest footprint shape plus
-           clearance_min_m (twice next to another obstacle);
-        2. *along-track*: the rear axle must be shifted far enough (clearing the point by
-           clearance_min_m) when the footprint's front reaches x*, starting from A on the track,
-           and again when its rear leaves x*, ending at B: no path with curvature <= K_max
-           shifts by d in less than :func:`s_curve_run` (d, 1 / K_max);
-        3. *corner swing* (a bound from the gentlest curvature-limited shift, not a proof): the
-           two-arc S-curves of the largest radius that fit those runs, with the plateau at that
-           shift, must keep the footprint inside the field.
-
-        A side fails if a condition fails; an obstacle both of whose sides fail is a
-        certificate. Otherwise every assignment of open sides to the obstacles (all of them,
-        conflicting or not, in station order) is tried: between two obstacles passed on opposite sides the rear axle
-        must cross from one shift to the other (4. *crossing*: at least :func:`s_curve_run` of
-        the lateral distance between the footprint's rear leaving one and its front reaching the
-        next); no assignment passing is a certificate too. ``certified`` says whether one was
-        found ("necessary": conditions 1, 2 and 4 only, "swing": the swing bound needed),
-        ``summary`` the first in words. Computed once per plan (it depends on the scenario
-        only)."""
+        """:func:`~tractor_gym.planning.certificate.refusal_certificate` of this plan, computed
+        once (it depends on the scenario only)."""
         if self.cert is None:
-            self.cert = self._compute_certificate()
+            self.cert = refusal_certificate(self.room, self.straight)
         return self.cert
-
-    def _compute_certificate(self) -> dict[str, Any]:
-        if not self.straight or not self.sc.obstacles:
-            return {"certified": False, "kind": None, "summary": "", "obstacles": []}
-        ext = self._footprint_extents()
-        clr = self.cfg.clearance_min_m
-        r_eff = 1.0 / self.kmax
-        rows, found, kind = [], [], None
-        for j in range(len(self.sc.obstacles)):  # every obstacle: each must be passed somehow
-            if self._outside_field(j):
-                continue  # wholly outside the field: the boundary keeps the footprint off it
-            sides: dict[str, dict[str, Any]] = {}
-            for side in (1, -1):
-                sides[side_name(side)] = self._side_conditions(j, side, ext, clr, r_eff)
-            rows.append({"obstacle": j, "sides": sides})
-            if all(v["fails"] for v in sides.values()):
-                found.append(rows[-1])
-        texts = []
-        for row in found:
-            parts = [f"{nm}: {v['fails'][0]}" for nm, v in row["sides"].items()]
-            texts.append(f"obstacle {row['obstacle']} cannot be passed on either side ("
-                         + "; ".join(parts) + ")")
-            k = ("swing" if any(v["fails_kind"] == "swing" for v in row["sides"].values())
-                 else "necessary")
-            kind = k if kind in (None, k) else "swing"
-        crossing = None
-        if not found and len(rows) > 1:
-            crossing = self._crossings(rows, r_eff)
-            if crossing is not None:
-                texts.append(crossing["text"])
-                kind = crossing["kind"]
-        return {"certified": bool(texts), "kind": kind, "summary": texts[0] if texts else "",
-                "obstacles": rows, "crossing": crossing}
-
-    def _crossings(self, rows: list[dict[str, Any]], r_eff: float) -> dict[str, Any] | None:
-        """Condition 4 of :meth:`_certificate`: None if some assignment of open sides passes,
-        else the figures and the reason (every assignment's first failed crossing)."""
-        order = sorted(rows, key=lambda r: min(v["station_m"] for v in r["sides"].values()))
-        if len(order) > 10:  # 2^10 assignments at most
-            return None
-        opts = [[(sd, v) for sd, v in ((1, r["sides"]["left"]), (-1, r["sides"]["right"]))
-                 if not v["fails"]] for r in order]
-        swing_closed = any(v["fails_kind"] == "swing" for r in rows for v in r["sides"].values())
-        fails = []
-        models = 0  # swing models computed (condition 5), at most _MAX_SWING_MODELS
-        for combo in itertools.product(*opts):
-            bad = None
-            for (a_row, (sa, va)), (b_row, (sb, vb)) in itertools.pairwise(zip(order, combo)):
-                if sa == sb:
-                    continue
-                lat = va["shift_out_m"] + vb["shift_in_m"]  # from side sa to side sb
-                x0 = va["station_m"] + self._footprint_extents()["rear"]
-                x1 = vb["station_m"] - self._footprint_extents()["front"]
-                need = s_curve_run(lat, r_eff)
-                if x1 - x0 < need:
-                    bad = (f"crossing from the {side_name(sa)} of obstacle {a_row['obstacle']} "
-                           f"to the {side_name(sb)} of obstacle {b_row['obstacle']} shifts the "
-                           f"rear axle {lat:.2f} m in {max(x1 - x0, 0.0):.1f} m (stations "
-                           f"{x0:.1f} to {x1:.1f} m); curvature <= K_max needs {need:.1f} m")
-                    break
-            if bad is None:
-                models += 1
-                if models > _MAX_SWING_MODELS or self.sc.boundary is None:
-                    return None
-                bad = self._assignment_swing(order, combo)
-                if bad is None:
-                    return None
-                swing_closed = True
-            fails.append(bad)
-        names = ", ".join(
-            f"obstacle {r['obstacle']} " + "/".join(side_name(sd) for sd, _ in o)
-            for r, o in zip(order, opts))
-        return {"kind": "swing" if swing_closed else "necessary", "assignments": len(fails),
-                "text": f"no assignment of sides passes (open: {names}): " + "; ".join(fails)}
-
-    def _assignment_swing(self, order: list[dict[str, Any]], combo: Sequence[tuple]
-                          ) -> str | None:
-        """Condition 5 of :meth:`_certificate` (a bound from a model, like condition 3): the
-        obstacles passed on the sides of ``combo`` (in station order ``order``), each shift held
-        while the footprint covers the obstacle's farthest point (zero yaw: condition 2's
-        shift), the least step from one to the next; the gentlest two-arc S-curves in the room
-        between them (no radius cap, no approach kept; equal arcs, or split to balance the
-        overhangs' swing: the better of the two) must keep the footprint inside the field
-        (sampled every 10 cm). None if they do, else the failure in words."""
-        ext = self._footprint_extents()
-        clusters: list[list] = []  # [x0, x1, least signed offset, greatest, obstacles]
-        for row, (sd, v) in zip(order, combo):
-            d = max(v["shift_in_m"], v["shift_out_m"])
-            x0, x1 = v["station_m"] - ext["front"], v["station_m"] + ext["rear"]
-            if clusters and x0 <= clusters[-1][1]:
-                c = clusters[-1]
-                c[1] = max(c[1], x1)
-            else:
-                c = [x0, x1, -math.inf, math.inf, []]
-                clusters.append(c)
-            if sd == 1:
-                c[2] = max(c[2], d)
-            else:
-                c[3] = min(c[3], -d)
-            c[4].append(row["obstacle"])
-        levels, y = [], 0.0
-        for x0, x1, lo, hi, obs in clusters:
-            if lo > hi:
-                return (f"obstacles {obs} passed on those sides need the rear axle >= {lo:.2f} m "
-                        f"and <= {hi:.2f} m left of the track at once (stations {x0:.1f} to "
-                        f"{x1:.1f} m)")
-            y = min(max(y, lo), hi)
-            levels.append((y, x0, x1))
-        names = ", ".join(f"obstacle {r['obstacle']} on its {side_name(sd)}"
-                          for r, (sd, _) in zip(order, combo))
-        best, exit_s, where = -math.inf, None, ""
-        for balanced in (False, True):
-            try:
-                model = self._levels_path(levels, [r["obstacle"] for r in order], math.inf,
-                                          0.0, balanced)
-            except _Infeasible as exc:
-                where = where or str(exc)
-                continue
-            smp = model.sample(0.1)
-            res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], self.shapes,
-                              boundary=self.sc.boundary, s=smp.s)
-            if float(res["boundary_margin_m"]) > best:
-                best, exit_s = float(res["boundary_margin_m"]), res["boundary_exit_s"]
-        if best >= 0:
-            return None
-        if best > -math.inf:
-            where = ("the gentlest curvature-limited stepped shift for them (offsets "
-                     + ", ".join(f"{lv[0]:.2f}" for lv in levels) + " m left) swings the "
-                     f"footprint {-best:.2f} m past the field boundary (from s = {exit_s:.1f} m)")
-        return f"passing {names}: {where}"
-
-    def _side_conditions(self, j: int, side: int, ext: dict[str, Any], clr: float,
-                         r_eff: float) -> dict[str, Any]:
-        """The certificate's conditions for passing obstacle ``j`` on ``side`` (see
-        :meth:`_certificate`): figures and the failed ones in words."""
-        nm = side_name(side)
-        reach, x_star, _, _ = self._extreme(j, side)
-        room, what, offset, need = self._room_beyond(j, side, x_star, reach, ext["width"])
-        out: dict[str, Any] = {"station_m": x_star, "reach_m": reach, "room_m": room,
-                               "gap_offset_m": offset, "bounded_by": what or None,
-                               "needed_m": need, "fails": [], "fails_kind": None}
-        if room < 0:
-            out["fails"].append(
-                f"obstacle {j} reaches {-room:.2f} m past the field boundary at station "
-                f"{x_star:.1f} m")
-            out["fails_kind"] = "lateral"
-            return out
-        if room < need:
-            out["fails"].append(
-                f"the gap between obstacle {j} and {what} is {room:.2f} m at station "
-                f"{x_star:.1f} m (and none wider beyond); the footprint needs {need:.2f} m "
-                f"({ext['width']:.2f} m wide at zero yaw + clearance_min_m)")
-            out["fails_kind"] = "lateral"
-            return out
-        w_front = ext["front_side"][-side]  # extent towards the obstacle
-        w_rear = ext["rear_side"][-side]
-        d_in, d_out = reach + offset + clr + w_front, reach + offset + clr + w_rear
-        x_in, x_out = x_star - ext["front"], self.L - (x_star + ext["rear"])
-        need_in, need_out = s_curve_run(d_in, r_eff), s_curve_run(d_out, r_eff)
-        out.update(shift_in_m=d_in, shift_out_m=d_out, run_in_m=x_in, run_out_m=x_out,
-                   run_in_needed_m=need_in, run_out_needed_m=need_out)
-        for d, run, needed, where in ((d_in, x_in, need_in, "after A"),
-                                      (d_out, x_out, need_out, "before B")):
-            if d > 0 and run < needed:
-                out["fails"].append(
-                    f"the rear axle must be {d:.2f} m {nm} of the track (zero yaw) "
-                    f"{max(run, 0.0):.1f} m {where} to pass obstacle {j} at station "
-                    f"{x_star:.1f} m; curvature <= K_max needs {needed:.1f} m for that shift")
-                out["fails_kind"] = "along-track"
-                return out
-        if what != "the field boundary" or max(d_in, d_out) <= 0:
-            return out
-        d = max(d_in, d_out)
-        radii = []
-        for run in (x_in, x_out):
-            try:
-                radii.append(max(r_eff, s_curve_radius(d, run)))
-            except ValueError:
-                radii.append(r_eff)
-        try:
-            model = lateral_shift_path(self.A, self.h, side, d,
-                                       (x_star - ext["front"], x_star + ext["rear"]),
-                                       radii[0], radii[1], self.R, (j,))
-        except ValueError:
-            return out
-        smp = model.sample(0.1)
-        res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], self.shapes,
-                          boundary=self.sc.boundary, s=smp.s)
-        margin = float(res["boundary_margin_m"])
-        out.update(swing_radii_m=radii, swing_heading_deg=math.degrees(
-            max(model.departure_rad, model.return_rad)), swing_margin_m=margin)
-        if margin < 0:
-            out["fails"].append(
-                f"the gentlest curvature-limited shift by {d:.2f} m that fits (S-curve radii "
-                f"{radii[0]:.1f} / {radii[1]:.1f} m, heading up to "
-                f"{out['swing_heading_deg']:.0f} deg) swings the footprint {-margin:.2f} m "
-                f"past the field boundary (from s = {res['boundary_exit_s']:.1f} m)")
-            out["fails_kind"] = "swing"
-        return out
 
     def _fail(self, reason: str, groups: list[_Group]) -> Plan:
         tr = self.track_path
