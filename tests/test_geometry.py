@@ -233,3 +233,21 @@ def test_convex_distance_matches_shapely(seed: int, n: int, m: int, dx: float, d
         return shapely.Polygon(p)
 
     assert convex_distance(a, b) == pytest.approx(geom(a).distance(geom(b)), abs=1e-9)
+
+
+@pytest.mark.parametrize(("a", "b", "match"), [
+    ([], [(0.0, 0.0)], r"^a is empty"),
+    ([(0.0, 0.0)], np.empty((0, 2)), r"^b is empty"),
+    (np.zeros((2, 3)), [(0.0, 0.0)], r"^a must be an \(N, 2\) array.*shape \(2, 3\)"),
+    ([(0.0, 0.0)], [0.0, 1.0], r"^b must be an \(N, 2\) array.*shape \(2,\)"),
+    ([(0.0, 0.0), (1.0, math.nan)], [(3.0, 0.0)], r"^a contains a non-finite point: \[1.0, nan\]"),
+    ([(0.0, 0.0)], [(math.inf, 0.0)], r"^b contains a non-finite point: \[inf, 0.0\]"),
+])
+def test_convex_distance_rejects_empty_misshapen_or_non_finite_vertex_lists(a, b, match) -> None:
+    """No read of unset memory (an empty list gave 9.77e-310) and no (2, 3) array read as 3
+    points: a ValueError naming the argument and what is wrong with it."""
+    from tractor_gym.geometry import convex_distance
+
+    with pytest.raises(ValueError, match=match):
+        convex_distance(a, b)
+    assert convex_distance([(0.0, 0.0)], np.array([[3.0, 4.0]])) == 5.0

@@ -75,11 +75,20 @@ def convex_distance(
 
     Exact: separating-axis test on every edge normal for overlap, else the least vertex-to-edge
     distance of either polygon to the other (compiled: :func:`tractor_gym.kernels.convex_distance`,
-    with CPython's ``math.hypot`` bit for bit).
+    with CPython's ``math.hypot`` bit for bit). ValueError naming ``a`` or ``b`` when it is empty,
+    not (N, 2) or not finite.
     """
-    pa = np.asarray(a, dtype=np.float64).reshape(-1, 2)
-    pb = np.asarray(b, dtype=np.float64).reshape(-1, 2)
+    pa, pb = _vertex_list(a, "a"), _vertex_list(b, "b")
     return kernels.convex_distance(pa, len(pa), pb, len(pb))
+
+
+def _vertex_list(points: ArrayLike, name: str) -> np.ndarray:
+    """``points`` as a contiguous (N >= 1, 2) float64 array of finite [x, y] rows, else a
+    ValueError naming ``name`` (the kernels read row 0 unchecked and every row as a point)."""
+    arr = np.asarray(points, dtype=np.float64)
+    if arr.size == 0:
+        raise ValueError(f"{name} is empty: needs at least 1 [x, y] point, got shape {arr.shape}")
+    return np.ascontiguousarray(_finite_points(arr, name))
 
 
 def _finite_points(points: ArrayLike, name: str, min_points: int = 1) -> np.ndarray:
