@@ -156,7 +156,8 @@ def test_all_names_every_public_kernel_and_constant():
 
 def test_py_hypot_is_cpythons_math_hypot_bit_for_bit():
     """Over every magnitude (subnormal to huge, ratios 1e-9 to 1e3) and the special values, the
-    compiled hypot is ``math.hypot``'s float; libm's (``np.hypot``) is not, on this sample."""
+    compiled hypot is ``math.hypot``'s float. How often libm's (``np.hypot``) differs is a property
+    of the machine's libm, not of this code: printed, not asserted."""
     rng = np.random.default_rng(11)
     libm_differs = 0
     for scale in (1e-310, 1e-300, 1e-8, 1.0, 7.0, 1e6, 1e300):
@@ -167,7 +168,7 @@ def test_py_hypot_is_cpythons_math_hypot_bit_for_bit():
             want = math.hypot(x, y)
             assert kernels.py_hypot(x, y) == want, (x, y)
             libm_differs += float(np.hypot(x, y)) != want
-    assert libm_differs > 0  # the reason py_hypot exists
+    print(f"np.hypot (libm) differs from math.hypot on {libm_differs} of 140000 pairs here")
     specials = [0.0, -0.0, 5e-324, 2.2250738585072014e-308, 1e308, math.inf, -math.inf, math.nan]
     for x in specials:
         for y in specials:
