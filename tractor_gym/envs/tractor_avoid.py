@@ -752,6 +752,11 @@ class TractorAvoidEnv(gym.Env):
             1.0 if clipped else 0.0,  # action_clipped
             float(TERMINATIONS.index(end.termination)) if done else 0.0,  # termination_code
         ), dtype=np.float64)  # Python floats only: numpy converts them fastest
+        if row.shape[0] != STEP_INFO_WIDTH:  # e.g. a reward term added or removed
+            raise RuntimeError(
+                f"the step-info row has {row.shape[0]} columns, STEP_INFO_LAYOUT {STEP_INFO_WIDTH}"
+                f" (reward terms {list(terms)}): the row and the layout must change together"
+            )
         if done:
             self._done = True
             self._final_metrics = self._metrics(
