@@ -544,3 +544,26 @@ def test_params_validation_direct():
         make_params(min_speed_mps=5.0, max_speed_mps=2.0)
     with pytest.raises(ValueError, match=r"body\.rear_overhang_m must be < body\.length_m"):
         Footprint(2.0, 1.0, 2.5)
+
+
+def test_measurement_keeps_what_the_fast_per_step_reading_relies_on():
+    """Tractor.measure fills a Measurement's ``__dict__`` directly instead of calling the frozen
+    dataclass's ``__init__`` (vehicle._measurement), which is the same instance only while the
+    dataclass has no ``__post_init__``, no ``__slots__``, no defaults and exactly the fields the
+    fast path fills, in order: a change to Measurement that breaks this fails here."""
+    import dataclasses
+
+    assert dataclasses.is_dataclass(Measurement)
+    assert Measurement.__dataclass_params__.frozen and Measurement.__dataclass_params__.init
+    assert not hasattr(Measurement, "__post_init__")
+    assert "__slots__" not in vars(Measurement)
+    fields = dataclasses.fields(Measurement)
+    assert all(f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+               and f.init for f in fields)
+    params = load_vehicle("df2204")[0]
+    tr = Tractor(params, Realism(gnss_sigma_m=0.02, heading_sigma_rad=0.01))
+    tr.reset(1.0, 2.0, 0.3, 1.5, np.random.default_rng(0))
+    tr.step_n(0.1, 1.5, 10)
+    m = tr.measure()
+    assert list(vars(m)) == [f.name for f in fields]
+    assert m == Measurement(*vars(m).values())
