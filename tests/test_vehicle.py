@@ -551,8 +551,6 @@ def test_measurement_keeps_what_the_fast_per_step_reading_relies_on():
     dataclass's ``__init__`` (vehicle._measurement), which is the same instance only while the
     dataclass has no ``__post_init__``, no ``__slots__``, no defaults and exactly the fields the
     fast path fills, in order: a change to Measurement that breaks this fails here."""
-    import dataclasses
-
     assert dataclasses.is_dataclass(Measurement)
     assert Measurement.__dataclass_params__.frozen and Measurement.__dataclass_params__.init
     assert not hasattr(Measurement, "__post_init__")
