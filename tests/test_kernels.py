@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -174,6 +175,28 @@ def test_py_hypot_is_cpythons_math_hypot_bit_for_bit():
         for y in specials:
             got, want = kernels.py_hypot(x, y), math.hypot(x, y)
             assert got == want or (math.isnan(got) and math.isnan(want)), (x, y)
+
+
+# subnormal pairs on which CPython 3.11's branch (division by the maximum) and 3.12's (rescaling
+# by DBL_MIN) give different floats: math.hypot of 3.11 gives the first, of 3.12+ the second
+_SUBNORMAL_BRANCH_PAIRS = [
+    ((-5.761205222847e-311, -1.1074551402067e-311), 5.8666807061007e-311, 5.8666807061e-311),
+    ((3.0646240121743e-310, -1.03957141633e-313), 3.0646241884943e-310, 3.06462418849423e-310),
+]
+
+
+def test_py_hypot_takes_this_interpreters_subnormal_branch(monkeypatch):
+    """kernels._PY_LT_312 (from sys.version_info) picks py_hypot's branch for a subnormal
+    maximum; on pairs where the two branches differ, the compiled py_hypot is this interpreter's
+    math.hypot, so a wrong pick (or a CPython that changed its branch) fails here."""
+    interpreted = kernels.py_hypot.py_func  # reads kernels._PY_LT_312 at each call
+    for (x, y), want_311, want_312 in _SUBNORMAL_BRANCH_PAIRS:
+        for lt_312, want in ((True, want_311), (False, want_312)):
+            monkeypatch.setattr(kernels, "_PY_LT_312", lt_312)
+            assert interpreted(x, y) == want, (x, y, lt_312)
+        assert want_311 != want_312
+        assert kernels.py_hypot(x, y) == math.hypot(x, y), (x, y, sys.version_info[:2])
+        assert math.hypot(x, y) == (want_311 if sys.version_info < (3, 12) else want_312)
 
 
 def _convex_distance_python(a, b):
