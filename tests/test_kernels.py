@@ -322,6 +322,39 @@ def test_goal_point_near_compiled_equals_the_python_formula(seed):
         assert tuple(map(float, got)) == _goal_point_near_python(path, s, ld, vx, vy)
 
 
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32))
+def test_goal_point_helpers_of_geometry_and_kernels_are_equal_bit_for_bit(seed):
+    """geometry's _position, _circle_segment_exit and _extension_exit (ReferencePath.position_at
+    and goal_point) and their compiled twins in kernels (goal_point_near) give the same floats
+    (None there where the kernel gives -1): points before, along and past the path; segments
+    leaving, missing and degenerate; extensions hit and missed."""
+    from tractor_gym import geometry
+
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 2.0 * math.pi, int(rng.integers(2, 200)))
+    path = ReferencePath.from_samples(
+        rng.uniform(3.0, 9.0) * t, rng.uniform(0.0, 6.0) * np.sin(t * rng.uniform(0.5, 2.0)))
+    arrs = path.sampled_arrays()
+    lists = [a.tolist() for a in arrs]
+    knots = lists[2]
+    for _ in range(200):
+        s = (float(rng.choice(knots)) if rng.uniform() < 0.2
+             else float(rng.uniform(-5.0, path.length + 5.0)))
+        assert geometry._position(s, *lists) == kernels._position(s, *arrs), s
+        vx, vy, ax, ay = (float(v) for v in rng.uniform(-5.0, 5.0, 4))
+        bx, by = (ax, ay) if rng.uniform() < 0.1 else tuple(float(v) for v in
+                                                           rng.uniform(-5.0, 5.0, 2))
+        L2 = float(rng.uniform(0.0, 60.0))
+        py_t = geometry._circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
+        c_t = kernels._circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
+        assert c_t == (-1.0 if py_t is None else py_t), (vx, vy, ax, ay, bx, by, L2)
+        eh, base = float(rng.uniform(-math.pi, math.pi)), float(rng.choice([0.0, 2.5]))
+        py_hit = geometry._extension_exit(ax, ay, eh, base, vx, vy, L2)
+        c_hit = kernels._extension_exit(ax, ay, eh, base, vx, vy, L2)
+        assert c_hit == ((0.0, 0.0, -1.0) if py_hit is None else py_hit), (ax, ay, eh, base)
+
+
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32))
 def test_pure_pursuit_compiled_equals_the_python_formula(seed):

@@ -580,9 +580,15 @@ class ReferencePath:
     def goal_point_near(
         self, s: float, lookahead_m: float, vx: float, vy: float
     ) -> tuple[float, float]:
-        """(x, y) of ``goal_point(s, lookahead_m, "euclidean", (vx, vy))``; skips the samples that
-        provably lie inside the look-ahead circle (arc distance < L_d - distance to the point at
-        ``s``). Compiled: :func:`tractor_gym.kernels.goal_point_near`."""
+        """(x, y) of the goal point of ``goal_point(s, lookahead_m, "euclidean", (vx, vy))``, to
+        rounding, not bit for bit: points between samples are interpolated as :meth:`position_at`
+        does (goal_point: ``np.interp``), and whether the vehicle is at least ``lookahead_m`` from
+        the point at ``s`` is decided by ``math.hypot(...) ** 2`` (goal_point: the sum of
+        squares), so the two differ in the last bits (184 of 10,000 random queries, by at most
+        3.6e-15 m) and, exactly at that distance, may take different branches. Skips the samples
+        that provably lie inside the look-ahead circle (arc distance < L_d - distance to the
+        point at ``s``). Compiled: :func:`tractor_gym.kernels.goal_point_near`; bit for bit the
+        Python it replaced (tests/test_kernels.py)."""
         try:
             X, Y, S, H = self._goal_arrays  # type: ignore[attr-defined,has-type]
         except AttributeError:

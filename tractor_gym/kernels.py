@@ -678,6 +678,26 @@ def _circle_segment_exit(
 
 
 @njit(cache=True)
+def _extension_exit(
+    ex: float, ey: float, eh: float, base: float, vx: float, vy: float, L2: float
+) -> tuple[float, float, float]:
+    """Where the straight extension of a path (end pose (ex, ey, eh)), from ``base`` m beyond the
+    end, leaves the circle |p - v|^2 = L2: (x, y, t) with t >= 0 the distance along it, else
+    (0, 0, -1). The larger root of |a + t u - v|^2 = L2."""
+    ux, uy = math.cos(eh), math.sin(eh)
+    ax, ay = ex + base * ux, ey + base * uy
+    wx, wy = ax - vx, ay - vy
+    b = wx * ux + wy * uy
+    c = wx * wx + wy * wy - L2
+    disc = b * b - c
+    if disc >= 0.0:
+        t = -b + math.sqrt(disc)
+        if t >= 0.0:
+            return ax + t * ux, ay + t * uy, t
+    return 0.0, 0.0, -1.0
+
+
+@njit(cache=True)
 def goal_point_near(
     s: float, ld: float, vx: float, vy: float, X: np.ndarray, Y: np.ndarray, S: np.ndarray,
     H: np.ndarray,
@@ -715,17 +735,9 @@ def goal_point_near(
         j += 1
     # beyond the sampled end: the straight extension, from `base` m past the end
     base = (s if s > length else length) - length
-    eh = H[n - 1]
-    ux, uy = math.cos(eh), math.sin(eh)
-    ax, ay = X[n - 1] + base * ux, Y[n - 1] + base * uy
-    wx, wy = ax - vx, ay - vy
-    b = wx * ux + wy * uy
-    c = wx * wx + wy * wy - L2
-    disc = b * b - c
-    if disc >= 0.0:
-        t = -b + math.sqrt(disc)
-        if t >= 0.0:
-            return ax + t * ux, ay + t * uy
+    gx, gy, t = _extension_exit(X[n - 1], Y[n - 1], H[n - 1], base, vx, vy, L2)
+    if t >= 0.0:
+        return gx, gy
     return _position(s + ld, X, Y, S, H)
 
 
