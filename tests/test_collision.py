@@ -357,10 +357,12 @@ def _could_touch_python(world: CollisionWorld, x: float, y: float, h: float, mov
        move=st.floats(0.05, 3.0), collided=st.booleans())
 def test_step_clearance_is_obstacle_clearance_and_the_python_could_touch(
         x: float, y: float, h: float, move: float, collided: bool) -> None:
-    """The fused per-step call gives obstacle_clearance's clearance (0 after a contact) and the
-    Python prefilter's answer, near obstacles and across the boundary edges."""
+    """The fused per-step call gives the clearance of the pymunk-query reference (0 after a
+    contact) and the Python prefilter's answer (on obstacle_clearance's gap), near obstacles and
+    across the boundary edges."""
     for world in (WORLD, SMALL_RANGE_WORLD):
         clear, gap = world.obstacle_clearance(x, y, h)
+        assert clear == _obstacle_clearance_via_pymunk(world, x, y, h)
         if collided:
             clear, gap = 0.0, 0.0
         want = _could_touch_python(world, x, y, h, move, gap)
