@@ -393,7 +393,7 @@ def test_info_layout_is_gymnasiums_sync_vector_envs(mode):
 
 
 def test_step_info_reads_the_row_as_the_layout_says():
-    """step_info (written out for speed) reads each key at the column STEP_INFO_LAYOUT gives
+    """step_info (generated from the layout) reads each key at the column STEP_INFO_LAYOUT gives
     it, with the scalar env's types, in STEP_INFO_KEYS order; the layout covers the row."""
     from tractor_gym.envs.tractor_avoid import (
         STEP_INFO_ARRAYS,

@@ -112,45 +112,45 @@ STEP_INFO_LAYOUT: tuple[tuple[str, int, int], ...] = tuple(
 STEP_INFO_WIDTH = sum(width for _, _, width in STEP_INFO_LAYOUT)
 
 
-def step_info(row: np.ndarray) -> dict[str, Any]:
-    """The scalar env's step info from a row of :meth:`TractorAvoidEnv.advance`
+def _step_info_source() -> str:
+    """The source of :func:`step_info`: one dict display, each key's expression at its column of
+    :data:`STEP_INFO_LAYOUT` (a dict display is the fastest way to build the dict; the generated
+    function's bytecode is that of the written-out one it replaced, so deriving the columns from
+    the layout costs nothing per step)."""
+    items = []
+    for key, off, width in STEP_INFO_LAYOUT:
+        if key in STEP_INFO_ARRAYS:
+            expr = f"row[{off}:{off + width}]"
+        elif key in STEP_INFO_FLAGS:
+            expr = f"v[{off}] != 0.0"
+        elif key in STEP_INFO_INTS:
+            expr = f"i64(v[{off}])"
+        else:
+            expr = f"f[{off}]"
+        items.append(f"        {key!r}: {expr},\n")
+    return (
+        "def step_info(row: np.ndarray) -> dict[str, Any]:\n"
+        "    f = list(row)  # np.float64 scalars\n"
+        "    v = row.tolist()\n"
+        "    i64 = np.int64\n"
+        "    return {\n" + "".join(items) + "    }\n"
+    )
+
+
+def _make_step_info() -> Any:
+    namespace: dict[str, Any] = {"np": np, "Any": Any}
+    exec(compile(_step_info_source(), f"<{__name__}.step_info>", "exec"), namespace)  # our own constants only
+    fn = namespace["step_info"]
+    fn.__module__ = __name__
+    fn.__doc__ = """The scalar env's step info from a row of :meth:`TractorAvoidEnv.advance`
     (:data:`STEP_INFO_LAYOUT`): np.float64 scalars, Python bools for the flags, np.int64 for the
     integers, float64 arrays (views of the row, which is the step's own), keys in
-    :data:`STEP_INFO_KEYS` order. Written out (a dict display is the fastest way to build it);
+    :data:`STEP_INFO_KEYS` order. Generated from the layout (:func:`_step_info_source`);
     tests/test_vector_native.py checks it against the layout."""
-    f = list(row)  # np.float64 scalars
-    v = row.tolist()
-    i64 = np.int64
-    return {
-        "t_s": f[0],
-        "true_pose": row[1:4],
-        "true_lateral_error": f[4],
-        "true_heading_error": f[5],
-        "sensed_pose": row[6:9],
-        "speed_mps": f[9],
-        "steer_rad": f[10],
-        "steer_cmd_rad": f[11],
-        "target_speed_mps": f[12],
-        "lookahead_m": f[13],
-        "lookahead_point": row[14:16],
-        "progress": f[16],
-        "min_clearance_m": f[17],
-        "collision": v[18] != 0.0,
-        "cost": f[19],
-        "collision_time_s": f[20],
-        "collision_boundary": v[21] != 0.0,
-        "collision_index": i64(v[22]),
-        "is_success": v[23] != 0.0,
-        "reward_progress": f[24],
-        "reward_lateral": f[25],
-        "reward_time": f[26],
-        "reward_comfort": f[27],
-        "reward_collision": f[28],
-        "reward_off_path": f[29],
-        "reward_success": f[30],
-        "action_clipped": v[31] != 0.0,
-        "termination_code": i64(v[32]),
-    }
+    return fn
+
+
+step_info = _make_step_info()
 
 
 def _as_reference(obj: Any, name: str) -> ReferencePath:
