@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -156,7 +157,8 @@ def test_all_names_every_public_kernel_and_constant():
 
 def test_py_hypot_is_cpythons_math_hypot_bit_for_bit():
     """Over every magnitude (subnormal to huge, ratios 1e-9 to 1e3) and the special values, the
-    compiled hypot is ``math.hypot``'s float; libm's (``np.hypot``) is not, on this sample."""
+    compiled hypot is ``math.hypot``'s float. How often libm's (``np.hypot``) differs is a property
+    of the machine's libm, not of this code: printed, not asserted."""
     rng = np.random.default_rng(11)
     libm_differs = 0
     for scale in (1e-310, 1e-300, 1e-8, 1.0, 7.0, 1e6, 1e300):
@@ -167,12 +169,34 @@ def test_py_hypot_is_cpythons_math_hypot_bit_for_bit():
             want = math.hypot(x, y)
             assert kernels.py_hypot(x, y) == want, (x, y)
             libm_differs += float(np.hypot(x, y)) != want
-    assert libm_differs > 0  # the reason py_hypot exists
+    print(f"np.hypot (libm) differs from math.hypot on {libm_differs} of 140000 pairs here")
     specials = [0.0, -0.0, 5e-324, 2.2250738585072014e-308, 1e308, math.inf, -math.inf, math.nan]
     for x in specials:
         for y in specials:
             got, want = kernels.py_hypot(x, y), math.hypot(x, y)
             assert got == want or (math.isnan(got) and math.isnan(want)), (x, y)
+
+
+# subnormal pairs on which CPython 3.11's branch (division by the maximum) and 3.12's (rescaling
+# by DBL_MIN) give different floats: math.hypot of 3.11 gives the first, of 3.12+ the second
+_SUBNORMAL_BRANCH_PAIRS = [
+    ((-5.761205222847e-311, -1.1074551402067e-311), 5.8666807061007e-311, 5.8666807061e-311),
+    ((3.0646240121743e-310, -1.03957141633e-313), 3.0646241884943e-310, 3.06462418849423e-310),
+]
+
+
+def test_py_hypot_takes_this_interpreters_subnormal_branch(monkeypatch):
+    """kernels._PY_LT_312 (from sys.version_info) picks py_hypot's branch for a subnormal
+    maximum; on pairs where the two branches differ, the compiled py_hypot is this interpreter's
+    math.hypot, so a wrong pick (or a CPython that changed its branch) fails here."""
+    interpreted = kernels.py_hypot.py_func  # reads kernels._PY_LT_312 at each call
+    for (x, y), want_311, want_312 in _SUBNORMAL_BRANCH_PAIRS:
+        for lt_312, want in ((True, want_311), (False, want_312)):
+            monkeypatch.setattr(kernels, "_PY_LT_312", lt_312)
+            assert interpreted(x, y) == want, (x, y, lt_312)
+        assert want_311 != want_312
+        assert kernels.py_hypot(x, y) == math.hypot(x, y), (x, y, sys.version_info[:2])
+        assert math.hypot(x, y) == (want_311 if sys.version_info < (3, 12) else want_312)
 
 
 def _convex_distance_python(a, b):
@@ -296,6 +320,39 @@ def test_goal_point_near_compiled_equals_the_python_formula(seed):
         vx, vy = px + r * math.cos(a), py + r * math.sin(a)
         got = path.goal_point_near(s, ld, vx, vy)
         assert tuple(map(float, got)) == _goal_point_near_python(path, s, ld, vx, vy)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32))
+def test_goal_point_helpers_of_geometry_and_kernels_are_equal_bit_for_bit(seed):
+    """geometry's _position, _circle_segment_exit and _extension_exit (ReferencePath.position_at
+    and goal_point) and their compiled twins in kernels (goal_point_near) give the same floats
+    (None there where the kernel gives -1): points before, along and past the path; segments
+    leaving, missing and degenerate; extensions hit and missed."""
+    from tractor_gym import geometry
+
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 2.0 * math.pi, int(rng.integers(2, 200)))
+    path = ReferencePath.from_samples(
+        rng.uniform(3.0, 9.0) * t, rng.uniform(0.0, 6.0) * np.sin(t * rng.uniform(0.5, 2.0)))
+    arrs = path.sampled_arrays()
+    lists = [a.tolist() for a in arrs]
+    knots = lists[2]
+    for _ in range(200):
+        s = (float(rng.choice(knots)) if rng.uniform() < 0.2
+             else float(rng.uniform(-5.0, path.length + 5.0)))
+        assert geometry._position(s, *lists) == kernels._position(s, *arrs), s
+        vx, vy, ax, ay = (float(v) for v in rng.uniform(-5.0, 5.0, 4))
+        bx, by = (ax, ay) if rng.uniform() < 0.1 else tuple(float(v) for v in
+                                                           rng.uniform(-5.0, 5.0, 2))
+        L2 = float(rng.uniform(0.0, 60.0))
+        py_t = geometry._circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
+        c_t = kernels._circle_segment_exit(vx, vy, ax, ay, bx, by, L2)
+        assert c_t == (-1.0 if py_t is None else py_t), (vx, vy, ax, ay, bx, by, L2)
+        eh, base = float(rng.uniform(-math.pi, math.pi)), float(rng.choice([0.0, 2.5]))
+        py_hit = geometry._extension_exit(ax, ay, eh, base, vx, vy, L2)
+        c_hit = kernels._extension_exit(ax, ay, eh, base, vx, vy, L2)
+        assert c_hit == ((0.0, 0.0, -1.0) if py_hit is None else py_hit), (ax, ay, eh, base)
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)
