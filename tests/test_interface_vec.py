@@ -56,6 +56,17 @@ def _env_config(hp: dict, spec: InterfaceSpec, extra: dict | None = None) -> dic
     return cfg
 
 
+def _row(obs, k: int):
+    """Sub-env k's policy observation (a Dict observation: its keys' rows)."""
+    return {n: v[k] for n, v in obs.items()} if isinstance(obs, dict) else obs[k]
+
+
+def _eq(a, b) -> bool:
+    if isinstance(a, dict) or isinstance(b, dict):
+        return a.keys() == b.keys() and all(np.array_equal(a[n], b[n]) for n in a)
+    return np.array_equal(a, b)
+
+
 def _run_both(iface: dict, cfg: dict, seeds: list[int], episodes: int, noise: float) -> set:
     """Drive N sub-envs of the batched interface and N scalar interfaces with the same actions
     until every sub-env has finished ``episodes`` episodes; assert bit-equality at every step."""
@@ -77,7 +88,7 @@ def _run_both(iface: dict, cfg: dict, seeds: list[int], episodes: int, noise: fl
     obs, _ = benv.reset(seed=seeds)
     for k, w in enumerate(scalars):
         o, _ = w.reset(seed=seeds[k])
-        assert np.array_equal(obs[k], o)
+        assert _eq(_row(obs, k), o)
     rng = np.random.default_rng(seeds[0])
     dim = benv.single_action_space.shape[0]
     done_eps = [0] * N
@@ -94,12 +105,14 @@ def _run_both(iface: dict, cfg: dict, seeds: list[int], episodes: int, noise: fl
             assert rew[k] == r, (k, steps, rew[k], r)  # bit-equal (within 1e-9 a fortiori)
             assert term[k] == te and trunc[k] == tr
             if te or tr:
-                assert np.array_equal(info["final_obs"][k], o), (k, steps)
+                assert _eq(info["final_obs"][k], o), (k, steps)
+                if spec.paired_baseline:  # the episode's training return, paired, and the base's
+                    assert info["final_info"]["base_return"][k] == w._base_cum[0][1, 0]
                 ends.add(i["episode_metrics"]["termination"])
                 done_eps[k] += 1
                 o, i2 = w.reset()
                 assert info["scenario_id"][k] == i2["scenario_id"]
-            assert np.array_equal(obs[k], o), (k, steps, np.flatnonzero(obs[k] != o))
+            assert _eq(_row(obs, k), o), (k, steps)
     return ends
 
 
@@ -125,6 +138,17 @@ def test_batched_interface_smoothing_penalty_and_constant_base():
     # no residual: the policy's own action, history only
     _run_both({"history": 2, "smoothing": 0.3}, _env_config(hp, InterfaceSpec()), [5, 6, 7],
               episodes=1, noise=0.8)
+
+
+def test_batched_interface_with_truth_and_paired_baseline_equals_scalar():
+    """The true conditions in the policy's observation (ppo-truth) or in the critic's part of a
+    Dict observation (ppo-asym), and the paired baseline's rewards (the base replayed on the same
+    scenario), bit-equal on both paths over two episodes per sub-env."""
+    hp = _recipe()
+    spec = InterfaceSpec.from_config(hp["interface"])
+    for extra, seeds in (({"truth": "all", "paired_baseline": True}, [21, 22, 23]),
+                         ({"truth": ["dead_time_s", "steer_tau_s"], "truth_input": "critic"}, [4, 5, 6])):
+        _run_both({**hp["interface"], **extra}, _env_config(hp, spec), seeds, episodes=2, noise=0.5)
 
 
 def test_train_ppo_batched_venv_equals_its_scalar_path():

@@ -35,11 +35,27 @@ action modes are not changed (``tractor_gym/envs`` belongs to another floor and 
   windows' total length): an episode inside the windows costs ``w (RMSE / 2 cm)^2``, the square
   of the leaderboard's ranking metric, which the env's own lateral term (mean ``|e|`` over the
   whole track) weighs little.
+- ``truth``: the true conditions (``all`` or a list of :data:`TRUTH_FIELDS`: slip, dead time,
+  lag, rate limit, GNSS noise), each normalised over its stated field range
+  (``tractor_gym.conditions.DISTRIBUTIONS``: ``2 (v - low) / (high - low) - 1``, the signed slip
+  bias over ``[-high, high]``; a value outside the range maps outside [-1, 1], never clipped),
+  read from the env's info (``true_<name>``). ``truth_input`` says who sees them: ``actor``
+  (appended to the policy's observation: a privileged bound, ``ppo-truth``, which the evaluator
+  must feed the truth and never ranks) or ``critic`` (asymmetric actor-critic: the observation
+  is a Dict ``{"actor": what every agent sees, "critic": the true conditions}``, the actor reads
+  only ``"actor"``; evaluation builds the ``"actor"`` part alone, ``actor_only``).
+- ``paired_baseline`` (training reward only; a pursuit residual): the reward relative to the
+  base rule driven alone (a zero residual) on the same scenario with the same noise draw (a
+  paired replay, :class:`BaseReplay`): step ``t`` earns ``r_t - b_t`` and the last step also
+  ``- sum(b_{t'>T})``, so an episode's return is ``R - R_base``: what the policy adds over its
+  base on that scenario, without the spread between scenarios. ``b`` is independent of the
+  policy's actions, so the policy gradient stays unbiased.
 
 It lives below both of its users, training (:mod:`baselines.training`) and the learned agents
-(:mod:`baselines.agents.learned`). Imports: :mod:`baselines.agents.base`,
-:mod:`~baselines.agents.pursuit`, :mod:`~baselines.agents.model_based` (the residual bases) and
-``tractor_gym``.
+(:mod:`baselines.agents.learned`). The spec and the per-step formulas live one floor below, in
+:mod:`baselines.agents.interface_spec` (re-exported here). Imports: :mod:`baselines.agents.base`,
+:mod:`~baselines.agents.interface_spec`, :mod:`~baselines.agents.pursuit`,
+:mod:`~baselines.agents.model_based` (the residual bases) and ``tractor_gym``.
 
 Screen a run on ``val`` against the classical agents (:mod:`baselines.training.screen`)::
 
@@ -56,16 +72,35 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.agents.base import Agent, agent_info, load_agent_params, strip_info
-from baselines.agents.model_based import make_model_based, nominal_parameters
+from baselines.agents.interface_spec import (
+    HISTORY_FIELDS,
+    NO_WINDOW,
+    STEERING_BASES,
+    TRUTH_FIELDS,
+    Estimates,
+    InterfaceSpec,
+    detour_costs,
+    env_actions,
+    observation_dict,
+    oscillation_penalties,
+    paired_rewards,
+    policy_observations,
+    push_history,
+    residual_action_type,
+    truth_features,
+    truth_values,
+)
+from baselines.agents.model_based import make_model_based
 from baselines.agents.pursuit import PURSUIT_DEFAULTS, adaptive_lookahead_m, build_builtin
 from tractor_gym.envs.actions import to_unit
 from tractor_gym.envs.observation import observation_fields
-from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier
-from tractor_gym.utils import did_you_mean, info_row
+from tractor_gym.utils import info_row
 
 __all__ = [
     "BATCHED_BASES",
     "HISTORY_FIELDS",
+    "TRUTH_FIELDS",
+    "BaseReplay",
     "Interface",
     "InterfaceSpec",
     "InterfaceVectorEnv",
@@ -73,25 +108,19 @@ __all__ = [
     "batch_unsupported",
     "detour_costs",
     "env_actions",
+    "observation_dict",
     "oscillation_penalties",
+    "paired_rewards",
     "policy_observations",
     "push_history",
     "residual_action_type",
     "residual_base",
+    "truth_features",
+    "truth_values",
     "wrap_env",
 ]
 
-HISTORY_FIELDS: tuple[str, ...] = (
-    "lateral_error",
-    "heading_error",
-    "steer",
-    "steer_cmd",
-    "last_action_0",
-    "last_action_1",
-)
-STEERING_BASES = ("mpc", "pp-dc")
-PURSUIT_BASES = ("adaptive-pp", "best-constant", "rpp", "paper")
-RESIDUAL_BASES = STEERING_BASES + PURSUIT_BASES
+_ONE_ROW = np.ones(1, bool)  # the scalar path's has_prev: its a_prev is None until it has one
 
 
 def residual_base(name: str, params: Mapping[str, Any] | None = None) -> Agent:
@@ -104,218 +133,6 @@ def residual_base(name: str, params: Mapping[str, Any] | None = None) -> Agent:
     return build_builtin(name, dict(params))
 
 
-def residual_action_type(base: str | None) -> str | None:
-    """The env action mode a residual on ``base`` drives (None: no residual)."""
-    if base is None:
-        return None
-    return "steering" if base in STEERING_BASES else "pursuit"
-
-
-@dataclasses.dataclass(frozen=True)
-class InterfaceSpec:
-    """What a learned policy sees and commands on top of the env (see the module docstring)."""
-
-    history: int = 0
-    history_fields: tuple[str, ...] = HISTORY_FIELDS
-    residual: str | None = None
-    residual_scale: float = 0.1
-    residual_params: Mapping[str, Any] | None = None  # the base's parameters (None: its tuned YAML)
-    estimates: bool = False
-    smoothing: float = 0.0
-    repeat: int = 1
-    oscillation_penalty: float = 0.0
-    detour_weight: float = 0.0
-
-    def __post_init__(self) -> None:
-        if int(self.history) < 0:
-            raise ValueError(f"interface.history must be >= 0, got {self.history!r}")
-        if self.residual is not None and self.residual not in RESIDUAL_BASES:
-            raise ValueError(
-                f"interface.residual {self.residual!r} is not a residual base"
-                f"{did_you_mean(str(self.residual), RESIDUAL_BASES)}; valid: {RESIDUAL_BASES}"
-            )
-        if self.residual_params is not None and self.residual is None:
-            raise ValueError("interface.residual_params needs interface.residual")
-        if not 0.0 < float(self.residual_scale) <= 2.0:
-            raise ValueError(f"interface.residual_scale must lie in (0, 2], got {self.residual_scale!r}")
-        if not 0.0 <= float(self.smoothing) < 1.0:
-            raise ValueError(f"interface.smoothing must lie in [0, 1), got {self.smoothing!r}")
-        if int(self.repeat) < 1:
-            raise ValueError(f"interface.repeat must be >= 1, got {self.repeat!r}")
-        if not 0.0 <= float(self.detour_weight) <= 100.0:
-            raise ValueError(f"interface.detour_weight must lie in [0, 100], got {self.detour_weight!r}")
-        if float(self.oscillation_penalty) < 0:
-            raise ValueError(
-                f"interface.oscillation_penalty must be >= 0, got {self.oscillation_penalty!r}"
-            )
-
-    @classmethod
-    def from_config(cls, cfg: Mapping[str, Any] | None) -> InterfaceSpec:
-        """From a config's ``interface:`` mapping (None or {} = the env as it is)."""
-        cfg = dict(cfg or {})
-        names = [f.name for f in dataclasses.fields(cls)]
-        for k in cfg:
-            if k not in names:
-                raise ValueError(f"unknown interface key {k!r}{did_you_mean(k, names)}; valid: {names}")
-        if "history_fields" in cfg:
-            cfg["history_fields"] = tuple(cfg["history_fields"])
-        if cfg.get("residual_params") is not None:
-            cfg["residual_params"] = dict(cfg["residual_params"])
-        return cls(**cfg)
-
-    @property
-    def trivial(self) -> bool:
-        """True when the interface changes nothing (the env's own observation and action)."""
-        return (
-            self.history == 0
-            and self.residual is None
-            and not self.estimates
-            and self.smoothing == 0.0
-            and self.repeat == 1
-            and self.oscillation_penalty == 0.0
-            and self.detour_weight == 0.0
-        )
-
-
-# --------------------------------------------------------------------- the interface's math
-# Each formula once, on (N, ...) arrays: InterfaceVectorEnv calls them on its N sub-envs, the
-# scalar Interface / InterfaceWrapper on one row, so both paths compute the same floats.
-
-_ONE_ROW = np.ones(1, bool)  # the scalar path's has_prev: its a_prev is None until it has one
-NO_WINDOW = (np.inf, -np.inf)  # the padding of a detour-window array: an interval nothing lies in
-
-
-def env_actions(
-    spec: InterfaceSpec,
-    u: np.ndarray,
-    a_prev: np.ndarray | None,
-    has_prev: np.ndarray,
-    base_action: np.ndarray | None,
-    n_base: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The env's actions from the policy's actions ``u`` (N, A): ``u`` clipped to [-1, 1] and
-    smoothed, ``a = s a_prev + (1 - s) u``, on the rows with a previous action (``has_prev``
-    (N,) bool; ``a_prev`` (N, A) float32, None: no row has one); with a residual base
-    (``base_action`` (N, B) float32, its first ``n_base`` columns moved) ``clip(base +
-    residual_scale a, -1, 1)``. Returns (``a`` float32 (N, A), the env's actions float32)."""
-    u = np.clip(np.asarray(u, np.float32).reshape(len(has_prev), -1), -1.0, 1.0)
-    s = spec.smoothing
-    if s == 0.0 or a_prev is None:
-        a = u
-    else:
-        a = np.where(has_prev[:, None], s * a_prev + (1.0 - s) * u, u)
-    if base_action is None:
-        return a, a.astype(np.float32)
-    act = base_action.copy()
-    act[:, :n_base] = np.clip(act[:, :n_base] + spec.residual_scale * a[:, :n_base], -1.0, 1.0)
-    return a, act
-
-
-def oscillation_penalties(
-    weight: float, cmd: np.ndarray, cmd_prev: np.ndarray, d_prev: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The oscillation-onset penalty ``w max(0, -d_t d_{t-1})`` (N,) float64 of a step with
-    normalised steering commands ``cmd`` (N,) float64 after ``cmd_prev``, and the command's
-    change ``d`` (N,) (the next step's ``d_prev``)."""
-    d = cmd - cmd_prev
-    return weight * np.maximum(0.0, -d * d_prev), d
-
-
-def detour_costs(
-    weight: float,
-    progress: np.ndarray,
-    length_m: np.ndarray,
-    s_prev_m: np.ndarray,
-    lateral_error_m: np.ndarray,
-    windows_m: np.ndarray,
-    window_m: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The detour-window term ``w (e / 0.02 m)^2 max(ds, 0) / W`` (N,) float64 of one step, for
-    arc lengths ``s = progress length_m`` inside a window (``windows_m`` (N, K, 2) start, end,
-    padded with :data:`NO_WINDOW`), ``ds = s - s_prev_m``, ``e`` the true lateral error (m),
-    ``W = window_m`` (N,) the windows' total length (0: no windows, no cost). Returns (cost,
-    ``s`` (m): the next step's ``s_prev_m``)."""
-    s = progress * length_m
-    cost = np.zeros(len(s))
-    if weight == 0.0:
-        return cost, s
-    inside = ((windows_m[:, :, 0] <= s[:, None]) & (s[:, None] <= windows_m[:, :, 1])).any(axis=1)
-    e = lateral_error_m / 0.02
-    step_m = np.maximum(s - s_prev_m, 0.0)
-    np.divide(weight * e * e * step_m, window_m, out=cost, where=inside & (window_m > 0.0))
-    return cost, s
-
-
-def push_history(hist: np.ndarray, obs: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """The history (N, H, F) one control step on: the oldest row out, the fields ``idx`` of
-    ``obs`` (N, n_obs) in as the newest."""
-    out = np.empty_like(hist)  # np.roll(hist, -1, axis=1) with the newest row overwritten
-    out[:, :-1] = hist[:, 1:]
-    out[:, -1] = obs[:, idx]
-    return out
-
-
-def policy_observations(
-    obs: np.ndarray, hist: np.ndarray, history: int, extras: Sequence[np.ndarray] = ()
-) -> np.ndarray:
-    """The policy's observations (N, M) float32: the env's ``obs`` (N, n_obs), the last
-    ``history`` rows of ``hist`` (N, H, F) flattened (none for 0), then ``extras`` (each (N, k):
-    estimates, the base action)."""
-    parts = [obs]
-    if history:
-        parts.append(hist[:, -history:].reshape(len(obs), -1))
-    parts.extend(extras)
-    return np.concatenate(parts, axis=1, dtype=np.float32)
-
-
-class Estimates:
-    """Slip and steering-chain estimates from sensed data (picklable): :meth:`reset` with the
-    reset info, :meth:`step` with each step's info (``sensed_pose``, ``speed_mps``,
-    ``steer_rad``, ``steer_cmd_rad``, ``t_s``); :meth:`features` = (course offset / 0.1 rad,
-    dead time / 0.5 s, lag / 1 s, rate limit / 1 rad/s), clipped to [-1, 1]."""
-
-    N = 4
-    REIDENTIFY_STEPS = 10
-
-    def reset(self, info: Mapping[str, Any]) -> None:
-        model, fp = nominal_parameters(info)
-        fp = FilterParams(
-            walk_sigma_rad=fp.walk_sigma_rad,
-            gnss_sigma_m=fp.gnss_sigma_m,
-            gnss_tau_s=fp.gnss_tau_s,
-            meas_sigma_m=0.004,
-        )
-        x, y, h = (float(v) for v in info["sensed_pose"])
-        steer = float(info.get("steer_rad", 0.0))
-        self.kf = CourseFilter(model.wheelbase_m, fp)
-        self.kf.reset(x, y, h, float(info.get("speed_mps", info["nominal_speed_mps"])), steer)
-        self.ident = SteeringIdentifier(
-            (model.dead_time_s, model.steer_tau_s, model.steer_rate_max_rps),
-            model.physics_dt_s,
-            model.control_dt_s,
-        )
-        self.ident.reset(steer)
-        self.chain = (model.dead_time_s, model.steer_tau_s, model.steer_rate_max_rps)
-        self.t = 0.0
-        self.k = 0
-
-    def step(self, info: Mapping[str, Any]) -> None:
-        t = float(info["t_s"])
-        x, y, _ = (float(v) for v in info["sensed_pose"])
-        steer = float(info["steer_rad"])
-        self.kf.step(t - self.t, float(info["speed_mps"]), steer, x, y)
-        self.t = t
-        self.ident.push(float(info["steer_cmd_rad"]))
-        self.ident.observe(steer)
-        self.k += 1
-        if self.k % self.REIDENTIFY_STEPS == 0:
-            self.chain = self.ident.best()
-
-    def features(self) -> np.ndarray:
-        d, tau, rate = self.chain
-        f = np.array([self.kf.course_offset_rad / 0.1, d / 0.5, tau / 1.0, rate / 1.0])
-        return np.clip(f, -1.0, 1.0).astype(np.float32)
-
 
 class Interface:
     """The runtime of one :class:`InterfaceSpec` for one env (picklable).
@@ -325,8 +142,10 @@ class Interface:
     policy's held action ``u``), the env step, ``observe(obs, info, done)`` -> policy obs.
     ``info`` is what an agent may see (``baselines.agents.base.agent_info``)."""
 
-    def __init__(self, spec: InterfaceSpec, obs_names: Sequence[str]):
+    def __init__(self, spec: InterfaceSpec, obs_names: Sequence[str], actor_only: bool = False):
         self.spec = spec
+        #: build the actor's observation only (an asymmetric interface at evaluation: no truth read)
+        self.actor_only = bool(actor_only)
         names = list(obs_names)
         missing = [f for f in spec.history_fields if f not in names]
         if missing:
@@ -341,9 +160,13 @@ class Interface:
         )
         self._n_obs = len(names)
         self.est = Estimates() if spec.estimates else None
+        self._truth = np.zeros((1, len(spec.truth)), np.float32)
 
     # ---------------------------------------------------------------------------- spaces
-    def observation_space(self, space: gym.spaces.Box) -> gym.spaces.Box:
+    def observation_space(self, space: gym.spaces.Box) -> gym.spaces.Box | gym.spaces.Dict:
+        """The policy's observation space: a Box, or for an asymmetric interface (not
+        ``actor_only``) a Dict of the actor's Box and the critic's (the truth, unbounded: a value
+        outside its field range maps outside [-1, 1])."""
         low, high = [space.low], [space.high]
         if self.spec.history:
             low += [np.tile(space.low[self._hist_idx], self.spec.history)]
@@ -354,7 +177,15 @@ class Interface:
         if self.base is not None:
             low += [-np.ones(self._n_base, np.float32)]
             high += [np.ones(self._n_base, np.float32)]
-        return gym.spaces.Box(np.concatenate(low), np.concatenate(high), dtype=np.float32)
+        k = len(self.spec.truth)
+        if self.spec.privileged:
+            low += [np.full(k, -np.inf, np.float32)]
+            high += [np.full(k, np.inf, np.float32)]
+        actor = gym.spaces.Box(np.concatenate(low), np.concatenate(high), dtype=np.float32)
+        if self.spec.asymmetric and not self.actor_only:
+            critic = gym.spaces.Box(-np.inf, np.inf, (k,), dtype=np.float32)
+            return gym.spaces.Dict({"actor": actor, "critic": critic})
+        return actor
 
     def action_space(self, space: gym.spaces.Box) -> gym.spaces.Box:
         if self.base is not None:
@@ -362,8 +193,15 @@ class Interface:
         return space
 
     # --------------------------------------------------------------------------- episode
-    def reset(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+    def reset(
+        self, obs: np.ndarray, info: Mapping[str, Any], truth_info: Mapping[str, Any] | None = None
+    ) -> np.ndarray | dict[str, np.ndarray]:
+        """The episode's first policy observation. ``truth_info`` (default ``info``): where an
+        interface with ``truth`` reads the true conditions (training: the env's own info)."""
         obs = np.asarray(obs, np.float32)
+        if self.spec.truth and not (self.spec.asymmetric and self.actor_only):
+            vals = truth_values(info if truth_info is None else truth_info, self.spec.truth)
+            self._truth = truth_features(vals[None], self.spec.truth)
         # one row of the batched state (the functions above): history (1, H, F), the previous
         # smoothed action (1, A), the previous steering command and its change (1,) float64
         self._hist = np.tile(obs[self._hist_idx], (1, max(self.spec.history, 1), 1))
@@ -395,7 +233,9 @@ class Interface:
         self._k += 1
         return act[0]
 
-    def observe(self, obs: np.ndarray, info: Mapping[str, Any], done: bool = False) -> np.ndarray:
+    def observe(
+        self, obs: np.ndarray, info: Mapping[str, Any], done: bool = False
+    ) -> np.ndarray | dict[str, np.ndarray]:
         obs = np.asarray(obs, np.float32)
         if self.spec.history:
             self._hist = push_history(self._hist, self._last_obs, self._hist_idx)
@@ -414,14 +254,18 @@ class Interface:
         self._cmd_prev = cmd
         return float(p[0])
 
-    def _policy_obs(self, obs: np.ndarray) -> np.ndarray:
+    def _policy_obs(self, obs: np.ndarray) -> np.ndarray | dict[str, np.ndarray]:
         self._last_obs = obs[None]
         extras = []
         if self.est is not None:
             extras.append(self.est.features()[None])
         if self.base is not None:
             extras.append(self._base_action[None, : self._n_base])
-        return policy_observations(self._last_obs, self._hist, self.spec.history, extras)[0]
+        if self.spec.privileged:
+            extras.append(self._truth)
+        flat = policy_observations(self._last_obs, self._hist, self.spec.history, extras)
+        out = observation_dict(self.spec, flat, self._truth, self.actor_only)
+        return {k: v[0] for k, v in out.items()} if isinstance(out, dict) else out[0]
 
 
 def _obs_names(env: Any) -> list[str]:
@@ -440,6 +284,7 @@ class InterfaceWrapper(gym.Wrapper):
         self.iface = Interface(self.interface_spec, _obs_names(env))
         self.observation_space = self.iface.observation_space(env.observation_space)
         self.action_space = self.iface.action_space(env.action_space)
+        self._replay: BaseReplay | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -451,7 +296,12 @@ class InterfaceWrapper(gym.Wrapper):
         self._windows = np.array(wins, dtype=np.float64).reshape(1, -1, 2)
         self._window_m = np.array([sum(b - a for a, b in wins)], dtype=np.float64)
         self._s_m = np.zeros(1)
-        return self.iface.reset(obs, agent_info(info, base, self.env)), info
+        if self.interface_spec.paired_baseline:  # one row of InterfaceVectorEnv's paired state
+            if self._replay is None:
+                self._replay = BaseReplay(type(env), env.config, self.interface_spec)
+            self._base_cum = [self._replay.rewards(info)]
+            self._t = np.zeros(1, np.int64)
+        return self.iface.reset(obs, agent_info(info, base, self.env), truth_info=info), info
 
     def detour_cost(self, info: Mapping[str, Any]) -> float:
         """The detour-window term of one step (``detour_weight``, training only)."""
@@ -473,8 +323,12 @@ class InterfaceWrapper(gym.Wrapper):
             obs, r, terminated, truncated, info = self.env.step(self.iface.env_action(action))
             # as InterfaceVectorEnv.step: a term with weight 0 is skipped (x - 0.0 is x)
             pen = self.iface.penalty(obs) if s.oscillation_penalty else 0.0
-            total += float(r) - pen - (self.detour_cost(info) if s.detour_weight else 0.0)
+            step_r = float(r) - pen - (self.detour_cost(info) if s.detour_weight else 0.0)
             done = terminated or truncated
+            if s.paired_baseline:
+                step_r = float(paired_rewards(np.array([step_r]), self._base_cum, self._t, np.array([done]))[0])
+                self._t += 1
+            total += step_r
             pobs = self.iface.observe(obs, strip_info(info), done)
             if done:
                 break
@@ -485,6 +339,57 @@ def wrap_env(env: gym.Env, spec: Mapping[str, Any] | None) -> gym.Env:
     """``env`` through the interface ``spec`` (unchanged when it is trivial)."""
     s = InterfaceSpec.from_config(spec)
     return env if s.trivial else InterfaceWrapper(env, s)
+
+
+class BaseReplay:
+    """The paired replay of ``paired_baseline``: the residual base driving alone (a zero
+    residual, through the same interface without the pairing) on the scenario a training episode
+    drives, with the same noise draw (the env's noise stream is a function of the scenario's
+    split and index): its per-step training rewards (the env's reward less the interface's
+    training-only terms), for :func:`paired_rewards`. One scalar env of ``env_cls`` (the
+    training env's class) and ``config`` (its config), episodes cached by (split, index)
+    (``cache_size``)."""
+
+    def __init__(
+        self, env_cls: type, config: Mapping[str, Any], spec: InterfaceSpec, cache_size: int = 4096
+    ):
+        self.env_cls = env_cls
+        self.config = dict(config)
+        self.spec = dataclasses.replace(spec, paired_baseline=False, truth=(), truth_input="actor")
+        self.cache_size = int(cache_size)
+        self._env: InterfaceWrapper | None = None
+        self._cache: dict[tuple[str, int], np.ndarray] = {}
+
+    def rewards(self, info: Mapping[str, Any]) -> np.ndarray:
+        """(2, T + 1): the base's training rewards ``b`` on the scenario of reset ``info`` (its
+        ``split`` and ``index``), padded with a 0, and their tail sums (:func:`paired_rewards`)."""
+        split, index = str(info.get("split", "")), int(info.get("index", -1))
+        if not split or index < 0:
+            raise ValueError(
+                "interface.paired_baseline replays generated scenarios (split/index); "
+                f"this episode has split {split!r}, index {index}"
+            )
+        key = (split, index)
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit
+        if self._env is None:
+            self._env = InterfaceWrapper(self.env_cls(config=self.config), self.spec)
+        env = self._env
+        env.reset(options={"split": split, "index": index})
+        zero = np.zeros(env.action_space.shape, np.float32)
+        rewards = []
+        done = False
+        while not done:
+            _obs, r, terminated, truncated, _info = env.step(zero)
+            rewards.append(float(r))
+            done = terminated or truncated
+        b = np.array([*rewards, 0.0])
+        out = np.stack([b, np.cumsum(b[::-1])[::-1]])
+        if len(self._cache) >= self.cache_size:
+            self._cache.pop(next(iter(self._cache)))
+        self._cache[key] = out
+        return out
 
 
 # ------------------------------------------------------------------------- batched interface
@@ -593,6 +498,12 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self._length_m, self._window_m, self._s_m = np.zeros(n), np.zeros(n), np.zeros(n)
         self._windows = np.full((n, 0, 2), NO_WINDOW)
         self._env_return = np.zeros(n)  # the env's own reward summed over the episode so far
+        self._train_return = np.zeros(n)  # the training reward (what PPO sees) summed
+        self._truth = np.zeros((n, len(s.truth)), np.float32)
+        sub = self.subenvs[0]
+        self.replay = BaseReplay(type(sub), sub.config, s) if s.paired_baseline else None
+        self._base_cum: list[np.ndarray] = [np.zeros((2, 1))] * n
+        self._t = np.zeros(n, np.int64)
 
     # ------------------------------------------------------------------------------ reset
     def _reset_row(self, k: int, obs: np.ndarray, info: dict[str, Any]) -> None:
@@ -604,6 +515,12 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self._window_m[k] = sum(b - a for a, b in wins)
         self._s_m[k] = 0.0
         self._env_return[k] = 0.0
+        self._train_return[k] = 0.0
+        if self.interface_spec.truth:  # the env's own info row: the truth is there
+            self._truth[k] = truth_features(truth_values(info, self.interface_spec.truth)[None], self.interface_spec.truth)[0]
+        if self.replay is not None:
+            self._base_cum[k] = self.replay.rewards(info)
+            self._t[k] = 0
         if len(wins) > self._windows.shape[1]:
             grow = np.full((self.num_envs, len(wins) - self._windows.shape[1], 2), NO_WINDOW)
             self._windows = np.concatenate([self._windows, grow], axis=1)
@@ -617,10 +534,13 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         if self.base is not None:
             self._base_action[k] = self.base.reset_row(k, obs, agent_info(info, self._agent, sub))
 
-    def _policy_obs(self, obs: np.ndarray) -> np.ndarray:
+    def _policy_obs(self, obs: np.ndarray) -> np.ndarray | dict[str, np.ndarray]:
         self._last_obs = obs
         extras = [] if self.base is None else [self._base_action[:, : self._n_base]]
-        return policy_observations(obs, self._hist, self.interface_spec.history, extras)
+        if self.interface_spec.privileged:
+            extras.append(self._truth)
+        flat = policy_observations(obs, self._hist, self.interface_spec.history, extras)
+        return observation_dict(self.interface_spec, flat, self._truth.copy(), actor_only=False)
 
     def reset(self, *, seed: Any = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -662,6 +582,10 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
             total = total - pen
         if s.detour_weight:
             total = total - self._detour_cost(info, done)
+        if self.replay is not None:
+            total = paired_rewards(total, self._base_cum, self._t, done)
+            self._t += 1
+        self._train_return += total
         if s.history:  # the observation before this step's joins the history
             self._hist = push_history(self._hist, self._last_obs, self._hist_idx)
         if self.base is not None:
@@ -669,12 +593,17 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         pobs = self._policy_obs(step_obs)
         if done.any():
             ret = np.where(done, self._env_return, 0.0)
+            train_ret = np.where(done, self._train_return, 0.0)
+            base_ret = np.array([c[1, 0] for c in self._base_cum]) if self.replay is not None else None
             final = np.full(self.num_envs, None, dtype=object)
             for k in np.flatnonzero(done):
                 k = int(k)
-                final[k] = pobs[k].copy()
+                final[k] = {n: v[k].copy() for n, v in pobs.items()} if isinstance(pobs, dict) else pobs[k].copy()
                 self._reset_row(k, np.asarray(obs[k], np.float32), info_row(info, k))
-            final_info = {**info["final_info"], "env_return": ret, "_env_return": done.copy()}
+            final_info = {**info["final_info"], "env_return": ret, "_env_return": done.copy(),
+                          "train_return": train_ret, "_train_return": done.copy()}
+            if base_ret is not None:
+                final_info.update(base_return=np.where(done, base_ret, 0.0), _base_return=done.copy())
             info = {**info, "final_obs": final, "final_info": final_info}
             pobs = self._policy_obs(np.asarray(obs, np.float32))
         return pobs, total, terminated, truncated, info

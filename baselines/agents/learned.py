@@ -191,7 +191,13 @@ def ppo_members(
 class LearnedAgent(Agent):
     """A trained run directory (safe format, :mod:`baselines.agents.sb3_io`) with its ``interface:``
     (read from ``config.yaml``) as a leaderboard agent: the evaluator's per-step ``act`` calls
-    run the same :class:`Interface` as training did."""
+    run the same :class:`Interface` as training did.
+
+    An interface whose policy observes the true conditions (``truth``, ``truth_input: actor``:
+    ``ppo-truth``) makes the agent ``privileged``: the evaluator feeds it the truth and the
+    leaderboard shows it as a bound, never ranked. An asymmetric one (``truth_input: critic``)
+    is not: the safe files hold the actor alone, and its interface builds the actor's
+    observation only (``actor_only``), from what every agent sees."""
 
     def __init__(self, path: str | Path, name: str | None = None, member: str = ""):
         self.path = Path(path)
@@ -210,6 +216,8 @@ class LearnedAgent(Agent):
             getattr(residual_base(self.spec.residual, self.spec.residual_params), "uses_map", False)
         )
         self.algo = str(hp.get("algo", "ppo")).upper()
+        #: a bound fed the truth (is_privileged reads the instance): only when the actor reads it
+        self.privileged = self.spec.privileged  # type: ignore[misc]
         self.name = name or f"learned:{self.path.name}"
         self.member = member
         self.version = sb3_io.fingerprint(self.path)
@@ -232,7 +240,7 @@ class LearnedAgent(Agent):
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         if self._iface is None:  # the first step: obs and info are the reset's
-            self._iface = Interface(self.spec, self._names)
+            self._iface = Interface(self.spec, self._names, actor_only=True)
             pobs = self._iface.reset(obs, self._reset_info)
         else:
             pobs = self._iface.observe(obs, info)
