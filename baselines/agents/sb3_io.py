@@ -28,7 +28,9 @@ directory. Convert a directory you trust once::
     python -m baselines.sb3_io convert DIR [--check-out DIR/safe_load_check.npz]
 
 which loads it the legacy way, writes the safe files next to it, and checks that both loads give
-identical actions on a few hundred observations (from env rollouts plus random draws).
+identical actions on a few hundred observations (from env rollouts plus random draws). Of an
+asymmetric actor-critic (a Dict observation) only the actor is stored, over ``obs["actor"]``;
+the check also proves that the critic's inputs move no action.
 
 Used by training (which writes the safe files) and by the learned agents (which read them), so it
 lives below both. Imports: :mod:`baselines.agents.interface` (the rollouts of ``convert``) and
@@ -193,6 +195,13 @@ def save_safe(
     the ``agent.json`` path. Raises ValueError for a policy the safe format cannot describe."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    obs_rms = getattr(vecnormalize, "obs_rms", None)
+    if callable(getattr(policy, "actor_policy", None)):  # an asymmetric actor-critic: its actor
+        # alone, a plain policy over obs["actor"] with its statistics (baselines.training.asym)
+        policy = policy.actor_policy()
+        source = {**dict(source or {}), "exported": "the actor of an asymmetric actor-critic (obs['actor'])"}
+        if isinstance(obs_rms, Mapping):
+            obs_rms = obs_rms["actor"]
     policy_name = _class_name(type(policy))
     if policy_name not in POLICY_CLASSES:
         raise ValueError(f"sb3_io: policy class {type(policy).__name__} is not supported")
@@ -215,7 +224,7 @@ def save_safe(
     _save_npz(out / POLICY_NPZ, arrays)
     if vecnormalize is not None:
         vn = vecnormalize
-        if isinstance(getattr(vn, "obs_rms", None), Mapping):
+        if isinstance(obs_rms, Mapping):
             raise ValueError("sb3_io: dict observation statistics are not supported")
         meta["normalize"] = {
             "norm_obs": bool(vn.norm_obs),
@@ -228,9 +237,9 @@ def save_safe(
         _save_npz(
             out / VECNORM_NPZ,
             {
-                "obs_mean": np.asarray(vn.obs_rms.mean, dtype=np.float64),
-                "obs_var": np.asarray(vn.obs_rms.var, dtype=np.float64),
-                "obs_count": np.asarray(vn.obs_rms.count, dtype=np.float64),
+                "obs_mean": np.asarray(obs_rms.mean, dtype=np.float64),
+                "obs_var": np.asarray(obs_rms.var, dtype=np.float64),
+                "obs_count": np.asarray(obs_rms.count, dtype=np.float64),
                 "ret_mean": np.asarray(vn.ret_rms.mean, dtype=np.float64),
                 "ret_var": np.asarray(vn.ret_rms.var, dtype=np.float64),
                 "ret_count": np.asarray(vn.ret_rms.count, dtype=np.float64),
@@ -481,13 +490,17 @@ class LegacyPolicy:
         self.vecnorm = vecnorm
         self.trained_norm_reward = trained_norm_reward  # as saved (acting never uses it)
 
-    def normalize(self, obs: np.ndarray) -> np.ndarray:
+    def normalize(self, obs: np.ndarray | Mapping[str, np.ndarray]) -> Any:
+        if isinstance(obs, Mapping):  # a Dict observation (asymmetric actor-critic)
+            o = {k: np.asarray(v, dtype=np.float32) for k, v in obs.items()}
+            z = o if self.vecnorm is None else self.vecnorm.normalize_obs(o)
+            return {k: np.asarray(v, dtype=np.float32) for k, v in z.items()}
         o = np.asarray(obs, dtype=np.float32)
         if self.vecnorm is None:
             return o
         return np.asarray(self.vecnorm.normalize_obs(o), dtype=np.float32)
 
-    def predict(self, obs: np.ndarray) -> np.ndarray:
+    def predict(self, obs: np.ndarray | Mapping[str, np.ndarray]) -> np.ndarray:
         action, _ = self.model.predict(self.normalize(obs), deterministic=True)
         return np.asarray(action, dtype=np.float32)
 
@@ -543,11 +556,11 @@ def check_observations(
     n: int = 300,
     seed: int = 0,
     interface: Mapping[str, Any] | None = None,
-) -> np.ndarray:
+) -> np.ndarray | list[dict[str, np.ndarray]]:
     """About ``n`` observations to compare two loads on: two thirds from the legacy agent's own
     rollouts on ``val`` scenarios (seen through the run's learned-agent ``interface`` when it
     has one), the rest drawn around (and beyond, to exercise clipping) the normalisation
-    statistics."""
+    statistics. An (N, M) array, or for a Dict observation a list of N dicts."""
     import gymnasium as gym
 
     cfg = {k: v for k, v in env_config.items() if k != "split"}
@@ -565,12 +578,18 @@ def check_observations(
         obs, _ = env.reset(seed=episode)
         episode += 1
         for _step in range(80):
-            obs_list.append(np.asarray(obs, dtype=np.float32))
+            is_dict = isinstance(obs, Mapping)
+            obs_list.append({k: np.asarray(v, np.float32) for k, v in obs.items()} if is_dict
+                            else np.asarray(obs, dtype=np.float32))
             obs, _r, term, trunc, _i = env.step(legacy.predict(obs))
             if term or trunc or len(obs_list) >= n_roll:
                 break
     env.close()
     rng = np.random.default_rng(seed)
+    if isinstance(obs_list[0], Mapping):
+        m = n - len(obs_list)
+        draws = {k: _draws(legacy, k, v.shape, m, rng) for k, v in obs_list[0].items()}
+        return obs_list + [{k: v[i] for k, v in draws.items()} for i in range(m)]
     dim = obs_list[0].shape
     if legacy.vecnorm is not None:
         mean = np.asarray(legacy.vecnorm.obs_rms.mean)
@@ -579,6 +598,13 @@ def check_observations(
         mean, sd = np.zeros(dim), np.ones(dim)
     extra = mean + sd * rng.normal(size=(n - len(obs_list), *dim)) * 3.0
     return np.concatenate([np.stack(obs_list), extra.astype(np.float32)]).astype(np.float32)
+
+
+def _draws(legacy: LegacyPolicy, key: str, dim: tuple, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` draws of Dict observation ``key`` around (and beyond) its normalisation statistics."""
+    rms = None if legacy.vecnorm is None else legacy.vecnorm.obs_rms.get(key)
+    mean, var = (0.0, 1.0) if rms is None else (np.asarray(rms.mean), np.asarray(rms.var))
+    return (mean + np.sqrt(var) * rng.normal(size=(n, *dim)) * 3.0).astype(np.float32)
 
 
 def convert_legacy(
@@ -612,8 +638,18 @@ def convert_legacy(
     obs = check_observations(
         hp.get("env_config") or {}, legacy, n_check, interface=hp.get("interface")
     )
-    a_legacy = np.stack([legacy.predict(o) for o in obs])
-    a_safe = np.stack([safe.predict(o) for o in obs])
+    n_critic = None
+    if isinstance(obs, list):  # Dict observations: the safe agent acts on obs["actor"] alone
+        a_legacy = np.stack([legacy.predict(o) for o in obs])
+        a_safe = np.stack([safe.predict(o["actor"]) for o in obs])
+        # an asymmetric actor must not read the critic's inputs: drawn anew, the same actions
+        other = _draws(legacy, "critic", obs[0]["critic"].shape, len(obs), np.random.default_rng(1))
+        moved = np.stack([legacy.predict({**o, "critic": other[i]}) for i, o in enumerate(obs)])
+        n_critic = int(np.sum(np.any(moved != a_legacy, axis=1)))
+        obs = np.stack([o["actor"] for o in obs])
+    else:
+        a_legacy = np.stack([legacy.predict(o) for o in obs])
+        a_safe = np.stack([safe.predict(o) for o in obs])
     n_diff = int(np.sum(np.any(a_legacy != a_safe, axis=tuple(range(1, a_legacy.ndim)))))
     result = {
         "dir": str(path),
@@ -621,7 +657,8 @@ def convert_legacy(
         "n_actions_differing": n_diff,
         "max_abs_action_diff": float(np.max(np.abs(a_legacy - a_safe))),
     }
-    if n_diff:
+    result.update({} if n_critic is None else {"n_actions_moved_by_critic_inputs": n_critic})
+    if n_diff or n_critic:
         raise RuntimeError(f"sb3_io: converted agent differs from the legacy load: {result}")
     if check_out is not None:
         _save_npz(Path(check_out), {"obs": obs, "actions": a_legacy})

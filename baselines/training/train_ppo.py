@@ -41,6 +41,7 @@ import yaml
 
 import baselines.agents.sb3_io as sb3_io
 import tractor_gym
+from baselines.agents.interface import InterfaceSpec
 from baselines.agents.registry import make_agent
 from baselines.evaluation.distributed import train_seeds_ray
 from baselines.evaluation.rundir import RunDirError, claim, cli
@@ -352,7 +353,7 @@ def _build_model(
     if algo_name(hp) == "td3":
         policy_kwargs.pop("log_std_init", None)  # a deterministic actor has no std
     model = algo_cls(
-        hp.get("policy", "MlpPolicy"),
+        _policy(hp, venv),
         venv,
         seed=seed,
         device=device,
@@ -366,6 +367,27 @@ def _build_model(
     if hp.get("init_zero"):  # a residual starts as its base agent
         init_policy_mean(model, "zero", env_config)
     return model, venv, 0
+
+
+def _policy(hp: dict[str, Any], venv: Any) -> Any:
+    """The run's policy: SB3's name (``MlpPolicy``), or ``AsymPolicy`` (the asymmetric
+    actor-critic of :mod:`baselines.training.asym`, which an interface with ``truth_input:
+    critic`` needs: with any other policy its actor would read the critic's inputs)."""
+    name = hp.get("policy", "MlpPolicy")
+    asym = InterfaceSpec.from_config(hp.get("interface")).asymmetric
+    if name == "AsymPolicy":
+        if not asym:
+            raise ValueError("policy AsymPolicy needs an interface with truth and truth_input: critic")
+        # asym imports SB3 and torch at module level (heavy): here, not at start-up
+        from baselines.training.asym import AsymActorCriticPolicy
+
+        return AsymActorCriticPolicy
+    if asym:
+        raise ValueError(
+            f"interface.truth_input critic needs policy: AsymPolicy (got {name!r}: its actor "
+            "would read the critic's privileged inputs)"
+        )
+    return name
 
 
 def _save_outputs(model: Any, venv: Any, out: Path, norm: bool) -> None:
