@@ -200,3 +200,27 @@ def test_ppo_truth_run_is_a_privileged_learned_agent(tmp_path: Path) -> None:
     agent2.reset(agent_info(i2, agent2, e2))
     a2 = agent2.act(o2, agent_info(i2, agent2, e2))
     assert np.array_equal(a2, w.iface.env_action(first))
+
+
+def test_paired_training_env_monitors_both_returns(tmp_path: Path) -> None:
+    """train_ppo's batched VecEnv with a paired baseline writes each episode's training return
+    (what PPO sees) and its base's beside the env's return: a zero residual's is exactly 0."""
+    pytest.importorskip("stable_baselines3")
+    import csv
+
+    from baselines.training.envs import make_env
+
+    cfg = dict(RECIPE["env_config"], train_pool_size=4)
+    venv = make_env(ENV_ID, 2, 0, cfg, "batched", monitor_dir=str(tmp_path),
+                    interface=_iface(paired_baseline=True))
+    venv.reset()
+    eps = []
+    while len(eps) < 2:
+        _o, _r, dones, infos = venv.step(np.zeros((2, 2), np.float32))
+        eps += [infos[k]["episode"] for k in np.flatnonzero(dones)]
+    venv.close()
+    assert all(e["train_return"] == 0.0 and e["base_return"] != 0.0 for e in eps)
+    with (tmp_path / "batched.monitor.csv").open() as fh:
+        rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
+    assert {"r", "l", "t", "is_success", "train_return", "base_return"} <= set(rows[0])
+    assert float(rows[0]["base_return"]) == eps[0]["base_return"]

@@ -97,9 +97,10 @@ def _batched(
     if spec is not None and not spec.trivial:
         env = InterfaceVectorEnv(env, spec)
     monitor_file = None if monitor_dir is None else Path(monitor_dir) / "batched"
-    venv = Sb3VecEnv(
-        env, info_keys=("is_success", "env_return"), monitor=True, monitor_file=monitor_file
-    )
+    keys = ("is_success", "env_return")
+    if spec is not None and spec.paired_baseline:  # both returns of each episode in the monitor
+        keys += ("train_return", "base_return")
+    venv = Sb3VecEnv(env, info_keys=keys, monitor=True, monitor_file=monitor_file)
     venv.seed(seed)
     return venv
 

@@ -40,6 +40,9 @@ from tractor_gym.utils import info_row
 
 __all__ = ["Sb3VecEnv", "info_row", "make_sb3_vec_env"]
 
+#: info keys a monitor row records beside r, l, t when the env reports them: success, and a
+#: learned interface's training return (what PPO sees) and its paired base's return
+_EXTRA_KEYS = ("is_success", "train_return", "base_return")
 #: the SAME_STEP info's entries of the episode that ended (not part of the next one's reset info)
 _FINAL_KEYS = frozenset(("final_obs", "_final_obs", "final_info", "_final_info"))
 
@@ -76,7 +79,7 @@ class Sb3VecEnv(VecEnv):
             self._writer = ResultsWriter(
                 str(monitor_file),
                 header={"t_start": self._t_start, "env_id": str(getattr(env, "spec", None))},
-                extra_keys=tuple(k for k in self.info_keys if k == "is_success"),
+                extra_keys=tuple(k for k in self.info_keys if k in _EXTRA_KEYS),
             )
 
     # ------------------------------------------------------------------------------- reset
@@ -160,6 +163,9 @@ class Sb3VecEnv(VecEnv):
                   "t": round(time.time() - self._t_start, 6)}
             if "is_success" in row:
                 ep["is_success"] = row["is_success"]
+            for key in _EXTRA_KEYS[1:]:  # the interface's returns: into the record, not the info
+                if key in row:
+                    ep[key] = round(float(row.pop(key)), 6)
             row["episode"] = ep
             self._ep_return[k] = 0.0
             self._ep_length[k] = 0
