@@ -31,6 +31,13 @@ from tractor_gym.utils import atomic_write_text
 __all__ = ["compare", "main", "screen"]
 
 def _summary(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    failed = [r for r in records if "metrics" not in r]
+    if failed:  # an error record (the agent raised, or ran over its time budget): no metrics
+        err = failed[0].get("error") or {}
+        raise ValueError(
+            f"{len(failed)} of {len(records)} episodes failed, e.g. index "
+            f"{failed[0].get('index')}: {err.get('phase', '?')}: {err.get('message', '?')}"
+        )
     m = [r["metrics"] for r in records]
     det = [float(x["detour_lateral_rmse_cm"]) for x in m]
     return {
