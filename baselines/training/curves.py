@@ -17,7 +17,7 @@ import numpy as np
 
 from tractor_gym.utils import atomic_write_bytes, atomic_write_text
 
-__all__ = ["summarize_seeds", "write_learning_curve"]
+__all__ = ["paired_spread", "summarize_seeds", "write_learning_curve"]
 
 
 def write_learning_curve(out: Path) -> None:
@@ -113,3 +113,31 @@ def summarize_seeds(root: Path, seeds: Sequence[int]) -> dict[str, Any]:
     }
     atomic_write_text(root / "seeds_summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def paired_spread(run: Path, blocks: int = 4) -> list[dict[str, Any]]:
+    """The spread across scenarios of a paired run's training returns (``interface.
+    paired_baseline``; its monitor rows hold ``train_return`` = R - R_base and ``base_return``),
+    before pairing (their sum, the unpaired return of the same episode) and after, in ``blocks``
+    consecutive blocks of episodes (training order) and over all: per block the episode range,
+    the std and mean of both and the ratio of the stds."""
+    path = Path(run) / "monitor" / "batched.monitor.csv"
+    if not path.is_file():
+        raise ValueError(f"{run}: no monitor/batched.monitor.csv (a batched paired run writes one)")
+    with path.open() as fh:
+        rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
+    if not rows or "train_return" not in rows[0]:
+        raise ValueError(f"{path}: no train_return column (not a paired_baseline run, or no episode yet)")
+    after = np.array([float(r["train_return"]) for r in rows])
+    before = after + np.array([float(r["base_return"]) for r in rows])
+    n = len(after)
+    cuts = [(n * i // blocks, n * (i + 1) // blocks) for i in range(blocks)] + [(0, n)]
+    out = []
+    for a, b in cuts:
+        if b - a < 2:
+            continue
+        sb, sa = float(before[a:b].std()), float(after[a:b].std())
+        out.append({"episodes": [a, b], "std_before": round(sb, 3), "mean_before": round(float(before[a:b].mean()), 3),
+                    "std_after": round(sa, 3), "mean_after": round(float(after[a:b].mean()), 4),
+                    "ratio": round(sb / sa, 2) if sa > 0 else None})
+    return out

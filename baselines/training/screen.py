@@ -26,6 +26,7 @@ from baselines.agents.registry import make_agent
 from baselines.evaluation.stats import iqm, paired_bootstrap_diff
 from baselines.evaluation.workers import evaluate
 from baselines.training.config import parse_seeds
+from baselines.training.curves import paired_spread
 from tractor_gym.utils import atomic_write_text
 
 __all__ = ["compare", "main", "screen"]
@@ -118,7 +119,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     cp.add_argument("reference", help="LABEL@FILE of the reference agent")
     cp.add_argument("others", nargs="+", help="LABEL@FILE of each agent to compare")
+    ps = sub.add_parser(
+        "paired-spread", help="a paired_baseline run's return spread across scenarios, before/after"
+    )
+    ps.add_argument("run", help="run directory (its monitor/batched.monitor.csv)")
+    ps.add_argument("--blocks", type=int, default=4, help="blocks of episodes (default 4)")
     args = p.parse_args(argv)
+    if args.cmd == "paired-spread":
+        try:
+            rows = paired_spread(Path(args.run), args.blocks)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        for row in rows:
+            print(json.dumps(row))
+        return 0
     if args.cmd == "compare":
         print(json.dumps(compare(args.reference, args.others), indent=1))
         return 0
