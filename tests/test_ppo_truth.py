@@ -162,7 +162,6 @@ def test_paired_rewards_settle_the_base_tail_at_the_end() -> None:
     assert longer == [1.0, 1.0]  # past the base episode's end nothing is subtracted
 
 
-@pytest.mark.slow
 def test_ppo_truth_run_is_a_privileged_learned_agent(tmp_path: Path) -> None:
     """A run of configs/ppo-truth.yaml (shortened) loads as a LearnedAgent marked privileged,
     which the evaluator feeds the truth; it acts as its safe policy on the training
