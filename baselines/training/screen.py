@@ -26,11 +26,19 @@ from baselines.agents.registry import make_agent
 from baselines.evaluation.stats import iqm, paired_bootstrap_diff
 from baselines.evaluation.workers import evaluate
 from baselines.training.config import parse_seeds
+from baselines.training.curves import paired_spread
 from tractor_gym.utils import atomic_write_text
 
 __all__ = ["compare", "main", "screen"]
 
 def _summary(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    failed = [r for r in records if "metrics" not in r]
+    if failed:  # an error record (the agent raised, or ran over its time budget): no metrics
+        err = failed[0].get("error") or {}
+        raise ValueError(
+            f"{len(failed)} of {len(records)} episodes failed, e.g. index "
+            f"{failed[0].get('index')}: {err.get('phase', '?')}: {err.get('message', '?')}"
+        )
     m = [r["metrics"] for r in records]
     det = [float(x["detour_lateral_rmse_cm"]) for x in m]
     return {
@@ -111,7 +119,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     cp.add_argument("reference", help="LABEL@FILE of the reference agent")
     cp.add_argument("others", nargs="+", help="LABEL@FILE of each agent to compare")
+    ps = sub.add_parser(
+        "paired-spread", help="a paired_baseline run's return spread across scenarios, before/after"
+    )
+    ps.add_argument("run", help="run directory (its monitor/batched.monitor.csv)")
+    ps.add_argument("--blocks", type=int, default=4, help="blocks of episodes (default 4)")
     args = p.parse_args(argv)
+    if args.cmd == "paired-spread":
+        try:
+            rows = paired_spread(Path(args.run), args.blocks)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        for row in rows:
+            print(json.dumps(row))
+        return 0
     if args.cmd == "compare":
         print(json.dumps(compare(args.reference, args.others), indent=1))
         return 0
