@@ -110,6 +110,29 @@ def test_episode_budget_and_a_good_neighbour(monkeypatch):
     assert not is_error(good[0]) and good[0]["steps"] > 50
 
 
+class SlowLoadAgent(StraightAgent):
+    """A one-time load (``prepare``) slower than the step budget, as a learned row's first
+    torch and model load on a busy machine; later calls are fast."""
+
+    name = "slow-load"
+
+    def __init__(self, load_s: float = 1.5):
+        self.load_s, self.loaded = float(load_s), False
+
+    def prepare(self):
+        if not self.loaded:
+            time.sleep(self.load_s)
+            self.loaded = True
+
+
+def test_a_slow_one_time_load_counts_against_the_episode_budget_only():
+    recs = _run(SlowLoadAgent(1.5), Budget(1.0, 60.0), 1, indices=(0, 1))
+    assert [is_error(r) for r in recs] == [False, False]  # 1.5 s load > 1 s step budget: fine
+    over = _run(SlowLoadAgent(2.5), Budget(1.0, 2.0), 1, indices=(0,))
+    assert over[0]["error"]["phase"] == "timeout"
+    assert "episode budget 2 s" in over[0]["error"]["message"]
+
+
 class PidAgent(StraightAgent):
     """Notes the process each reset runs in (a class attribute: shared within one process)."""
 

@@ -131,6 +131,12 @@ class Agent:
     #: ``true_*`` info keys, and the leaderboard shows the row below the ranked agents, unranked.
     privileged: ClassVar[bool] = False
 
+    def prepare(self) -> None:
+        """One-time set-up in the process that runs the agent (e.g. loading a model and torch),
+        called before each episode's first ``reset``; it must be cheap when already done. The
+        evaluator times it against the episode budget only (``--episode-budget``), not the
+        per-call step budget, so a slow first load on a busy machine is not a timeout."""
+
     def reset(self, info: dict) -> None:  # pragma: no cover - trivial
         """Called with the reset info (``true_*`` stripped unless ``privileged``) before the
         first ``act``."""

@@ -115,9 +115,12 @@ class SB3Agent(Agent):
             self.path, self.algo, trust_pickles=self.trust_pickles
         )
 
-    def reset(self, info: dict) -> None:
+    def prepare(self) -> None:
         if self._model is None:
             self._load()
+
+    def reset(self, info: dict) -> None:
+        self.prepare()
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         if self._model is None:
@@ -224,12 +227,15 @@ class LearnedAgent(Agent):
         self._model: Any = None
         self._iface: Interface | None = None
 
-    def reset(self, info: dict) -> None:
+    def prepare(self) -> None:
         import torch  # optional heavy dependency: only when a model is loaded
 
         if self._model is None:
             torch.set_num_threads(1)
             self._model = sb3_io.load_predictor(self.path, self.algo)
+
+    def reset(self, info: dict) -> None:
+        self.prepare()
         self._reset_info = info
         self._iface = None
 

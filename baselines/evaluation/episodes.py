@@ -346,18 +346,25 @@ class _Clock:
         self.budget = budget if budget is not None and budget.active else None
         self.used_s = 0.0
         self.last_s = 0.0  # the agent's own time in the last call (s), without the timer's cost
+        self.per_call = True  # whether the step budget limits the current call
 
-    def limit(self) -> float | None:
+    def limit(self, per_call: bool = True) -> float | None:
+        """Seconds the next call may take: the step budget (``per_call``) and what is left of
+        the episode budget, the smaller; None: no limit."""
         b = self.budget
         if b is None:
             return None
+        step_s = b.step_s if per_call else None
         left = None if b.episode_s is None else max(b.episode_s - self.used_s, 1e-3)
-        return b.step_s if left is None else left if b.step_s is None else min(b.step_s, left)
+        return step_s if left is None else left if step_s is None else min(step_s, left)
 
-    def call(self, fn: Callable[..., Any], *args: Any, phase: str, step: int) -> Any:
+    def call(self, fn: Callable[..., Any], *args: Any, phase: str, step: int,
+             per_call: bool = True) -> Any:
         """``fn(*args)`` within the budget: EpisodeError (phase ``timeout``) when it ran out
-        (stopped, or returned late), (phase ``phase``) when the agent's code raised."""
-        limit = self.limit()
+        (stopped, or returned late), (phase ``phase``) when the agent's code raised.
+        ``per_call=False``: the episode budget alone limits it (an agent's ``prepare``)."""
+        self.per_call = per_call
+        limit = self.limit(per_call)
         t0 = time.perf_counter()
         try:
             with _deadline(limit, self.index, self.key_no):
@@ -377,7 +384,7 @@ class _Clock:
     def _timeout(self, step: int, dt: float) -> EpisodeError:
         b = self.budget
         assert b is not None
-        over_step = b.step_s is not None and dt >= b.step_s
+        over_step = self.per_call and b.step_s is not None and dt >= b.step_s
         what = (
             f"one call took {dt:.2f} s > the step budget {b.step_s:g} s (--step-budget)"
             if over_step
@@ -399,7 +406,8 @@ def run_episode(
     """One episode: ``env.reset(seed=index, options={"index": index, **options})`` (a user
     ``options["scenario"]`` takes ``index`` as its noise seed only), then the agent acts on what
     :func:`agent_info` gives it until the episode ends. With ``budget`` the agent's calls are
-    timed against it (:class:`Budget`); an agent over budget, or whose code raises anything
+    timed against it (:class:`Budget`; the agent's one-time ``prepare`` against the episode
+    budget only); an agent over budget, or whose code raises anything
     (``SystemExit`` and ``KeyboardInterrupt`` included), raises :class:`EpisodeError`.
 
     Returns ``(result, reset_meta)``: result holds the episode metrics, the step count, the
@@ -422,6 +430,11 @@ def run_episode(
     }
     scene = _scene(full) if record_trajectory else None
     clock = _Clock(agent, index, budget, key_no)
+    # a one-time load (torch and a model: Agent.prepare; optional for a duck-typed plugin) is
+    # limited by the episode budget, not the step budget
+    prepare = getattr(agent, "prepare", None)
+    if callable(prepare):
+        clock.call(prepare, phase="reset", step=0, per_call=False)
     clock.call(agent.reset, a_info, phase="reset", step=0)
     act_s = 0.0
     steps = 0
