@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from tractor_gym.planning.ofc import side_name
-from tractor_gym.planning.room import Infeasible, TrackRoom
+from tractor_gym.planning.room import Infeasible, TrackRoom, least_step, plateau_levels
 from tractor_gym.planning.tangent import lateral_shift_path, s_curve_radius, s_curve_run
 from tractor_gym.planning.verify import verify_path
 
@@ -133,28 +133,16 @@ def _assignment_swing(track: TrackRoom, order: list[dict[str, Any]], combo: Sequ
     overhangs' swing: the better of the two) must keep the footprint inside the field
     (sampled every 10 cm). None if they do, else the failure in words."""
     ext = track.extents
-    clusters: list[list] = []  # [x0, x1, least signed offset, greatest, obstacles]
-    for row, (sd, v) in zip(order, combo):
-        d = max(v["shift_in_m"], v["shift_out_m"])
-        x0, x1 = v["station_m"] - ext["front"], v["station_m"] + ext["rear"]
-        if clusters and x0 <= clusters[-1][1]:
-            c = clusters[-1]
-            c[1] = max(c[1], x1)
-        else:
-            c = [x0, x1, -math.inf, math.inf, []]
-            clusters.append(c)
-        if sd == 1:
-            c[2] = max(c[2], d)
-        else:
-            c[3] = min(c[3], -d)
-        c[4].append(row["obstacle"])
+    plateaus = [(v["station_m"] - ext["front"], v["station_m"] + ext["rear"], sd,
+                 max(v["shift_in_m"], v["shift_out_m"]), row["obstacle"])
+                for row, (sd, v) in zip(order, combo)]
     levels, y = [], 0.0
-    for x0, x1, lo, hi, obs in clusters:
+    for x0, x1, lo, hi, obs in plateau_levels(plateaus):
         if lo > hi:
             return (f"obstacles {obs} passed on those sides need the rear axle >= {lo:.2f} m "
                     f"and <= {hi:.2f} m left of the track at once (stations {x0:.1f} to "
                     f"{x1:.1f} m)")
-        y = min(max(y, lo), hi)
+        y = least_step(y, lo, hi)
         levels.append((y, x0, x1))
     names = ", ".join(f"obstacle {r['obstacle']} on its {side_name(sd)}"
                       for r, (sd, _) in zip(order, combo))

@@ -6,14 +6,16 @@ obstacles' true shapes, the field boundary and clearance_min_m; its methods are 
 of those: the footprint's zero-yaw extents, an obstacle's farthest reach towards a side, the free
 room beyond it, the boundary's lateral distance, and the stepped-shift path through given levels
 (:meth:`TrackRoom.levels_path`, used by the planner's stepped shifts and the certificate's swing
-model alike). :class:`Infeasible` is what a detour that cannot be built raises.
+model alike, with :func:`plateau_levels` merging their plateaus into levels and
+:func:`least_step` stepping between them). :class:`Infeasible` is what a detour that cannot be
+built raises.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,7 +28,7 @@ from tractor_gym.planning.tangent import (
     stepped_shift_path,
 )
 
-__all__ = ["Infeasible", "TrackRoom"]
+__all__ = ["Infeasible", "TrackRoom", "least_step", "plateau_levels"]
 
 
 class Infeasible(Exception):
@@ -265,3 +267,32 @@ class TrackRoom:
             if score > best + 1e-9:
                 best, pick = score, (float(r1), float(both - r1))
         return pick
+
+
+def plateau_levels(plateaus: Iterable[tuple[float, float, int, float, Any]]
+                   ) -> list[tuple[float, float, float, float, list[Any]]]:
+    """Stepped-shift plateaus [(start m, end m, side, offset needed m, tag)] in the caller's order
+    merged into levels: a plateau starting at or before the last level's end joins it (the end
+    the later of the two). Per level (start m, end m, least signed rear-axle offset m, greatest,
+    tags): a plateau passed on its left (side +1) raises the least offset to its need, one on its
+    right lowers the greatest to minus its need (-inf / inf where none)."""
+    levels: list[list[Any]] = []
+    for x0, x1, side, need, tag in plateaus:
+        if levels and x0 <= levels[-1][1]:
+            lv = levels[-1]
+            lv[1] = max(lv[1], x1)
+        else:
+            lv = [x0, x1, -math.inf, math.inf, []]
+            levels.append(lv)
+        if side == 1:
+            lv[2] = max(lv[2], need)
+        else:
+            lv[3] = min(lv[3], -need)
+        lv[4].append(tag)
+    return [(x0, x1, lo, hi, tags) for x0, x1, lo, hi, tags in levels]
+
+
+def least_step(y_prev_m: float, lo_m: float, hi_m: float) -> float:
+    """The offset in [``lo_m``, ``hi_m``] nearest the previous level's ``y_prev_m`` (m): the least
+    step from it (``lo_m`` <= ``hi_m``)."""
+    return min(max(y_prev_m, lo_m), hi_m)

@@ -15,7 +15,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from tractor_gym.planning.ofc import OFC, side_name
-from tractor_gym.planning.room import Infeasible, TrackRoom
+from tractor_gym.planning.room import (
+    Infeasible,
+    TrackRoom,
+    least_step,
+    plateau_levels,
+)
 from tractor_gym.planning.tangent import (
     InitialPath,
     lateral_shift_path,
@@ -140,21 +145,9 @@ def fit_stepped(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, infl_ba
         lo, hi = (x_lo - clr, x_hi + clr) if plateau_kind == "full" else (x_star, x_star)
         items.append((lo - ext["front"], hi + ext["rear"], sd, need))
     items.sort()
-    clusters: list[list] = []  # [x0, x1, least signed offset, greatest, sides]
-    for x0, x1, sd, need in items:
-        if clusters and x0 <= clusters[-1][1]:
-            c = clusters[-1]
-            c[1] = max(c[1], x1)
-        else:
-            c = [x0, x1, -math.inf, math.inf, set()]
-            clusters.append(c)
-        if sd == 1:
-            c[2] = max(c[2], need)
-        else:
-            c[3] = min(c[3], -need)
-        c[4].add(sd)
     levels: list[tuple[float, float, float]] = []
-    for x0, x1, y_lo, y_hi, sds in clusters:
+    for x0, x1, y_lo, y_hi, tags in plateau_levels((*it, it[2]) for it in items):
+        sds = set(tags)
         y_hi = min(y_hi, track.boundary_limit(1, x0, x1) - ext["left"])
         y_lo = max(y_lo, -(track.boundary_limit(-1, x0, x1) - ext["right"]))
         if y_lo > y_hi:
@@ -163,7 +156,7 @@ def fit_stepped(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, infl_ba
                 f"the rear axle must be >= {y_lo:.2f} m and <= {y_hi:.2f} m left of the "
                 f"track")
         # the least step from the previous level (the track before the first)
-        base = min(max(levels[-1][0] if levels else 0.0, y_lo), y_hi)
+        base = least_step(levels[-1][0] if levels else 0.0, y_lo, y_hi)
         if sds == {1}:
             y = base + min(share * (y_hi - base), hs)
         elif sds == {-1}:
