@@ -19,6 +19,12 @@ from tractor_gym.planning.verify import verify_path
 __all__ = ["refusal_certificate"]
 
 _MAX_SWING_MODELS = 32  # assignments whose swing model (certificate condition 5) is computed
+# condition 4 enumerates every assignment of open sides (up to 2^n): with more obstacles in a
+# group than this it is not judged (no crossing certificate), to bound the certificate's time
+_MAX_CROSSING_OBSTACLES = 10
+# sample spacing (m) of the swing models' footprint check against the field boundary
+# (conditions 3 and 5; docs/planner.md: "every 10 cm, exact boundary distance")
+_SWING_SAMPLE_M = 0.1
 
 
 def refusal_certificate(track: TrackRoom, straight: bool) -> dict[str, Any]:
@@ -85,7 +91,7 @@ def _crossings(track: TrackRoom, rows: list[dict[str, Any]], r_eff: float
     """Condition 4 of :func:`refusal_certificate`: None if some assignment of open sides passes,
     else the figures and the reason (every assignment's first failed crossing)."""
     order = sorted(rows, key=lambda r: min(v["station_m"] for v in r["sides"].values()))
-    if len(order) > 10:  # 2^10 assignments at most
+    if len(order) > _MAX_CROSSING_OBSTACLES:  # 2^10 assignments at most
         return None
     opts = [[(sd, v) for sd, v in ((1, r["sides"]["left"]), (-1, r["sides"]["right"]))
              if not v["fails"]] for r in order]
@@ -154,7 +160,7 @@ def _assignment_swing(track: TrackRoom, order: list[dict[str, Any]], combo: Sequ
         except Infeasible as exc:
             where = where or str(exc)
             continue
-        smp = model.sample(0.1)
+        smp = model.sample(_SWING_SAMPLE_M)
         res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], track.shapes,
                           boundary=track.boundary, s=smp.s)
         if float(res["boundary_margin_m"]) > best:
@@ -222,7 +228,7 @@ def _side_conditions(track: TrackRoom, j: int, side: int, ext: dict[str, Any], c
                                    radii[0], radii[1], track.r_min_m, (j,))
     except ValueError:
         return out
-    smp = model.sample(0.1)
+    smp = model.sample(_SWING_SAMPLE_M)
     res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], track.shapes,
                       boundary=track.boundary, s=smp.s)
     margin = float(res["boundary_margin_m"])

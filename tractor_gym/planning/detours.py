@@ -23,6 +23,12 @@ __all__ = ["STEEPER_DEPARTURES_DEG", "apex_leaves", "boundary_problem", "fit_det
 # steeper departure angles tried when the detour would start before A or end past B (a steeper
 # tangent shortens the detour window)
 STEEPER_DEPARTURES_DEG = (60.0, 75.0, 90.0)
+# sample spacing (m) of the initial paths' boundary checks: the footprints every 25 cm and their
+# swept hulls between samples (the hulls make the check exact up to the hull's chord error)
+BOUNDARY_SAMPLE_M = 0.25
+# the narrower modes' first, coarse pass (m): footprints alone every 1 m, a cheap lower bound
+# on the margin (their leaving is leaving); only a path it keeps inside is checked at 25 cm
+COARSE_SAMPLE_M = 1.0
 
 
 def fit_detour(track: TrackRoom, ofcs: Sequence[OFC], members: list[int], side: int,
@@ -68,13 +74,13 @@ def boundary_problem(track: TrackRoom, path: InitialPath, grow: float, coarse: b
         return ""
     wide = [np.column_stack([sh[:, 0], sh[:, 1] + np.sign(sh[:, 1]) * grow])
             for sh in track.shapes]
-    for step in (1.0, 0.25) if coarse else (0.25,):
+    for step in (COARSE_SAMPLE_M, BOUNDARY_SAMPLE_M) if coarse else (BOUNDARY_SAMPLE_M,):
         smp = path.sample(step)
         margin = swept_boundary_margin(smp.points[:, 0], smp.points[:, 1], smp.heading,
                                        smp.s, wide, track.boundary)
         if margin < 0:  # the 1 m footprints alone bound it from below
             return (f"the detour's footprint (+{grow:g} m corridor) leaves the field "
-                    f"boundary by {'at least ' if step > 0.25 else ''}{-margin:.3f} m")
+                    f"boundary by {'at least ' if step > BOUNDARY_SAMPLE_M else ''}{-margin:.3f} m")
     return ""
 
 
@@ -86,7 +92,7 @@ def apex_leaves(track: TrackRoom, path: InitialPath) -> bool:
     the track direction - so then no gentler detour can fit on that side."""
     if track.boundary is None:
         return False
-    smp = path.sample(0.25)
+    smp = path.sample(BOUNDARY_SAMPLE_M)
     k = int(np.argmax(path.side * ((smp.points - track.origin) @ track.normal)))
     return swept_boundary_margin(smp.points[k:k + 1, 0], smp.points[k:k + 1, 1],
                                  smp.heading[k:k + 1], smp.s[k:k + 1], track.shapes,

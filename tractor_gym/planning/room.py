@@ -28,7 +28,18 @@ from tractor_gym.planning.tangent import (
     stepped_shift_path,
 )
 
-__all__ = ["Infeasible", "TrackRoom", "least_step", "plateau_levels"]
+__all__ = ["LEVEL_TOL_M", "RUN_TOL_M", "Infeasible", "TrackRoom", "least_step", "plateau_levels"]
+
+# offsets (m) closer than this are one level: a level this near 0 is the track itself, two
+# consecutive levels this near each other one plateau (float round-off, not a tolerance of the
+# physics)
+LEVEL_TOL_M = 1e-9
+# an S-curve's run (m) may fall short of the run it needs by this much (float round-off of
+# s_curve_run(d, r) against the run s_curve_radius(d, run) was solved for)
+RUN_TOL_M = 1e-9
+# a split of the S's arcs must beat the best so far by this much (m of room) to replace it: equal
+# scores up to round-off keep the first (the smaller first radius)
+_SPLIT_SCORE_TOL_M = 1e-9
 
 
 class Infeasible(Exception):
@@ -200,9 +211,9 @@ class TrackRoom:
         ``balanced``. Raises Infeasible if a step has too little room."""
         levels = list(levels)
         x_first, x_last = 0.0, self.length_m  # the shift starts after / ends before these
-        while levels and abs(levels[0][0]) < 1e-9:  # on the track already: the shift after it
+        while levels and abs(levels[0][0]) < LEVEL_TOL_M:  # on the track: the shift after it
             x_first = levels.pop(0)[2]
-        while levels and abs(levels[-1][0]) < 1e-9:
+        while levels and abs(levels[-1][0]) < LEVEL_TOL_M:
             x_last = levels.pop()[1]
         if not levels:
             raise Infeasible("a stepped shift is the track itself here")
@@ -217,7 +228,7 @@ class TrackRoom:
             at_end = (k == 0 and x_first == 0.0) or (k == len(levels) and x_last == self.length_m)
             if at_end and run - approach >= s_curve_run(dy, r_eff):
                 run -= approach
-            if run < s_curve_run(dy, r_eff) - 1e-9:
+            if run < s_curve_run(dy, r_eff) - RUN_TOL_M:
                 raise Infeasible(
                     f"a stepped shift by {dy:.2f} m between stations {x_a:.1f} and {x_b:.1f} m "
                     f"needs {s_curve_run(dy, r_eff):.2f} m along the track, there are "
@@ -264,7 +275,7 @@ class TrackRoom:
         best, pick = -math.inf, (rad, rad)
         for r1 in np.linspace(lo, hi, 41):
             score = min(r_start - b2 / (2.0 * r1), r_end - a2 / (2.0 * (both - r1)))
-            if score > best + 1e-9:
+            if score > best + _SPLIT_SCORE_TOL_M:
                 best, pick = score, (float(r1), float(both - r1))
         return pick
 

@@ -16,6 +16,8 @@ import numpy as np
 
 from tractor_gym.planning.ofc import OFC, side_name
 from tractor_gym.planning.room import (
+    LEVEL_TOL_M,
+    RUN_TOL_M,
     Infeasible,
     TrackRoom,
     least_step,
@@ -46,6 +48,11 @@ SHIFTS: tuple[tuple[str, float, float, bool], ...] = (
 # the gentlest shift's S-curve radius, in R_min (a longer, shallower S gains little swing and
 # makes a longer QP)
 SHIFT_RADIUS_CAP = 12.0
+# the least shift (m) of a straight lateral shift: members already clear of the footprint on the
+# track (need <= 0) still get a shift, as lateral_shift_path needs one > 0; the variants with an
+# outward share (SHIFTS' second field > 0) at least 5 cm, the tightest at least 1 cm
+MIN_SHARED_SHIFT_M = 0.05
+MIN_SHIFT_M = 0.01
 # Stepped shifts (``narrower_detours``, tried only when everything above failed: a second pass,
 # so no plan made before changes): a plateau per cluster of group members at the offset that
 # clears them, each member passed on a side of its own (every assignment of sides the members'
@@ -93,7 +100,7 @@ def fit_shift(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, members: 
             f"{need:.2f} m {side_name(side)} of the track, the field boundary allows "
             f"{limit:.2f} m")
     shift = max(need, 0.0) + (min(share * slack, corridor_half_size_m) if share else 0.0)
-    shift = max(shift, 0.05 if share else 0.01)
+    shift = max(shift, MIN_SHARED_SHIFT_M if share else MIN_SHIFT_M)
     r_eff, cap = 1.0 / track.curvature_max, SHIFT_RADIUS_CAP * track.r_min_m
     radii = []
     for room in (x_e, track.length_m - x_f):
@@ -106,7 +113,7 @@ def fit_shift(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, members: 
             rad = min(cap, max(r_eff, s_curve_radius(shift, run)))
         except ValueError:
             rad = r_eff
-        if s_curve_run(shift, rad) > run + 1e-9:
+        if s_curve_run(shift, rad) > run + RUN_TOL_M:
             raise Infeasible(
                 f"a straight lateral shift by {shift:.2f} m past obstacle(s) {members} "
                 f"needs {s_curve_run(shift, r_eff):.2f} m along the track "
@@ -163,7 +170,7 @@ def fit_stepped(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, infl_ba
             y = base - min(share * (base - y_lo), hs)
         else:
             y = 0.5 * (y_lo + y_hi)
-        if levels and abs(levels[-1][0] - y) < 1e-9:
+        if levels and abs(levels[-1][0] - y) < LEVEL_TOL_M:
             levels[-1] = (y, levels[-1][1], x1)
         else:
             levels.append((y, x0, x1))
