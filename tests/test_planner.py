@@ -1,8 +1,11 @@
 """End-to-end planner: properties checked independently of the planner's own diagnostics."""
 
+import importlib.util
 import json
 import math
 import pickle
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +16,19 @@ from hypothesis import strategies as st
 from tractor_gym.planning import Plan, PlannerConfig, plan
 from tractor_gym.scenario import builtin_scenario_path, load_scenario, scenario_from_mapping
 from tractor_gym.vehicle import load_vehicle
+
+
+def _benchmark_module(name: str):
+    """``benchmarks/<name>.py`` (not a package) loaded by path, without touching sys.path."""
+    spec = importlib.util.spec_from_file_location(
+        name, Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+scenario_set = _benchmark_module("planner_scenarios").scenario_set  # the benchmark's seeded set
 
 
 def _frame(start, heading):
@@ -603,12 +619,6 @@ def test_room_enough_counterexample_plans():
 
 
 def _seeded(i):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from planner_scenarios import scenario_set
-
     return scenario_from_mapping(scenario_set(i + 1)[i])
 
 
@@ -662,12 +672,6 @@ def test_refusal_certificate_assignment_swing():
 def test_seeded_set_refusals_are_certified():
     """Issue 23 on the benchmark's seeded 500-set: at most 28 refusals (56 before), no plan the
     paper's setting makes ok lost, and every refusal certified (no planner miss)."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from planner_scenarios import scenario_set
-
     refused, misses = [], []
     for i, data in enumerate(scenario_set(500)):
         sc = scenario_from_mapping(data)

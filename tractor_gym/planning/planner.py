@@ -68,6 +68,7 @@ from tractor_gym.planning.shifts import SHIFTS, STEPS, fit_shift, fit_stepped
 from tractor_gym.planning.tangent import InitialPath
 from tractor_gym.planning.verify import verify_path
 from tractor_gym.utils import to_plain
+from tractor_gym.vehicle import VehicleParams, load_vehicle
 
 __all__ = ["Detour", "Plan", "PlannerConfig", "plan", "verify_path"]
 
@@ -355,14 +356,10 @@ class _Group:
 
 @functools.lru_cache(maxsize=16)
 def _preset(name: str) -> Any:
-    from tractor_gym.vehicle import load_vehicle
-
     return load_vehicle(name)[0]  # VehicleParams is frozen: sharing it is safe
 
 
 def _vehicle_params(scenario: Any, vehicle: Any) -> Any:
-    from tractor_gym.vehicle import VehicleParams, load_vehicle
-
     if vehicle is None:
         vehicle = scenario.vehicle
     if isinstance(vehicle, VehicleParams):
