@@ -140,7 +140,7 @@ def test_records_load_only_the_allowlisted_globals(tmp_path):
             return super().find_class(module, name)
 
     Recording(io.BytesIO(good)).load()
-    assert ("tractor_gym.planning.planner", "Plan") in names and names <= RECORD_GLOBALS
+    assert ("tractor_gym.planning.plan", "Plan") in names and names <= RECORD_GLOBALS
     assert isinstance(loads_record(good), PlanRecord)
     assert ("numpy", "memmap") not in RECORD_GLOBALS
     target = tmp_path / "created-by-a-record.bin"

@@ -43,7 +43,7 @@ __all__ = [
 ]
 
 #: version of the record layout; a change invalidates every stored plan
-PLAN_FORMAT = 1
+PLAN_FORMAT = 2  # 2: Plan / Detour / PlannerConfig pickled from tractor_gym.planning.plan
 #: environment variable naming the default store directory (``plan_store=None``)
 PLAN_STORE_ENV = "TRACTOR_GYM_PLAN_STORE"
 _MAX_RECORD_BYTES = 64 * 2**20  # a record larger than this is not read (a plan is ~0.1-1 MB)
@@ -59,9 +59,9 @@ RECORD_GLOBALS = frozenset(
         ("tractor_gym.envs.plan_store", "PlanRecord"),
         ("tractor_gym.geometry", "ReferencePath"),
         ("tractor_gym.planning.ofc", "OFC"),
-        ("tractor_gym.planning.planner", "Detour"),
-        ("tractor_gym.planning.planner", "Plan"),
-        ("tractor_gym.planning.planner", "PlannerConfig"),
+        ("tractor_gym.planning.plan", "Detour"),
+        ("tractor_gym.planning.plan", "Plan"),
+        ("tractor_gym.planning.plan", "PlannerConfig"),
         ("tractor_gym.planning.tangent", "InitialPath"),
         ("tractor_gym.planning.tangent", "Segment"),
     ]

@@ -1,8 +1,9 @@
 """Obstacle-avoidance planning after Zhao et al. (floor 3): OFCs (``ofc``), shortest-tangent
 initial path (``tangent``), minimum snap (``minsnap``), the path verification (``verify``), the
 room around the obstacles (``room``), refusal certificates (``certificate``), lateral / stepped
-shifts (``shifts``), the QP corridor (``corridor``), tangent detours on the track (``detours``)
-and the verified end-to-end planner (``planner.plan``); the modules' order is the
+shifts (``shifts``), the QP corridor (``corridor``), tangent detours on the track (``detours``),
+the planner's settings and results (``plan``: ``PlannerConfig``, ``Plan``) and the verified
+end-to-end planner (``planner.plan``); the modules' order is the
 ``tractor-gym-planning`` import contract."""
 
 from tractor_gym.planning.minsnap import (
@@ -21,7 +22,8 @@ from tractor_gym.planning.ofc import (
     track_frame,
     with_side,
 )
-from tractor_gym.planning.planner import Detour, Plan, PlannerConfig, plan
+from tractor_gym.planning.plan import Detour, Plan, PlannerConfig
+from tractor_gym.planning.planner import plan
 from tractor_gym.planning.tangent import InitialPath, PathSamples, Segment, initial_path
 from tractor_gym.planning.verify import verify_path
 
