@@ -12,13 +12,19 @@ from collections.abc import Sequence
 from typing import Any
 
 from tractor_gym.planning.ofc import side_name
-from tractor_gym.planning.room import Infeasible, TrackRoom
+from tractor_gym.planning.room import Infeasible, TrackRoom, least_step, plateau_levels
 from tractor_gym.planning.tangent import lateral_shift_path, s_curve_radius, s_curve_run
 from tractor_gym.planning.verify import verify_path
 
 __all__ = ["refusal_certificate"]
 
 _MAX_SWING_MODELS = 32  # assignments whose swing model (certificate condition 5) is computed
+# condition 4 enumerates every assignment of open sides (up to 2^n): with more obstacles in a
+# group than this it is not judged (no crossing certificate), to bound the certificate's time
+_MAX_CROSSING_OBSTACLES = 10
+# sample spacing (m) of the swing models' footprint check against the field boundary
+# (conditions 3 and 5; docs/planner.md: "every 10 cm, exact boundary distance")
+_SWING_SAMPLE_M = 0.1
 
 
 def refusal_certificate(track: TrackRoom, straight: bool) -> dict[str, Any]:
@@ -85,7 +91,7 @@ def _crossings(track: TrackRoom, rows: list[dict[str, Any]], r_eff: float
     """Condition 4 of :func:`refusal_certificate`: None if some assignment of open sides passes,
     else the figures and the reason (every assignment's first failed crossing)."""
     order = sorted(rows, key=lambda r: min(v["station_m"] for v in r["sides"].values()))
-    if len(order) > 10:  # 2^10 assignments at most
+    if len(order) > _MAX_CROSSING_OBSTACLES:  # 2^10 assignments at most
         return None
     opts = [[(sd, v) for sd, v in ((1, r["sides"]["left"]), (-1, r["sides"]["right"]))
              if not v["fails"]] for r in order]
@@ -133,28 +139,16 @@ def _assignment_swing(track: TrackRoom, order: list[dict[str, Any]], combo: Sequ
     overhangs' swing: the better of the two) must keep the footprint inside the field
     (sampled every 10 cm). None if they do, else the failure in words."""
     ext = track.extents
-    clusters: list[list] = []  # [x0, x1, least signed offset, greatest, obstacles]
-    for row, (sd, v) in zip(order, combo):
-        d = max(v["shift_in_m"], v["shift_out_m"])
-        x0, x1 = v["station_m"] - ext["front"], v["station_m"] + ext["rear"]
-        if clusters and x0 <= clusters[-1][1]:
-            c = clusters[-1]
-            c[1] = max(c[1], x1)
-        else:
-            c = [x0, x1, -math.inf, math.inf, []]
-            clusters.append(c)
-        if sd == 1:
-            c[2] = max(c[2], d)
-        else:
-            c[3] = min(c[3], -d)
-        c[4].append(row["obstacle"])
+    plateaus = [(v["station_m"] - ext["front"], v["station_m"] + ext["rear"], sd,
+                 max(v["shift_in_m"], v["shift_out_m"]), row["obstacle"])
+                for row, (sd, v) in zip(order, combo)]
     levels, y = [], 0.0
-    for x0, x1, lo, hi, obs in clusters:
+    for x0, x1, lo, hi, obs in plateau_levels(plateaus):
         if lo > hi:
             return (f"obstacles {obs} passed on those sides need the rear axle >= {lo:.2f} m "
                     f"and <= {hi:.2f} m left of the track at once (stations {x0:.1f} to "
                     f"{x1:.1f} m)")
-        y = min(max(y, lo), hi)
+        y = least_step(y, lo, hi)
         levels.append((y, x0, x1))
     names = ", ".join(f"obstacle {r['obstacle']} on its {side_name(sd)}"
                       for r, (sd, _) in zip(order, combo))
@@ -166,7 +160,7 @@ def _assignment_swing(track: TrackRoom, order: list[dict[str, Any]], combo: Sequ
         except Infeasible as exc:
             where = where or str(exc)
             continue
-        smp = model.sample(0.1)
+        smp = model.sample(_SWING_SAMPLE_M)
         res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], track.shapes,
                           boundary=track.boundary, s=smp.s)
         if float(res["boundary_margin_m"]) > best:
@@ -234,7 +228,7 @@ def _side_conditions(track: TrackRoom, j: int, side: int, ext: dict[str, Any], c
                                    radii[0], radii[1], track.r_min_m, (j,))
     except ValueError:
         return out
-    smp = model.sample(0.1)
+    smp = model.sample(_SWING_SAMPLE_M)
     res = verify_path(smp.points[:, 0], smp.points[:, 1], smp.heading, [], track.shapes,
                       boundary=track.boundary, s=smp.s)
     margin = float(res["boundary_margin_m"])

@@ -6,14 +6,16 @@ obstacles' true shapes, the field boundary and clearance_min_m; its methods are 
 of those: the footprint's zero-yaw extents, an obstacle's farthest reach towards a side, the free
 room beyond it, the boundary's lateral distance, and the stepped-shift path through given levels
 (:meth:`TrackRoom.levels_path`, used by the planner's stepped shifts and the certificate's swing
-model alike). :class:`Infeasible` is what a detour that cannot be built raises.
+model alike, with :func:`plateau_levels` merging their plateaus into levels and
+:func:`least_step` stepping between them). :class:`Infeasible` is what a detour that cannot be
+built raises.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,7 +28,18 @@ from tractor_gym.planning.tangent import (
     stepped_shift_path,
 )
 
-__all__ = ["Infeasible", "TrackRoom"]
+__all__ = ["LEVEL_TOL_M", "RUN_TOL_M", "Infeasible", "TrackRoom", "least_step", "plateau_levels"]
+
+# offsets (m) closer than this are one level: a level this near 0 is the track itself, two
+# consecutive levels this near each other one plateau (float round-off, not a tolerance of the
+# physics)
+LEVEL_TOL_M = 1e-9
+# an S-curve's run (m) may fall short of the run it needs by this much (float round-off of
+# s_curve_run(d, r) against the run s_curve_radius(d, run) was solved for)
+RUN_TOL_M = 1e-9
+# a split of the S's arcs must beat the best so far by this much (m of room) to replace it: equal
+# scores up to round-off keep the first (the smaller first radius)
+_SPLIT_SCORE_TOL_M = 1e-9
 
 
 class Infeasible(Exception):
@@ -198,9 +211,9 @@ class TrackRoom:
         ``balanced``. Raises Infeasible if a step has too little room."""
         levels = list(levels)
         x_first, x_last = 0.0, self.length_m  # the shift starts after / ends before these
-        while levels and abs(levels[0][0]) < 1e-9:  # on the track already: the shift after it
+        while levels and abs(levels[0][0]) < LEVEL_TOL_M:  # on the track: the shift after it
             x_first = levels.pop(0)[2]
-        while levels and abs(levels[-1][0]) < 1e-9:
+        while levels and abs(levels[-1][0]) < LEVEL_TOL_M:
             x_last = levels.pop()[1]
         if not levels:
             raise Infeasible("a stepped shift is the track itself here")
@@ -215,7 +228,7 @@ class TrackRoom:
             at_end = (k == 0 and x_first == 0.0) or (k == len(levels) and x_last == self.length_m)
             if at_end and run - approach >= s_curve_run(dy, r_eff):
                 run -= approach
-            if run < s_curve_run(dy, r_eff) - 1e-9:
+            if run < s_curve_run(dy, r_eff) - RUN_TOL_M:
                 raise Infeasible(
                     f"a stepped shift by {dy:.2f} m between stations {x_a:.1f} and {x_b:.1f} m "
                     f"needs {s_curve_run(dy, r_eff):.2f} m along the track, there are "
@@ -262,6 +275,35 @@ class TrackRoom:
         best, pick = -math.inf, (rad, rad)
         for r1 in np.linspace(lo, hi, 41):
             score = min(r_start - b2 / (2.0 * r1), r_end - a2 / (2.0 * (both - r1)))
-            if score > best + 1e-9:
+            if score > best + _SPLIT_SCORE_TOL_M:
                 best, pick = score, (float(r1), float(both - r1))
         return pick
+
+
+def plateau_levels(plateaus: Iterable[tuple[float, float, int, float, Any]]
+                   ) -> list[tuple[float, float, float, float, list[Any]]]:
+    """Stepped-shift plateaus [(start m, end m, side, offset needed m, tag)] in the caller's order
+    merged into levels: a plateau starting at or before the last level's end joins it (the end
+    the later of the two). Per level (start m, end m, least signed rear-axle offset m, greatest,
+    tags): a plateau passed on its left (side +1) raises the least offset to its need, one on its
+    right lowers the greatest to minus its need (-inf / inf where none)."""
+    levels: list[list[Any]] = []
+    for x0, x1, side, need, tag in plateaus:
+        if levels and x0 <= levels[-1][1]:
+            lv = levels[-1]
+            lv[1] = max(lv[1], x1)
+        else:
+            lv = [x0, x1, -math.inf, math.inf, []]
+            levels.append(lv)
+        if side == 1:
+            lv[2] = max(lv[2], need)
+        else:
+            lv[3] = min(lv[3], -need)
+        lv[4].append(tag)
+    return [(x0, x1, lo, hi, tags) for x0, x1, lo, hi, tags in levels]
+
+
+def least_step(y_prev_m: float, lo_m: float, hi_m: float) -> float:
+    """The offset in [``lo_m``, ``hi_m``] nearest the previous level's ``y_prev_m`` (m): the least
+    step from it (``lo_m`` <= ``hi_m``)."""
+    return min(max(y_prev_m, lo_m), hi_m)

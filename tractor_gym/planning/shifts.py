@@ -15,7 +15,14 @@ from collections.abc import Sequence
 import numpy as np
 
 from tractor_gym.planning.ofc import OFC, side_name
-from tractor_gym.planning.room import Infeasible, TrackRoom
+from tractor_gym.planning.room import (
+    LEVEL_TOL_M,
+    RUN_TOL_M,
+    Infeasible,
+    TrackRoom,
+    least_step,
+    plateau_levels,
+)
 from tractor_gym.planning.tangent import (
     InitialPath,
     lateral_shift_path,
@@ -41,6 +48,11 @@ SHIFTS: tuple[tuple[str, float, float, bool], ...] = (
 # the gentlest shift's S-curve radius, in R_min (a longer, shallower S gains little swing and
 # makes a longer QP)
 SHIFT_RADIUS_CAP = 12.0
+# the least shift (m) of a straight lateral shift: members already clear of the footprint on the
+# track (need <= 0) still get a shift, as lateral_shift_path needs one > 0; the variants with an
+# outward share (SHIFTS' second field > 0) at least 5 cm, the tightest at least 1 cm
+MIN_SHARED_SHIFT_M = 0.05
+MIN_SHIFT_M = 0.01
 # Stepped shifts (``narrower_detours``, tried only when everything above failed: a second pass,
 # so no plan made before changes): a plateau per cluster of group members at the offset that
 # clears them, each member passed on a side of its own (every assignment of sides the members'
@@ -88,7 +100,7 @@ def fit_shift(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, members: 
             f"{need:.2f} m {side_name(side)} of the track, the field boundary allows "
             f"{limit:.2f} m")
     shift = max(need, 0.0) + (min(share * slack, corridor_half_size_m) if share else 0.0)
-    shift = max(shift, 0.05 if share else 0.01)
+    shift = max(shift, MIN_SHARED_SHIFT_M if share else MIN_SHIFT_M)
     r_eff, cap = 1.0 / track.curvature_max, SHIFT_RADIUS_CAP * track.r_min_m
     radii = []
     for room in (x_e, track.length_m - x_f):
@@ -101,7 +113,7 @@ def fit_shift(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, members: 
             rad = min(cap, max(r_eff, s_curve_radius(shift, run)))
         except ValueError:
             rad = r_eff
-        if s_curve_run(shift, rad) > run + 1e-9:
+        if s_curve_run(shift, rad) > run + RUN_TOL_M:
             raise Infeasible(
                 f"a straight lateral shift by {shift:.2f} m past obstacle(s) {members} "
                 f"needs {s_curve_run(shift, r_eff):.2f} m along the track "
@@ -140,21 +152,9 @@ def fit_stepped(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, infl_ba
         lo, hi = (x_lo - clr, x_hi + clr) if plateau_kind == "full" else (x_star, x_star)
         items.append((lo - ext["front"], hi + ext["rear"], sd, need))
     items.sort()
-    clusters: list[list] = []  # [x0, x1, least signed offset, greatest, sides]
-    for x0, x1, sd, need in items:
-        if clusters and x0 <= clusters[-1][1]:
-            c = clusters[-1]
-            c[1] = max(c[1], x1)
-        else:
-            c = [x0, x1, -math.inf, math.inf, set()]
-            clusters.append(c)
-        if sd == 1:
-            c[2] = max(c[2], need)
-        else:
-            c[3] = min(c[3], -need)
-        c[4].add(sd)
     levels: list[tuple[float, float, float]] = []
-    for x0, x1, y_lo, y_hi, sds in clusters:
+    for x0, x1, y_lo, y_hi, tags in plateau_levels((*it, it[2]) for it in items):
+        sds = set(tags)
         y_hi = min(y_hi, track.boundary_limit(1, x0, x1) - ext["left"])
         y_lo = max(y_lo, -(track.boundary_limit(-1, x0, x1) - ext["right"]))
         if y_lo > y_hi:
@@ -163,14 +163,14 @@ def fit_stepped(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, infl_ba
                 f"the rear axle must be >= {y_lo:.2f} m and <= {y_hi:.2f} m left of the "
                 f"track")
         # the least step from the previous level (the track before the first)
-        base = min(max(levels[-1][0] if levels else 0.0, y_lo), y_hi)
+        base = least_step(levels[-1][0] if levels else 0.0, y_lo, y_hi)
         if sds == {1}:
             y = base + min(share * (y_hi - base), hs)
         elif sds == {-1}:
             y = base - min(share * (base - y_lo), hs)
         else:
             y = 0.5 * (y_lo + y_hi)
-        if levels and abs(levels[-1][0] - y) < 1e-9:
+        if levels and abs(levels[-1][0] - y) < LEVEL_TOL_M:
             levels[-1] = (y, levels[-1][1], x1)
         else:
             levels.append((y, x0, x1))
