@@ -346,7 +346,6 @@ class _Clock:
         self.budget = budget if budget is not None and budget.active else None
         self.used_s = 0.0
         self.last_s = 0.0  # the agent's own time in the last call (s), without the timer's cost
-        self.per_call = True  # whether the step budget limits the current call
 
     def limit(self, per_call: bool = True) -> float | None:
         """Seconds the next call may take: the step budget (``per_call``) and what is left of
@@ -363,7 +362,6 @@ class _Clock:
         """``fn(*args)`` within the budget: EpisodeError (phase ``timeout``) when it ran out
         (stopped, or returned late), (phase ``phase``) when the agent's code raised.
         ``per_call=False``: the episode budget alone limits it (an agent's ``prepare``)."""
-        self.per_call = per_call
         limit = self.limit(per_call)
         t0 = time.perf_counter()
         try:
@@ -372,19 +370,19 @@ class _Clock:
                 out = fn(*args)
                 self.last_s = time.perf_counter() - t_fn
         except AgentTimeout:
-            raise self._timeout(step, time.perf_counter() - t0) from None
+            raise self._timeout(step, time.perf_counter() - t0, per_call) from None
         except BaseException as exc:  # the agent's code: its failure (the user's Ctrl-C: ours)
             raise _agent_failure(self.agent, self.index, phase, step, exc) from exc
         dt = time.perf_counter() - t0
         self.used_s += dt
         if limit is not None and dt > limit:
-            raise self._timeout(step, dt)
+            raise self._timeout(step, dt, per_call)
         return out
 
-    def _timeout(self, step: int, dt: float) -> EpisodeError:
+    def _timeout(self, step: int, dt: float, per_call: bool) -> EpisodeError:
         b = self.budget
         assert b is not None
-        over_step = self.per_call and b.step_s is not None and dt >= b.step_s
+        over_step = per_call and b.step_s is not None and dt >= b.step_s
         what = (
             f"one call took {dt:.2f} s > the step budget {b.step_s:g} s (--step-budget)"
             if over_step
