@@ -19,6 +19,11 @@ from tractor_gym.planning.verify import world_footprints
 
 __all__ = ["boundary_caps", "corridor_bounds"]
 
+_CAP_GAP_M = 0.05  # boundary_caps keeps the footprint this far inside the field
+# boundary_caps' slack (m) on its line-distance prefilter: far above the rounding of either
+# distance (~1e-12 m on field coordinates of ~100 m), so the prefilter never changes a cap
+_CAP_SLACK_M = 1e-6
+
 
 def boundary_caps(track: TrackRoom, ref_pts: np.ndarray, tan: np.ndarray, share: float,
                   half_size_m: float) -> np.ndarray:
@@ -31,12 +36,27 @@ def boundary_caps(track: TrackRoom, ref_pts: np.ndarray, tan: np.ndarray, share:
     hd = np.arctan2(tan[:, 1], tan[:, 0])
     hd = np.concatenate([hd, hd[-1:]])
     ring = shapely.LinearRing(np.asarray(track.boundary, dtype=float))
+    # A vertex whose distance to every edge's line is at least ``far`` is at least that far
+    # from the ring (a segment is no nearer than its line), so it leaves the cap at
+    # half_size_m: only the others are measured (by shapely, as before), the rest count as inf.
+    coords = shapely.get_coordinates(ring)
+    edge = np.diff(coords, axis=0)
+    edge_len = np.hypot(*edge.T)
+    ok = edge_len > 0.0
+    unit_n = np.column_stack([-edge[ok, 1], edge[ok, 0]]) / edge_len[ok, None]
+    offset = np.einsum("ed,ed->e", unit_n, coords[:-1][ok])
+    far = (_CAP_GAP_M + half_size_m / share + _CAP_SLACK_M) if share > 0.0 else math.inf
     dist = np.full(len(ref_pts), math.inf)
     for sh in track.shapes:
         fp = world_footprints(ref_pts[:, 0], ref_pts[:, 1], hd, sh)
-        d = shapely.distance(shapely.points(fp.reshape(-1, 2)), ring).reshape(fp.shape[:2])
-        dist = np.minimum(dist, d.min(axis=1))
-    return np.clip(share * (dist - 0.05), 0.0, half_size_m)
+        verts = fp.reshape(-1, 2)
+        line = np.min(np.abs(verts @ unit_n.T - offset), axis=1)
+        near = np.flatnonzero(line < far)
+        d = np.full(len(verts), math.inf)
+        if len(near):
+            d[near] = shapely.distance(shapely.points(verts[near]), ring)
+        dist = np.minimum(dist, d.reshape(fp.shape[:2]).min(axis=1))
+    return np.clip(share * (dist - _CAP_GAP_M), 0.0, half_size_m)
 
 
 def corridor_bounds(track: TrackRoom, ofcs: Sequence[OFC], infl: np.ndarray, ref_pts: np.ndarray,
