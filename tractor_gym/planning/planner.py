@@ -241,11 +241,14 @@ class _Planner:
             self.geo_of[rounding] = tuple(geo)
         self.geo = self.geo_of[self.cfg.rounding]
 
-    def _geo_key(self, members: Sequence[int]) -> tuple:
+    def _geo_key(self, members: Sequence[int], stepped: bool = False) -> tuple:
         """What a group's detours depend on beyond the scenario (the ladder cache's key): its
-        members' retry inflation (and the second pass's start), not the other OFCs'."""
+        members' retry inflation, not the other OFCs'; for a stepped shift also the second
+        pass's start (:meth:`_fit_stepped`), which no other detour reads, so the second pass
+        finds the first's last checks of those."""
         idx = list(members)
-        return (tuple(self.infl[idx].tolist()), tuple(self.infl_base[idx].tolist()))
+        infl = tuple(self.infl[idx].tolist())
+        return (infl, tuple(self.infl_base[idx].tolist())) if stepped else (infl,)
 
     def _curved_conflict(self, o: OFC) -> OFC:
         path = self.sc.track.path(0.25)
@@ -490,7 +493,9 @@ class _Planner:
             if k >= floor and (att.mode != first_mode or (
                     self.cfg.gentler_detours and self.sc.boundary is not None)):
                 ladder.append((k, 0.0))
-        tightest: dict[int, InitialPath] = {}
+        # per (attempt, side): the path fitted (or why none exists); a mode's first attempt is
+        # judged widened, then exact, on the same path
+        fitted: dict[tuple[int, int], InitialPath | str] = {}
         hopeless: set[tuple[str, int]] = set()  # (mode, side) no gentler one opens (_apex_leaves)
         # the sides closed at any heading (_blocked_side), each judged when first needed
         closed_at_any: dict[int, str] = {}
@@ -531,14 +536,19 @@ class _Planner:
                 key = (tuple(g.members), side, attempt, widen, self._geo_key(g.members))
                 hit = self.ladder_cache.get(key)
                 if hit is None:  # (path or the reason it fails to exist, boundary problem, apex)
-                    try:
-                        if att.mode == "shift":
-                            path = self._fit_shift(g.members, side, att.variant)
-                        else:
-                            path = (tightest[side] if attempt == 0 and side in tightest else
-                                    self._fit(g.members, side, att.radius, att.theta, att.mode))
-                    except Infeasible as exc:
-                        hit = (None, str(exc), False)
+                    path = fitted.get((attempt, side))
+                    if path is None:
+                        try:
+                            if att.mode == "shift":
+                                path = self._fit_shift(g.members, side, att.variant)
+                            else:
+                                path = self._fit(g.members, side, att.radius, att.theta,
+                                                 att.mode)
+                        except Infeasible as exc:
+                            path = str(exc)
+                        fitted[(attempt, side)] = path
+                    if isinstance(path, str):
+                        hit = (None, path, False)
                     else:
                         msg = self._boundary_problem(path, widen, att.mode != first_mode)
                         hit = (path, msg, bool(msg and widen and att.mode != "shift"
@@ -551,8 +561,7 @@ class _Planner:
                     elif att.mode != first_mode:
                         later[(att.mode, side)] = msg
                     continue
-                if attempt == 0:
-                    tightest[side] = path
+                fitted[(attempt, side)] = path
                 if apex:
                     hopeless.add((att.mode, side))
                 if msg:
@@ -653,7 +662,7 @@ class _Planner:
                                    sum(a != b for a, b in zip(c, own))))
         first_msg = ""
         for combo in combos:
-            key = (tuple(members), combo, attempt, 0.0, self._geo_key(members))
+            key = (tuple(members), combo, attempt, 0.0, self._geo_key(members, True))
             hit = self.ladder_cache.get(key)
             if hit is None:
                 try:
