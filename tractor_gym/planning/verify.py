@@ -89,6 +89,12 @@ def _pair_hulls(fp: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return shapely.convex_hull(shapely.multipoints(np.concatenate([fp[idx], fp[j]], axis=1)))
 
 
+# _boundary_margin measures up to this many outside vertices with shapely directly (cheaper than
+# the closed-form prefilter that picks the candidates for the farthest; the same maximum, as the
+# prefilter's 1e-9 m slack is far above either distance's rounding)
+_EXIT_PREFILTER_MIN = 256
+
+
 @functools.lru_cache(maxsize=64)
 def _boundary_frame(data: bytes, shape: tuple[int, ...]
                     ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
@@ -135,15 +141,16 @@ def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
         if exit_i is None:
             return margin, None
         v = np.concatenate(outside_v)
-        # the farthest of them by shapely, as over all, on the few that can be it: the
-        # segments' distances in closed form are shapely's to rounding (1e-9 m of slack)
-        a = ccw[None, :, :]
-        ab = np.roll(ccw, -1, axis=0)[None, :, :] - a
-        t = np.clip(np.einsum("med,med->me", v[:, None, :] - a, ab)
-                    / np.einsum("med,med->me", ab, ab), 0.0, 1.0)
-        near = np.min(np.hypot(*(v[:, None, :] - a - t[..., None] * ab).transpose(2, 0, 1)),
-                      axis=1)
-        v = v[near >= float(np.max(near)) - 1e-9]
+        if len(v) > _EXIT_PREFILTER_MIN:
+            # the farthest of them by shapely, as over all, on the few that can be it: the
+            # segments' distances in closed form are shapely's to rounding (1e-9 m of slack)
+            a = ccw[None, :, :]
+            ab = np.roll(ccw, -1, axis=0)[None, :, :] - a
+            t = np.clip(np.einsum("med,med->me", v[:, None, :] - a, ab)
+                        / np.einsum("med,med->me", ab, ab), 0.0, 1.0)
+            near = np.min(np.hypot(*(v[:, None, :] - a - t[..., None] * ab).transpose(2, 0, 1)),
+                          axis=1)
+            v = v[near >= float(np.max(near)) - 1e-9]
         far = float(np.max(shapely.distance(shapely.points(v), shapely.LinearRing(ccw))))
         return -max(far, 1e-9), float(s[exit_i])
     poly = shapely.Polygon(ccw)
