@@ -494,8 +494,11 @@ class _Planner:
                     self.cfg.gentler_detours and self.sc.boundary is not None)):
                 ladder.append((k, 0.0))
         # per (attempt, side): the path fitted (or why none exists); a mode's first attempt is
-        # judged widened, then exact, on the same path
+        # judged widened, then exact, on the same path. Attempts are named by the first equal
+        # one (``_GENTLER_DETOURS`` opens with the tightest again): the same detour, the same
+        # checks, in the ladder cache too.
         fitted: dict[tuple[int, int], InitialPath | str] = {}
+        same = {att: k for k, att in reversed(list(enumerate(attempts)))}
         hopeless: set[tuple[str, int]] = set()  # (mode, side) no gentler one opens (_apex_leaves)
         # the sides closed at any heading (_blocked_side), each judged when first needed
         closed_at_any: dict[int, str] = {}
@@ -533,10 +536,11 @@ class _Planner:
                 if not widen and (att.mode, side) in hopeless:
                     closed += 1
                     continue
-                key = (tuple(g.members), side, attempt, widen, self._geo_key(g.members))
+                canon = same[att]
+                key = (tuple(g.members), side, canon, widen, self._geo_key(g.members))
                 hit = self.ladder_cache.get(key)
                 if hit is None:  # (path or the reason it fails to exist, boundary problem, apex)
-                    path = fitted.get((attempt, side))
+                    path = fitted.get((canon, side))
                     if path is None:
                         try:
                             if att.mode == "shift":
@@ -546,7 +550,7 @@ class _Planner:
                                                  att.mode)
                         except Infeasible as exc:
                             path = str(exc)
-                        fitted[(attempt, side)] = path
+                        fitted[(canon, side)] = path
                     if isinstance(path, str):
                         hit = (None, path, False)
                     else:
@@ -561,7 +565,7 @@ class _Planner:
                     elif att.mode != first_mode:
                         later[(att.mode, side)] = msg
                     continue
-                fitted[(attempt, side)] = path
+                fitted[(canon, side)] = path
                 if apex:
                     hopeless.add((att.mode, side))
                 if msg:
