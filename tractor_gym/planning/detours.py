@@ -16,7 +16,7 @@ import numpy as np
 from tractor_gym.planning.ofc import OFC
 from tractor_gym.planning.room import Infeasible, TrackRoom
 from tractor_gym.planning.tangent import InitialPath, initial_path
-from tractor_gym.planning.verify import swept_boundary_margin
+from tractor_gym.planning.verify import swept_boundary_leaves, swept_boundary_margin
 
 __all__ = ["STEEPER_DEPARTURES_DEG", "apex_leaves", "boundary_problem", "fit_detour"]
 
@@ -64,18 +64,26 @@ def fit_detour(track: TrackRoom, ofcs: Sequence[OFC], members: list[int], side: 
     raise Infeasible(f"the detour around obstacle(s) {members} would leave the track {where}")
 
 
-def boundary_problem(track: TrackRoom, path: InitialPath, grow: float, coarse: bool = False
-                     ) -> str:
+def boundary_problem(track: TrackRoom, path: InitialPath, grow: float, coarse: bool = False,
+                     measure: bool = True) -> str:
     """Why the initial path's footprint, widened by ``grow`` on both sides, leaves the field
     boundary ("" if it does not). ``coarse`` (the narrower modes): first the footprints
     every 1 m alone, whose leaving is leaving; only a path they keep inside is checked on
-    the 25 cm samples and their swept hulls."""
+    the 25 cm samples and their swept hulls. ``measure=False`` (a caller that reads only
+    whether the reason is empty): the same decision (:func:`swept_boundary_leaves`), the
+    reason without the distance."""
     if track.boundary is None:
         return ""
     wide = [np.column_stack([sh[:, 0], sh[:, 1] + np.sign(sh[:, 1]) * grow])
             for sh in track.shapes]
     for step in (COARSE_SAMPLE_M, BOUNDARY_SAMPLE_M) if coarse else (BOUNDARY_SAMPLE_M,):
         smp = path.sample(step)
+        if not measure:
+            if swept_boundary_leaves(smp.points[:, 0], smp.points[:, 1], smp.heading, smp.s,
+                                     wide, track.boundary):
+                return (f"the detour's footprint (+{grow:g} m corridor) leaves the field "
+                        f"boundary")
+            continue
         margin = swept_boundary_margin(smp.points[:, 0], smp.points[:, 1], smp.heading,
                                        smp.s, wide, track.boundary)
         if margin < 0:  # the 1 m footprints alone bound it from below

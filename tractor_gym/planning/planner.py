@@ -554,7 +554,11 @@ class _Planner:
                     if isinstance(path, str):
                         hit = (None, path, False)
                     else:
-                        msg = self._boundary_problem(path, widen, att.mode != first_mode)
+                        # the reason is read (failures, later) only for the tightest
+                        # detour widened and the later modes; the others need its truth only
+                        msg = self._boundary_problem(
+                            path, widen, att.mode != first_mode,
+                            measure=(canon == 0 and bool(widen)) or att.mode != first_mode)
                         hit = (path, msg, bool(msg and widen and att.mode != "shift"
                                                and self._apex_leaves(path)))
                     self.ladder_cache[key] = hit
@@ -698,9 +702,10 @@ class _Planner:
         return fit_stepped(self.room, self.ofcs, self.infl, self.infl_base, members, sides,
                            variant, self.cfg.corridor_half_size_m, self.cfg.approach_m)
 
-    def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False) -> str:
+    def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False,
+                          measure: bool = True) -> str:
         """:func:`~tractor_gym.planning.detours.boundary_problem` for this plan."""
-        return boundary_problem(self.room, path, grow, coarse)
+        return boundary_problem(self.room, path, grow, coarse, measure)
 
     # ------------------------------------------------------------------ QP
     def _bounds_fn(self, ref_pts: np.ndarray, outward: int = 0, share: float = 1.0,

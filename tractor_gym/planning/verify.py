@@ -17,7 +17,7 @@ import numpy as np
 
 from tractor_gym.geometry import box_point_distance
 
-__all__ = ["swept_boundary_margin", "verify_path", "world_footprints"]
+__all__ = ["swept_boundary_leaves", "swept_boundary_margin", "verify_path", "world_footprints"]
 
 
 def world_footprints(x: np.ndarray, y: np.ndarray, h: np.ndarray, local: np.ndarray,
@@ -93,6 +93,9 @@ def _pair_hulls(fp: np.ndarray, idx: np.ndarray) -> np.ndarray:
 # the closed-form prefilter that picks the candidates for the farthest; the same maximum, as the
 # prefilter's 1e-9 m slack is far above either distance's rounding)
 _EXIT_PREFILTER_MIN = 256
+# swept_boundary_leaves' first, sparse pass: every this many poses (most detours that leave do
+# so over metres, and a vertex found outside there settles it)
+_LEAVE_STRIDE = 8
 
 
 @functools.lru_cache(maxsize=64)
@@ -193,6 +196,29 @@ def swept_boundary_margin(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: 
     cos_sin = (np.cos(heading), np.sin(heading))
     fps = [world_footprints(x, y, heading, sh, cos_sin) for sh in locals_]
     return _boundary_margin(np.column_stack([x, y]), s, fps, reach, boundary)[0]
+
+
+def swept_boundary_leaves(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: np.ndarray,
+                          shapes: Sequence[np.ndarray], boundary: np.ndarray) -> bool:
+    """``swept_boundary_margin(...) < 0`` (the swept footprint leaves the field boundary),
+    without measuring by how far. For a convex field that is "some footprint vertex lies
+    outside an edge line" (:func:`_boundary_margin`'s own test, on the same values): tried
+    first on every ``_LEAVE_STRIDE``-th pose, a vertex outside there being outside in the full
+    test too, then on all; otherwise the margin's sign."""
+    poly_pts = np.asarray(boundary, dtype=float)
+    _, inward, off = _boundary_frame(poly_pts.tobytes(), poly_pts.shape)
+    if inward is None:
+        return swept_boundary_margin(x, y, heading, s, shapes, boundary) < 0
+    x, y, heading = (np.asarray(v, dtype=float) for v in (x, y, heading))
+    locals_ = [np.asarray(sh, dtype=float) for sh in shapes]
+    cos, sin = np.cos(heading), np.sin(heading)  # on the whole array, then picked, as there
+    for pick in (slice(None, None, _LEAVE_STRIDE), slice(None)):
+        cos_sin = (cos[pick], sin[pick])
+        for sh in locals_:
+            fp = world_footprints(x[pick], y[pick], heading[pick], sh, cos_sin)
+            if np.any(np.min(fp @ inward.T - off, axis=2) < 0):
+                return True
+    return False
 
 
 def verify_path(
