@@ -517,7 +517,9 @@ class _Planner:
             raise Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(
                 f"{side_name(sd)}: {blocked(sd)}" for sd in (pref, -pref)))
         done: set[str] = set()  # modes not walked further
-        later: dict[tuple[str, int], str] = {}  # what the later modes met last, for the reason
+        # what the later modes met last, for the reason: a boundary problem as the check that
+        # measures it (run only if the reason is built: the same pure function, the same text)
+        later: dict[tuple[str, int], str | Callable[[], str]] = {}
         for attempt, widen in ladder:
             att = attempts[attempt]
             if att.mode in done:
@@ -554,11 +556,10 @@ class _Planner:
                     if isinstance(path, str):
                         hit = (None, path, False)
                     else:
-                        # the reason is read (failures, later) only for the tightest
-                        # detour widened and the later modes; the others need its truth only
-                        msg = self._boundary_problem(
-                            path, widen, att.mode != first_mode,
-                            measure=(canon == 0 and bool(widen)) or att.mode != first_mode)
+                        # only the tightest detour's widened reason is read as it stands
+                        # (failures); the later modes' is measured when the reason is built
+                        msg = self._boundary_problem(path, widen, att.mode != first_mode,
+                                                     measure=canon == 0 and bool(widen))
                         hit = (path, msg, bool(msg and widen and att.mode != "shift"
                                                and self._apex_leaves(path)))
                     self.ladder_cache[key] = hit
@@ -577,7 +578,8 @@ class _Planner:
                     if attempt == 0 and widen:
                         failures.append(f"{side_name(side)}: {msg}")
                     elif att.mode != first_mode:
-                        later[(att.mode, side)] = msg
+                        later[(att.mode, side)] = functools.partial(
+                            self._boundary_problem, path, widen, True)
                     continue
                 g.side, g.path, g.attempt, g.exact = side, path, attempt, not widen
                 g.mode = att.mode
@@ -607,8 +609,8 @@ class _Planner:
             tried = (f"; gentler detours (turn radius up to {conc[-1].radius:.2f} m, departure "
                      f"down to {math.degrees(conc[-1].theta):.0f} deg) do not fit either")
         for mode in _MODES:
-            said = [f"{side_name(sd)}: {later[(mode, sd)]}" for sd in (pref, -pref)
-                    if (mode, sd) in later]
+            met = {sd: later[(mode, sd)] for sd in (pref, -pref) if (mode, sd) in later}
+            said = [f"{side_name(sd)}: {m() if callable(m) else m}" for sd, m in met.items()]
             if said:
                 what = {"shift": "a straight lateral shift", "stepped": "a stepped shift"}.get(
                     mode, f"{mode} rounding")
