@@ -475,7 +475,9 @@ class _Planner:
         the boundary closed on neither side (the track's ends did) is not walked further: a
         gentler one of that mode is longer."""
         pref, why = self._preferred(g.members)
-        failures: list[str] = []  # the ladder's; all_failures() puts the blocked sides first
+        # the ladder's; all_failures() puts the blocked sides first and measures the boundary
+        # problems (a check kept as the call that measures it, run only when a reason is built)
+        failures: list[str | Callable[[], str]] = []
         attempts = self._attempts()
         first_mode = attempts[0].mode
         hs = self.cfg.corridor_half_size_m
@@ -509,8 +511,12 @@ class _Planner:
                                      if self.cfg.narrower_detours else "")
             return closed_at_any[sd]
 
+        def boundary_failure(sd: int, path: InitialPath, widen: float) -> str:
+            return f"{side_name(sd)}: {self._boundary_problem(path, widen)}"
+
         def all_failures() -> list[str]:
-            return [f"{side_name(sd)}: {blocked(sd)}" for sd in (1, -1) if blocked(sd)] + failures
+            return [f"{side_name(sd)}: {blocked(sd)}" for sd in (1, -1) if blocked(sd)] + [
+                f() if callable(f) else f for f in failures]
 
         if blocked(pref) and blocked(-pref) and not self.second_pass:
             # (stepped shifts, in the second pass, pass sides per member)
@@ -556,10 +562,10 @@ class _Planner:
                     if isinstance(path, str):
                         hit = (None, path, False)
                     else:
-                        # only the tightest detour's widened reason is read as it stands
-                        # (failures); the later modes' is measured when the reason is built
+                        # its truth decides; the distance is measured only for a reason
+                        # (failures, later) when that is built
                         msg = self._boundary_problem(path, widen, att.mode != first_mode,
-                                                     measure=canon == 0 and bool(widen))
+                                                     measure=False)
                         hit = (path, msg, bool(msg and widen and att.mode != "shift"
                                                and self._apex_leaves(path)))
                     self.ladder_cache[key] = hit
@@ -576,7 +582,7 @@ class _Planner:
                 if msg:
                     closed += 1
                     if attempt == 0 and widen:
-                        failures.append(f"{side_name(side)}: {msg}")
+                        failures.append(functools.partial(boundary_failure, side, path, widen))
                     elif att.mode != first_mode:
                         later[(att.mode, side)] = functools.partial(
                             self._boundary_problem, path, widen, True)
