@@ -241,11 +241,14 @@ class _Planner:
             self.geo_of[rounding] = tuple(geo)
         self.geo = self.geo_of[self.cfg.rounding]
 
-    def _geo_key(self, members: Sequence[int]) -> tuple:
+    def _geo_key(self, members: Sequence[int], stepped: bool = False) -> tuple:
         """What a group's detours depend on beyond the scenario (the ladder cache's key): its
-        members' retry inflation (and the second pass's start), not the other OFCs'."""
+        members' retry inflation, not the other OFCs'; for a stepped shift also the second
+        pass's start (:meth:`_fit_stepped`), which no other detour reads, so the second pass
+        finds the first's last checks of those."""
         idx = list(members)
-        return (tuple(self.infl[idx].tolist()), tuple(self.infl_base[idx].tolist()))
+        infl = tuple(self.infl[idx].tolist())
+        return (infl, tuple(self.infl_base[idx].tolist())) if stepped else (infl,)
 
     def _curved_conflict(self, o: OFC) -> OFC:
         path = self.sc.track.path(0.25)
@@ -472,7 +475,9 @@ class _Planner:
         the boundary closed on neither side (the track's ends did) is not walked further: a
         gentler one of that mode is longer."""
         pref, why = self._preferred(g.members)
-        failures: list[str] = []  # the ladder's; all_failures() puts the blocked sides first
+        # the ladder's; all_failures() puts the blocked sides first and measures the boundary
+        # problems (a check kept as the call that measures it, run only when a reason is built)
+        failures: list[str | Callable[[], str]] = []
         attempts = self._attempts()
         first_mode = attempts[0].mode
         hs = self.cfg.corridor_half_size_m
@@ -490,7 +495,12 @@ class _Planner:
             if k >= floor and (att.mode != first_mode or (
                     self.cfg.gentler_detours and self.sc.boundary is not None)):
                 ladder.append((k, 0.0))
-        tightest: dict[int, InitialPath] = {}
+        # per (attempt, side): the path fitted (or why none exists); a mode's first attempt is
+        # judged widened, then exact, on the same path. Attempts are named by the first equal
+        # one (``_GENTLER_DETOURS`` opens with the tightest again): the same detour, the same
+        # checks, in the ladder cache too.
+        fitted: dict[tuple[int, int], InitialPath | str] = {}
+        same = {att: k for k, att in reversed(list(enumerate(attempts)))}
         hopeless: set[tuple[str, int]] = set()  # (mode, side) no gentler one opens (_apex_leaves)
         # the sides closed at any heading (_blocked_side), each judged when first needed
         closed_at_any: dict[int, str] = {}
@@ -501,15 +511,21 @@ class _Planner:
                                      if self.cfg.narrower_detours else "")
             return closed_at_any[sd]
 
+        def boundary_failure(sd: int, path: InitialPath, widen: float) -> str:
+            return f"{side_name(sd)}: {self._boundary_problem(path, widen)}"
+
         def all_failures() -> list[str]:
-            return [f"{side_name(sd)}: {blocked(sd)}" for sd in (1, -1) if blocked(sd)] + failures
+            return [f"{side_name(sd)}: {blocked(sd)}" for sd in (1, -1) if blocked(sd)] + [
+                f() if callable(f) else f for f in failures]
 
         if blocked(pref) and blocked(-pref) and not self.second_pass:
             # (stepped shifts, in the second pass, pass sides per member)
             raise Infeasible(f"no feasible side for obstacle(s) {g.members}: " + "; ".join(
                 f"{side_name(sd)}: {blocked(sd)}" for sd in (pref, -pref)))
         done: set[str] = set()  # modes not walked further
-        later: dict[tuple[str, int], str] = {}  # what the later modes met last, for the reason
+        # what the later modes met last, for the reason: a boundary problem as the check that
+        # measures it (run only if the reason is built: the same pure function, the same text)
+        later: dict[tuple[str, int], str | Callable[[], str]] = {}
         for attempt, widen in ladder:
             att = attempts[attempt]
             if att.mode in done:
@@ -528,19 +544,28 @@ class _Planner:
                 if not widen and (att.mode, side) in hopeless:
                     closed += 1
                     continue
-                key = (tuple(g.members), side, attempt, widen, self._geo_key(g.members))
+                canon = same[att]
+                key = (tuple(g.members), side, canon, widen, self._geo_key(g.members))
                 hit = self.ladder_cache.get(key)
                 if hit is None:  # (path or the reason it fails to exist, boundary problem, apex)
-                    try:
-                        if att.mode == "shift":
-                            path = self._fit_shift(g.members, side, att.variant)
-                        else:
-                            path = (tightest[side] if attempt == 0 and side in tightest else
-                                    self._fit(g.members, side, att.radius, att.theta, att.mode))
-                    except Infeasible as exc:
-                        hit = (None, str(exc), False)
+                    path = fitted.get((canon, side))
+                    if path is None:
+                        try:
+                            if att.mode == "shift":
+                                path = self._fit_shift(g.members, side, att.variant)
+                            else:
+                                path = self._fit(g.members, side, att.radius, att.theta,
+                                                 att.mode)
+                        except Infeasible as exc:
+                            path = str(exc)
+                        fitted[(canon, side)] = path
+                    if isinstance(path, str):
+                        hit = (None, path, False)
                     else:
-                        msg = self._boundary_problem(path, widen, att.mode != first_mode)
+                        # its truth decides; the distance is measured only for a reason
+                        # (failures, later) when that is built
+                        msg = self._boundary_problem(path, widen, att.mode != first_mode,
+                                                     measure=False)
                         hit = (path, msg, bool(msg and widen and att.mode != "shift"
                                                and self._apex_leaves(path)))
                     self.ladder_cache[key] = hit
@@ -551,16 +576,16 @@ class _Planner:
                     elif att.mode != first_mode:
                         later[(att.mode, side)] = msg
                     continue
-                if attempt == 0:
-                    tightest[side] = path
+                fitted[(canon, side)] = path
                 if apex:
                     hopeless.add((att.mode, side))
                 if msg:
                     closed += 1
                     if attempt == 0 and widen:
-                        failures.append(f"{side_name(side)}: {msg}")
+                        failures.append(functools.partial(boundary_failure, side, path, widen))
                     elif att.mode != first_mode:
-                        later[(att.mode, side)] = msg
+                        later[(att.mode, side)] = functools.partial(
+                            self._boundary_problem, path, widen, True)
                     continue
                 g.side, g.path, g.attempt, g.exact = side, path, attempt, not widen
                 g.mode = att.mode
@@ -590,8 +615,8 @@ class _Planner:
             tried = (f"; gentler detours (turn radius up to {conc[-1].radius:.2f} m, departure "
                      f"down to {math.degrees(conc[-1].theta):.0f} deg) do not fit either")
         for mode in _MODES:
-            said = [f"{side_name(sd)}: {later[(mode, sd)]}" for sd in (pref, -pref)
-                    if (mode, sd) in later]
+            met = {sd: later[(mode, sd)] for sd in (pref, -pref) if (mode, sd) in later}
+            said = [f"{side_name(sd)}: {m() if callable(m) else m}" for sd, m in met.items()]
             if said:
                 what = {"shift": "a straight lateral shift", "stepped": "a stepped shift"}.get(
                     mode, f"{mode} rounding")
@@ -653,7 +678,7 @@ class _Planner:
                                    sum(a != b for a, b in zip(c, own))))
         first_msg = ""
         for combo in combos:
-            key = (tuple(members), combo, attempt, 0.0, self._geo_key(members))
+            key = (tuple(members), combo, attempt, 0.0, self._geo_key(members, True))
             hit = self.ladder_cache.get(key)
             if hit is None:
                 try:
@@ -685,9 +710,10 @@ class _Planner:
         return fit_stepped(self.room, self.ofcs, self.infl, self.infl_base, members, sides,
                            variant, self.cfg.corridor_half_size_m, self.cfg.approach_m)
 
-    def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False) -> str:
+    def _boundary_problem(self, path: InitialPath, grow: float, coarse: bool = False,
+                          measure: bool = True) -> str:
         """:func:`~tractor_gym.planning.detours.boundary_problem` for this plan."""
-        return boundary_problem(self.room, path, grow, coarse)
+        return boundary_problem(self.room, path, grow, coarse, measure)
 
     # ------------------------------------------------------------------ QP
     def _bounds_fn(self, ref_pts: np.ndarray, outward: int = 0, share: float = 1.0,
