@@ -505,6 +505,17 @@ class CollisionWorld:
             self.set_pose(x, y, heading)
         return best, touch
 
+    def step_arrays(self) -> tuple[list[np.ndarray], list[np.ndarray], float]:
+        """The arrays of :meth:`step_clearance` for :func:`tractor_gym.step_kernel.pack`:
+        (float arrays: circles, rects, parts, shapes, shape circles, shape radius, edges,
+        corners; int arrays: is-circle, part sizes, shape sizes; the prune margin m)."""
+        return (
+            [self._k_circles, self._k_rects, self._k_parts, self._k_shapes,
+             self._k_shape_circles, self._k_shape_radius, self._k_edges, self._k_corners],
+            [self._k_is_circle, self._k_n_part, self._k_n_shape],
+            _PRUNE_MARGIN_M,
+        )
+
     # ------------------------------------------------------------------ pickling
     def __getstate__(self) -> dict[str, Any]:
         return {"scenario": self.scenario, "vehicle_params": self.vehicle_params,

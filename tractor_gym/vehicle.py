@@ -43,8 +43,8 @@ import numpy as np
 import yaml
 
 from tractor_gym import kernels
+from tractor_gym import step_kernel as sk
 from tractor_gym.geometry import wrap_angle
-from tractor_gym.kernels import physics_substeps
 from tractor_gym.utils import did_you_mean
 
 __all__ = [
@@ -623,19 +623,13 @@ def _measurement(x: float, y: float, h: float, v: float, d: float) -> Measuremen
 _new_object = object.__new__
 
 
-@dataclass
-class _Noise:  # Gauss-Markov sensor errors and when they were last advanced
-    ex: float = 0.0
-    ey: float = 0.0
-    eh: float = 0.0
-    k: int = 0
-
-
 class Tractor:
     """Mutable rear-axle bicycle simulator with actuator, slip and sensor effects.
 
     Picklable and deep-copyable; a copy continues bit-identically.  Call ``reset`` before
-    stepping when the realism is stochastic (it needs ``rng``).
+    stepping when the realism is stochastic (it needs ``rng``).  The state lives in one float64
+    array (:data:`~tractor_gym.step_kernel.T_X`.. layout) that the compiled step
+    (:mod:`tractor_gym.step_kernel`) advances in place.
     """
 
     def __init__(self, params: VehicleParams, realism: Realism, physics_dt_s: float = 0.01):
@@ -662,8 +656,15 @@ class Tractor:
         self._accel_step = params.max_accel_mps2 * dt if realism.accel_limit else math.inf
         self._walk_step = realism.slip_walk_sigma_rad * math.sqrt(dt)
         self._rk4 = realism.integrator == "rk4"
-        kp = np.empty(kernels.N_PHYSICS_PARAMS)  # the constants of physics_substeps
-        kp[kernels.P_DT] = dt
+        self._noisy = realism.gnss_sigma_m > 0 or realism.heading_sigma_rad > 0
+        self._pose_buf = np.empty((0, 3))  # the substep poses of the last step_n
+        self.reset(0.0, 0.0, 0.0, 0.0, None)
+
+    def _fresh_state(self) -> np.ndarray:
+        """The state array with the constants filled (physics ``P_*`` at ``T_KP``)."""
+        tv = np.zeros(sk.N_TRACTOR)
+        kp = tv[sk.T_KP:]  # the constants of physics_substeps
+        kp[kernels.P_DT] = self.physics_dt_s
         kp[kernels.P_INV_L] = self._inv_L
         kp[kernels.P_N_DELAY] = self._n_delay
         kp[kernels.P_STEER_GAIN] = self._steer_gain
@@ -671,12 +672,13 @@ class Tractor:
         kp[kernels.P_SPEED_GAIN] = self._speed_gain
         kp[kernels.P_ACCEL_STEP] = self._accel_step
         kp[kernels.P_WALK_STEP] = self._walk_step
-        kp[kernels.P_WALK_MAX] = realism.slip_max_rad
-        kp[kernels.P_BIAS] = realism.slip_bias_rad
+        kp[kernels.P_WALK_MAX] = self.realism.slip_max_rad
+        kp[kernels.P_BIAS] = self.realism.slip_bias_rad
         kp[kernels.P_RK4] = 1.0 if self._rk4 else 0.0
-        self._kparams = kp
-        self._pose_buf = np.empty((0, 3))  # the substep poses of the last step_n
-        self.reset(0.0, 0.0, 0.0, 0.0, None)
+        tv[sk.T_OX], tv[sk.T_OY] = self.realism.antenna_offset_m
+        tv[sk.T_NOISE] = 1.0 if self._noisy else 0.0
+        tv[sk.T_COEF_ELAPSED] = -1.0
+        return tv
 
     # ---------------------------------------------------------------- state
     def reset(
@@ -714,56 +716,68 @@ class Tractor:
             s1, s2 = rng.integers(0, 2**63 - 1, size=2)
             self._slip_rng = np.random.default_rng(int(s1))
             self._sensor_rng = np.random.default_rng(int(s2))
-        self._x, self._y, self._phi = x, y, wrap_angle(heading)
-        self._delta, self._v = steer, speed
-        self._walk = 0.0
-        self._k = 0
+        self._tv = tv = self._fresh_state()
+        tv[sk.T_X], tv[sk.T_Y], tv[sk.T_PHI] = x, y, wrap_angle(heading)
+        tv[sk.T_DELTA], tv[sk.T_V] = steer, speed
         self._fifo = np.full(self._n_delay, steer)
-        self._fifo_i = 0
         self._normals = np.empty(0)
-        self._normal_i = 0
-        self._sensor_normals: list[float] = []
-        self._sensor_i = 0
-        # Gauss-Markov coefficients of the last reading interval: (elapsed s, ag, ah, bg, bh)
-        self._noise_coef: tuple[float, ...] = (-1.0, 0.0, 0.0, 0.0, 0.0)
-        self._noise = _Noise()
-        if (r.gnss_sigma_m > 0 or r.heading_sigma_rad > 0) and self._sensor_rng is not None:
+        self._sensor_normals = np.empty(0)
+        if self._noisy and self._sensor_rng is not None:
             w = self._sensor_rng.standard_normal(3)
-            self._noise = _Noise(
-                r.gnss_sigma_m * float(w[0]),
-                r.gnss_sigma_m * float(w[1]),
-                r.heading_sigma_rad * float(w[2]),
-                0,
-            )
+            tv[sk.T_EX] = r.gnss_sigma_m * float(w[0])
+            tv[sk.T_EY] = r.gnss_sigma_m * float(w[1])
+            tv[sk.T_EH] = r.heading_sigma_rad * float(w[2])
 
     @property
     def state(self) -> VehicleState:
         """A copy of the true state."""
-        return VehicleState(
-            self._x,
-            self._y,
-            self._phi,
-            self._delta,
-            self._v,
-            self.realism.slip_bias_rad + self._walk,
-        )
+        x, y, phi, d, v, walk = self._tv[:6].tolist()
+        return VehicleState(x, y, phi, d, v, self.realism.slip_bias_rad + walk)
 
     @property
     def time_s(self) -> float:
         """Simulated time since reset."""
-        return self._k * self.physics_dt_s
+        return int(self._tv[sk.T_K]) * self.physics_dt_s
 
-    def _refill_normals(self, n: int) -> int:
+    def _refill_normals(self, n: int) -> None:
         """Make at least ``n`` unused slip-walk normals available (the unused rest followed by
-        fresh blocks: the same sequence as drawing them one by one); returns the next index."""
+        fresh blocks: the same sequence as drawing them one by one)."""
         if self._slip_rng is None:
             raise RuntimeError("Tractor: realism has a slip walk; call reset(..., rng=...) first")
-        rest = self._normals[self._normal_i:]
+        rest = self._normals[int(self._tv[sk.T_NI]):]
         blocks = -(-(n - len(rest)) // _NORMAL_BLOCK)
         fresh = self._slip_rng.standard_normal(blocks * _NORMAL_BLOCK)
         self._normals = np.concatenate((rest, fresh)) if len(rest) else fresh
-        self._normal_i = 0
-        return 0
+        self._tv[sk.T_NI] = 0
+
+    def prepare(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ready ``n`` physics steps and the reading after them (the random numbers and the
+        sensor errors' coefficients, drawn and computed here in Python):
+        (FIFO, slip normals, sensor normals) for :mod:`tractor_gym.step_kernel`."""
+        tv = self._tv
+        if self._walk_step and tv[sk.T_NI] + n > len(self._normals):
+            self._refill_normals(n)
+        if self._noisy and tv[sk.T_NK] != tv[sk.T_K] + n:
+            self._ready_reading((int(tv[sk.T_K]) + n - int(tv[sk.T_NK])) * self.physics_dt_s)
+        return self._fifo, self._normals, self._sensor_normals
+
+    def _ready_reading(self, elapsed: float) -> None:
+        """Sensor normals for one more reading and the Gauss-Markov coefficients of a reading
+        ``elapsed`` s after the last one (computed once per distinct interval)."""
+        if self._sensor_rng is None:
+            raise RuntimeError("Tractor: realism has sensor noise; call reset(..., rng=...) first")
+        tv = self._tv
+        if tv[sk.T_SI] >= len(self._sensor_normals):
+            self._sensor_normals = self._sensor_rng.standard_normal(_SENSOR_BLOCK)
+            tv[sk.T_SI] = 0
+        if tv[sk.T_COEF_ELAPSED] != elapsed:  # the usual case: readings a fixed interval apart
+            r = self.realism
+            ag = math.exp(-elapsed / r.gnss_tau_s) if r.gnss_tau_s > 0 else 0.0
+            ah = math.exp(-elapsed / r.heading_tau_s) if r.heading_tau_s > 0 else 0.0
+            tv[sk.T_AG], tv[sk.T_AH] = ag, ah
+            tv[sk.T_BG] = r.gnss_sigma_m * math.sqrt(1.0 - ag * ag)
+            tv[sk.T_BH] = r.heading_sigma_rad * math.sqrt(1.0 - ah * ah)
+            tv[sk.T_COEF_ELAPSED] = elapsed
 
     # ---------------------------------------------------------------- dynamics
     def step(self, steer_cmd_rad: float, speed_cmd_mps: float) -> VehicleState:
@@ -798,73 +812,40 @@ class Tractor:
             not isinstance(n, (int, np.integer)) or isinstance(n, bool)
         )) or n < 1:
             raise ValueError(f"step_n n must be an integer >= 1, got {n!r}")
-        ms = self._max_steer
-        if sc > ms:
-            sc = ms
-        elif sc < -ms:
-            sc = -ms
-        if vc < 0.0:
-            vc = 0.0
-        elif vc > self._max_speed:
-            vc = self._max_speed
-
-        ni = self._normal_i
-        if self._walk_step and ni + n > len(self._normals):
-            ni = self._refill_normals(n)
-        buf = self._pose_buf
-        if buf.shape[0] < n:
-            buf = self._pose_buf = np.empty((n, 3))
-        x, y, phi, d, v, walk, fi, ni = physics_substeps(
-            self._x, self._y, self._phi, self._delta, self._v, self._walk, self._fifo_i, ni,
-            sc, vc, n, self._kparams, self._fifo, self._normals, buf,
-        )
+        n = int(n)
+        if self._walk_step and self._tv[sk.T_NI] + n > len(self._normals):
+            self._refill_normals(n)
+        sk.vehicle_substeps(self._tv, sc, vc, n, self._max_steer, self._max_speed, self._fifo,
+                            self._normals, self.pose_buffer(n))
         if poses is not None:
-            poses.extend(map(tuple, buf[:n].tolist()))
+            poses.extend(map(tuple, self._pose_buf[:n].tolist()))
+        return self.state
 
-        self._x, self._y, self._phi = x, y, phi
-        self._delta, self._v, self._walk = d, v, walk
-        self._fifo_i = fi
-        self._normal_i = ni
-        self._k += n
-        return VehicleState(x, y, phi, d, v, self.realism.slip_bias_rad + walk)
+    def pose_buffer(self, n: int) -> np.ndarray:
+        """The (>= n, 3) array that the substep poses of a step of ``n`` go to."""
+        if self._pose_buf.shape[0] < n:
+            self._pose_buf = np.empty((n, 3))
+        return self._pose_buf
 
     # ---------------------------------------------------------------- sensors
-    def _advance_noise(self) -> _Noise:
-        nz = self._noise
-        r = self.realism
-        if nz.k == self._k or not (r.gnss_sigma_m > 0 or r.heading_sigma_rad > 0):
-            return nz
-        if self._sensor_rng is None:
-            raise RuntimeError("Tractor: realism has sensor noise; call reset(..., rng=...) first")
-        elapsed = (self._k - nz.k) * self.physics_dt_s
-        i = self._sensor_i
-        w = self._sensor_normals
-        if i >= len(w):
-            w = self._sensor_normals = self._sensor_rng.standard_normal(_SENSOR_BLOCK).tolist()
-            i = 0
-        self._sensor_i = i + 3
-        w0, w1, w2 = w[i], w[i + 1], w[i + 2]
-        coef = self._noise_coef
-        if coef[0] == elapsed:  # the usual case: readings a fixed number of steps apart
-            ag, ah, bg, bh = coef[1:]
-        else:
-            ag = math.exp(-elapsed / r.gnss_tau_s) if r.gnss_tau_s > 0 else 0.0
-            ah = math.exp(-elapsed / r.heading_tau_s) if r.heading_tau_s > 0 else 0.0
-            bg = r.gnss_sigma_m * math.sqrt(1.0 - ag * ag)
-            bh = r.heading_sigma_rad * math.sqrt(1.0 - ah * ah)
-            self._noise_coef = (elapsed, ag, ah, bg, bh)
-        # in place: the reading's errors are copied into each Measurement
-        nz.ex, nz.ey, nz.eh, nz.k = (
-            ag * nz.ex + bg * w0, ag * nz.ey + bg * w1, ah * nz.eh + bh * w2, self._k
-        )
-        return nz
-
     def measure(self) -> Measurement:
         """Sensor reading now (taking it twice at the same time returns the same reading)."""
-        nz = self._advance_noise()
-        ox, oy = self.realism.antenna_offset_m
-        mx, my, mh = kernels.sensed_pose(self._x, self._y, self._phi, ox, oy, nz.ex, nz.ey, nz.eh)
-        return _measurement(mx, my, mh, self._v, self._delta)
+        tv = self._tv
+        if self._noisy and tv[sk.T_NK] != tv[sk.T_K]:
+            self._ready_reading((int(tv[sk.T_K]) - int(tv[sk.T_NK])) * self.physics_dt_s)
+        mx, my, mh = sk.vehicle_reading(tv, self._sensor_normals)
+        return _measurement(mx, my, mh, float(tv[sk.T_V]), float(tv[sk.T_DELTA]))
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """The true (x m, y m, heading rad) of the rear axle."""
+        x, y, h = self._tv[:3].tolist()
+        return x, y, h
+
+    @property
+    def state_array(self) -> np.ndarray:
+        """The state array itself (``T_*`` layout; the compiled step writes it in place)."""
+        return self._tv
 
     def __repr__(self) -> str:
         return (

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tractor_gym import kernels
+from tractor_gym import step_kernel as sk
 from tractor_gym.collision import CollisionWorld
 from tractor_gym.geometry import ReferencePath
 from tractor_gym.vehicle import Measurement, Realism, Tractor, VehicleParams, VehicleState
@@ -92,22 +93,71 @@ class EpisodeSimulator:
         self.tractor = Tractor(params, realism, self.physics_dt_s)
         self.tractor.reset(x0, y0, h0, speed_mps, noise_rng)
         world.set_pose(x0, y0, h0)
-        self.steps = 0
-        self.time_s = 0.0
         self._in_contact: tuple[str, int] | None = None
-        self.measurement: Measurement = self.tractor.measure()
-        m = self.measurement
+        self._pack = _episode_pack(world, true_ref, agent_ref)
+        sv = self._sv = np.zeros(sk.N_SIM_STATE)
+        sv[sk.S_NSUB] = self.n_substeps
+        sv[sk.S_CONTROL_DT] = self.control_dt_s
+        sv[sk.S_TRUE_LEN] = self._true_len
+        sv[sk.S_REACH] = self.step_reach_m
+        sv[sk.S_RANGE] = world.clearance_range_m
+        sv[sk.S_MARGIN] = world.step_arrays()[2]
+        sv[sk.S_VEHICLE_RADIUS] = world.vehicle_radius_m
+        sv[sk.S_TRUE_WINDOW] = true_ref.projection_args()[0]
+        sv[sk.S_AGENT_WINDOW] = agent_ref.projection_args()[0]
+        m = self.tractor.measure()
+        sv[sk.S_MEAS_X], sv[sk.S_MEAS_Y], sv[sk.S_MEAS_H] = m.x_m, m.y_m, m.heading_rad
         p = agent_ref.project(m.x_m, m.y_m)
-        #: (s, lateral error, path heading, curvature, index) of the sensed pose on agent_ref
-        self.sensed = (p.s, p.lateral_error, p.path_heading, p.curvature, p.index)
+        sv[sk.S_SENSED:sk.S_SENSED + 5] = (p.s, p.lateral_error, p.path_heading, p.curvature,
+                                           p.index)
         st = self.tractor.state
-        self.pose = (st.x_m, st.y_m, st.heading_rad)
         tp = true_ref.project(st.x_m, st.y_m)
         self.initial_truth = tp
-        self._true_idx = tp.index
-        self.s_progress_m = min(max(tp.s, 0.0), self._true_len)
-        self.clearance_m, gap = world.obstacle_clearance(st.x_m, st.y_m, st.heading_rad)
-        self._sweep_next = world.could_touch(st.x_m, st.y_m, st.heading_rad, self.step_reach_m, gap)
+        sv[sk.S_TRUE_IDX] = tp.index
+        sv[sk.S_S_PROGRESS] = min(max(tp.s, 0.0), self._true_len)
+        clearance, gap = world.obstacle_clearance(st.x_m, st.y_m, st.heading_rad)
+        sv[sk.S_CLEARANCE] = clearance
+        sv[sk.S_SWEEP] = world.could_touch(st.x_m, st.y_m, st.heading_rad, self.step_reach_m, gap)
+
+    # ------------------------------------------------------------------------------- state
+    @property
+    def steps(self) -> int:
+        """Control steps since reset."""
+        return int(self._sv[sk.S_STEPS])
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since reset, s."""
+        return float(self._sv[sk.S_TIME])
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """The true (x m, y m, heading rad) of the rear axle."""
+        return self.tractor.pose
+
+    @property
+    def s_progress_m(self) -> float:
+        """Arc length of the true pose on the verified path, clamped to [0, length], m."""
+        return float(self._sv[sk.S_S_PROGRESS])
+
+    @property
+    def clearance_m(self) -> float:
+        """Least distance to the obstacles at the last step's end (0 on contact), m."""
+        return float(self._sv[sk.S_CLEARANCE])
+
+    @property
+    def measurement(self) -> Measurement:
+        """The last sensor reading (the sensed rear-axle pose; speed and steering exact)."""
+        sv, tv = self._sv, self.tractor.state_array
+        return Measurement(float(sv[sk.S_MEAS_X]), float(sv[sk.S_MEAS_Y]),
+                           float(sv[sk.S_MEAS_H]), float(tv[sk.T_V]), float(tv[sk.T_DELTA]))
+
+    @property
+    def sensed(self) -> tuple[float, float, float, float, int]:
+        """(s, lateral error, path heading, curvature, segment index) of the sensed pose on the
+        agent's reference."""
+        s, lat, ph, k, idx = self._sv[sk.S_SENSED:sk.S_SENSED + 5].tolist()
+        return s, lat, ph, k, int(idx)
 
     # ------------------------------------------------------------------------------- commands
     def pursuit_steer(self, lookahead_m: float) -> tuple[float, float, float]:
@@ -115,34 +165,28 @@ class EpisodeSimulator:
         Euclidean goal point ``lookahead_m`` ahead on the agent's reference (one compiled call,
         :func:`~tractor_gym.kernels.pursuit_command`: :meth:`ReferencePath.goal_point_near` and
         :func:`~tractor_gym.control.pure_pursuit_steer`)."""
-        m = self.measurement
+        sv = self._sv
         return kernels.pursuit_command(
-            self.sensed[0], lookahead_m, m.x_m, m.y_m, m.heading_rad, *self._agent_path,
-            self._L, self._max_steer,
+            float(sv[sk.S_SENSED]), lookahead_m, float(sv[sk.S_MEAS_X]), float(sv[sk.S_MEAS_Y]),
+            float(sv[sk.S_MEAS_H]), *self._agent_path, self._L, self._max_steer,
         )
 
     # ------------------------------------------------------------------------------- physics
-    def _swept_substeps(
-        self, steer_cmd: float, speed_cmd: float
-    ) -> tuple[VehicleState, bool, bool, float | None, int | None]:
-        """The substeps of one control step, each checked for contact: (last state, collided,
-        boundary, contact time, contact index)."""
-        tr = self.tractor
-        t0 = self.time_s
+    def _contact(self, poses: np.ndarray, t0: float) -> tuple[bool, bool, float | None, int | None]:
+        """The swept contact test of the substep poses (rows x, y, heading) of the control step
+        that started at ``t0`` s: (collided, boundary, contact time, contact index)."""
         dt = self.physics_dt_s
-        poses: list[tuple[float, float, float]] = []
-        st = tr.step_n(steer_cmd, speed_cmd, self.n_substeps, poses)
         world = self.world
         if self.collision_terminal:
             hit = world.sweep(poses)
             if hit is None:
-                return st, False, False, None, None
+                return False, False, None, None
             c = world.last_contact
             boundary = c is not None and c.target == "boundary"
-            return st, True, boundary, t0 + (hit + 1) * dt, None if c is None else int(c.index)
+            return True, boundary, t0 + (hit + 1) * dt, None if c is None else int(c.index)
         collided = False
         contact_t = None
-        for i, (px, py, ph) in enumerate(poses):
+        for i, (px, py, ph) in enumerate(poses.tolist()):
             world.set_pose(px, py, ph)
             c = world.query()
             if c is None:
@@ -150,49 +194,66 @@ class EpisodeSimulator:
                 continue
             ident = (c.target, c.index)
             if c.target == "boundary":
-                return st, True, True, t0 + (i + 1) * dt, None
+                return True, True, t0 + (i + 1) * dt, None
             if ident != self._in_contact:
                 self._in_contact = ident
                 if not collided:
                     collided = True
                     contact_t = t0 + (i + 1) * dt
-        return st, collided, False, contact_t, None
+        return collided, False, contact_t, None
 
     def step(self, steer_cmd: float, speed_cmd: float) -> StepOutcome:
         """Hold ``steer_cmd`` (rad) and ``speed_cmd`` (m/s) for one control step."""
-        x0, y0, _ = self.pose
-        if self._sweep_next or self.sweep_every_step:
-            st, collided, boundary, contact_t, contact_index = self._swept_substeps(
-                steer_cmd, speed_cmd
+        tr = self.tractor
+        n = self.n_substeps
+        fifo, normals, w = tr.prepare(n)
+        sv, tv = self._sv, tr.state_array
+        fbuf, ibuf, lay = self._pack
+        poses = tr.pose_buffer(n)
+        p = self.params
+        if sv[sk.S_SWEEP] or self.sweep_every_step:
+            x0, y0 = float(tv[sk.T_X]), float(tv[sk.T_Y])
+            t0 = float(sv[sk.S_TIME])
+            sk.vehicle_substeps(tv, steer_cmd, speed_cmd, n, p.max_steer_rad, p.max_speed_mps,
+                                fifo, normals, poses)
+            collided, boundary, contact_t, contact_index = self._contact(poses[:n], t0)
+            step_len, s_true, e_true, he_true, ds, need = sk.finish_step(
+                sv, tv, fbuf, ibuf, lay, w, x0, y0, collided
             )
         else:  # no contact is possible during this step
             self._in_contact = None
-            st = self.tractor.step_n(steer_cmd, speed_cmd, self.n_substeps)
             collided = boundary = False
             contact_t = contact_index = None
-        self.steps += 1
-        self.time_s = self.steps * self.control_dt_s
-        x, y, h = st.x_m, st.y_m, st.heading_rad
-        self.pose = (x, y, h)
-
-        # truth on the verified path (one compiled call: step length, projection, clamped s)
-        step_len, s_true, e_true, he_true, self.s_progress_m, ds, self._true_idx = (
-            kernels.truth_step(
-                x, y, h, x0, y0, self._true_idx, *self._true_proj, self._true_len,
-                self.s_progress_m,
+            step_len, s_true, e_true, he_true, ds, need = sk.free_step(
+                sv, tv, fbuf, ibuf, lay, steer_cmd, speed_cmd, p.max_steer_rad,
+                p.max_speed_mps, fifo, normals, w, poses,
             )
-        )
-
-        # sensors on the agent's reference
-        meas = self.tractor.measure()
-        self.measurement = meas
-        self.sensed = self.agent_ref.project_near(meas.x_m, meas.y_m, self.sensed[4])
-
-        clearance, self._sweep_next = self.world.step_clearance(
-            x, y, h, self.step_reach_m, collided
-        )
-        self.clearance_m = clearance
+        if need:  # where CollisionWorld.obstacle_clearance leaves the world
+            self.world.set_pose(*tr.pose)
         return StepOutcome(
-            st, step_len, collided, boundary, contact_t, contact_index,
-            s_true, e_true, he_true, ds, clearance,
+            tr.state, step_len, collided, boundary, contact_t, contact_index,
+            s_true, e_true, he_true, ds, float(sv[sk.S_CLEARANCE]),
         )
+
+
+def _episode_pack(
+    world: CollisionWorld, true_ref: ReferencePath, agent_ref: ReferencePath
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The packed constant arrays of :mod:`tractor_gym.step_kernel` for an episode on these
+    (shared, immutable) parts, built once per triple and kept for the last 256 (~0.2 MB each)."""
+    key = (id(world), id(true_ref), id(agent_ref))
+    hit = _PACKS.get(key)
+    if hit is not None and hit[0] is world and hit[1] is true_ref and hit[2] is agent_ref:
+        return hit[3]
+    floats, ints, _ = world.step_arrays()
+    out = sk.pack([*true_ref.projection_args()[1:], *agent_ref.projection_args()[1:], *floats],
+                  ints)
+    if len(_PACKS) >= _MAX_PACKS:
+        _PACKS.pop(next(iter(_PACKS)))
+    _PACKS[key] = (world, true_ref, agent_ref, out)
+    return out
+
+
+# (world, true ref, agent ref, pack) by the parts' ids; the parts are held so ids stay theirs
+_PACKS: dict[tuple[int, int, int], tuple] = {}
+_MAX_PACKS = 256
