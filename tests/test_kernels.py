@@ -13,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tractor_gym import kernels
+from tractor_gym import step_kernel as sk
 from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 from tractor_gym.geometry import ReferencePath, wrap_angle
 from tractor_gym.vehicle import Realism, Tractor, load_vehicle
@@ -133,7 +134,7 @@ def test_encode_observation_compiled_equals_interpreted(seed, action_type):
         sim, m = env.sim, env.sim.measurement
         args = (
             sim.sensed[0], sim.sensed[1], sim.sensed[2], m.x_m, m.y_m, m.heading_rad,
-            m.speed_mps, m.steer_rad, env._steer_cmd, *env._last_action, enc._kparams,
+            m.speed_mps, m.steer_rad, *env._ev[sk.E_STEER_CMD:sk.E_A1 + 1].tolist(), enc._kparams,
             enc._curv_grid, enc._curv_offsets, enc._obstacles, enc._windows, enc._low, enc._high,
         )
         a = kernels.encode_observation(*args)

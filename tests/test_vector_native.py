@@ -429,92 +429,79 @@ def test_step_info_reads_the_row_as_the_layout_says():
 
 
 @pytest.mark.parametrize("action_type", ["pursuit", "steering"])
-def test_a_real_step_puts_every_value_in_its_layout_column(monkeypatch, action_type):
-    """env.step's info against the objects the step was made of (the simulator's outcome, the
-    episode end, the reward terms, the mapped action, the goal point), key by key of
-    STEP_INFO_LAYOUT: a value added to or dropped from the row (a new reward term) cannot shift
-    the keys after it silently; a row of the wrong width is a RuntimeError."""
+def test_a_real_step_puts_every_value_in_its_layout_column(action_type):
+    """env.step's info (one compiled call, step_kernel.env_step / begin_step + end_step) against
+    a twin episode stepped through the separate public pieces (the action parse and map, the
+    pursuit, EpisodeSimulator.step, EpisodeRules.end and reward), key by key of
+    STEP_INFO_LAYOUT, collisions included: a value added to or dropped from the row (a new
+    reward term) cannot shift the keys after it silently."""
     from tractor_gym.envs import tractor_avoid
-    from tractor_gym.envs.actions import ActionMapper
-    from tractor_gym.envs.rewards import REWARD_TERMS, TERMINATIONS, EpisodeRules
-    from tractor_gym.envs.simulator import EpisodeSimulator
+    from tractor_gym.envs.rewards import REWARD_TERMS, TERMINATIONS
     from tractor_gym.envs.tractor_avoid import STEP_INFO_LAYOUT
 
-    seen: dict = {}
-
-    def spy(cls, name, key):
-        orig = getattr(cls, name)
-
-        def wrapped(*args, **kwargs):
-            seen[key] = (args[1:], orig(*args, **kwargs))
-            return seen[key][1]
-        monkeypatch.setattr(cls, name, wrapped)
-
-    spy(EpisodeSimulator, "step", "step")
-    spy(EpisodeSimulator, "pursuit_steer", "pursuit")
-    spy(EpisodeRules, "end", "end")
-    spy(EpisodeRules, "reward", "reward")
-    spy(ActionMapper, "map_unit", "map")
-    orig_parse = tractor_avoid.parse_action
-    monkeypatch.setattr(tractor_avoid, "parse_action",
-                        lambda a: seen.setdefault("parse", orig_parse(a)) and seen["parse"])
-
-    env = _scalar({"split": "test", "realism": "field", "action_type": action_type,
-                   "max_lateral_error_m": 50.0})
-    env.reset(seed=3, options={"index": 1})
-    rng = np.random.default_rng(3)
-    clipped_seen = set()
-    for _ in range(60):
-        seen.clear()
-        action = _policy(rng, np.array([0.3, 0.5]), 1.0)
-        _, reward, terminated, truncated, info = env.step(action)
-        sim, (_, out) = env.sim, seen["step"]
-        (steer_cmd, v_cmd), _ = seen["step"]
-        end, (_, (_, terms)) = seen["end"][1], seen["reward"]
-        (_, (first, v_map)), clipped = seen["map"], seen["parse"][2]
-        m = sim.measurement
-        collided = bool(out.collided)
-        want = {
-            "t_s": sim.time_s, "true_pose": list(sim.pose),
-            "true_lateral_error": out.lateral_error_m,
-            "true_heading_error": out.heading_error_rad,
-            "sensed_pose": [m.x_m, m.y_m, m.heading_rad],
-            "speed_mps": out.state.speed_mps, "steer_rad": out.state.steer_rad,
-            "steer_cmd_rad": steer_cmd, "target_speed_mps": v_cmd,
-            "lookahead_m": first if action_type == "pursuit" else 0.0,
-            "lookahead_point": (list(seen["pursuit"][1][1:]) if action_type == "pursuit"
-                                else [0.0, 0.0]),
-            "progress": sim.s_progress_m / sim.true_ref.length,
-            "min_clearance_m": out.clearance_m, "collision": collided,
-            "cost": float(collided),
-            "collision_time_s": out.contact_time_s if collided else -1.0,
-            "collision_boundary": collided and out.boundary_hit,
-            "collision_index": (out.contact_index if collided and out.contact_index is not None
-                                else -1),
-            "is_success": end.success,
-            **{f"reward_{t}": terms[t] for t in REWARD_TERMS},
-            "action_clipped": clipped,
-            "termination_code": (TERMINATIONS.index(end.termination)
-                                 if terminated or truncated else 0),
-        }
-        assert v_map == v_cmd and list(terms) == list(REWARD_TERMS)
-        assert [k for k, _, _ in STEP_INFO_LAYOUT] == list(want)
-        for key, _, width in STEP_INFO_LAYOUT:
-            got = info[key]
-            got = got.tolist() if width > 1 else got
-            assert got == want[key], (key, got, want[key])
-        assert reward == pytest.approx(sum(terms.values()), abs=1e-12)
-        clipped_seen.add(clipped)
-        if terminated or truncated:
-            break
+    cfg = {"split": "test", "realism": "field", "action_type": action_type,
+           "max_lateral_error_m": 50.0, "collision_terminal": False}
+    env, twin = _scalar(cfg), _scalar(cfg)
+    clipped_seen, collided_seen = set(), set()
+    # the last episode steers hard (steering) or looks far ahead (pursuit): it collides
+    for index, base in ((1, (0.3, 0.5)), (4, (0.3, 0.5)), (7, (0.9, 0.9))):
+        env.reset(seed=3, options={"index": index})
+        twin.reset(seed=3, options={"index": index})
+        rng = np.random.default_rng(index)
+        prev, collisions, path_len = 0.0, 0, 0.0
+        for _ in range(2000):
+            action = _policy(rng, np.array(base), 1.0 if index != 7 else 0.05)
+            _, reward, terminated, truncated, info = env.step(action)
+            a0, a1, clipped = tractor_avoid.parse_action(action)
+            first, v_cmd = twin.action_mapper.map_unit(a0, a1)
+            sim = twin.sim
+            if action_type == "pursuit":
+                steer_cmd, gx, gy = sim.pursuit_steer(first)
+            else:
+                steer_cmd, gx, gy = first, 0.0, 0.0
+            out = sim.step(steer_cmd, v_cmd)
+            path_len += out.step_length_m
+            collisions += int(out.collided)
+            end = twin._rules.end(out, collisions, path_len, sim.time_s)
+            want_reward, terms = twin._rules.reward(out, steer_cmd - prev, end)
+            prev = steer_cmd
+            m = sim.measurement
+            collided = bool(out.collided)
+            want = {
+                "t_s": sim.time_s, "true_pose": list(sim.pose),
+                "true_lateral_error": out.lateral_error_m,
+                "true_heading_error": out.heading_error_rad,
+                "sensed_pose": [m.x_m, m.y_m, m.heading_rad],
+                "speed_mps": out.state.speed_mps, "steer_rad": out.state.steer_rad,
+                "steer_cmd_rad": steer_cmd, "target_speed_mps": v_cmd,
+                "lookahead_m": first if action_type == "pursuit" else 0.0,
+                "lookahead_point": [gx, gy],
+                "progress": sim.s_progress_m / sim.true_ref.length,
+                "min_clearance_m": out.clearance_m, "collision": collided,
+                "cost": float(collided),
+                "collision_time_s": out.contact_time_s if collided else -1.0,
+                "collision_boundary": collided and out.boundary_hit,
+                "collision_index": (out.contact_index if collided and out.contact_index
+                                    is not None else -1),
+                "is_success": end.success,
+                **{f"reward_{t}": terms[t] for t in REWARD_TERMS},
+                "action_clipped": clipped,
+                "termination_code": (TERMINATIONS.index(end.termination)
+                                     if end.terminated or end.truncated else 0),
+            }
+            assert list(terms) == list(REWARD_TERMS)
+            assert [k for k, _, _ in STEP_INFO_LAYOUT] == list(want)
+            for key, _, width in STEP_INFO_LAYOUT:
+                got = info[key]
+                got = got.tolist() if width > 1 else got
+                assert got == want[key], (key, got, want[key])
+            assert reward == want_reward == pytest.approx(sum(terms.values()), abs=1e-12)
+            assert (terminated, truncated) == (end.terminated, end.truncated)
+            clipped_seen.add(clipped)
+            collided_seen.add(collided)
+            if terminated or truncated:
+                assert info["episode_metrics"]["collisions"] == collisions
+                assert info["episode_metrics"]["path_length_m"] == path_len
+                break
     assert clipped_seen == {False, True}
-
-    def one_term_more(self, *args):
-        reward, terms = orig_reward(self, *args)
-        return reward, {**terms, "extra": 0.0}
-
-    orig_reward = EpisodeRules.reward
-    monkeypatch.setattr(EpisodeRules, "reward", one_term_more)
-    env.reset(seed=3, options={"index": 1})
-    with pytest.raises(RuntimeError, match=r"row has 34 columns, STEP_INFO_LAYOUT 33"):
-        env.step(np.array([0.3, 0.5], dtype=np.float32))
+    assert collided_seen == {False, True}

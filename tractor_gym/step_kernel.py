@@ -114,7 +114,6 @@ F_TRUE_SEG, F_TRUE_S, F_TRUE_H, F_TRUE_K = 0, 1, 2, 3
 F_AGENT_SEG, F_AGENT_S, F_AGENT_H, F_AGENT_K = 4, 5, 6, 7
 F_CIRCLES, F_RECTS, F_PARTS, F_SHAPES, F_SHAPE_CIRCLES, F_SHAPE_RADIUS = 8, 9, 10, 11, 12, 13
 F_EDGES, F_CORNERS = 14, 15
-N_FLOAT_ARRAYS = 16
 I_IS_CIRCLE, I_N_PART, I_N_SHAPE = 0, 1, 2
 N_INT_ARRAYS = 3
 
@@ -136,6 +135,8 @@ def pack(
     for j, a in enumerate(ints):
         lay[len(floats) + j] = (off, a.size, 1, 1)
         off += a.size
+    if len(ints) != N_INT_ARRAYS:
+        raise ValueError(f"pack needs the {N_INT_ARRAYS} int arrays I_*, got {len(ints)}")
     ibuf = np.concatenate([np.asarray(a, dtype=np.int64).ravel() for a in ints])
     return fbuf, ibuf, lay
 
@@ -160,8 +161,9 @@ def _f3(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
 
 @njit(cache=True)
 def _i1(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
-    o = lay[N_FLOAT_ARRAYS + j, 0]
-    return buf[o:o + lay[N_FLOAT_ARRAYS + j, 1]]
+    q = lay.shape[0] - N_INT_ARRAYS + j  # the int arrays' rows come last
+    o = lay[q, 0]
+    return buf[o:o + lay[q, 1]]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -271,3 +273,235 @@ def free_step(
     vehicle_substeps(tv, steer_cmd, speed_cmd, int(sv[S_NSUB]), max_steer_rad, max_speed_mps,
                      fifo, normals, poses)
     return finish_step(sv, tv, fbuf, ibuf, lay, w, x0, y0, False)
+
+
+# --------------------------------------------------------------------------------------------------
+# the env's step around the simulator's (envs.tractor_avoid.TractorAvoidEnv.advance)
+# --------------------------------------------------------------------------------------------------
+# ---- the episode rules' constants (EpisodeRules.params; envs.rewards)
+R_W_PROGRESS, R_W_LATERAL, R_LAT_SCALE, R_LAT_CAP, R_TIME = 0, 1, 2, 3, 4
+R_W_COMFORT, R_W_COLLISION, R_W_OFF_PATH, R_W_SUCCESS = 5, 6, 7, 8
+R_LEN = 9  # length of the verified path, m
+R_MAX_LAT = 10  # off-path limit, m
+R_END_S = 11  # arc length that counts as the end, m
+R_COLL_TERMINAL = 12  # 1: an obstacle contact ends the episode
+R_MIN_SPEED = 13  # least mean speed of a success, m/s
+R_TIME_LIMIT = 14  # s
+R_MAX_STEER = 15  # rad
+N_RULES = 16
+TIME_EPS_S = 1e-9  # a step ends past the time limit only if later by more than float drift
+
+# termination codes: the index into envs.rewards.TERMINATIONS
+C_NONE, C_SUCCESS, C_END_FAILED, C_COLLISION, C_BOUNDARY, C_OFF_PATH, C_TIME_LIMIT = range(7)
+
+# ---- the env's episode state and constants (TractorAvoidEnv's array)
+E_STEER_CMD = 0  # the last steering command, rad
+E_A0, E_A1 = 1, 2  # the last (clipped) action
+E_PATH_LEN = 3  # path length so far, m
+E_COLLISIONS = 4  # contacts so far
+E_MIN_CLEAR = 5  # least clearance so far, m
+E_FIRST_COLL_T = 6  # time of the first contact, s (NaN: none)
+E_PURSUIT = 7  # 1: the action's first component is a look-ahead distance
+E_WHEELBASE = 8  # m
+E_MAX_STEER = 9  # rad
+E_MAX_SPEED = 10  # m/s
+E_GX, E_GY = 11, 12  # the last pursuit goal point, m
+E_RULES = 13  # the rules' constants (R_* layout) follow
+E_OBS = E_RULES + N_RULES  # then the observation's (kernels.O_* layout)
+N_ENV = E_OBS + kernels.N_OBS_PARAMS
+
+# ---- the step-info row (envs.tractor_avoid.STEP_INFO_LAYOUT, checked there)
+ROW_T, ROW_TRUE_POSE, ROW_TRUE_LAT, ROW_TRUE_HEADING, ROW_SENSED_POSE = 0, 1, 4, 5, 6
+ROW_SPEED, ROW_STEER, ROW_STEER_CMD, ROW_TARGET_SPEED, ROW_LOOKAHEAD = 9, 10, 11, 12, 13
+ROW_LOOKAHEAD_POINT, ROW_PROGRESS, ROW_CLEARANCE, ROW_COLLISION, ROW_COST = 14, 16, 17, 18, 19
+ROW_COLLISION_T, ROW_BOUNDARY, ROW_COLLISION_INDEX, ROW_SUCCESS, ROW_REWARDS = 20, 21, 22, 23, 24
+ROW_CLIPPED = ROW_REWARDS + 7
+ROW_TERMINATION = ROW_CLIPPED + 1
+ROW_WIDTH = ROW_TERMINATION + 1
+
+# ---- the recorder's series (envs.metrics.EpisodeRecorder.series), one row per control step
+H_T, H_X, H_Y, H_HEADING, H_LAT, H_HEADING_ERR, H_STEER, H_IN_DETOUR = range(8)
+N_SERIES = 8
+
+# ---- the env's packed arrays after the simulator's (indices into the layout table)
+F_AGENT_X, F_AGENT_Y, F_AGENT_SS, F_AGENT_HH = 16, 17, 18, 19  # the agent's sampled path
+F_OBS_GRID, F_OBS_OFFSETS, F_OBS_OBSTACLES, F_OBS_WINDOWS = 20, 21, 22, 23
+F_OBS_LOW, F_OBS_HIGH = 24, 25
+F_WINDOWS_TRUE = 26  # detour windows on the verified path (W, 2), m
+N_ENV_FLOAT_ARRAYS = 27
+
+
+@njit(cache=True)
+def episode_end(
+    r: np.ndarray, collided: bool, boundary: bool, s_true: float, lat: float,
+    collisions: float, path_len: float, time_s: float,
+) -> tuple[bool, bool, int, bool, bool]:
+    """(terminated, truncated, termination code ``C_*``, success, end reached) of a step with
+    the rules' constants ``r`` (``R_*``): contact ends the episode (the boundary always,
+    obstacles when collision-terminal), then off path, then the end reached; past the time limit
+    it is truncated. Success = end reached, no contact this episode (``collisions``, this step's
+    included), mean speed ``path_len / time_s`` fast enough."""
+    terminated = False
+    code = C_NONE
+    reached_end = s_true >= r[R_END_S]
+    if collided and (boundary or r[R_COLL_TERMINAL] != 0.0):
+        terminated = True
+        code = C_BOUNDARY if boundary else C_COLLISION
+    elif abs(lat) > r[R_MAX_LAT]:
+        terminated = True
+        code = C_OFF_PATH
+    elif reached_end:
+        terminated = True
+    success = (reached_end and code == C_NONE and collisions == 0.0
+               and path_len / time_s >= r[R_MIN_SPEED])
+    if reached_end and code == C_NONE:
+        code = C_SUCCESS if success else C_END_FAILED
+    truncated = time_s > r[R_TIME_LIMIT] + TIME_EPS_S and not terminated
+    if truncated:
+        code = C_TIME_LIMIT
+    return terminated, truncated, code, success, reached_end
+
+
+@njit(cache=True)
+def reward_terms(
+    r: np.ndarray, progress_m: float, lat: float, step_len: float, steer_change: float,
+    collided: bool, code: int, success: bool, out: np.ndarray,
+) -> float:
+    """The reward of a step: its terms progress, lateral, time, comfort, collision, off path,
+    success (``envs.rewards.REWARD_TERMS`` order) written to ``out[:7]``; returns their sum."""
+    r_prog = r[R_W_PROGRESS] * progress_m / r[R_LEN]
+    la = abs(lat) / r[R_LAT_SCALE]
+    cap = r[R_LAT_CAP]
+    r_lat = -r[R_W_LATERAL] * (la if la < cap else cap) * step_len / r[R_LEN]
+    r_time = r[R_TIME]
+    r_comf = -r[R_W_COMFORT] * abs(steer_change) / r[R_MAX_STEER]
+    r_coll = -r[R_W_COLLISION] if collided else 0.0
+    r_off = -r[R_W_OFF_PATH] if code == C_OFF_PATH else 0.0
+    r_succ = r[R_W_SUCCESS] if success else 0.0
+    out[0], out[1], out[2], out[3] = r_prog, r_lat, r_time, r_comf
+    out[4], out[5], out[6] = r_coll, r_off, r_succ
+    return r_prog + r_lat + r_time + r_comf + r_coll + r_off + r_succ
+
+
+@njit(cache=True)
+def in_windows(s: float, windows: np.ndarray) -> bool:
+    """Whether arc length ``s`` lies in one of the closed ``windows`` (rows a, b)."""
+    for j in range(windows.shape[0]):
+        if windows[j, 0] <= s <= windows[j, 1]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def observe(
+    sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, lay: np.ndarray,
+) -> np.ndarray:
+    """The observation now (:func:`~tractor_gym.kernels.encode_observation` of the last
+    reading, its projection, the last command and action)."""
+    return kernels.encode_observation(
+        sv[S_SENSED], sv[S_SENSED + 1], sv[S_SENSED + 2], sv[S_MEAS_X], sv[S_MEAS_Y],
+        sv[S_MEAS_H], tv[T_V], tv[T_DELTA], ev[E_STEER_CMD], ev[E_A0], ev[E_A1], ev[E_OBS:],
+        _f1(fbuf, lay, F_OBS_GRID), _f1(fbuf, lay, F_OBS_OFFSETS),
+        _f2(fbuf, lay, F_OBS_OBSTACLES), _f2(fbuf, lay, F_OBS_WINDOWS),
+        _f1(fbuf, lay, F_OBS_LOW), _f1(fbuf, lay, F_OBS_HIGH),
+    )
+
+
+@njit(cache=True)
+def begin_step(
+    sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, lay: np.ndarray,
+    first: float, v_cmd: float, fifo: np.ndarray, normals: np.ndarray, poses: np.ndarray,
+) -> tuple[float, float, float]:
+    """The start of the env's step: the steering command (pure pursuit from the last reading
+    to the goal point ``first`` m ahead, or ``first`` rad itself), then the physics substeps
+    with it and ``v_cmd`` m/s (``poses`` rows: the substep poses). Returns (steering command
+    rad, goal x, goal y; 0 without pursuit)."""
+    gx = gy = 0.0
+    if ev[E_PURSUIT] != 0.0:
+        steer, gx, gy = kernels.pursuit_command(
+            sv[S_SENSED], first, sv[S_MEAS_X], sv[S_MEAS_Y], sv[S_MEAS_H],
+            _f1(fbuf, lay, F_AGENT_X), _f1(fbuf, lay, F_AGENT_Y), _f1(fbuf, lay, F_AGENT_SS),
+            _f1(fbuf, lay, F_AGENT_HH), ev[E_WHEELBASE], ev[E_MAX_STEER],
+        )
+    else:
+        steer = first
+    vehicle_substeps(tv, steer, v_cmd, int(sv[S_NSUB]), ev[E_MAX_STEER], ev[E_MAX_SPEED], fifo,
+                     normals, poses)
+    return steer, gx, gy
+
+
+@njit(cache=True)
+def end_step(
+    sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
+    lay: np.ndarray, w: np.ndarray, series: np.ndarray, x0: float, y0: float, steer: float,
+    gx: float, gy: float, first: float, v_cmd: float, a0: float, a1: float, clipped: bool,
+    collided: bool, boundary: bool, contact_t: float, contact_index: int,
+) -> tuple[np.ndarray, np.ndarray, float, bool, bool, bool]:
+    """The end of the env's step after the substeps (and, when the prefilter asked for it,
+    pymunk's swept test: ``collided``, ``boundary``, ``contact_t`` s, ``contact_index``, -1
+    where none): :func:`finish_step`, the recorder's counters and its series row (``series``
+    row ``steps``), :func:`episode_end`, :func:`reward_terms`, the step-info row (``ROW_*``)
+    and :func:`observe`. Returns (observation, row, reward, terminated, truncated, whether
+    the exact polygon distance was needed)."""
+    prev = ev[E_STEER_CMD]
+    ev[E_STEER_CMD] = steer
+    ev[E_A0], ev[E_A1] = a0, a1
+    ev[E_GX], ev[E_GY] = gx, gy
+    step_len, s_true, lat, he, ds, need = finish_step(sv, tv, fbuf, ibuf, lay, w, x0, y0,
+                                                      collided)
+    t = sv[S_TIME]
+    clearance = sv[S_CLEARANCE]
+    # the recorder's counters and series
+    ev[E_PATH_LEN] += step_len
+    if collided:
+        ev[E_COLLISIONS] += 1.0
+        if ev[E_FIRST_COLL_T] != ev[E_FIRST_COLL_T]:
+            ev[E_FIRST_COLL_T] = contact_t
+    if clearance < ev[E_MIN_CLEAR]:
+        ev[E_MIN_CLEAR] = clearance
+    k = int(sv[S_STEPS])
+    series[k, H_T], series[k, H_X], series[k, H_Y] = t, tv[T_X], tv[T_Y]
+    series[k, H_HEADING], series[k, H_LAT], series[k, H_HEADING_ERR] = tv[T_PHI], lat, he
+    series[k, H_STEER] = tv[T_DELTA]
+    series[k, H_IN_DETOUR] = 1.0 if in_windows(s_true, _f2(fbuf, lay, F_WINDOWS_TRUE)) else 0.0
+    r = ev[E_RULES:E_OBS]
+    terminated, truncated, code, success, _ = episode_end(
+        r, collided, boundary, s_true, lat, ev[E_COLLISIONS], ev[E_PATH_LEN], t)
+    row = np.empty(ROW_WIDTH)
+    reward = reward_terms(r, ds, lat, step_len, steer - prev, collided, code, success,
+                          row[ROW_REWARDS:ROW_CLIPPED])
+    row[ROW_T] = t
+    row[ROW_TRUE_POSE], row[ROW_TRUE_POSE + 1], row[ROW_TRUE_POSE + 2] = (
+        tv[T_X], tv[T_Y], tv[T_PHI])
+    row[ROW_TRUE_LAT], row[ROW_TRUE_HEADING] = lat, he
+    row[ROW_SENSED_POSE], row[ROW_SENSED_POSE + 1], row[ROW_SENSED_POSE + 2] = (
+        sv[S_MEAS_X], sv[S_MEAS_Y], sv[S_MEAS_H])
+    row[ROW_SPEED], row[ROW_STEER] = tv[T_V], tv[T_DELTA]
+    row[ROW_STEER_CMD], row[ROW_TARGET_SPEED] = steer, v_cmd
+    row[ROW_LOOKAHEAD] = first if ev[E_PURSUIT] != 0.0 else 0.0
+    row[ROW_LOOKAHEAD_POINT], row[ROW_LOOKAHEAD_POINT + 1] = gx, gy
+    row[ROW_PROGRESS] = sv[S_S_PROGRESS] / r[R_LEN]
+    row[ROW_CLEARANCE] = clearance
+    cost = 1.0 if collided else 0.0
+    row[ROW_COLLISION] = row[ROW_COST] = cost
+    row[ROW_COLLISION_T] = contact_t if collided else -1.0
+    row[ROW_BOUNDARY] = 1.0 if collided and boundary else 0.0
+    row[ROW_COLLISION_INDEX] = float(contact_index) if collided else -1.0
+    row[ROW_SUCCESS] = 1.0 if success else 0.0
+    row[ROW_CLIPPED] = 1.0 if clipped else 0.0
+    row[ROW_TERMINATION] = float(code) if terminated or truncated else 0.0
+    return observe(sv, tv, ev, fbuf, lay), row, reward, terminated, truncated, need
+
+
+@njit(cache=True)
+def env_step(
+    sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
+    lay: np.ndarray, fifo: np.ndarray, normals: np.ndarray, w: np.ndarray, poses: np.ndarray,
+    series: np.ndarray, first: float, v_cmd: float, a0: float, a1: float, clipped: bool,
+) -> tuple[np.ndarray, np.ndarray, float, bool, bool, bool]:
+    """The env's whole step when the prefilter ruled contact out (``sv[S_SWEEP]`` 0):
+    :func:`begin_step` then :func:`end_step` without contact, in one call."""
+    x0, y0 = tv[T_X], tv[T_Y]
+    steer, gx, gy = begin_step(sv, tv, ev, fbuf, lay, first, v_cmd, fifo, normals, poses)
+    return end_step(sv, tv, ev, fbuf, ibuf, lay, w, series, x0, y0, steer, gx, gy, first,
+                    v_cmd, a0, a1, clipped, False, False, -1.0, -1)

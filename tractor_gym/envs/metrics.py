@@ -12,9 +12,12 @@ from typing import Any
 
 import numpy as np
 
+from tractor_gym import step_kernel as sk
+
 __all__ = ["ArrayBundle", "EpisodeRecorder"]
 
 _CM_PER_M = 100.0
+_INITIAL_ROWS = 512  # series rows allocated at reset (doubled when an episode is longer)
 
 
 class ArrayBundle(Mapping):
@@ -72,7 +75,12 @@ def _error_stats(v: np.ndarray, prefix: str) -> dict[str, float]:
 
 
 class EpisodeRecorder:
-    """Series sampled every control step (true pose on the verified path) and event counters."""
+    """Series sampled every control step (true pose on the verified path) and event counters.
+
+    The compiled step (:func:`tractor_gym.step_kernel.end_step`) writes both: the series to
+    row ``steps`` of :meth:`series_buffer` (``H_*`` columns), the counters to the env's episode
+    array ``state`` (``E_PATH_LEN``, ``E_COLLISIONS``, ``E_MIN_CLEAR``, ``E_FIRST_COLL_T``).
+    """
 
     def __init__(
         self,
@@ -82,47 +90,54 @@ class EpisodeRecorder:
         steer_rad: float,
         in_detour: bool,
         clearance_m: float,
+        state: np.ndarray,
     ) -> None:
         x, y, h = pose
-        self.t = [0.0]
-        self.x = [x]
-        self.y = [y]
-        self.heading = [h]
-        self.lateral_error = [lateral_error_m]
-        self.heading_error = [heading_error_rad]
-        self.steer = [steer_rad]
-        self.in_detour = [in_detour]
-        self.collisions = 0
-        self.first_collision_t: float | None = None
+        self._series = np.empty((_INITIAL_ROWS, sk.N_SERIES))
+        self._series[0] = (0.0, x, y, h, lateral_error_m, heading_error_rad, steer_rad,
+                           1.0 if in_detour else 0.0)
+        self._rows = 1
+        self._state = state
+        state[sk.E_PATH_LEN] = 0.0
+        state[sk.E_COLLISIONS] = 0.0
+        state[sk.E_MIN_CLEAR] = clearance_m
+        state[sk.E_FIRST_COLL_T] = math.nan
         self.actions_clipped = 0
-        self.path_length_m = 0.0
-        self.min_clearance_m = clearance_m
 
-    def record(
-        self,
-        t: float,
-        pose: tuple[float, float, float],
-        step: Any,
-        in_detour: bool,
-    ) -> None:
-        """Add control step ``step`` (an ``EpisodeSimulator`` StepOutcome) ending at time ``t``
-        (s) at true ``pose``; ``in_detour``: whether it ended inside a detour window."""
-        self.path_length_m += step.step_length_m
-        if step.collided:
-            self.collisions += 1
-            if self.first_collision_t is None:
-                self.first_collision_t = step.contact_time_s
-        if step.clearance_m < self.min_clearance_m:
-            self.min_clearance_m = step.clearance_m
-        x, y, h = pose
-        self.t.append(t)
-        self.x.append(x)
-        self.y.append(y)
-        self.heading.append(h)
-        self.lateral_error.append(step.lateral_error_m)
-        self.heading_error.append(step.heading_error_rad)
-        self.steer.append(step.state.steer_rad)
-        self.in_detour.append(in_detour)
+    def series_buffer(self, step: int) -> np.ndarray:
+        """The series array, with a row for control step ``step`` (grown by doubling)."""
+        buf = self._series
+        if step >= buf.shape[0]:
+            grown = np.empty((2 * buf.shape[0], sk.N_SERIES))
+            grown[: buf.shape[0]] = buf
+            buf = self._series = grown
+        self._rows = step + 1
+        return buf
+
+    def column(self, col: int) -> np.ndarray:
+        """Series column ``col`` (``H_*``) over the steps so far, a contiguous copy."""
+        return np.ascontiguousarray(self._series[: self._rows, col])
+
+    @property
+    def collisions(self) -> int:
+        """Contacts so far (a contact counts once per control step)."""
+        return int(self._state[sk.E_COLLISIONS])
+
+    @property
+    def path_length_m(self) -> float:
+        """Straight-line distance of the rear axle summed over the control steps, m."""
+        return float(self._state[sk.E_PATH_LEN])
+
+    @property
+    def min_clearance_m(self) -> float:
+        """The least clearance after any step (and at reset), m."""
+        return float(self._state[sk.E_MIN_CLEAR])
+
+    @property
+    def first_collision_t(self) -> float | None:
+        """Time of the first contact, s (None: none yet)."""
+        t = float(self._state[sk.E_FIRST_COLL_T])
+        return None if math.isnan(t) else t
 
     def metrics(
         self,
@@ -140,10 +155,10 @@ class EpisodeRecorder:
         trajectory: bool,
     ) -> dict[str, Any]:
         """``info["episode_metrics"]`` (``trajectory``: include the series as an ArrayBundle)."""
-        e = np.abs(np.asarray(self.lateral_error))
-        he = np.asarray(self.heading_error)
-        steer = np.asarray(self.steer)
-        win = np.asarray(self.in_detour, dtype=bool)
+        e = np.abs(self.column(sk.H_LAT))
+        he = self.column(sk.H_HEADING_ERR)
+        steer = self.column(sk.H_STEER)
+        win = self.column(sk.H_IN_DETOUR) != 0.0
         dur = duration_s
         out: dict[str, Any] = {}
         out.update(_error_stats(e, "lateral_"))
@@ -184,11 +199,11 @@ class EpisodeRecorder:
         if trajectory:
             out["trajectory"] = ArrayBundle(
                 {
-                    "t": np.asarray(self.t),
-                    "x": np.asarray(self.x),
-                    "y": np.asarray(self.y),
-                    "heading": np.asarray(self.heading),
-                    "lateral_error": np.asarray(self.lateral_error),
+                    "t": self.column(sk.H_T),
+                    "x": self.column(sk.H_X),
+                    "y": self.column(sk.H_Y),
+                    "heading": self.column(sk.H_HEADING),
+                    "lateral_error": self.column(sk.H_LAT),
                     "heading_error": he.copy(),
                     "steer": steer.copy(),
                     "in_detour": win.copy(),

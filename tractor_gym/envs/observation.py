@@ -116,6 +116,18 @@ class ObservationEncoder:
         kp[kernels.O_GRID] = CURVATURE_GRID_M
         self._kparams = kp
 
+    def step_arrays(self) -> list[np.ndarray]:
+        """The arrays of :func:`~tractor_gym.kernels.encode_observation` for the compiled step
+        (``step_kernel.F_OBS_GRID``.. order; the bounds as float64, exact): grid, offsets,
+        obstacles, windows, low, high."""
+        return [self._curv_grid, self._curv_offsets, self._obstacles, self._windows,
+                self._low.astype(np.float64), self._high.astype(np.float64)]
+
+    @property
+    def params(self) -> np.ndarray:
+        """The constants of :func:`~tractor_gym.kernels.encode_observation` (``O_*`` layout)."""
+        return self._kparams
+
     def encode(
         self,
         meas: Measurement,

@@ -24,6 +24,8 @@ __all__ = ["EpisodeSimulator", "StepOutcome"]
 # Slack (m) added to the most any vehicle point can move in a control step, so that rounding in
 # the pose and distance arithmetic cannot make the sweep prefilter skip a contact.
 _SWEEP_MARGIN_M = 0.05
+# the env's arrays of env_step follow the simulator's 20 in the pack (step_kernel.F_OBS_GRID..)
+_N_ENV_ARRAYS = sk.N_ENV_FLOAT_ARRAYS - sk.F_OBS_GRID
 
 
 @dataclass(slots=True)
@@ -48,7 +50,9 @@ class EpisodeSimulator:
     """The vehicle on one scenario: physics substeps, swept contact test, truth projection.
 
     ``true_ref`` is the verified path (progress, lateral error, termination); ``agent_ref`` the
-    agent's reference extended past its end (sensed projection, pure pursuit).
+    agent's reference extended past its end (sensed projection, pure pursuit). ``env_arrays``:
+    the env's constant arrays for :meth:`env_step` (``step_kernel.F_OBS_GRID``.. order; the same
+    tuple object for every episode on the same parts, so that their pack is built once).
     """
 
     def __init__(
@@ -64,6 +68,7 @@ class EpisodeSimulator:
         control_hz: int,
         collision_terminal: bool,
         noise_rng: np.random.Generator,
+        env_arrays: tuple[np.ndarray, ...] | None = None,
     ) -> None:
         self.params = params
         self.world = world
@@ -94,7 +99,11 @@ class EpisodeSimulator:
         self.tractor.reset(x0, y0, h0, speed_mps, noise_rng)
         world.set_pose(x0, y0, h0)
         self._in_contact: tuple[str, int] | None = None
-        self._pack = _episode_pack(world, true_ref, agent_ref)
+        if env_arrays is not None and len(env_arrays) != _N_ENV_ARRAYS:
+            raise ValueError(f"env_arrays must be {_N_ENV_ARRAYS} arrays (step_kernel.F_OBS_GRID"
+                             f".. order), got {len(env_arrays)}")
+        self._has_env_arrays = env_arrays is not None
+        self._pack = _episode_pack(world, true_ref, agent_ref, env_arrays)
         sv = self._sv = np.zeros(sk.N_SIM_STATE)
         sv[sk.S_NSUB] = self.n_substeps
         sv[sk.S_CONTROL_DT] = self.control_dt_s
@@ -236,24 +245,72 @@ class EpisodeSimulator:
         )
 
 
+    def env_step(
+        self, ev: np.ndarray, series: np.ndarray, first: float, v_cmd: float, a0: float,
+        a1: float, clipped: bool,
+    ) -> tuple[np.ndarray, np.ndarray, float, bool, bool]:
+        """The env's whole step (:func:`tractor_gym.step_kernel.env_step`, or, when the
+        prefilter cannot rule contact out, :func:`~tractor_gym.step_kernel.begin_step`, the swept
+        test and :func:`~tractor_gym.step_kernel.end_step`) with the env's episode array ``ev``
+        (its rules and observation constants), the recorder's ``series``, the mapped action
+        (``first``: look-ahead m or steering rad, ``v_cmd`` m/s) and the clipped action (a0, a1,
+        ``clipped``). Needs the pack with the env's arrays (``env_arrays`` at construction).
+        Returns (observation, step-info row, reward, terminated, truncated)."""
+        if not self._has_env_arrays:
+            raise RuntimeError("env_step needs the env's arrays: pass env_arrays to the simulator")
+        tr = self.tractor
+        n = self.n_substeps
+        fifo, normals, w = tr.prepare(n)
+        sv, tv = self._sv, tr.state_array
+        fbuf, ibuf, lay = self._pack
+        poses = tr.pose_buffer(n)
+        if sv[sk.S_SWEEP] or self.sweep_every_step:
+            x0, y0 = float(tv[sk.T_X]), float(tv[sk.T_Y])
+            t0 = float(sv[sk.S_TIME])
+            steer, gx, gy = sk.begin_step(sv, tv, ev, fbuf, lay, first, v_cmd, fifo, normals,
+                                          poses)
+            collided, boundary, contact_t, contact_index = self._contact(poses[:n], t0)
+            obs, row, reward, terminated, truncated, need = sk.end_step(
+                sv, tv, ev, fbuf, ibuf, lay, w, series, x0, y0, steer, gx, gy, first, v_cmd,
+                a0, a1, clipped, collided, boundary, -1.0 if contact_t is None else contact_t,
+                -1 if contact_index is None else contact_index,
+            )
+        else:  # no contact is possible during this step
+            self._in_contact = None
+            obs, row, reward, terminated, truncated, need = sk.env_step(
+                sv, tv, ev, fbuf, ibuf, lay, fifo, normals, w, poses, series, first, v_cmd, a0,
+                a1, clipped,
+            )
+        if need:  # where CollisionWorld.obstacle_clearance leaves the world
+            self.world.set_pose(*tr.pose)
+        return obs, row, reward, terminated, truncated
+
+
 def _episode_pack(
-    world: CollisionWorld, true_ref: ReferencePath, agent_ref: ReferencePath
+    world: CollisionWorld, true_ref: ReferencePath, agent_ref: ReferencePath,
+    env_arrays: tuple[np.ndarray, ...] | None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The packed constant arrays of :mod:`tractor_gym.step_kernel` for an episode on these
-    (shared, immutable) parts, built once per triple and kept for the last 256 (~0.2 MB each)."""
-    key = (id(world), id(true_ref), id(agent_ref))
+    (shared, immutable) parts (``F_*`` order: the paths, the collision shapes, the agent's
+    sampled path, then ``env_arrays``, if given), built once per set of parts and
+    kept for the last 256 (~0.2 MB each)."""
+    parts = (world, true_ref, agent_ref, env_arrays)
+    key = tuple(map(id, parts))
     hit = _PACKS.get(key)
-    if hit is not None and hit[0] is world and hit[1] is true_ref and hit[2] is agent_ref:
-        return hit[3]
+    if hit is not None and all(a is b for a, b in zip(hit[0], parts, strict=True)):
+        return hit[1]
     floats, ints, _ = world.step_arrays()
-    out = sk.pack([*true_ref.projection_args()[1:], *agent_ref.projection_args()[1:], *floats],
-                  ints)
+    floats = [*true_ref.projection_args()[1:], *agent_ref.projection_args()[1:], *floats,
+              *agent_ref.sampled_arrays()]
+    if env_arrays is not None:
+        floats += env_arrays
+    out = sk.pack(floats, ints)
     if len(_PACKS) >= _MAX_PACKS:
         _PACKS.pop(next(iter(_PACKS)))
-    _PACKS[key] = (world, true_ref, agent_ref, out)
+    _PACKS[key] = (parts, out)
     return out
 
 
-# (world, true ref, agent ref, pack) by the parts' ids; the parts are held so ids stay theirs
-_PACKS: dict[tuple[int, int, int], tuple] = {}
+# (parts, pack) by the parts' ids; the parts are held so that the ids stay theirs
+_PACKS: dict[tuple[int, ...], tuple] = {}
 _MAX_PACKS = 256

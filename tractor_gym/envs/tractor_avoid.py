@@ -21,6 +21,7 @@ import numpy as np
 from gymnasium import spaces
 
 from tractor_gym import generator
+from tractor_gym import step_kernel as sk
 from tractor_gym.conditions import CONDITIONS_VERSION, REALISM_FIELDS
 from tractor_gym.envs.actions import ActionMapper, parse_action
 from tractor_gym.envs.config import (
@@ -39,7 +40,7 @@ from tractor_gym.envs.observation import (
     observation_fields,
 )
 from tractor_gym.envs.plan_store import make_plan_store
-from tractor_gym.envs.rewards import TERMINATIONS, EpisodeRules
+from tractor_gym.envs.rewards import REWARD_TERMS, TERMINATIONS, EpisodeRules
 from tractor_gym.envs.scenarios import (
     ScenarioEntry,
     ScenarioSource,
@@ -110,6 +111,29 @@ STEP_INFO_LAYOUT: tuple[tuple[str, int, int], ...] = tuple(
     for j, key in enumerate(STEP_INFO_KEYS)
 )
 STEP_INFO_WIDTH = sum(width for _, _, width in STEP_INFO_LAYOUT)
+# the compiled step writes the row (step_kernel.ROW_*) and the termination codes (C_*): the same
+# layout, or the import fails here
+_ROW_COLUMNS = {
+    "t_s": sk.ROW_T, "true_pose": sk.ROW_TRUE_POSE, "true_lateral_error": sk.ROW_TRUE_LAT,
+    "true_heading_error": sk.ROW_TRUE_HEADING, "sensed_pose": sk.ROW_SENSED_POSE,
+    "speed_mps": sk.ROW_SPEED, "steer_rad": sk.ROW_STEER, "steer_cmd_rad": sk.ROW_STEER_CMD,
+    "target_speed_mps": sk.ROW_TARGET_SPEED, "lookahead_m": sk.ROW_LOOKAHEAD,
+    "lookahead_point": sk.ROW_LOOKAHEAD_POINT, "progress": sk.ROW_PROGRESS,
+    "min_clearance_m": sk.ROW_CLEARANCE, "collision": sk.ROW_COLLISION, "cost": sk.ROW_COST,
+    "collision_time_s": sk.ROW_COLLISION_T, "collision_boundary": sk.ROW_BOUNDARY,
+    "collision_index": sk.ROW_COLLISION_INDEX, "is_success": sk.ROW_SUCCESS,
+    **{f"reward_{t}": sk.ROW_REWARDS + j for j, t in enumerate(REWARD_TERMS)},
+    "action_clipped": sk.ROW_CLIPPED, "termination_code": sk.ROW_TERMINATION,
+}
+if (
+    [(k, off) for k, off, _ in STEP_INFO_LAYOUT] != list(_ROW_COLUMNS.items())
+    or STEP_INFO_WIDTH != sk.ROW_WIDTH
+    or len(REWARD_TERMS) != sk.ROW_CLIPPED - sk.ROW_REWARDS
+    or TERMINATIONS != ("", "success", "end_failed", "collision", "boundary", "off_path",
+                        "time_limit")
+):
+    raise RuntimeError("STEP_INFO_LAYOUT, REWARD_TERMS or TERMINATIONS and the compiled step's "
+                       "row (step_kernel.ROW_*, C_*) must change together")
 
 
 def _step_info_source() -> str:
@@ -510,7 +534,9 @@ class TractorAvoidEnv(gym.Env):
         derived = entry.derived.get(dkey)
         if derived is None:
             derived = entry.derived[dkey] = self._derived(entry, scen, true_ref, la_max, max_lat)
-        agent, agent_ext, self._windows_true, self._windows_agent, self._encoder = derived
+        agent, agent_ext, self._windows_true, self._windows_agent, self._encoder, env_arrays = (
+            derived
+        )
         self._agent_ref = agent
         x0, y0 = map(float, scen.track.start)
         h0 = float(scen.track.start_heading())
@@ -526,6 +552,7 @@ class TractorAvoidEnv(gym.Env):
             cfg.control_hz,
             cfg.collision_terminal,
             noise_rng,
+            env_arrays,
         )
         sim = self.sim
 
@@ -538,12 +565,16 @@ class TractorAvoidEnv(gym.Env):
         )
         self._t_limit = self._rules.time_limit_s
 
-        # episode state
+        # episode state: the compiled step's array (step_kernel.E_*: last command and action,
+        # the recorder's counters, the constants of the pursuit, the rules, the observation)
         self._done = False
-        self._last_action = [0.0, 0.0]
-        self._steer_cmd = 0.0
-        self._prev_cmd = 0.0
-        self._lookahead_pt: tuple[float, float] | None = None
+        ev = self._ev = np.zeros(sk.N_ENV)
+        ev[sk.E_PURSUIT] = 1.0 if self._pursuit else 0.0
+        ev[sk.E_WHEELBASE] = L
+        ev[sk.E_MAX_STEER] = params.max_steer_rad
+        ev[sk.E_MAX_SPEED] = params.max_speed_mps
+        ev[sk.E_RULES:sk.E_OBS] = self._rules.params
+        ev[sk.E_OBS:] = self._encoder.params
         st = sim.tractor.state
         tp = sim.initial_truth
         self.recorder = EpisodeRecorder(
@@ -553,15 +584,17 @@ class TractorAvoidEnv(gym.Env):
             st.steer_rad,
             self._in_window(tp.s),
             sim.clearance_m,
+            ev,
         )
         self._episode_ready = True
 
     def _derived(
         self, entry: ScenarioEntry, scen: Any, true_ref: ReferencePath, la_max: float,
         max_lat: float,
-    ) -> tuple[ReferencePath, ReferencePath, tuple, tuple, ObservationEncoder]:
+    ) -> tuple[ReferencePath, ReferencePath, tuple, tuple, ObservationEncoder, tuple]:
         """(agent reference, its extension, detour windows on the verified path and on the agent
-        reference, observation encoder) of an entry under this config."""
+        reference, observation encoder, the compiled step's arrays of the encoder and the
+        windows) of an entry under this config."""
         cfg, plan, L = self.env_config, entry.plan, entry.params.wheelbase_m
         agent = _agent_reference(cfg.reference, plan, scen, true_ref)
         agent_ext = agent.extended(la_max + _EXTENSION_WHEELBASES * L)
@@ -580,7 +613,9 @@ class TractorAvoidEnv(gym.Env):
             cfg.observation, entry.params, max_lat, agent_ext, agent.length, windows_agent,
             circles,
         )
-        return agent, agent_ext, windows_true, windows_agent, encoder
+        env_arrays = (*encoder.step_arrays(),
+                      np.array(windows_true, dtype=np.float64).reshape(-1, 2))
+        return agent, agent_ext, windows_true, windows_agent, encoder, env_arrays
 
     def _reset_info(self, entry: ScenarioEntry, split: str | None, index: int | None, sid: str) -> dict:
         """Flat reset info: numpy scalars (``np.str_`` for names) and fixed-shape arrays; the
@@ -662,8 +697,9 @@ class TractorAvoidEnv(gym.Env):
         return False
 
     def _observe(self) -> np.ndarray:
-        sim = self.sim
-        return self._encoder.encode(sim.measurement, sim.sensed, self._steer_cmd, self._last_action)
+        ev = self._ev
+        return self._encoder.encode(self.sim.measurement, self.sim.sensed,
+                                    float(ev[sk.E_STEER_CMD]), ev[sk.E_A0:sk.E_A1 + 1].tolist())
 
     # ------------------------------------------------------------------------------- step
     def step(self, action: Any):
@@ -687,82 +723,21 @@ class TractorAvoidEnv(gym.Env):
             raise RuntimeError("the episode has ended: call reset() before step()")
         a0, a1, clipped = parse_action(action)
         first, v_cmd = self.action_mapper.map_unit(a0, a1)
-        sim = self.sim
         rec = self.recorder
-        # the steering command (rad) of the step, from the sensed state at its start
         if clipped:
             rec.actions_clipped += 1
-        if self._pursuit:
-            steer_cmd, gx, gy = sim.pursuit_steer(first)
-            self._lookahead_pt = (gx, gy)
-        else:
-            steer_cmd = first
-        self._prev_cmd = prev_cmd = self._steer_cmd
-        self._steer_cmd = steer_cmd
-        out = sim.step(steer_cmd, v_cmd)
-        self._last_action = last_action = [a0, a1]
-        rec.record(sim.time_s, sim.pose, out, self._in_window(out.s_true_m))
-        rules = self._rules
-        end = rules.end(out, rec.collisions, rec.path_length_m, sim.time_s)
-        reward, terms = rules.reward(out, steer_cmd - prev_cmd, end)
-        row = self._step_row(out, end, terms, first, v_cmd, clipped)
-        obs = self._encoder.encode(sim.measurement, sim.sensed, steer_cmd, last_action)
-        return obs, float(reward), end.terminated, end.truncated, row
-
-    def _step_row(
-        self, out: Any, end: Any, terms: dict, first: float, v_cmd: float, clipped: bool
-    ) -> np.ndarray:
-        """The step info as one float64 row (:data:`STEP_INFO_LAYOUT`: flags 0/1, integers
-        exact; 0 or -1 where no value exists, never NaN, so that seeded episodes compare
-        equal). At the episode's end the metrics go to ``self._final_metrics``."""
-        sim, st = self.sim, out.state
-        meas = sim.measurement
-        collided = bool(out.collided)
-        cost = 1.0 if collided else 0.0
-        terminated, truncated = end.terminated, end.truncated
-        done = terminated or truncated
-        if self._pursuit:
-            lookahead = first
-            gx, gy = self._lookahead_pt
-        else:
-            lookahead = gx = gy = 0.0
-        x, y, h = sim.pose
-        row = np.array((
-            sim.time_s,  # t_s
-            x, y, h,  # true_pose
-            out.lateral_error_m,  # true_lateral_error
-            out.heading_error_rad,  # true_heading_error
-            meas.x_m, meas.y_m, meas.heading_rad,  # sensed_pose
-            st.speed_mps,  # speed_mps
-            st.steer_rad,  # steer_rad
-            self._steer_cmd,  # steer_cmd_rad
-            v_cmd,  # target_speed_mps
-            lookahead,  # lookahead_m
-            gx, gy,  # lookahead_point
-            sim.s_progress_m / self._true_len,  # progress
-            out.clearance_m,  # min_clearance_m
-            cost,  # collision
-            cost,  # cost
-            out.contact_time_s if collided else -1.0,  # collision_time_s
-            1.0 if collided and out.boundary_hit else 0.0,  # collision_boundary
-            # collision_index
-            float(out.contact_index) if collided and out.contact_index is not None else -1.0,
-            1.0 if end.success else 0.0,  # is_success
-            *terms.values(),  # reward_progress ... reward_success (REWARD_TERMS order)
-            1.0 if clipped else 0.0,  # action_clipped
-            float(TERMINATIONS.index(end.termination)) if done else 0.0,  # termination_code
-        ), dtype=np.float64)  # Python floats only: numpy converts them fastest
-        if row.shape[0] != STEP_INFO_WIDTH:  # e.g. a reward term added or removed
-            raise RuntimeError(
-                f"the step-info row has {row.shape[0]} columns, STEP_INFO_LAYOUT {STEP_INFO_WIDTH}"
-                f" (reward terms {list(terms)}): the row and the layout must change together"
-            )
-        if done:
+        sim = self.sim
+        obs, row, reward, terminated, truncated = sim.env_step(
+            self._ev, rec.series_buffer(sim.steps + 1), first, v_cmd, a0, a1, clipped
+        )
+        if terminated or truncated:
             self._done = True
+            code = int(row[sk.ROW_TERMINATION])
             self._final_metrics = self._metrics(
-                end.termination, end.reached_end, end.success
+                TERMINATIONS[code], sim.s_progress_m >= self._rules.params[sk.R_END_S],
+                row[sk.ROW_SUCCESS] != 0.0,
             )
-        return row
+        return obs, reward, terminated, truncated, row
 
     def _metrics(self, termination: str, reached_end: bool, success: bool) -> dict[str, Any]:
         sim = self.sim
@@ -864,11 +839,14 @@ class TractorAvoidEnv(gym.Env):
             "reference": self._agent_ref,
             "true_reference": sim.true_ref,
             "pose": sim.pose,
-            "trajectory": (rec.x, rec.y),
-            "lookahead_point": self._lookahead_pt,
+            "trajectory": (rec.column(sk.H_X).tolist(), rec.column(sk.H_Y).tolist()),
+            "lookahead_point": (
+                (float(self._ev[sk.E_GX]), float(self._ev[sk.E_GY]))
+                if self._pursuit and sim.steps else None
+            ),
             "t_s": sim.time_s,
             "speed_mps": sim.measurement.speed_mps,
-            "lateral_error_m": rec.lateral_error[-1],
+            "lateral_error_m": float(rec.column(sk.H_LAT)[-1]),
             "collisions": rec.collisions,
             "title": self._scenario_id,
         }
