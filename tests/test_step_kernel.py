@@ -90,3 +90,33 @@ def test_one_call_and_the_swept_path_give_the_same_episode():
         np.testing.assert_array_equal(o1, o2)
         np.testing.assert_array_equal(w1, w2)
         assert (r1, te1, tr1) == (r2, te2, tr2)
+
+
+def test_prepare_answers_as_the_step_and_reading_of_the_tractor():
+    """Tractor.prepare (which answers most steps from its last look) then the compiled substeps
+    and reading equal step_n then measure, bit for bit, over refills of both normal blocks,
+    odd step sizes and extra readings between steps."""
+    from tractor_gym.vehicle import Realism, Tractor, load_vehicle
+
+    params = load_vehicle("df2204")[0]
+    realism = Realism(dead_time_s=0.03, steer_tau_s=0.1, slip_walk_sigma_rad=0.02,
+                      slip_max_rad=0.05, gnss_sigma_m=0.02, gnss_tau_s=3.0,
+                      heading_sigma_rad=0.01, heading_tau_s=2.0)
+    a, b = Tractor(params, realism), Tractor(params, realism)
+    a.reset(0.0, 0.0, 0.0, 1.0, np.random.default_rng(4))
+    b.reset(0.0, 0.0, 0.0, 1.0, np.random.default_rng(4))
+    for k in range(1500):
+        n = 3 if k % 211 == 5 else 10
+        steer = 0.2 * math.sin(k / 17)
+        fifo, normals, w = a.prepare(n)
+        sk.vehicle_substeps(a.state_array, steer, 1.5, n, params.max_steer_rad,
+                            params.max_speed_mps, fifo, normals, a.pose_buffer(n))
+        got = sk.vehicle_reading(a.state_array, w)
+        b.step_n(steer, 1.5, n)
+        m = b.measure()
+        assert got == (m.x_m, m.y_m, m.heading_rad), k
+        assert a.state == b.state
+        if k % 97 == 3:  # a reading again at the same time, then a step without one
+            assert a.measure() == m == b.measure()
+            a.step_n(steer, 1.5, 4)
+            b.step_n(steer, 1.5, 4)

@@ -717,6 +717,9 @@ class Tractor:
             self._slip_rng = np.random.default_rng(int(s1))
             self._sensor_rng = np.random.default_rng(int(s2))
         self._tv = tv = self._fresh_state()
+        self._ready_left = 0  # steps that prepare() may answer from its last answer
+        self._ready_n = 0
+        self._ready: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         tv[sk.T_X], tv[sk.T_Y], tv[sk.T_PHI] = x, y, wrap_angle(heading)
         tv[sk.T_DELTA], tv[sk.T_V] = steer, speed
         self._fifo = np.full(self._n_delay, steer)
@@ -753,13 +756,27 @@ class Tractor:
     def prepare(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ready ``n`` physics steps and the reading after them (the random numbers and the
         sensor errors' coefficients, drawn and computed here in Python):
-        (FIFO, slip normals, sensor normals) for :mod:`tractor_gym.step_kernel`."""
+        (FIFO, slip normals, sensor normals) for :mod:`tractor_gym.step_kernel`. After the
+        first call it knows how many more such steps need nothing new and answers them at once."""
+        if self._ready_left and n == self._ready_n:
+            self._ready_left -= 1
+            return self._ready
         tv = self._tv
         if self._walk_step and tv[sk.T_NI] + n > len(self._normals):
             self._refill_normals(n)
         if self._noisy and tv[sk.T_NK] != tv[sk.T_K] + n:
             self._ready_reading((int(tv[sk.T_K]) + n - int(tv[sk.T_NK])) * self.physics_dt_s)
-        return self._fifo, self._normals, self._sensor_normals
+        # the steps after this one that need no refill and reuse these coefficients
+        left = 1 << 62
+        if self._walk_step:
+            left = (len(self._normals) - int(tv[sk.T_NI]) - n) // n
+        if self._noisy:
+            if tv[sk.T_COEF_ELAPSED] != n * self.physics_dt_s:
+                left = 0
+            left = min(left, (len(self._sensor_normals) - int(tv[sk.T_SI]) - 3) // 3)
+        self._ready_left, self._ready_n = max(left, 0), n
+        self._ready = (self._fifo, self._normals, self._sensor_normals)
+        return self._ready
 
     def _ready_reading(self, elapsed: float) -> None:
         """Sensor normals for one more reading and the Gauss-Markov coefficients of a reading
@@ -813,6 +830,7 @@ class Tractor:
         )) or n < 1:
             raise ValueError(f"step_n n must be an integer >= 1, got {n!r}")
         n = int(n)
+        self._ready_left = 0  # a step without the reading: prepare() must look again
         if self._walk_step and self._tv[sk.T_NI] + n > len(self._normals):
             self._refill_normals(n)
         sk.vehicle_substeps(self._tv, sc, vc, n, self._max_steer, self._max_speed, self._fifo,
@@ -832,6 +850,7 @@ class Tractor:
         """Sensor reading now (taking it twice at the same time returns the same reading)."""
         tv = self._tv
         if self._noisy and tv[sk.T_NK] != tv[sk.T_K]:
+            self._ready_left = 0
             self._ready_reading((int(tv[sk.T_K]) - int(tv[sk.T_NK])) * self.physics_dt_s)
         mx, my, mh = sk.vehicle_reading(tv, self._sensor_normals)
         return _measurement(mx, my, mh, float(tv[sk.T_V]), float(tv[sk.T_DELTA]))

@@ -78,7 +78,7 @@ class EpisodeRecorder:
     """Series sampled every control step (true pose on the verified path) and event counters.
 
     The compiled step (:func:`tractor_gym.step_kernel.end_step`) writes both: the series to
-    row ``steps`` of :meth:`series_buffer` (``H_*`` columns), the counters to the env's episode
+    row ``steps`` of :meth:`next_series_row` (``H_*`` columns), the counters to the env's episode
     array ``state`` (``E_PATH_LEN``, ``E_COLLISIONS``, ``E_MIN_CLEAR``, ``E_FIRST_COLL_T``).
     """
 
@@ -104,14 +104,15 @@ class EpisodeRecorder:
         state[sk.E_FIRST_COLL_T] = math.nan
         self.actions_clipped = 0
 
-    def series_buffer(self, step: int) -> np.ndarray:
-        """The series array, with a row for control step ``step`` (grown by doubling)."""
+    def next_series_row(self) -> np.ndarray:
+        """The series array with room for the next control step's row (its index: the step
+        count after it; grown by doubling)."""
+        self._rows += 1
         buf = self._series
-        if step >= buf.shape[0]:
+        if self._rows > buf.shape[0]:
             grown = np.empty((2 * buf.shape[0], sk.N_SERIES))
             grown[: buf.shape[0]] = buf
             buf = self._series = grown
-        self._rows = step + 1
         return buf
 
     def column(self, col: int) -> np.ndarray:

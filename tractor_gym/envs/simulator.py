@@ -244,7 +244,6 @@ class EpisodeSimulator:
             s_true, e_true, he_true, ds, float(sv[sk.S_CLEARANCE]),
         )
 
-
     def env_step(
         self, ev: np.ndarray, series: np.ndarray, first: float, v_cmd: float, a0: float,
         a1: float, clipped: bool,

@@ -728,7 +728,7 @@ class TractorAvoidEnv(gym.Env):
             rec.actions_clipped += 1
         sim = self.sim
         obs, row, reward, terminated, truncated = sim.env_step(
-            self._ev, rec.series_buffer(sim.steps + 1), first, v_cmd, a0, a1, clipped
+            self._ev, rec.next_series_row(), first, v_cmd, a0, a1, clipped
         )
         if terminated or truncated:
             self._done = True
