@@ -103,6 +103,7 @@ class EpisodeSimulator:
             raise ValueError(f"env_arrays must be {_N_ENV_ARRAYS} arrays (step_kernel.F_OBS_GRID"
                              f".. order), got {len(env_arrays)}")
         self._has_env_arrays = env_arrays is not None
+        self._poses = np.empty((self.n_substeps, 3))  # env_step's substep poses
         self._pack = _episode_pack(world, true_ref, agent_ref, env_arrays)
         sv = self._sv = np.zeros(sk.N_SIM_STATE)
         sv[sk.S_NSUB] = self.n_substeps
@@ -262,7 +263,7 @@ class EpisodeSimulator:
         fifo, normals, w = tr.prepare(n)
         sv, tv = self._sv, tr.state_array
         fbuf, ibuf, lay = self._pack
-        poses = tr.pose_buffer(n)
+        poses = self._poses
         if sv[sk.S_SWEEP] or self.sweep_every_step:
             x0, y0 = float(tv[sk.T_X]), float(tv[sk.T_Y])
             t0 = float(sv[sk.S_TIME])
