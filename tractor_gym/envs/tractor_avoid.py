@@ -147,8 +147,8 @@ def _step_info_source() -> str:
             expr = f"row[{off}:{off + width}]"
         elif key in STEP_INFO_FLAGS:
             expr = f"v[{off}] != 0.0"
-        elif key in STEP_INFO_INTS:
-            expr = f"i64(v[{off}])"
+        elif key in STEP_INFO_INTS:  # the shared np.int64 of a small value, else a new one
+            expr = f"I64[v[{off}]] if v[{off}] in I64 else i64(v[{off}])"
         else:
             expr = f"f[{off}]"
         items.append(f"        {key!r}: {expr},\n")
@@ -161,8 +161,13 @@ def _step_info_source() -> str:
     )
 
 
+# np.int64 scalars of the small integers (termination codes, obstacle indices) by their float:
+# immutable, so one instance serves every step (np.int64(float) costs ~0.5 us, a lookup ~30 ns)
+_SMALL_INT64 = {float(k): np.int64(k) for k in range(-1, 256)}
+
+
 def _make_step_info() -> Any:
-    namespace: dict[str, Any] = {"np": np, "Any": Any}
+    namespace: dict[str, Any] = {"np": np, "Any": Any, "I64": _SMALL_INT64}
     exec(compile(_step_info_source(), f"<{__name__}.step_info>", "exec"), namespace)  # our own constants only
     fn = namespace["step_info"]
     fn.__module__ = __name__
