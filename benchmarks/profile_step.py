@@ -26,17 +26,12 @@ from benchmarks.bench_vecenv import fill_store
 
 #: (label, [(function name, file fragment), ...]) of the parts of a step
 PARTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
-    ("physics substeps (Tractor.step_n)", (("step_n", "vehicle"),)),
+    ("compiled step, one call (step_kernel.env_step)", (("env_step", "step_kernel"),)),
+    ("compiled step around a sweep (begin_step, end_step)",
+     (("begin_step", "step_kernel"), ("end_step", "step_kernel"))),
     ("swept contact test (sweep: prefilter + pymunk)", (("sweep", "collision"),)),
-    ("truth (kernels.truth_step)", (("truth_step", "kernels"),)),
-    ("measurement (Tractor.measure)", (("measure", "vehicle"),)),
-    ("sensed projection (project_near)", (("project_near", "geometry"),)),
-    ("clearance + prefilter (step_clearance)", (("step_clearance", "collision"),)),
-    ("pursuit (goal point + steer)", (("pursuit_steer", "simulator"),)),
-    ("observation (encode)", (("encode", "observation"),)),
-    ("reward + end", (("reward", "rewards"), ("end", "rewards"))),
-    ("recorder", (("record", "metrics"),)),
-    ("info row (_step_row)", (("_step_row", "tractor_avoid"),)),
+    ("random numbers and coefficients (Tractor.prepare)", (("prepare", "vehicle"),)),
+    ("recorder rows (next_series_row)", (("next_series_row", "metrics"),)),
     ("info dict (step_info)", (("step_info", "tractor_avoid"),)),
     ("action parse / map", (("parse_action", "actions"), ("map_unit", "actions"))),
     ("resets", (("reset", "tractor_avoid"),)),
@@ -103,7 +98,7 @@ def main() -> None:
         if share > 0.0:
             shown += share
             print(f"  {label:48s} {100 * share:5.1f} %")
-    print(f"  {'the rest (Python glue: advance, simulator.step, loops)':48s} "
+    print(f"  {'the rest (Python glue: step, advance, env_step, loops)':48s} "
           f"{100 * (1.0 - shown):5.1f} %")
 
 

@@ -3,7 +3,10 @@
 :class:`EpisodeSimulator` advances the :class:`~tractor_gym.vehicle.Tractor` through the physics
 substeps of one control step, checks them for contact (swept, with a conservative prefilter
 that skips steps far from everything), projects the true pose on the verified path and the
-sensed pose on the agent's reference. It holds no reward or observation logic. Picklable.
+sensed pose on the agent's reference, each step in one or two compiled calls
+(:mod:`tractor_gym.step_kernel`): :meth:`EpisodeSimulator.step` for the physics alone,
+:meth:`EpisodeSimulator.env_step` for the env's whole step, whose reward and observation
+constants the env passes in (their formulas live in the step kernel). Picklable.
 """
 
 from __future__ import annotations
