@@ -142,10 +142,19 @@ class Interface:
     policy's held action ``u``), the env step, ``observe(obs, info, done)`` -> policy obs.
     ``info`` is what an agent may see (``baselines.agents.base.agent_info``)."""
 
-    def __init__(self, spec: InterfaceSpec, obs_names: Sequence[str], actor_only: bool = False):
+    def __init__(
+        self,
+        spec: InterfaceSpec,
+        obs_names: Sequence[str],
+        actor_only: bool = False,
+        read_truth: bool = True,
+    ):
         self.spec = spec
         #: build the actor's observation only (an asymmetric interface at evaluation: no truth read)
         self.actor_only = bool(actor_only)
+        #: False: never read the truth; a privileged spec's truth columns hold zeros, for the
+        #: caller to fill with an estimate (a deployed student, baselines.agents.learned)
+        self.read_truth = bool(read_truth)
         names = list(obs_names)
         missing = [f for f in spec.history_fields if f not in names]
         if missing:
@@ -199,7 +208,7 @@ class Interface:
         """The episode's first policy observation. ``truth_info`` (default ``info``): where an
         interface with ``truth`` reads the true conditions (training: the env's own info)."""
         obs = np.asarray(obs, np.float32)
-        if self.spec.truth and not (self.spec.asymmetric and self.actor_only):
+        if self.spec.truth and self.read_truth and not (self.spec.asymmetric and self.actor_only):
             vals = truth_values(info if truth_info is None else truth_info, self.spec.truth)
             self._truth = truth_features(vals[None], self.spec.truth)
         # one row of the batched state (the functions above): history (1, H, F), the previous

@@ -18,6 +18,7 @@ heavy dependency, imported when a model is first loaded).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,13 @@ import numpy as np
 import baselines.agents.sb3_io as sb3_io
 from baselines.agents.base import Agent
 from baselines.agents.interface import Interface, InterfaceSpec, residual_action_type, residual_base
+from baselines.agents.student import (
+    STUDENT_JSON,
+    STUDENT_NPZ,
+    StudentWindow,
+    is_student_dir,
+    load_student,
+)
 from tractor_gym.envs.config import default_config
 from tractor_gym.envs.observation import OBSERVATION_FIELDS, observation_fields
 from tractor_gym.limits import read_yaml_file
@@ -36,6 +44,7 @@ __all__ = [
     "PPO_MODELS_DIR",
     "LearnedAgent",
     "SB3Agent",
+    "StudentAgent",
     "load_model_dir",
     "ppo_members",
     "resolve_models_dir",
@@ -172,6 +181,8 @@ def load_model_dir(
     ``config.yaml`` holds an ``interface:`` (history, residual, ...: the policy must meet the
     inputs it was trained on; safe format only), else an :class:`SB3Agent`."""
     path = Path(path)
+    if is_student_dir(path):
+        return StudentAgent(path, name=name or f"sb3:{path.name}", member=member)
     if _has_interface(path):
         return LearnedAgent(path, name=name or f"sb3:{path.name}", member=member)
     return SB3Agent(path, name=name, member=member, trust_pickles=trust_pickles)
@@ -244,12 +255,19 @@ class LearnedAgent(Agent):
         """The episode's :class:`Interface` (None before the first ``act``)."""
         return self._iface
 
+    def _new_interface(self) -> Interface:
+        return Interface(self.spec, self._names, actor_only=True)
+
+    def _actor_input(self, pobs: Any, first: bool) -> Any:
+        """The policy's input from the interface's observation (here: itself)."""
+        return pobs
+
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         if self._iface is None:  # the first step: obs and info are the reset's
-            self._iface = Interface(self.spec, self._names, actor_only=True)
-            pobs = self._iface.reset(obs, self._reset_info)
+            self._iface = self._new_interface()
+            pobs = self._actor_input(self._iface.reset(obs, self._reset_info), first=True)
         else:
-            pobs = self._iface.observe(obs, info)
+            pobs = self._actor_input(self._iface.observe(obs, info), first=False)
         if self._iface.decides():
             self._u = self._model.predict(pobs)
         return self._iface.env_action(self._u)
@@ -270,4 +288,66 @@ class LearnedAgent(Agent):
         state = dict(self.__dict__)
         state["_model"] = None
         state["_iface"] = None
+        return state
+
+
+class StudentAgent(LearnedAgent):
+    """A truth-fed teacher (``ppo-truth``: its run's safe files and ``config.yaml``) deployed
+    with a student (``student.json`` + ``student.npz`` beside them,
+    :mod:`baselines.agents.student`): the teacher's actor fed the student's estimate of the true
+    conditions, made from the actor's own past observations. Not privileged: the evaluator
+    strips the truth from its info, and its interface never reads the truth
+    (``read_truth=False``; the truth columns are the student's)."""
+
+    privileged = False
+
+    def __init__(self, path: str | Path, name: str | None = None, member: str = ""):
+        super().__init__(path, name=name or f"student:{Path(path).name}", member=member)
+        self.privileged = False  # type: ignore[misc]
+        if not self.spec.privileged:
+            raise ValueError(
+                f"student agent {str(self.path)!r}: the teacher's interface has no truth for the "
+                "actor (interface.truth with truth_input: actor)"
+            )
+        self.student = load_student(self.path)
+        if tuple(self.student.names) != tuple(self.spec.truth):
+            raise ValueError(
+                f"student agent {str(self.path)!r}: the student estimates {list(self.student.names)}, "
+                f"the teacher reads {list(self.spec.truth)}"
+            )
+        h = hashlib.sha256(self.version.encode())
+        for fname in (STUDENT_JSON, STUDENT_NPZ):
+            h.update((self.path / fname).read_bytes())
+        self.version = h.hexdigest()[:12]  # the teacher's files and the student's
+        self._k = len(self.spec.truth)
+        self._window: StudentWindow | None = None
+        #: the latest estimate fed to the actor (K,) (for tests and inspection)
+        self.estimate: np.ndarray | None = None
+
+    def _new_interface(self) -> Interface:
+        return Interface(self.spec, self._names, actor_only=True, read_truth=False)
+
+    def _actor_input(self, pobs: Any, first: bool) -> Any:
+        part = np.asarray(pobs, np.float32)[: -self._k]
+        if part.shape[0] != self.student.input_dim:
+            raise ValueError(
+                f"student agent {str(self.path)!r}: the actor part has {part.shape[0]} values, "
+                f"the student reads {self.student.input_dim}"
+            )
+        if first or self._window is None:
+            s = self.student
+            self._window = StudentWindow(1, s.input_dim, s.window, s.stride)
+            self._window.reset_rows(np.array([0]), part[None])
+        else:
+            self._window.push(part[None])
+        self.estimate = self.student.predict(self._window.features())[0]
+        return np.concatenate([part, self.estimate]).astype(np.float32)
+
+    def params(self) -> dict[str, Any]:
+        s = self.student
+        return {**super().params(), "student": {"window": s.window, "stride": s.stride}}
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = super().__getstate__()
+        state["_window"] = None
         return state

@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 
 from baselines.agents.base import Agent
-from baselines.agents.learned import LearnedAgent
+from baselines.agents.learned import LearnedAgent, StudentAgent
 from baselines.agents.pursuit import ConstantPursuitAgent
 from baselines.agents.registry import make_agent
+from baselines.agents.student import is_student_dir
 from baselines.evaluation.stats import iqm, paired_bootstrap_diff
 from baselines.evaluation.workers import evaluate
 from baselines.training.config import parse_seeds
@@ -100,8 +101,8 @@ def _agent_from(spec: str) -> Agent:
     if spec.startswith("constant:"):  # constant:L_wb,v_ratio
         lw, vr = (float(x) for x in spec.split(":", 1)[1].split(","))
         return ConstantPursuitAgent(lw, vr, name=f"constant-{lw:g}L-{vr:g}v")
-    if Path(spec).is_dir():
-        return LearnedAgent(spec)
+    if Path(spec).is_dir():  # a teacher deployed with its student, or a run
+        return StudentAgent(spec) if is_student_dir(spec) else LearnedAgent(spec)
     return make_agent(spec)
 
 

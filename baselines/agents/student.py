@@ -1,0 +1,187 @@
+"""A student that estimates a truth-fed teacher's privileged inputs from the actor's own history
+(floor 6; issue 22 item 4, RMA-style teacher-student adaptation).
+
+A ``ppo-truth`` teacher (``interface.truth``, ``truth_input: actor``) observes the normalised
+true conditions in the last K columns of its observation. The student maps a window of the
+*actor part* of the teacher's observations (everything but those K columns: what every agent
+sees) to an estimate of those K features; the deployed agent
+(:class:`baselines.agents.learned.StudentAgent`) is the teacher's actor fed the estimate, never
+the truth.
+
+- :class:`StudentWindow`: the last ``(window - 1) * stride + 1`` actor parts of each of N rows
+  (a ring buffer; the episode's first row is repeated before it, as the interface's history does);
+  :meth:`StudentWindow.features` gives ``window`` frames ``stride`` steps apart, newest first,
+  flattened (N, window * D). The same code serves batched collection and one deployed episode.
+- :class:`Student`: a tanh MLP (numpy forward pass: deployment needs no torch) with the input
+  standardisation it was trained with.
+- The safe format (no pickle, like :mod:`baselines.agents.sb3_io`): ``student.json`` (format
+  tag, the truth names, window, stride, the layer sizes) and ``student.npz`` (the weights and
+  the input mean / std), read with :func:`tractor_gym.limits.read_npz`.
+
+Imports: ``numpy``, :mod:`baselines.agents.interface_spec` (the truth names), ``tractor_gym``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.agents.interface_spec import TRUTH_FIELDS
+from tractor_gym.limits import read_npz
+from tractor_gym.utils import atomic_write_text
+
+__all__ = [
+    "STUDENT_FORMAT",
+    "STUDENT_JSON",
+    "STUDENT_NPZ",
+    "Student",
+    "StudentWindow",
+    "is_student_dir",
+    "load_student",
+    "save_student",
+]
+
+STUDENT_JSON = "student.json"
+STUDENT_NPZ = "student.npz"
+STUDENT_FORMAT = "tractor-gym-student"
+STUDENT_FORMAT_VERSION = 1
+
+
+class StudentWindow:
+    """The last ``(window - 1) * stride + 1`` actor parts (D,) of N rows (float32)."""
+
+    def __init__(self, n: int, dim: int, window: int, stride: int):
+        if window < 1 or stride < 1:
+            raise ValueError(f"student window and stride must be >= 1, got {window}, {stride}")
+        self.window, self.stride, self.dim = int(window), int(stride), int(dim)
+        self.length = (self.window - 1) * self.stride + 1
+        self.buf = np.zeros((int(n), self.length, self.dim), np.float32)
+        self.pos = 0  # the column of the newest row (the ring's head, shared by all rows)
+
+    def reset_rows(self, rows: np.ndarray, first: np.ndarray) -> None:
+        """Start the episodes of ``rows`` (bool (N,) or indices) at actor parts ``first``
+        (len(rows), D): the whole window holds the first one."""
+        self.buf[rows] = np.asarray(first, np.float32)[:, None, :]
+
+    def push(self, parts: np.ndarray) -> None:
+        """Append each row's newest actor part (N, D)."""
+        self.pos = (self.pos + 1) % self.length
+        self.buf[:, self.pos] = np.asarray(parts, np.float32)
+
+    def features(self) -> np.ndarray:
+        """(N, window * D): ``window`` frames ``stride`` steps apart, newest first."""
+        idx = (self.pos - self.stride * np.arange(self.window)) % self.length
+        return self.buf[:, idx].reshape(len(self.buf), -1)
+
+
+@dataclass(frozen=True)
+class Student:
+    """A tanh MLP from the window's features (N, window * D) to the K truth features."""
+
+    names: tuple[str, ...]
+    window: int
+    stride: int
+    in_mean: np.ndarray
+    in_std: np.ndarray
+    weights: tuple[np.ndarray, ...]  # (in, out) per layer
+    biases: tuple[np.ndarray, ...]
+
+    @property
+    def input_dim(self) -> int:
+        """The actor part's width D (the window's per-frame width)."""
+        return int(self.weights[0].shape[0]) // self.window
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """The estimated truth features (N, K) float32 of window features ``x`` (N, window*D)."""
+        h = (np.asarray(x, np.float64) - self.in_mean) / self.in_std
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = h @ w + b
+            if i < last:
+                h = np.tanh(h)
+        return h.astype(np.float32)
+
+
+def is_student_dir(path: str | Path) -> bool:
+    """Whether ``path`` holds a student (``student.json``)."""
+    return (Path(path) / STUDENT_JSON).is_file()
+
+
+def save_student(path: str | Path, student: Student, source: dict[str, Any] | None = None) -> None:
+    """Write ``student.json`` and ``student.npz`` into ``path`` (each atomically)."""
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    arrays = {"in_mean": student.in_mean, "in_std": student.in_std}
+    for i, (w, b) in enumerate(zip(student.weights, student.biases)):
+        arrays[f"w{i}"], arrays[f"b{i}"] = np.asarray(w), np.asarray(b)
+    tmp = path / f".{STUDENT_NPZ}.tmp"
+    with tmp.open("wb") as fh:
+        np.savez(fh, **arrays)
+    tmp.replace(path / STUDENT_NPZ)
+    meta = {
+        "format": STUDENT_FORMAT,
+        "format_version": STUDENT_FORMAT_VERSION,
+        "names": list(student.names),
+        "window": student.window,
+        "stride": student.stride,
+        "layers": [int(w.shape[1]) for w in student.weights],
+        "input_dim": student.input_dim,
+        "source": dict(source or {}),
+    }
+    atomic_write_text(path / STUDENT_JSON, json.dumps(meta, indent=1) + "\n")
+
+
+def _int(meta: dict[str, Any], key: str, where: str) -> int:
+    v = meta.get(key)
+    if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+        raise ValueError(f"{where}: {key} must be an integer >= 1, got {v!r}")
+    return v
+
+
+def load_student(path: str | Path) -> Student:
+    """Read a student saved by :func:`save_student` (no pickle); a ValueError naming the file
+    and the field for anything that does not fit."""
+    path = Path(path)
+    where = str(path / STUDENT_JSON)
+    try:
+        meta = json.loads((path / STUDENT_JSON).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{where}: not readable JSON ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != STUDENT_FORMAT:
+        raise ValueError(f"{where}: format must be {STUDENT_FORMAT!r}")
+    if meta.get("format_version") != STUDENT_FORMAT_VERSION:
+        raise ValueError(f"{where}: format_version {meta.get('format_version')!r} is not supported")
+    names = meta.get("names")
+    if not isinstance(names, list) or not names or any(n not in TRUTH_FIELDS for n in names):
+        raise ValueError(f"{where}: names must be a list of {TRUTH_FIELDS}, got {names!r}")
+    window, stride = _int(meta, "window", where), _int(meta, "stride", where)
+    layers = meta.get("layers")
+    if not isinstance(layers, list) or not layers:
+        raise ValueError(f"{where}: layers must be a non-empty list, got {layers!r}")
+    arrays = read_npz(path / STUDENT_NPZ, "student")
+    d_in = _int(meta, "input_dim", where) * window
+    ws, bs = [], []
+    for i, width in enumerate(layers):
+        w, b = arrays.get(f"w{i}"), arrays.get(f"b{i}")
+        if w is None or b is None or w.shape != (d_in, width) or b.shape != (width,):
+            raise ValueError(f"{path / STUDENT_NPZ}: layer {i} must be ({d_in}, {width}) + ({width},)")
+        ws.append(w.astype(np.float64))
+        bs.append(b.astype(np.float64))
+        d_in = width
+    if layers[-1] != len(names):
+        raise ValueError(f"{where}: the last layer has {layers[-1]} outputs for {len(names)} names")
+    mean, std = arrays.get("in_mean"), arrays.get("in_std")
+    n_in = ws[0].shape[0]
+    if mean is None or std is None or mean.shape != (n_in,) or std.shape != (n_in,):
+        raise ValueError(f"{path / STUDENT_NPZ}: in_mean and in_std must be ({n_in},)")
+    if not (np.all(np.isfinite(std)) and np.all(std > 0)):
+        raise ValueError(f"{path / STUDENT_NPZ}: in_std must be finite and > 0")
+    return Student(
+        tuple(names), window, stride, mean.astype(np.float64), std.astype(np.float64),
+        tuple(ws), tuple(bs),
+    )
+

@@ -1,0 +1,154 @@
+"""The teacher-student deployment of a truth-fed policy (issue 22 item 4): the student's window,
+its safe save/load round trip, and a deployed agent that never sees the truth."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines.agents.student import (
+    STUDENT_JSON,
+    Student,
+    StudentWindow,
+    load_student,
+    save_student,
+)
+
+
+def test_the_window_gives_frames_stride_steps_apart_newest_first() -> None:
+    w = StudentWindow(2, 1, window=3, stride=2)
+    w.reset_rows(np.array([0, 1]), np.array([[0.0], [100.0]]))
+    assert w.features().tolist() == [[0, 0, 0], [100, 100, 100]]
+    for t in range(1, 6):
+        w.push(np.array([[t], [100.0 + t]]))
+    assert w.features().tolist() == [[5, 3, 1], [105, 103, 101]]
+    w.reset_rows(np.array([1]), np.array([[7.0]]))  # row 1 starts a new episode
+    w.push(np.array([[6.0], [8.0]]))
+    assert w.features().tolist() == [[6, 4, 2], [8, 7, 7]]
+
+
+def _student(rng: np.random.Generator, d: int = 5, window: int = 3, k: int = 2) -> Student:
+    sizes = [d * window, 4, k]
+    return Student(
+        ("dead_time_s", "steer_tau_s")[:k], window, 2,
+        rng.normal(size=d * window), rng.uniform(0.5, 2.0, d * window),
+        tuple(rng.normal(size=(a, b)) for a, b in itertools.pairwise(sizes)),
+        tuple(rng.normal(size=b) for b in sizes[1:]),
+    )
+
+
+def test_a_student_round_trips_through_its_safe_files(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    s = _student(rng)
+    save_student(tmp_path, s, {"teacher": "t"})
+    back = load_student(tmp_path)
+    x = rng.normal(size=(7, 15))
+    assert back.names == s.names and (back.window, back.stride, back.input_dim) == (3, 2, 5)
+    np.testing.assert_array_equal(back.predict(x), s.predict(x))
+    # the forward pass is the documented tanh MLP on standardised inputs
+    h = np.tanh(((x - s.in_mean) / s.in_std) @ s.weights[0] + s.biases[0])
+    np.testing.assert_allclose(s.predict(x), h @ s.weights[1] + s.biases[1], rtol=1e-6)
+    with np.load(tmp_path / "student.npz", allow_pickle=False) as f:  # no pickle inside
+        assert sorted(f.files) == ["b0", "b1", "in_mean", "in_std", "w0", "w1"]
+    meta = json.loads((tmp_path / STUDENT_JSON).read_text())
+    meta["layers"] = [4, 3]
+    (tmp_path / STUDENT_JSON).write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="layer 1"):
+        load_student(tmp_path)
+    meta["layers"], meta["names"] = [4, 2], ["dead_time_s", "nonsense"]
+    (tmp_path / STUDENT_JSON).write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="names"):
+        load_student(tmp_path)
+
+
+def _deployed(tmp_path: Path) -> Path:
+    """A tiny ppo-truth teacher (configs/ppo-truth.yaml, 256 steps) and a student fitted on its
+    rollouts (python -m baselines.training.student, tiny settings)."""
+    pytest.importorskip("stable_baselines3")
+    from baselines.training.student import main as student_main
+    from baselines.training.train_ppo import train
+    from tractor_gym import config_dir
+
+    small = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "eval": None, "checkpoint_freq": 0,
+             "n_envs": 2}
+    teacher = train(seed=0, out=tmp_path / "teacher", timesteps=128, progress_bar=False,
+                    config_path=config_dir() / "ppo-truth.yaml", overrides=small, argv=["--t"])
+    out = tmp_path / "deployed"
+    args = [str(teacher), "--out", str(out), "--envs", "3", "--steps", "40", "--every", "1",
+            "--epochs", "1", "--window", "4", "--stride", "3", "--hidden", "16"]
+    assert student_main(args) == 0
+    fit = json.loads((out / "student_fit.json").read_text())
+    assert fit["samples_fit"] == 2 * 40 and fit["samples_held_out"] == 40
+    assert student_main(args) == 2  # an existing student is never overwritten silently
+    return out
+
+
+def test_the_deployed_student_agent_never_feeds_the_truth_to_the_actor(tmp_path: Path) -> None:
+    """The agent is not privileged, its info never holds true_* keys, the actor's truth columns
+    are exactly the student's estimate from the actor's own past inputs, and a truth smuggled
+    into its info changes no action."""
+    from baselines.agents.base import agent_info, is_privileged
+    from baselines.agents.interface import truth_features, truth_values
+    from baselines.agents.learned import StudentAgent, load_model_dir
+    from baselines.evaluation.episodes import run_episode
+    from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+
+    run = _deployed(tmp_path)
+    agent = load_model_dir(run)
+    assert isinstance(agent, StudentAgent) and not is_privileged(agent)
+    k = len(agent.spec.truth)
+    seen_keys, inputs = [], []
+    act = agent.act
+
+    def spy(obs, info):
+        seen_keys.append(set(info))
+        return act(obs, info)
+
+    agent.act = spy
+    agent.prepare()
+    predict = agent._model.predict
+
+    def spy_predict(pobs):
+        inputs.append(np.array(pobs))
+        return predict(pobs)
+
+    agent._model.predict = spy_predict
+    env = TractorAvoidEnv(config={**agent.env_config, "split": "val"})
+    res, _ = run_episode(env, agent, 1)
+    assert res["steps"] > 50 and len(inputs) == res["steps"]
+    assert not any(k_.startswith("true_") or k_ == "true_conditions" for s in seen_keys for k_ in s)
+    # replay the window over the recorded actor parts: the truth columns are the student's
+    s = agent.student
+    win = StudentWindow(1, s.input_dim, s.window, s.stride)
+    for t, pobs in enumerate(inputs):
+        part = pobs[:-k][None]
+        if t == 0:
+            win.reset_rows(np.array([0]), part)
+        else:
+            win.push(part)
+        np.testing.assert_allclose(pobs[-k:], s.predict(win.features())[0], rtol=1e-6, atol=1e-7)
+    _, info0 = TractorAvoidEnv(config={**agent.env_config, "split": "val"}).reset(
+        seed=1, options={"index": 1}
+    )
+    truth = truth_features(truth_values(info0, agent.spec.truth)[None], agent.spec.truth)[0]
+    assert not np.allclose(inputs[5][-k:], truth, atol=1e-3)
+
+    # a truth put into the info by mistake is ignored: the same actions with and without it
+    a1, a2 = StudentAgent(run), StudentAgent(run)
+    e1 = TractorAvoidEnv(config={**agent.env_config, "split": "val"})
+    o, i = e1.reset(seed=1, options={"index": 1})
+    fake = {"true_conditions": {n: 0.123 for n in agent.spec.truth}}
+    i_plain = agent_info(i, a1, e1)
+    a1.reset(i_plain)
+    a2.reset({**i_plain, **fake})
+    for _ in range(30):
+        u1, u2 = a1.act(o, i_plain), a2.act(o, {**i_plain, **fake})
+        assert np.array_equal(u1, u2)
+        o, _r, te, tr, i = e1.step(u1)
+        i_plain = agent_info(i, a1)
+        if te or tr:
+            break
