@@ -34,7 +34,7 @@ def test_the_window_gives_frames_stride_steps_apart_newest_first() -> None:
 def _student(rng: np.random.Generator, d: int = 5, window: int = 3, k: int = 2) -> Student:
     sizes = [d * window, 4, k]
     return Student(
-        ("dead_time_s", "steer_tau_s")[:k], window, 2,
+        ("dead_time_s", "steer_tau_s")[:k], window, 2, d + 3, np.arange(1, d + 1),
         rng.normal(size=d * window), rng.uniform(0.5, 2.0, d * window),
         tuple(rng.normal(size=(a, b)) for a, b in itertools.pairwise(sizes)),
         tuple(rng.normal(size=b) for b in sizes[1:]),
@@ -53,7 +53,9 @@ def test_a_student_round_trips_through_its_safe_files(tmp_path: Path) -> None:
     h = np.tanh(((x - s.in_mean) / s.in_std) @ s.weights[0] + s.biases[0])
     np.testing.assert_allclose(s.predict(x), h @ s.weights[1] + s.biases[1], rtol=1e-6)
     with np.load(tmp_path / "student.npz", allow_pickle=False) as f:  # no pickle inside
-        assert sorted(f.files) == ["b0", "b1", "in_mean", "in_std", "w0", "w1"]
+        assert sorted(f.files) == ["b0", "b1", "columns", "in_mean", "in_std", "w0", "w1"]
+    np.testing.assert_array_equal(back.columns, np.arange(1, 6))
+    np.testing.assert_array_equal(s.frame(np.arange(8.0)[None]), [[1, 2, 3, 4, 5]])
     meta = json.loads((tmp_path / STUDENT_JSON).read_text())
     meta["layers"] = [4, 3]
     (tmp_path / STUDENT_JSON).write_text(json.dumps(meta))
@@ -65,21 +67,27 @@ def test_a_student_round_trips_through_its_safe_files(tmp_path: Path) -> None:
         load_student(tmp_path)
 
 
-def _deployed(tmp_path: Path) -> Path:
-    """A tiny ppo-truth teacher (configs/ppo-truth.yaml, 256 steps) and a student fitted on its
-    rollouts (python -m baselines.training.student, tiny settings)."""
+@pytest.fixture(scope="module")
+def teacher(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny ppo-truth teacher (configs/ppo-truth.yaml, 128 steps)."""
     pytest.importorskip("stable_baselines3")
-    from baselines.training.student import main as student_main
     from baselines.training.train_ppo import train
     from tractor_gym import config_dir
 
     small = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "eval": None, "checkpoint_freq": 0,
              "n_envs": 2}
-    teacher = train(seed=0, out=tmp_path / "teacher", timesteps=128, progress_bar=False,
-                    config_path=config_dir() / "ppo-truth.yaml", overrides=small, argv=["--t"])
-    out = tmp_path / "deployed"
+    return train(seed=0, out=tmp_path_factory.mktemp("t") / "teacher", timesteps=128,
+                 progress_bar=False, config_path=config_dir() / "ppo-truth.yaml",
+                 overrides=small, argv=["--t"])
+
+
+def _deployed(teacher: Path, out: Path, *extra: str) -> Path:
+    """A student fitted on the teacher's rollouts (python -m baselines.training.student, tiny
+    settings) beside a copy of the teacher."""
+    from baselines.training.student import main as student_main
+
     args = [str(teacher), "--out", str(out), "--envs", "3", "--steps", "40", "--every", "1",
-            "--epochs", "1", "--window", "4", "--stride", "3", "--hidden", "16"]
+            "--epochs", "1", "--window", "4", "--stride", "3", "--hidden", "16", *extra]
     assert student_main(args) == 0
     fit = json.loads((out / "student_fit.json").read_text())
     assert fit["samples_fit"] == 2 * 40 and fit["samples_held_out"] == 40
@@ -87,17 +95,44 @@ def _deployed(tmp_path: Path) -> Path:
     return out
 
 
-def test_the_deployed_student_agent_never_feeds_the_truth_to_the_actor(tmp_path: Path) -> None:
+def _smuggled_truth_changes_nothing(run: Path, n_steps: int = 30) -> None:
+    """Two deployed agents on one episode, one also handed a (wrong) truth in its info: the
+    same actions."""
+    from baselines.agents.base import agent_info
+    from baselines.agents.learned import StudentAgent
+    from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+
+    a1, a2 = StudentAgent(run), StudentAgent(run)
+    env = TractorAvoidEnv(config={**a1.env_config, "split": "val"})
+    o, i = env.reset(seed=1, options={"index": 1})
+    fake = {"true_conditions": {n: 0.123 for n in a1.spec.truth},
+            **{f"true_{n}": 0.123 for n in a1.spec.truth}}
+    i_plain = agent_info(i, a1, env)
+    assert not any(k.startswith("true_") for k in i_plain)
+    a1.reset(i_plain)
+    a2.reset({**i_plain, **fake})
+    for _ in range(n_steps):
+        u1, u2 = a1.act(o, i_plain), a2.act(o, {**i_plain, **fake})
+        assert np.array_equal(u1, u2)
+        o, _r, te, tr, i = env.step(u1)
+        i_plain = agent_info(i, a1)
+        if te or tr:
+            break
+
+
+def test_the_deployed_student_agent_never_feeds_the_truth_to_the_actor(
+    teacher: Path, tmp_path: Path
+) -> None:
     """The agent is not privileged, its info never holds true_* keys, the actor's truth columns
     are exactly the student's estimate from the actor's own past inputs, and a truth smuggled
     into its info changes no action."""
-    from baselines.agents.base import agent_info, is_privileged
+    from baselines.agents.base import is_privileged
     from baselines.agents.interface import truth_features, truth_values
     from baselines.agents.learned import StudentAgent, load_model_dir
     from baselines.evaluation.episodes import run_episode
     from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
-    run = _deployed(tmp_path)
+    run = _deployed(teacher, tmp_path / "deployed")
     agent = load_model_dir(run)
     assert isinstance(agent, StudentAgent) and not is_privileged(agent)
     k = len(agent.spec.truth)
@@ -125,7 +160,7 @@ def test_the_deployed_student_agent_never_feeds_the_truth_to_the_actor(tmp_path:
     s = agent.student
     win = StudentWindow(1, s.input_dim, s.window, s.stride)
     for t, pobs in enumerate(inputs):
-        part = pobs[:-k][None]
+        part = pobs[:-k][None][:, s.columns]
         if t == 0:
             win.reset_rows(np.array([0]), part)
         else:
@@ -137,18 +172,18 @@ def test_the_deployed_student_agent_never_feeds_the_truth_to_the_actor(tmp_path:
     truth = truth_features(truth_values(info0, agent.spec.truth)[None], agent.spec.truth)[0]
     assert not np.allclose(inputs[5][-k:], truth, atol=1e-3)
 
-    # a truth put into the info by mistake is ignored: the same actions with and without it
-    a1, a2 = StudentAgent(run), StudentAgent(run)
-    e1 = TractorAvoidEnv(config={**agent.env_config, "split": "val"})
-    o, i = e1.reset(seed=1, options={"index": 1})
-    fake = {"true_conditions": {n: 0.123 for n in agent.spec.truth}}
-    i_plain = agent_info(i, a1, e1)
-    a1.reset(i_plain)
-    a2.reset({**i_plain, **fake})
-    for _ in range(30):
-        u1, u2 = a1.act(o, i_plain), a2.act(o, {**i_plain, **fake})
-        assert np.array_equal(u1, u2)
-        o, _r, te, tr, i = e1.step(u1)
-        i_plain = agent_info(i, a1)
-        if te or tr:
-            break
+    _smuggled_truth_changes_nothing(run)
+
+
+def test_a_student_with_the_estimator_sees_sensed_data_only(teacher: Path, tmp_path: Path) -> None:
+    """--estimates: each frame also holds the estimator's features (from the info an
+    unprivileged agent gets); the deployed agent steps its own estimator and ignores any truth."""
+    from baselines.agents.learned import load_model_dir
+    from baselines.agents.student import load_student
+
+    run = _deployed(teacher, tmp_path / "est", "--estimates", "--fields", "history")
+    s = load_student(run)
+    assert s.estimates and s.input_dim == len(s.columns) + 4 and len(s.columns) == 8 * 6
+    agent = load_model_dir(run)
+    _smuggled_truth_changes_nothing(run)
+    assert agent.estimate is None

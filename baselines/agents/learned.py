@@ -27,7 +27,13 @@ import numpy as np
 
 import baselines.agents.sb3_io as sb3_io
 from baselines.agents.base import Agent
-from baselines.agents.interface import Interface, InterfaceSpec, residual_action_type, residual_base
+from baselines.agents.interface import (
+    Estimates,
+    Interface,
+    InterfaceSpec,
+    residual_action_type,
+    residual_base,
+)
 from baselines.agents.student import (
     STUDENT_JSON,
     STUDENT_NPZ,
@@ -310,6 +316,12 @@ class StudentAgent(LearnedAgent):
                 "actor (interface.truth with truth_input: actor)"
             )
         self.student = load_student(self.path)
+        n_obs = int(sb3_io.read_safe(self.path)[0]["observation_space"]["shape"][0])
+        if self.student.part_dim != n_obs - len(self.spec.truth):
+            raise ValueError(
+                f"student agent {str(self.path)!r}: the student reads actor parts of "
+                f"{self.student.part_dim} values, the teacher's are {n_obs - len(self.spec.truth)}"
+            )
         if tuple(self.student.names) != tuple(self.spec.truth):
             raise ValueError(
                 f"student agent {str(self.path)!r}: the student estimates {list(self.student.names)}, "
@@ -321,25 +333,35 @@ class StudentAgent(LearnedAgent):
         self.version = h.hexdigest()[:12]  # the teacher's files and the student's
         self._k = len(self.spec.truth)
         self._window: StudentWindow | None = None
+        self._est: Estimates | None = None
+        self._info: dict = {}
         #: the latest estimate fed to the actor (K,) (for tests and inspection)
         self.estimate: np.ndarray | None = None
 
     def _new_interface(self) -> Interface:
         return Interface(self.spec, self._names, actor_only=True, read_truth=False)
 
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        self._info = info  # the step's info, for the estimator (see _actor_input)
+        return super().act(obs, info)
+
     def _actor_input(self, pobs: Any, first: bool) -> Any:
         part = np.asarray(pobs, np.float32)[: -self._k]
-        if part.shape[0] != self.student.input_dim:
-            raise ValueError(
-                f"student agent {str(self.path)!r}: the actor part has {part.shape[0]} values, "
-                f"the student reads {self.student.input_dim}"
-            )
+        s = self.student
+        est = None
+        if s.estimates:  # from sensed data only (the info an unprivileged agent gets)
+            if first or self._est is None:
+                self._est = Estimates()
+                self._est.reset(self._reset_info)
+            else:
+                self._est.step(self._info)
+            est = self._est.features()[None]
+        frame = s.frame(part[None], est)
         if first or self._window is None:
-            s = self.student
             self._window = StudentWindow(1, s.input_dim, s.window, s.stride)
-            self._window.reset_rows(np.array([0]), part[None])
+            self._window.reset_rows(np.array([0]), frame)
         else:
-            self._window.push(part[None])
+            self._window.push(frame)
         self.estimate = self.student.predict(self._window.features())[0]
         return np.concatenate([part, self.estimate]).astype(np.float32)
 
@@ -350,4 +372,5 @@ class StudentAgent(LearnedAgent):
     def __getstate__(self) -> dict[str, Any]:
         state = super().__getstate__()
         state["_window"] = None
+        state["_est"] = None
         return state

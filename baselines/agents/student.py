@@ -18,7 +18,8 @@ the truth.
   tag, the truth names, window, stride, the layer sizes) and ``student.npz`` (the weights and
   the input mean / std), read with :func:`tractor_gym.limits.read_npz`.
 
-Imports: ``numpy``, :mod:`baselines.agents.interface_spec` (the truth names), ``tractor_gym``.
+Imports: ``numpy``, :mod:`baselines.agents.interface_spec` (the truth names, the estimator),
+``tractor_gym``.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.agents.interface_spec import TRUTH_FIELDS
+from baselines.agents.interface_spec import TRUTH_FIELDS, Estimates
 from tractor_gym.limits import read_npz
 from tractor_gym.utils import atomic_write_text
 
@@ -80,20 +81,38 @@ class StudentWindow:
 
 @dataclass(frozen=True)
 class Student:
-    """A tanh MLP from the window's features (N, window * D) to the K truth features."""
+    """A tanh MLP from the window's features (N, window * D) to the K truth features; each frame
+    holds the ``columns`` (D,) of the actor part (``part_dim`` wide)."""
 
     names: tuple[str, ...]
     window: int
     stride: int
+    part_dim: int
+    columns: np.ndarray  # (C,) int: which actor-part columns a frame holds
     in_mean: np.ndarray
     in_std: np.ndarray
     weights: tuple[np.ndarray, ...]  # (in, out) per layer
     biases: tuple[np.ndarray, ...]
+    #: each frame also holds the :class:`~baselines.agents.interface_spec.Estimates` features
+    #: (course offset, identified dead time, lag, rate limit: from sensed data, like ``mpc``)
+    estimates: bool = False
 
     @property
     def input_dim(self) -> int:
-        """The actor part's width D (the window's per-frame width)."""
-        return int(self.weights[0].shape[0]) // self.window
+        """The window's per-frame width D (the columns, then the estimates' features)."""
+        return len(self.columns) + (Estimates.N if self.estimates else 0)
+
+    def frame(self, parts: np.ndarray, est: np.ndarray | None = None) -> np.ndarray:
+        """The frames (N, D) of actor parts (N, part_dim) and (``estimates``) the estimates'
+        features (N, Estimates.N)."""
+        parts = np.asarray(parts, np.float32)
+        if parts.shape[-1] != self.part_dim:
+            raise ValueError(f"student: the actor part has {parts.shape[-1]} values, not {self.part_dim}")
+        if not self.estimates:
+            return parts[:, self.columns]
+        if est is None:
+            raise ValueError("student: this student's frames need the estimates' features")
+        return np.concatenate([parts[:, self.columns], np.asarray(est, np.float32)], axis=1)
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         """The estimated truth features (N, K) float32 of window features ``x`` (N, window*D)."""
@@ -115,7 +134,11 @@ def save_student(path: str | Path, student: Student, source: dict[str, Any] | No
     """Write ``student.json`` and ``student.npz`` into ``path`` (each atomically)."""
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    arrays = {"in_mean": student.in_mean, "in_std": student.in_std}
+    arrays = {
+        "in_mean": student.in_mean,
+        "in_std": student.in_std,
+        "columns": np.asarray(student.columns, np.int64),
+    }
     for i, (w, b) in enumerate(zip(student.weights, student.biases)):
         arrays[f"w{i}"], arrays[f"b{i}"] = np.asarray(w), np.asarray(b)
     tmp = path / f".{STUDENT_NPZ}.tmp"
@@ -130,6 +153,8 @@ def save_student(path: str | Path, student: Student, source: dict[str, Any] | No
         "stride": student.stride,
         "layers": [int(w.shape[1]) for w in student.weights],
         "input_dim": student.input_dim,
+        "part_dim": student.part_dim,
+        "estimates": bool(student.estimates),
         "source": dict(source or {}),
     }
     atomic_write_text(path / STUDENT_JSON, json.dumps(meta, indent=1) + "\n")
@@ -163,7 +188,18 @@ def load_student(path: str | Path) -> Student:
     if not isinstance(layers, list) or not layers:
         raise ValueError(f"{where}: layers must be a non-empty list, got {layers!r}")
     arrays = read_npz(path / STUDENT_NPZ, "student")
-    d_in = _int(meta, "input_dim", where) * window
+    part_dim, d_frame = _int(meta, "part_dim", where), _int(meta, "input_dim", where)
+    est = meta.get("estimates", False)
+    if not isinstance(est, bool):
+        raise ValueError(f"{where}: estimates must be true or false, got {est!r}")
+    n_cols = d_frame - (Estimates.N if est else 0)
+    cols = arrays.get("columns")
+    if (
+        cols is None or cols.shape != (n_cols,) or cols.dtype.kind not in "iu"
+        or cols.min() < 0 or cols.max() >= part_dim
+    ):
+        raise ValueError(f"{path / STUDENT_NPZ}: columns must be {n_cols} indices in [0, {part_dim})")
+    d_in = d_frame * window
     ws, bs = [], []
     for i, width in enumerate(layers):
         w, b = arrays.get(f"w{i}"), arrays.get(f"b{i}")
@@ -181,7 +217,8 @@ def load_student(path: str | Path) -> Student:
     if not (np.all(np.isfinite(std)) and np.all(std > 0)):
         raise ValueError(f"{path / STUDENT_NPZ}: in_std must be finite and > 0")
     return Student(
-        tuple(names), window, stride, mean.astype(np.float64), std.astype(np.float64),
-        tuple(ws), tuple(bs),
+        tuple(names), window, stride, part_dim, cols.astype(np.int64),
+        mean.astype(np.float64), std.astype(np.float64),
+        tuple(ws), tuple(bs), est,
     )
 

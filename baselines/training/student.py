@@ -2,7 +2,8 @@
 item 4, RMA-style teacher-student): the deployable form of the ``ppo-truth`` bound.
 
 1. Roll the teacher (a ``ppo-truth`` run in the safe format) out on ``train`` scenarios on the
-   batched env (the training env, without the paired replay), deterministic actions; record
+   batched env through its interface (as training, without the paired replay), deterministic
+   actions; record
    per step the student's input (:class:`baselines.agents.student.StudentWindow` over the actor
    part of the teacher's observations: everything but the K truth columns) and the target (the
    K normalised true conditions the teacher reads).
@@ -17,8 +18,8 @@ item 4, RMA-style teacher-student): the deployable form of the ``ppo-truth`` bou
     nice -n 5 python -m baselines.training.student runs/s3/truth-paired --out runs/s4/student
 
 Imports: :mod:`baselines.agents` (the student, the safe format, the interface spec),
-:mod:`baselines.training.config` and :mod:`~baselines.training.envs`, ``tractor_gym``; ``torch``
-inside :func:`fit` (an optional heavy dependency).
+:mod:`baselines.training.config`, ``gymnasium``, ``tractor_gym``; ``torch`` inside :func:`fit`
+(an optional heavy dependency).
 """
 
 from __future__ import annotations
@@ -32,14 +33,21 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 import baselines.agents.sb3_io as sb3_io
-from baselines.agents.interface import InterfaceSpec
+from baselines.agents.base import strip_info
+from baselines.agents.interface import (
+    Estimates,
+    InterfaceSpec,
+    InterfaceVectorEnv,
+    residual_action_type,
+)
 from baselines.agents.student import Student, StudentWindow, is_student_dir, save_student
-from baselines.training.config import ENV_ID
-from baselines.training.envs import make_env
-from tractor_gym.limits import read_yaml_file
+from baselines.training.config import FULL_ENV_ID
+from tractor_gym.envs.observation import OBSERVATION_FIELDS
+from tractor_gym.limits import read_npz, read_yaml_file
 from tractor_gym.utils import atomic_write_text
 
 __all__ = ["collect", "fit", "main", "r2_scores"]
@@ -59,31 +67,94 @@ def _teacher_config(teacher: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     return dict(hp.get("env_config") or {}), iface
 
 
+def part_columns(iface: dict[str, Any], env_cfg: dict[str, Any], fields: Sequence[str]) -> np.ndarray:
+    """The actor-part columns of ``fields``: observation field names, ``history`` (the whole
+    history block: the last ``interface.history`` steps of its fields) and ``base`` (the
+    residual base's action)."""
+    if env_cfg.get("observation"):
+        raise ValueError("student: a teacher with a custom observation is not supported")
+    spec = InterfaceSpec.from_config(iface)
+    if spec.estimates:
+        raise ValueError("student: a teacher with interface.estimates is not supported")
+    n_obs, n_hist = len(OBSERVATION_FIELDS), spec.history * len(spec.history_fields)
+    n_base = 2 if spec.residual is not None else 0
+    cols: list[int] = []
+    for f in fields:
+        if f == "history":
+            cols += range(n_obs, n_obs + n_hist)
+        elif f == "base":
+            cols += range(n_obs + n_hist, n_obs + n_hist + n_base)
+        elif f in OBSERVATION_FIELDS:
+            cols.append(OBSERVATION_FIELDS.index(f))
+        else:
+            raise ValueError(f"student: --fields {f!r} is not an observation field, 'history' or 'base'")
+    if not cols:
+        raise ValueError("student: --fields selects no column")
+    return np.array(cols, np.int64)
+
+
+def _row_info(info: dict[str, Any], k: int, n: int) -> dict[str, Any]:
+    """Row ``k`` of a vector env's info as a scalar env's, without the truth (what an
+    unprivileged agent gets, :func:`baselines.agents.base.strip_info`)."""
+    row = {
+        key: (v[k] if isinstance(v, np.ndarray) and v.shape[:1] == (n,) else v)
+        for key, v in info.items()
+        if not key.startswith("_") and key not in ("final_obs", "final_info")
+    }
+    return strip_info(row)
+
+
 def collect(
-    teacher: Path, n_envs: int, steps: int, every: int, window: int, stride: int, seed: int
+    teacher: Path,
+    n_envs: int,
+    steps: int,
+    every: int,
+    frames: tuple[int, int, np.ndarray, bool],
+    seed: int,
 ) -> dict[str, np.ndarray]:
-    """Teacher rollouts on ``train``: ``x`` (S, window * D) student inputs, ``y`` (S, K) truth
-    features, ``col`` (S,) the env column of each sample (every ``every``-th step of each)."""
+    """Teacher rollouts on ``train`` (the batched env through the teacher's interface):
+    ``x`` (S, window * D) student inputs, ``y`` (S, K) truth features, ``col`` (S,) the env
+    column of each sample (every ``every``-th step of each). ``frames``: (window, stride, the
+    actor-part columns of a frame, whether a frame also holds the estimates' features, from
+    each row's info without the truth)."""
+    window, stride, columns, with_est = frames
     env_cfg, iface = _teacher_config(teacher)
     env_cfg["split"] = "train"
     iface["paired_baseline"] = False  # the base's replay only shapes training rewards
-    k = len(InterfaceSpec.from_config(iface).truth)
+    spec = InterfaceSpec.from_config(iface)
+    if spec.residual is not None:
+        env_cfg["action_type"] = residual_action_type(spec.residual)
+    k = len(spec.truth)
     policy = sb3_io.load_safe(teacher)
-    venv = make_env(ENV_ID, n_envs, seed, env_cfg, "batched", None, iface)
+    env = gym.make_vec(FULL_ENV_ID, num_envs=n_envs, config=env_cfg, autoreset_mode="same_step")
+    venv = InterfaceVectorEnv(env, spec)
+    ests = [Estimates() for _ in range(n_envs)] if with_est else []
+
+    def frame(obs: np.ndarray) -> np.ndarray:
+        parts = obs[:, :-k][:, columns]
+        if not with_est:
+            return parts
+        return np.concatenate([parts, np.stack([e.features() for e in ests])], axis=1)
+
     try:
-        obs = venv.reset()
-        win = StudentWindow(n_envs, obs.shape[1] - k, window, stride)
-        win.reset_rows(np.arange(n_envs), obs[:, :-k])
+        obs, info = venv.reset(seed=seed)
+        for j, e in enumerate(ests):
+            e.reset(_row_info(info, j, n_envs))
+        win = StudentWindow(n_envs, len(columns) + (Estimates.N if with_est else 0), window, stride)
+        win.reset_rows(np.arange(n_envs), frame(obs))
         xs, ys, cols = [], [], []
         for t in range(steps):
             if t % every == 0:
                 xs.append(win.features().copy())
                 ys.append(obs[:, -k:].copy())
                 cols.append(np.arange(n_envs))
-            obs, _, dones, _ = venv.step(policy.predict(obs))
-            win.push(obs[:, :-k])
-            if dones.any():  # same-step autoreset: obs is the new episode's first
-                win.reset_rows(np.flatnonzero(dones), obs[dones, :-k])
+            obs, _, term, trunc, info = venv.step(policy.predict(obs))
+            done = np.asarray(term) | np.asarray(trunc)
+            for j, e in enumerate(ests):  # same-step autoreset: a done row's info is its reset's
+                (e.reset if done[j] else e.step)(_row_info(info, j, n_envs))
+            win.push(frame(obs))
+            if done.any():  # obs is the new episode's first
+                win.reset_rows(np.flatnonzero(done), frame(obs)[done])
     finally:
         venv.close()
     return {"x": np.concatenate(xs), "y": np.concatenate(ys), "col": np.concatenate(cols)}
@@ -101,16 +172,20 @@ def fit(
     x: np.ndarray,
     y: np.ndarray,
     names: Sequence[str],
-    window: int,
-    stride: int,
+    frames: tuple[int, int, int, np.ndarray, bool],
     hidden: Sequence[int] = (128, 128),
     epochs: int = 30,
     lr: float = 1e-3,
+    weight_decay: float = 0.0,
     batch: int = 256,
     seed: int = 0,
+    fitted: np.ndarray | None = None,
 ) -> Student:
-    """A tanh MLP ``x -> y`` by MSE (Adam, minibatches, CPU, one thread, seeded), inputs
-    standardised by their mean and std (a constant input: std 1)."""
+    """A tanh MLP ``x -> y`` by MSE (AdamW with ``weight_decay``, minibatches, CPU, one thread,
+    seeded), inputs standardised by their mean and std (a constant input: std 1); ``frames``:
+    (window, stride, part_dim, columns, estimates) of the inputs. ``fitted`` (bool (K,), default
+    all): the targets the loss sees; each other one is estimated by its mean over ``y`` (the best
+    constant: its output weights zero)."""
     import torch  # optional heavy dependency: only when a student is trained
 
     torch.set_num_threads(1)
@@ -128,21 +203,60 @@ def fit(
         if i < len(sizes) - 2:
             layers.append(torch.nn.Tanh())
     net = torch.nn.Sequential(*layers)
-    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    fitted = np.ones(y.shape[1], bool) if fitted is None else np.asarray(fitted, bool)
+    keep = torch.as_tensor(np.flatnonzero(fitted))
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
     for _ in range(int(epochs)):
         order = torch.as_tensor(rng.permutation(len(xt)))
         for i in range(0, len(xt), batch):
             idx = order[i : i + batch]
-            loss = torch.nn.functional.mse_loss(net(xt[idx]), yt[idx])
+            loss = torch.nn.functional.mse_loss(net(xt[idx])[:, keep], yt[idx][:, keep])
             opt.zero_grad()
             loss.backward()
             opt.step()
     lins = [m for m in net if isinstance(m, torch.nn.Linear)]
+    window, stride, part_dim, columns, with_est = frames
+    ws = [m.weight.detach().numpy().T.astype(np.float64) for m in lins]
+    bs = [m.bias.detach().numpy().astype(np.float64) for m in lins]
+    ws[-1][:, ~fitted] = 0.0
+    bs[-1][~fitted] = y.mean(axis=0, dtype=np.float64)[~fitted]
     return Student(
-        tuple(names), int(window), int(stride), mean, std,
-        tuple(m.weight.detach().numpy().T.astype(np.float64) for m in lins),
-        tuple(m.bias.detach().numpy().astype(np.float64) for m in lins),
+        tuple(names), int(window), int(stride), int(part_dim), np.asarray(columns, np.int64),
+        mean, std, tuple(ws), tuple(bs), bool(with_est),
     )
+
+
+def _rollouts(
+    args: argparse.Namespace, teacher: Path, columns: np.ndarray
+) -> tuple[dict[str, np.ndarray], str | None]:
+    """The teacher's rollouts for ``args``: collected, or read from ``--data`` when that file
+    holds rollouts of the same settings whose frames hold ``columns`` (and more: the inputs are
+    cut down to ``columns``); a fresh collection is written there. Also the file reused (None)."""
+    cache = Path(args.data) if args.data else None
+    rest = [str(teacher), args.envs, args.steps, args.every, args.window, args.stride, args.seed]
+    if cache is not None and cache.is_file():
+        data = read_npz(cache, "student rollouts")
+        key = json.loads(bytes(data.get("key", np.zeros(0, np.uint8))).decode() or "null")
+        if not isinstance(key, list) or len(key) != 9 or key[:7] != rest or key[8] != args.estimates:
+            raise ValueError(f"{cache} holds rollouts of other settings (use another --data file)")
+        have = list(key[7])
+        missing = [int(c) for c in columns if int(c) not in have]
+        if missing:
+            raise ValueError(f"{cache}: its frames lack the actor-part columns {missing}")
+        d = len(have) + (Estimates.N if args.estimates else 0)
+        pos = [have.index(int(c)) for c in columns]
+        pos += list(range(len(have), d))  # the estimates' features, when there
+        x = data["x"].reshape(len(data["x"]), args.window, d)[:, :, pos]
+        return {**data, "x": x.reshape(len(x), -1)}, str(cache)
+    frames = (args.window, args.stride, columns, args.estimates)
+    data = collect(teacher, args.envs, args.steps, args.every, frames, args.seed)
+    if cache is not None:
+        key = json.dumps([*rest, columns.tolist(), args.estimates])
+        tmp = cache.with_name(f".{cache.name}.tmp")
+        with tmp.open("wb") as fh:
+            np.savez(fh, **data, key=np.frombuffer(key.encode(), np.uint8))
+        tmp.replace(cache)
+    return data, None
 
 
 def train_student(args: argparse.Namespace) -> dict[str, Any]:
@@ -150,14 +264,26 @@ def train_student(args: argparse.Namespace) -> dict[str, Any]:
     teacher, out = Path(args.teacher), Path(args.out)
     if is_student_dir(out) and not args.overwrite:
         raise ValueError(f"{out} already holds a student (--overwrite replaces it)")
-    _, iface = _teacher_config(teacher)
-    names = InterfaceSpec.from_config(iface).truth
+    env_cfg, iface = _teacher_config(teacher)
+    spec = InterfaceSpec.from_config(iface)
+    names = spec.truth
+    columns = part_columns(iface, env_cfg, args.fields.split(","))
+    part_dim = int(sb3_io.read_safe(teacher)[0]["observation_space"]["shape"][0]) - len(names)
+    fitted = np.ones(len(names), bool)
+    if args.fit_only:
+        want = [] if args.fit_only == "none" else args.fit_only.split(",")
+        bad = [n for n in want if n not in names]
+        if bad:
+            raise ValueError(f"--fit-only {bad} are not the teacher's truth features {list(names)}")
+        fitted = np.array([n in want for n in names])
     t0, c0 = time.time(), time.process_time()
-    data = collect(teacher, args.envs, args.steps, args.every, args.window, args.stride, args.seed)
+    data, reused = _rollouts(args, teacher, columns)
     held = data["col"] >= round(args.envs * (1.0 - args.held_out))
     student = fit(
-        data["x"][~held], data["y"][~held], names, args.window, args.stride,
-        tuple(args.hidden), args.epochs, args.lr, seed=args.seed,
+        data["x"][~held], data["y"][~held], names,
+        (args.window, args.stride, part_dim, columns, args.estimates),
+        tuple(args.hidden), args.epochs, args.lr, args.weight_decay, seed=args.seed,
+        fitted=fitted,
     )
     r2 = r2_scores(data["y"][held], student.predict(data["x"][held]))
     r2_fit = r2_scores(data["y"][~held], student.predict(data["x"][~held]))
@@ -172,7 +298,9 @@ def train_student(args: argparse.Namespace) -> dict[str, Any]:
         "samples_held_out": int(held.sum()),
         "r2_held_out": {n: round(float(v), 3) for n, v in zip(names, r2)},
         "r2_fit": {n: round(float(v), 3) for n, v in zip(names, r2_fit)},
+        "fitted": [n for n, f in zip(names, fitted) if f],
         "settings": {k: v for k, v in vars(args).items() if k not in ("teacher", "out")},
+        "rollouts_reused_from": reused,
         "wall_s": round(time.time() - t0, 1),
         "cpu_s": round(time.process_time() - c0, 1),
     }
@@ -202,6 +330,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--hidden", type=_hidden, default=[128, 128], help="hidden widths (default 128,128)")
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--weight-decay", type=float, default=0.0)
+    p.add_argument(
+        "--estimates", action="store_true",
+        help="each frame also holds the estimator's features (course offset, identified chain)",
+    )
+    p.add_argument(
+        "--fit-only", help="comma list of truth features to fit; the others: their mean (a constant); 'none': all"
+    )
+    p.add_argument("--data", help="an .npz that caches the rollouts (reused when it exists)")
+    p.add_argument(
+        "--fields", default="history,base,speed",
+        help="a frame's columns: observation fields, 'history', 'base' (default history,base,speed)",
+    )
     p.add_argument("--held-out", type=float, default=0.2, help="share of env columns held out")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--overwrite", action="store_true")
