@@ -3,9 +3,10 @@
 run: the seeds averaged per scenario, the paired bootstrap of the detour-RMSE IQM difference
 stratified like the leaderboard's (:func:`baselines.training.quality_bar.compare_rows`), per
 seed the same, collisions and successes, and the fraction of the reference-to-oracle gap closed
-for a given oracle IQM.
+for a given oracle IQM. Several run directories of the same split and realism may be given
+(e.g. the classical rows from an earlier run: an episode is a function of its scenario index).
 
-    python benchmarks/bound_rows.py runs/s4/lb-truth-test --seeds sb3:truth-paired,sb3:truth-paired-s1,sb3:truth-paired-s2 --refs rpp,adaptive-pp --oracle-iqm 4.90
+    python benchmarks/bound_rows.py runs/s4/lb-truth-test [MORE_RUNS] --seeds sb3:truth-paired,sb3:truth-paired-s1,sb3:truth-paired-s2 --refs rpp,adaptive-pp --oracle-iqm 4.90
 """
 
 from __future__ import annotations
@@ -23,13 +24,21 @@ from baselines.training.quality_bar import compare_rows
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser()
-    p.add_argument("run", help="a leaderboard run directory (its episodes.jsonl)")
+    p.add_argument(
+        "runs", nargs="+",
+        help="leaderboard run directories (their episodes.jsonl) of the same split and realism",
+    )
     p.add_argument("--seeds", required=True, help="comma list of the agents that are one row's seeds")
     p.add_argument("--refs", default="rpp,adaptive-pp")
     p.add_argument("--name", default="ppo-truth")
     p.add_argument("--oracle-iqm", type=float, help="the oracle's IQM on the same scenarios (cm)")
     args = p.parse_args(argv)
-    recs = [r for r in read_records(Path(args.run) / "episodes.jsonl") if not is_error(r)]
+    recs = [
+        r for run in args.runs for r in read_records(Path(run) / "episodes.jsonl") if not is_error(r)
+    ]
+    if len({(r.get("split"), json.dumps(r.get("realism"), sort_keys=True)) for r in recs}) > 1:
+        print("error: the runs differ in split or realism", file=sys.stderr)
+        return 2
     seeds = args.seeds.split(",")
     learned = [dict(r, member=r["agent"], agent=args.name) for r in recs if r["agent"] in seeds]
     row = Row(args.name, learned)
