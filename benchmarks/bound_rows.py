@@ -31,6 +31,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", required=True, help="comma list of the agents that are one row's seeds")
     p.add_argument("--refs", default="rpp,adaptive-pp")
     p.add_argument("--name", default="ppo-truth")
+    p.add_argument(
+        "--ref-row", action="append", default=[],
+        help="LABEL=a,b,c: another row of seeds (agents) as a reference (repeatable)",
+    )
     p.add_argument("--oracle-iqm", type=float, help="the oracle's IQM on the same scenarios (cm)")
     args = p.parse_args(argv)
     recs = [
@@ -43,8 +47,13 @@ def main(argv: list[str] | None = None) -> int:
     learned = [dict(r, member=r["agent"], agent=args.name) for r in recs if r["agent"] in seeds]
     row = Row(args.name, learned)
     out = {"n_scenarios": len(row.indices), "members": row.members, "vs": {}}
-    for ref in args.refs.split(","):
-        c = compare_rows(row, Row(ref, [r for r in recs if r["agent"] == ref]), breakdown=False)
+    refs = {ref: Row(ref, [r for r in recs if r["agent"] == ref]) for ref in args.refs.split(",") if ref}
+    for spec in args.ref_row:
+        label, _, agents = spec.partition("=")
+        names = agents.split(",")
+        refs[label] = Row(label, [dict(r, member=r["agent"], agent=label) for r in recs if r["agent"] in names])
+    for ref, ref_row in refs.items():
+        c = compare_rows(row, ref_row, breakdown=False)
         keep = ("iqm", "ref_iqm", "rel", "diff", "ci95", "n", "collisions", "ref_collisions",
                 "successes", "ref_successes", "per_seed")
         res = {k: c[k] for k in keep}
