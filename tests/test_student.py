@@ -178,12 +178,12 @@ def test_the_deployed_student_agent_never_feeds_the_truth_to_the_actor(
 def test_a_student_with_the_estimator_sees_sensed_data_only(teacher: Path, tmp_path: Path) -> None:
     """--estimates: each frame also holds the estimator's features (from the info an
     unprivileged agent gets); the deployed agent steps its own estimator and ignores any truth."""
-    from baselines.agents.learned import load_model_dir
+    from baselines.agents.learned import StudentAgent, load_model_dir
     from baselines.agents.student import load_student
 
     run = _deployed(teacher, tmp_path / "est", "--estimates", "--fields", "history")
     s = load_student(run)
     assert s.estimates and s.input_dim == len(s.columns) + 4 and len(s.columns) == 8 * 6
     agent = load_model_dir(run)
+    assert isinstance(agent, StudentAgent) and agent.student.estimates
     _smuggled_truth_changes_nothing(run)
-    assert agent.estimate is None
