@@ -25,6 +25,7 @@ COMMANDS = (
     "ppo_report",
     "learned_figures",
     "zoo",
+    "student",
 )
 SCRIPTS = ("tractor-gym-leaderboard", "tractor-gym-train-ppo")
 

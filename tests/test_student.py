@@ -17,6 +17,7 @@ from baselines.agents.student import (
     load_student,
     save_student,
 )
+from baselines.training.student import main as student_main
 
 
 def test_the_window_gives_frames_stride_steps_apart_newest_first() -> None:
@@ -82,10 +83,8 @@ def teacher(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _deployed(teacher: Path, out: Path, *extra: str) -> Path:
-    """A student fitted on the teacher's rollouts (python -m baselines.training.student, tiny
+    """A student fitted on the teacher's rollouts (python -m baselines.student, tiny
     settings) beside a copy of the teacher."""
-    from baselines.training.student import main as student_main
-
     args = [str(teacher), "--out", str(out), "--envs", "3", "--steps", "40", "--every", "1",
             "--epochs", "1", "--window", "4", "--stride", "3", "--hidden", "16", *extra]
     assert student_main(args) == 0

@@ -15,7 +15,7 @@ item 4, RMA-style teacher-student): the deployable form of the ``ppo-truth`` bou
    ``python -m baselines.learned screen OUT`` then evaluates the deployed agent
    (:class:`baselines.agents.learned.StudentAgent`: the teacher's actor fed the estimate).
 
-    nice -n 5 python -m baselines.training.student runs/s3/truth-paired --out runs/s4/student
+    nice -n 5 python -m baselines.student runs/s3/truth-paired --out runs/s4/student
 
 Imports: :mod:`baselines.agents` (the student, the safe format, the interface spec),
 :mod:`baselines.training.config`, ``gymnasium``, ``tractor_gym``; ``torch`` inside :func:`fit`
@@ -319,7 +319,7 @@ def _hidden(text: str) -> list[int]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m baselines.training.student", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m baselines.student", description=__doc__.split("\n\n")[0])
     p.add_argument("teacher", help="a ppo-truth run directory (safe format)")
     p.add_argument("--out", required=True, help="the deployed agent's directory")
     p.add_argument("--envs", type=int, default=32, help="batched envs (default 32)")
