@@ -1,7 +1,8 @@
-"""The control step in one compiled call (numba, ``cache=True``): issue 21's fused step.
+"""The control step in one compiled call (numba, cached on disk): issue 21's fused step.
 
-Floor 0b: numpy, numba and :mod:`tractor_gym.kernels` only. It composes the kernels' functions
-(the physics substeps, the truth projection, the Gauss-Markov sensor errors and the sensed pose,
+Floor 0b: numpy, numba, :mod:`tractor_gym.kernels` and :mod:`tractor_gym.numba_cache` only
+(the cache is stamped with ``kernels.py`` too). It composes the kernels' functions (the physics
+substeps, the truth projection, the Gauss-Markov sensor errors and the sensed pose,
 the hinted projection, the clearance and the sweep prefilter) into one call, so that a control
 step costs one dispatch instead of ~6 and no Python between them; every formula still lives
 once, in :mod:`tractor_gym.kernels` or here (the sensor-error update), and the step that pymunk
@@ -23,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from tractor_gym import kernels
+from tractor_gym import kernels, numba_cache
 
 __all__ = [
     "N_SIM_STATE",
@@ -73,6 +74,10 @@ __all__ = [
     "vehicle_reading",
     "vehicle_substeps",
 ]
+
+# This file's cached machine code inlines kernels.py's: stamp its cache with kernels.py too, so an
+# edit of kernels.py recompiles it (numba alone checks only this file); False: compile uncached.
+_CACHED = numba_cache.register_dependencies(__file__, kernels.__file__)
 
 # ---- the vehicle's state (Tractor._tv): true state, sensor errors, their coefficients, constants
 T_X, T_Y, T_PHI, T_DELTA, T_V, T_WALK = 0, 1, 2, 3, 4, 5  # m, m, rad, rad, m/s, rad
@@ -141,25 +146,25 @@ def pack(
     return fbuf, ibuf, lay
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def _f1(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
     o = lay[j, 0]
     return buf[o:o + lay[j, 1]]
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def _f2(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
     o, a, b = lay[j, 0], lay[j, 1], lay[j, 2]
     return buf[o:o + a * b].reshape((a, b))
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def _f3(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
     o, a, b, c = lay[j, 0], lay[j, 1], lay[j, 2], lay[j, 3]
     return buf[o:o + a * b * c].reshape((a, b, c))
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def _i1(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
     q = lay.shape[0] - N_INT_ARRAYS + j  # the int arrays' rows come last
     o = lay[q, 0]
@@ -169,7 +174,7 @@ def _i1(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
 # --------------------------------------------------------------------------------------------------
 # the vehicle (vehicle.Tractor)
 # --------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=_CACHED)
 def vehicle_substeps(
     tv: np.ndarray, steer_cmd: float, speed_cmd: float, n: int, max_steer_rad: float,
     max_speed_mps: float, fifo: np.ndarray, normals: np.ndarray, poses: np.ndarray,
@@ -197,7 +202,7 @@ def vehicle_substeps(
     tv[T_K] += n
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def vehicle_reading(tv: np.ndarray, w: np.ndarray) -> tuple[float, float, float]:
     """The sensed rear-axle (x, y, heading) now (:func:`~tractor_gym.kernels.sensed_pose`),
     first advancing the Gauss-Markov errors over the interval since the last reading when the
@@ -218,7 +223,7 @@ def vehicle_reading(tv: np.ndarray, w: np.ndarray) -> tuple[float, float, float]
 # --------------------------------------------------------------------------------------------------
 # the control step (envs.simulator.EpisodeSimulator.step)
 # --------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=_CACHED)
 def finish_step(
     sv: np.ndarray, tv: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray, lay: np.ndarray,
     w: np.ndarray, x0: float, y0: float, collided: bool,
@@ -261,7 +266,7 @@ def finish_step(
     return step_len, s_true, e_true, he_true, ds, need
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def free_step(
     sv: np.ndarray, tv: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray, lay: np.ndarray,
     steer_cmd: float, speed_cmd: float, max_steer_rad: float, max_speed_mps: float,
@@ -331,7 +336,7 @@ F_WINDOWS_TRUE = 26  # detour windows on the verified path (W, 2), m
 N_ENV_FLOAT_ARRAYS = 27
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def episode_end(
     r: np.ndarray, collided: bool, boundary: bool, s_true: float, lat: float,
     collisions: float, path_len: float, time_s: float,
@@ -362,7 +367,7 @@ def episode_end(
     return terminated, truncated, code, success, reached_end
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def reward_terms(
     r: np.ndarray, progress_m: float, lat: float, step_len: float, steer_change: float,
     collided: bool, code: int, success: bool, out: np.ndarray,
@@ -383,7 +388,7 @@ def reward_terms(
     return r_prog + r_lat + r_time + r_comf + r_coll + r_off + r_succ
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def in_windows(s: float, windows: np.ndarray) -> bool:
     """Whether arc length ``s`` lies in one of the closed ``windows`` (rows a, b)."""
     for j in range(windows.shape[0]):
@@ -392,7 +397,7 @@ def in_windows(s: float, windows: np.ndarray) -> bool:
     return False
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def observe(
     sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, lay: np.ndarray,
 ) -> np.ndarray:
@@ -407,7 +412,7 @@ def observe(
     )
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def begin_step(
     sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, lay: np.ndarray,
     first: float, v_cmd: float, fifo: np.ndarray, normals: np.ndarray, poses: np.ndarray,
@@ -430,7 +435,7 @@ def begin_step(
     return steer, gx, gy
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def end_step(
     sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
     lay: np.ndarray, w: np.ndarray, series: np.ndarray, x0: float, y0: float, steer: float,
@@ -493,7 +498,7 @@ def end_step(
     return observe(sv, tv, ev, fbuf, lay), row, reward, terminated, truncated, need
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def env_step(
     sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
     lay: np.ndarray, fifo: np.ndarray, normals: np.ndarray, w: np.ndarray, poses: np.ndarray,

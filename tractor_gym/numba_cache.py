@@ -1,0 +1,126 @@
+"""Numba's on-disk cache made aware of the files a cached function's compiled callees live in.
+
+Floor 0 (below :mod:`tractor_gym.kernels` and :mod:`tractor_gym.step_kernel`): stdlib and numba
+only. Numba's cache (``@njit(cache=True)``) keys a function's machine code on its *own* source
+file's stamp only, yet that code inlines the compiled functions it calls from other files; after
+such a file changes (an edit, a ``git checkout``) the caller's cache is stale and is loaded
+anyway. :func:`register_dependencies` records, for a source file, the files its cached functions
+call into; a cache locator put first in numba's list then wraps whichever locator numba would
+have chosen (so ``NUMBA_CACHE_DIR``, the in-tree ``__pycache__`` and the user-wide fallbacks keep
+working) and stamps the registered file's functions with its own stamp plus the content hash of
+every dependency, so any change to one of them forces a recompile.
+
+This relies on numba's private ``numba.core.caching`` API (numba is pinned in
+``constraints.txt``); if that API is missing, :func:`register_dependencies` warns once and
+returns ``False``, and the caller compiles without the cache (slow start, never stale).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import warnings
+from typing import Any
+
+__all__ = ["dependency_stamps", "register_dependencies", "registered_dependencies"]
+
+# abspath of a dependent source file -> abspaths of the files its cached functions call into
+_DEPENDENCIES: dict[str, tuple[str, ...]] = {}
+_HOOK: list[type] = []  # the installed locator class, once
+_WARNED: list[bool] = []
+
+
+@functools.cache
+def _file_hash(path: str, mtime_ns: int, size_bytes: int) -> str:
+    """sha256 of a file's bytes; the stat fields key the memo so an edited file is re-hashed."""
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+def dependency_stamps(py_file: str) -> tuple[tuple[str, str], ...]:
+    """``(path, sha256)`` of each file registered for *py_file* (empty if none)."""
+    out = []
+    for dep in _DEPENDENCIES.get(os.path.abspath(py_file), ()):
+        st = os.stat(dep)
+        out.append((dep, _file_hash(dep, st.st_mtime_ns, st.st_size)))
+    return tuple(out)
+
+
+def registered_dependencies(py_file: str) -> tuple[str, ...]:
+    """The absolute paths registered as *py_file*'s dependencies."""
+    return _DEPENDENCIES.get(os.path.abspath(py_file), ())
+
+
+def _install() -> bool:
+    """Put the dependency-aware locator first in numba's locator list; False if impossible."""
+    if _HOOK:
+        return True
+    try:
+        from numba.core import caching  # numba's private cache machinery (pinned version)
+
+        impl = caching.CacheImpl
+        base = caching._CacheLocator
+        classes = impl._locator_classes
+        if not isinstance(classes, list):
+            raise TypeError(f"CacheImpl._locator_classes is a {type(classes).__name__}")
+    except (ImportError, AttributeError, TypeError) as exc:
+        if not _WARNED:
+            _WARNED.append(True)
+            warnings.warn(
+                f"tractor_gym.numba_cache: cannot hook numba's cache ({exc}); the fused step "
+                "compiles without the on-disk cache (slow start, never stale)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+        return False
+
+    class DependencyAwareLocator(base):  # type: ignore[misc, valid-type]
+        """Wraps numba's own locator; stamps a registered file with its dependencies too."""
+
+        def __init__(self, inner: Any, py_file: str) -> None:
+            self._inner = inner
+            self._py_file = py_file
+
+        def ensure_cache_path(self) -> None:
+            self._inner.ensure_cache_path()
+
+        def get_cache_path(self) -> str:
+            return self._inner.get_cache_path()
+
+        def get_source_stamp(self) -> tuple:
+            return (self._inner.get_source_stamp(), *dependency_stamps(self._py_file))
+
+        def get_disambiguator(self) -> str:
+            return self._inner.get_disambiguator()
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            if os.path.abspath(py_file) not in _DEPENDENCIES:
+                return None  # numba's next locator handles it, unchanged
+            for other in impl._locator_classes:
+                if other is cls:
+                    continue
+                inner = other.from_function(py_func, py_file)
+                if inner is not None:
+                    return cls(inner, py_file)
+            return None
+
+    classes.insert(0, DependencyAwareLocator)
+    _HOOK.append(DependencyAwareLocator)
+    return True
+
+
+def register_dependencies(py_file: str, *dependencies: str) -> bool:
+    """Stamp *py_file*'s cached numba functions with *dependencies*' contents as well.
+
+    Call it before the decorators of *py_file* run (numba picks the locator and reads the stamp
+    at decoration time). Returns True when the hook is in place, so ``@njit(cache=<result>)``;
+    False (after one warning) when numba's private API is missing: compile uncached then.
+    """
+    if not _install():
+        return False
+    key = os.path.abspath(py_file)
+    deps = tuple(os.path.abspath(d) for d in dependencies)
+    _DEPENDENCIES[key] = tuple(dict.fromkeys(_DEPENDENCIES.get(key, ()) + deps))
+    return True
