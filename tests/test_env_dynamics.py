@@ -305,3 +305,26 @@ def test_sweep_prefilter_never_misses_a_contact(terminal):
         results.append(out)
     assert results[0] == results[1]
     assert sum(c for c, _ in (r for r in results[0] if isinstance(r, tuple))) > 0
+
+
+def test_simulator_step_checks_its_commands_as_the_vehicle_does():
+    """EpisodeSimulator.step (the fused kernel) and Tractor.step_n share one input check: a
+    non-finite or non-number command is a ValueError naming the field, never a compiled-code
+    TypingError or a silent NaN state; an int command is the same step as its float."""
+    env = TractorAvoidEnv({"split": "test", "realism": "field"})
+    env.reset(seed=0, options={"index": 0})
+    sim = env.sim
+    for bad, field in (((math.nan, 1.0), "steer_cmd"), ((0.0, math.inf), "speed_cmd")):
+        with pytest.raises(ValueError, match=f"step {field} must be finite"):
+            sim.step(*bad)
+        with pytest.raises(ValueError, match=f"step {field} must be finite"):
+            sim.tractor.step_n(*bad, 1)
+    for bad in (("x", 1.0), (0.0, None)):
+        with pytest.raises(ValueError, match="step commands must be numbers, got steer="):
+            sim.step(*bad)
+    assert sim.steps == 0 and math.isfinite(sim.pose[0])
+    twin = TractorAvoidEnv({"split": "test", "realism": "field"})
+    twin.reset(seed=0, options={"index": 0})
+    for _ in range(5):
+        a, b = sim.step(0, 2), twin.sim.step(0.0, 2.0)
+        assert a.state == b.state and a.step_length_m == b.step_length_m

@@ -58,6 +58,7 @@ __all__ = [
     "VehicleState",
     "load_vehicle",
     "realism_from",
+    "step_commands",
     "vehicle_names",
 ]
 
@@ -605,6 +606,24 @@ class Measurement:
     steer_rad: float
 
 
+def step_commands(steer_cmd: Any, speed_cmd: Any) -> tuple[float, float]:
+    """A control step's commands (steering rad, speed m/s) as floats: ValueError naming the
+    field for a non-number or a non-finite value (the one check of :meth:`Tractor.step_n` and
+    :meth:`tractor_gym.envs.simulator.EpisodeSimulator.step`; saturation is the step's)."""
+    try:
+        sc = float(steer_cmd)
+        vc = float(speed_cmd)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"step commands must be numbers, got steer={steer_cmd!r}, speed={speed_cmd!r}"
+        ) from None
+    if not math.isfinite(sc):
+        raise ValueError(f"step steer_cmd must be finite, got {steer_cmd!r}")
+    if not math.isfinite(vc):
+        raise ValueError(f"step speed_cmd must be finite, got {speed_cmd!r}")
+    return sc, vc
+
+
 def _measurement(x: float, y: float, h: float, v: float, d: float) -> Measurement:
     """``Measurement(x, y, h, v, d)`` built the fast way for the per-step reading: the frozen
     dataclass's generated ``__init__`` sets each field through ``object.__setattr__`` (~2 us a
@@ -814,17 +833,7 @@ class Tractor:
         commands raise ValueError.  ``poses``, if given, gets the true ``(x, y, heading)`` after
         each of the ``n`` steps appended (the same as ``n`` calls with ``n=1``).
         """
-        try:
-            sc = float(steer_cmd)
-            vc = float(speed_cmd)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"step commands must be numbers, got steer={steer_cmd!r}, speed={speed_cmd!r}"
-            ) from None
-        if not math.isfinite(sc):
-            raise ValueError(f"step steer_cmd must be finite, got {steer_cmd!r}")
-        if not math.isfinite(vc):
-            raise ValueError(f"step speed_cmd must be finite, got {speed_cmd!r}")
+        sc, vc = step_commands(steer_cmd, speed_cmd)
         if (type(n) is not int and (
             not isinstance(n, (int, np.integer)) or isinstance(n, bool)
         )) or n < 1:

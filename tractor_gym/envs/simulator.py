@@ -20,7 +20,14 @@ from tractor_gym import kernels
 from tractor_gym import step_kernel as sk
 from tractor_gym.collision import CollisionWorld
 from tractor_gym.geometry import ReferencePath
-from tractor_gym.vehicle import Measurement, Realism, Tractor, VehicleParams, VehicleState
+from tractor_gym.vehicle import (
+    Measurement,
+    Realism,
+    Tractor,
+    VehicleParams,
+    VehicleState,
+    step_commands,
+)
 
 __all__ = ["EpisodeSimulator", "StepOutcome"]
 
@@ -216,7 +223,9 @@ class EpisodeSimulator:
         return collided, False, contact_t, None
 
     def step(self, steer_cmd: float, speed_cmd: float) -> StepOutcome:
-        """Hold ``steer_cmd`` (rad) and ``speed_cmd`` (m/s) for one control step."""
+        """Hold ``steer_cmd`` (rad) and ``speed_cmd`` (m/s) for one control step (saturated as
+        :meth:`Tractor.step_n` does; a non-number or non-finite command is a ValueError)."""
+        steer_cmd, speed_cmd = step_commands(steer_cmd, speed_cmd)
         tr = self.tractor
         n = self.n_substeps
         fifo, normals, w = tr.prepare(n)
