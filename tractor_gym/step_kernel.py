@@ -311,7 +311,8 @@ E_WHEELBASE = 8  # m
 E_MAX_STEER = 9  # rad
 E_MAX_SPEED = 10  # m/s
 E_GX, E_GY = 11, 12  # the last pursuit goal point, m
-E_RULES = 13  # the rules' constants (R_* layout) follow
+E_REACHED_END = 13  # 1: the last step's true arc length reached the end (R_END_S)
+E_RULES = 14  # the rules' constants (R_* layout) follow
 E_OBS = E_RULES + N_RULES  # then the observation's (kernels.O_* layout)
 N_ENV = E_OBS + kernels.N_OBS_PARAMS
 
@@ -470,8 +471,9 @@ def end_step(
     series[k, H_STEER] = tv[T_DELTA]
     series[k, H_IN_DETOUR] = 1.0 if in_windows(s_true, _f2(fbuf, lay, F_WINDOWS_TRUE)) else 0.0
     r = ev[E_RULES:E_OBS]
-    terminated, truncated, code, success, _ = episode_end(
+    terminated, truncated, code, success, reached_end = episode_end(
         r, collided, boundary, s_true, lat, ev[E_COLLISIONS], ev[E_PATH_LEN], t)
+    ev[E_REACHED_END] = 1.0 if reached_end else 0.0
     row = np.empty(ROW_WIDTH)
     reward = reward_terms(r, ds, lat, step_len, steer - prev, collided, code, success,
                           row[ROW_REWARDS:ROW_CLIPPED])

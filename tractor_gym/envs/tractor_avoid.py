@@ -539,9 +539,7 @@ class TractorAvoidEnv(gym.Env):
         derived = entry.derived.get(dkey)
         if derived is None:
             derived = entry.derived[dkey] = self._derived(entry, scen, true_ref, la_max, max_lat)
-        agent, agent_ext, self._windows_true, self._windows_agent, self._encoder, env_arrays = (
-            derived
-        )
+        agent, agent_ext, _, self._windows_agent, self._encoder, env_arrays = derived
         self._agent_ref = agent
         x0, y0 = map(float, scen.track.start)
         h0 = float(scen.track.start_heading())
@@ -587,7 +585,8 @@ class TractorAvoidEnv(gym.Env):
             tp.lateral_error,
             tp.heading_error(st.heading_rad),
             st.steer_rad,
-            self._in_window(tp.s),
+            # the detour windows on the verified path, as the step kernel gets them
+            sk.in_windows(tp.s, env_arrays[-1]),
             sim.clearance_m,
             ev,
         )
@@ -695,12 +694,6 @@ class TractorAvoidEnv(gym.Env):
         return {f"true_{k}": np.float64(getattr(r, k)) for k in REALISM_FIELDS}
 
     # ------------------------------------------------------------------------------- helpers
-    def _in_window(self, s: float) -> bool:
-        for a, b in self._windows_true:
-            if a <= s <= b:
-                return True
-        return False
-
     def _observe(self) -> np.ndarray:
         ev = self._ev
         return self._encoder.encode(self.sim.measurement, self.sim.sensed,
@@ -739,7 +732,7 @@ class TractorAvoidEnv(gym.Env):
             self._done = True
             code = int(row[sk.ROW_TERMINATION])
             self._final_metrics = self._metrics(
-                TERMINATIONS[code], sim.s_progress_m >= self._rules.params[sk.R_END_S],
+                TERMINATIONS[code], self._ev[sk.E_REACHED_END] != 0.0,
                 row[sk.ROW_SUCCESS] != 0.0,
             )
         return obs, reward, terminated, truncated, row
@@ -772,8 +765,8 @@ class TractorAvoidEnv(gym.Env):
             return dict(self._final_metrics)
         if self.sim.steps == 0:
             raise RuntimeError("episode_metrics() needs at least one step")
-        reached = self.sim.s_progress_m >= self._true_len - self.env_config.end_tolerance_m
-        return self._metrics("not_ended", reached, False)
+        # the last step's "end reached" (step_kernel.episode_end, in the kernel's step)
+        return self._metrics("not_ended", self._ev[sk.E_REACHED_END] != 0.0, False)
 
     # ------------------------------------------------------------------------------- misc
     @property
