@@ -362,3 +362,25 @@ def test_registration_has_no_external_time_limit():
     assert spec.max_episode_steps is None
     env = gym.make("TractorAvoid-v0")
     assert "TimeLimit" not in str(env)
+
+
+def test_a_failed_step_leaves_the_recorder_as_it_was(monkeypatch):
+    """The recorder's series row and clip count are committed only after the compiled step
+    returns: a step that raises leaves the episode's series and metrics unchanged."""
+    env = TractorAvoidEnv({"split": "test"})
+    env.reset(seed=0, options={"index": 0})
+    for _ in range(3):
+        env.step(np.array([2.0, 0.5], dtype=np.float32))  # clipped
+    before = env.episode_metrics()
+    rows = env.recorder.column(0).size
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("step failed")
+
+    monkeypatch.setattr(env.sim, "env_step", boom)
+    with pytest.raises(RuntimeError, match="step failed"):
+        env.step(np.array([2.0, 0.5], dtype=np.float32))
+    assert env.recorder.column(0).size == rows == 4
+    after = env.episode_metrics()
+    assert after["actions_clipped"] == before["actions_clipped"] == 3
+    assert after["steps"] == before["steps"] == 3

@@ -78,7 +78,7 @@ class EpisodeRecorder:
     """Series sampled every control step (true pose on the verified path) and event counters.
 
     The compiled step (:func:`tractor_gym.step_kernel.end_step`) writes both: the series to
-    row ``steps`` of :meth:`next_series_row` (``H_*`` columns), the counters to the env's episode
+    row ``steps`` of :meth:`series_buffer` (``H_*`` columns; :meth:`commit_row` after the step), the counters to the env's episode
     array ``state`` (``E_PATH_LEN``, ``E_COLLISIONS``, ``E_MIN_CLEAR``, ``E_FIRST_COLL_T``).
     """
 
@@ -104,16 +104,20 @@ class EpisodeRecorder:
         state[sk.E_FIRST_COLL_T] = math.nan
         self.actions_clipped = 0
 
-    def next_series_row(self) -> np.ndarray:
+    def series_buffer(self) -> np.ndarray:
         """The series array with room for the next control step's row (its index: the step
-        count after it; grown by doubling)."""
-        self._rows += 1
+        count after it; grown by doubling). The row counts once :meth:`commit_row` says the
+        step succeeded."""
         buf = self._series
-        if self._rows > buf.shape[0]:
+        if self._rows + 1 > buf.shape[0]:
             grown = np.empty((2 * buf.shape[0], sk.N_SERIES))
             grown[: buf.shape[0]] = buf
             buf = self._series = grown
         return buf
+
+    def commit_row(self) -> None:
+        """Count the row the step just wrote to :meth:`series_buffer`."""
+        self._rows += 1
 
     def column(self, col: int) -> np.ndarray:
         """Series column ``col`` (``H_*``) over the steps so far, a contiguous copy."""

@@ -722,12 +722,13 @@ class TractorAvoidEnv(gym.Env):
         a0, a1, clipped = parse_action(action)
         first, v_cmd = self.action_mapper.map_unit(a0, a1)
         rec = self.recorder
-        if clipped:
-            rec.actions_clipped += 1
         sim = self.sim
         obs, row, reward, terminated, truncated = sim.env_step(
-            self._ev, rec.next_series_row(), first, v_cmd, a0, a1, clipped
+            self._ev, rec.series_buffer(), first, v_cmd, a0, a1, clipped
         )
+        rec.commit_row()  # the step succeeded: its series row and its clip count
+        if clipped:
+            rec.actions_clipped += 1
         if terminated or truncated:
             self._done = True
             code = int(row[sk.ROW_TERMINATION])
