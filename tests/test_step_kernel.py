@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from tractor_gym import step_kernel as sk
 from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+from tractor_gym.vehicle import Realism, Tractor, load_vehicle
 
 
 def test_pack_lays_every_array_out_with_its_shape():
@@ -96,8 +97,6 @@ def test_prepare_answers_as_the_step_and_reading_of_the_tractor():
     """Tractor.prepare (which answers most steps from its last look) then the compiled substeps
     and reading equal step_n then measure, bit for bit, over refills of both normal blocks,
     odd step sizes and extra readings between steps."""
-    from tractor_gym.vehicle import Realism, Tractor, load_vehicle
-
     params = load_vehicle("df2204")[0]
     realism = Realism(dead_time_s=0.03, steer_tau_s=0.1, slip_walk_sigma_rad=0.02,
                       slip_max_rad=0.05, gnss_sigma_m=0.02, gnss_tau_s=3.0,
@@ -120,3 +119,16 @@ def test_prepare_answers_as_the_step_and_reading_of_the_tractor():
             assert a.measure() == m == b.measure()
             a.step_n(steer, 1.5, 4)
             b.step_n(steer, 1.5, 4)
+
+
+def test_all_names_what_other_modules_use():
+    """__all__ lists the public functions and every layout constant (the ``E_/R_/ROW_/H_/C_/F_``
+    tables the env, the simulator, the vehicle and the recorder index with)."""
+    names = set(sk.__all__)
+    consts = {n for n, v in vars(sk).items()
+              if n.isupper() and not n.startswith("_") and isinstance(v, (int, float))}
+    funcs = {n for n, v in vars(sk).items() if not n.startswith("_")
+             and getattr(getattr(v, "py_func", v), "__module__", None) == sk.__name__}
+    assert {"env_step", "begin_step", "end_step", "episode_end", "reward_terms", "pack"} <= funcs
+    assert {"E_RULES", "R_END_S", "ROW_WIDTH", "H_IN_DETOUR", "C_SUCCESS", "F_OBS_GRID"} <= consts
+    assert consts | funcs == names and all(hasattr(sk, n) for n in names)
