@@ -29,7 +29,7 @@ from tractor_gym.vehicle import (
     step_commands,
 )
 
-__all__ = ["EpisodeSimulator", "StepOutcome"]
+__all__ = ["EpisodeSimulator", "StepOutcome", "episode_pack"]
 
 # Slack (m) added to the most any vehicle point can move in a control step, so that rounding in
 # the pose and distance arithmetic cannot make the sweep prefilter skip a contact.
@@ -61,8 +61,9 @@ class EpisodeSimulator:
 
     ``true_ref`` is the verified path (progress, lateral error, termination); ``agent_ref`` the
     agent's reference extended past its end (sensed projection, pure pursuit). ``env_arrays``:
-    the env's constant arrays for :meth:`env_step` (``step_kernel.F_OBS_GRID``.. order; the same
-    tuple object for every episode on the same parts, so that their pack is built once).
+    the env's constant arrays for :meth:`env_step` (``step_kernel.F_OBS_GRID``.. order).
+    ``pack``: :func:`episode_pack` of these same parts, where the caller keeps it (the env: in
+    its scenario cache entry, beside ``env_arrays``); built here when None.
     """
 
     def __init__(
@@ -79,6 +80,7 @@ class EpisodeSimulator:
         collision_terminal: bool,
         noise_rng: np.random.Generator,
         env_arrays: tuple[np.ndarray, ...] | None = None,
+        pack: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> None:
         self.params = params
         self.world = world
@@ -114,7 +116,8 @@ class EpisodeSimulator:
                              f".. order), got {len(env_arrays)}")
         self._has_env_arrays = env_arrays is not None
         self._poses = np.empty((self.n_substeps, 3))  # env_step's substep poses
-        self._pack = _episode_pack(world, true_ref, agent_ref, env_arrays)
+        self._pack = (pack if pack is not None
+                      else episode_pack(world, true_ref, agent_ref, env_arrays))
         sv = self._sv = np.zeros(sk.N_SIM_STATE)
         sv[sk.S_NSUB] = self.n_substeps
         sv[sk.S_CONTROL_DT] = self.control_dt_s
@@ -298,31 +301,16 @@ class EpisodeSimulator:
         return obs, row, reward, terminated, truncated
 
 
-def _episode_pack(
+def episode_pack(
     world: CollisionWorld, true_ref: ReferencePath, agent_ref: ReferencePath,
     env_arrays: tuple[np.ndarray, ...] | None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The packed constant arrays of :mod:`tractor_gym.step_kernel` for an episode on these
     (shared, immutable) parts (``F_*`` order: the paths, the collision shapes, the agent's
-    sampled path, then ``env_arrays``, if given), built once per set of parts and
-    kept for the last 256 (~0.2 MB each)."""
-    parts = (world, true_ref, agent_ref, env_arrays)
-    key = tuple(map(id, parts))
-    hit = _PACKS.get(key)
-    if hit is not None and all(a is b for a, b in zip(hit[0], parts, strict=True)):
-        return hit[1]
+    sampled path, then ``env_arrays``, if given; ~0.2 MB)."""
     floats, ints, _ = world.step_arrays()
     floats = [*true_ref.projection_args()[1:], *agent_ref.projection_args()[1:], *floats,
               *agent_ref.sampled_arrays()]
     if env_arrays is not None:
         floats += env_arrays
-    out = sk.pack(floats, ints)
-    if len(_PACKS) >= _MAX_PACKS:
-        _PACKS.pop(next(iter(_PACKS)))
-    _PACKS[key] = (parts, out)
-    return out
-
-
-# (parts, pack) by the parts' ids; the parts are held so that the ids stay theirs
-_PACKS: dict[tuple[int, ...], tuple] = {}
-_MAX_PACKS = 256
+    return sk.pack(floats, ints)

@@ -50,7 +50,7 @@ from tractor_gym.envs.scenarios import (
     key_json,
     nominal_realism,
 )
-from tractor_gym.envs.simulator import EpisodeSimulator
+from tractor_gym.envs.simulator import EpisodeSimulator, episode_pack
 from tractor_gym.geometry import ReferencePath
 
 __all__ = [
@@ -539,7 +539,7 @@ class TractorAvoidEnv(gym.Env):
         derived = entry.derived.get(dkey)
         if derived is None:
             derived = entry.derived[dkey] = self._derived(entry, scen, true_ref, la_max, max_lat)
-        agent, agent_ext, _, self._windows_agent, self._encoder, env_arrays = derived
+        agent, agent_ext, _, self._windows_agent, self._encoder, env_arrays, pack = derived
         self._agent_ref = agent
         x0, y0 = map(float, scen.track.start)
         h0 = float(scen.track.start_heading())
@@ -556,6 +556,7 @@ class TractorAvoidEnv(gym.Env):
             cfg.collision_terminal,
             noise_rng,
             env_arrays,
+            pack,
         )
         sim = self.sim
 
@@ -595,10 +596,11 @@ class TractorAvoidEnv(gym.Env):
     def _derived(
         self, entry: ScenarioEntry, scen: Any, true_ref: ReferencePath, la_max: float,
         max_lat: float,
-    ) -> tuple[ReferencePath, ReferencePath, tuple, tuple, ObservationEncoder, tuple]:
+    ) -> tuple[ReferencePath, ReferencePath, tuple, tuple, ObservationEncoder, tuple, tuple]:
         """(agent reference, its extension, detour windows on the verified path and on the agent
         reference, observation encoder, the compiled step's arrays of the encoder and the
-        windows) of an entry under this config."""
+        windows, the simulator's pack of them all) of an entry under this config: they live as
+        long as the entry does in the scenario cache."""
         cfg, plan, L = self.env_config, entry.plan, entry.params.wheelbase_m
         agent = _agent_reference(cfg.reference, plan, scen, true_ref)
         agent_ext = agent.extended(la_max + _EXTENSION_WHEELBASES * L)
@@ -619,7 +621,8 @@ class TractorAvoidEnv(gym.Env):
         )
         env_arrays = (*encoder.step_arrays(),
                       np.array(windows_true, dtype=np.float64).reshape(-1, 2))
-        return agent, agent_ext, windows_true, windows_agent, encoder, env_arrays
+        pack = episode_pack(entry.world, true_ref, agent_ext, env_arrays)
+        return agent, agent_ext, windows_true, windows_agent, encoder, env_arrays, pack
 
     def _reset_info(self, entry: ScenarioEntry, split: str | None, index: int | None, sid: str) -> dict:
         """Flat reset info: numpy scalars (``np.str_`` for names) and fixed-shape arrays; the
