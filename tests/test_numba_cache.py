@@ -97,3 +97,19 @@ def test_missing_numba_api_falls_back_to_uncached_with_one_warning() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout.split("\n")[0]
     assert out == "[False, False] 1 True"
+
+
+def test_a_user_locator_list_falls_back_to_uncached() -> None:
+    code = (
+        "import warnings\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    from tractor_gym import numba_cache\n"
+        "    r = numba_cache.register_dependencies('x.py', 'y.py')\n"
+        "print(r, len(w), 'NUMBA_CACHE_LOCATOR_CLASSES' in str(w[0].message))\n"
+    )
+    env = dict(os.environ, NUMBA_CACHE_LOCATOR_CLASSES="InTreeCacheLocator")
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    ).stdout.split("\n")[0]
+    assert out == "False 1 True"

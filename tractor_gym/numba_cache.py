@@ -11,8 +11,9 @@ working) and stamps the registered file's functions with its own stamp plus the 
 every dependency, so any change to one of them forces a recompile.
 
 This relies on numba's private ``numba.core.caching`` API (numba is pinned in
-``constraints.txt``); if that API is missing, :func:`register_dependencies` warns once and
-returns ``False``, and the caller compiles without the cache (slow start, never stale).
+``constraints.txt``); if that API is missing, or ``NUMBA_CACHE_LOCATOR_CLASSES`` replaces numba's
+locator list (ours would never be asked), :func:`register_dependencies` warns once and returns
+``False``, and the caller compiles without the cache (slow start, never stale).
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ def _install() -> bool:
     if _HOOK:
         return True
     try:
+        from numba import config
         from numba.core import caching  # numba's private cache machinery (pinned version)
 
         impl = caching.CacheImpl
@@ -64,6 +66,9 @@ def _install() -> bool:
         classes = impl._locator_classes
         if not isinstance(classes, list):
             raise TypeError(f"CacheImpl._locator_classes is a {type(classes).__name__}")
+        if getattr(config, "CACHE_LOCATOR_CLASSES", None):
+            # numba then uses the user's locator list and never consults ours
+            raise TypeError("NUMBA_CACHE_LOCATOR_CLASSES is set")
     except (ImportError, AttributeError, TypeError) as exc:
         if not _WARNED:
             _WARNED.append(True)
