@@ -1,7 +1,8 @@
-"""The control step in one compiled call (numba, ``cache=True``): issue 21's fused step.
+"""The control step in one compiled call (numba, cached on disk): issue 21's fused step.
 
-Floor 0b: numpy, numba and :mod:`tractor_gym.kernels` only. It composes the kernels' functions
-(the physics substeps, the truth projection, the Gauss-Markov sensor errors and the sensed pose,
+Floor 0b: numpy, numba, :mod:`tractor_gym.kernels` and :mod:`tractor_gym.numba_cache` only
+(the cache is stamped with ``kernels.py`` too). It composes the kernels' functions (the physics
+substeps, the truth projection, the Gauss-Markov sensor errors and the sensed pose,
 the hinted projection, the clearance and the sweep prefilter) into one call, so that a control
 step costs one dispatch instead of ~6 and no Python between them; every formula still lives
 once, in :mod:`tractor_gym.kernels` or here (the sensor-error update), and the step that pymunk
@@ -23,17 +24,124 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from tractor_gym import kernels
+from tractor_gym import kernels, numba_cache
 
 __all__ = [
+    "C_BOUNDARY",
+    "C_COLLISION",
+    "C_END_FAILED",
+    "C_NONE",
+    "C_OFF_PATH",
+    "C_SUCCESS",
+    "C_TIME_LIMIT",
+    "E_A0",
+    "E_A1",
+    "E_COLLISIONS",
+    "E_FIRST_COLL_T",
+    "E_GX",
+    "E_GY",
+    "E_MAX_SPEED",
+    "E_MAX_STEER",
+    "E_MIN_CLEAR",
+    "E_OBS",
+    "E_PATH_LEN",
+    "E_PURSUIT",
+    "E_REACHED_END",
+    "E_RULES",
+    "E_STEER_CMD",
+    "E_WHEELBASE",
+    "F_AGENT_H",
+    "F_AGENT_HH",
+    "F_AGENT_K",
+    "F_AGENT_S",
+    "F_AGENT_SEG",
+    "F_AGENT_SS",
+    "F_AGENT_X",
+    "F_AGENT_Y",
+    "F_CIRCLES",
+    "F_CORNERS",
+    "F_EDGES",
+    "F_OBS_GRID",
+    "F_OBS_HIGH",
+    "F_OBS_LOW",
+    "F_OBS_OBSTACLES",
+    "F_OBS_OFFSETS",
+    "F_OBS_WINDOWS",
+    "F_PARTS",
+    "F_RECTS",
+    "F_SHAPES",
+    "F_SHAPE_CIRCLES",
+    "F_SHAPE_RADIUS",
+    "F_TRUE_H",
+    "F_TRUE_K",
+    "F_TRUE_S",
+    "F_TRUE_SEG",
+    "F_WINDOWS_TRUE",
+    "H_HEADING",
+    "H_HEADING_ERR",
+    "H_IN_DETOUR",
+    "H_LAT",
+    "H_STEER",
+    "H_T",
+    "H_X",
+    "H_Y",
+    "I_IS_CIRCLE",
+    "I_N_PART",
+    "I_N_SHAPE",
+    "N_ENV",
+    "N_ENV_FLOAT_ARRAYS",
+    "N_INT_ARRAYS",
+    "N_RULES",
+    "N_SERIES",
     "N_SIM_STATE",
     "N_TRACTOR",
+    "ROW_BOUNDARY",
+    "ROW_CLEARANCE",
+    "ROW_CLIPPED",
+    "ROW_COLLISION",
+    "ROW_COLLISION_INDEX",
+    "ROW_COLLISION_T",
+    "ROW_COST",
+    "ROW_LOOKAHEAD",
+    "ROW_LOOKAHEAD_POINT",
+    "ROW_PROGRESS",
+    "ROW_REWARDS",
+    "ROW_SENSED_POSE",
+    "ROW_SPEED",
+    "ROW_STEER",
+    "ROW_STEER_CMD",
+    "ROW_SUCCESS",
+    "ROW_T",
+    "ROW_TARGET_SPEED",
+    "ROW_TERMINATION",
+    "ROW_TRUE_HEADING",
+    "ROW_TRUE_LAT",
+    "ROW_TRUE_POSE",
+    "ROW_WIDTH",
+    "R_COLL_TERMINAL",
+    "R_END_S",
+    "R_LAT_CAP",
+    "R_LAT_SCALE",
+    "R_LEN",
+    "R_MAX_LAT",
+    "R_MAX_STEER",
+    "R_MIN_SPEED",
+    "R_TIME",
+    "R_TIME_LIMIT",
+    "R_W_COLLISION",
+    "R_W_COMFORT",
+    "R_W_LATERAL",
+    "R_W_OFF_PATH",
+    "R_W_PROGRESS",
+    "R_W_SUCCESS",
+    "S_AGENT_WINDOW",
     "S_CLEARANCE",
     "S_CONTROL_DT",
     "S_MARGIN",
     "S_MEAS_H",
     "S_MEAS_X",
     "S_MEAS_Y",
+    "S_NSUB",
     "S_RANGE",
     "S_REACH",
     "S_SENSED",
@@ -43,7 +151,9 @@ __all__ = [
     "S_TIME",
     "S_TRUE_IDX",
     "S_TRUE_LEN",
+    "S_TRUE_WINDOW",
     "S_VEHICLE_RADIUS",
+    "TIME_EPS_S",
     "T_AG",
     "T_AH",
     "T_BG",
@@ -67,12 +177,23 @@ __all__ = [
     "T_WALK",
     "T_X",
     "T_Y",
+    "begin_step",
+    "end_step",
+    "env_step",
+    "episode_end",
     "finish_step",
     "free_step",
+    "in_windows",
+    "observe",
     "pack",
+    "reward_terms",
     "vehicle_reading",
     "vehicle_substeps",
 ]
+
+# This file's cached machine code inlines kernels.py's: stamp its cache with kernels.py too, so an
+# edit of kernels.py recompiles it (numba alone checks only this file); False: compile uncached.
+_CACHED = numba_cache.register_dependencies(__file__, kernels.__file__)
 
 # ---- the vehicle's state (Tractor._tv): true state, sensor errors, their coefficients, constants
 T_X, T_Y, T_PHI, T_DELTA, T_V, T_WALK = 0, 1, 2, 3, 4, 5  # m, m, rad, rad, m/s, rad
@@ -141,25 +262,25 @@ def pack(
     return fbuf, ibuf, lay
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def _f1(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
     o = lay[j, 0]
     return buf[o:o + lay[j, 1]]
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def _f2(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
     o, a, b = lay[j, 0], lay[j, 1], lay[j, 2]
     return buf[o:o + a * b].reshape((a, b))
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def _f3(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
     o, a, b, c = lay[j, 0], lay[j, 1], lay[j, 2], lay[j, 3]
     return buf[o:o + a * b * c].reshape((a, b, c))
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def _i1(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
     q = lay.shape[0] - N_INT_ARRAYS + j  # the int arrays' rows come last
     o = lay[q, 0]
@@ -169,7 +290,7 @@ def _i1(buf: np.ndarray, lay: np.ndarray, j: int) -> np.ndarray:
 # --------------------------------------------------------------------------------------------------
 # the vehicle (vehicle.Tractor)
 # --------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=_CACHED)
 def vehicle_substeps(
     tv: np.ndarray, steer_cmd: float, speed_cmd: float, n: int, max_steer_rad: float,
     max_speed_mps: float, fifo: np.ndarray, normals: np.ndarray, poses: np.ndarray,
@@ -197,7 +318,7 @@ def vehicle_substeps(
     tv[T_K] += n
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def vehicle_reading(tv: np.ndarray, w: np.ndarray) -> tuple[float, float, float]:
     """The sensed rear-axle (x, y, heading) now (:func:`~tractor_gym.kernels.sensed_pose`),
     first advancing the Gauss-Markov errors over the interval since the last reading when the
@@ -218,7 +339,7 @@ def vehicle_reading(tv: np.ndarray, w: np.ndarray) -> tuple[float, float, float]
 # --------------------------------------------------------------------------------------------------
 # the control step (envs.simulator.EpisodeSimulator.step)
 # --------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=_CACHED)
 def finish_step(
     sv: np.ndarray, tv: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray, lay: np.ndarray,
     w: np.ndarray, x0: float, y0: float, collided: bool,
@@ -261,7 +382,7 @@ def finish_step(
     return step_len, s_true, e_true, he_true, ds, need
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def free_step(
     sv: np.ndarray, tv: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray, lay: np.ndarray,
     steer_cmd: float, speed_cmd: float, max_steer_rad: float, max_speed_mps: float,
@@ -306,7 +427,8 @@ E_WHEELBASE = 8  # m
 E_MAX_STEER = 9  # rad
 E_MAX_SPEED = 10  # m/s
 E_GX, E_GY = 11, 12  # the last pursuit goal point, m
-E_RULES = 13  # the rules' constants (R_* layout) follow
+E_REACHED_END = 13  # 1: the last step's true arc length reached the end (R_END_S)
+E_RULES = 14  # the rules' constants (R_* layout) follow
 E_OBS = E_RULES + N_RULES  # then the observation's (kernels.O_* layout)
 N_ENV = E_OBS + kernels.N_OBS_PARAMS
 
@@ -331,7 +453,7 @@ F_WINDOWS_TRUE = 26  # detour windows on the verified path (W, 2), m
 N_ENV_FLOAT_ARRAYS = 27
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def episode_end(
     r: np.ndarray, collided: bool, boundary: bool, s_true: float, lat: float,
     collisions: float, path_len: float, time_s: float,
@@ -362,7 +484,7 @@ def episode_end(
     return terminated, truncated, code, success, reached_end
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def reward_terms(
     r: np.ndarray, progress_m: float, lat: float, step_len: float, steer_change: float,
     collided: bool, code: int, success: bool, out: np.ndarray,
@@ -383,7 +505,7 @@ def reward_terms(
     return r_prog + r_lat + r_time + r_comf + r_coll + r_off + r_succ
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def in_windows(s: float, windows: np.ndarray) -> bool:
     """Whether arc length ``s`` lies in one of the closed ``windows`` (rows a, b)."""
     for j in range(windows.shape[0]):
@@ -392,7 +514,7 @@ def in_windows(s: float, windows: np.ndarray) -> bool:
     return False
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def observe(
     sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, lay: np.ndarray,
 ) -> np.ndarray:
@@ -407,7 +529,7 @@ def observe(
     )
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def begin_step(
     sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, lay: np.ndarray,
     first: float, v_cmd: float, fifo: np.ndarray, normals: np.ndarray, poses: np.ndarray,
@@ -430,7 +552,7 @@ def begin_step(
     return steer, gx, gy
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def end_step(
     sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
     lay: np.ndarray, w: np.ndarray, series: np.ndarray, x0: float, y0: float, steer: float,
@@ -465,8 +587,9 @@ def end_step(
     series[k, H_STEER] = tv[T_DELTA]
     series[k, H_IN_DETOUR] = 1.0 if in_windows(s_true, _f2(fbuf, lay, F_WINDOWS_TRUE)) else 0.0
     r = ev[E_RULES:E_OBS]
-    terminated, truncated, code, success, _ = episode_end(
+    terminated, truncated, code, success, reached_end = episode_end(
         r, collided, boundary, s_true, lat, ev[E_COLLISIONS], ev[E_PATH_LEN], t)
+    ev[E_REACHED_END] = 1.0 if reached_end else 0.0
     row = np.empty(ROW_WIDTH)
     reward = reward_terms(r, ds, lat, step_len, steer - prev, collided, code, success,
                           row[ROW_REWARDS:ROW_CLIPPED])
@@ -493,7 +616,7 @@ def end_step(
     return observe(sv, tv, ev, fbuf, lay), row, reward, terminated, truncated, need
 
 
-@njit(cache=True)
+@njit(cache=_CACHED)
 def env_step(
     sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
     lay: np.ndarray, fifo: np.ndarray, normals: np.ndarray, w: np.ndarray, poses: np.ndarray,

@@ -50,7 +50,7 @@ from tractor_gym.envs.scenarios import (
     key_json,
     nominal_realism,
 )
-from tractor_gym.envs.simulator import EpisodeSimulator
+from tractor_gym.envs.simulator import EpisodeSimulator, episode_pack
 from tractor_gym.geometry import ReferencePath
 
 __all__ = [
@@ -539,9 +539,7 @@ class TractorAvoidEnv(gym.Env):
         derived = entry.derived.get(dkey)
         if derived is None:
             derived = entry.derived[dkey] = self._derived(entry, scen, true_ref, la_max, max_lat)
-        agent, agent_ext, self._windows_true, self._windows_agent, self._encoder, env_arrays = (
-            derived
-        )
+        agent, agent_ext, _, self._windows_agent, self._encoder, env_arrays, pack = derived
         self._agent_ref = agent
         x0, y0 = map(float, scen.track.start)
         h0 = float(scen.track.start_heading())
@@ -558,6 +556,7 @@ class TractorAvoidEnv(gym.Env):
             cfg.collision_terminal,
             noise_rng,
             env_arrays,
+            pack,
         )
         sim = self.sim
 
@@ -587,7 +586,8 @@ class TractorAvoidEnv(gym.Env):
             tp.lateral_error,
             tp.heading_error(st.heading_rad),
             st.steer_rad,
-            self._in_window(tp.s),
+            # the detour windows on the verified path, as the step kernel gets them
+            sk.in_windows(tp.s, env_arrays[-1]),
             sim.clearance_m,
             ev,
         )
@@ -596,10 +596,11 @@ class TractorAvoidEnv(gym.Env):
     def _derived(
         self, entry: ScenarioEntry, scen: Any, true_ref: ReferencePath, la_max: float,
         max_lat: float,
-    ) -> tuple[ReferencePath, ReferencePath, tuple, tuple, ObservationEncoder, tuple]:
+    ) -> tuple[ReferencePath, ReferencePath, tuple, tuple, ObservationEncoder, tuple, tuple]:
         """(agent reference, its extension, detour windows on the verified path and on the agent
         reference, observation encoder, the compiled step's arrays of the encoder and the
-        windows) of an entry under this config."""
+        windows, the simulator's pack of them all) of an entry under this config: they live as
+        long as the entry does in the scenario cache."""
         cfg, plan, L = self.env_config, entry.plan, entry.params.wheelbase_m
         agent = _agent_reference(cfg.reference, plan, scen, true_ref)
         agent_ext = agent.extended(la_max + _EXTENSION_WHEELBASES * L)
@@ -620,7 +621,8 @@ class TractorAvoidEnv(gym.Env):
         )
         env_arrays = (*encoder.step_arrays(),
                       np.array(windows_true, dtype=np.float64).reshape(-1, 2))
-        return agent, agent_ext, windows_true, windows_agent, encoder, env_arrays
+        pack = episode_pack(entry.world, true_ref, agent_ext, env_arrays)
+        return agent, agent_ext, windows_true, windows_agent, encoder, env_arrays, pack
 
     def _reset_info(self, entry: ScenarioEntry, split: str | None, index: int | None, sid: str) -> dict:
         """Flat reset info: numpy scalars (``np.str_`` for names) and fixed-shape arrays; the
@@ -695,12 +697,6 @@ class TractorAvoidEnv(gym.Env):
         return {f"true_{k}": np.float64(getattr(r, k)) for k in REALISM_FIELDS}
 
     # ------------------------------------------------------------------------------- helpers
-    def _in_window(self, s: float) -> bool:
-        for a, b in self._windows_true:
-            if a <= s <= b:
-                return True
-        return False
-
     def _observe(self) -> np.ndarray:
         ev = self._ev
         return self._encoder.encode(self.sim.measurement, self.sim.sensed,
@@ -729,17 +725,18 @@ class TractorAvoidEnv(gym.Env):
         a0, a1, clipped = parse_action(action)
         first, v_cmd = self.action_mapper.map_unit(a0, a1)
         rec = self.recorder
-        if clipped:
-            rec.actions_clipped += 1
         sim = self.sim
         obs, row, reward, terminated, truncated = sim.env_step(
-            self._ev, rec.next_series_row(), first, v_cmd, a0, a1, clipped
+            self._ev, rec.series_buffer(), first, v_cmd, a0, a1, clipped
         )
+        rec.commit_row()  # the step succeeded: its series row and its clip count
+        if clipped:
+            rec.actions_clipped += 1
         if terminated or truncated:
             self._done = True
             code = int(row[sk.ROW_TERMINATION])
             self._final_metrics = self._metrics(
-                TERMINATIONS[code], sim.s_progress_m >= self._rules.params[sk.R_END_S],
+                TERMINATIONS[code], self._ev[sk.E_REACHED_END] != 0.0,
                 row[sk.ROW_SUCCESS] != 0.0,
             )
         return obs, reward, terminated, truncated, row
@@ -772,8 +769,8 @@ class TractorAvoidEnv(gym.Env):
             return dict(self._final_metrics)
         if self.sim.steps == 0:
             raise RuntimeError("episode_metrics() needs at least one step")
-        reached = self.sim.s_progress_m >= self._true_len - self.env_config.end_tolerance_m
-        return self._metrics("not_ended", reached, False)
+        # the last step's "end reached" (step_kernel.episode_end, in the kernel's step)
+        return self._metrics("not_ended", self._ev[sk.E_REACHED_END] != 0.0, False)
 
     # ------------------------------------------------------------------------------- misc
     @property
