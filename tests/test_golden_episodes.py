@@ -7,8 +7,13 @@ cover both action modes, field and realistic, a success, an off-path end, two co
 boundary end. The constants were printed by this file run as a script (``PYTHONPATH=. python
 tests/test_golden_episodes.py``) on s4-kfix (8df7527 plus the input-check fix); the same script
 with 3ef5426's tree (the commit before the fused step, ``git archive 3ef5426``) on PYTHONPATH
-printed the same text. Tolerance: relative 1e-9 (absolute 1e-12 near zero), not bit equality:
-libm may differ across CPUs.
+printed the same text. Tolerance: relative 1e-7 (absolute 1e-10 near zero), not bit equality:
+the constants come from an AMD EPYC with this image's glibc, and a libm that rounds one
+transcendental differently (another CPU's code path, another glibc) moves a closed-loop episode
+by rounding errors that the loop can amplify; any change to a formula moves these values by far
+more. Discrete outcomes (termination, collision, success, counts) are compared exactly. Not
+checked on an Intel CPU: if this fails there with only float differences, loosen the tolerance
+rather than re-record.
 """
 
 from __future__ import annotations
@@ -65,7 +70,7 @@ def _same(want: Any, got: Any) -> bool:
     if isinstance(want, float) and not isinstance(want, bool):
         if math.isnan(want):
             return isinstance(got, float) and math.isnan(got)
-        return math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-12)
+        return math.isclose(got, want, rel_tol=1e-7, abs_tol=1e-10)
     return type(got) is type(want) and got == want
 
 

@@ -113,3 +113,35 @@ def test_a_user_locator_list_falls_back_to_uncached() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
     ).stdout.split("\n")[0]
     assert out == "False 1 True"
+
+
+def test_a_dependency_that_is_not_a_file_falls_back_to_uncached(tmp_path: Path) -> None:
+    """A zip or frozen install: the dependency cannot be hashed, so no cache (and no crash)."""
+    code = (
+        "import warnings\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    from tractor_gym import numba_cache\n"
+        f"    r = numba_cache.register_dependencies({str(tmp_path / 'a.py')!r}, {str(tmp_path / 'nope.py')!r})\n"
+        "print(r, len(w), 'not a regular file' in str(w[0].message))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split("\n")[0]
+    assert out == "False 1 True"
+
+
+def test_step_kernel_imports_uncached_without_the_hook() -> None:
+    """The fallback the step kernel really takes: decorated with cache=False (numba's NullCache)."""
+    code = (
+        "import warnings\n"
+        "warnings.simplefilter('ignore')\n"
+        "from numba.core import caching\n"
+        "del caching._CacheLocator\n"
+        "from tractor_gym import step_kernel\n"
+        "print(step_kernel._CACHED, type(step_kernel.env_step._cache).__name__)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split("\n")[0]
+    assert out == "False NullCache"

@@ -43,14 +43,28 @@ def dependency_stamps(py_file: str) -> tuple[tuple[str, str], ...]:
     """``(path, sha256)`` of each file registered for *py_file* (empty if none)."""
     out = []
     for dep in _DEPENDENCIES.get(os.path.abspath(py_file), ()):
-        st = os.stat(dep)
-        out.append((dep, _file_hash(dep, st.st_mtime_ns, st.st_size)))
+        try:
+            st = os.stat(dep)
+            out.append((dep, _file_hash(dep, st.st_mtime_ns, st.st_size)))
+        except OSError:  # removed since registering: a stamp no cache entry carries
+            out.append((dep, "unreadable"))
     return tuple(out)
 
 
 def registered_dependencies(py_file: str) -> tuple[str, ...]:
     """The absolute paths registered as *py_file*'s dependencies."""
     return _DEPENDENCIES.get(os.path.abspath(py_file), ())
+
+
+def _warn_once(reason: str, stacklevel: int = 4) -> None:
+    if not _WARNED:
+        _WARNED.append(True)
+        warnings.warn(
+            f"tractor_gym.numba_cache: cannot hook numba's cache ({reason}); the fused step "
+            "compiles without the on-disk cache (slow start, never stale)",
+            RuntimeWarning,
+            stacklevel=stacklevel,
+        )
 
 
 def _install() -> bool:
@@ -70,14 +84,7 @@ def _install() -> bool:
             # numba then uses the user's locator list and never consults ours
             raise TypeError("NUMBA_CACHE_LOCATOR_CLASSES is set")
     except (ImportError, AttributeError, TypeError) as exc:
-        if not _WARNED:
-            _WARNED.append(True)
-            warnings.warn(
-                f"tractor_gym.numba_cache: cannot hook numba's cache ({exc}); the fused step "
-                "compiles without the on-disk cache (slow start, never stale)",
-                RuntimeWarning,
-                stacklevel=3,
-            )
+        _warn_once(str(exc))
         return False
 
     class DependencyAwareLocator(base):  # type: ignore[misc, valid-type]
@@ -121,11 +128,16 @@ def register_dependencies(py_file: str, *dependencies: str) -> bool:
 
     Call it before the decorators of *py_file* run (numba picks the locator and reads the stamp
     at decoration time). Returns True when the hook is in place, so ``@njit(cache=<result>)``;
-    False (after one warning) when numba's private API is missing: compile uncached then.
+    False (after one warning) when numba's private API is missing or a dependency is not a
+    regular file (a zip or frozen install: its contents cannot be hashed): compile uncached then.
     """
     if not _install():
         return False
-    key = os.path.abspath(py_file)
     deps = tuple(os.path.abspath(d) for d in dependencies)
+    for dep in deps:
+        if not os.path.isfile(dep):
+            _warn_once(f"the dependency {dep!r} is not a regular file", stacklevel=3)
+            return False
+    key = os.path.abspath(py_file)
     _DEPENDENCIES[key] = tuple(dict.fromkeys(_DEPENDENCIES.get(key, ()) + deps))
     return True
