@@ -5,11 +5,15 @@ from __future__ import annotations
 
 import itertools
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from baselines.agents.base import agent_info, is_privileged
+from baselines.agents.interface import truth_features, truth_values
+from baselines.agents.learned import StudentAgent, load_model_dir
 from baselines.agents.student import (
     STUDENT_JSON,
     Student,
@@ -17,7 +21,10 @@ from baselines.agents.student import (
     load_student,
     save_student,
 )
+from baselines.evaluation.episodes import run_episode
 from baselines.training.student import main as student_main
+from tractor_gym import config_dir
+from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
 
 
 def test_the_window_gives_frames_stride_steps_apart_newest_first() -> None:
@@ -72,8 +79,7 @@ def test_a_student_round_trips_through_its_safe_files(tmp_path: Path) -> None:
 def teacher(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A tiny ppo-truth teacher (configs/ppo-truth.yaml, 128 steps)."""
     pytest.importorskip("stable_baselines3")
-    from baselines.training.train_ppo import train
-    from tractor_gym import config_dir
+    from baselines.training.train_ppo import train  # SB3 + torch: only for this fixture
 
     small = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "eval": None, "checkpoint_freq": 0,
              "n_envs": 2}
@@ -97,10 +103,6 @@ def _deployed(teacher: Path, out: Path, *extra: str) -> Path:
 def _smuggled_truth_changes_nothing(run: Path, n_steps: int = 30) -> None:
     """Two deployed agents on one episode, one also handed a (wrong) truth in its info: the
     same actions."""
-    from baselines.agents.base import agent_info
-    from baselines.agents.learned import StudentAgent
-    from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
-
     a1, a2 = StudentAgent(run), StudentAgent(run)
     env = TractorAvoidEnv(config={**a1.env_config, "split": "val"})
     o, i = env.reset(seed=1, options={"index": 1})
@@ -125,12 +127,6 @@ def test_the_deployed_student_agent_never_feeds_the_truth_to_the_actor(
     """The agent is not privileged, its info never holds true_* keys, the actor's truth columns
     are exactly the student's estimate from the actor's own past inputs, and a truth smuggled
     into its info changes no action."""
-    from baselines.agents.base import is_privileged
-    from baselines.agents.interface import truth_features, truth_values
-    from baselines.agents.learned import StudentAgent, load_model_dir
-    from baselines.evaluation.episodes import run_episode
-    from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
-
     run = _deployed(teacher, tmp_path / "deployed")
     agent = load_model_dir(run)
     assert isinstance(agent, StudentAgent) and not is_privileged(agent)
@@ -177,12 +173,53 @@ def test_the_deployed_student_agent_never_feeds_the_truth_to_the_actor(
 def test_a_student_with_the_estimator_sees_sensed_data_only(teacher: Path, tmp_path: Path) -> None:
     """--estimates: each frame also holds the estimator's features (from the info an
     unprivileged agent gets); the deployed agent steps its own estimator and ignores any truth."""
-    from baselines.agents.learned import StudentAgent, load_model_dir
-    from baselines.agents.student import load_student
-
     run = _deployed(teacher, tmp_path / "est", "--estimates", "--fields", "history")
     s = load_student(run)
     assert s.estimates and s.input_dim == len(s.columns) + 4 and len(s.columns) == 8 * 6
     agent = load_model_dir(run)
     assert isinstance(agent, StudentAgent) and agent.student.estimates
     _smuggled_truth_changes_nothing(run)
+
+
+def _refused(capsys: pytest.CaptureFixture, args: list[str], *needles: str) -> None:
+    """``python -m baselines.student ARGS`` exits 2 with one line naming each of ``needles``."""
+    assert student_main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and all(n in err for n in needles), err
+
+
+def test_out_never_overwrites_another_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """--out refused before any collection: the teacher's own directory, a directory holding a
+    file of another run (even with --overwrite), a student's directory without --overwrite."""
+    teacher = tmp_path / "teacher"
+    teacher.mkdir()
+    for f in ("agent.json", "policy.npz", "config.yaml"):
+        (teacher / f).write_text("x")
+    _refused(capsys, [str(teacher), "--out", str(teacher)], "--out", str(teacher), "teacher")
+    _refused(capsys, [str(teacher), "--out", str(tmp_path / "." / "teacher")], "--out", "teacher")
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "policy.npz").write_text("a run's policy")
+    _refused(capsys, [str(teacher), "--out", str(other), "--overwrite"], "--out", str(other), "policy.npz")
+    assert (other / "policy.npz").read_text() == "a run's policy"
+    stu = tmp_path / "stu"
+    stu.mkdir()
+    save_student(stu, _student(np.random.default_rng(0)))
+    _refused(capsys, [str(teacher), "--out", str(stu)], "--out", str(stu), "--overwrite")
+
+
+def test_a_teacher_without_vecnormalize_leaves_none_in_out(teacher: Path, tmp_path: Path) -> None:
+    """vecnormalize.npz is copied only when the teacher has it; --overwrite removes a stale one."""
+    bare = tmp_path / "bare"
+    shutil.copytree(teacher, bare)
+    (bare / "vecnormalize.npz").unlink()  # and agent.json without normalisation (its reader's rule)
+    meta = json.loads((bare / "agent.json").read_text())
+    meta["normalize"] = None
+    (bare / "agent.json").write_text(json.dumps(meta))
+    out = tmp_path / "out"
+    args = [str(teacher), "--out", str(out), "--envs", "2", "--steps", "10", "--every", "1",
+            "--epochs", "1", "--window", "2", "--stride", "1", "--hidden", "4", "--held-out", "0.5"]
+    assert student_main(args) == 0 and (out / "vecnormalize.npz").is_file()
+    args[0] = str(bare)
+    assert student_main([*args, "--overwrite"]) == 0
+    assert not (out / "vecnormalize.npz").exists() and (out / "policy.npz").is_file()

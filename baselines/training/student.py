@@ -38,13 +38,16 @@ import numpy as np
 
 import baselines.agents.sb3_io as sb3_io
 from baselines.agents.base import strip_info
-from baselines.agents.interface import (
-    Estimates,
-    InterfaceSpec,
-    InterfaceVectorEnv,
-    residual_action_type,
+from baselines.agents.interface import InterfaceSpec, InterfaceVectorEnv, residual_action_type
+from baselines.agents.interface_spec import Estimates
+from baselines.agents.student import (
+    STUDENT_JSON,
+    STUDENT_NPZ,
+    Student,
+    StudentWindow,
+    is_student_dir,
+    save_student,
 )
-from baselines.agents.student import Student, StudentWindow, is_student_dir, save_student
 from baselines.training.config import FULL_ENV_ID
 from tractor_gym.envs.observation import OBSERVATION_FIELDS
 from tractor_gym.limits import read_npz, read_yaml_file
@@ -259,11 +262,25 @@ def _rollouts(
     return data, None
 
 
+def check_out(teacher: Path, out: Path, overwrite: bool) -> None:
+    """Refuse (ValueError naming --out and the path) an OUT that is the teacher's directory, or
+    that holds any of the teacher's files (or a student) unless it is a student's directory and
+    ``overwrite`` is given: nothing overwrites another run."""
+    if out.resolve() == teacher.resolve():
+        raise ValueError(f"--out {str(out)!r} is the teacher's directory")
+    held = [f for f in (*TEACHER_FILES, STUDENT_JSON, STUDENT_NPZ) if (out / f).exists()]
+    if not held:
+        return
+    if not is_student_dir(out):
+        raise ValueError(f"--out {str(out)!r} holds {held[0]} of another run (not a student's directory)")
+    if not overwrite:
+        raise ValueError(f"--out {str(out)!r} already holds a student (--overwrite replaces it)")
+
+
 def train_student(args: argparse.Namespace) -> dict[str, Any]:
     """Collect, fit, score, write OUT (see the module docstring); returns the fit report."""
     teacher, out = Path(args.teacher), Path(args.out)
-    if is_student_dir(out) and not args.overwrite:
-        raise ValueError(f"{out} already holds a student (--overwrite replaces it)")
+    check_out(teacher, out, args.overwrite)
     env_cfg, iface = _teacher_config(teacher)
     spec = InterfaceSpec.from_config(iface)
     names = spec.truth
@@ -289,7 +306,12 @@ def train_student(args: argparse.Namespace) -> dict[str, Any]:
     r2_fit = r2_scores(data["y"][~held], student.predict(data["x"][~held]))
     out.mkdir(parents=True, exist_ok=True)
     for fname in TEACHER_FILES:
-        shutil.copyfile(teacher / fname, out / fname)
+        if (teacher / fname).is_file():
+            shutil.copyfile(teacher / fname, out / fname)
+        elif fname == sb3_io.VECNORM_NPZ:  # optional: the teacher may have no VecNormalize
+            (out / fname).unlink(missing_ok=True)  # a stale one (--overwrite) must not stay
+        else:
+            raise ValueError(f"teacher {str(teacher)!r}: no {fname}")
     source = {"teacher": str(teacher), "teacher_sha256_12": sb3_io.fingerprint(teacher)}
     save_student(out, student, source)
     report = {
