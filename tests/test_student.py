@@ -75,6 +75,54 @@ def test_a_student_round_trips_through_its_safe_files(tmp_path: Path) -> None:
         load_student(tmp_path)
 
 
+def test_a_student_file_out_of_bounds_is_refused_naming_the_field(tmp_path: Path) -> None:
+    """A huge stride or window, non-finite weights or statistics, a non-JSON or oversize
+    student.json: a ValueError naming the field, before any large allocation."""
+    save_student(tmp_path, _student(np.random.default_rng(0)))
+    meta = json.loads((tmp_path / STUDENT_JSON).read_text())
+
+    def refused(match: str, **change: object) -> None:
+        (tmp_path / STUDENT_JSON).write_text(json.dumps({**meta, **change}))
+        with pytest.raises(ValueError, match=match):
+            load_student(tmp_path)
+
+    refused(r"stride must be an integer in \[1, 1000\], got 10000000000", stride=10**10)
+    refused(r"window must be an integer in \[1, 256\], got 100000", window=100_000)
+    refused(r"\(window - 1\) \* stride = 25500 steps", window=256, stride=100)
+    refused("stride must be an integer", stride=2.5)
+    refused("layers\\[0\\] must be an integer", layers=["4", 2])
+    (tmp_path / STUDENT_JSON).write_text("{not json")
+    with pytest.raises(ValueError, match="student file"):
+        load_student(tmp_path)
+    (tmp_path / STUDENT_JSON).write_text(" " * (2 << 20) + "{}")
+    with pytest.raises(ValueError, match="max_file_bytes"):
+        load_student(tmp_path)
+    (tmp_path / STUDENT_JSON).write_text(json.dumps(meta))
+    assert load_student(tmp_path).stride == 2
+    for key in ("w0", "in_mean", "in_std"):
+        with np.load(tmp_path / "student.npz") as f:
+            arrays = dict(f)
+        good = arrays[key].copy()
+        arrays[key].flat[1] = np.nan
+        np.savez(tmp_path / "student.npz", **arrays)
+        with pytest.raises(ValueError, match=f"{key} holds non-finite values"):
+            load_student(tmp_path)
+        arrays[key] = good.astype(np.complex128)
+        np.savez(tmp_path / "student.npz", **arrays)
+        with pytest.raises(ValueError, match=f"{key} must be a float array"):
+            load_student(tmp_path)
+        arrays[key] = good
+        np.savez(tmp_path / "student.npz", **arrays)
+    assert load_student(tmp_path).window == 3
+
+
+def test_the_command_bounds_window_and_stride(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    _refused(capsys, [str(tmp_path / "t"), "--out", str(tmp_path / "o"), "--stride", "5000"],
+             "stride", "5000")
+    _refused(capsys, [str(tmp_path / "t"), "--out", str(tmp_path / "o"), "--window", "200",
+                      "--stride", "500"], "(window - 1) * stride = 99500")
+
+
 @pytest.fixture(scope="module")
 def teacher(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A tiny ppo-truth teacher (configs/ppo-truth.yaml, 128 steps)."""

@@ -28,18 +28,17 @@ import numpy as np
 import baselines.agents.sb3_io as sb3_io
 from baselines.agents.base import Agent
 from baselines.agents.interface import (
-    Estimates,
     Interface,
     InterfaceSpec,
     residual_action_type,
     residual_base,
 )
+from baselines.agents.interface_spec import Estimates
 from baselines.agents.student import (
-    STUDENT_JSON,
-    STUDENT_NPZ,
     StudentWindow,
     is_student_dir,
     load_student,
+    student_fingerprint,
 )
 from tractor_gym.envs.config import default_config
 from tractor_gym.envs.observation import OBSERVATION_FIELDS, observation_fields
@@ -327,10 +326,8 @@ class StudentAgent(LearnedAgent):
                 f"student agent {str(self.path)!r}: the student estimates {list(self.student.names)}, "
                 f"the teacher reads {list(self.spec.truth)}"
             )
-        h = hashlib.sha256(self.version.encode())
-        for fname in (STUDENT_JSON, STUDENT_NPZ):
-            h.update((self.path / fname).read_bytes())
-        self.version = h.hexdigest()[:12]  # the teacher's files and the student's
+        h = student_fingerprint(self.path, hashlib.sha256(self.version.encode()))
+        self.version = h.hexdigest()[:12]  # the teacher's files and the student's (in pieces)
         self._k = len(self.spec.truth)
         self._window: StudentWindow | None = None
         self._est: Estimates | None = None

@@ -32,33 +32,56 @@ from typing import Any
 import numpy as np
 
 from baselines.agents.interface_spec import TRUTH_FIELDS, Estimates
-from tractor_gym.limits import read_npz
-from tractor_gym.utils import atomic_write_text
+from tractor_gym.limits import LIMITS, LimitError, read_json_file, read_npz
+from tractor_gym.utils import atomic_write_text, file_sha256
 
 __all__ = [
+    "MAX_SPAN_STEPS",
+    "MAX_STRIDE",
+    "MAX_WINDOW",
     "STUDENT_FORMAT",
     "STUDENT_JSON",
     "STUDENT_NPZ",
     "Student",
     "StudentWindow",
+    "check_window",
     "is_student_dir",
     "load_student",
     "save_student",
+    "student_fingerprint",
 ]
 
 STUDENT_JSON = "student.json"
 STUDENT_NPZ = "student.npz"
 STUDENT_FORMAT = "tractor-gym-student"
 STUDENT_FORMAT_VERSION = 1
+#: bounds on a student's window (a file from anywhere must not allocate without limit)
+MAX_WINDOW = 256  # frames
+MAX_STRIDE = 1000  # steps between frames
+MAX_SPAN_STEPS = 20_000  # (window - 1) * stride: the steps one window covers
+
+
+def check_window(window: Any, stride: Any, where: str = "student") -> tuple[int, int]:
+    """``(window, stride)`` as ints within :data:`MAX_WINDOW`, :data:`MAX_STRIDE` and
+    :data:`MAX_SPAN_STEPS`; a ValueError naming the field and the value otherwise."""
+    for key, v, cap in (("window", window, MAX_WINDOW), ("stride", stride, MAX_STRIDE)):
+        if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= cap:
+            raise ValueError(f"{where}: {key} must be an integer in [1, {cap}], got {v!r}")
+    span = (window - 1) * stride
+    if span > MAX_SPAN_STEPS:
+        raise ValueError(
+            f"{where}: (window - 1) * stride = {span} steps exceeds {MAX_SPAN_STEPS} "
+            f"(window {window}, stride {stride})"
+        )
+    return int(window), int(stride)
 
 
 class StudentWindow:
     """The last ``(window - 1) * stride + 1`` actor parts (D,) of N rows (float32)."""
 
     def __init__(self, n: int, dim: int, window: int, stride: int):
-        if window < 1 or stride < 1:
-            raise ValueError(f"student window and stride must be >= 1, got {window}, {stride}")
-        self.window, self.stride, self.dim = int(window), int(stride), int(dim)
+        self.window, self.stride = check_window(int(window), int(stride), "student window")
+        self.dim = int(dim)
         self.length = (self.window - 1) * self.stride + 1
         self.buf = np.zeros((int(n), self.length, self.dim), np.float32)
         self.pos = 0  # the column of the newest row (the ring's head, shared by all rows)
@@ -160,6 +183,34 @@ def save_student(path: str | Path, student: Student, source: dict[str, Any] | No
     atomic_write_text(path / STUDENT_JSON, json.dumps(meta, indent=1) + "\n")
 
 
+def student_fingerprint(path: str | Path, h: Any) -> Any:
+    """Feed the student's files (``student.json``, ``student.npz``) to the hash ``h`` in
+    pieces, each refused past its input limit before it is read. Returns ``h``."""
+    path = Path(path)
+    for name, cap, limit in (
+        (STUDENT_JSON, LIMITS.max_file_bytes, "max_file_bytes"),
+        (STUDENT_NPZ, LIMITS.max_npz_bytes, "max_npz_bytes"),
+    ):
+        size = (path / name).stat().st_size
+        if size > cap:
+            raise LimitError(f"student {str(path)!r}: {name} has {size} bytes", limit)
+        h.update(name.encode() + b"\0")
+        file_sha256(path / name, h)
+    return h
+
+
+def _array(arrays: dict[str, np.ndarray], key: str, shape: tuple[int, ...], where: str) -> np.ndarray:
+    """``arrays[key]`` as float64 of ``shape``, finite; a ValueError naming the array."""
+    a = arrays.get(key)
+    if a is None or a.shape != shape or a.dtype.kind not in "fiu":
+        got = "missing" if a is None else f"{a.dtype} {a.shape}"
+        raise ValueError(f"{where}: {key} must be a float array of shape {shape}, got {got}")
+    a = a.astype(np.float64)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{where}: {key} holds non-finite values")
+    return a
+
+
 def _int(meta: dict[str, Any], key: str, where: str) -> int:
     v = meta.get(key)
     if not isinstance(v, int) or isinstance(v, bool) or v < 1:
@@ -173,17 +224,17 @@ def load_student(path: str | Path) -> Student:
     path = Path(path)
     where = str(path / STUDENT_JSON)
     try:
-        meta = json.loads((path / STUDENT_JSON).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{where}: not readable JSON ({exc})") from None
-    if not isinstance(meta, dict) or meta.get("format") != STUDENT_FORMAT:
+        meta = read_json_file(path / STUDENT_JSON, "student file", mapping=True)
+    except OSError as exc:
+        raise ValueError(f"{where}: not readable ({exc})") from None
+    if meta.get("format") != STUDENT_FORMAT:
         raise ValueError(f"{where}: format must be {STUDENT_FORMAT!r}")
     if meta.get("format_version") != STUDENT_FORMAT_VERSION:
         raise ValueError(f"{where}: format_version {meta.get('format_version')!r} is not supported")
     names = meta.get("names")
     if not isinstance(names, list) or not names or any(n not in TRUTH_FIELDS for n in names):
         raise ValueError(f"{where}: names must be a list of {TRUTH_FIELDS}, got {names!r}")
-    window, stride = _int(meta, "window", where), _int(meta, "stride", where)
+    window, stride = check_window(meta.get("window"), meta.get("stride"), where)
     layers = meta.get("layers")
     if not isinstance(layers, list) or not layers:
         raise ValueError(f"{where}: layers must be a non-empty list, got {layers!r}")
@@ -199,26 +250,23 @@ def load_student(path: str | Path) -> Student:
         or cols.min() < 0 or cols.max() >= part_dim
     ):
         raise ValueError(f"{path / STUDENT_NPZ}: columns must be {n_cols} indices in [0, {part_dim})")
-    d_in = d_frame * window
+    n_in = d_in = d_frame * window
+    npz = str(path / STUDENT_NPZ)
     ws, bs = [], []
     for i, width in enumerate(layers):
-        w, b = arrays.get(f"w{i}"), arrays.get(f"b{i}")
-        if w is None or b is None or w.shape != (d_in, width) or b.shape != (width,):
-            raise ValueError(f"{path / STUDENT_NPZ}: layer {i} must be ({d_in}, {width}) + ({width},)")
-        ws.append(w.astype(np.float64))
-        bs.append(b.astype(np.float64))
+        if not isinstance(width, int) or isinstance(width, bool) or width < 1:
+            raise ValueError(f"{where}: layers[{i}] must be an integer >= 1, got {width!r}")
+        ws.append(_array(arrays, f"w{i}", (d_in, width), f"{npz} (layer {i})"))
+        bs.append(_array(arrays, f"b{i}", (width,), f"{npz} (layer {i})"))
         d_in = width
     if layers[-1] != len(names):
         raise ValueError(f"{where}: the last layer has {layers[-1]} outputs for {len(names)} names")
-    mean, std = arrays.get("in_mean"), arrays.get("in_std")
-    n_in = ws[0].shape[0]
-    if mean is None or std is None or mean.shape != (n_in,) or std.shape != (n_in,):
-        raise ValueError(f"{path / STUDENT_NPZ}: in_mean and in_std must be ({n_in},)")
-    if not (np.all(np.isfinite(std)) and np.all(std > 0)):
-        raise ValueError(f"{path / STUDENT_NPZ}: in_std must be finite and > 0")
+    mean = _array(arrays, "in_mean", (n_in,), npz)
+    std = _array(arrays, "in_std", (n_in,), npz)
+    if not np.all(std > 0):
+        raise ValueError(f"{npz}: in_std must be > 0")
     return Student(
-        tuple(names), window, stride, part_dim, cols.astype(np.int64),
-        mean.astype(np.float64), std.astype(np.float64),
+        tuple(names), window, stride, part_dim, cols.astype(np.int64), mean, std,
         tuple(ws), tuple(bs), est,
     )
 

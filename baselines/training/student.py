@@ -45,6 +45,7 @@ from baselines.agents.student import (
     STUDENT_NPZ,
     Student,
     StudentWindow,
+    check_window,
     is_student_dir,
     save_student,
 )
@@ -373,6 +374,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, key) < 1:
             print(f"error: --{key} must be >= 1, got {getattr(args, key)}", file=sys.stderr)
             return 2
+    try:
+        check_window(args.window, args.stride, "--window/--stride")
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if not 0.0 < args.held_out < 1.0:
         print(f"error: --held-out must be in (0, 1), got {args.held_out}", file=sys.stderr)
         return 2
