@@ -8,9 +8,12 @@ import json
 import shutil
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import baselines.agents.sb3_io as sb3_io
+import baselines.training.student as training_student
 from baselines.agents.base import agent_info, is_privileged
 from baselines.agents.interface import truth_features, truth_values
 from baselines.agents.learned import StudentAgent, load_model_dir
@@ -25,6 +28,7 @@ from baselines.evaluation.episodes import run_episode
 from baselines.training.student import main as student_main
 from tractor_gym import config_dir
 from tractor_gym.envs.tractor_avoid import TractorAvoidEnv
+from tractor_gym.utils import info_row
 
 
 def test_the_window_gives_frames_stride_steps_apart_newest_first() -> None:
@@ -271,3 +275,73 @@ def test_a_teacher_without_vecnormalize_leaves_none_in_out(teacher: Path, tmp_pa
     args[0] = str(bare)
     assert student_main([*args, "--overwrite"]) == 0
     assert not (out / "vecnormalize.npz").exists() and (out / "policy.npz").is_file()
+
+
+class _Recorder(gym.vector.VectorWrapper):
+    """The raw batched env's observations and infos (what an evaluated agent is handed)."""
+
+    def __init__(self, env: gym.vector.VectorEnv):
+        super().__init__(env)
+        self.steps: list[tuple[np.ndarray, dict]] = []
+
+    def reset(self, **kw):
+        obs, info = self.env.reset(**kw)
+        self.steps.append((np.array(obs), info))
+        return obs, info
+
+    def step(self, actions):
+        obs, r, te, tr, info = self.env.step(actions)
+        self.steps.append((np.array(obs), info))
+        return obs, r, te, tr, info
+
+
+def test_the_deployed_estimates_student_builds_the_inputs_it_was_fitted_on(
+    teacher: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """--estimates: replay collect's episode (one env, every step) through the deployed
+    StudentAgent, its actor's actions forced to the teacher's: at each step t the agent's window
+    (actor parts and the Estimates' features, stepped with step t's info) is the recorded x[t]."""
+    run = _deployed(teacher, tmp_path / "est", "--estimates", "--fields", "history")
+    s = load_student(run)
+    rec: list[_Recorder] = []
+    make_vec, load_safe = gym.make_vec, sb3_io.load_safe
+    us: list[np.ndarray] = []
+
+    def recording_make_vec(*a, **kw):
+        rec.append(_Recorder(make_vec(*a, **kw)))
+        return rec[-1]
+
+    def recording_load_safe(path):
+        policy = load_safe(path)
+        predict = policy.predict
+
+        def spy(obs):
+            us.append(predict(obs))
+            return us[-1]
+
+        policy.predict = spy
+        return policy
+
+    monkeypatch.setattr(gym, "make_vec", recording_make_vec)
+    monkeypatch.setattr(sb3_io, "load_safe", recording_load_safe)
+    n = 40  # steps, within the first episode
+    data = training_student.collect(run, 1, n, 1, (s.window, s.stride, s.columns, True), 3)
+    monkeypatch.undo()
+    assert data["x"].shape == (n, s.window * s.input_dim) and len(rec[0].steps) == n + 1
+    agent = StudentAgent(run)
+    agent.prepare()
+    t_now = [0]
+    agent._model.predict = lambda pobs: us[t_now[0]][0]  # the teacher's action of that step
+    info0 = rec[0].steps[0][1]
+    agent.reset(agent_info(info_row(info0, 0), agent, rec[0].unwrapped.envs[0]))
+    est = slice(len(s.columns), s.input_dim)
+    for t in range(n):
+        obs, info = rec[0].steps[t]
+        t_now[0] = t
+        agent.act(obs[0], agent_info(info_row(info, 0), agent) if t else agent._reset_info)
+        got = agent._window.features()[0].reshape(s.window, s.input_dim)
+        want = data["x"][t].reshape(s.window, s.input_dim)
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6, err_msg=f"step {t}")
+    x = data["x"].reshape(n, s.window, s.input_dim)
+    # the estimates move step by step (a one-step lag in them would show above)
+    assert (np.abs(np.diff(x[:, 0, est], axis=0)).max(axis=1) > 1e-6).sum() > n // 2
