@@ -345,3 +345,31 @@ def test_the_deployed_estimates_student_builds_the_inputs_it_was_fitted_on(
     x = data["x"].reshape(n, s.window, s.input_dim)
     # the estimates move step by step (a one-step lag in them would show above)
     assert (np.abs(np.diff(x[:, 0, est], axis=0)).max(axis=1) > 1e-6).sum() > n // 2
+
+
+def test_the_rollout_cache_is_keyed_on_the_teachers_files_and_checked(
+    teacher: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """--data: reused for the same settings and teacher files; refused once the teacher's files
+    change (same path) or when an array has the wrong shape (naming it)."""
+    t = tmp_path / "t"
+    shutil.copytree(teacher, t)
+    cache = tmp_path / "roll.npz"
+    args = [str(t), "--out", str(tmp_path / "o"), "--envs", "2", "--steps", "6", "--every", "1",
+            "--epochs", "1", "--window", "2", "--stride", "1", "--hidden", "4", "--held-out", "0.5",
+            "--data", str(cache), "--overwrite"]
+    assert student_main(args) == 0 and cache.is_file()
+    assert student_main(args) == 0
+    assert json.loads((tmp_path / "o" / "student_fit.json").read_text())["rollouts_reused_from"] == str(cache)
+    with np.load(cache) as f:
+        arrays = dict(f)
+    assert arrays["x"].shape[0] == arrays["y"].shape[0] == 12
+    np.savez(cache, **{**arrays, "y": arrays["y"][:, :1]})
+    _refused(capsys, args, str(cache), "y must be (12, ")
+    np.savez(cache, **{**arrays, "x": arrays["x"][:, :-1]})
+    _refused(capsys, args, str(cache), "x must be (S, ")
+    np.savez(cache, **arrays)
+    capsys.readouterr()
+    meta = json.loads((t / "agent.json").read_text())
+    (t / "agent.json").write_text(json.dumps(meta, indent=2))  # the same policy, other bytes
+    _refused(capsys, args, str(cache), "another teacher's files")

@@ -230,35 +230,68 @@ def fit(
     )
 
 
+#: the format of a ``--data`` rollout cache (its key's ``format``)
+ROLLOUTS_FORMAT_VERSION = 2
+
+
+def _cached_rollouts(
+    cache: Path, key: dict[str, Any], columns: np.ndarray, n_est: int, k: int
+) -> dict[str, np.ndarray]:
+    """The rollouts of ``cache`` (written by :func:`_rollouts` under ``key``), their frames cut
+    down to ``columns``; a ValueError naming the file (and the array) when they do not fit."""
+    data = read_npz(cache, "student rollouts")
+    try:
+        have_key = json.loads(bytes(data.get("key", np.zeros(0, np.uint8))).decode() or "null")
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        have_key = None
+    if not isinstance(have_key, dict) or {**have_key, "columns": None} != {**key, "columns": None}:
+        raise ValueError(
+            f"{cache} holds rollouts of other settings, another teacher's files or another "
+            f"format (use another --data file)"
+        )
+    have = list(have_key["columns"])
+    missing = [int(c) for c in columns if int(c) not in have]
+    if missing:
+        raise ValueError(f"{cache}: its frames lack the actor-part columns {missing}")
+    window, d = key["settings"][4], len(have) + n_est
+    x, y, col = data.get("x"), data.get("y"), data.get("col")
+    if x is None or x.ndim != 2 or x.shape[1] != window * d:
+        raise ValueError(f"{cache}: x must be (S, {window * d}), got {None if x is None else x.shape}")
+    n = len(x)
+    if y is None or y.shape != (n, k):
+        raise ValueError(f"{cache}: y must be ({n}, {k}), got {None if y is None else y.shape}")
+    if col is None or col.shape != (n,) or col.dtype.kind not in "iu":
+        raise ValueError(f"{cache}: col must be ({n},) integers, got {None if col is None else col.shape}")
+    pos = [have.index(int(c)) for c in columns] + list(range(len(have), d))  # + the estimates
+    x = x.reshape(n, window, d)[:, :, pos]
+    return {"x": x.reshape(n, -1), "y": y, "col": col}
+
+
 def _rollouts(
-    args: argparse.Namespace, teacher: Path, columns: np.ndarray
+    args: argparse.Namespace, teacher: Path, columns: np.ndarray, k: int
 ) -> tuple[dict[str, np.ndarray], str | None]:
     """The teacher's rollouts for ``args``: collected, or read from ``--data`` when that file
-    holds rollouts of the same settings whose frames hold ``columns`` (and more: the inputs are
-    cut down to ``columns``); a fresh collection is written there. Also the file reused (None)."""
+    holds rollouts of the same settings, format and teacher files (:func:`sb3_io.fingerprint`)
+    whose frames hold ``columns`` (and more: the inputs are cut down to ``columns``); a fresh
+    collection is written there. Also the file reused (None)."""
     cache = Path(args.data) if args.data else None
     rest = [str(teacher), args.envs, args.steps, args.every, args.window, args.stride, args.seed]
+    key = {
+        "format": ROLLOUTS_FORMAT_VERSION,
+        "teacher_sha256_12": sb3_io.fingerprint(teacher),
+        "settings": rest,
+        "estimates": bool(args.estimates),
+        "columns": columns.tolist(),
+    }
+    n_est = Estimates.N if args.estimates else 0
     if cache is not None and cache.is_file():
-        data = read_npz(cache, "student rollouts")
-        key = json.loads(bytes(data.get("key", np.zeros(0, np.uint8))).decode() or "null")
-        if not isinstance(key, list) or len(key) != 9 or key[:7] != rest or key[8] != args.estimates:
-            raise ValueError(f"{cache} holds rollouts of other settings (use another --data file)")
-        have = list(key[7])
-        missing = [int(c) for c in columns if int(c) not in have]
-        if missing:
-            raise ValueError(f"{cache}: its frames lack the actor-part columns {missing}")
-        d = len(have) + (Estimates.N if args.estimates else 0)
-        pos = [have.index(int(c)) for c in columns]
-        pos += list(range(len(have), d))  # the estimates' features, when there
-        x = data["x"].reshape(len(data["x"]), args.window, d)[:, :, pos]
-        return {**data, "x": x.reshape(len(x), -1)}, str(cache)
+        return _cached_rollouts(cache, key, columns, n_est, k), str(cache)
     frames = (args.window, args.stride, columns, args.estimates)
     data = collect(teacher, args.envs, args.steps, args.every, frames, args.seed)
     if cache is not None:
-        key = json.dumps([*rest, columns.tolist(), args.estimates])
         tmp = cache.with_name(f".{cache.name}.tmp")
         with tmp.open("wb") as fh:
-            np.savez(fh, **data, key=np.frombuffer(key.encode(), np.uint8))
+            np.savez(fh, **data, key=np.frombuffer(json.dumps(key).encode(), np.uint8))
         tmp.replace(cache)
     return data, None
 
@@ -295,7 +328,7 @@ def train_student(args: argparse.Namespace) -> dict[str, Any]:
             raise ValueError(f"--fit-only {bad} are not the teacher's truth features {list(names)}")
         fitted = np.array([n in want for n in names])
     t0, c0 = time.time(), time.process_time()
-    data, reused = _rollouts(args, teacher, columns)
+    data, reused = _rollouts(args, teacher, columns, len(names))
     held = data["col"] >= round(args.envs * (1.0 - args.held_out))
     student = fit(
         data["x"][~held], data["y"][~held], names,
