@@ -127,6 +127,31 @@ def test_the_command_bounds_window_and_stride(tmp_path: Path, capsys: pytest.Cap
                       "--stride", "500"], "(window - 1) * stride = 99500")
 
 
+def test_too_few_envs_to_hold_out_a_column_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    _refused(capsys, [str(tmp_path / "t"), "--out", str(tmp_path / "o"), "--envs", "2"],
+             "--envs 2 with --held-out 0.2 leaves 2 of 2")
+    _refused(capsys, [str(tmp_path / "t"), "--out", str(tmp_path / "o"), "--envs", "1"], "--envs 1")
+
+
+def test_fit_only_none_runs_no_epoch() -> None:
+    """Nothing fitted: the weights are the seeded initialisation (as with 0 epochs) and the
+    output is the targets' mean; one target fitted moves the weights."""
+    pytest.importorskip("torch")
+    rng = np.random.default_rng(1)
+    x, y = rng.normal(size=(64, 6)), rng.normal(size=(64, 2))
+    frames = (2, 1, 5, np.arange(3), False)
+    names = ("dead_time_s", "steer_tau_s")
+    none = training_student.fit(x, y, names, frames, (4,), epochs=3, fitted=np.zeros(2, bool))
+    zero = training_student.fit(x, y, names, frames, (4,), epochs=0, fitted=np.zeros(2, bool))
+    one = training_student.fit(x, y, names, frames, (4,), epochs=3, fitted=np.array([True, False]))
+    for a, b in zip(none.weights + none.biases, zero.weights + zero.biases):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(none.predict(x), np.tile(y.mean(axis=0), (64, 1)), rtol=1e-6)
+    assert not np.allclose(one.weights[0], none.weights[0])
+
+
 @pytest.fixture(scope="module")
 def teacher(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A tiny ppo-truth teacher (configs/ppo-truth.yaml, 128 steps)."""

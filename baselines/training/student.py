@@ -18,8 +18,8 @@ item 4, RMA-style teacher-student): the deployable form of the ``ppo-truth`` bou
     nice -n 5 python -m baselines.student runs/s3/truth-paired --out runs/s4/student
 
 Imports: :mod:`baselines.agents` (the student, the safe format, the interface spec),
-:mod:`baselines.training.config`, ``gymnasium``, ``tractor_gym``; ``torch`` inside :func:`fit`
-(an optional heavy dependency).
+:mod:`baselines.training.config`, ``gymnasium``, ``tractor_gym``; ``torch`` inside :func:`fit` and
+:func:`collect` (an optional heavy dependency).
 """
 
 from __future__ import annotations
@@ -121,6 +121,9 @@ def collect(
     column of each sample (every ``every``-th step of each). ``frames``: (window, stride, the
     actor-part columns of a frame, whether a frame also holds the estimates' features, from
     each row's info without the truth)."""
+    import torch  # optional heavy dependency: the teacher's policy is a torch module
+
+    torch.set_num_threads(1)
     window, stride, columns, with_est = frames
     env_cfg, iface = _teacher_config(teacher)
     env_cfg["split"] = "train"
@@ -189,7 +192,7 @@ def fit(
     seeded), inputs standardised by their mean and std (a constant input: std 1); ``frames``:
     (window, stride, part_dim, columns, estimates) of the inputs. ``fitted`` (bool (K,), default
     all): the targets the loss sees; each other one is estimated by its mean over ``y`` (the best
-    constant: its output weights zero)."""
+    constant: its output weights zero). None fitted: no epoch runs."""
     import torch  # optional heavy dependency: only when a student is trained
 
     torch.set_num_threads(1)
@@ -210,7 +213,7 @@ def fit(
     fitted = np.ones(y.shape[1], bool) if fitted is None else np.asarray(fitted, bool)
     keep = torch.as_tensor(np.flatnonzero(fitted))
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
-    for _ in range(int(epochs)):
+    for _ in range(int(epochs) if fitted.any() else 0):  # nothing fitted: no epoch to run
         order = torch.as_tensor(rng.permutation(len(xt)))
         for i in range(0, len(xt), batch):
             idx = order[i : i + batch]
@@ -315,6 +318,12 @@ def train_student(args: argparse.Namespace) -> dict[str, Any]:
     """Collect, fit, score, write OUT (see the module docstring); returns the fit report."""
     teacher, out = Path(args.teacher), Path(args.out)
     check_out(teacher, out, args.overwrite)
+    n_fit_cols = round(args.envs * (1.0 - args.held_out))
+    if not 1 <= n_fit_cols < args.envs:
+        raise ValueError(
+            f"--envs {args.envs} with --held-out {args.held_out} leaves {n_fit_cols} of {args.envs} "
+            "env columns to fit: both the fit and the held-out set need at least one"
+        )
     env_cfg, iface = _teacher_config(teacher)
     spec = InterfaceSpec.from_config(iface)
     names = spec.truth
@@ -329,7 +338,7 @@ def train_student(args: argparse.Namespace) -> dict[str, Any]:
         fitted = np.array([n in want for n in names])
     t0, c0 = time.time(), time.process_time()
     data, reused = _rollouts(args, teacher, columns, len(names))
-    held = data["col"] >= round(args.envs * (1.0 - args.held_out))
+    held = data["col"] >= n_fit_cols
     student = fit(
         data["x"][~held], data["y"][~held], names,
         (args.window, args.stride, part_dim, columns, args.estimates),
