@@ -16,7 +16,9 @@ the truth.
   standardisation it was trained with.
 - The safe format (no pickle, like :mod:`baselines.agents.sb3_io`): ``student.json`` (format
   tag, the truth names, window, stride, the layer sizes) and ``student.npz`` (the weights and
-  the input mean / std), read with :func:`tractor_gym.limits.read_npz`.
+  the input mean / std), read within the input limits (:func:`tractor_gym.limits.read_json_file`,
+  :func:`tractor_gym.limits.read_npz`; finite weights; ``window`` <= :data:`MAX_WINDOW`,
+  ``stride`` <= :data:`MAX_STRIDE`, ``(window - 1) * stride`` <= :data:`MAX_SPAN_STEPS`).
 
 Imports: ``numpy``, :mod:`baselines.agents.interface_spec` (the truth names, the estimator),
 ``tractor_gym``.
