@@ -3,6 +3,7 @@ its safe save/load round trip, and a deployed agent that never sees the truth.""
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import shutil
@@ -23,6 +24,7 @@ from baselines.agents.student import (
     StudentWindow,
     load_student,
     save_student,
+    student_fingerprint,
 )
 from baselines.evaluation.episodes import run_episode
 from baselines.training.student import main as student_main
@@ -118,6 +120,13 @@ def test_a_student_file_out_of_bounds_is_refused_naming_the_field(tmp_path: Path
         arrays[key] = good
         np.savez(tmp_path / "student.npz", **arrays)
     assert load_student(tmp_path).window == 3
+    # the fingerprint: the files' bytes hashed in pieces (the digest of the earlier whole reads,
+    # so recorded agent versions stay valid), a file past its cap refused before it is read
+    raw = b"v" + (tmp_path / STUDENT_JSON).read_bytes() + (tmp_path / "student.npz").read_bytes()
+    assert student_fingerprint(tmp_path, hashlib.sha256(b"v")).hexdigest() == hashlib.sha256(raw).hexdigest()
+    (tmp_path / STUDENT_JSON).write_text(" " * (2 << 20))
+    with pytest.raises(ValueError, match=r"student\.json has 2097152 bytes"):
+        student_fingerprint(tmp_path, hashlib.sha256())
 
 
 def test_the_command_bounds_window_and_stride(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

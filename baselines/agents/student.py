@@ -196,8 +196,7 @@ def student_fingerprint(path: str | Path, h: Any) -> Any:
         size = (path / name).stat().st_size
         if size > cap:
             raise LimitError(f"student {str(path)!r}: {name} has {size} bytes", limit)
-        h.update(name.encode() + b"\0")
-        file_sha256(path / name, h)
+        file_sha256(path / name, h)  # the bytes alone: the same digest as the earlier whole-file reads
     return h
 
 
