@@ -18,8 +18,8 @@ item 4, RMA-style teacher-student): the deployable form of the ``ppo-truth`` bou
     nice -n 5 python -m baselines.student runs/s3/truth-paired --out runs/s4/student
 
 Imports: :mod:`baselines.agents` (the student, the safe format, the interface spec),
-:mod:`baselines.training.config`, ``gymnasium``, ``tractor_gym``; ``torch`` inside :func:`fit`
-(an optional heavy dependency).
+:mod:`baselines.training.config`, ``gymnasium``, ``tractor_gym``; ``torch`` inside :func:`fit` and
+:func:`collect` (an optional heavy dependency).
 """
 
 from __future__ import annotations
@@ -38,13 +38,17 @@ import numpy as np
 
 import baselines.agents.sb3_io as sb3_io
 from baselines.agents.base import strip_info
-from baselines.agents.interface import (
-    Estimates,
-    InterfaceSpec,
-    InterfaceVectorEnv,
-    residual_action_type,
+from baselines.agents.interface import InterfaceSpec, InterfaceVectorEnv, residual_action_type
+from baselines.agents.interface_spec import Estimates
+from baselines.agents.student import (
+    STUDENT_JSON,
+    STUDENT_NPZ,
+    Student,
+    StudentWindow,
+    check_window,
+    is_student_dir,
+    save_student,
 )
-from baselines.agents.student import Student, StudentWindow, is_student_dir, save_student
 from baselines.training.config import FULL_ENV_ID
 from tractor_gym.envs.observation import OBSERVATION_FIELDS
 from tractor_gym.limits import read_npz, read_yaml_file
@@ -117,6 +121,9 @@ def collect(
     column of each sample (every ``every``-th step of each). ``frames``: (window, stride, the
     actor-part columns of a frame, whether a frame also holds the estimates' features, from
     each row's info without the truth)."""
+    import torch  # optional heavy dependency: the teacher's policy is a torch module
+
+    torch.set_num_threads(1)
     window, stride, columns, with_est = frames
     env_cfg, iface = _teacher_config(teacher)
     env_cfg["split"] = "train"
@@ -185,7 +192,7 @@ def fit(
     seeded), inputs standardised by their mean and std (a constant input: std 1); ``frames``:
     (window, stride, part_dim, columns, estimates) of the inputs. ``fitted`` (bool (K,), default
     all): the targets the loss sees; each other one is estimated by its mean over ``y`` (the best
-    constant: its output weights zero)."""
+    constant: its output weights zero). None fitted: no epoch runs."""
     import torch  # optional heavy dependency: only when a student is trained
 
     torch.set_num_threads(1)
@@ -206,7 +213,7 @@ def fit(
     fitted = np.ones(y.shape[1], bool) if fitted is None else np.asarray(fitted, bool)
     keep = torch.as_tensor(np.flatnonzero(fitted))
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
-    for _ in range(int(epochs)):
+    for _ in range(int(epochs) if fitted.any() else 0):  # nothing fitted: no epoch to run
         order = torch.as_tensor(rng.permutation(len(xt)))
         for i in range(0, len(xt), batch):
             idx = order[i : i + batch]
@@ -226,44 +233,97 @@ def fit(
     )
 
 
+#: the format of a ``--data`` rollout cache (its key's ``format``)
+ROLLOUTS_FORMAT_VERSION = 2
+
+
+def _cached_rollouts(
+    cache: Path, key: dict[str, Any], columns: np.ndarray, n_est: int, k: int
+) -> dict[str, np.ndarray]:
+    """The rollouts of ``cache`` (written by :func:`_rollouts` under ``key``), their frames cut
+    down to ``columns``; a ValueError naming the file (and the array) when they do not fit."""
+    data = read_npz(cache, "student rollouts")
+    try:
+        have_key = json.loads(bytes(data.get("key", np.zeros(0, np.uint8))).decode() or "null")
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        have_key = None
+    if not isinstance(have_key, dict) or {**have_key, "columns": None} != {**key, "columns": None}:
+        raise ValueError(
+            f"{cache} holds rollouts of other settings, another teacher's files or another "
+            f"format (use another --data file)"
+        )
+    have = list(have_key["columns"])
+    missing = [int(c) for c in columns if int(c) not in have]
+    if missing:
+        raise ValueError(f"{cache}: its frames lack the actor-part columns {missing}")
+    window, d = key["settings"][4], len(have) + n_est
+    x, y, col = data.get("x"), data.get("y"), data.get("col")
+    if x is None or x.ndim != 2 or x.shape[1] != window * d:
+        raise ValueError(f"{cache}: x must be (S, {window * d}), got {None if x is None else x.shape}")
+    n = len(x)
+    if y is None or y.shape != (n, k):
+        raise ValueError(f"{cache}: y must be ({n}, {k}), got {None if y is None else y.shape}")
+    if col is None or col.shape != (n,) or col.dtype.kind not in "iu":
+        raise ValueError(f"{cache}: col must be ({n},) integers, got {None if col is None else col.shape}")
+    pos = [have.index(int(c)) for c in columns] + list(range(len(have), d))  # + the estimates
+    x = x.reshape(n, window, d)[:, :, pos]
+    return {"x": x.reshape(n, -1), "y": y, "col": col}
+
+
 def _rollouts(
-    args: argparse.Namespace, teacher: Path, columns: np.ndarray
+    args: argparse.Namespace, teacher: Path, columns: np.ndarray, k: int
 ) -> tuple[dict[str, np.ndarray], str | None]:
     """The teacher's rollouts for ``args``: collected, or read from ``--data`` when that file
-    holds rollouts of the same settings whose frames hold ``columns`` (and more: the inputs are
-    cut down to ``columns``); a fresh collection is written there. Also the file reused (None)."""
+    holds rollouts of the same settings, format and teacher files (:func:`sb3_io.fingerprint`)
+    whose frames hold ``columns`` (and more: the inputs are cut down to ``columns``); a fresh
+    collection is written there. Also the file reused (None)."""
     cache = Path(args.data) if args.data else None
     rest = [str(teacher), args.envs, args.steps, args.every, args.window, args.stride, args.seed]
+    key = {
+        "format": ROLLOUTS_FORMAT_VERSION,
+        "teacher_sha256_12": sb3_io.fingerprint(teacher),
+        "settings": rest,
+        "estimates": bool(args.estimates),
+        "columns": columns.tolist(),
+    }
+    n_est = Estimates.N if args.estimates else 0
     if cache is not None and cache.is_file():
-        data = read_npz(cache, "student rollouts")
-        key = json.loads(bytes(data.get("key", np.zeros(0, np.uint8))).decode() or "null")
-        if not isinstance(key, list) or len(key) != 9 or key[:7] != rest or key[8] != args.estimates:
-            raise ValueError(f"{cache} holds rollouts of other settings (use another --data file)")
-        have = list(key[7])
-        missing = [int(c) for c in columns if int(c) not in have]
-        if missing:
-            raise ValueError(f"{cache}: its frames lack the actor-part columns {missing}")
-        d = len(have) + (Estimates.N if args.estimates else 0)
-        pos = [have.index(int(c)) for c in columns]
-        pos += list(range(len(have), d))  # the estimates' features, when there
-        x = data["x"].reshape(len(data["x"]), args.window, d)[:, :, pos]
-        return {**data, "x": x.reshape(len(x), -1)}, str(cache)
+        return _cached_rollouts(cache, key, columns, n_est, k), str(cache)
     frames = (args.window, args.stride, columns, args.estimates)
     data = collect(teacher, args.envs, args.steps, args.every, frames, args.seed)
     if cache is not None:
-        key = json.dumps([*rest, columns.tolist(), args.estimates])
         tmp = cache.with_name(f".{cache.name}.tmp")
         with tmp.open("wb") as fh:
-            np.savez(fh, **data, key=np.frombuffer(key.encode(), np.uint8))
+            np.savez(fh, **data, key=np.frombuffer(json.dumps(key).encode(), np.uint8))
         tmp.replace(cache)
     return data, None
+
+
+def check_out(teacher: Path, out: Path, overwrite: bool) -> None:
+    """Refuse (ValueError naming --out and the path) an OUT that is the teacher's directory, or
+    that holds any of the teacher's files (or a student) unless it is a student's directory and
+    ``overwrite`` is given: nothing overwrites another run."""
+    if out.resolve() == teacher.resolve():
+        raise ValueError(f"--out {str(out)!r} is the teacher's directory")
+    held = [f for f in (*TEACHER_FILES, STUDENT_JSON, STUDENT_NPZ) if (out / f).exists()]
+    if not held:
+        return
+    if not is_student_dir(out):
+        raise ValueError(f"--out {str(out)!r} holds {held[0]} of another run (not a student's directory)")
+    if not overwrite:
+        raise ValueError(f"--out {str(out)!r} already holds a student (--overwrite replaces it)")
 
 
 def train_student(args: argparse.Namespace) -> dict[str, Any]:
     """Collect, fit, score, write OUT (see the module docstring); returns the fit report."""
     teacher, out = Path(args.teacher), Path(args.out)
-    if is_student_dir(out) and not args.overwrite:
-        raise ValueError(f"{out} already holds a student (--overwrite replaces it)")
+    check_out(teacher, out, args.overwrite)
+    n_fit_cols = round(args.envs * (1.0 - args.held_out))
+    if not 1 <= n_fit_cols < args.envs:
+        raise ValueError(
+            f"--envs {args.envs} with --held-out {args.held_out} leaves {n_fit_cols} of {args.envs} "
+            "env columns to fit: both the fit and the held-out set need at least one"
+        )
     env_cfg, iface = _teacher_config(teacher)
     spec = InterfaceSpec.from_config(iface)
     names = spec.truth
@@ -277,8 +337,8 @@ def train_student(args: argparse.Namespace) -> dict[str, Any]:
             raise ValueError(f"--fit-only {bad} are not the teacher's truth features {list(names)}")
         fitted = np.array([n in want for n in names])
     t0, c0 = time.time(), time.process_time()
-    data, reused = _rollouts(args, teacher, columns)
-    held = data["col"] >= round(args.envs * (1.0 - args.held_out))
+    data, reused = _rollouts(args, teacher, columns, len(names))
+    held = data["col"] >= n_fit_cols
     student = fit(
         data["x"][~held], data["y"][~held], names,
         (args.window, args.stride, part_dim, columns, args.estimates),
@@ -289,7 +349,12 @@ def train_student(args: argparse.Namespace) -> dict[str, Any]:
     r2_fit = r2_scores(data["y"][~held], student.predict(data["x"][~held]))
     out.mkdir(parents=True, exist_ok=True)
     for fname in TEACHER_FILES:
-        shutil.copyfile(teacher / fname, out / fname)
+        if (teacher / fname).is_file():
+            shutil.copyfile(teacher / fname, out / fname)
+        elif fname == sb3_io.VECNORM_NPZ:  # optional: the teacher may have no VecNormalize
+            (out / fname).unlink(missing_ok=True)  # a stale one (--overwrite) must not stay
+        else:
+            raise ValueError(f"teacher {str(teacher)!r}: no {fname}")
     source = {"teacher": str(teacher), "teacher_sha256_12": sb3_io.fingerprint(teacher)}
     save_student(out, student, source)
     report = {
@@ -351,6 +416,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, key) < 1:
             print(f"error: --{key} must be >= 1, got {getattr(args, key)}", file=sys.stderr)
             return 2
+    try:
+        check_window(args.window, args.stride, "--window/--stride")
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if not 0.0 < args.held_out < 1.0:
         print(f"error: --held-out must be in (0, 1), got {args.held_out}", file=sys.stderr)
         return 2
