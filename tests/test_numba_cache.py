@@ -43,6 +43,14 @@ def _run(tmp: Path) -> tuple[int, int]:
     return int(out[0]), int(out[1])
 
 
+def _first_line(code: str, **env: str) -> str:
+    """The first line a Python snippet prints in a fresh interpreter (with ``env`` set)."""
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True,
+        env=dict(os.environ, **env),
+    ).stdout.split("\n")[0]
+
+
 def _edit_a(tmp: Path, value: str) -> None:
     path = tmp / "a.py"
     before = path.stat()
@@ -93,9 +101,7 @@ def test_missing_numba_api_falls_back_to_uncached_with_one_warning() -> None:
         "    r = [numba_cache.register_dependencies('x.py', 'y.py') for _ in range(2)]\n"
         "print(r, len(w), 'cannot hook' in str(w[0].message))\n"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
-    ).stdout.split("\n")[0]
+    out = _first_line(code)
     assert out == "[False, False] 1 True"
 
 
@@ -108,10 +114,7 @@ def test_a_user_locator_list_falls_back_to_uncached() -> None:
         "    r = numba_cache.register_dependencies('x.py', 'y.py')\n"
         "print(r, len(w), 'NUMBA_CACHE_LOCATOR_CLASSES' in str(w[0].message))\n"
     )
-    env = dict(os.environ, NUMBA_CACHE_LOCATOR_CLASSES="InTreeCacheLocator")
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
-    ).stdout.split("\n")[0]
+    out = _first_line(code, NUMBA_CACHE_LOCATOR_CLASSES="InTreeCacheLocator")
     assert out == "False 1 True"
 
 
@@ -125,9 +128,7 @@ def test_a_dependency_that_is_not_a_file_falls_back_to_uncached(tmp_path: Path) 
         f"    r = numba_cache.register_dependencies({str(tmp_path / 'a.py')!r}, {str(tmp_path / 'nope.py')!r})\n"
         "print(r, len(w), 'not a regular file' in str(w[0].message))\n"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
-    ).stdout.split("\n")[0]
+    out = _first_line(code)
     assert out == "False 1 True"
 
 
@@ -141,7 +142,5 @@ def test_step_kernel_imports_uncached_without_the_hook() -> None:
         "from tractor_gym import step_kernel\n"
         "print(step_kernel._CACHED, type(step_kernel.env_step._cache).__name__)\n"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
-    ).stdout.split("\n")[0]
+    out = _first_line(code)
     assert out == "False NullCache"

@@ -98,6 +98,12 @@ _EXIT_PREFILTER_MIN = 256
 _LEAVE_STRIDE = 8
 
 
+def _edge_distances(fp: np.ndarray, inward: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """(N, V) signed distance, m, of each footprint vertex ``fp`` (N, V, 2) to the nearest edge
+    line of a convex field (``inward`` unit normals, ``off`` offsets): inside > 0."""
+    return np.min(fp @ inward.T - off, axis=2)
+
+
 @functools.lru_cache(maxsize=64)
 def _boundary_frame(data: bytes, shape: tuple[int, ...]
                     ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
@@ -134,7 +140,7 @@ def _boundary_margin(pts: np.ndarray, s: np.ndarray, fps: list[np.ndarray],
         margin, exit_i = math.inf, None
         outside_v = []
         for fp in fps:
-            sd = np.min(fp @ inward.T - off, axis=2)  # (N, V): signed distance, inside > 0
+            sd = _edge_distances(fp, inward, off)
             margin = min(margin, float(np.min(sd)))
             out_pose = np.nonzero(np.min(sd, axis=1) < 0)[0]
             if len(out_pose):
@@ -216,7 +222,7 @@ def swept_boundary_leaves(x: np.ndarray, y: np.ndarray, heading: np.ndarray, s: 
         cos_sin = (cos[pick], sin[pick])
         for sh in locals_:
             fp = world_footprints(x[pick], y[pick], heading[pick], sh, cos_sin)
-            if np.any(np.min(fp @ inward.T - off, axis=2) < 0):
+            if np.any(_edge_distances(fp, inward, off) < 0):
                 return True
     return False
 
