@@ -133,6 +133,31 @@ def test_heartbeat_is_refreshed_while_running(tmp_path):
         assert abs(rundir.read_lock(lock)["heartbeat"] - time.time()) < 5
 
 
+def test_no_fork_in_the_middle_of_a_heartbeat(tmp_path, monkeypatch):
+    """A --jobs 1 run forks its worker while the heartbeat thread runs: a fork waits for a beat
+    in progress (here one slowed to 0.4 s) instead of copying it half done."""
+    import threading
+
+    real_utime, in_beat, done_at = os.utime, threading.Event(), []
+
+    def slow_utime(path, *args, **kwargs):
+        in_beat.set()
+        time.sleep(0.4)
+        done_at.append(time.monotonic())
+        return real_utime(path, *args, **kwargs)
+
+    monkeypatch.setattr(os, "utime", slow_utime)
+    with RunLock(tmp_path, heartbeat_s=0.02):
+        assert in_beat.wait(10), "no heartbeat"
+        pid = os.fork()
+        if pid == 0:  # the child: nothing to do
+            os._exit(0)
+        forked_at = time.monotonic()
+        assert os.waitpid(pid, 0)[1] == 0
+        monkeypatch.setattr(os, "utime", real_utime)
+    assert done_at and forked_at >= done_at[0], "forked while a beat was in progress"
+
+
 def _taker(out: str, barrier, results) -> None:
     barrier.wait()
     lock = RunLock(out, "taker")

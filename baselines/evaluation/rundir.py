@@ -25,6 +25,11 @@ A runner checks that it still owns the lock before every write (:meth:`RunLock.c
 laptop lid, a preempted node) stops with :class:`LockLost` and writes nothing more. A second
 runner fails at once with :class:`RunDirBusy`.
 
+A ``--jobs 1`` run forks its one worker while the heartbeat thread runs: each beat holds
+``_BEAT_GUARD``, and an ``os.register_at_fork`` hook takes it before every fork, so a child is
+never forked in the middle of a beat (holding a lock or a half-done write that the thread,
+absent in the child, would never finish).
+
 """
 
 from __future__ import annotations
@@ -65,6 +70,14 @@ __all__ = [
 ]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
+
+#: held by the heartbeat thread for each beat, and by a forking thread across the fork
+_BEAT_GUARD = threading.Lock()
+os.register_at_fork(
+    before=_BEAT_GUARD.acquire,
+    after_in_parent=_BEAT_GUARD.release,
+    after_in_child=_BEAT_GUARD.release,  # the child's copy was taken by its only thread
+)
 LOCK_NAME = ".lock"
 #: Seconds after which a lock without a heartbeat is stale (``TRACTOR_GYM_LOCK_STALE_S`` overrides
 #: it, e.g. longer for shared storage whose clocks drift, shorter for tests); the heartbeat
@@ -339,11 +352,12 @@ class RunLock:
 
     def _beat(self) -> None:
         while not self._stop.wait(self.heartbeat_s):
-            if not self.owns():
-                self._lost.set()
-                return  # taken over (we were judged stale) or removed: stop refreshing
-            with contextlib.suppress(OSError):
-                os.utime(self.path)
+            with _BEAT_GUARD:  # no fork in the middle of a beat (module docstring)
+                if not self.owns():
+                    self._lost.set()
+                    return  # taken over (we were judged stale) or removed: stop refreshing
+                with contextlib.suppress(OSError):
+                    os.utime(self.path)
 
     def release(self) -> None:
         self._stop.set()
