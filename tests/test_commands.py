@@ -26,6 +26,7 @@ COMMANDS = (
     "learned_figures",
     "zoo",
     "student",
+    "chain_rule",
 )
 SCRIPTS = ("tractor-gym-leaderboard", "tractor-gym-train-ppo")
 

@@ -7,6 +7,8 @@ Specs:
   ``adaptive-pp``, ``rpp``, ``stanley``;
 - a model-based agent (:mod:`baselines.agents.model_based`): ``pp-dc``, ``mpc``, and the
   privileged bound ``mpc-truth``;
+- the look-ahead regressed on the identified steering chain (:mod:`baselines.agents.chain`):
+  ``chain-pp`` and its privileged bound ``chain-pp-truth``;
 - a learned row (``ppo``, ``ppo-mpc-residual``: several agents, one per seed,
   :func:`baselines.agents.learned.ppo_members`) or one model, ``sb3:DIR``
   (:mod:`baselines.agents.learned`);
@@ -20,13 +22,14 @@ Imports: every module of :mod:`baselines.agents` and ``tractor_gym``.
 from __future__ import annotations
 
 from baselines.agents.base import Agent, load_agent_params
+from baselines.agents.chain import CHAIN_AGENTS, build_chain
 from baselines.agents.learned import LEARNED_ROWS, load_model_dir
 from baselines.agents.model_based import MODEL_BASED_AGENTS, make_model_based
 from baselines.agents.plugins import load_plugin_agent
 from baselines.agents.pursuit import PURSUIT_DEFAULTS, build_builtin
 from tractor_gym.utils import did_you_mean
 
-__all__ = ["BUILTIN_AGENTS", "make_agent"]
+__all__ = ["BUILTIN_AGENTS", "OPT_IN_AGENTS", "make_agent"]
 
 BUILTIN_AGENTS = (
     "paper",
@@ -40,6 +43,8 @@ BUILTIN_AGENTS = (
     "ppo",
     "ppo-mpc-residual",
 )
+#: built-in agents outside the default leaderboard set (named with --agents only)
+OPT_IN_AGENTS = tuple(CHAIN_AGENTS)  # chain-pp-truth is privileged: a bound, like mpc-truth
 
 
 def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
@@ -55,6 +60,8 @@ def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
         return build_builtin(spec, load_agent_params(spec, PURSUIT_DEFAULTS[spec]))
     if spec in MODEL_BASED_AGENTS:
         return make_model_based(spec)
+    if spec in CHAIN_AGENTS:
+        return build_chain(spec)
     if spec in LEARNED_ROWS:
         raise ValueError(
             f"{spec!r} stands for every seed in {LEARNED_ROWS[spec]}: use "
@@ -64,8 +71,8 @@ def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
         return load_model_dir(spec[4:], trust_pickles=trust_pickles)
     if ":" in spec:
         return load_plugin_agent(spec)
-    hint = did_you_mean(spec, BUILTIN_AGENTS)
+    hint = did_you_mean(spec, BUILTIN_AGENTS + OPT_IN_AGENTS)
     raise ValueError(
-        f"unknown agent {spec!r}{hint}; valid: {', '.join(BUILTIN_AGENTS)}, 'sb3:DIR' or "
+        f"unknown agent {spec!r}{hint}; valid: {', '.join(BUILTIN_AGENTS + OPT_IN_AGENTS)}, 'sb3:DIR' or "
         "'module:Class'"
     )

@@ -1,0 +1,214 @@
+"""``chain-pp``: the look-ahead rule on the identified steering chain (baselines/agents/chain.py)
+and its fit (``python -m baselines.chain_rule``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from baselines.agents.base import agent_info, is_privileged, strip_info
+from baselines.agents.chain import (
+    CHAIN_FEATURES,
+    ChainPursuitAgent,
+    ChainPursuitTruthAgent,
+    CrossFittedChainAgent,
+    LookaheadRule,
+    build_chain,
+)
+from baselines.agents.registry import BUILTIN_AGENTS, make_agent
+from baselines.evaluation.chain_rule import fit_least_squares, fit_rule_doc, main
+from baselines.evaluation.episodes import effective_config, make_env, run_episode
+from tractor_gym.limits import read_yaml_file
+
+COEF = {"dead_time_s": 2.0, "steer_tau_s": 1.0, "steer_rate_max_rps": -0.2, "nominal_speed_mps": 0.9}
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.floats(0.05, 0.5), st.floats(0.1, 1.0), st.floats(0.2, 0.7), st.floats(0.5, 2.0),
+    st.floats(-4.0, 1.0),
+)
+def test_the_rule_is_the_clamped_exponential_of_the_linear_form(d, tau, rate, v, a):
+    rule = LookaheadRule(a, tuple(COEF.values()), 0.3, 1.5)
+    z = a + 2.0 * d + 1.0 * tau - 0.2 * rate + 0.9 * v
+    want = min(max(math.exp(z), 0.3), 1.5)
+    assert float(rule.lookahead_wb((d, tau, rate, v))) == pytest.approx(want, rel=1e-12)
+    assert float(rule.log_lookahead_wb((d, tau, rate, v))) == pytest.approx(z, rel=1e-12, abs=1e-12)
+
+
+def test_the_rule_clamps_and_is_vectorised():
+    rule = LookaheadRule(0.0, (1.0, 0.0, 0.0, 0.0), 0.3, 1.5)
+    x = np.array([[-10.0, 0, 0, 0], [0.0, 0, 0, 0], [10.0, 0, 0, 0]])
+    np.testing.assert_allclose(rule.lookahead_wb(x), [0.3, 1.0, 1.5])
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"intercept": math.nan}, "intercept"),
+        ({"intercept": True}, "intercept"),
+        ({"coef": {**COEF, "slip_bias_rad": 1.0}}, "unknown"),
+        ({"coef": {"dead_time_s": 1.0}}, "missing"),
+        ({"coef": {**COEF, "steer_tau_s": math.inf}}, "steer_tau_s"),
+        ({"coef": [1, 2, 3, 4]}, "coef"),
+        ({"l_min_wb": 2.0, "l_max_wb": 1.0}, "l_min_wb"),
+        ({"l_min_wb": 0.0}, "l_min_wb"),
+        ({"speed_ratio": 0.0}, "speed_ratio"),
+        ({"speed_ratio": "fast"}, "speed_ratio"),
+    ],
+)
+def test_bad_parameters_are_value_errors_naming_the_field(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        ChainPursuitAgent(**{"coef": COEF, **kwargs})
+
+
+def test_build_chain_refuses_unknown_parameters_and_names():
+    with pytest.raises(ValueError, match="lookahed"):
+        build_chain("chain-pp", {"lookahed": 1.0})
+    with pytest.raises(ValueError, match="no chain agent"):
+        build_chain("chain-ppp")
+
+
+def test_registered_outside_the_default_set_and_the_shipped_fit_loads():
+    assert "chain-pp" not in BUILTIN_AGENTS and "chain-pp-truth" not in BUILTIN_AGENTS
+    agent, bound = make_agent("chain-pp"), make_agent("chain-pp-truth")
+    assert not is_privileged(agent) and is_privileged(bound)
+    assert agent.uses_map is False and agent.env_config == {"action_type": "pursuit"}
+    doc = read_yaml_file(
+        "configs/agents/chain-pp.yaml", "agent config", mapping=True
+    )
+    assert agent.params()["coef"] == pytest.approx(doc["params"]["coef"])
+    assert bound.params() == agent.params()  # one rule, two chain sources
+    cv = CrossFittedChainAgent()
+    assert len(cv.fold_rules) == doc["cross_fit"]["n_folds"] >= 2
+    # the fit: longer dead time and lag ask for a longer look-ahead
+    assert doc["params"]["coef"]["dead_time_s"] > 0 and doc["params"]["coef"]["steer_tau_s"] > 0
+
+
+class _Guard(dict):
+    """An info dict that fails the test when a true_* key is read."""
+
+    def _check(self, key):
+        assert not str(key).startswith("true_"), f"agent read {key!r}"
+
+    def __getitem__(self, key):
+        self._check(key)
+        return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        self._check(key)
+        return super().get(key, default)
+
+    def __contains__(self, key):
+        self._check(key)
+        return super().__contains__(key)
+
+
+def _env(agent):
+    return make_env(effective_config(agent, "val", "df2204", "field"))
+
+
+def test_chain_pp_reads_no_true_key_and_truth_changes_nothing():
+    """The deployed agent never touches a true_* key, and the truth smuggled into its info
+    changes none of its actions; it steps its identifier once per env step, never on the reset
+    info (the estimator replay)."""
+    a, b = build_chain("chain-pp"), build_chain("chain-pp")
+    env = _env(a)
+    obs, info = env.reset(seed=4, options={"index": 4})
+    info = {**info, **env.rich_info()}
+    bait = {"true_conditions": {"dead_time_s": 0.49, "steer_tau_s": 0.9, "steer_rate_max_rps": 0.1}}
+    a.reset(_Guard(info, **bait))
+    b.reset(strip_info(info))
+    steps = 0
+    while True:
+        act_a = a.act(obs, _Guard(info, **bait))
+        np.testing.assert_array_equal(act_a, b.act(obs, strip_info(info)))
+        obs, _, term, trunc, info = env.step(act_a)
+        steps += 1
+        assert any(k.startswith("true_") for k in info)  # the bait is there
+        if term or trunc or steps >= 300:
+            break
+    assert a.estimates.k == steps - 1  # every step's info but the one not yet acted on
+
+
+def test_chain_pp_truth_uses_the_true_chain_and_needs_it():
+    agent = build_chain("chain-pp-truth")
+    env = _env(agent)
+    _, info = env.reset(seed=1, options={"index": 1})
+    full = agent_info(info, agent, env)
+    agent.reset(full)
+    want = tuple(float(info[f"true_{k}"]) for k in CHAIN_FEATURES[:3])
+    assert agent.chain() == pytest.approx(want)
+    x = (*want, float(info["nominal_speed_mps"]))
+    assert agent.lookahead_m() == pytest.approx(float(agent.rule.lookahead_wb(x)) * float(info["wheelbase_m"]))
+    with pytest.raises(ValueError, match="true_conditions"):
+        ChainPursuitTruthAgent().reset(strip_info(full))
+
+
+def test_an_episode_runs_and_the_identifier_leaves_the_nominal_chain():
+    agent = build_chain("chain-pp")
+    env = _env(agent)
+    res, _ = run_episode(env, agent, 3)
+    m = res["metrics"]
+    assert m["success"] and not m["collision"]
+    assert 0.0 < m["detour_lateral_rmse_cm"] < 30.0
+    _, info = env.reset(seed=3, options={"index": 3})
+    true = np.array([float(info[f"true_{k}"]) for k in CHAIN_FEATURES[:3]])
+    nominal = np.array([float(info[f"nominal_{k}"]) for k in CHAIN_FEATURES[:3]])
+    got = np.array(agent.chain())
+    assert not np.allclose(got, nominal)
+    assert abs(got[1] - true[1]) < abs(nominal[1] - true[1])  # the lag, identified
+
+
+def test_cross_fitted_rows_use_the_fold_of_the_index():
+    f0 = {"intercept": math.log(0.4), "coef": dict.fromkeys(COEF, 0.0)}
+    f1 = {"intercept": math.log(0.8), "coef": dict.fromkeys(COEF, 0.0)}
+    agent = ChainPursuitAgent(coef=COEF, folds=[f0, f1])
+    assert agent._rule_for({"index": 6}).intercept == pytest.approx(math.log(0.4))
+    assert agent._rule_for({"index": 7}).intercept == pytest.approx(math.log(0.8))
+    with pytest.raises(ValueError, match="index"):
+        agent._rule_for({"index": -1})
+
+
+def _oracle(n=60, speeds=(0.96,), split="val"):
+    rng = np.random.default_rng(0)
+    x = np.column_stack([rng.uniform(0.1, 0.4, n), rng.uniform(0.2, 0.8, n), rng.uniform(0.25, 0.6, n),
+                         rng.uniform(0.6, 1.6, n)])
+    a, b = -2.5, np.array([2.0, 0.9, -0.2, 0.9])
+    y = a + x @ b + rng.normal(0, 0.01, n)
+    doc = {"split": split, "grid": {"lookahead_wb": [0.3, 1.5], "speed_ratio": list(speeds)},
+           "scenarios": [{"index": i, "params": {"lookahead_wb": float(np.exp(y[i]))}} for i in range(n)]}
+    return doc, x, (a, b)
+
+
+def test_the_fit_recovers_the_coefficients_and_cross_fits():
+    doc, x, (a, b) = _oracle()
+    out = fit_rule_doc(doc, folds=5, features=x)
+    p = out["params"]
+    assert p["intercept"] == pytest.approx(a, abs=0.05)
+    np.testing.assert_allclose([p["coef"][k] for k in CHAIN_FEATURES], b, atol=0.1)
+    assert p["speed_ratio"] == 0.96 and (p["l_min_wb"], p["l_max_wb"]) == (0.3, 1.5)
+    assert len(out["cross_fit"]["folds"]) == 5 and out["fitting"]["cv_r2_log_lookahead"] > 0.95
+    intercept, _ = fit_least_squares(x, np.log([s["params"]["lookahead_wb"] for s in doc["scenarios"]]))
+    assert intercept == pytest.approx(p["intercept"])
+
+
+def test_the_fit_refuses_test_two_speeds_and_too_few_scenarios():
+    doc, x, _ = _oracle(split="test")
+    with pytest.raises(ValueError, match="test"):
+        fit_rule_doc(doc, features=x)
+    doc, x, _ = _oracle(speeds=(0.96, 1.0))
+    with pytest.raises(ValueError, match="one speed"):
+        fit_rule_doc(doc, features=x)
+    doc, x, _ = _oracle(n=5)
+    with pytest.raises(ValueError, match="more scenarios"):
+        fit_rule_doc(doc, folds=2, features=x)
+
+
+def test_the_command_exits_2_on_a_missing_oracle(tmp_path, capsys):
+    assert main([str(tmp_path / "nothing"), "--dry-run"]) == 2
+    assert capsys.readouterr().err.startswith("error:")
