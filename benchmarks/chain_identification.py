@@ -3,7 +3,9 @@
 Drives ``chain-pp`` (its fitted rule, ``configs/agents/chain-pp.yaml``) on scenarios of a split,
 as the evaluator does (``seed = index``, the agent sees the stripped info), and records per
 episode the true chain (read from the env's info by this script, never by the agent), the
-control step at which the identifier first leaves the nominal chain, and the identified chain at
+control step at which the identifier first leaves the nominal chain, the time from which its
+dead time and lag stay within ``TOL`` of the truth up to the detour's start (``settled_s``;
+None: never settled before the detour), and the identified chain at
 the first detour window's start and at the last window's end, with the look-ahead the rule gives
 for it beside the look-ahead it gives for the true chain. Prints the summary as JSON and writes
 every episode's row with ``--out FILE``.
@@ -26,6 +28,22 @@ from baselines.evaluation.episodes import effective_config, make_env
 from tractor_gym.utils import atomic_write_text
 
 CHAIN = CHAIN_FEATURES[:3]
+TOL = (0.03, 0.05)  # s: dead time, lag (the rate limit is not identifiable here: not required)
+
+
+def settled_s(trace: list[tuple[float, tuple]], true: tuple, until_s: float) -> float | None:
+    """The first time from which every estimate of ``trace`` ((t_s, chain) per step) up to
+    ``until_s`` has its dead time and lag within :data:`TOL` of ``true``."""
+    t_settle = None
+    for t, chain in trace:
+        if t > until_s:
+            break
+        ok = all(abs(chain[j] - true[j]) <= TOL[j] for j in range(2))
+        if not ok:
+            t_settle = None
+        elif t_settle is None:
+            t_settle = t
+    return t_settle
 
 
 def episode(env, agent, index: int) -> dict:
@@ -41,10 +59,12 @@ def episode(env, agent, index: int) -> dict:
     s_start, s_end = (wins[0][0], wins[-1][1]) if wins else (np.inf, np.inf)
     row: dict = {"index": index, "true": true, "nominal": nominal, "nominal_speed_mps": v_nom,
                  "first_identified_s": None, "at_start": None, "at_end": None}
+    trace: list[tuple[float, tuple]] = []
     while True:
         action = agent.act(obs, a_info)
         chain, t_s = agent.chain(), float(a_info.get("t_s", 0.0))
         s_m = float(a_info.get("progress", 0.0)) * length_m
+        trace.append((t_s, chain))
         if row["first_identified_s"] is None and chain != nominal:
             row["first_identified_s"] = t_s
         for key, s_at in (("at_start", s_start), ("at_end", s_end)):
@@ -54,6 +74,8 @@ def episode(env, agent, index: int) -> dict:
         if term or trunc:
             break
         a_info = agent_info(info, agent)
+    t_start = row["at_start"]["t_s"] if row["at_start"] else np.inf
+    row["settled_s"] = settled_s(trace, true, t_start)
     row["detour_lateral_rmse_cm"] = info["episode_metrics"].get("detour_lateral_rmse_cm")
     rule = agent.active_rule
     row["lookahead_true_wb"] = float(rule.lookahead_wb((*true, v_nom)))
@@ -71,6 +93,11 @@ def summary(rows: list[dict]) -> dict:
     out["identified_ever"] = len(got)
     out["first_identified_s_median"] = float(np.median(got)) if got else None
     out["first_identified_s_p90"] = float(np.percentile(got, 90)) if got else None
+    settled = [r["settled_s"] for r in rows if r["settled_s"] is not None]
+    out["settled_before_detour"] = len(settled)
+    out["settled_tolerance_s"] = {"dead_time_s": TOL[0], "steer_tau_s": TOL[1]}
+    out["settled_s_median"] = float(np.median(settled)) if settled else None
+    out["settled_s_p90"] = float(np.percentile(settled, 90)) if settled else None
     for key in ("at_start", "at_end"):
         have = [r for r in rows if r[key] is not None]
         t = np.array([r["true"] for r in have])
