@@ -4,6 +4,7 @@ and its fit (``python -m baselines.chain_rule``)."""
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -212,3 +213,18 @@ def test_the_fit_refuses_test_two_speeds_and_too_few_scenarios():
 def test_the_command_exits_2_on_a_missing_oracle(tmp_path, capsys):
     assert main([str(tmp_path / "nothing"), "--dry-run"]) == 2
     assert capsys.readouterr().err.startswith("error:")
+
+
+def test_agents_pickle_mid_episode_and_act_the_same():
+    """The evaluator ships agents to workers: a pickled copy mid-episode acts as the original."""
+    agent = build_chain("chain-pp")
+    env = _env(agent)
+    obs, info = env.reset(seed=2, options={"index": 2})
+    info = strip_info({**info, **env.rich_info()})
+    agent.reset(info)
+    for _ in range(40):
+        obs, _, _, _, info = env.step(agent.act(obs, info))
+        info = strip_info(info)
+    twin = pickle.loads(pickle.dumps(agent))
+    np.testing.assert_array_equal(twin.act(obs, info), agent.act(obs, info))
+    assert twin.chain() == agent.chain()
