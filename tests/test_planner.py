@@ -684,3 +684,38 @@ def test_seeded_set_refusals_are_certified():
             assert plan(sc, config=PlannerConfig(narrower_detours=False)).status != "ok"
     assert len(refused) <= 16  # 18 before the second pass (stepped shifts)
     assert not misses, misses
+
+
+def test_clearance_retry_resumes_the_ladder_where_it_stood(monkeypatch):
+    """bench-1414-300 (DF2204, field boundary): the boundary closes the concentric ladder, so the
+    first pass takes tangent rounding (attempt 9), whose optimised path misses clearance_min_m at
+    obstacle 0; the retry inflates that OFC, which only widens the detours the boundary already
+    closed, so its ladder starts at attempt 9: no gentler concentric detour is fitted again (it
+    was, 7 of them per side, before). The plan is the one the full re-walk gave (every plan of
+    ``benchmarks/hash_plans.py`` bit-identical) and passes the independent checks."""
+    import tractor_gym.planning.planner as planner_mod
+
+    calls, verified = [], []
+    fit, verify = planner_mod.fit_detour, planner_mod.verify_path
+
+    def spy_fit(room, geo, members, side, radius, base, rounding):
+        calls.append((bool(verified), rounding, radius / room.r_min_m))
+        return fit(room, geo, members, side, radius, base, rounding)
+
+    def spy_verify(*args, **kwargs):
+        verified.append(1)
+        return verify(*args, **kwargs)
+
+    monkeypatch.setattr(planner_mod, "fit_detour", spy_fit)
+    monkeypatch.setattr(planner_mod, "verify_path", spy_verify)
+    sc = _seeded(300)
+    p = plan(sc)
+    assert p.status == "ok", p.reason
+    assert p.diagnostics["retries"] == 1 and p.diagnostics["detour_attempts"] == [9]
+    assert p.diagnostics["detour_mode"] == ["tangent"]
+    assert p.diagnostics["ofc_inflation_m"][0] > 0
+    first = [c for c in calls if not c[0]]
+    retry = [c for c in calls if c[0]]
+    assert any(r == "concentric" and k > 1 for _, r, k in first)  # the first pass walked it
+    assert retry and not any(r == "concentric" and k > 1 for _, r, k in retry)
+    independent_checks(p, sc, PlannerConfig())
