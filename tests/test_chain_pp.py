@@ -74,8 +74,8 @@ def test_build_chain_refuses_unknown_parameters_and_names():
         build_chain("chain-ppp")
 
 
-def test_registered_outside_the_default_set_and_the_shipped_fit_loads():
-    assert "chain-pp" not in BUILTIN_AGENTS and "chain-pp-truth" not in BUILTIN_AGENTS
+def test_in_the_default_set_and_the_shipped_fit_loads():
+    assert "chain-pp" in BUILTIN_AGENTS and "chain-pp-truth" in BUILTIN_AGENTS
     agent, bound = make_agent("chain-pp"), make_agent("chain-pp-truth")
     assert not is_privileged(agent) and is_privileged(bound)
     assert agent.uses_map is False and agent.env_config == {"action_type": "pursuit"}

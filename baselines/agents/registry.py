@@ -7,7 +7,7 @@ Specs:
   ``adaptive-pp``, ``rpp``, ``stanley``;
 - a model-based agent (:mod:`baselines.agents.model_based`): ``pp-dc``, ``mpc``, and the
   privileged bound ``mpc-truth``;
-- the look-ahead regressed on the identified steering chain (:mod:`baselines.agents.chain`):
+- the look-ahead regressed on the identified steering chain (:mod:`baselines.agents.chain`, in the default set):
   ``chain-pp`` and its privileged bound ``chain-pp-truth``;
 - a learned row (``ppo``, ``ppo-mpc-residual``: several agents, one per seed,
   :func:`baselines.agents.learned.ppo_members`) or one model, ``sb3:DIR``
@@ -40,11 +40,13 @@ BUILTIN_AGENTS = (
     "pp-dc",
     "mpc",
     "mpc-truth",  # privileged: the bound row, shown below the ranked agents, never ranked
+    "chain-pp",
+    "chain-pp-truth",  # privileged: chain-pp's rule fed the true chain (a bound, never ranked)
     "ppo",
     "ppo-mpc-residual",
 )
 #: built-in agents outside the default leaderboard set (named with --agents only)
-OPT_IN_AGENTS = tuple(CHAIN_AGENTS)  # chain-pp-truth is privileged: a bound, like mpc-truth
+OPT_IN_AGENTS: tuple[str, ...] = ()
 
 
 def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
