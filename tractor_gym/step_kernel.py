@@ -23,10 +23,16 @@ from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
+from numba.typed import List
 
 from tractor_gym import kernels, numba_cache
 
 __all__ = [
+    "B_ENDED",
+    "B_NEED",
+    "B_PYTHON",
+    "B_SKIPPED",
+    "B_STEPPED",
     "C_BOUNDARY",
     "C_COLLISION",
     "C_END_FAILED",
@@ -36,6 +42,7 @@ __all__ = [
     "C_TIME_LIMIT",
     "E_A0",
     "E_A1",
+    "E_CLIPPED",
     "E_COLLISIONS",
     "E_FIRST_COLL_T",
     "E_GX",
@@ -47,6 +54,7 @@ __all__ = [
     "E_PATH_LEN",
     "E_PURSUIT",
     "E_REACHED_END",
+    "E_ROWS",
     "E_RULES",
     "E_STEER_CMD",
     "E_WHEELBASE",
@@ -172,11 +180,13 @@ __all__ = [
     "T_OX",
     "T_OY",
     "T_PHI",
+    "T_READY",
     "T_SI",
     "T_V",
     "T_WALK",
     "T_X",
     "T_Y",
+    "batch_step",
     "begin_step",
     "end_step",
     "env_step",
@@ -184,6 +194,8 @@ __all__ = [
     "finish_step",
     "free_step",
     "in_windows",
+    "list_filled",
+    "list_set",
     "observe",
     "pack",
     "reward_terms",
@@ -207,7 +219,8 @@ T_COEF_ELAPSED = 14  # reading interval (s) of the coefficients below (-1: none 
 T_AG, T_AH, T_BG, T_BH = 15, 16, 17, 18  # e <- a e + b w per interval (GNSS, heading)
 T_OX, T_OY = 19, 20  # antenna offset in the rear-axle frame, m
 T_NOISE = 21  # 1: the sensors have noise
-T_KP = 22  # the physics constants (kernels.P_* layout) follow
+T_READY = 22  # control steps that Tractor.prepare may answer from its last answer
+T_KP = 23  # the physics constants (kernels.P_* layout) follow
 N_TRACTOR = T_KP + kernels.N_PHYSICS_PARAMS
 
 # ---- the episode simulator's state and constants (EpisodeSimulator._sv)
@@ -428,7 +441,9 @@ E_MAX_STEER = 9  # rad
 E_MAX_SPEED = 10  # m/s
 E_GX, E_GY = 11, 12  # the last pursuit goal point, m
 E_REACHED_END = 13  # 1: the last step's true arc length reached the end (R_END_S)
-E_RULES = 14  # the rules' constants (R_* layout) follow
+E_ROWS = 14  # the recorder's series rows (the initial row and one per control step)
+E_CLIPPED = 15  # actions clipped to [-1, 1] this episode
+E_RULES = 16  # the rules' constants (R_* layout) follow
 E_OBS = E_RULES + N_RULES  # then the observation's (kernels.O_* layout)
 N_ENV = E_OBS + kernels.N_OBS_PARAMS
 
@@ -565,6 +580,22 @@ def end_step(
     row ``steps``), :func:`episode_end`, :func:`reward_terms`, the step-info row (``ROW_*``)
     and :func:`observe`. Returns (observation, row, reward, terminated, truncated, whether
     the exact polygon distance was needed)."""
+    row = np.empty(ROW_WIDTH)
+    obs, reward, terminated, truncated, need = _end_into(
+        sv, tv, ev, fbuf, ibuf, lay, w, series, x0, y0, steer, gx, gy, first, v_cmd, a0, a1,
+        clipped, collided, boundary, contact_t, contact_index, row)
+    return obs, row, reward, terminated, truncated, need
+
+
+@njit(cache=_CACHED)
+def _end_into(
+    sv: np.ndarray, tv: np.ndarray, ev: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
+    lay: np.ndarray, w: np.ndarray, series: np.ndarray, x0: float, y0: float, steer: float,
+    gx: float, gy: float, first: float, v_cmd: float, a0: float, a1: float, clipped: bool,
+    collided: bool, boundary: bool, contact_t: float, contact_index: int, row: np.ndarray,
+) -> tuple[np.ndarray, float, bool, bool, bool]:
+    """:func:`end_step` writing the step-info row into ``row``; returns (observation, reward,
+    terminated, truncated, whether the exact polygon distance was needed)."""
     prev = ev[E_STEER_CMD]
     ev[E_STEER_CMD] = steer
     ev[E_A0], ev[E_A1] = a0, a1
@@ -590,7 +621,6 @@ def end_step(
     terminated, truncated, code, success, reached_end = episode_end(
         r, collided, boundary, s_true, lat, ev[E_COLLISIONS], ev[E_PATH_LEN], t)
     ev[E_REACHED_END] = 1.0 if reached_end else 0.0
-    row = np.empty(ROW_WIDTH)
     reward = reward_terms(r, ds, lat, step_len, steer - prev, collided, code, success,
                           row[ROW_REWARDS:ROW_CLIPPED])
     row[ROW_T] = t
@@ -613,7 +643,7 @@ def end_step(
     row[ROW_SUCCESS] = 1.0 if success else 0.0
     row[ROW_CLIPPED] = 1.0 if clipped else 0.0
     row[ROW_TERMINATION] = float(code) if terminated or truncated else 0.0
-    return observe(sv, tv, ev, fbuf, lay), row, reward, terminated, truncated, need
+    return observe(sv, tv, ev, fbuf, lay), reward, terminated, truncated, need
 
 
 @njit(cache=_CACHED)
@@ -628,3 +658,86 @@ def env_step(
     steer, gx, gy = begin_step(sv, tv, ev, fbuf, lay, first, v_cmd, fifo, normals, poses)
     return end_step(sv, tv, ev, fbuf, ibuf, lay, w, series, x0, y0, steer, gx, gy, first,
                     v_cmd, a0, a1, clipped, False, False, -1.0, -1)
+
+
+# --------------------------------------------------------------------------------------------------
+# the batched env's step (envs.vector.TractorAvoidVectorEnv.step)
+# --------------------------------------------------------------------------------------------------
+# what batch_step did with each sub-env (bits of its status)
+B_SKIPPED = 0  # not asked to step (inactive)
+B_STEPPED = 1  # stepped here, outputs written
+B_PYTHON = 2  # not stepped: it needs Python (pymunk's swept test, new random numbers, a grown
+# series buffer); the caller steps it with the scalar env's own step
+B_NEED = 4  # stepped, and the exact polygon distance moved the world's pose (set it back)
+B_ENDED = 8  # stepped, and the episode ended (terminated or truncated)
+
+
+@njit(cache=_CACHED)
+def list_filled(arr: np.ndarray, n: int) -> List:
+    """A typed list of ``n`` references to ``arr`` (for :func:`batch_step`; compiled and cached
+    here, where numba's own typed-list methods would compile anew in every process)."""
+    out = List()
+    for _ in range(n):
+        out.append(arr)
+    return out
+
+
+@njit(cache=_CACHED)
+def list_set(lst: List, k: int, arr: np.ndarray) -> None:
+    """``lst[k] = arr`` for a typed list of :func:`list_filled` (compiled and cached here)."""
+    lst[k] = arr
+
+
+@njit(cache=_CACHED)
+def batch_step(
+    active: np.ndarray, acts: np.ndarray, amap: np.ndarray, sv: np.ndarray, tv: np.ndarray,
+    ev: np.ndarray, fbufs, ibufs, lays, fifos, normals, ws, poses, series,  # typed.Lists
+    obs_out: np.ndarray, rows_out: np.ndarray, rewards: np.ndarray, terminated: np.ndarray,
+    truncated: np.ndarray, status: np.ndarray,
+) -> int:
+    """One env step of every ``active`` sub-env that needs no Python, in one call: sub-env
+    ``k``'s state is row ``k`` of ``sv`` / ``tv`` / ``ev`` (``S_*``, ``T_*``, ``E_*``), its
+    episode's arrays entry ``k`` of the typed lists, its raw action ``acts[k]`` (float64),
+    mapped with ``amap[k]`` (first low, first high, speed low m/s, speed high m/s; as
+    ``envs.actions.ActionMapper.map_unit``). A sub-env whose prefilter cannot rule contact out
+    (``S_SWEEP``), whose random numbers are used up (``T_READY`` 0) or whose series buffer is
+    full gets ``B_PYTHON`` and is left as it was; the others run :func:`begin_step` and the end
+    of :func:`end_step` (the scalar env's :func:`env_step`), count the series row and the clip
+    (``E_ROWS``, ``E_CLIPPED``) and write the observation, the step-info row, the reward and the
+    flags into row ``k`` of the outputs. ``status[k]``: ``B_*`` bits. Returns the count stepped."""
+    done = 0
+    for k in range(active.shape[0]):
+        if not active[k]:
+            status[k] = B_SKIPPED
+            continue
+        s, t, e = sv[k], tv[k], ev[k]
+        ser = series[k]
+        if s[S_SWEEP] != 0.0 or t[T_READY] <= 0.0 or e[E_ROWS] + 1.0 > ser.shape[0]:
+            status[k] = B_PYTHON
+            continue
+        t[T_READY] -= 1.0  # Tractor.prepare's answer from its last one
+        a0, a1 = acts[k, 0], acts[k, 1]
+        c0 = -1.0 if a0 < -1.0 else (1.0 if a0 > 1.0 else a0)
+        c1 = -1.0 if a1 < -1.0 else (1.0 if a1 > 1.0 else a1)
+        clipped = c0 != a0 or c1 != a1
+        m = amap[k]
+        first = m[0] + 0.5 * (c0 + 1.0) * (m[1] - m[0])
+        v_cmd = m[2] + 0.5 * (c1 + 1.0) * (m[3] - m[2])
+        fbuf, lay = fbufs[k], lays[k]
+        x0, y0 = t[T_X], t[T_Y]
+        steer, gx, gy = begin_step(s, t, e, fbuf, lay, first, v_cmd, fifos[k], normals[k],
+                                   poses[k])
+        obs, reward, te, tr, need = _end_into(
+            s, t, e, fbuf, ibufs[k], lay, ws[k], ser, x0, y0, steer, gx, gy, first, v_cmd, c0,
+            c1, clipped, False, False, -1.0, -1, rows_out[k])
+        e[E_ROWS] += 1.0
+        if clipped:
+            e[E_CLIPPED] += 1.0
+        for j in range(obs.shape[0]):
+            obs_out[k, j] = obs[j]
+        rewards[k] = reward
+        terminated[k] = te
+        truncated[k] = tr
+        status[k] = B_STEPPED | (B_NEED if need else 0) | (B_ENDED if te or tr else 0)
+        done += 1
+    return done

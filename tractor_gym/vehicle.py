@@ -735,8 +735,7 @@ class Tractor:
             s1, s2 = rng.integers(0, 2**63 - 1, size=2)
             self._slip_rng = np.random.default_rng(int(s1))
             self._sensor_rng = np.random.default_rng(int(s2))
-        self._tv = tv = self._fresh_state()
-        self._ready_left = 0  # steps that prepare() may answer from its last answer
+        self._tv = tv = self._fresh_state()  # T_READY 0: prepare() must look
         self._ready_n = 0
         self._ready: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         tv[sk.T_X], tv[sk.T_Y], tv[sk.T_PHI] = x, y, wrap_angle(heading)
@@ -777,10 +776,10 @@ class Tractor:
         sensor errors' coefficients, drawn and computed here in Python):
         (FIFO, slip normals, sensor normals) for :mod:`tractor_gym.step_kernel`. After the
         first call it knows how many more such steps need nothing new and answers them at once."""
-        if self._ready_left and n == self._ready_n:
-            self._ready_left -= 1
-            return self._ready
         tv = self._tv
+        if tv[sk.T_READY] > 0.0 and n == self._ready_n:
+            tv[sk.T_READY] -= 1.0
+            return self._ready
         if self._walk_step and tv[sk.T_NI] + n > len(self._normals):
             self._refill_normals(n)
         if self._noisy and tv[sk.T_NK] != tv[sk.T_K] + n:
@@ -793,7 +792,7 @@ class Tractor:
             if tv[sk.T_COEF_ELAPSED] != n * self.physics_dt_s:
                 left = 0
             left = min(left, (len(self._sensor_normals) - int(tv[sk.T_SI]) - 3) // 3)
-        self._ready_left, self._ready_n = max(left, 0), n
+        tv[sk.T_READY], self._ready_n = float(max(left, 0)), n
         self._ready = (self._fifo, self._normals, self._sensor_normals)
         return self._ready
 
@@ -839,7 +838,7 @@ class Tractor:
         )) or n < 1:
             raise ValueError(f"step_n n must be an integer >= 1, got {n!r}")
         n = int(n)
-        self._ready_left = 0  # a step without the reading: prepare() must look again
+        self._tv[sk.T_READY] = 0.0  # a step without the reading: prepare() must look again
         if self._walk_step and self._tv[sk.T_NI] + n > len(self._normals):
             self._refill_normals(n)
         sk.vehicle_substeps(self._tv, sc, vc, n, self._max_steer, self._max_speed, self._fifo,
@@ -859,7 +858,7 @@ class Tractor:
         """Sensor reading now (taking it twice at the same time returns the same reading)."""
         tv = self._tv
         if self._noisy and tv[sk.T_NK] != tv[sk.T_K]:
-            self._ready_left = 0
+            tv[sk.T_READY] = 0.0
             self._ready_reading((int(tv[sk.T_K]) - int(tv[sk.T_NK])) * self.physics_dt_s)
         mx, my, mh = sk.vehicle_reading(tv, self._sensor_normals)
         return _measurement(mx, my, mh, float(tv[sk.T_V]), float(tv[sk.T_DELTA]))
@@ -874,6 +873,18 @@ class Tractor:
     def state_array(self) -> np.ndarray:
         """The state array itself (``T_*`` layout; the compiled step writes it in place)."""
         return self._tv
+
+    def adopt_state(self, out: np.ndarray) -> None:
+        """Copy the state into ``out`` (float64, ``N_TRACTOR``; e.g. a row of a batched env's
+        array) and keep it there from now on: the same state, stored elsewhere."""
+        out[:] = self._tv
+        self._tv = out
+
+    @property
+    def random_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(dead-time FIFO, slip normals, sensor normals) as the compiled step reads them now
+        (the normals are new arrays after :meth:`prepare` draws more)."""
+        return self._fifo, self._normals, self._sensor_normals
 
     def __repr__(self) -> str:
         return (

@@ -96,13 +96,35 @@ class EpisodeRecorder:
         self._series = np.empty((_INITIAL_ROWS, sk.N_SERIES))
         self._series[0] = (0.0, x, y, h, lateral_error_m, heading_error_rad, steer_rad,
                            1.0 if in_detour else 0.0)
-        self._rows = 1
         self._state = state
+        state[sk.E_ROWS] = 1.0
+        state[sk.E_CLIPPED] = 0.0
         state[sk.E_PATH_LEN] = 0.0
         state[sk.E_COLLISIONS] = 0.0
         state[sk.E_MIN_CLEAR] = clearance_m
         state[sk.E_FIRST_COLL_T] = math.nan
-        self.actions_clipped = 0
+
+    @property
+    def _rows(self) -> int:
+        return int(self._state[sk.E_ROWS])
+
+    @property
+    def actions_clipped(self) -> int:
+        """Actions clipped to [-1, 1] so far."""
+        return int(self._state[sk.E_CLIPPED])
+
+    def count_clip(self) -> None:
+        """Count one clipped action."""
+        self._state[sk.E_CLIPPED] += 1.0
+
+    def adopt_state(self, state: np.ndarray) -> None:
+        """Read the counters from ``state`` (the env's episode array, moved) from now on."""
+        self._state = state
+
+    @property
+    def series_array(self) -> np.ndarray:
+        """The series buffer as it is now (rows past the count unused)."""
+        return self._series
 
     def series_buffer(self) -> np.ndarray:
         """The series array with room for the next control step's row (its index: the step
@@ -117,7 +139,7 @@ class EpisodeRecorder:
 
     def commit_row(self) -> None:
         """Count the row the step just wrote to :meth:`series_buffer`."""
-        self._rows += 1
+        self._state[sk.E_ROWS] += 1.0
 
     def column(self, col: int) -> np.ndarray:
         """Series column ``col`` (``H_*``) over the steps so far, a contiguous copy."""

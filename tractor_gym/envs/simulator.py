@@ -182,6 +182,30 @@ class EpisodeSimulator:
         s, lat, ph, k, idx = self._sv[sk.S_SENSED:sk.S_SENSED + 5].tolist()
         return s, lat, ph, k, int(idx)
 
+    def adopt_state(self, sv_out: np.ndarray, tv_out: np.ndarray) -> None:
+        """Move the simulator's state (``S_*``) and the vehicle's (``T_*``) into ``sv_out`` and
+        ``tv_out`` (e.g. rows of a batched env's arrays) and keep them there."""
+        sv_out[:] = self._sv
+        self._sv = sv_out
+        self.tractor.adopt_state(tv_out)
+
+    @property
+    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        """(float buffer, int buffer, layout, FIFO, slip normals, sensor normals, substep poses):
+        the arrays :func:`~tractor_gym.step_kernel.env_step` reads now (the normals change when
+        :meth:`Tractor.prepare` draws more)."""
+        return (*self._pack, *self.tractor.random_arrays, self._poses)
+
+    def after_free_steps(self) -> None:
+        """What a step the prefilter ruled contact out of leaves behind (no contact in progress),
+        for a caller that stepped :func:`~tractor_gym.step_kernel.env_step` itself."""
+        self._in_contact = None
+
+    def place_world(self) -> None:
+        """Put the collision world back at the vehicle's pose (after a compiled step that needed
+        the exact polygon distance, as :meth:`env_step` does)."""
+        self.world.set_pose(*self.tractor.pose)
+
     # ------------------------------------------------------------------------------- commands
     def pursuit_steer(self, lookahead_m: float) -> tuple[float, float, float]:
         """(steering command rad, goal x, goal y): pure pursuit from the sensed pose to the
@@ -297,7 +321,7 @@ class EpisodeSimulator:
                 a1, clipped,
             )
         if need:  # where CollisionWorld.obstacle_clearance leaves the world
-            self.world.set_pose(*tr.pose)
+            self.place_world()
         return obs, row, reward, terminated, truncated
 
 

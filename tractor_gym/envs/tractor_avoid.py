@@ -731,15 +731,41 @@ class TractorAvoidEnv(gym.Env):
         )
         rec.commit_row()  # the step succeeded: its series row and its clip count
         if clipped:
-            rec.actions_clipped += 1
+            rec.count_clip()
         if terminated or truncated:
-            self._done = True
-            code = int(row[sk.ROW_TERMINATION])
-            self._final_metrics = self._metrics(
-                TERMINATIONS[code], self._ev[sk.E_REACHED_END] != 0.0,
-                row[sk.ROW_SUCCESS] != 0.0,
-            )
+            self.end_episode(row)
         return obs, reward, terminated, truncated, row
+
+    def end_episode(self, row: np.ndarray) -> None:
+        """Close the episode that the step with step-info ``row`` ended (its metrics); for
+        :meth:`advance` and a batched env that ran the compiled step itself."""
+        self._done = True
+        code = int(row[sk.ROW_TERMINATION])
+        self._final_metrics = self._metrics(
+            TERMINATIONS[code], self._ev[sk.E_REACHED_END] != 0.0, row[sk.ROW_SUCCESS] != 0.0,
+        )
+
+    def adopt_state(self, sv_out: np.ndarray, tv_out: np.ndarray, ev_out: np.ndarray) -> None:
+        """Move the episode's state arrays (simulator ``S_*``, vehicle ``T_*``, env ``E_*``) into
+        ``sv_out``, ``tv_out`` and ``ev_out`` (rows of a batched env's arrays) and keep them
+        there until the next reset: the same episode, stored elsewhere."""
+        self.sim.adopt_state(sv_out, tv_out)
+        ev_out[:] = self._ev
+        self._ev = ev_out
+        self.recorder.adopt_state(ev_out)
+
+    @property
+    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        """The arrays the compiled step reads now besides the state: the simulator's
+        (:attr:`EpisodeSimulator.kernel_arrays`) and the recorder's series buffer."""
+        return (*self.sim.kernel_arrays, self.recorder.series_array)
+
+    @property
+    def action_ranges(self) -> tuple[float, float, float, float]:
+        """(first low, first high, speed low m/s, speed high m/s) of the episode's action
+        mapper (:meth:`ActionMapper.map_unit`)."""
+        m = self.action_mapper
+        return m.first_low, m.first_high, m.speed_low_mps, m.speed_high_mps
 
     def _metrics(self, termination: str, reached_end: bool, success: bool) -> dict[str, Any]:
         sim = self.sim

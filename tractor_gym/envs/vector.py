@@ -29,6 +29,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from tractor_gym import generator
+from tractor_gym import step_kernel as sk
 from tractor_gym.envs.tractor_avoid import (
     STEP_INFO_ARRAYS,
     STEP_INFO_FLAGS,
@@ -196,6 +197,20 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         self._done = np.zeros(n, dtype=bool)  # DISABLED: ended, waiting for reset_mask
         self._unseeded = np.zeros(n, dtype=bool)  # scenario from the shared cursor / redraw
         self._started = False
+        # the batched step (step_kernel.batch_step): sub-env k's state arrays are row k of
+        # these (TractorAvoidEnv.adopt_state after each reset), its other arrays entry k of the
+        # typed lists (TractorAvoidEnv.kernel_arrays order), its action ranges row k of _amap
+        self._sv = np.zeros((n, sk.N_SIM_STATE))
+        self._tv = np.zeros((n, sk.N_TRACTOR))
+        self._ev = np.zeros((n, sk.N_ENV))
+        self._amap = np.zeros((n, 4))
+        self._lists: tuple[Any, ...] | None = None  # built at the first reset
+        self._force = np.zeros(n, dtype=bool)  # the simulator sweeps every step: Python
+        self._free = np.zeros(n, dtype=bool)  # the last step ran in the compiled loop
+        self._status = np.zeros(n, dtype=np.int64)
+        #: sub-env steps run in the compiled loop / by the sub-env's own (Python) step
+        self.batched_steps = 0
+        self.python_steps = 0
 
     # ------------------------------------------------------------------------------- scenarios
     def _in_play(self, skip: int) -> set[tuple[str, int]]:
@@ -238,7 +253,30 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
             index = self._unseeded_index(k, options)
             if index is not None:
                 options = {**options, "index": index}
-        return self.envs[k].reset(seed=seed, options=options)
+        out = self.envs[k].reset(seed=seed, options=options)
+        self._bind(k)
+        return out
+
+    def _bind(self, k: int) -> None:
+        """Sub-env ``k``'s new episode into the batched step's arrays."""
+        env = self.envs[k]
+        env.adopt_state(self._sv[k], self._tv[k], self._ev[k])
+        self._amap[k] = env.action_ranges
+        self._force[k] = env.sim.sweep_every_step
+        self._free[k] = False
+        if self._lists is not None:
+            for lst, arr in zip(self._lists, env.kernel_arrays, strict=True):
+                sk.list_set(lst, k, arr)
+
+    def _build_lists(self) -> None:
+        """The typed lists of the sub-envs' arrays (``TractorAvoidEnv.kernel_arrays``)."""
+        n = self.num_envs
+        cols = list(zip(*(env.kernel_arrays for env in self.envs), strict=True))
+        lists = tuple(sk.list_filled(col[0], n) for col in cols)
+        for lst, col in zip(lists, cols, strict=True):
+            for k in range(1, n):
+                sk.list_set(lst, k, col[k])
+        self._lists = lists
 
     # ------------------------------------------------------------------------------- reset
     def reset(
@@ -273,6 +311,8 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
             )
             self._obs[k], info = self._reset_one(k, seeds[k], per_env[k])
             infos = self._add_info(infos, info, k)
+        if self._lists is None:
+            self._build_lists()
         self._autoreset[mask] = False
         self._done[mask] = False
         self._started = True
@@ -306,36 +346,63 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         rewards = np.zeros(n, dtype=np.float64)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
-        stepped: list[int] = []
         rows = self._rows
-        reset_infos: dict[str, Any] = {}
-        metrics: dict[str, Any] = {}
-        ended: list[int] = []
         envs = self.envs
         obs = self._obs
         auto = self._autoreset
-        for k in range(n):
-            if auto[k]:  # NEXT_STEP: this step resets sub-env k; its action is ignored
-                obs[k], info = self._reset_one(k, None, {})
-                reset_infos = self._add_info(reset_infos, info, k)
-                continue
-            o, r, te, tr, row = envs[k].advance(acts[k])
-            obs[k] = o
-            rewards[k] = r
-            terminated[k] = te
-            truncated[k] = tr
-            stepped.append(k)
-            rows[k] = row
-            if te or tr:
-                ended.append(k)
-                metrics = self._add_info(metrics, envs[k].episode_metrics(), k)
+        # the compiled loop steps every sub-env that needs no Python; then Python steps the
+        # rest with the scalar env's own step (pymunk's swept test, new random numbers)
+        status = self._status
+        lists = self._lists
+        assert lists is not None
+        batched = sk.batch_step(
+            ~(auto | self._force), np.ascontiguousarray(acts, dtype=np.float64), self._amap, self._sv,
+            self._tv, self._ev, *lists, obs, rows, rewards, terminated, truncated, status,
+        )
+        self.batched_steps += batched
+        free = self._free
+        if batched < n:
+            slow = np.flatnonzero((status == sk.B_PYTHON) | (self._force & ~auto)).tolist()
+            self.python_steps += len(slow)
+            normals_l, sensor_l, series_l = lists[4], lists[5], lists[7]
+            for k in slow:
+                env = envs[k]
+                if free[k]:
+                    env.sim.after_free_steps()
+                o, r, te, tr, row = env.advance(acts[k])
+                obs[k] = o
+                rewards[k] = r
+                terminated[k] = te
+                truncated[k] = tr
+                rows[k] = row
+                free[k] = False
+                arrays = env.kernel_arrays  # the normals and the series may be new arrays
+                sk.list_set(normals_l, k, arrays[4])
+                sk.list_set(sensor_l, k, arrays[5])
+                sk.list_set(series_l, k, arrays[7])
+        stepped_mask = (status & sk.B_STEPPED) != 0
+        free |= stepped_mask
+        if batched:
+            for k in np.flatnonzero(status & sk.B_NEED).tolist():
+                envs[k].sim.place_world()
+        done = terminated | truncated
+        ended = np.flatnonzero(done).tolist()
+        metrics: dict[str, Any] = {}
+        for k in ended:
+            if stepped_mask[k]:
+                envs[k].end_episode(rows[k])
+            metrics = self._add_info(metrics, envs[k].episode_metrics(), k)
+        reset_infos: dict[str, Any] = {}
+        for k in np.flatnonzero(auto).tolist():  # NEXT_STEP: reset now, the action ignored
+            obs[k], info = self._reset_one(k, None, {})
+            reset_infos = self._add_info(reset_infos, info, k)
+        stepped = np.flatnonzero(~auto).tolist()
         infos = self._columns(stepped, rows)
         if ended:
             infos["episode_metrics"] = metrics
             mask = np.zeros(n, dtype=bool)
             mask[ended] = True
             infos["_episode_metrics"] = mask
-        done = terminated | truncated
         if mode == AutoresetMode.NEXT_STEP:
             auto[:] = done
             _merge(infos, reset_infos)
@@ -415,6 +482,18 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         return out
 
     # ------------------------------------------------------------------------------- misc
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_lists"] = None  # typed lists do not pickle: rebuilt from the sub-envs
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if self._started:  # the sub-envs' state came back as copies: move them in again
+            for k, env in enumerate(self.envs):
+                env.adopt_state(self._sv[k], self._tv[k], self._ev[k])
+            self._build_lists()
+
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Call method (or read attribute) ``name`` of every sub-env (as Gymnasium's vector envs
         do), e.g. ``call("rich_info")``, ``call("split_hash", "test")``."""
