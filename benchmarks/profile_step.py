@@ -26,6 +26,8 @@ from benchmarks.bench_vecenv import fill_store
 
 #: (label, [(function name, file fragment), ...]) of the parts of a step
 PARTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
+    ("compiled batched loop (step_kernel.batch_step)", (("batch_step", "step_kernel"),)),
+    ("world pose after the exact distance (place_world)", (("place_world", "simulator"),)),
     ("compiled step, one call (step_kernel.env_step)", (("env_step", "step_kernel"),)),
     ("compiled step around a sweep (begin_step, end_step)",
      (("begin_step", "step_kernel"), ("end_step", "step_kernel"))),
@@ -101,6 +103,11 @@ def main() -> None:
             print(f"  {label:48s} {100 * share:5.1f} %")
     print(f"  {'the rest (Python glue: step, advance, env_step, loops)':48s} "
           f"{100 * (1.0 - shown):5.1f} %")
+    raw = getattr(env, "unwrapped", env)
+    if args.mode == "vec":  # where the sub-env steps ran (TractorAvoidVectorEnv's counters)
+        total_steps = raw.batched_steps + raw.python_steps
+        print(f"  sub-env steps in the compiled loop {raw.batched_steps} "
+              f"({100 * raw.batched_steps / total_steps:.1f} %), in Python {raw.python_steps}")
 
 
 if __name__ == "__main__":

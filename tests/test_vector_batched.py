@@ -167,3 +167,21 @@ def test_a_pickled_batched_env_goes_on_with_the_same_episodes():
         got = copy.step(a)
         assert np.array_equal(want[0], got[0]) and np.array_equal(want[1], got[1])
     assert copy.batched_steps > 0
+
+
+def test_a_sub_env_reset_through_call_is_bound_again():
+    """``call("reset", ...)`` gives a sub-env new episode arrays: the batched step moves them in
+    (else it would step the old rows) and the sub-env plays the scalar env's episode."""
+    cfg = {"split": "val", "realism": "field"}
+    envs = _vec(2, cfg, AutoresetMode.NEXT_STEP)
+    envs.reset(seed=[1, 2])
+    a = np.array([[0.0, 0.2], [0.1, 0.0]], np.float32)
+    envs.step(a)
+    envs.call("reset", seed=7, options={"index": 3})
+    scalar = _scalar(cfg)
+    scalar.reset(seed=7, options={"index": 3})
+    for k, env in enumerate(envs.envs):
+        assert env.holds_state(envs._sv[k], envs._tv[k], envs._ev[k])
+    for _ in range(30):
+        obs = envs.step(a)[0]
+        assert np.array_equal(obs[0], scalar.step(a[0])[0])

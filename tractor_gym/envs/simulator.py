@@ -189,6 +189,12 @@ class EpisodeSimulator:
         self._sv = sv_out
         self.tractor.adopt_state(tv_out)
 
+    def holds_state(self, sv: np.ndarray, tv: np.ndarray) -> bool:
+        """Whether the state arrays are stored in ``sv`` and ``tv`` (the same memory;
+        :meth:`adopt_state`)."""
+        return (self._sv.ctypes.data == sv.ctypes.data
+                and self.tractor.state_array.ctypes.data == tv.ctypes.data)
+
     @property
     def kernel_arrays(self) -> tuple[np.ndarray, ...]:
         """(float buffer, int buffer, layout, FIFO, slip normals, sensor normals, substep poses):

@@ -754,6 +754,14 @@ class TractorAvoidEnv(gym.Env):
         self._ev = ev_out
         self.recorder.adopt_state(ev_out)
 
+    def holds_state(self, sv: np.ndarray, tv: np.ndarray, ev: np.ndarray) -> bool:
+        """Whether the episode's state arrays are stored in ``sv``, ``tv`` and ``ev`` (the same
+        memory; see :meth:`adopt_state`)."""
+        sim = getattr(self, "sim", None)
+        return sim is not None and (
+            self._ev.ctypes.data == ev.ctypes.data and sim.holds_state(sv, tv)
+        )
+
     @property
     def kernel_arrays(self) -> tuple[np.ndarray, ...]:
         """The arrays the compiled step reads now besides the state: the simulator's

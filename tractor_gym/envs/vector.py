@@ -4,13 +4,23 @@
 id's ``vector_entry_point``); ``vectorization_mode="sync"`` / ``"async"`` still give Gymnasium's
 Sync/AsyncVectorEnv over scalar envs. See ``docs/env.md`` ("Vector env").
 
-One simulation core: sub-env ``k`` is a :class:`~tractor_gym.envs.tractor_avoid.TractorAvoidEnv`
-core whose :meth:`~tractor_gym.envs.tractor_avoid.TractorAvoidEnv.advance` is the scalar env's
-own step (actions, pure pursuit, physics substeps, contact, truth, reward, end, observation), so
-a sub-env's episode equals the scalar env's for the same split, index, seed and actions. What is
-batched here: the action array, the observations, rewards and flags, and the step info, built as
-typed columns from the cores' values (no per-sub-env dict, no ``dtype=object`` columns); the
-scenario source (plans and collision worlds) is shared by the sub-envs, with the plan store.
+One simulation core: each step is one compiled call,
+:func:`~tractor_gym.step_kernel.batch_step`, over the sub-envs' state held as rows of ``(N, k)``
+arrays (each sub-env's own arrays are those rows: ``TractorAvoidEnv.adopt_state`` after every
+reset), running the scalar env's compiled step (``begin_step`` and the end of ``end_step``, the
+same functions as ``env_step``) for every sub-env that needs no Python and writing its
+observation, reward, flags and step-info row into the batch's outputs. The others (pymunk's
+swept test where the prefilter cannot rule contact out, new random numbers from numpy, a full
+series buffer) take the scalar env's own step,
+:meth:`~tractor_gym.envs.tractor_avoid.TractorAvoidEnv.advance`, and so do ends and resets; so a
+sub-env's episode equals the scalar env's for the same split, index, seed and actions.
+``batched_steps`` / ``python_steps`` count the sub-env steps of each kind. The step info comes
+as typed columns of the rows (no per-sub-env dict, no ``dtype=object`` columns); the scenario
+source (plans and collision worlds) is shared by the sub-envs, with the plan store. A sub-env
+reset behind the vector env's back (``call("reset", ...)``) is bound again; one reset through
+``envs.envs[k]`` directly is not: reset sub-envs through the vector env. A sub-env's
+``sim.sweep_every_step`` is read at its reset.
+
 Sub-env resets follow the scalar env's rules (``docs/env.md``: a seed is a seed, ``seed % N``,
 ``options["index"]``), per sub-env; an unseeded sub-env skips the scenarios the others play, so
 unseeded sub-envs never play the same scenario at the same time (on ``train`` while the pool
@@ -501,7 +511,17 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         for env in self.envs:
             attr = getattr(env, name)
             out.append(attr(*args, **kwargs) if callable(attr) else attr)
+        self._rebind_moved()
         return tuple(out)
+
+    def _rebind_moved(self) -> None:
+        """Bind again the sub-envs whose episode arrays are no longer the batch's rows (a
+        ``call("reset", ...)`` started a new episode behind the batched step's back)."""
+        if self._lists is None:
+            return
+        for k, env in enumerate(self.envs):
+            if not env.holds_state(self._sv[k], self._tv[k], self._ev[k]):
+                self._bind(k)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """Attribute ``name`` of every sub-env."""
@@ -515,6 +535,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"set_attr {name}: need num_envs = {self.num_envs} values")
         for env, v in zip(self.envs, values, strict=True):
             setattr(env, name, v)
+        self._rebind_moved()
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
