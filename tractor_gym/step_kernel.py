@@ -577,7 +577,8 @@ def end_step(
     """The end of the env's step after the substeps (and, when the prefilter asked for it,
     pymunk's swept test: ``collided``, ``boundary``, ``contact_t`` s, ``contact_index``, -1
     where none): :func:`finish_step`, the recorder's counters and its series row (``series``
-    row ``steps``), :func:`episode_end`, :func:`reward_terms`, the step-info row (``ROW_*``)
+    row ``steps``; ``E_ROWS`` and ``E_CLIPPED`` count it and a clipped action at the end),
+    :func:`episode_end`, :func:`reward_terms`, the step-info row (``ROW_*``)
     and :func:`observe`. Returns (observation, row, reward, terminated, truncated, whether
     the exact polygon distance was needed)."""
     row = np.empty(ROW_WIDTH)
@@ -643,7 +644,11 @@ def _end_into(
     row[ROW_SUCCESS] = 1.0 if success else 0.0
     row[ROW_CLIPPED] = 1.0 if clipped else 0.0
     row[ROW_TERMINATION] = float(code) if terminated or truncated else 0.0
-    return observe(sv, tv, ev, fbuf, lay), reward, terminated, truncated, need
+    obs = observe(sv, tv, ev, fbuf, lay)
+    ev[E_ROWS] += 1.0  # the recorder's row and clip count, once the step has succeeded
+    if clipped:
+        ev[E_CLIPPED] += 1.0
+    return obs, reward, terminated, truncated, need
 
 
 @njit(cache=_CACHED)
@@ -702,8 +707,7 @@ def batch_step(
     ``envs.actions.ActionMapper.map_unit``). A sub-env whose prefilter cannot rule contact out
     (``S_SWEEP``), whose random numbers are used up (``T_READY`` 0) or whose series buffer is
     full gets ``B_PYTHON`` and is left as it was; the others run :func:`begin_step` and the end
-    of :func:`end_step` (the scalar env's :func:`env_step`), count the series row and the clip
-    (``E_ROWS``, ``E_CLIPPED``) and write the observation, the step-info row, the reward and the
+    of :func:`end_step` (the scalar env's :func:`env_step`) and write the observation, the step-info row, the reward and the
     flags into row ``k`` of the outputs. ``status[k]``: ``B_*`` bits. Returns the count stepped."""
     done = 0
     for k in range(active.shape[0]):
@@ -730,9 +734,6 @@ def batch_step(
         obs, reward, te, tr, need = _end_into(
             s, t, e, fbuf, ibufs[k], lay, ws[k], ser, x0, y0, steer, gx, gy, first, v_cmd, c0,
             c1, clipped, False, False, -1.0, -1, rows_out[k])
-        e[E_ROWS] += 1.0
-        if clipped:
-            e[E_CLIPPED] += 1.0
         for j in range(obs.shape[0]):
             obs_out[k, j] = obs[j]
         rewards[k] = reward

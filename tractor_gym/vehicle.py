@@ -640,6 +640,7 @@ def _measurement(x: float, y: float, h: float, v: float, d: float) -> Measuremen
 
 
 _new_object = object.__new__
+_T_READY = sk.T_READY  # prepare's countdown slot (a module constant: prepare runs every step)
 
 
 class Tractor:
@@ -777,8 +778,8 @@ class Tractor:
         (FIFO, slip normals, sensor normals) for :mod:`tractor_gym.step_kernel`. After the
         first call it knows how many more such steps need nothing new and answers them at once."""
         tv = self._tv
-        if tv[sk.T_READY] > 0.0 and n == self._ready_n:
-            tv[sk.T_READY] -= 1.0
+        if tv[_T_READY] > 0.0 and n == self._ready_n:
+            tv[_T_READY] -= 1.0
             return self._ready
         if self._walk_step and tv[sk.T_NI] + n > len(self._normals):
             self._refill_normals(n)

@@ -78,8 +78,9 @@ class EpisodeRecorder:
     """Series sampled every control step (true pose on the verified path) and event counters.
 
     The compiled step (:func:`tractor_gym.step_kernel.end_step`) writes both: the series to
-    row ``steps`` of :meth:`series_buffer` (``H_*`` columns; :meth:`commit_row` after the step), the counters to the env's episode
-    array ``state`` (``E_PATH_LEN``, ``E_COLLISIONS``, ``E_MIN_CLEAR``, ``E_FIRST_COLL_T``).
+    row ``steps`` of :meth:`series_buffer` (``H_*`` columns), the counters to the env's episode
+    array ``state`` (``E_PATH_LEN``, ``E_COLLISIONS``, ``E_MIN_CLEAR``, ``E_FIRST_COLL_T``; the
+    rows ``E_ROWS`` and clipped actions ``E_CLIPPED``, counted once the step has succeeded).
     """
 
     def __init__(
@@ -113,10 +114,6 @@ class EpisodeRecorder:
         """Actions clipped to [-1, 1] so far."""
         return int(self._state[sk.E_CLIPPED])
 
-    def count_clip(self) -> None:
-        """Count one clipped action."""
-        self._state[sk.E_CLIPPED] += 1.0
-
     def adopt_state(self, state: np.ndarray) -> None:
         """Read the counters from ``state`` (the env's episode array, moved) from now on."""
         self._state = state
@@ -128,18 +125,14 @@ class EpisodeRecorder:
 
     def series_buffer(self) -> np.ndarray:
         """The series array with room for the next control step's row (its index: the step
-        count after it; grown by doubling). The row counts once :meth:`commit_row` says the
-        step succeeded."""
+        count after it; grown by doubling). The row counts once the compiled step has
+        succeeded (``E_ROWS``)."""
         buf = self._series
-        if self._rows + 1 > buf.shape[0]:
+        if self._state[sk.E_ROWS] + 1.0 > buf.shape[0]:
             grown = np.empty((2 * buf.shape[0], sk.N_SERIES))
             grown[: buf.shape[0]] = buf
             buf = self._series = grown
         return buf
-
-    def commit_row(self) -> None:
-        """Count the row the step just wrote to :meth:`series_buffer`."""
-        self._state[sk.E_ROWS] += 1.0
 
     def column(self, col: int) -> np.ndarray:
         """Series column ``col`` (``H_*``) over the steps so far, a contiguous copy."""

@@ -729,9 +729,6 @@ class TractorAvoidEnv(gym.Env):
         obs, row, reward, terminated, truncated = sim.env_step(
             self._ev, rec.series_buffer(), first, v_cmd, a0, a1, clipped
         )
-        rec.commit_row()  # the step succeeded: its series row and its clip count
-        if clipped:
-            rec.count_clip()
         if terminated or truncated:
             self.end_episode(row)
         return obs, reward, terminated, truncated, row
