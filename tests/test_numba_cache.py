@@ -88,6 +88,9 @@ def test_step_kernel_is_stamped_with_kernels_py() -> None:
     stamp = step_kernel.env_step._cache._impl.locator.get_source_stamp()
     assert stamp[1:] == numba_cache.dependency_stamps(step_kernel.__file__)
     assert stamp[1][0] == os.path.abspath(kernels.__file__)
+    # the batched env's loop and its typed-list helpers carry the same stamp
+    for fn in (step_kernel.batch_step, step_kernel.list_filled, step_kernel.list_set):
+        assert fn._cache._impl.locator.get_source_stamp() == stamp, fn.__name__
 
 
 def test_missing_numba_api_falls_back_to_uncached_with_one_warning() -> None:

@@ -696,7 +696,8 @@ def list_set(lst: List, k: int, arr: np.ndarray) -> None:
 @njit(cache=_CACHED)
 def batch_step(
     active: np.ndarray, acts: np.ndarray, amap: np.ndarray, sv: np.ndarray, tv: np.ndarray,
-    ev: np.ndarray, fbufs, ibufs, lays, fifos, normals, ws, poses, series,  # typed.Lists
+    ev: np.ndarray, fbufs: List, ibufs: List, lays: List, fifos: List, normals: List, ws: List,
+    poses: List, series: List,
     obs_out: np.ndarray, rows_out: np.ndarray, rewards: np.ndarray, terminated: np.ndarray,
     truncated: np.ndarray, status: np.ndarray,
 ) -> int:
