@@ -185,3 +185,23 @@ def test_a_sub_env_reset_through_call_is_bound_again():
     for _ in range(30):
         obs = envs.step(a)[0]
         assert np.array_equal(obs[0], scalar.step(a[0])[0])
+
+
+def test_a_sub_env_reset_through_envs_itself_is_bound_at_the_next_step():
+    """A reset through ``envs.envs[k]`` (not through the vector env) starts a new episode with
+    new arrays: the next step binds them (its ``resets`` count moved), drops the old episode's
+    autoreset flag, and the sub-env plays the scalar env's episode."""
+    cfg = {"split": "val", "realism": "field"}
+    envs = _vec(2, cfg, AutoresetMode.NEXT_STEP)
+    envs.reset(seed=[1, 2])
+    a = np.array([[0.0, 0.2], [0.1, 0.0]], np.float32)
+    envs.step(a)
+    envs._autoreset[0] = True  # as if its old episode had just ended
+    envs.envs[0].reset(seed=7, options={"index": 3})
+    scalar = _scalar(cfg)
+    scalar.reset(seed=7, options={"index": 3})
+    for _ in range(30):
+        obs = envs.step(a)[0]
+        assert np.array_equal(obs[0], scalar.step(a[0])[0])
+    assert envs.envs[0].holds_state(envs._sv[0], envs._tv[0], envs._ev[0])
+    assert envs.batched_steps > 0

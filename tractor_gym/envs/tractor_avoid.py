@@ -384,6 +384,9 @@ class TractorAvoidEnv(gym.Env):
         self._renderer: Any = None
         self._episode_ready = False
         self._done = False
+        #: episodes started (completed resets): the batched env rebinds a sub-env whose count
+        #: moved behind its back (a reset through ``envs.envs[k]`` itself)
+        self.resets = 0
         self._final_metrics: dict[str, Any] = {}
         self.action_mapper: ActionMapper | None = None
         # the episode's rich objects (see rich_info), set at every reset
@@ -493,6 +496,7 @@ class TractorAvoidEnv(gym.Env):
         self._scenario_id = scenario_id
         obs = self._observe()
         info = self._reset_info(entry, split, index, scenario_id)
+        self.resets += 1
         if self.render_mode == "human":
             self.render()
         return obs, info

@@ -218,6 +218,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         self._force = np.zeros(n, dtype=bool)  # the simulator sweeps every step: Python
         self._free = np.zeros(n, dtype=bool)  # the last step ran in the compiled loop
         self._status = np.zeros(n, dtype=np.int64)
+        self._bound_resets = np.zeros(n, dtype=np.int64)  # sub-env k's resets when it was bound
         #: sub-env steps run in the compiled loop / by the sub-env's own (Python) step
         self.batched_steps = 0
         self.python_steps = 0
@@ -271,6 +272,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         """Sub-env ``k``'s new episode into the batched step's arrays."""
         env = self.envs[k]
         env.adopt_state(self._sv[k], self._tv[k], self._ev[k])
+        self._bound_resets[k] = env.resets
         self._amap[k] = env.action_ranges
         self._force[k] = env.sim.sweep_every_step
         self._free[k] = False
@@ -334,6 +336,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
+        self._rebind_moved()
         n = self.num_envs
         acts = np.asarray(actions)
         if acts.shape != (n, *self.single_action_space.shape):
@@ -515,13 +518,18 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         return tuple(out)
 
     def _rebind_moved(self) -> None:
-        """Bind again the sub-envs whose episode arrays are no longer the batch's rows (a
-        ``call("reset", ...)`` started a new episode behind the batched step's back)."""
+        """Bind again the sub-envs that started an episode behind the batched step's back (a
+        ``call("reset", ...)``, or a reset through ``envs.envs[k]`` itself: their ``resets``
+        count moved): their new arrays become the batch's rows, and the ended / autoreset flags
+        of their old episode are dropped."""
         if self._lists is None:
             return
+        bound = self._bound_resets
         for k, env in enumerate(self.envs):
-            if not env.holds_state(self._sv[k], self._tv[k], self._ev[k]):
+            if env.resets != bound[k]:
                 self._bind(k)
+                self._autoreset[k] = False
+                self._done[k] = False
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """Attribute ``name`` of every sub-env."""
