@@ -29,7 +29,7 @@ from baselines.agents.plugins import load_plugin_agent
 from baselines.agents.pursuit import PURSUIT_DEFAULTS, build_builtin
 from tractor_gym.utils import did_you_mean
 
-__all__ = ["BUILTIN_AGENTS", "OPT_IN_AGENTS", "make_agent"]
+__all__ = ["BUILTIN_AGENTS", "make_agent"]
 
 BUILTIN_AGENTS = (
     "paper",
@@ -45,8 +45,6 @@ BUILTIN_AGENTS = (
     "ppo",
     "ppo-mpc-residual",
 )
-#: built-in agents outside the default leaderboard set (named with --agents only)
-OPT_IN_AGENTS: tuple[str, ...] = ()
 
 
 def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
@@ -73,8 +71,8 @@ def make_agent(spec: str | Agent, trust_pickles: bool = False) -> Agent:
         return load_model_dir(spec[4:], trust_pickles=trust_pickles)
     if ":" in spec:
         return load_plugin_agent(spec)
-    hint = did_you_mean(spec, BUILTIN_AGENTS + OPT_IN_AGENTS)
+    hint = did_you_mean(spec, BUILTIN_AGENTS)
     raise ValueError(
-        f"unknown agent {spec!r}{hint}; valid: {', '.join(BUILTIN_AGENTS + OPT_IN_AGENTS)}, 'sb3:DIR' or "
+        f"unknown agent {spec!r}{hint}; valid: {', '.join(BUILTIN_AGENTS)}, 'sb3:DIR' or "
         "'module:Class'"
     )
