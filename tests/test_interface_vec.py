@@ -151,6 +151,30 @@ def test_batched_interface_with_truth_and_paired_baseline_equals_scalar():
         _run_both({**hp["interface"], **extra}, _env_config(hp, spec), seeds, episodes=2, noise=0.5)
 
 
+def test_batched_chain_pp_base_and_estimates_equal_scalar():
+    """configs/ppo-chain.yaml's interface (the chain-pp residual: one identifier per sub-env
+    stepped on its row of the step's info; the estimates in the observation; the paired
+    baseline) gives bit-equal base actions (the env actions sent, with wide residuals clipped),
+    observations and rewards on both paths over two episodes per sub-env; and the base actions
+    do move (the identifier changes the look-ahead within the episode)."""
+    hp = _recipe("ppo-chain")
+    spec = InterfaceSpec.from_config(hp["interface"])
+    assert spec.residual == "chain-pp" and spec.estimates and spec.paired_baseline
+    assert batch_unsupported(spec) is None
+    _run_both(hp["interface"], _env_config(hp, spec), [31, 32, 33], episodes=2, noise=0.5)
+    # a zero residual: the env actions are chain-pp's own, and its look-ahead changes
+    env = TractorAvoidVectorEnv(num_envs=2, config=_env_config(hp, spec), autoreset_mode="same_step")
+    rec = _RecordVec(env)
+    benv = InterfaceVectorEnv(rec, {**hp["interface"], "paired_baseline": False})
+    benv.reset(seed=[1, 2])
+    sent = []
+    for _ in range(300):
+        benv.step(np.zeros((2, 2), np.float32))
+        sent.append(rec.sent.copy())
+    sent = np.array(sent)
+    assert np.ptp(sent[:, :, 0], axis=0).min() > 0.01  # the look-ahead left the nominal chain's
+
+
 def test_train_ppo_batched_venv_equals_its_scalar_path():
     """make_env's default (batched: native vector env + batched interface + SB3 adapter +
     monitor) gives the observations, rewards, dones, terminal observations and is_success of
@@ -184,12 +208,12 @@ def test_train_ppo_batched_venv_equals_its_scalar_path():
 
 
 def test_what_cannot_be_batched_trains_on_the_scalar_path(tmp_path):
-    """The `mpc` residual (an OSQP solve per sub-env), estimates and repeat > 1 have no batched
+    """The `mpc` residual (an OSQP solve per sub-env) and repeat > 1 have no batched
     path: InterfaceVectorEnv refuses them and make_env's `batched` falls back to the scalar
     DummyVecEnv, which trains them as before (configs/ppo-residual.yaml)."""
     hp = _recipe("ppo-residual")
     assert "mpc" in batch_unsupported(hp["interface"])
-    assert "estimates" in batch_unsupported({"history": 2, "estimates": True})
+    assert batch_unsupported({"history": 2, "estimates": True}) is None  # one estimator per sub-env
     assert "repeat" in batch_unsupported({"repeat": 2})
     assert batch_unsupported(_recipe()["interface"]) is None
     assert scalar_reason("CartPole-v1", None) is not None

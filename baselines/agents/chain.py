@@ -1,5 +1,7 @@
 """``chain-pp``: pure pursuit whose look-ahead is a regression on the identified steering chain
-(floor 6, above :mod:`baselines.agents.interface_spec`, whose :class:`Estimates` it drives).
+(floor 6, above :mod:`baselines.agents.interface_spec`, whose :class:`Estimates` it drives, and
+below :mod:`baselines.agents.interface`, whose residual base ``chain-pp`` can be:
+``interface: {residual: chain-pp}``, configs/ppo-chain.yaml).
 
 The rule (:class:`LookaheadRule`, the one place of the formula)::
 

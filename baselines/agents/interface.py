@@ -16,8 +16,9 @@ action modes are not changed (``tractor_gym/envs`` belongs to another floor and 
   agent (``mpc``, ``pp-dc``: :mod:`baselines.agents.model_based`, the env's ``steering`` mode) the
   policy's action is one number in [-1, 1] added to the steering, the speed is the base's; on a
   pursuit agent (``adaptive-pp``, ``best-constant``, ``rpp``, ``paper``: the tuned agents of
-  :mod:`baselines.agents.pursuit`, the ``pursuit`` mode) it is two numbers added to the base's
-  look-ahead and speed. The residual is ``residual_scale`` x the action, in the env's
+  :mod:`baselines.agents.pursuit`; ``chain-pp``: the look-ahead regressed on the identified
+  steering chain, :mod:`baselines.agents.chain`, with its own :class:`Estimates`; the
+  ``pursuit`` mode) it is two numbers added to the base's look-ahead and speed. The residual is ``residual_scale`` x the action, in the env's
   normalised action units; the base command is part of the policy's observation.
 - ``estimates``: the state of an estimator appended (:class:`Estimates`): the Kalman filter's
   course offset (slip, :class:`tractor_gym.estimation.CourseFilter`, the filter of ``mpc``) and
@@ -55,7 +56,8 @@ It lives below both of its users, training (:mod:`baselines.training`) and the l
 (:mod:`baselines.agents.learned`). The spec and the per-step formulas live one floor below, in
 :mod:`baselines.agents.interface_spec` (re-exported here). Imports: :mod:`baselines.agents.base`,
 :mod:`~baselines.agents.interface_spec`, :mod:`~baselines.agents.pursuit`,
-:mod:`~baselines.agents.model_based` (the residual bases) and ``tractor_gym``.
+:mod:`~baselines.agents.model_based`, :mod:`~baselines.agents.chain` (the residual bases) and
+``tractor_gym``.
 
 Screen a run on ``val`` against the classical agents (:mod:`baselines.training.screen`)::
 
@@ -72,6 +74,7 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.agents.base import Agent, agent_info, load_agent_params, strip_info
+from baselines.agents.chain import CHAIN_AGENTS, ChainPursuitAgent, build_chain
 from baselines.agents.interface_spec import (
     HISTORY_FIELDS,
     NO_WINDOW,
@@ -128,6 +131,8 @@ def residual_base(name: str, params: Mapping[str, Any] | None = None) -> Agent:
     that agent, else the agent as tuned now (``configs/agents/<name>.yaml``)."""
     if name in STEERING_BASES:
         return make_model_based(name, **dict(params or {}))
+    if name in CHAIN_AGENTS:  # chain-pp: the fitted configs/agents/chain-pp.yaml unless recorded
+        return build_chain(name, None if params is None else dict(params))
     if params is None:  # as make_agent(name) builds it: the tuned YAML over the defaults
         params = load_agent_params(name, PURSUIT_DEFAULTS[name])
     return build_builtin(name, dict(params))
@@ -364,7 +369,10 @@ class BaseReplay:
     ):
         self.env_cls = env_cls
         self.config = dict(config)
-        self.spec = dataclasses.replace(spec, paired_baseline=False, truth=(), truth_input="actor")
+        # the policy's inputs do not change a zero residual's rewards: no estimates to run
+        self.spec = dataclasses.replace(
+            spec, paired_baseline=False, truth=(), truth_input="actor", estimates=False
+        )
         self.cache_size = int(cache_size)
         self._env: InterfaceWrapper | None = None
         self._cache: dict[tuple[str, int], np.ndarray] = {}
@@ -402,22 +410,22 @@ class BaseReplay:
 
 
 # ------------------------------------------------------------------------- batched interface
-#: residual bases whose per-step rule runs on arrays (:class:`InterfaceVectorEnv`); the others
-#: (``rpp``: a path search per step; ``mpc`` / ``pp-dc``: an OSQP solve or a filter per step)
-#: train on the scalar path (``batch_unsupported``)
-BATCHED_BASES = ("adaptive-pp", "best-constant", "paper")
+#: residual bases :class:`InterfaceVectorEnv` runs (the per-step rule on arrays; ``chain-pp``:
+#: each sub-env's identifier stepped on its row of the step's info, then its own rule); the
+#: others (``rpp``: a path search per step; ``mpc`` / ``pp-dc``: an OSQP solve or a filter per
+#: step) train on the scalar path (``batch_unsupported``)
+BATCHED_BASES = ("adaptive-pp", "best-constant", "paper", "chain-pp")
 
 
 def batch_unsupported(spec: InterfaceSpec | Mapping[str, Any] | None) -> str | None:
     """Why ``spec`` cannot run batched over N sub-envs (:class:`InterfaceVectorEnv`), or None
     when it can. Not batched: a residual on ``mpc`` / ``pp-dc`` / ``rpp`` (per sub-env solvers
-    and searches), ``estimates`` (a Kalman filter and a steering identification per sub-env)
-    and ``repeat`` > 1 (sub-envs would end inside a held decision at different control steps)."""
+    and searches) and ``repeat`` > 1 (sub-envs would end inside a held decision at different
+    control steps). ``estimates`` runs batched: one :class:`Estimates` per sub-env, stepped on
+    its row of the step's info."""
     s = spec if isinstance(spec, InterfaceSpec) else InterfaceSpec.from_config(spec)
     if s.residual is not None and s.residual not in BATCHED_BASES:
         return f"interface.residual {s.residual!r} runs per sub-env (batched: {BATCHED_BASES})"
-    if s.estimates:
-        return "interface.estimates runs a course filter and a steering identification per sub-env"
     if s.repeat != 1:
         return f"interface.repeat {s.repeat} > 1 holds decisions across sub-env episode ends"
     return None
@@ -428,11 +436,15 @@ class _BatchedBase:
     reset as the scalar interface resets it (its first action from its own ``act``), then every
     step's action comes from the same rule on arrays (adaptive-pp:
     :func:`~baselines.agents.pursuit.adaptive_lookahead_m` and
-    :func:`~tractor_gym.envs.actions.to_unit`; the constant bases keep their reset action)."""
+    :func:`~tractor_gym.envs.actions.to_unit`; the constant bases keep their reset action) or,
+    for ``chain-pp``, from each sub-env's own agent fed its row of the step's sensed info (its
+    :class:`Estimates` is a filter and an identifier per sub-env: nothing to batch)."""
 
     def __init__(self, spec: InterfaceSpec, n: int):
         self.agents = [residual_base(spec.residual, spec.residual_params) for _ in range(n)]
         self.adaptive = spec.residual == "adaptive-pp"
+        #: chain-pp: every step's action from the sub-env's agent (sensed info rows, :meth:`act`)
+        self.per_row = all(isinstance(a, ChainPursuitAgent) for a in self.agents)
         # per sub-env: look-ahead bounds (m), target speed (m/s), the action ranges
         self.lo_m, self.hi_m, self.speed_mps = np.zeros(n), np.zeros(n), np.zeros(n)
         self.ranges = np.zeros((n, 4))  # first_low, first_high, speed_low, speed_high
@@ -449,8 +461,22 @@ class _BatchedBase:
             self.ranges[k] = (c.first_low, c.first_high, c.speed_low_mps, c.speed_high_mps)
         return np.asarray(agent.act(obs, dict(info)), np.float32)
 
-    def act(self, prev: np.ndarray, speed_mps: np.ndarray, rows: np.ndarray) -> None:
-        """``prev[rows]`` <- the base action at the sensed speeds ``speed_mps`` (N,)."""
+    def act(
+        self,
+        prev: np.ndarray,
+        speed_mps: np.ndarray,
+        rows: np.ndarray,
+        sensed: Mapping[int, Mapping[str, Any]] | None = None,
+    ) -> None:
+        """``prev[rows]`` <- the base action at the sensed speeds ``speed_mps`` (N,); a per-row
+        base (chain-pp) reads ``sensed[k]``, sub-env ``k``'s :data:`Estimates.STEP_KEYS` of the
+        step (what the scalar interface's base reads of the step's info)."""
+        if self.per_row:
+            if sensed is None:
+                raise ValueError("a chain-pp base needs each sub-env's sensed info of the step")
+            for k in np.flatnonzero(rows):
+                prev[k] = np.asarray(self.agents[k].act(None, sensed[int(k)]), np.float32)
+            return
         if not self.adaptive or not rows.any():
             return
         r = self.ranges[rows]
@@ -496,6 +522,10 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
         self.base = _BatchedBase(s, n) if s.residual is not None else None
+        #: ``estimates``: one estimator per sub-env and its features (N, Estimates.N)
+        self._est = [Estimates() for _ in range(n)] if s.estimates else None
+        self._est_feat = np.zeros((n, Estimates.N), np.float32)
+        self._sensed_needed = self._est is not None or (self.base is not None and self.base.per_row)
         self._agent = self.base.agents[0] if self.base is not None else Agent()
         n_obs, n_act = env.single_observation_space.shape[0], self.single_action_space.shape[0]
         self._hist = np.zeros((n, max(s.history, 1), len(self._hist_idx)), np.float32)
@@ -540,12 +570,20 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self._has_a[k] = False
         self._cmd_prev[k] = float(obs[self._steer_cmd_idx])
         self._d_prev[k] = 0.0
+        if self.base is None and self._est is None:
+            return
+        ainfo = agent_info(info, self._agent, sub)  # as InterfaceWrapper.reset hands the interface
+        if self._est is not None:
+            self._est[k].reset(ainfo)
+            self._est_feat[k] = self._est[k].features()
         if self.base is not None:
-            self._base_action[k] = self.base.reset_row(k, obs, agent_info(info, self._agent, sub))
+            self._base_action[k] = self.base.reset_row(k, obs, ainfo)
 
     def _policy_obs(self, obs: np.ndarray) -> np.ndarray | dict[str, np.ndarray]:
         self._last_obs = obs
-        extras = [] if self.base is None else [self._base_action[:, : self._n_base]]
+        extras = [] if self._est is None else [self._est_feat]  # Interface._policy_obs's order
+        if self.base is not None:
+            extras.append(self._base_action[:, : self._n_base])
         if self.interface_spec.privileged:
             extras.append(self._truth)
         flat = policy_observations(obs, self._hist, self.interface_spec.history, extras)
@@ -573,6 +611,12 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
             col[done] = info["final_info"][key][done]
         return col
 
+    def _sensed(self, info: dict[str, Any], rows: np.ndarray) -> dict[int, dict[str, Any]]:
+        """Sub-env ``k``'s :data:`Estimates.STEP_KEYS` of this step for each row ``k`` of
+        ``rows`` (unfinished sub-envs: the top level of ``info`` is their step's)."""
+        cols = [(key, info[key]) for key in Estimates.STEP_KEYS]
+        return {int(k): {key: col[k] for key, col in cols} for k in np.flatnonzero(rows)}
+
     def step(self, actions: Any):
         s = self.interface_spec
         obs, rewards, terminated, truncated, info = self.env.step(self._env_actions(actions))
@@ -597,8 +641,13 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self._train_return += total
         if s.history:  # the observation before this step's joins the history
             self._hist = push_history(self._hist, self._last_obs, self._hist_idx)
+        sensed = self._sensed(info, ~done) if self._sensed_needed else None
+        if self._est is not None:  # Interface.observe: the estimator steps unless the episode ended
+            for k, row in sensed.items():
+                self._est[k].step(row)
+                self._est_feat[k] = self._est[k].features()
         if self.base is not None:
-            self.base.act(self._base_action, self._step_column(info, "speed_mps", done), ~done)
+            self.base.act(self._base_action, self._step_column(info, "speed_mps", done), ~done, sensed)
         pobs = self._policy_obs(step_obs)
         if done.any():
             ret = np.where(done, self._env_return, 0.0)

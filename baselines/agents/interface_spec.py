@@ -56,7 +56,8 @@ HISTORY_FIELDS: tuple[str, ...] = (
 TRUTH_FIELDS: tuple[str, ...] = REALISM_FIELDS
 TRUTH_INPUTS = ("actor", "critic")
 STEERING_BASES = ("mpc", "pp-dc")
-PURSUIT_BASES = ("adaptive-pp", "best-constant", "rpp", "paper")
+#: ``chain-pp`` (baselines.agents.chain): the look-ahead regressed on the identified steering chain
+PURSUIT_BASES = ("adaptive-pp", "best-constant", "rpp", "paper", "chain-pp")
 RESIDUAL_BASES = STEERING_BASES + PURSUIT_BASES
 
 
@@ -334,6 +335,8 @@ class Estimates:
 
     N = 4
     REIDENTIFY_STEPS = 10
+    #: the info keys :meth:`step` reads (what a batched caller must hand each sub-env's estimator)
+    STEP_KEYS: tuple[str, ...] = ("t_s", "sensed_pose", "speed_mps", "steer_rad", "steer_cmd_rad")
 
     def reset(self, info: Mapping[str, Any]) -> None:
         model, fp = nominal_parameters(info)
