@@ -135,8 +135,8 @@ def test_learned_agent_with_a_zero_residual_is_chain_pp_and_the_untrained_policy
     """The evaluator's learned agent of a ppo-chain run: with a zero policy output it drives
     exactly as chain-pp (bit-equal actions, the same detour RMSE); the untrained policy
     (init_zero, learning rate 0: the parameters as initialised) is not bit-equal, because
-    init_zero shrinks the action head 100x rather than zeroing it, but its residual stays below
-    1e-3 of the action range and its detour RMSE within 0.01 cm of chain-pp's."""
+    init_zero shrinks the action head 100x rather than zeroing it, but its env actions stay
+    within 1e-3 (normalised units) of chain-pp's and its detour RMSE within 0.01 cm."""
     from baselines.agents.learned import LearnedAgent
 
     run = _tiny_run(tmp_path, learning_rate=0.0)
@@ -155,7 +155,7 @@ def test_learned_agent_with_a_zero_residual_is_chain_pp_and_the_untrained_policy
     res, _ = run_episode(env, untrained, 3)
     n = min(len(env.sent), len(ref))
     gap = np.abs(np.array(env.sent[:n]) - np.array(ref[:n])).max()
-    assert 0.0 < gap < 1e-3 * RECIPE["interface"]["residual_scale"] * 2
+    assert 0.0 < gap < 1e-3
     rmse, ref_rmse = res["metrics"]["detour_lateral_rmse_cm"], ref_res["metrics"]["detour_lateral_rmse_cm"]
     assert rmse == pytest.approx(ref_rmse, abs=0.01)
 
