@@ -8,7 +8,7 @@ TractorAvoid-v0:
   n_timesteps: 100000
   policy: MlpPolicy
   n_envs: 4
-  vec_env: dummy           # scalar: estimates run a filter per sub-env (no batched path)
+  vec_env: dummy           # scalar, as screen T7 ran (estimates had no batched path then)
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   env_config:
     split: train

@@ -8,7 +8,7 @@ the SB3 adapter :class:`~baselines.training.sb3_vecenv.Sb3VecEnv`, which records
 as SB3's ``Monitor`` does (``monitor/batched.monitor.csv``: the env's own return, length, time,
 ``is_success``). Where the interface cannot be batched
 (:func:`~baselines.agents.interface.batch_unsupported`: a residual on ``mpc`` / ``pp-dc`` /
-``rpp``, ``estimates``, ``repeat`` > 1; e.g. ``configs/ppo-residual.yaml``), and for other env ids,
+``rpp``, ``repeat`` > 1; e.g. ``configs/ppo-residual.yaml``), and for other env ids,
 ``batched`` falls back to the scalar path, ``dummy``: N scalar envs, each through
 :class:`~baselines.agents.interface.InterfaceWrapper` and SB3's ``Monitor``
 (``monitor/<k>.monitor.csv``) in a ``DummyVecEnv``. ``subproc``: the same in subprocesses.
