@@ -686,36 +686,25 @@ def test_seeded_set_refusals_are_certified():
     assert not misses, misses
 
 
-def test_clearance_retry_resumes_the_ladder_where_it_stood(monkeypatch):
-    """bench-1414-300 (DF2204, field boundary): the boundary closes the concentric ladder, so the
-    first pass takes tangent rounding (attempt 9), whose optimised path misses clearance_min_m at
-    obstacle 0; the retry inflates that OFC, which only widens the detours the boundary already
-    closed, so its ladder starts at attempt 9: no gentler concentric detour is fitted again (it
-    was, 7 of them per side, before). The plan is the one the full re-walk gave (every plan of
-    ``benchmarks/hash_plans.py`` bit-identical) and passes the independent checks."""
-    import tractor_gym.planning.planner as planner_mod
-
-    calls, verified = [], []
-    fit, verify = planner_mod.fit_detour, planner_mod.verify_path
-
-    def spy_fit(room, geo, members, side, radius, base, rounding):
-        calls.append((bool(verified), rounding, radius / room.r_min_m))
-        return fit(room, geo, members, side, radius, base, rounding)
-
-    def spy_verify(*args, **kwargs):
-        verified.append(1)
-        return verify(*args, **kwargs)
-
-    monkeypatch.setattr(planner_mod, "fit_detour", spy_fit)
-    monkeypatch.setattr(planner_mod, "verify_path", spy_verify)
-    sc = _seeded(300)
+def test_clearance_retry_walks_the_whole_ladder_again():
+    """bench-1414-912 (seeded index 912, DF2204, field boundary): the first pass's concentric
+    detour leaves the boundary by 0.083 m; the clearance retry inflates obstacle 0's OFC by
+    0.978 m, and since its outer circle (2.44 m) is inside R (5.06 m) concentric rounding then
+    follows R + f = 6.04 m: a gentler arc whose footprint stays inside. The retry must walk the
+    whole ladder again and find that attempt 0 (concentric), as 756712c does. A retry floor that
+    started the ladder at the attempt the first pass used (tried in 3a48ae0, reverted) gave
+    attempt 9 (tangent), a path 65.104 m long. ``benchmarks/hash_plans.py``'s hash of this plan
+    at 756712c (this machine): 9c4e2dce3f79c0b6...; the figures below are 756712c's."""
+    sc = _seeded(912)
     p = plan(sc)
     assert p.status == "ok", p.reason
-    assert p.diagnostics["retries"] == 1 and p.diagnostics["detour_attempts"] == [9]
-    assert p.diagnostics["detour_mode"] == ["tangent"]
-    assert p.diagnostics["ofc_inflation_m"][0] > 0
-    first = [c for c in calls if not c[0]]
-    retry = [c for c in calls if c[0]]
-    assert any(r == "concentric" and k > 1 for _, r, k in first)  # the first pass walked it
-    assert retry and not any(r == "concentric" and k > 1 for _, r, k in retry)
+    d = p.diagnostics
+    assert d["retries"] == 1 and d["detour_attempts"] == [0]
+    assert d["detour_mode"] == ["concentric"] and [dt.side for dt in p.detours] == [-1]
+    assert d["ofc_inflation_m"][0] == pytest.approx(0.9775808679585066, abs=1e-9)
+    r = p.reference
+    assert r.length == pytest.approx(65.76550299059258, abs=1e-6)  # 65.104 with the floor
+    assert float(np.max(np.abs(r.curvature))) == pytest.approx(0.1458069823620297, abs=1e-6)
+    assert float(np.trapezoid(np.abs(r.curvature), r.s)) == pytest.approx(3.3374054886764233,
+                                                                          abs=1e-6)
     independent_checks(p, sc, PlannerConfig())

@@ -212,10 +212,6 @@ class _Planner:
         # a floor above its tightest detour where that failed the verification
         self.second_pass = False
         self.group_floor: dict[tuple[int, ...], int] = {}
-        # per group (members): the ladder attempt its detour last used (``solved_at``) and, once a
-        # clearance retry inflated OFCs, where its ladder starts (``retry_floor``, :meth:`_walk`)
-        self.solved_at: dict[tuple[int, ...], int] = {}
-        self.retry_floor: dict[tuple[int, ...], int] = {}
         self.cert: dict[str, Any] | None = None  # _certificate(), computed once
         self.infl_base = np.zeros(len(self.ofcs))  # the inflation the second pass started with
         self.blocked_cache: dict[tuple, str] = {}  # _blocked_side(), per (members, side)
@@ -267,10 +263,11 @@ class _Planner:
         touch a large obstacle when the path turns towards it) and plan again. With
         ``narrower_detours``, a fallback detour (ladder attempt > 0) whose QP fails or whose
         optimised path leaves the boundary makes the ladder walk on to the next attempt; these
-        walks are bounded by the ladder's length, not by ``max_retries``. A clearance retry
-        starts each group's ladder at the attempt its detour used (``retry_floor``): the inflation
-        only widens detours, so the ones the boundary closed before stay closed and are not fitted
-        and checked again (issue 23; every plan of ``benchmarks/hash_plans.py`` is unchanged).
+        walks are bounded by the ladder's length, not by ``max_retries``. A clearance retry walks
+        every group's ladder from its start again: inflating an OFC can make a gentler detour
+        pass where it failed before (concentric rounding follows ``R + f`` once the inflated
+        outer circle is inside ``R``), so a retry floor at the attempt the first pass used
+        (tried in 3a48ae0, reverted) changed plans, e.g. seeded index 912 (issue 23).
 
         With ``narrower_detours``, a plan this leaves infeasible gets a second pass (nothing
         planned ok by the first changes): unless the refusal certificate's necessary conditions
@@ -282,7 +279,6 @@ class _Planner:
             retries = self.retries
             self.second_pass, self.attempt_list = True, None
             self.infl_base = self.infl.copy()
-            self.retry_floor.clear()
             groups = out[1] or []
             margin = out[5].get("boundary_margin_m")
             if groups and (self.qp_failed or (margin is not None and margin < 0)):
@@ -362,7 +358,6 @@ class _Planner:
                     continue
                 break
             grouped = {i for g in groups for i in g.members}
-            self.retry_floor.update(self.solved_at)
             for j, deficit in short.items():
                 self.infl[j] += _INFLATION_GAIN * deficit + _INFLATION_EXTRA_M
                 if j not in grouped:  # a detour's swinging body touched an obstacle off the
@@ -492,8 +487,7 @@ class _Planner:
         hs = self.cfg.corridor_half_size_m
         ladder = []  # (attempt, widening): each mode's first widened, then exact
         key_g = tuple(g.members)
-        floor = max(self.exact_floor, self.group_floor.get(key_g, 0),
-                    self.retry_floor.get(key_g, 0))
+        floor = max(self.exact_floor, self.group_floor.get(key_g, 0))
         first = key_g not in self.group_floor  # its tightest detour failed the verification
         for k, att in enumerate(attempts):
             if att.mode == "stepped":  # judged on the exact footprint only
@@ -599,7 +593,6 @@ class _Planner:
                     continue
                 g.side, g.path, g.attempt, g.exact = side, path, attempt, not widen
                 g.mode = att.mode
-                self.solved_at[key_g] = attempt
                 g.reason = why if side == pref else (
                     f"{why}; that side is closed ({all_failures()[0]}), passing on the "
                     f"{side_name(side)}")
