@@ -1,4 +1,4 @@
-"""Bound: how fast the seeded set's tail could get with a perfect first clearance inflation (issue 23).
+"""Estimate (not a bound): the seeded set's tail with an oracle first clearance inflation.
 
 Run: ``PYTHONPATH=. python benchmarks/bound_first_inflation.py [--n 500] [--repeats 2]``
 
@@ -6,15 +6,18 @@ Plans every scenario of the benchmark's seeded set (``planner_scenarios.scenario
 default ``PlannerConfig`` and takes each plan's CPU time (``time.process_time``, the best of
 ``--repeats``). For every plan that made a clearance-inflation retry it plans the scenario again
 with its OFCs inflated from the start by the inflation the retries ended with (an *oracle* first
-inflation: no rule that sees only the scenario can do better than knowing the answer), and takes
-that plan's time instead. Printed: p50 / p95 / p99 of the set both ways and their ratio, and how
-many oracle plans needed no retry. Multiply the ratio by ``bench_planner.py``'s new / old ratio
-for the bound against an older commit. The oracle changes plans (a pre-inflated first pass is a
-different QP); it is a measurement, not a planner mode.
+inflation: it knows the answer a scenario-only rule would have to predict), and takes that plan's
+time instead. Printed: p50 / p95 / p99 of the set both ways and their ratio, and how many oracle
+plans needed no retry. This is an estimate, not a bound: a pre-inflated first pass is a different
+QP and may plan differently (and a rule could in principle pick a cheaper, different inflation),
+and the times are one noisy run's. Multiplying its ratio by ``bench_planner.py``'s new / old
+ratio, measured in another run on other plans' times, gives only an approximate figure against
+an older commit (percentile ratios do not compose exactly). It is a measurement, not a planner
+mode.
 
-The planner has no public way to start from a given inflation, so this script sets it on the
-planner object (``tractor_gym.planning.planner._Planner``): a benchmark's probe of the internals,
-never used by the library. Absolute times depend on the machine; nothing is asserted.
+The planner has no public way to start from a given inflation, so this script patches the
+private ``tractor_gym.planning.planner._Planner.__init__`` to set it: a benchmark's probe of the
+internals, never used by the library. Absolute times depend on the machine; nothing is asserted.
 """
 
 from __future__ import annotations
