@@ -29,6 +29,7 @@ __all__ = [
     "did_you_mean",
     "file_sha256",
     "git_commit",
+    "git_dirty",
     "info_row",
     "to_plain",
 ]
@@ -143,6 +144,25 @@ def git_commit() -> str:
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+def git_dirty(where: Path | None = None) -> bool | None:
+    """Whether the checkout holding this package (or directory ``where``) has uncommitted changes
+    (tracked files changed or untracked files git does not ignore), None when git cannot tell. :func:`git_commit` stays the
+    bare 40-hex commit (parsed and shortened by its callers); provenance documents record this
+    beside it, so a result computed on an uncommitted tree does not pass for that commit's."""
+    try:
+        out = subprocess.run(
+            ["git", "status", "--porcelain"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+            cwd=where if where is not None else Path(__file__).resolve().parent,
+        )
+        return bool(out.stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        return None
 
 
 def did_you_mean(value: Any, options: Iterable[Any], cutoff: float = 0.6) -> str:

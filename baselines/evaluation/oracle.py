@@ -38,7 +38,7 @@ from baselines.evaluation import stats
 from baselines.evaluation.episodes import plain
 from baselines.evaluation.records import episode_values
 from baselines.evaluation.workers import Task, prepare_run, run_tasks, scenario_indices
-from tractor_gym.utils import atomic_write_text, git_commit
+from tractor_gym.utils import atomic_write_text, git_commit, git_dirty
 
 __all__ = ["DEFAULT_GRID", "episode_key_of", "main", "oracle", "pick"]
 
@@ -150,6 +150,7 @@ def oracle(
             "rule": "per scenario: no collision, then success, then the lowest detour-window "
             "lateral RMSE (first grid point wins exact ties)",
             "git_commit": git_commit(),
+            "git_dirty": git_dirty(),
             "wall_time_s": round(wall, 1),
             "jobs": jobs,
             "summary": summary,

@@ -46,7 +46,7 @@ from baselines.evaluation.episodes import is_error
 from baselines.evaluation.records import episode_values
 from baselines.evaluation.rundir import EXIT_FAILED, EXIT_OK, RunDirError, RunLock, cli
 from baselines.evaluation.workers import Task, prepare_run, run_tasks, scenario_indices
-from tractor_gym.utils import atomic_write_text, git_commit, to_plain
+from tractor_gym.utils import atomic_write_text, git_commit, git_dirty, to_plain
 
 __all__ = ["GRIDS", "main", "score_key", "tune"]
 
@@ -268,6 +268,7 @@ def _tune(
             "command": command,
             "date": now.isoformat(),
             "git_commit": git_commit(),
+            "git_dirty": git_dirty(),
             "wall_time_s": round(wall, 1),
             "jobs": jobs,
             "grid": spec["grid"],

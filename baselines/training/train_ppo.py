@@ -61,12 +61,12 @@ from baselines.training.config import (
 from baselines.training.curves import summarize_seeds, write_learning_curve
 from baselines.training.envs import make_env, scalar_reason
 from baselines.training.policy_init import init_policy_mean
-from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit, to_plain
+from tractor_gym.utils import atomic_write_bytes, atomic_write_text, git_commit, git_dirty, to_plain
 
 __all__ = ["init_policy_mean", "load_hyperparams", "main", "make_env", "parse_seeds", "train"]
 
 
-def _versions() -> dict[str, str]:
+def _versions() -> dict[str, str | bool | None]:
     import gymnasium
     import stable_baselines3  # optional heavy dependencies (the rl extra)
     import torch
@@ -76,6 +76,7 @@ def _versions() -> dict[str, str]:
         "python": platform.python_version(),
         "tractor_gym": tractor_gym.__version__,
         "git_commit": commit,
+        "git_dirty": git_dirty(),
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
         "gymnasium": gymnasium.__version__,
