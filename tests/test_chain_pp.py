@@ -228,3 +228,115 @@ def test_agents_pickle_mid_episode_and_act_the_same():
     twin = pickle.loads(pickle.dumps(agent))
     np.testing.assert_array_equal(twin.act(obs, info), agent.act(obs, info))
     assert twin.chain() == agent.chain()
+
+
+def test_each_fold_is_fitted_without_its_own_scenarios():
+    """Fold j's coefficients are the least squares of the scenarios with index % k != j only (an
+    outlier planted in fold 0 moves every other fold's fit but not fold 0's)."""
+    doc, x, _ = _oracle(n=60)
+    rng = np.random.default_rng(1)
+    idx = rng.permutation(200)[:60]  # not 0..n-1: the fold is the index's, not the row's
+    for s, i in zip(doc["scenarios"], idx):
+        s["index"] = int(i)
+    doc["scenarios"][int(np.flatnonzero(idx % 5 == 0)[0])]["params"]["lookahead_wb"] = 50.0
+    y = np.log([s["params"]["lookahead_wb"] for s in doc["scenarios"]])
+    out = fit_rule_doc(doc, folds=5, features=x)
+    for j, fold in enumerate(out["cross_fit"]["folds"]):
+        keep = idx % 5 != j
+        a, b = fit_least_squares(x[keep], y[keep])
+        assert fold["intercept"] == pytest.approx(a, abs=1e-9)
+        np.testing.assert_allclose([fold["coef"][k] for k in CHAIN_FEATURES], b, atol=1e-9)
+    full, _ = fit_least_squares(x, y)
+    assert abs(out["cross_fit"]["folds"][0]["intercept"] - full) > 0.05  # the outlier is out of it
+
+
+def test_the_fitting_block_counts_the_clamp_and_both_r2():
+    doc, x, _ = _oracle(n=60)
+    labs = [s["params"]["lookahead_wb"] for s in doc["scenarios"]]
+    doc["scenarios"][0]["params"]["lookahead_wb"] = 0.3  # a label at the grid's lower edge
+    doc["scenarios"][1]["params"]["lookahead_wb"] = 1.5
+    f = fit_rule_doc(doc, folds=5, features=x)["fitting"]
+    rule = LookaheadRule(-2.5, (2.0, 0.9, -0.2, 0.9), 0.3, 1.5)
+    z = rule.log_lookahead_wb(x)
+    assert f["labels_at_l_min"] >= 1 and f["labels_at_l_max"] >= 1
+    assert f["labels_at_l_min"] == int(np.isclose([0.3, 1.5, *labs[2:]], 0.3).sum())
+    # the synthetic truth puts some predictions beyond the clamp: the counts see them
+    assert f["predictions_below_l_min"] + f["predictions_above_l_max"] >= 1
+    assert f["predictions_below_l_min"] == pytest.approx(int((z < math.log(0.3)).sum()), abs=2)
+    assert f["r2_log_lookahead_clamped"] != f["r2_log_lookahead"]
+    assert 0.0 < f["cv_r2_log_lookahead_clamped"] <= 1.0
+
+
+@pytest.mark.parametrize(
+    "edit,match",
+    [
+        (lambda d: d["scenarios"].__setitem__(0, "x"), r"scenarios\[0\] must be a mapping"),
+        (lambda d: d["scenarios"][1].pop("params"), r"scenarios\[1\] \(index 1\) 'params'"),
+        (lambda d: d["scenarios"][2]["params"].__setitem__("lookahead_wb", 0.0), r"scenarios\[2\].*> 0"),
+        (lambda d: d["scenarios"][2]["params"].__setitem__("lookahead_wb", "0.4"), r"lookahead_wb"),
+        (lambda d: d["scenarios"][2]["params"].__setitem__("lookahead_wb", math.nan), r"finite"),
+        (lambda d: d["scenarios"][3].__setitem__("index", 1), r"scenarios\[3\] 'index' 1 repeats scenarios\[1\]"),
+        (lambda d: d["scenarios"][3].__setitem__("index", True), r"'index' must be an integer"),
+        (lambda d: d.pop("split"), r"'split'"),
+    ],
+)
+def test_the_fit_names_the_bad_scenario_and_field(edit, match):
+    doc, x, _ = _oracle(n=20)
+    edit(doc)
+    with pytest.raises(ValueError, match=match):
+        fit_rule_doc(doc, features=x)
+
+
+def test_the_command_exits_2_with_one_line_on_a_bad_oracle(tmp_path, capsys):
+    import json
+
+    doc, _, _ = _oracle(n=20)
+    doc["scenarios"][4] = {"index": 4}
+    (tmp_path / "oracle.json").write_text(json.dumps(doc))
+    assert main([str(tmp_path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "scenarios[4] (index 4) 'params'" in err
+
+
+def test_the_score_reports_clamped_and_unclamped_r2():
+    from baselines.evaluation.chain_rule import score_rule
+
+    doc, x, (a, b) = _oracle(n=40, split="test")  # scoring on test is allowed
+    rule = LookaheadRule(a, tuple(b), 0.3, 1.5)
+    ident = {"split": "test", "rows": [
+        {"index": s["index"], "nominal_speed_mps": float(x[k, 3]),
+         "at_start": {"chain": [float(v) for v in x[k, :3]]}}
+        for k, s in enumerate(doc["scenarios"])]}
+    out = score_rule(doc, rule, features=x, identified=ident)
+    t = out["true_chain"]
+    assert t["n"] == 40 and t["r2_unclamped"] > 0.99
+    assert out["identified_at_detour_start"] == t  # fed the same chain: the same figures
+    with pytest.raises(ValueError, match="split"):
+        score_rule(doc, rule, features=x, identified={**ident, "split": "val"})
+
+
+def test_git_dirty_marks_uncommitted_changes(tmp_path):
+    """Provenance records ``git_dirty`` beside the 40-hex ``git_commit``: a fit on a tree with
+    uncommitted changes does not pass for that commit's."""
+    import shutil
+    import subprocess
+
+    from tractor_gym.utils import git_dirty
+
+    if shutil.which("git") is None:
+        pytest.skip("no git")
+    assert git_dirty(tmp_path) is None  # not a checkout
+    env = {"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+           "GIT_COMMITTER_EMAIL": "t@t", "HOME": str(tmp_path), "PATH": __import__("os").environ["PATH"]}
+    run = lambda *a: subprocess.run(["git", *a], cwd=tmp_path, env=env, check=True,  # noqa: E731
+                                    capture_output=True)
+    run("init", "-q")
+    (tmp_path / "f.py").write_text("a = 1\n")
+    run("add", "f.py")
+    run("commit", "-q", "-m", "c")
+    assert git_dirty(tmp_path) is False
+    (tmp_path / "f.py").write_text("a = 2\n")
+    assert git_dirty(tmp_path) is True
+    run("checkout", "-q", "f.py")
+    (tmp_path / "new.py").write_text("b = 1\n")  # untracked, not ignored: code the commit lacks
+    assert git_dirty(tmp_path) is True
