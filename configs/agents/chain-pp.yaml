@@ -1,6 +1,6 @@
 # Fitted look-ahead rule of `chain-pp` / `chain-pp-truth` (baselines/agents/chain.py).
-# Written by: python -m baselines.chain_rule /work/runs5/oracle-val100
-# Date: 2026-12-21T20:34:54+00:00  (git 756712c3244732f1ccc96c1260f43f17fead3f5e, 100 val oracle labels, realism field; R^2 of log L 0.838, cross-validated 0.820)
+# Written by: python -m baselines.chain_rule /work/runs5/oracle-val100 --overwrite
+# Date: 2026-12-21T21:19:49+00:00  (git a2cd0f9def9d1a912d7cb61fa40da430ab4e4c8b, 100 val oracle labels, realism field; R^2 of log L unclamped / clamped 0.838 / 0.854, cross-validated 0.820 / 0.839)
 agent: chain-pp
 params:
   intercept: -2.5358323607453106
@@ -34,9 +34,21 @@ fitting:
   residual_std_log_lookahead: 0.14184773932494296
   cv_r2_log_lookahead: 0.8201199920589523
   cv_residual_std_log_lookahead: 0.14933514305260437
-  command: python -m baselines.chain_rule /work/runs5/oracle-val100
-  date: '2026-12-21T20:34:54+00:00'
-  git_commit: 756712c3244732f1ccc96c1260f43f17fead3f5e
+  r2_note: 'r2_log_lookahead / cv_r2_log_lookahead: against the unclamped linear form a + b . x; the *_clamped
+    ones: against the deployed rule (clamped to [l_min_wb, l_max_wb]); labels at the grid''s edges are
+    censored (the best may lie beyond)'
+  r2_log_lookahead_clamped: 0.8542576787775384
+  cv_r2_log_lookahead_clamped: 0.8389619596335781
+  predictions_below_l_min: 8
+  predictions_above_l_max: 0
+  cv_predictions_below_l_min: 8
+  cv_predictions_above_l_max: 0
+  labels_at_l_min: 18
+  labels_at_l_max: 1
+  command: python -m baselines.chain_rule /work/runs5/oracle-val100 --overwrite
+  date: '2026-12-21T21:19:49+00:00'
+  git_commit: a2cd0f9def9d1a912d7cb61fa40da430ab4e4c8b
+  git_dirty: false
 cross_fit:
   rule: fold j = the scenarios with index % 5 == j; fold j's fit saw every other scenario
   n_folds: 5
