@@ -340,3 +340,35 @@ def test_git_dirty_marks_uncommitted_changes(tmp_path):
     run("checkout", "-q", "f.py")
     (tmp_path / "new.py").write_text("b = 1\n")  # untracked, not ignored: code the commit lacks
     assert git_dirty(tmp_path) is True
+
+
+def test_cross_fitted_rows_run_only_on_the_split_they_were_fitted_on(monkeypatch, tmp_path):
+    """chain-pp-cv resets on val (the fit's split and hash: this code's val hash is the YAML's);
+    on test it refuses (a "cv" row there would not be cross-validation); a YAML whose n_folds
+    disagrees with its folds, or whose split hash is not this code's, is refused naming both."""
+    import yaml
+
+    import baselines.agents.chain as chain_mod
+
+    agent = CrossFittedChainAgent()
+    assert agent.fitted.n_folds == len(agent.fold_rules) == 5
+    env = _env(agent)
+    _, info = env.reset(seed=3, options={"index": 3})
+    agent.reset(strip_info({**info, **env.rich_info()}))  # the shipped fit: val, this hash
+    test_env = make_env(effective_config(agent, "test", "df2204", "field"))
+    _, info = test_env.reset(seed=3, options={"index": 3})
+    with pytest.raises(ValueError, match=r"fitted on split 'val'.*split 'test'"):
+        agent.reset(strip_info({**info, **test_env.rich_info()}))
+    test_env.close()
+    doc = read_yaml_file(chain_mod.agent_config_path("chain-pp"), "chain-pp", mapping=True)
+    path = tmp_path / "chain-pp.yaml"
+    monkeypatch.setattr(chain_mod, "agent_config_path", lambda name: path)
+    path.write_text(yaml.safe_dump({**doc, "cross_fit": {**doc["cross_fit"], "n_folds": 4}}))
+    with pytest.raises(ValueError, match="n_folds 4 does not match the 5 folds"):
+        CrossFittedChainAgent()
+    path.write_text(yaml.safe_dump({**doc, "fitting": {**doc["fitting"], "split_hash": "ab" * 32}}))
+    bad = CrossFittedChainAgent()
+    _, info = env.reset(seed=3, options={"index": 3})
+    with pytest.raises(ValueError, match=r"hash abab.*this code's split has hash"):
+        bad.reset(strip_info({**info, **env.rich_info()}))
+    env.close()

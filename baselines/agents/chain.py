@@ -37,6 +37,7 @@ import numpy as np
 
 from baselines.agents.base import Agent, action_mapper_from, agent_config_path, load_agent_params
 from baselines.agents.interface_spec import Estimates
+from tractor_gym.envs import TractorAvoidEnv
 from tractor_gym.limits import read_yaml_file
 
 __all__ = [
@@ -50,6 +51,7 @@ __all__ = [
     "LookaheadRule",
     "build_chain",
     "cross_fit_rules",
+    "fitted_split",
 ]
 
 #: the rule's inputs, in order (SI units in the names)
@@ -236,13 +238,73 @@ def cross_fit_rules(name: str = CONFIG_NAME) -> list[dict[str, Any]]:
     return folds
 
 
+@dataclasses.dataclass(frozen=True)
+class FittedSplit:
+    """What the cross-fitted rows were fitted on (the YAML's ``fitting`` and ``cross_fit``)."""
+
+    split: str
+    split_hash: str
+    vehicle: str
+    realism: Any
+    n_folds: int
+
+
+def fitted_split(name: str = CONFIG_NAME) -> FittedSplit:
+    """The split, split hash, vehicle, realism and fold count ``configs/agents/<name>.yaml``'s
+    cross-fit was made on; a ValueError naming the field when one is missing or the fold count
+    does not match the folds listed."""
+    path = agent_config_path(name)
+    folds = cross_fit_rules(name)
+    data = read_yaml_file(path, "agent config", mapping=True)
+    fit, cross = data.get("fitting") or {}, data.get("cross_fit") or {}
+    n = cross.get("n_folds")
+    if isinstance(n, bool) or not isinstance(n, int) or n != len(folds):
+        raise ValueError(f"{path}: cross_fit.n_folds {n!r} does not match the {len(folds)} folds listed")
+    for key in ("split", "split_hash"):
+        if not isinstance(fit.get(key), str) or not fit.get(key):
+            raise ValueError(f"{path}: fitting.{key} must name what the folds were fitted on, got {fit.get(key)!r}")
+    return FittedSplit(fit["split"], fit["split_hash"], str(fit.get("vehicle") or "df2204"),
+                       fit.get("realism", "field"), n)
+
+
+_SPLIT_HASHES: dict[tuple, str] = {}  # (split, vehicle, realism, action type) -> hash, per process
+
+
+def _check_fitted_split(agent: ChainPursuitAgent, fitted: FittedSplit, info: Mapping[str, Any]) -> None:
+    """A cross-fitted row is cross-validation only on the split its folds were fitted on: the
+    episode's split must be the fit's, and this code's hash of that split (the fit's vehicle and
+    realism; computed once per process) the fit's ``split_hash``. Else a ValueError naming both.
+    (The reset info does not say the run's realism: the hash checks the split's content.)"""
+    split = str(info.get("split", ""))
+    if split != fitted.split:
+        raise ValueError(f"{agent.name}: its folds were fitted on split {fitted.split!r}, this "
+                         f"episode is on split {split!r}; a cross-fitted row is CV only there")
+    key = (fitted.split, fitted.vehicle, repr(fitted.realism), agent.env_config.get("action_type"))
+    if key not in _SPLIT_HASHES:
+        env = TractorAvoidEnv(config={**agent.env_config, "split": fitted.split,
+                                      "vehicle": fitted.vehicle, "realism": fitted.realism})
+        try:
+            _SPLIT_HASHES[key] = env.split_hash(fitted.split)
+        finally:
+            env.close()
+    if _SPLIT_HASHES[key] != fitted.split_hash:
+        raise ValueError(f"{agent.name}: its folds were fitted on split {fitted.split!r} with hash "
+                         f"{fitted.split_hash}, this code's split has hash {_SPLIT_HASHES[key]}")
+
+
 class CrossFittedChainAgent(ChainPursuitAgent):
-    """``chain-pp-cv``: ``chain-pp`` with each scenario's fold fit (a cross-validation row)."""
+    """``chain-pp-cv``: ``chain-pp`` with each scenario's fold fit (a cross-validation row);
+    :func:`_check_fitted_split` at every reset."""
 
     name = "chain-pp-cv"
 
     def __init__(self) -> None:
         super().__init__(**load_agent_params(CONFIG_NAME, CHAIN_DEFAULTS), folds=cross_fit_rules())
+        self.fitted = fitted_split()
+
+    def reset(self, info: dict) -> None:
+        _check_fitted_split(self, self.fitted, info)
+        super().reset(info)
 
 
 class CrossFittedChainTruthAgent(ChainPursuitTruthAgent):
@@ -252,6 +314,11 @@ class CrossFittedChainTruthAgent(ChainPursuitTruthAgent):
 
     def __init__(self) -> None:
         super().__init__(**load_agent_params(CONFIG_NAME, CHAIN_DEFAULTS), folds=cross_fit_rules())
+        self.fitted = fitted_split()
+
+    def reset(self, info: dict) -> None:
+        _check_fitted_split(self, self.fitted, info)
+        super().reset(info)
 
 
 CHAIN_AGENTS: dict[str, type[ChainPursuitAgent]] = {
