@@ -25,10 +25,12 @@ A runner checks that it still owns the lock before every write (:meth:`RunLock.c
 laptop lid, a preempted node) stops with :class:`LockLost` and writes nothing more. A second
 runner fails at once with :class:`RunDirBusy`.
 
-A ``--jobs 1`` run forks its one worker while the heartbeat thread runs: each beat holds
-``_BEAT_GUARD``, and an ``os.register_at_fork`` hook takes it before every fork, so a child is
-never forked in the middle of a beat (holding a lock or a half-done write that the thread,
-absent in the child, would never finish).
+A ``--jobs 1`` run forks its one worker while the heartbeat thread runs: each beat (reading the
+lock file, ``os.utime``) holds ``_BEAT_GUARD``, and an ``os.register_at_fork`` hook takes it
+before every fork, so a child is never forked in the middle of a beat, while that thread holds a
+lock (an open file object's, the C library's) that the thread, absent in the child, would never
+release. The hook blocks every fork of the process while a beat runs: a beat stuck on hung
+storage (e.g. a dead network mount) blocks forks too, until it returns.
 
 """
 
