@@ -8,7 +8,7 @@ dead time and lag stay within ``TOL`` of the truth up to the detour's start (``s
 None: never settled before the detour), and the identified chain at
 the first detour window's start and at the last window's end, with the look-ahead the rule gives
 for it beside the look-ahead it gives for the true chain. Prints the summary as JSON and writes
-every episode's row with ``--out FILE``.
+every episode's row with ``--out FILE`` (an existing one only with ``--overwrite``).
 
     python benchmarks/chain_identification.py --split val --episodes 100 --out runs/chain-ident-val.json
 """
@@ -25,6 +25,7 @@ import numpy as np
 from baselines.agents.base import agent_info
 from baselines.agents.chain import CHAIN_FEATURES, build_chain
 from baselines.evaluation.episodes import effective_config, make_env
+from tractor_gym.generator import SPLITS
 from tractor_gym.utils import atomic_write_text
 
 CHAIN = CHAIN_FEATURES[:3]
@@ -122,16 +123,27 @@ def summary(rows: list[dict]) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--split", default="val")
+    p.add_argument("--split", default="val", help=f"one of {', '.join(SPLITS)}")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--realism", default="field")
     p.add_argument("--out", default=None, help="JSON file for the rows and the summary")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     a = p.parse_args(argv)
     if a.episodes < 1:
         print(f"error: --episodes must be >= 1, got {a.episodes}", file=sys.stderr)
         return 2
+    if a.split not in SPLITS:
+        print(f"error: --split must be one of {', '.join(SPLITS)}, got {a.split!r}", file=sys.stderr)
+        return 2
+    if a.out and Path(a.out).exists() and not a.overwrite:
+        print(f"error: --out {a.out} exists: pass --overwrite to replace it", file=sys.stderr)
+        return 2
     agent = build_chain("chain-pp")
-    env = make_env(effective_config(agent, a.split, "df2204", a.realism))
+    try:
+        env = make_env(effective_config(agent, a.split, "df2204", a.realism))
+    except ValueError as exc:  # e.g. an unknown --realism
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     try:
         rows = [episode(env, agent, i) for i in range(a.episodes)]
     finally:

@@ -372,3 +372,19 @@ def test_cross_fitted_rows_run_only_on_the_split_they_were_fitted_on(monkeypatch
     with pytest.raises(ValueError, match=r"hash abab.*this code's split has hash"):
         bad.reset(strip_info({**info, **env.rich_info()}))
     env.close()
+
+
+def test_chain_identification_refuses_an_unknown_split_and_an_existing_out(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "chain_identification.py"
+    spec = importlib.util.spec_from_file_location("chain_identification", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--split", "tset"]) == 2
+    assert capsys.readouterr().err == "error: --split must be one of train, val, test, got 'tset'\n"
+    out = tmp_path / "ident.json"
+    out.write_text("{}")
+    assert mod.main(["--out", str(out), "--episodes", "1"]) == 2
+    assert "--overwrite" in capsys.readouterr().err and out.read_text() == "{}"
