@@ -388,3 +388,12 @@ def test_chain_identification_refuses_an_unknown_split_and_an_existing_out(tmp_p
     out.write_text("{}")
     assert mod.main(["--out", str(out), "--episodes", "1"]) == 2
     assert "--overwrite" in capsys.readouterr().err and out.read_text() == "{}"
+
+
+def test_the_score_names_a_bad_identification_row():
+    from baselines.evaluation.chain_rule import score_rule
+
+    doc, x, (a, b) = _oracle(n=20, split="test")
+    ident = {"split": "test", "rows": [{"index": 3, "at_start": {"chain": [0.2]}}]}
+    with pytest.raises(ValueError, match=r"row of index 3 needs at_start\.chain"):
+        score_rule(doc, LookaheadRule(a, tuple(b), 0.3, 1.5), features=x, identified=ident)

@@ -244,8 +244,15 @@ def score_rule(
         have = [k for k, i in enumerate(idx) if (rows.get(i) or {}).get("at_start")]
         if not have:
             raise ValueError("the identification file holds no row of the oracle's scenarios")
-        xi = np.array([[*rows[idx[k]]["at_start"]["chain"], rows[idx[k]]["nominal_speed_mps"]]
-                       for k in have], float)
+        xi = np.empty((len(have), len(CHAIN_FEATURES)))
+        for row, k in enumerate(have):
+            r = rows[idx[k]]
+            try:
+                xi[row] = [*r["at_start"]["chain"], r["nominal_speed_mps"]]
+            except (KeyError, TypeError, ValueError) as exc:
+                raise ValueError(f"the identification file's row of index {idx[k]} needs "
+                                 "at_start.chain (3 numbers) and nominal_speed_mps, got "
+                                 f"{r!r:.80} ({type(exc).__name__}: {exc})") from None
         out["identified_at_detour_start"] = rule_fit_stats(rule, xi, lab[have])
     return out
 
