@@ -260,6 +260,7 @@ def summarize(
             "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "command": run.get("command"),
             "git_commit": first_rec.get("git_commit"),
+            "git_dirty": first_rec.get("git_dirty"),
             "tractor_gym_version": first_rec.get("tractor_gym_version"),
             "ranking_rule": RULE_TEXT,
             "bootstrap": {"resamples": resamples, "seed": seed, "strata": BOOTSTRAP_STRATUM},

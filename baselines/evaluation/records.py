@@ -216,6 +216,7 @@ def write_csv(path: Path, records: Sequence[Mapping]) -> None:
         "env_config_hash",
         "split_hash",
         "git_commit",
+        "git_dirty",
         "tractor_gym_version",
     ]
     if any(is_error(r) for r in records):

@@ -60,7 +60,7 @@ from baselines.evaluation.processes import (
     single_worker_context,
 )
 from tractor_gym.generator import split_size
-from tractor_gym.utils import canonical_json, git_commit
+from tractor_gym.utils import canonical_json, git_commit, git_dirty
 
 __all__ = [
     "EpisodeWorker",
@@ -218,7 +218,7 @@ def prepare_run(
     configs: dict[str, dict[str, Any]] = {}
     meta: dict[str, dict[str, Any]] = {}
     cache: dict[str, tuple[str, str, dict[str, Any]]] = {}
-    commit = git_commit()
+    commit, dirty = git_commit(), git_dirty()
     for key, agent in agents.items():
         name = getattr(agent, "name", None)
         if not isinstance(name, str) or not name:
@@ -257,6 +257,7 @@ def prepare_run(
             "uses_map": bool(getattr(agent, "uses_map", False)),
             "privileged": is_privileged(agent),
             "git_commit": commit,
+            "git_dirty": dirty,
             "tractor_gym_version": tractor_gym.__version__,
             "env_id": ENV_ID,
             "env_config": plain(cfg),
