@@ -13,6 +13,7 @@ from baselines.agents.base import action_mapper_from, strip_info
 from baselines.agents.learned import ppo_members
 from baselines.agents.pursuit import ConstantPursuitAgent, RegulatedPursuitAgent, build_builtin
 from baselines.evaluation.episodes import TIMING_FIELDS
+from tractor_gym.utils import git_dirty
 
 CLASSICAL = ("paper", "best-constant", "adaptive-pp", "rpp", "stanley")
 
@@ -109,6 +110,7 @@ def test_evaluate_is_deterministic_and_records_fields():
     ):
         assert key in r, key
     assert r["scenario_id"] == "val/3" and r["split"] == "val"
+    assert "git_dirty" in r and r["git_dirty"] is git_dirty()  # the checkout's state, recorded
     assert len(r["env_config_hash"]) == 64 and len(r["split_hash"]) == 64
     assert set(r["strata"]) == {"n_obstacles", "placement", "size", "shape", "difficulty"}
     for key in (
