@@ -33,11 +33,11 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
+import gymnasium as gym
 import numpy as np
 
 from baselines.agents.base import Agent, action_mapper_from, agent_config_path, load_agent_params
 from baselines.agents.interface_spec import Estimates
-from tractor_gym.envs import TractorAvoidEnv
 from tractor_gym.limits import read_yaml_file
 
 __all__ = [
@@ -281,10 +281,10 @@ def _check_fitted_split(agent: ChainPursuitAgent, fitted: FittedSplit, info: Map
                          f"episode is on split {split!r}; a cross-fitted row is CV only there")
     key = (fitted.split, fitted.vehicle, repr(fitted.realism), agent.env_config.get("action_type"))
     if key not in _SPLIT_HASHES:
-        env = TractorAvoidEnv(config={**agent.env_config, "split": fitted.split,
-                                      "vehicle": fitted.vehicle, "realism": fitted.realism})
+        env = gym.make("TractorAvoid-v0", config={**agent.env_config, "split": fitted.split,
+                                                  "vehicle": fitted.vehicle, "realism": fitted.realism})
         try:
-            _SPLIT_HASHES[key] = env.split_hash(fitted.split)
+            _SPLIT_HASHES[key] = env.unwrapped.split_hash(fitted.split)
         finally:
             env.close()
     if _SPLIT_HASHES[key] != fitted.split_hash:
