@@ -205,3 +205,68 @@ def test_a_sub_env_reset_through_envs_itself_is_bound_at_the_next_step():
         assert np.array_equal(obs[0], scalar.step(a[0])[0])
     assert envs.envs[0].holds_state(envs._sv[0], envs._tv[0], envs._ev[0])
     assert envs.batched_steps > 0
+
+
+@pytest.mark.parametrize("route", ["call", "direct"])
+def test_a_sub_env_stepped_outside_the_vector_env_is_read_again(route):
+    """Steps through ``call("step", ...)`` or ``envs.envs[k].step`` draw new random blocks the
+    compiled loop would otherwise read stale (out of bounds): the next vector step reads the
+    sub-env's arrays again, and every sub-env goes on bit-equal to a scalar env."""
+    cfg = {"split": "val", "realism": "field", "max_lateral_error_m": 50.0}
+    envs = _vec(2, cfg, AutoresetMode.NEXT_STEP)
+    envs.reset(seed=[3, 4], options={"index": [1, 2]})
+    scalars = [_scalar(cfg) for _ in range(2)]
+    for k, env in enumerate(scalars):
+        env.reset(seed=3 + k, options={"index": 1 + k})
+    a = np.array([[0.0, 0.3], [0.05, 0.3]], np.float32)
+    for _ in range(40):
+        if route == "call":
+            envs.call("step", a[0])
+        else:
+            for env in envs.envs:
+                env.step(a[0])
+        for env in scalars:
+            env.step(a[0])
+    before = envs.batched_steps
+    for _ in range(40):
+        obs = envs.step(a)[0]
+        for k, env in enumerate(scalars):
+            assert np.array_equal(obs[k], env.step(a[k])[0]), k
+    assert envs.batched_steps > before  # the compiled loop took them again
+
+
+def test_an_episode_ended_outside_the_vector_env_must_be_reset_first():
+    cfg = {"split": "val", "realism": "ideal", "max_lateral_error_m": 0.05}
+    envs = _vec(2, cfg, AutoresetMode.NEXT_STEP)
+    envs.reset(seed=[1, 2])
+    sub = envs.envs[0]
+    while not sub.episode_ended:
+        sub.step(np.array([1.0, 0.5], np.float32))  # steers off the path: ends
+    with pytest.raises(RuntimeError, match="sub-env 0's episode was ended by a step outside"):
+        envs.step(np.zeros((2, 2), np.float32))
+    envs.call("reset", seed=5)
+    envs.step(np.zeros((2, 2), np.float32))
+
+
+def test_sweep_every_step_set_after_reset_takes_the_python_step():
+    """``sim.sweep_every_step`` (the check that the prefilter does not matter) is honoured by the
+    batched step even when set after the reset: the sub-env takes the scalar env's own step."""
+    cfg = {"split": "val", "realism": "field"}
+    envs = _vec(2, cfg, AutoresetMode.NEXT_STEP)
+    envs.reset(seed=[1, 2])
+    envs.envs[1].sim.sweep_every_step = True
+    a = np.zeros((2, 2), np.float32)
+    envs.step(a)
+    python_before = envs.python_steps
+    for _ in range(20):
+        envs.step(a)
+    assert envs.python_steps - python_before >= 20  # sub-env 1 every step
+
+
+def test_complex_actions_are_refused_before_any_sub_env_moves():
+    envs = _vec(2, {"split": "val"}, AutoresetMode.NEXT_STEP)
+    envs.reset(seed=[1, 2])
+    t = envs._sv.copy()
+    with pytest.raises(ValueError, match="real numbers"):
+        envs.step(np.zeros((2, 2), np.complex128))
+    assert np.array_equal(envs._sv, t)

@@ -387,6 +387,9 @@ class TractorAvoidEnv(gym.Env):
         #: episodes started (completed resets): the batched env rebinds a sub-env whose count
         #: moved behind its back (a reset through ``envs.envs[k]`` itself)
         self.resets = 0
+        #: control steps taken (:meth:`advance`, :meth:`step`): the batched env notices a sub-env
+        #: stepped outside it (``envs.envs[k].step``, ``call("step", ...)``) and re-reads its arrays
+        self.advances = 0
         self._final_metrics: dict[str, Any] = {}
         self.action_mapper: ActionMapper | None = None
         # the episode's rich objects (see rich_info), set at every reset
@@ -733,9 +736,15 @@ class TractorAvoidEnv(gym.Env):
         obs, row, reward, terminated, truncated = sim.env_step(
             self._ev, rec.series_buffer(), first, v_cmd, a0, a1, clipped
         )
+        self.advances += 1
         if terminated or truncated:
             self.end_episode(row)
         return obs, reward, terminated, truncated, row
+
+    @property
+    def episode_ended(self) -> bool:
+        """Whether the current episode has ended (a step needs a reset first)."""
+        return self._done
 
     def end_episode(self, row: np.ndarray) -> None:
         """Close the episode that the step with step-info ``row`` ended (its metrics); for

@@ -16,10 +16,12 @@ series buffer) take the scalar env's own step,
 sub-env's episode equals the scalar env's for the same split, index, seed and actions.
 ``batched_steps`` / ``python_steps`` count the sub-env steps of each kind. The step info comes
 as typed columns of the rows (no per-sub-env dict, no ``dtype=object`` columns); the scenario
-source (plans and collision worlds) is shared by the sub-envs, with the plan store. A sub-env
-reset behind the vector env's back (``call("reset", ...)``) is bound again; one reset through
-``envs.envs[k]`` directly is not: reset sub-envs through the vector env. A sub-env's
-``sim.sweep_every_step`` is read at its reset.
+source (plans and collision worlds) is shared by the sub-envs, with the plan store. Before
+each step the vector env takes in what happened to a sub-env behind its back: a reset
+(``call("reset", ...)`` or ``envs.envs[k].reset(...)``: its new arrays are bound), steps
+(``call("step", ...)``, ``envs.envs[k].step(...)``: the arrays they drew are read again) and
+``sim.sweep_every_step``; a sub-env whose episode such a step ended must be reset first
+(RuntimeError).
 
 Sub-env resets follow the scalar env's rules (``docs/env.md``: a seed is a seed, ``seed % N``,
 ``options["index"]``), per sub-env; an unseeded sub-env skips the scenarios the others play, so
@@ -218,7 +220,9 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         self._force = np.zeros(n, dtype=bool)  # the simulator sweeps every step: Python
         self._free = np.zeros(n, dtype=bool)  # the last step ran in the compiled loop
         self._status = np.zeros(n, dtype=np.int64)
-        self._bound_resets = np.zeros(n, dtype=np.int64)  # sub-env k's resets when it was bound
+        # sub-env k's resets / advances when the batch last read its arrays (_sync_sub_envs)
+        self._bound_resets = [0] * n  # Python lists: read per sub-env before every step
+        self._bound_advances = [0] * n
         #: sub-env steps run in the compiled loop / by the sub-env's own (Python) step
         self.batched_steps = 0
         self.python_steps = 0
@@ -276,6 +280,13 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         self._amap[k] = env.action_ranges
         self._force[k] = env.sim.sweep_every_step
         self._free[k] = False
+        self._read_arrays(k)
+
+    def _read_arrays(self, k: int) -> None:
+        """Sub-env ``k``'s current arrays into the typed lists (after a reset, or steps that
+        may have drawn new random blocks or grown the series buffer)."""
+        env = self.envs[k]
+        self._bound_advances[k] = env.advances
         if self._lists is not None:
             for lst, arr in zip(self._lists, env.kernel_arrays, strict=True):
                 sk.list_set(lst, k, arr)
@@ -336,7 +347,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        self._rebind_moved()
+        self._sync_sub_envs(strict=True)
         n = self.num_envs
         acts = np.asarray(actions)
         if acts.shape != (n, *self.single_action_space.shape):
@@ -344,9 +355,9 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
                 f"actions must have shape ({n}, {self.single_action_space.shape[0]}), "
                 f"got {acts.shape}"
             )
-        bad = ~np.isfinite(acts).all(axis=1) if acts.dtype.kind in "fc" else None
-        if bad is None and acts.dtype.kind not in "iub":
-            raise ValueError(f"actions must be numbers, got dtype {acts.dtype}")
+        if acts.dtype.kind not in "fiub":  # complex too: before any sub-env moves
+            raise ValueError(f"actions must be real numbers, got dtype {acts.dtype}")
+        bad = ~np.isfinite(acts).all(axis=1) if acts.dtype.kind == "f" else None
         if bad is not None and bad.any():  # before any sub-env moves: the batch stays in step
             k = int(np.flatnonzero(bad)[0])
             raise ValueError(f"actions[{k}] must be finite, got {acts[k].tolist()}")
@@ -380,9 +391,8 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
             normals_l, sensor_l, series_l = lists[4], lists[5], lists[7]
             for k in slow:
                 env = envs[k]
-                if free[k]:
-                    env.sim.after_free_steps()
                 o, r, te, tr, row = env.advance(acts[k])
+                self._bound_advances[k] = env.advances
                 obs[k] = o
                 rewards[k] = r
                 terminated[k] = te
@@ -394,6 +404,10 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
                 sk.list_set(sensor_l, k, arrays[5])
                 sk.list_set(series_l, k, arrays[7])
         stepped_mask = (status & sk.B_STEPPED) != 0
+        # a compiled step leaves no contact in progress: told at once (not at the sub-env's next
+        # Python step), so a sub-env pickled or stepped on its own is never stale
+        for k in np.flatnonzero(stepped_mask & ~free).tolist():
+            envs[k].sim.after_free_steps()
         free |= stepped_mask
         if batched:
             for k in np.flatnonzero(status & sk.B_NEED).tolist():
@@ -514,22 +528,41 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         for env in self.envs:
             attr = getattr(env, name)
             out.append(attr(*args, **kwargs) if callable(attr) else attr)
-        self._rebind_moved()
+        self._sync_sub_envs(strict=False)
         return tuple(out)
 
-    def _rebind_moved(self) -> None:
-        """Bind again the sub-envs that started an episode behind the batched step's back (a
-        ``call("reset", ...)``, or a reset through ``envs.envs[k]`` itself: their ``resets``
-        count moved): their new arrays become the batch's rows, and the ended / autoreset flags
-        of their old episode are dropped."""
+    def _sync_sub_envs(self, strict: bool) -> None:
+        """Take in what happened to the sub-envs behind the batched step's back.
+
+        - a reset (``call("reset", ...)``, ``envs.envs[k].reset(...)``: the ``resets`` count
+          moved): the new episode's arrays become the batch's rows, and the old episode's ended /
+          autoreset flags are dropped;
+        - steps (``call("step", ...)``, ``envs.envs[k].step(...)``: ``advances`` moved): the
+          arrays they may have replaced (new random blocks, a grown series buffer) are read
+          again, so the compiled loop never reads a stale one;
+        - ``sim.sweep_every_step`` set since (such a sub-env takes the Python step).
+
+        ``strict`` (before a step): a sub-env whose episode a step outside ended raises (the
+        batch did not see that end: reset it first)."""
         if self._lists is None:
             return
-        bound = self._bound_resets
+        resets, advances = self._bound_resets, self._bound_advances
+        auto, done = self._autoreset, self._done
         for k, env in enumerate(self.envs):
-            if env.resets != bound[k]:
+            if env.resets != resets[k]:
                 self._bind(k)
-                self._autoreset[k] = False
-                self._done[k] = False
+                auto[k] = False
+                done[k] = False
+            elif env.advances != advances[k]:
+                self._read_arrays(k)
+                self._free[k] = False
+            if strict and env.episode_ended and not (auto[k] or done[k]):
+                raise RuntimeError(
+                    f"sub-env {k}'s episode was ended by a step outside the vector env "
+                    f"(envs.envs[{k}].step or call('step', ...)): reset it first "
+                    "(call('reset', ...) or reset())"
+                )
+        self._force[:] = [env.sim.sweep_every_step for env in self.envs]
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """Attribute ``name`` of every sub-env."""
@@ -543,7 +576,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"set_attr {name}: need num_envs = {self.num_envs} values")
         for env, v in zip(self.envs, values, strict=True):
             setattr(env, name, v)
-        self._rebind_moved()
+        self._sync_sub_envs(strict=False)
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
