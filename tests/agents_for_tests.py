@@ -25,3 +25,22 @@ class StraightAgent(Agent):
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         self.steps += 1
         return self.codec.to_action(0.0, self.v)
+
+
+class TruthGuard(dict):
+    """An info dict that fails the test when a true_* key is read."""
+
+    def _check(self, key):
+        assert not str(key).startswith("true_"), f"agent read {key!r}"
+
+    def __getitem__(self, key):
+        self._check(key)
+        return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        self._check(key)
+        return super().get(key, default)
+
+    def __contains__(self, key):
+        self._check(key)
+        return super().__contains__(key)

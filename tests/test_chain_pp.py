@@ -8,6 +8,7 @@ import pickle
 
 import numpy as np
 import pytest
+from agents_for_tests import TruthGuard
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -90,25 +91,6 @@ def test_in_the_default_set_and_the_shipped_fit_loads():
     assert doc["params"]["coef"]["dead_time_s"] > 0 and doc["params"]["coef"]["steer_tau_s"] > 0
 
 
-class _Guard(dict):
-    """An info dict that fails the test when a true_* key is read."""
-
-    def _check(self, key):
-        assert not str(key).startswith("true_"), f"agent read {key!r}"
-
-    def __getitem__(self, key):
-        self._check(key)
-        return super().__getitem__(key)
-
-    def get(self, key, default=None):
-        self._check(key)
-        return super().get(key, default)
-
-    def __contains__(self, key):
-        self._check(key)
-        return super().__contains__(key)
-
-
 def _env(agent):
     return make_env(effective_config(agent, "val", "df2204", "field"))
 
@@ -122,11 +104,11 @@ def test_chain_pp_reads_no_true_key_and_truth_changes_nothing():
     obs, info = env.reset(seed=4, options={"index": 4})
     info = {**info, **env.rich_info()}
     bait = {"true_conditions": {"dead_time_s": 0.49, "steer_tau_s": 0.9, "steer_rate_max_rps": 0.1}}
-    a.reset(_Guard(info, **bait))
+    a.reset(TruthGuard(info, **bait))
     b.reset(strip_info(info))
     steps = 0
     while True:
-        act_a = a.act(obs, _Guard(info, **bait))
+        act_a = a.act(obs, TruthGuard(info, **bait))
         np.testing.assert_array_equal(act_a, b.act(obs, strip_info(info)))
         obs, _, term, trunc, info = env.step(act_a)
         steps += 1

@@ -9,6 +9,7 @@ import pickle
 
 import numpy as np
 import pytest
+from agents_for_tests import TruthGuard
 
 from baselines.agents.base import strip_info
 from baselines.agents.model_based import (
@@ -171,25 +172,6 @@ def test_pp_dc_stable_at_the_longest_dead_time(tau, rate):
     assert np.sqrt(np.mean(e[t > 30] ** 2)) < 0.15
 
 
-class _Guard(dict):
-    """An info dict that fails the test when a true_* key is read."""
-
-    def _check(self, key):
-        assert not str(key).startswith("true_"), f"agent read {key!r}"
-
-    def __getitem__(self, key):
-        self._check(key)
-        return super().__getitem__(key)
-
-    def get(self, key, default=None):
-        self._check(key)
-        return super().get(key, default)
-
-    def __contains__(self, key):
-        self._check(key)
-        return super().__contains__(key)
-
-
 @pytest.mark.parametrize("name", ["mpc", "pp-dc"])
 def test_non_privileged_agents_never_read_true_keys(name):
     agent = make_agent(name)
@@ -198,9 +180,9 @@ def test_non_privileged_agents_never_read_true_keys(name):
     obs, info = env.reset(seed=2)
     info = {**info, **env.rich_info()}  # the rich objects the evaluator adds
     info = dict(info, true_conditions={"dead_time_s": 0.4})
-    agent.reset(_Guard(info))
+    agent.reset(TruthGuard(info))
     for _ in range(60):
-        obs, _, term, trunc, info = env.step(agent.act(obs, _Guard(info)))
+        obs, _, term, trunc, info = env.step(agent.act(obs, TruthGuard(info)))
         assert any(k.startswith("true_") for k in info)  # the bait is there
         if term or trunc:
             break

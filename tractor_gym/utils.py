@@ -129,21 +129,26 @@ def atomic_write_text(path: str | Path, text: str, *, fsync: bool = True) -> Pat
     return atomic_write_bytes(path, text.encode("utf-8"), fsync=fsync)
 
 
-@functools.lru_cache(maxsize=1)
-def git_commit() -> str:
-    """``git rev-parse HEAD`` of the checkout holding this package, else ``"unknown"``."""
+def _git(*args: str, where: Path | None = None) -> str | None:
+    """The stdout of ``git ARGS`` run in ``where`` (default: this package's folder), None when
+    git cannot run there."""
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
+        return subprocess.run(
+            ["git", *args],
             capture_output=True,
             text=True,
             check=True,
             timeout=10,
-            cwd=Path(__file__).resolve().parent,
-        )
-        return out.stdout.strip() or "unknown"
+            cwd=where if where is not None else Path(__file__).resolve().parent,
+        ).stdout
     except (OSError, subprocess.SubprocessError):
-        return "unknown"
+        return None
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str:
+    """``git rev-parse HEAD`` of the checkout holding this package, else ``"unknown"``."""
+    return (_git("rev-parse", "HEAD") or "").strip() or "unknown"
 
 
 def git_dirty(where: Path | None = None) -> bool | None:
@@ -151,18 +156,8 @@ def git_dirty(where: Path | None = None) -> bool | None:
     (tracked files changed or untracked files git does not ignore), None when git cannot tell. :func:`git_commit` stays the
     bare 40-hex commit (parsed and shortened by its callers); provenance documents record this
     beside it, so a result computed on an uncommitted tree does not pass for that commit's."""
-    try:
-        out = subprocess.run(
-            ["git", "status", "--porcelain"],
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=10,
-            cwd=where if where is not None else Path(__file__).resolve().parent,
-        )
-        return bool(out.stdout.strip())
-    except (OSError, subprocess.SubprocessError):
-        return None
+    out = _git("status", "--porcelain", where=where)
+    return None if out is None else bool(out.strip())
 
 
 def did_you_mean(value: Any, options: Iterable[Any], cutoff: float = 0.6) -> str:

@@ -294,33 +294,29 @@ def _check_fitted_split(agent: ChainPursuitAgent, fitted: FittedSplit, info: Map
                          f"{fitted.split_hash}, this code's split has hash {_SPLIT_HASHES[key]}")
 
 
-class CrossFittedChainAgent(ChainPursuitAgent):
-    """``chain-pp-cv``: ``chain-pp`` with each scenario's fold fit (a cross-validation row);
-    :func:`_check_fitted_split` at every reset."""
+class _CrossFitted:
+    """The cross-validation rows: each scenario's fold fit, :func:`_check_fitted_split` at every
+    reset (a mixin before a :class:`ChainPursuitAgent` class)."""
+
+    def __init__(self) -> None:
+        super().__init__(**load_agent_params(CONFIG_NAME, CHAIN_DEFAULTS), folds=cross_fit_rules())  # type: ignore[call-arg]
+        self.fitted = fitted_split()
+
+    def reset(self, info: dict) -> None:
+        _check_fitted_split(self, self.fitted, info)
+        super().reset(info)  # type: ignore[misc]
+
+
+class CrossFittedChainAgent(_CrossFitted, ChainPursuitAgent):
+    """``chain-pp-cv``: ``chain-pp`` with each scenario's fold fit (a cross-validation row)."""
 
     name = "chain-pp-cv"
 
-    def __init__(self) -> None:
-        super().__init__(**load_agent_params(CONFIG_NAME, CHAIN_DEFAULTS), folds=cross_fit_rules())
-        self.fitted = fitted_split()
 
-    def reset(self, info: dict) -> None:
-        _check_fitted_split(self, self.fitted, info)
-        super().reset(info)
-
-
-class CrossFittedChainTruthAgent(ChainPursuitTruthAgent):
+class CrossFittedChainTruthAgent(_CrossFitted, ChainPursuitTruthAgent):
     """``chain-pp-truth-cv``: ``chain-pp-truth`` with each scenario's fold fit."""
 
     name = "chain-pp-truth-cv"
-
-    def __init__(self) -> None:
-        super().__init__(**load_agent_params(CONFIG_NAME, CHAIN_DEFAULTS), folds=cross_fit_rules())
-        self.fitted = fitted_split()
-
-    def reset(self, info: dict) -> None:
-        _check_fitted_split(self, self.fitted, info)
-        super().reset(info)
 
 
 CHAIN_AGENTS: dict[str, type[ChainPursuitAgent]] = {
