@@ -145,6 +145,7 @@ __all__ = [
     "S_AGENT_WINDOW",
     "S_CLEARANCE",
     "S_CONTROL_DT",
+    "S_FORCE",
     "S_MARGIN",
     "S_MEAS_H",
     "S_MEAS_X",
@@ -241,7 +242,8 @@ S_MARGIN = 19  # prune margin of the exact distance, m
 S_VEHICLE_RADIUS = 20  # m
 S_TRUE_WINDOW = 21  # search window of the true projection, segments
 S_AGENT_WINDOW = 22  # search window of the sensed projection, segments
-N_SIM_STATE = 23
+S_FORCE = 23  # 1: sweep every step whatever the prefilter says (EpisodeSimulator.sweep_every_step)
+N_SIM_STATE = 24
 
 # ---- the packed constant arrays of an episode (indices into the layout table)
 F_TRUE_SEG, F_TRUE_S, F_TRUE_H, F_TRUE_K = 0, 1, 2, 3
@@ -706,7 +708,7 @@ def batch_step(
     episode's arrays entry ``k`` of the typed lists, its raw action ``acts[k]`` (float64),
     mapped with ``amap[k]`` (first low, first high, speed low m/s, speed high m/s; as
     ``envs.actions.ActionMapper.map_unit``). A sub-env whose prefilter cannot rule contact out
-    (``S_SWEEP``), whose random numbers are used up (``T_READY`` 0) or whose series buffer is
+    (``S_SWEEP``) or that sweeps every step (``S_FORCE``), whose random numbers are used up (``T_READY`` 0) or whose series buffer is
     full gets ``B_PYTHON`` and is left as it was; the others run :func:`begin_step` and the end
     of :func:`end_step` (the scalar env's :func:`env_step`) and write the observation, the step-info row, the reward and the
     flags into row ``k`` of the outputs. ``status[k]``: ``B_*`` bits. Returns the count stepped."""
@@ -717,7 +719,8 @@ def batch_step(
             continue
         s, t, e = sv[k], tv[k], ev[k]
         ser = series[k]
-        if s[S_SWEEP] != 0.0 or t[T_READY] <= 0.0 or e[E_ROWS] + 1.0 > ser.shape[0]:
+        if (s[S_SWEEP] != 0.0 or s[S_FORCE] != 0.0 or t[T_READY] <= 0.0
+                or e[E_ROWS] + 1.0 > ser.shape[0]):
             status[k] = B_PYTHON
             continue
         t[T_READY] -= 1.0  # Tractor.prepare's answer from its last one

@@ -104,7 +104,6 @@ class EpisodeSimulator:
             * (1.0 + world.vehicle_radius_m * math.tan(self._max_steer) / self._L)
             + _SWEEP_MARGIN_M
         )
-        self.sweep_every_step = False  # True: sweep every substep (the prefilter must not matter)
 
         x0, y0, h0 = start
         self.tractor = Tractor(params, realism, self.physics_dt_s)
@@ -181,6 +180,16 @@ class EpisodeSimulator:
         agent's reference."""
         s, lat, ph, k, idx = self._sv[sk.S_SENSED:sk.S_SENSED + 5].tolist()
         return s, lat, ph, k, int(idx)
+
+    @property
+    def sweep_every_step(self) -> bool:
+        """True: sweep every substep (the check that the prefilter does not matter). Kept in the
+        state (``S_FORCE``), so the batched env's compiled step sees it too; False at reset."""
+        return bool(self._sv[sk.S_FORCE])
+
+    @sweep_every_step.setter
+    def sweep_every_step(self, on: bool) -> None:
+        self._sv[sk.S_FORCE] = 1.0 if on else 0.0
 
     def adopt_state(self, sv_out: np.ndarray, tv_out: np.ndarray) -> None:
         """Move the simulator's state (``S_*``) and the vehicle's (``T_*``) into ``sv_out`` and
@@ -266,7 +275,7 @@ class EpisodeSimulator:
         fbuf, ibuf, lay = self._pack
         poses = tr.pose_buffer(n)
         p = self.params
-        if sv[sk.S_SWEEP] or self.sweep_every_step:
+        if sv[sk.S_SWEEP] or sv[sk.S_FORCE]:
             x0, y0 = float(tv[sk.T_X]), float(tv[sk.T_Y])
             t0 = float(sv[sk.S_TIME])
             sk.vehicle_substeps(tv, steer_cmd, speed_cmd, n, p.max_steer_rad, p.max_speed_mps,
@@ -309,7 +318,7 @@ class EpisodeSimulator:
         sv, tv = self._sv, tr.state_array
         fbuf, ibuf, lay = self._pack
         poses = self._poses
-        if sv[sk.S_SWEEP] or self.sweep_every_step:
+        if sv[sk.S_SWEEP] or sv[sk.S_FORCE]:
             x0, y0 = float(tv[sk.T_X]), float(tv[sk.T_Y])
             t0 = float(sv[sk.S_TIME])
             steer, gx, gy = sk.begin_step(sv, tv, ev, fbuf, lay, first, v_cmd, fifo, normals,

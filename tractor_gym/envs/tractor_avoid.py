@@ -384,12 +384,9 @@ class TractorAvoidEnv(gym.Env):
         self._renderer: Any = None
         self._episode_ready = False
         self._done = False
-        #: episodes started (completed resets): the batched env rebinds a sub-env whose count
-        #: moved behind its back (a reset through ``envs.envs[k]`` itself)
+        #: episodes started (completed resets): tells a batched env's rebinding from its re-read
         self.resets = 0
-        #: control steps taken (:meth:`advance`, :meth:`step`): the batched env notices a sub-env
-        #: stepped outside it (``envs.envs[k].step``, ``call("step", ...)``) and re-reads its arrays
-        self.advances = 0
+        self._watch: tuple[np.ndarray, int] | None = None  # see watch()
         self._final_metrics: dict[str, Any] = {}
         self.action_mapper: ActionMapper | None = None
         # the episode's rich objects (see rich_info), set at every reset
@@ -500,6 +497,8 @@ class TractorAvoidEnv(gym.Env):
         obs = self._observe()
         info = self._reset_info(entry, split, index, scenario_id)
         self.resets += 1
+        if self._watch is not None:
+            self._watch[0][self._watch[1]] = True
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -736,10 +735,17 @@ class TractorAvoidEnv(gym.Env):
         obs, row, reward, terminated, truncated = sim.env_step(
             self._ev, rec.series_buffer(), first, v_cmd, a0, a1, clipped
         )
-        self.advances += 1
+        if self._watch is not None:
+            self._watch[0][self._watch[1]] = True
         if terminated or truncated:
             self.end_episode(row)
         return obs, reward, terminated, truncated, row
+
+    def watch(self, flags: np.ndarray, k: int) -> None:
+        """From now on every completed reset and step sets ``flags[k]`` (a batched env's notice of
+        what happened to its sub-env ``k`` behind its back: ``call("step", ...)``,
+        ``envs.envs[k].reset(...)``)."""
+        self._watch = (flags, int(k))
 
     @property
     def episode_ended(self) -> bool:

@@ -19,9 +19,10 @@ as typed columns of the rows (no per-sub-env dict, no ``dtype=object`` columns);
 source (plans and collision worlds) is shared by the sub-envs, with the plan store. Before
 each step the vector env takes in what happened to a sub-env behind its back: a reset
 (``call("reset", ...)`` or ``envs.envs[k].reset(...)``: its new arrays are bound), steps
-(``call("step", ...)``, ``envs.envs[k].step(...)``: the arrays they drew are read again) and
-``sim.sweep_every_step``; a sub-env whose episode such a step ended must be reset first
-(RuntimeError).
+(``call("step", ...)``, ``envs.envs[k].step(...)``: the arrays they drew are read again; each
+sub-env flags them itself, ``TractorAvoidEnv.watch``), and a sub-env whose episode such a step
+ended must be reset first (RuntimeError). ``sim.sweep_every_step`` lives in the state
+(``S_FORCE``), so the compiled step honours it.
 
 Sub-env resets follow the scalar env's rules (``docs/env.md``: a seed is a seed, ``seed % N``,
 ``options["index"]``), per sub-env; an unseeded sub-env skips the scenarios the others play, so
@@ -198,6 +199,10 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         shared = first.scenarios  # one plan cache (and plan store) for every sub-env
         for env in self.envs[1:]:
             env.scenarios = shared
+        #: sub-env k reset or stepped since the batch last bound / read it (TractorAvoidEnv.watch)
+        self._moved = np.zeros(n, dtype=bool)
+        for k, env in enumerate(self.envs):
+            env.watch(self._moved, k)
         self.single_observation_space = first.observation_space
         self.single_action_space = first.action_space
         self.observation_space = batch_space(self.single_observation_space, n)
@@ -217,12 +222,9 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         self._ev = np.zeros((n, sk.N_ENV))
         self._amap = np.zeros((n, 4))
         self._lists: tuple[Any, ...] | None = None  # built at the first reset
-        self._force = np.zeros(n, dtype=bool)  # the simulator sweeps every step: Python
         self._free = np.zeros(n, dtype=bool)  # the last step ran in the compiled loop
         self._status = np.zeros(n, dtype=np.int64)
-        # sub-env k's resets / advances when the batch last read its arrays (_sync_sub_envs)
-        self._bound_resets = [0] * n  # Python lists: read per sub-env before every step
-        self._bound_advances = [0] * n
+        self._bound_resets = [0] * n  # sub-env k's resets when the batch bound it
         #: sub-env steps run in the compiled loop / by the sub-env's own (Python) step
         self.batched_steps = 0
         self.python_steps = 0
@@ -278,15 +280,14 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         env.adopt_state(self._sv[k], self._tv[k], self._ev[k])
         self._bound_resets[k] = env.resets
         self._amap[k] = env.action_ranges
-        self._force[k] = env.sim.sweep_every_step
         self._free[k] = False
         self._read_arrays(k)
+        self._moved[k] = False
 
     def _read_arrays(self, k: int) -> None:
         """Sub-env ``k``'s current arrays into the typed lists (after a reset, or steps that
         may have drawn new random blocks or grown the series buffer)."""
         env = self.envs[k]
-        self._bound_advances[k] = env.advances
         if self._lists is not None:
             for lst, arr in zip(self._lists, env.kernel_arrays, strict=True):
                 sk.list_set(lst, k, arr)
@@ -380,19 +381,18 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         lists = self._lists
         assert lists is not None
         batched = sk.batch_step(
-            ~(auto | self._force), np.ascontiguousarray(acts, dtype=np.float64), self._amap, self._sv,
+            ~auto, np.ascontiguousarray(acts, dtype=np.float64), self._amap, self._sv,
             self._tv, self._ev, *lists, obs, rows, rewards, terminated, truncated, status,
         )
         self.batched_steps += batched
-        free = self._free
+        free, moved = self._free, self._moved
         if batched < n:
-            slow = np.flatnonzero((status == sk.B_PYTHON) | (self._force & ~auto)).tolist()
+            slow = np.flatnonzero(status == sk.B_PYTHON).tolist()
             self.python_steps += len(slow)
             normals_l, sensor_l, series_l = lists[4], lists[5], lists[7]
             for k in slow:
                 env = envs[k]
                 o, r, te, tr, row = env.advance(acts[k])
-                self._bound_advances[k] = env.advances
                 obs[k] = o
                 rewards[k] = r
                 terminated[k] = te
@@ -403,6 +403,7 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
                 sk.list_set(normals_l, k, arrays[4])
                 sk.list_set(sensor_l, k, arrays[5])
                 sk.list_set(series_l, k, arrays[7])
+                moved[k] = False  # its own step, read above
         stepped_mask = (status & sk.B_STEPPED) != 0
         # a compiled step leaves no contact in progress: told at once (not at the sub-env's next
         # Python step), so a sub-env pickled or stepped on its own is never stale
@@ -532,37 +533,41 @@ class TractorAvoidVectorEnv(gym.vector.VectorEnv):
         return tuple(out)
 
     def _sync_sub_envs(self, strict: bool) -> None:
-        """Take in what happened to the sub-envs behind the batched step's back.
+        """Take in what happened to the sub-envs behind the batched step's back (the ones whose
+        :meth:`TractorAvoidEnv.watch` flag is set; none: one numpy call).
 
-        - a reset (``call("reset", ...)``, ``envs.envs[k].reset(...)``: the ``resets`` count
+        - a reset (``call("reset", ...)``, ``envs.envs[k].reset(...)``: its ``resets`` count
           moved): the new episode's arrays become the batch's rows, and the old episode's ended /
           autoreset flags are dropped;
-        - steps (``call("step", ...)``, ``envs.envs[k].step(...)``: ``advances`` moved): the
-          arrays they may have replaced (new random blocks, a grown series buffer) are read
-          again, so the compiled loop never reads a stale one;
-        - ``sim.sweep_every_step`` set since (such a sub-env takes the Python step).
+        - steps (``call("step", ...)``, ``envs.envs[k].step(...)``): the arrays they may have
+          replaced (new random blocks, a grown series buffer) are read again, so the compiled loop
+          never reads a stale one.
 
-        ``strict`` (before a step): a sub-env whose episode a step outside ended raises (the
-        batch did not see that end: reset it first)."""
-        if self._lists is None:
+        A sub-env whose episode a step outside ended keeps its flag, and ``strict`` (before a
+        step) raises for it (the batch did not see that end: reset it first).
+        ``sim.sweep_every_step`` needs nothing here: it lives in the state (``S_FORCE``)."""
+        moved = self._moved
+        if self._lists is None or not moved.any():
             return
-        resets, advances = self._bound_resets, self._bound_advances
         auto, done = self._autoreset, self._done
-        for k, env in enumerate(self.envs):
-            if env.resets != resets[k]:
+        for k in np.flatnonzero(moved).tolist():
+            env = self.envs[k]
+            if env.resets != self._bound_resets[k]:
                 self._bind(k)
                 auto[k] = False
                 done[k] = False
-            elif env.advances != advances[k]:
-                self._read_arrays(k)
-                self._free[k] = False
-            if strict and env.episode_ended and not (auto[k] or done[k]):
-                raise RuntimeError(
-                    f"sub-env {k}'s episode was ended by a step outside the vector env "
-                    f"(envs.envs[{k}].step or call('step', ...)): reset it first "
-                    "(call('reset', ...) or reset())"
-                )
-        self._force[:] = [env.sim.sweep_every_step for env in self.envs]
+                continue
+            self._read_arrays(k)
+            self._free[k] = False
+            if env.episode_ended and not (auto[k] or done[k]):
+                if strict:
+                    raise RuntimeError(
+                        f"sub-env {k}'s episode was ended by a step outside the vector env "
+                        f"(envs.envs[{k}].step or call('step', ...)): reset it first "
+                        "(call('reset', ...) or reset())"
+                    )
+                continue
+            moved[k] = False
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """Attribute ``name`` of every sub-env."""
