@@ -379,3 +379,28 @@ def test_the_score_names_a_bad_identification_row():
     ident = {"split": "test", "rows": [{"index": 3, "at_start": {"chain": [0.2]}}]}
     with pytest.raises(ValueError, match=r"row of index 3 needs at_start\.chain"):
         score_rule(doc, LookaheadRule(a, tuple(b), 0.3, 1.5), features=x, identified=ident)
+
+
+def test_estimates_rows_share_one_vehicle():
+    """A batch of estimators holds one vehicle's nominal data: a row reset with another's is an
+    error naming both, not a silently wrong identifier grid."""
+    from baselines.agents.interface_spec import Estimates
+
+    def info(dead_time_s):
+        return {"nominal_actuator": {"dead_time_s": dead_time_s, "steer_tau_s": 0.5,
+                                     "steer_rate_max_rps": 0.4},
+                "wheelbase_m": 2.5, "max_steer_rad": 0.6, "sensed_pose": (0.0, 0.0, 0.0),
+                "nominal_speed_mps": 1.0}
+
+    est = Estimates(2)
+    est.reset(info(0.25), row=0)
+    est.reset(info(0.25), row=1)
+    assert est.chains.tolist() == [[0.25, 0.5, 0.4], [0.25, 0.5, 0.4]]
+    with pytest.raises(ValueError, match="row 1: its nominal vehicle data"):
+        est.reset(info(0.3), row=1)
+    one = Estimates()
+    one.reset(info(0.25))
+    one.reset(info(0.3))  # a single estimator follows its episode's vehicle
+    assert one.chain == (0.3, 0.5, 0.4)
+    with pytest.raises(ValueError, match="n_rows"):
+        Estimates(0)

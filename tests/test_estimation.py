@@ -123,3 +123,48 @@ def test_steering_identifier_finds_the_chain(true):
     assert abs(d - dead) <= 0.016
     assert abs(t - tau) <= 0.051
     assert abs(r - rate) <= 0.04
+
+
+def test_rows_of_a_bank_equal_single_filters_and_identifiers_bit_for_bit():
+    """A CourseFilter / SteeringIdentifier with 3 rows, stepped on different subsets of rows and
+    reset at different times, gives every row exactly what a single-row instance fed that row's
+    data gives (what the batched interface relies on)."""
+    rng = np.random.default_rng(7)
+    n = 3
+    kf = CourseFilter(L, n_rows=n)
+    ident = SteeringIdentifier((0.25, 0.5, 0.4), n_rows=n)
+    singles = [(CourseFilter(L), SteeringIdentifier((0.25, 0.5, 0.4))) for _ in range(n)]
+    for k, (f, i) in enumerate(singles):
+        f.reset(0.1 * k, -0.2 * k, 0.3 * k, 1.0 + 0.1 * k, 0.01 * k)
+        i.reset(0.01 * k)
+    kf.reset([0.1 * k for k in range(n)], [-0.2 * k for k in range(n)], [0.3 * k for k in range(n)],
+             [1.0 + 0.1 * k for k in range(n)], [0.01 * k for k in range(n)])
+    ident.reset([0.01 * k for k in range(n)])
+    for step in range(120):
+        rows = np.flatnonzero(rng.random(n) < 0.7)
+        if step == 60:  # a reset of row 1 mid-run
+            kf.reset(5.0, 5.0, -1.0, 1.2, 0.05, rows=[1])
+            ident.reset(0.05, rows=[1])
+            singles[1][0].reset(5.0, 5.0, -1.0, 1.2, 0.05)
+            singles[1][1].reset(0.05)
+        dt, v = rng.uniform(0.05, 0.15, len(rows)), rng.uniform(0.8, 1.5, len(rows))
+        steer, cmd = rng.uniform(-0.3, 0.3, len(rows)), rng.uniform(-0.4, 0.4, len(rows))
+        xm, ym = rng.normal(0.0, 1.0, len(rows)), rng.normal(0.0, 1.0, len(rows))
+        kf.step(dt, v, steer, xm, ym, rows=rows)
+        ident.push(cmd, rows=rows)
+        ident.observe(steer, rows=rows)
+        for j, k in enumerate(rows):
+            f, i = singles[k]
+            f.step(float(dt[j]), float(v[j]), float(steer[j]), float(xm[j]), float(ym[j]))
+            i.push(float(cmd[j]))
+            i.observe(float(steer[j]))
+    for k, (f, i) in enumerate(singles):
+        assert np.array_equal(kf.xs[k], f.x) and np.array_equal(kf.Ps[k], f.P)
+        assert kf.headings_dr_rad[k] == f.heading_dr_rad
+        assert np.array_equal(ident.scores[k], i.scores[0]) and ident.steps[k] == i.steps[0]
+        assert tuple(ident.best_rows([k])[0]) == i.best()
+    assert np.any(ident.scores[0] != ident.scores[1])  # the rows saw different data
+    with pytest.raises(ValueError, match="rows must lie in"):
+        ident.observe([0.0], rows=[3])
+    with pytest.raises(ValueError, match="dt_s"):
+        kf.predict([0.1, 0.0], 1.0, 0.0, rows=[0, 2])

@@ -24,10 +24,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from tractor_gym.geometry import wrap_angle
+from tractor_gym.kernels import identifier_observe
 
 __all__ = ["CourseFilter", "FilterParams", "SteeringIdentifier"]
 
@@ -68,30 +70,59 @@ class FilterParams:
 
 class CourseFilter:
     """Extended Kalman filter on ``[x, y, c, gx, gy]`` with a dead-reckoned heading (see the
-    module docstring). Mutable, picklable; one instance per episode (call :meth:`reset`)."""
+    module docstring), for ``n_rows`` independent tractors at once (one row per sub-env of a
+    batched env; the scalar use is ``n_rows = 1``). Mutable, picklable; call :meth:`reset` per
+    episode.
 
-    def __init__(self, wheelbase_m: float, params: FilterParams | None = None):
+    Every method takes ``rows`` (indices; ``None``: all rows) and per-row values (scalars are
+    broadcast). The rows' state: ``xs`` (n, 5), ``Ps`` (n, 5, 5), ``headings_dr_rad`` (n,);
+    :attr:`x`, :attr:`P`, :attr:`heading_dr_rad` and the properties below are row 0's. The
+    arithmetic is the same for one row and many (numpy's stacked ``matmul`` and ``inv`` give each
+    row what the 2-D calls give it; the trigonometry is ``math``'s per value), so a row of a batch
+    equals a filter of its own bit for bit."""
+
+    def __init__(self, wheelbase_m: float, params: FilterParams | None = None, n_rows: int = 1):
         if not (math.isfinite(wheelbase_m) and wheelbase_m > 0):
             raise ValueError(f"wheelbase_m must be finite and > 0, got {wheelbase_m!r}")
+        if isinstance(n_rows, bool) or not isinstance(n_rows, int) or n_rows < 1:
+            raise ValueError(f"n_rows must be an int >= 1, got {n_rows!r}")
         self.wheelbase_m = float(wheelbase_m)
         self.params = params if params is not None else FilterParams()
         if not isinstance(self.params, FilterParams):
             raise ValueError(f"params must be FilterParams, got {self.params!r}")
+        self.n_rows = n_rows
         self._H = np.array([[1.0, 0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0, 1.0]])
         self._R = np.eye(2) * self.params.meas_sigma_m**2
         self._eye = np.eye(5)
-        self.x = np.zeros(5)
-        self.P = np.eye(5)
-        self.heading_dr_rad = 0.0
-        self._v = 0.0
-        self._tan_d = 0.0
+        self.xs = np.zeros((n_rows, 5))
+        self.Ps = np.tile(np.eye(5), (n_rows, 1, 1))
+        self.headings_dr_rad = np.zeros(n_rows)
+        self._v = np.zeros(n_rows)
+        self._tan_d = np.zeros(n_rows)
+
+    def _rows(self, rows: Any) -> np.ndarray:
+        if rows is None:
+            return np.arange(self.n_rows)
+        idx = np.asarray(rows, dtype=np.intp).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.n_rows):
+            raise ValueError(f"filter rows must lie in [0, {self.n_rows}), got {idx.tolist()}")
+        return idx
 
     # ------------------------------------------------------------------------------------ state
     def reset(
-        self, x_m: float, y_m: float, heading_rad: float, speed_mps: float, steer_rad: float
+        self,
+        x_m: Any,
+        y_m: Any,
+        heading_rad: Any,
+        speed_mps: Any,
+        steer_rad: Any,
+        rows: Any = None,
     ) -> None:
-        """Start at the sensed pose (heading dead-reckoned from here), course offset 0."""
+        """Start the rows at the sensed pose (heading dead-reckoned from here), course offset 0."""
         p = self.params
+        idx = self._rows(rows)
+        n = len(idx)
+        vals = {}
         for name, v in (
             ("x_m", x_m),
             ("y_m", y_m),
@@ -99,10 +130,14 @@ class CourseFilter:
             ("speed_mps", speed_mps),
             ("steer_rad", steer_rad),
         ):
-            if not math.isfinite(v):
+            a = np.broadcast_to(np.asarray(v, dtype=float), (n,))
+            if not np.all(np.isfinite(a)):
                 raise ValueError(f"filter reset {name} must be finite, got {v!r}")
-        self.x = np.array([x_m, y_m, 0.0, 0.0, 0.0])
-        self.P = np.diag(
+            vals[name] = a
+        self.xs[idx] = 0.0
+        self.xs[idx, 0] = vals["x_m"]
+        self.xs[idx, 1] = vals["y_m"]
+        P = np.diag(
             [
                 p.pos0_sigma_m**2,
                 p.pos0_sigma_m**2,
@@ -112,91 +147,126 @@ class CourseFilter:
             ]
         )
         # the position prior is the measurement minus an unknown drift: correlated with g
-        self.P[0, 3] = self.P[3, 0] = -(p.gnss_sigma_m**2)
-        self.P[1, 4] = self.P[4, 1] = -(p.gnss_sigma_m**2)
-        self.P[0, 0] += p.gnss_sigma_m**2
-        self.P[1, 1] += p.gnss_sigma_m**2
-        self.heading_dr_rad = float(heading_rad)
-        self._v = float(speed_mps)
-        self._tan_d = math.tan(float(steer_rad))
+        P[0, 3] = P[3, 0] = -(p.gnss_sigma_m**2)
+        P[1, 4] = P[4, 1] = -(p.gnss_sigma_m**2)
+        P[0, 0] += p.gnss_sigma_m**2
+        P[1, 1] += p.gnss_sigma_m**2
+        self.Ps[idx] = P
+        self.headings_dr_rad[idx] = vals["heading_rad"]
+        self._v[idx] = vals["speed_mps"]
+        self._tan_d[idx] = [math.tan(v) for v in vals["steer_rad"].tolist()]
+
+    @property
+    def x(self) -> np.ndarray:
+        """Row 0's state ``[x, y, c, gx, gy]`` (a view)."""
+        return self.xs[0]
+
+    @property
+    def P(self) -> np.ndarray:
+        """Row 0's covariance (a view)."""
+        return self.Ps[0]
+
+    @property
+    def heading_dr_rad(self) -> float:
+        """Row 0's dead-reckoned heading (rad)."""
+        return float(self.headings_dr_rad[0])
 
     @property
     def position(self) -> tuple[float, float]:
-        """Estimated rear-axle position (m)."""
-        return float(self.x[0]), float(self.x[1])
+        """Estimated rear-axle position (m) of row 0."""
+        return float(self.xs[0, 0]), float(self.xs[0, 1])
 
     @property
     def course_offset_rad(self) -> float:
-        """Estimated course offset ``c`` (slip plus the dead-reckoned heading's offset)."""
-        return float(self.x[2])
+        """Estimated course offset ``c`` (slip plus the dead-reckoned heading's offset), row 0."""
+        return float(self.xs[0, 2])
 
     @property
     def course_rad(self) -> float:
-        """Estimated direction of travel now: dead-reckoned heading + course offset."""
-        return float(wrap_angle(self.heading_dr_rad + self.x[2]))
+        """Estimated direction of travel now of row 0: dead-reckoned heading + course offset."""
+        return float(wrap_angle(float(self.headings_dr_rad[0]) + float(self.xs[0, 2])))
 
     @property
     def drift(self) -> tuple[float, float]:
-        """Estimated GNSS error of the sensed position (m)."""
-        return float(self.x[3]), float(self.x[4])
+        """Estimated GNSS error of the sensed position (m) of row 0."""
+        return float(self.xs[0, 3]), float(self.xs[0, 4])
 
     # ------------------------------------------------------------------------------------ steps
-    def predict(self, dt_s: float, speed_mps: float, steer_rad: float) -> None:
-        """Advance ``dt_s`` to the time of the new steering/speed reading (trapezoidal in
-        ``v tan(delta)`` and ``v`` between the previous reading and this one)."""
-        if not (math.isfinite(dt_s) and dt_s > 0):
+    def predict(self, dt_s: Any, speed_mps: Any, steer_rad: Any, rows: Any = None) -> None:
+        """Advance the rows ``dt_s`` to the time of the new steering/speed reading (trapezoidal
+        in ``v tan(delta)`` and ``v`` between the previous reading and this one)."""
+        idx = self._rows(rows)
+        n = len(idx)
+        dt = np.broadcast_to(np.asarray(dt_s, dtype=float), (n,))
+        if not np.all(np.isfinite(dt) & (dt > 0)):
             raise ValueError(f"filter predict dt_s must be finite and > 0, got {dt_s!r}")
         p = self.params
-        v1 = float(speed_mps)
-        t1 = math.tan(float(steer_rad))
-        v0, t0 = self._v, self._tan_d
-        dphi = 0.5 * dt_s * (v0 * t0 + v1 * t1) / self.wheelbase_m
-        dist = 0.5 * dt_s * (v0 + v1)
-        phi_mid = self.heading_dr_rad + 0.5 * dphi
+        v1 = np.broadcast_to(np.asarray(speed_mps, dtype=float), (n,))
+        t1 = np.array([math.tan(v) for v in np.broadcast_to(np.asarray(steer_rad, dtype=float), (n,)).tolist()])
+        v0, t0 = self._v[idx], self._tan_d[idx]
+        dphi = 0.5 * dt * (v0 * t0 + v1 * t1) / self.wheelbase_m
+        dist = 0.5 * dt * (v0 + v1)
+        phi_mid = self.headings_dr_rad[idx] + 0.5 * dphi
         # chord of the arc: length 2 R sin(dphi / 2) ~ dist (1 - dphi^2 / 24)
         chord = dist * (1.0 - dphi * dphi / 24.0)
-        xs = self.x
-        ang = phi_mid + xs[2]
-        ca, sa = math.cos(ang), math.sin(ang)
-        a = math.exp(-dt_s / p.gnss_tau_s)
-        xs[0] += chord * ca
-        xs[1] += chord * sa
-        xs[3] *= a
-        xs[4] *= a
-        F = self._eye.copy()
-        F[0, 2] = -chord * sa
-        F[1, 2] = chord * ca
-        F[3, 3] = F[4, 4] = a
+        xs = self.xs[idx]
+        ang = (phi_mid + xs[:, 2]).tolist()
+        ca = np.array([math.cos(v) for v in ang])
+        sa = np.array([math.sin(v) for v in ang])
+        a = np.array([math.exp(v) for v in (-dt / p.gnss_tau_s).tolist()])
+        xs[:, 0] += chord * ca
+        xs[:, 1] += chord * sa
+        xs[:, 3] *= a
+        xs[:, 4] *= a
+        F = np.tile(self._eye, (n, 1, 1))
+        F[:, 0, 2] = -chord * sa
+        F[:, 1, 2] = chord * ca
+        F[:, 3, 3] = F[:, 4, 4] = a
         q_g = p.gnss_sigma_m**2 * (1.0 - a * a)
-        q_c = p.walk_sigma_rad**2 * dt_s
-        P = F @ self.P @ F.T
-        P[2, 2] += q_c
-        P[3, 3] += q_g
-        P[4, 4] += q_g
-        self.P = P
-        self.heading_dr_rad = float(wrap_angle(self.heading_dr_rad + dphi))
-        self._v, self._tan_d = v1, t1
+        q_c = p.walk_sigma_rad**2 * dt
+        P = np.matmul(np.matmul(F, self.Ps[idx]), F.transpose(0, 2, 1))
+        P[:, 2, 2] += q_c
+        P[:, 3, 3] += q_g
+        P[:, 4, 4] += q_g
+        self.xs[idx] = xs
+        self.Ps[idx] = P
+        self.headings_dr_rad[idx] = wrap_angle(self.headings_dr_rad[idx] + dphi)
+        self._v[idx], self._tan_d[idx] = v1, t1
 
-    def update(self, x_meas_m: float, y_meas_m: float) -> None:
-        """Correct with a sensed rear-axle position."""
-        if not (math.isfinite(x_meas_m) and math.isfinite(y_meas_m)):
+    def update(self, x_meas_m: Any, y_meas_m: Any, rows: Any = None) -> None:
+        """Correct the rows with a sensed rear-axle position each."""
+        idx = self._rows(rows)
+        n = len(idx)
+        xm = np.broadcast_to(np.asarray(x_meas_m, dtype=float), (n,))
+        ym = np.broadcast_to(np.asarray(y_meas_m, dtype=float), (n,))
+        if not (np.all(np.isfinite(xm)) and np.all(np.isfinite(ym))):
             raise ValueError(f"filter measurement must be finite, got ({x_meas_m}, {y_meas_m})")
         H = self._H
-        P = self.P
-        innov = np.array([x_meas_m - self.x[0] - self.x[3], y_meas_m - self.x[1] - self.x[4]])
-        PHt = P @ H.T
-        S = H @ PHt + self._R
-        K = PHt @ np.linalg.inv(S)
-        self.x = self.x + K @ innov
-        IKH = self._eye - K @ H
-        self.P = IKH @ P @ IKH.T + K @ self._R @ K.T  # Joseph form: stays symmetric PSD
+        P = self.Ps[idx]
+        x = self.xs[idx]
+        innov = np.stack([xm - x[:, 0] - x[:, 3], ym - x[:, 1] - x[:, 4]], axis=-1)
+        PHt = np.matmul(P, H.T)
+        S = np.matmul(H, PHt) + self._R
+        K = np.matmul(PHt, np.linalg.inv(S))
+        self.xs[idx] = x + np.matmul(K, innov[:, :, None])[:, :, 0]
+        IKH = self._eye - np.matmul(K, H)
+        # Joseph form: stays symmetric PSD
+        self.Ps[idx] = np.matmul(np.matmul(IKH, P), IKH.transpose(0, 2, 1)) + np.matmul(
+            np.matmul(K, self._R), K.transpose(0, 2, 1)
+        )
 
     def step(
-        self, dt_s: float, speed_mps: float, steer_rad: float, x_meas_m: float, y_meas_m: float
+        self,
+        dt_s: Any,
+        speed_mps: Any,
+        steer_rad: Any,
+        x_meas_m: Any,
+        y_meas_m: Any,
+        rows: Any = None,
     ) -> None:
         """:meth:`predict` then :meth:`update`."""
-        self.predict(dt_s, speed_mps, steer_rad)
-        self.update(x_meas_m, y_meas_m)
+        self.predict(dt_s, speed_mps, steer_rad, rows)
+        self.update(x_meas_m, y_meas_m, rows)
 
 
 class SteeringIdentifier:
@@ -209,6 +279,12 @@ class SteeringIdentifier:
     :meth:`best` returns the nominal parameters until the steering has moved enough to tell the
     candidates apart (``min_score_rad2``) and a candidate explains it clearly better than the
     nominal one (``ratio``); ties go to the candidate nearest the nominal values.
+
+    ``n_rows`` independent steering chains share the grid (one row per sub-env of a batched env;
+    the scalar use is ``n_rows = 1``): :meth:`reset`, :meth:`push` and :meth:`observe` take
+    ``rows`` (indices; ``None``: all), :meth:`best` one row, :meth:`best_rows` many. The
+    candidates' substeps run in one compiled loop (:func:`tractor_gym.kernels.identifier_observe`),
+    the same for one row and many.
     """
 
     def __init__(
@@ -234,9 +310,13 @@ class SteeringIdentifier:
         forgetting: float = 0.995,
         ratio: float = 0.5,
         min_score_rad2: float = 1e-6,
+        n_rows: int = 1,
     ):
         if not (0.0 < forgetting <= 1.0):
             raise ValueError(f"forgetting must be in (0, 1], got {forgetting!r}")
+        if isinstance(n_rows, bool) or not isinstance(n_rows, int) or n_rows < 1:
+            raise ValueError(f"n_rows must be an int >= 1, got {n_rows!r}")
+        self.n_rows = n_rows
         self.physics_dt_s = float(physics_dt_s)
         self.substeps = round(control_dt_s / physics_dt_s)
         d0, t0, r0 = (float(v) for v in nominal)
@@ -259,6 +339,7 @@ class SteeringIdentifier:
         span = np.ptp(arr, axis=0)
         span[span == 0] = 1.0
         self._dist = np.sqrt((((arr - arr[self._nominal_i]) / span) ** 2).sum(axis=1))
+        self._tie_weight = 1.0 + 1e-3 * self._dist
         self.forgetting = float(forgetting)
         self.ratio = float(ratio)
         self.min_score_rad2 = float(min_score_rad2)
@@ -269,39 +350,56 @@ class SteeringIdentifier:
         ns = self.substeps
         back = np.array([[-((j - int(nd)) // ns) for j in range(ns)] for nd in self._nd])
         self._input_index = np.ascontiguousarray(np.maximum(n_hist - 1 - back, 0).T)
-        self._neg_rs = -self._rs
+        # per row: the FIFO of commands (oldest first), the last reading, the scores
+        self._cmds = np.zeros((n_rows, n_hist))
+        self._delta = np.zeros(n_rows)
+        self.scores = np.zeros((n_rows, len(arr)))
+        self.steps = np.zeros(n_rows, dtype=np.int64)
         self.reset(0.0)
 
-    def reset(self, steer_rad: float) -> None:
-        """Start of an episode: the FIFO holds the reset steering angle."""
-        self._cmds: list[float] = [float(steer_rad)] * self._n_hist  # oldest first
-        self._delta = float(steer_rad)
-        self.scores = np.zeros(len(self.candidates))
-        self.steps = 0
+    def _rows(self, rows: Any) -> np.ndarray:
+        if rows is None:
+            return np.arange(self.n_rows)
+        idx = np.asarray(rows, dtype=np.intp).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.n_rows):
+            raise ValueError(f"identifier rows must lie in [0, {self.n_rows}), got {idx.tolist()}")
+        return idx
 
-    def push(self, command_rad: float) -> None:
-        """The command sent this control step (before the plant applies it)."""
-        self._cmds.append(float(command_rad))
-        del self._cmds[0]
+    def reset(self, steer_rad: Any, rows: Any = None) -> None:
+        """Start of an episode for the rows: the FIFO holds the reset steering angle."""
+        idx = self._rows(rows)
+        steer = np.broadcast_to(np.asarray(steer_rad, dtype=float), (len(idx),))
+        self._cmds[idx] = steer[:, None]
+        self._delta[idx] = steer
+        self.scores[idx] = 0.0
+        self.steps[idx] = 0
 
-    def observe(self, steer_rad: float) -> None:
-        """The steering angle read one control step after the last :meth:`push`."""
-        d = np.full(len(self.candidates), self._delta)
-        u = np.asarray(self._cmds)[self._input_index]  # (substeps, candidates)
-        g, rs, neg = self._g, self._rs, self._neg_rs
-        for j in range(self.substeps):
-            d += np.minimum(np.maximum((u[j] - d) * g, neg), rs)
-        err = float(steer_rad) - d
-        self.scores = self.forgetting * self.scores + err * err
-        self._delta = float(steer_rad)
-        self.steps += 1
+    def push(self, command_rad: Any, rows: Any = None) -> None:
+        """The command sent this control step (before the plant applies it), per row."""
+        idx = self._rows(rows)
+        cmd = np.broadcast_to(np.asarray(command_rad, dtype=float), (len(idx),))
+        self._cmds[idx, :-1] = self._cmds[idx, 1:]
+        self._cmds[idx, -1] = cmd
 
-    def best(self) -> tuple[float, float, float]:
-        """(dead time s, lag s, rate limit rad/s) that explain the readings best (see above)."""
-        nom = self.scores[self._nominal_i]
-        if nom < self.min_score_rad2:
-            return tuple(float(v) for v in self.candidates[self._nominal_i])  # type: ignore[return-value]
-        i = int(np.argmin(self.scores * (1.0 + 1e-3 * self._dist)))
-        if self.scores[i] > self.ratio * nom:
-            i = self._nominal_i
-        return tuple(float(v) for v in self.candidates[i])  # type: ignore[return-value]
+    def observe(self, steer_rad: Any, rows: Any = None) -> None:
+        """The steering angle read one control step after the last :meth:`push`, per row."""
+        idx = self._rows(rows)
+        steer = np.ascontiguousarray(np.broadcast_to(np.asarray(steer_rad, dtype=float), (len(idx),)))
+        identifier_observe(idx, self._cmds, self._delta, steer, self._input_index, self._g,
+                           self._rs, self.scores, self.forgetting)
+        self.steps[idx] += 1
+
+    def best_rows(self, rows: Any = None) -> np.ndarray:
+        """(len(rows), 3): per row (dead time s, lag s, rate limit rad/s) that explain its
+        readings best (see the class docstring)."""
+        idx = self._rows(rows)
+        sc = self.scores[idx]
+        nom = sc[:, self._nominal_i]
+        i = np.argmin(sc * self._tie_weight, axis=1)
+        keep_nominal = (nom < self.min_score_rad2) | (sc[np.arange(len(idx)), i] > self.ratio * nom)
+        i = np.where(keep_nominal, self._nominal_i, i)
+        return self.candidates[i]
+
+    def best(self, row: int = 0) -> tuple[float, float, float]:
+        """(dead time s, lag s, rate limit rad/s) that explain row ``row``'s readings best."""
+        return tuple(float(v) for v in self.best_rows([row])[0])  # type: ignore[return-value]

@@ -51,6 +51,7 @@ __all__ = [
     "encode_observation",
     "exact_obstacle_distance",
     "goal_point_near",
+    "identifier_observe",
     "physics_substeps",
     "project_near",
     "pure_pursuit_steer",
@@ -898,3 +899,46 @@ def sensed_pose(
     ph = phi + eh  # noisy heading
     cn, sn = math.cos(ph), math.sin(ph)
     return ax - (cn * ox - sn * oy), ay - (sn * ox + cn * oy), wrap_angle(ph)
+
+
+# --------------------------------------------------------------------------------------------------
+# the steering-chain identifier's candidate bank (estimation.SteeringIdentifier.observe)
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def identifier_observe(
+    rows: np.ndarray,
+    cmds: np.ndarray,
+    delta: np.ndarray,
+    steer: np.ndarray,
+    input_index: np.ndarray,
+    gain: np.ndarray,
+    rate_step: np.ndarray,
+    scores: np.ndarray,
+    forgetting: float,
+) -> None:
+    """One control step of every candidate chain for the identifier rows ``rows``: candidate c
+    starts at the last reading ``delta[k]`` (rad) and runs the substeps ``j`` of the lag and rate
+    limit, ``d += clamp((u - d) gain_c, -rate_step_c, rate_step_c)`` with ``u = cmds[k,
+    input_index[j, c]]`` (its dead time's command, rad); its squared error against the reading
+    ``steer[r]`` (row ``rows[r]``) joins the exponentially forgotten score, and ``delta[k]``
+    becomes the reading. In place; the operation order of the numpy version it replaced."""
+    n_sub, n_cand = input_index.shape
+    for r in range(rows.shape[0]):
+        k = rows[r]
+        d0 = delta[k]
+        y = steer[r]
+        for c in range(n_cand):
+            d = d0
+            g = gain[c]
+            hi = rate_step[c]
+            lo = -hi
+            for j in range(n_sub):
+                t = (cmds[k, input_index[j, c]] - d) * g
+                if t < lo:  # np.maximum(t, -rate_step): NaN stays NaN
+                    t = lo
+                if t > hi:  # np.minimum(t, rate_step)
+                    t = hi
+                d = d + t
+            e = y - d
+            scores[k, c] = forgetting * scores[k, c] + e * e
+        delta[k] = y

@@ -54,6 +54,8 @@ __all__ = [
     "build_chain",
     "cross_fit_rules",
     "fitted_split",
+    "log_lookahead_wb",
+    "lookahead_wb",
 ]
 
 #: the rule's inputs, in order (SI units in the names)
@@ -115,15 +117,31 @@ class LookaheadRule:
 
     def log_lookahead_wb(self, features: Any) -> Any:
         """The unclamped ``a + b . x`` for features (..., 4) (the regression's prediction)."""
-        x = np.asarray(features, dtype=float)
-        return self.intercept + x @ np.asarray(self.coef)
+        return log_lookahead_wb(self.intercept, self.coef, features)
 
     def lookahead_wb(self, features: Any) -> Any:
         """The look-ahead in wheelbases for features (..., 4) (:data:`CHAIN_FEATURES`)."""
-        return np.clip(np.exp(self.log_lookahead_wb(features)), self.l_min_wb, self.l_max_wb)
+        return lookahead_wb(self.intercept, self.coef, features, self.l_min_wb, self.l_max_wb)
 
     def as_params(self) -> dict[str, Any]:
         return {"intercept": self.intercept, "coef": dict(zip(CHAIN_FEATURES, self.coef))}
+
+
+def log_lookahead_wb(intercept: Any, coef: Any, features: Any) -> Any:
+    """``a + b . x`` (the rule's formula, once) for features (..., 4), with ``intercept`` (...)
+    and ``coef`` (..., 4) broadcast against them (one rule, or one per row of a batch). Each dot
+    product is numpy's stacked ``matmul`` of a (1, 4) by a (4, 1), which gives every row the
+    bits of a single rule's own dot: a batch of rows equals the rows one by one."""
+    x = np.asarray(features, dtype=float)
+    b = np.asarray(coef, dtype=float)
+    shape = np.broadcast_shapes(x.shape, b.shape)
+    dot = np.matmul(np.broadcast_to(x, shape)[..., None, :], np.broadcast_to(b, shape)[..., :, None])
+    return intercept + dot[..., 0, 0]
+
+
+def lookahead_wb(intercept: Any, coef: Any, features: Any, l_min_wb: Any, l_max_wb: Any) -> Any:
+    """``clamp(exp(a + b . x), l_min_wb, l_max_wb)`` in wheelbases (see :func:`log_lookahead_wb`)."""
+    return np.clip(np.exp(log_lookahead_wb(intercept, coef, features)), l_min_wb, l_max_wb)
 
 
 def _number(v: Any, name: str) -> float:

@@ -74,7 +74,13 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.agents.base import Agent, agent_info, load_agent_params, strip_info
-from baselines.agents.chain import CHAIN_AGENTS, ChainPursuitAgent, build_chain
+from baselines.agents.chain import (
+    CHAIN_AGENTS,
+    CHAIN_FEATURES,
+    ChainPursuitAgent,
+    build_chain,
+    lookahead_wb,
+)
 from baselines.agents.interface_spec import (
     HISTORY_FIELDS,
     NO_WINDOW,
@@ -411,7 +417,8 @@ class BaseReplay:
 
 # ------------------------------------------------------------------------- batched interface
 #: residual bases :class:`InterfaceVectorEnv` runs (the per-step rule on arrays; ``chain-pp``:
-#: each sub-env's identifier stepped on its row of the step's info, then its own rule); the
+#: one :class:`Estimates` with a row per sub-env stepped on the step's info columns, then the
+#: rule on the rows' chains); the
 #: others (``rpp``: a path search per step; ``mpc`` / ``pp-dc``: an OSQP solve or a filter per
 #: step) train on the scalar path (``batch_unsupported``)
 BATCHED_BASES = ("adaptive-pp", "best-constant", "paper", "chain-pp")
@@ -421,8 +428,8 @@ def batch_unsupported(spec: InterfaceSpec | Mapping[str, Any] | None) -> str | N
     """Why ``spec`` cannot run batched over N sub-envs (:class:`InterfaceVectorEnv`), or None
     when it can. Not batched: a residual on ``mpc`` / ``pp-dc`` / ``rpp`` (per sub-env solvers
     and searches) and ``repeat`` > 1 (sub-envs would end inside a held decision at different
-    control steps). ``estimates`` runs batched: one :class:`Estimates` per sub-env, stepped on
-    its row of the step's info."""
+    control steps). ``estimates`` runs batched: one :class:`Estimates` with a row per sub-env,
+    stepped on the step's info columns."""
     s = spec if isinstance(spec, InterfaceSpec) else InterfaceSpec.from_config(spec)
     if s.residual is not None and s.residual not in BATCHED_BASES:
         return f"interface.residual {s.residual!r} runs per sub-env (batched: {BATCHED_BASES})"
@@ -435,20 +442,25 @@ class _BatchedBase:
     """A pursuit residual base (:data:`BATCHED_BASES`) for N sub-envs: each sub-env's agent is
     reset as the scalar interface resets it (its first action from its own ``act``), then every
     step's action comes from the same rule on arrays (adaptive-pp:
-    :func:`~baselines.agents.pursuit.adaptive_lookahead_m` and
-    :func:`~tractor_gym.envs.actions.to_unit`; the constant bases keep their reset action) or,
-    for ``chain-pp``, from each sub-env's own agent fed its row of the step's sensed info (its
-    :class:`Estimates` is a filter and an identifier per sub-env: nothing to batch)."""
+    :func:`~baselines.agents.pursuit.adaptive_lookahead_m`; chain-pp:
+    :func:`~baselines.agents.chain.lookahead_wb` of each row's identified chain, the rows'
+    :class:`Estimates` stepped once for all by the vector env; both through
+    :func:`~tractor_gym.envs.actions.to_unit`), or keeps its reset action (the constant bases)."""
 
     def __init__(self, spec: InterfaceSpec, n: int):
         self.agents = [residual_base(spec.residual, spec.residual_params) for _ in range(n)]
         self.adaptive = spec.residual == "adaptive-pp"
-        #: chain-pp: every step's action from the sub-env's agent (sensed info rows, :meth:`act`)
-        self.per_row = all(isinstance(a, ChainPursuitAgent) for a in self.agents)
+        #: chain-pp: the look-ahead of each row's chain (:meth:`act`'s ``chains``)
+        self.chain = all(isinstance(a, ChainPursuitAgent) for a in self.agents)
         # per sub-env: look-ahead bounds (m), target speed (m/s), the action ranges
         self.lo_m, self.hi_m, self.speed_mps = np.zeros(n), np.zeros(n), np.zeros(n)
         self.ranges = np.zeros((n, 4))  # first_low, first_high, speed_low, speed_high
         self.t_la_s = np.array([getattr(a, "t_la_s", 0.0) for a in self.agents])
+        # chain-pp, per sub-env: its rule (intercept, coef, bounds in wheelbases), wheelbase (m)
+        # and nominal speed (m/s)
+        self.intercept, self.coef = np.zeros(n), np.zeros((n, len(CHAIN_FEATURES)))
+        self.l_lo_wb, self.l_hi_wb = np.zeros(n), np.zeros(n)
+        self.wheelbase_m, self.nominal_mps = np.zeros(n), np.zeros(n)
 
     def reset_row(self, k: int, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         agent = self.agents[k]
@@ -457,6 +469,13 @@ class _BatchedBase:
             wb = agent.wheelbase
             self.lo_m[k], self.hi_m[k] = agent.l_min_wb * wb, agent.l_max_wb * wb
             self.speed_mps[k] = agent.speed_ratio * agent.nominal
+        if self.chain:
+            rule = agent.active_rule
+            self.intercept[k], self.coef[k] = rule.intercept, rule.coef
+            self.l_lo_wb[k], self.l_hi_wb[k] = rule.l_min_wb, rule.l_max_wb
+            self.wheelbase_m[k], self.nominal_mps[k] = agent.wheelbase_m, agent.nominal_speed_mps
+            self.speed_mps[k] = agent.speed_ratio * agent.nominal_speed_mps
+        if self.adaptive or self.chain:
             c = agent.codec
             self.ranges[k] = (c.first_low, c.first_high, c.speed_low_mps, c.speed_high_mps)
         return np.asarray(agent.act(obs, dict(info)), np.float32)
@@ -466,21 +485,23 @@ class _BatchedBase:
         prev: np.ndarray,
         speed_mps: np.ndarray,
         rows: np.ndarray,
-        sensed: Mapping[int, Mapping[str, Any]] | None = None,
+        chains: np.ndarray | None = None,
     ) -> None:
-        """``prev[rows]`` <- the base action at the sensed speeds ``speed_mps`` (N,); a per-row
-        base (chain-pp) reads ``sensed[k]``, sub-env ``k``'s :data:`Estimates.STEP_KEYS` of the
-        step (what the scalar interface's base reads of the step's info)."""
-        if self.per_row:
-            if sensed is None:
-                raise ValueError("a chain-pp base needs each sub-env's sensed info of the step")
-            for k in np.flatnonzero(rows):
-                prev[k] = np.asarray(self.agents[k].act(None, sensed[int(k)]), np.float32)
-            return
-        if not self.adaptive or not rows.any():
+        """``prev[rows]`` <- the base action at the sensed speeds ``speed_mps`` (N,); chain-pp
+        reads ``chains`` (N, 3), each sub-env's identified (dead time s, lag s, rate limit
+        rad/s) after this step (what the scalar interface's base identifies from the step)."""
+        if not (self.adaptive or self.chain) or not rows.any():
             return
         r = self.ranges[rows]
-        ld = adaptive_lookahead_m(speed_mps[rows], self.t_la_s[rows], self.lo_m[rows], self.hi_m[rows])
+        if self.chain:
+            if chains is None:
+                raise ValueError("a chain-pp base needs each sub-env's identified chain of the step")
+            x = np.concatenate([chains[rows], self.nominal_mps[rows, None]], axis=1)
+            wb = lookahead_wb(self.intercept[rows], self.coef[rows], x, self.l_lo_wb[rows],
+                              self.l_hi_wb[rows])
+            ld = wb * self.wheelbase_m[rows]
+        else:
+            ld = adaptive_lookahead_m(speed_mps[rows], self.t_la_s[rows], self.lo_m[rows], self.hi_m[rows])
         a = np.stack(
             [to_unit(ld, r[:, 0], r[:, 1]), to_unit(self.speed_mps[rows], r[:, 2], r[:, 3])], axis=-1
         )
@@ -522,10 +543,12 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
         self.base = _BatchedBase(s, n) if s.residual is not None else None
-        #: ``estimates``: one estimator per sub-env and its features (N, Estimates.N)
-        self._est = [Estimates() for _ in range(n)] if s.estimates else None
+        #: ``estimates`` or a chain-pp base: one estimator for all sub-envs (a row each), the
+        #: features the policy sees (N, Estimates.N) and the chain the base's rule reads
+        self._est = self.interface_spec.estimates
+        chain_base = self.base is not None and self.base.chain
+        self._bank = Estimates(n) if (self._est or chain_base) else None
         self._est_feat = np.zeros((n, Estimates.N), np.float32)
-        self._sensed_needed = self._est is not None or (self.base is not None and self.base.per_row)
         self._agent = self.base.agents[0] if self.base is not None else Agent()
         n_obs, n_act = env.single_observation_space.shape[0], self.single_action_space.shape[0]
         self._hist = np.zeros((n, max(s.history, 1), len(self._hist_idx)), np.float32)
@@ -570,18 +593,18 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self._has_a[k] = False
         self._cmd_prev[k] = float(obs[self._steer_cmd_idx])
         self._d_prev[k] = 0.0
-        if self.base is None and self._est is None:
+        if self.base is None and self._bank is None:
             return
         ainfo = agent_info(info, self._agent, sub)  # as InterfaceWrapper.reset hands the interface
-        if self._est is not None:
-            self._est[k].reset(ainfo)
-            self._est_feat[k] = self._est[k].features()
+        if self._bank is not None:
+            self._bank.reset(ainfo, row=k)
+            self._est_feat[k] = self._bank.features(k)
         if self.base is not None:
             self._base_action[k] = self.base.reset_row(k, obs, ainfo)
 
     def _policy_obs(self, obs: np.ndarray) -> np.ndarray | dict[str, np.ndarray]:
         self._last_obs = obs
-        extras = [] if self._est is None else [self._est_feat]  # Interface._policy_obs's order
+        extras = [self._est_feat] if self._est else []  # Interface._policy_obs's order
         if self.base is not None:
             extras.append(self._base_action[:, : self._n_base])
         if self.interface_spec.privileged:
@@ -611,11 +634,13 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
             col[done] = info["final_info"][key][done]
         return col
 
-    def _sensed(self, info: dict[str, Any], rows: np.ndarray) -> dict[int, dict[str, Any]]:
-        """Sub-env ``k``'s :data:`Estimates.STEP_KEYS` of this step for each row ``k`` of
-        ``rows`` (unfinished sub-envs: the top level of ``info`` is their step's)."""
-        cols = [(key, info[key]) for key in Estimates.STEP_KEYS]
-        return {int(k): {key: col[k] for key, col in cols} for k in np.flatnonzero(rows)}
+    def _step_estimates(self, info: dict[str, Any], rows: np.ndarray) -> None:
+        """The estimator's step for the sub-envs ``rows`` (unfinished: the top level of ``info``
+        is their step's), on their :data:`Estimates.STEP_KEYS` columns."""
+        idx = np.flatnonzero(rows)
+        self._bank.step_rows(idx, {key: np.asarray(info[key])[idx] for key in Estimates.STEP_KEYS})
+        if self._est:
+            self._est_feat[idx] = self._bank.features_rows(idx)
 
     def step(self, actions: Any):
         s = self.interface_spec
@@ -641,13 +666,11 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         self._train_return += total
         if s.history:  # the observation before this step's joins the history
             self._hist = push_history(self._hist, self._last_obs, self._hist_idx)
-        sensed = self._sensed(info, ~done) if self._sensed_needed else None
-        if self._est is not None:  # Interface.observe: the estimator steps unless the episode ended
-            for k, row in sensed.items():
-                self._est[k].step(row)
-                self._est_feat[k] = self._est[k].features()
+        if self._bank is not None:  # Interface.observe: the estimator steps unless the episode ended
+            self._step_estimates(info, ~done)
         if self.base is not None:
-            self.base.act(self._base_action, self._step_column(info, "speed_mps", done), ~done, sensed)
+            chains = None if self._bank is None else self._bank.chains
+            self.base.act(self._base_action, self._step_column(info, "speed_mps", done), ~done, chains)
         pobs = self._policy_obs(step_obs)
         if done.any():
             ret = np.where(done, self._env_return, 0.0)

@@ -328,17 +328,33 @@ def observation_dict(spec: InterfaceSpec, flat: np.ndarray, truth: np.ndarray, a
 
 
 class Estimates:
-    """Slip and steering-chain estimates from sensed data (picklable): :meth:`reset` with the
-    reset info, :meth:`step` with each step's info (``sensed_pose``, ``speed_mps``,
-    ``steer_rad``, ``steer_cmd_rad``, ``t_s``); :meth:`features` = (course offset / 0.1 rad,
-    dead time / 0.5 s, lag / 1 s, rate limit / 1 rad/s), clipped to [-1, 1]."""
+    """Slip and steering-chain estimates from sensed data (picklable), for ``n_rows`` sub-envs
+    at once (the scalar use: ``n_rows = 1``, row 0): :meth:`reset` with a row's reset info,
+    :meth:`step` with one step's info (row 0) or :meth:`step_rows` with the step's info columns
+    of many rows (``sensed_pose``, ``speed_mps``, ``steer_rad``, ``steer_cmd_rad``, ``t_s``);
+    :meth:`features` = (course offset / 0.1 rad, dead time / 0.5 s, lag / 1 s, rate limit / 1
+    rad/s), clipped to [-1, 1]. One :class:`~tractor_gym.estimation.CourseFilter` and one
+    :class:`~tractor_gym.estimation.SteeringIdentifier` hold all rows (built at the first reset:
+    every row must share the vehicle's nominal data), so a row of a batch equals an estimator of
+    its own bit for bit."""
 
     N = 4
     REIDENTIFY_STEPS = 10
     #: the info keys :meth:`step` reads (what a batched caller must hand each sub-env's estimator)
     STEP_KEYS: tuple[str, ...] = ("t_s", "sensed_pose", "speed_mps", "steer_rad", "steer_cmd_rad")
 
-    def reset(self, info: Mapping[str, Any]) -> None:
+    def __init__(self, n_rows: int = 1):
+        if isinstance(n_rows, bool) or not isinstance(n_rows, int) or n_rows < 1:
+            raise ValueError(f"Estimates n_rows must be an int >= 1, got {n_rows!r}")
+        self.n_rows = n_rows
+        self._key: tuple | None = None  # the nominal data the filter and identifier were built for
+        self.kf: CourseFilter | None = None
+        self.ident: SteeringIdentifier | None = None
+        self.chains = np.zeros((n_rows, 3))  # per row (dead time s, lag s, rate limit rad/s)
+        self.ts = np.zeros(n_rows)  # per row: the time of the last reading (s)
+        self.ks = np.zeros(n_rows, dtype=np.int64)  # per row: steps since the reset
+
+    def reset(self, info: Mapping[str, Any], row: int = 0) -> None:
         model, fp = nominal_parameters(info)
         fp = FilterParams(
             walk_sigma_rad=fp.walk_sigma_rad,
@@ -346,33 +362,72 @@ class Estimates:
             gnss_tau_s=fp.gnss_tau_s,
             meas_sigma_m=0.004,
         )
+        nominal = (model.dead_time_s, model.steer_tau_s, model.steer_rate_max_rps)
+        key = (model.wheelbase_m, fp, nominal, model.physics_dt_s, model.control_dt_s)
+        if self._key is None or (self.n_rows == 1 and key != self._key):
+            self.kf = CourseFilter(model.wheelbase_m, fp, n_rows=self.n_rows)
+            self.ident = SteeringIdentifier(nominal, model.physics_dt_s, model.control_dt_s,
+                                            n_rows=self.n_rows)
+            self._key = key
+        elif key != self._key:
+            raise ValueError(
+                f"Estimates row {row}: its nominal vehicle data {key} differ from the other rows' "
+                f"{self._key} (one batch holds one vehicle)"
+            )
         x, y, h = (float(v) for v in info["sensed_pose"])
         steer = float(info.get("steer_rad", 0.0))
-        self.kf = CourseFilter(model.wheelbase_m, fp)
-        self.kf.reset(x, y, h, float(info.get("speed_mps", info["nominal_speed_mps"])), steer)
-        self.ident = SteeringIdentifier(
-            (model.dead_time_s, model.steer_tau_s, model.steer_rate_max_rps),
-            model.physics_dt_s,
-            model.control_dt_s,
-        )
-        self.ident.reset(steer)
-        self.chain = (model.dead_time_s, model.steer_tau_s, model.steer_rate_max_rps)
-        self.t = 0.0
-        self.k = 0
+        speed = float(info.get("speed_mps", info["nominal_speed_mps"]))
+        self.kf.reset(x, y, h, speed, steer, rows=[row])
+        self.ident.reset(steer, rows=[row])
+        self.chains[row] = nominal
+        self.ts[row] = 0.0
+        self.ks[row] = 0
+
+    @property
+    def chain(self) -> tuple[float, float, float]:
+        """Row 0's (dead time s, lag s, rate limit rad/s)."""
+        return tuple(float(v) for v in self.chains[0])  # type: ignore[return-value]
+
+    @property
+    def k(self) -> int:
+        """Row 0's steps since its reset."""
+        return int(self.ks[0])
+
+    @property
+    def t(self) -> float:
+        """Row 0's time of the last reading (s)."""
+        return float(self.ts[0])
 
     def step(self, info: Mapping[str, Any]) -> None:
-        t = float(info["t_s"])
-        x, y, _ = (float(v) for v in info["sensed_pose"])
-        steer = float(info["steer_rad"])
-        self.kf.step(t - self.t, float(info["speed_mps"]), steer, x, y)
-        self.t = t
-        self.ident.push(float(info["steer_cmd_rad"]))
-        self.ident.observe(steer)
-        self.k += 1
-        if self.k % self.REIDENTIFY_STEPS == 0:
-            self.chain = self.ident.best()
+        """Row 0's step (the scalar use) from the step's info."""
+        self.step_rows([0], {key: [info[key]] for key in self.STEP_KEYS})
 
-    def features(self) -> np.ndarray:
-        d, tau, rate = self.chain
-        f = np.array([self.kf.course_offset_rad / 0.1, d / 0.5, tau / 1.0, rate / 1.0])
+    def step_rows(self, rows: Any, cols: Mapping[str, Any]) -> None:
+        """A step of the rows ``rows`` from the step's info columns ``cols`` (each key of
+        :data:`STEP_KEYS` one value per row, in the order of ``rows``)."""
+        idx = np.asarray(rows, dtype=np.intp).reshape(-1)
+        if not idx.size:
+            return
+        t = np.asarray(cols["t_s"], dtype=float).reshape(-1)
+        pose = np.asarray(cols["sensed_pose"], dtype=float).reshape(-1, 3)
+        steer = np.asarray(cols["steer_rad"], dtype=float).reshape(-1)
+        self.kf.step(t - self.ts[idx], np.asarray(cols["speed_mps"], dtype=float).reshape(-1), steer,
+                     pose[:, 0], pose[:, 1], rows=idx)
+        self.ts[idx] = t
+        self.ident.push(np.asarray(cols["steer_cmd_rad"], dtype=float).reshape(-1), rows=idx)
+        self.ident.observe(steer, rows=idx)
+        self.ks[idx] += 1
+        due = idx[self.ks[idx] % self.REIDENTIFY_STEPS == 0]
+        if due.size:
+            self.chains[due] = self.ident.best_rows(due)
+
+    def features_rows(self, rows: Any = None) -> np.ndarray:
+        """(len(rows), :data:`N`) float32 features of the rows (``None``: all)."""
+        idx = np.arange(self.n_rows) if rows is None else np.asarray(rows, dtype=np.intp).reshape(-1)
+        ch = self.chains[idx]
+        f = np.stack([self.kf.xs[idx, 2] / 0.1, ch[:, 0] / 0.5, ch[:, 1] / 1.0, ch[:, 2] / 1.0], axis=-1)
         return np.clip(f, -1.0, 1.0).astype(np.float32)
+
+    def features(self, row: int = 0) -> np.ndarray:
+        """(:data:`N`,) float32 features of row ``row``."""
+        return self.features_rows([row])[0]
