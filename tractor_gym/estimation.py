@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from tractor_gym.geometry import wrap_angle
-from tractor_gym.kernels import identifier_observe
+from tractor_gym.kernels import filter_add_noise, filter_predict_rows, identifier_observe
 
 __all__ = ["CourseFilter", "FilterParams", "SteeringIdentifier"]
 
@@ -68,6 +68,33 @@ class FilterParams:
                 raise ValueError(f"filter.{name} must be > 0, got {v!r}")
 
 
+def _row_index(rows: Any, n_rows: int, what: str) -> np.ndarray:
+    """The row indices ``rows`` (``None``: all ``n_rows``) as an int array; a ValueError naming
+    ``what`` when one lies outside [0, n_rows)."""
+    if rows is None:
+        return np.arange(n_rows)
+    idx = np.asarray(rows, dtype=np.intp).reshape(-1)
+    if idx.size:
+        lo, hi = (min(v := idx.tolist()), max(v)) if idx.size <= 32 else (idx.min(), idx.max())
+        if lo < 0 or hi >= n_rows:
+            raise ValueError(f"{what} rows must lie in [0, {n_rows}), got {idx.tolist()}")
+    return idx
+
+
+def _per_row(value: Any, n: int, name: str) -> np.ndarray:
+    """``value`` (a number, or one per row) as a contiguous float64 array of the ``n`` rows."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    if a.size != n:
+        raise ValueError(f"{name} needs one value per row ({n}), got {a.size}: {value!r}")
+    return np.ascontiguousarray(a.reshape(n))
+
+
+def _all_finite(a: np.ndarray) -> bool:
+    return math.isfinite(a[0]) if a.size == 1 else bool(np.isfinite(a).all())
+
+
 class CourseFilter:
     """Extended Kalman filter on ``[x, y, c, gx, gy]`` with a dead-reckoned heading (see the
     module docstring), for ``n_rows`` independent tractors at once (one row per sub-env of a
@@ -95,18 +122,11 @@ class CourseFilter:
         self._R = np.eye(2) * self.params.meas_sigma_m**2
         self._eye = np.eye(5)
         self.xs = np.zeros((n_rows, 5))
-        self.Ps = np.tile(np.eye(5), (n_rows, 1, 1))
+        self.Ps = np.eye(5)[None].repeat(n_rows, axis=0)
         self.headings_dr_rad = np.zeros(n_rows)
         self._v = np.zeros(n_rows)
         self._tan_d = np.zeros(n_rows)
-
-    def _rows(self, rows: Any) -> np.ndarray:
-        if rows is None:
-            return np.arange(self.n_rows)
-        idx = np.asarray(rows, dtype=np.intp).reshape(-1)
-        if idx.size and (idx.min() < 0 or idx.max() >= self.n_rows):
-            raise ValueError(f"filter rows must lie in [0, {self.n_rows}), got {idx.tolist()}")
-        return idx
+        self._all_rows = np.arange(n_rows)
 
     # ------------------------------------------------------------------------------------ state
     def reset(
@@ -120,7 +140,7 @@ class CourseFilter:
     ) -> None:
         """Start the rows at the sensed pose (heading dead-reckoned from here), course offset 0."""
         p = self.params
-        idx = self._rows(rows)
+        idx = _row_index(rows, self.n_rows, "filter")
         n = len(idx)
         vals = {}
         for name, v in (
@@ -130,8 +150,8 @@ class CourseFilter:
             ("speed_mps", speed_mps),
             ("steer_rad", steer_rad),
         ):
-            a = np.broadcast_to(np.asarray(v, dtype=float), (n,))
-            if not np.all(np.isfinite(a)):
+            a = _per_row(v, n, f"filter reset {name}")
+            if not _all_finite(a):
                 raise ValueError(f"filter reset {name} must be finite, got {v!r}")
             vals[name] = a
         self.xs[idx] = 0.0
@@ -192,66 +212,62 @@ class CourseFilter:
         return float(self.xs[0, 3]), float(self.xs[0, 4])
 
     # ------------------------------------------------------------------------------------ steps
+    def _select(self, rows: Any) -> tuple[np.ndarray, Any]:
+        """(row indices, what indexes the state arrays: a slice for all rows, whose reads and
+        writes are views, else the indices)."""
+        if rows is None:
+            return self._all_rows, slice(None)
+        idx = _row_index(rows, self.n_rows, "filter")
+        return idx, idx
+
     def predict(self, dt_s: Any, speed_mps: Any, steer_rad: Any, rows: Any = None) -> None:
         """Advance the rows ``dt_s`` to the time of the new steering/speed reading (trapezoidal
         in ``v tan(delta)`` and ``v`` between the previous reading and this one)."""
-        idx = self._rows(rows)
+        idx, sel = self._select(rows)
         n = len(idx)
-        dt = np.broadcast_to(np.asarray(dt_s, dtype=float), (n,))
-        if not np.all(np.isfinite(dt) & (dt > 0)):
+        if not n:
+            return
+        dt = _per_row(dt_s, n, "filter predict dt_s")
+        if not (_all_finite(dt) and dt.min() > 0):
             raise ValueError(f"filter predict dt_s must be finite and > 0, got {dt_s!r}")
         p = self.params
-        v1 = np.broadcast_to(np.asarray(speed_mps, dtype=float), (n,))
-        t1 = np.array([math.tan(v) for v in np.broadcast_to(np.asarray(steer_rad, dtype=float), (n,)).tolist()])
-        v0, t0 = self._v[idx], self._tan_d[idx]
-        dphi = 0.5 * dt * (v0 * t0 + v1 * t1) / self.wheelbase_m
-        dist = 0.5 * dt * (v0 + v1)
-        phi_mid = self.headings_dr_rad[idx] + 0.5 * dphi
-        # chord of the arc: length 2 R sin(dphi / 2) ~ dist (1 - dphi^2 / 24)
-        chord = dist * (1.0 - dphi * dphi / 24.0)
-        xs = self.xs[idx]
-        ang = (phi_mid + xs[:, 2]).tolist()
-        ca = np.array([math.cos(v) for v in ang])
-        sa = np.array([math.sin(v) for v in ang])
-        a = np.array([math.exp(v) for v in (-dt / p.gnss_tau_s).tolist()])
-        xs[:, 0] += chord * ca
-        xs[:, 1] += chord * sa
-        xs[:, 3] *= a
-        xs[:, 4] *= a
-        F = np.tile(self._eye, (n, 1, 1))
-        F[:, 0, 2] = -chord * sa
-        F[:, 1, 2] = chord * ca
+        v1 = _per_row(speed_mps, n, "filter predict speed_mps")
+        steer = _per_row(steer_rad, n, "filter predict steer_rad")
+        f02, f12, a, q_g, q_c = (np.empty(n) for _ in range(5))
+        filter_predict_rows(idx, dt, v1, steer, self.xs, self.headings_dr_rad, self._v,
+                            self._tan_d, self.wheelbase_m, p.gnss_tau_s, f02, f12, a,
+                            p.gnss_sigma_m**2, p.walk_sigma_rad**2, q_g, q_c)
+        F = self._eye[None].repeat(n, axis=0)
+        F[:, 0, 2] = f02
+        F[:, 1, 2] = f12
         F[:, 3, 3] = F[:, 4, 4] = a
-        q_g = p.gnss_sigma_m**2 * (1.0 - a * a)
-        q_c = p.walk_sigma_rad**2 * dt
-        P = np.matmul(np.matmul(F, self.Ps[idx]), F.transpose(0, 2, 1))
-        P[:, 2, 2] += q_c
-        P[:, 3, 3] += q_g
-        P[:, 4, 4] += q_g
-        self.xs[idx] = xs
-        self.Ps[idx] = P
-        self.headings_dr_rad[idx] = wrap_angle(self.headings_dr_rad[idx] + dphi)
-        self._v[idx], self._tan_d[idx] = v1, t1
+        P = np.matmul(np.matmul(F, self.Ps[sel]), F.transpose(0, 2, 1))
+        filter_add_noise(P, q_c, q_g)
+        self.Ps[sel] = P
 
     def update(self, x_meas_m: Any, y_meas_m: Any, rows: Any = None) -> None:
         """Correct the rows with a sensed rear-axle position each."""
-        idx = self._rows(rows)
+        idx, sel = self._select(rows)
         n = len(idx)
-        xm = np.broadcast_to(np.asarray(x_meas_m, dtype=float), (n,))
-        ym = np.broadcast_to(np.asarray(y_meas_m, dtype=float), (n,))
-        if not (np.all(np.isfinite(xm)) and np.all(np.isfinite(ym))):
+        if not n:
+            return
+        xm = _per_row(x_meas_m, n, "filter measurement x")
+        ym = _per_row(y_meas_m, n, "filter measurement y")
+        if not (_all_finite(xm) and _all_finite(ym)):
             raise ValueError(f"filter measurement must be finite, got ({x_meas_m}, {y_meas_m})")
         H = self._H
-        P = self.Ps[idx]
-        x = self.xs[idx]
-        innov = np.stack([xm - x[:, 0] - x[:, 3], ym - x[:, 1] - x[:, 4]], axis=-1)
+        P = self.Ps[sel]
+        x = self.xs[sel]
+        innov = np.empty((n, 2, 1))
+        innov[:, 0, 0] = xm - x[:, 0] - x[:, 3]
+        innov[:, 1, 0] = ym - x[:, 1] - x[:, 4]
         PHt = np.matmul(P, H.T)
         S = np.matmul(H, PHt) + self._R
         K = np.matmul(PHt, np.linalg.inv(S))
-        self.xs[idx] = x + np.matmul(K, innov[:, :, None])[:, :, 0]
+        self.xs[sel] = x + np.matmul(K, innov)[:, :, 0]
         IKH = self._eye - np.matmul(K, H)
         # Joseph form: stays symmetric PSD
-        self.Ps[idx] = np.matmul(np.matmul(IKH, P), IKH.transpose(0, 2, 1)) + np.matmul(
+        self.Ps[sel] = np.matmul(np.matmul(IKH, P), IKH.transpose(0, 2, 1)) + np.matmul(
             np.matmul(K, self._R), K.transpose(0, 2, 1)
         )
 
@@ -355,20 +371,13 @@ class SteeringIdentifier:
         self._delta = np.zeros(n_rows)
         self.scores = np.zeros((n_rows, len(arr)))
         self.steps = np.zeros(n_rows, dtype=np.int64)
+        self._all_rows = np.arange(n_rows)
         self.reset(0.0)
-
-    def _rows(self, rows: Any) -> np.ndarray:
-        if rows is None:
-            return np.arange(self.n_rows)
-        idx = np.asarray(rows, dtype=np.intp).reshape(-1)
-        if idx.size and (idx.min() < 0 or idx.max() >= self.n_rows):
-            raise ValueError(f"identifier rows must lie in [0, {self.n_rows}), got {idx.tolist()}")
-        return idx
 
     def reset(self, steer_rad: Any, rows: Any = None) -> None:
         """Start of an episode for the rows: the FIFO holds the reset steering angle."""
-        idx = self._rows(rows)
-        steer = np.broadcast_to(np.asarray(steer_rad, dtype=float), (len(idx),))
+        idx = _row_index(rows, self.n_rows, "identifier")
+        steer = _per_row(steer_rad, len(idx), "identifier reset steer_rad")
         self._cmds[idx] = steer[:, None]
         self._delta[idx] = steer
         self.scores[idx] = 0.0
@@ -376,23 +385,24 @@ class SteeringIdentifier:
 
     def push(self, command_rad: Any, rows: Any = None) -> None:
         """The command sent this control step (before the plant applies it), per row."""
-        idx = self._rows(rows)
-        cmd = np.broadcast_to(np.asarray(command_rad, dtype=float), (len(idx),))
-        self._cmds[idx, :-1] = self._cmds[idx, 1:]
-        self._cmds[idx, -1] = cmd
+        idx = self._all_rows if rows is None else _row_index(rows, self.n_rows, "identifier")
+        sel = slice(None) if rows is None else idx  # all rows: views, not copies
+        cmd = _per_row(command_rad, len(idx), "identifier push command_rad")
+        self._cmds[sel, :-1] = self._cmds[sel, 1:]
+        self._cmds[sel, -1] = cmd
 
     def observe(self, steer_rad: Any, rows: Any = None) -> None:
         """The steering angle read one control step after the last :meth:`push`, per row."""
-        idx = self._rows(rows)
-        steer = np.ascontiguousarray(np.broadcast_to(np.asarray(steer_rad, dtype=float), (len(idx),)))
+        idx = self._all_rows if rows is None else _row_index(rows, self.n_rows, "identifier")
+        steer = _per_row(steer_rad, len(idx), "identifier observe steer_rad")
         identifier_observe(idx, self._cmds, self._delta, steer, self._input_index, self._g,
                            self._rs, self.scores, self.forgetting)
-        self.steps[idx] += 1
+        self.steps[slice(None) if rows is None else idx] += 1
 
     def best_rows(self, rows: Any = None) -> np.ndarray:
         """(len(rows), 3): per row (dead time s, lag s, rate limit rad/s) that explain its
         readings best (see the class docstring)."""
-        idx = self._rows(rows)
+        idx = _row_index(rows, self.n_rows, "identifier")
         sc = self.scores[idx]
         nom = sc[:, self._nominal_i]
         i = np.argmin(sc * self._tie_weight, axis=1)

@@ -50,6 +50,8 @@ __all__ = [
     "could_touch",
     "encode_observation",
     "exact_obstacle_distance",
+    "filter_add_noise",
+    "filter_predict_rows",
     "goal_point_near",
     "identifier_observe",
     "physics_substeps",
@@ -942,3 +944,73 @@ def identifier_observe(
             e = y - d
             scores[k, c] = forgetting * scores[k, c] + e * e
         delta[k] = y
+
+
+# --------------------------------------------------------------------------------------------------
+# the course filter's process model (estimation.CourseFilter.predict), per row
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def filter_predict_rows(
+    rows: np.ndarray,
+    dt: np.ndarray,
+    speed: np.ndarray,
+    steer: np.ndarray,
+    xs: np.ndarray,
+    heading: np.ndarray,
+    v_prev: np.ndarray,
+    tan_prev: np.ndarray,
+    wheelbase_m: float,
+    gnss_tau_s: float,
+    f02: np.ndarray,
+    f12: np.ndarray,
+    decay: np.ndarray,
+    gnss_var_m2: float,
+    walk_var_rad2_s: float,
+    q_gnss: np.ndarray,
+    q_course: np.ndarray,
+) -> None:
+    """The state part of one prediction step of the rows ``rows`` (``dt[r]`` s, the new speed
+    m/s and steering rad readings of row ``rows[r]``): the dead-reckoned heading advanced by the
+    trapezoidal ``v tan(delta) / L``, the position by the chord along the mid-step course, the
+    GNSS drift decayed; in place in ``xs`` (n, 5), ``heading``, ``v_prev``, ``tan_prev``. Out,
+    per row: the Jacobian's entries ``f02``, ``f12``, the drift decay ``decay`` and the process
+    noise of the drift (``gnss_var_m2 (1 - decay^2)``) and of the course offset
+    (``walk_var_rad2_s dt``); the caller propagates the covariance (numpy's ``matmul``, then
+    :func:`filter_add_noise`). The operation order of the Python it replaced."""
+    for r in range(rows.shape[0]):
+        k = rows[r]
+        v1 = speed[r]
+        t1 = math.tan(steer[r])
+        v0 = v_prev[k]
+        t0 = tan_prev[k]
+        dphi = 0.5 * dt[r] * (v0 * t0 + v1 * t1) / wheelbase_m
+        dist = 0.5 * dt[r] * (v0 + v1)
+        phi_mid = heading[k] + 0.5 * dphi
+        # chord of the arc: length 2 R sin(dphi / 2) ~ dist (1 - dphi^2 / 24)
+        chord = dist * (1.0 - dphi * dphi / 24.0)
+        ang = phi_mid + xs[k, 2]
+        ca = math.cos(ang)
+        sa = math.sin(ang)
+        a = math.exp(-dt[r] / gnss_tau_s)
+        xs[k, 0] += chord * ca
+        xs[k, 1] += chord * sa
+        xs[k, 3] *= a
+        xs[k, 4] *= a
+        f02[r] = -chord * sa
+        f12[r] = chord * ca
+        decay[r] = a
+        q_gnss[r] = gnss_var_m2 * (1.0 - a * a)
+        q_course[r] = walk_var_rad2_s * dt[r]
+        heading[k] = wrap_angle(heading[k] + dphi)
+        v_prev[k] = v1
+        tan_prev[k] = t1
+
+
+@njit(cache=True)
+def filter_add_noise(P: np.ndarray, q_course: np.ndarray, q_gnss: np.ndarray) -> None:
+    """``P[r]`` (n, 5, 5) plus the process noise of :func:`filter_predict_rows` on its diagonal
+    (course offset, then the two drift axes), in place."""
+    for r in range(P.shape[0]):
+        P[r, 2, 2] += q_course[r]
+        P[r, 3, 3] += q_gnss[r]
+        P[r, 4, 4] += q_gnss[r]

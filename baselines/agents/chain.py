@@ -209,7 +209,7 @@ class ChainPursuitAgent(Agent):
         self.wheelbase_m = float(info["wheelbase_m"])
         self.nominal_speed_mps = float(info["nominal_speed_mps"])
         self.active_rule = self._rule_for(info)
-        self.estimates = Estimates()
+        self.estimates = Estimates(course=False)  # the rule reads the chain only
         self.estimates.reset(info)
         self._at_reset = True  # the first act gets the reset info: not a step to identify on
 

@@ -547,7 +547,7 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         #: features the policy sees (N, Estimates.N) and the chain the base's rule reads
         self._est = self.interface_spec.estimates
         chain_base = self.base is not None and self.base.chain
-        self._bank = Estimates(n) if (self._est or chain_base) else None
+        self._bank = Estimates(n, course=self._est) if (self._est or chain_base) else None
         self._est_feat = np.zeros((n, Estimates.N), np.float32)
         self._agent = self.base.agents[0] if self.base is not None else Agent()
         n_obs, n_act = env.single_observation_space.shape[0], self.single_action_space.shape[0]
@@ -598,7 +598,8 @@ class InterfaceVectorEnv(gym.vector.VectorWrapper):
         ainfo = agent_info(info, self._agent, sub)  # as InterfaceWrapper.reset hands the interface
         if self._bank is not None:
             self._bank.reset(ainfo, row=k)
-            self._est_feat[k] = self._bank.features(k)
+            if self._est:
+                self._est_feat[k] = self._bank.features(k)
         if self.base is not None:
             self._base_action[k] = self.base.reset_row(k, obs, ainfo)
 

@@ -336,17 +336,19 @@ class Estimates:
     rad/s), clipped to [-1, 1]. One :class:`~tractor_gym.estimation.CourseFilter` and one
     :class:`~tractor_gym.estimation.SteeringIdentifier` hold all rows (built at the first reset:
     every row must share the vehicle's nominal data), so a row of a batch equals an estimator of
-    its own bit for bit."""
+    its own bit for bit. ``course=False``: the steering chain only (no filter; what ``chain-pp``'s
+    rule reads), and no :meth:`features`."""
 
     N = 4
     REIDENTIFY_STEPS = 10
     #: the info keys :meth:`step` reads (what a batched caller must hand each sub-env's estimator)
     STEP_KEYS: tuple[str, ...] = ("t_s", "sensed_pose", "speed_mps", "steer_rad", "steer_cmd_rad")
 
-    def __init__(self, n_rows: int = 1):
+    def __init__(self, n_rows: int = 1, course: bool = True):
         if isinstance(n_rows, bool) or not isinstance(n_rows, int) or n_rows < 1:
             raise ValueError(f"Estimates n_rows must be an int >= 1, got {n_rows!r}")
         self.n_rows = n_rows
+        self.course = bool(course)
         self._key: tuple | None = None  # the nominal data the filter and identifier were built for
         self.kf: CourseFilter | None = None
         self.ident: SteeringIdentifier | None = None
@@ -365,7 +367,7 @@ class Estimates:
         nominal = (model.dead_time_s, model.steer_tau_s, model.steer_rate_max_rps)
         key = (model.wheelbase_m, fp, nominal, model.physics_dt_s, model.control_dt_s)
         if self._key is None or (self.n_rows == 1 and key != self._key):
-            self.kf = CourseFilter(model.wheelbase_m, fp, n_rows=self.n_rows)
+            self.kf = CourseFilter(model.wheelbase_m, fp, n_rows=self.n_rows) if self.course else None
             self.ident = SteeringIdentifier(nominal, model.physics_dt_s, model.control_dt_s,
                                             n_rows=self.n_rows)
             self._key = key
@@ -377,7 +379,8 @@ class Estimates:
         x, y, h = (float(v) for v in info["sensed_pose"])
         steer = float(info.get("steer_rad", 0.0))
         speed = float(info.get("speed_mps", info["nominal_speed_mps"]))
-        self.kf.reset(x, y, h, speed, steer, rows=[row])
+        if self.kf is not None:
+            self.kf.reset(x, y, h, speed, steer, rows=[row])
         self.ident.reset(steer, rows=[row])
         self.chains[row] = nominal
         self.ts[row] = 0.0
@@ -399,30 +402,36 @@ class Estimates:
         return float(self.ts[0])
 
     def step(self, info: Mapping[str, Any]) -> None:
-        """Row 0's step (the scalar use) from the step's info."""
-        self.step_rows([0], {key: [info[key]] for key in self.STEP_KEYS})
+        """The step of an estimator of one row (the scalar use) from the step's info."""
+        if self.n_rows != 1:
+            raise ValueError(f"Estimates.step steps one row; this one has {self.n_rows}: use step_rows")
+        self.step_rows(None, {key: [info[key]] for key in self.STEP_KEYS})
 
     def step_rows(self, rows: Any, cols: Mapping[str, Any]) -> None:
-        """A step of the rows ``rows`` from the step's info columns ``cols`` (each key of
-        :data:`STEP_KEYS` one value per row, in the order of ``rows``)."""
-        idx = np.asarray(rows, dtype=np.intp).reshape(-1)
+        """A step of the rows ``rows`` (indices; ``None``: all) from the step's info columns
+        ``cols`` (each key of :data:`STEP_KEYS` one value per row, in the order of ``rows``)."""
+        idx = np.arange(self.n_rows) if rows is None else np.asarray(rows, dtype=np.intp).reshape(-1)
         if not idx.size:
             return
+        sel = slice(None) if rows is None else idx  # all rows: views, not copies
         t = np.asarray(cols["t_s"], dtype=float).reshape(-1)
-        pose = np.asarray(cols["sensed_pose"], dtype=float).reshape(-1, 3)
         steer = np.asarray(cols["steer_rad"], dtype=float).reshape(-1)
-        self.kf.step(t - self.ts[idx], np.asarray(cols["speed_mps"], dtype=float).reshape(-1), steer,
-                     pose[:, 0], pose[:, 1], rows=idx)
-        self.ts[idx] = t
-        self.ident.push(np.asarray(cols["steer_cmd_rad"], dtype=float).reshape(-1), rows=idx)
-        self.ident.observe(steer, rows=idx)
-        self.ks[idx] += 1
+        if self.kf is not None:
+            pose = np.asarray(cols["sensed_pose"], dtype=float).reshape(-1, 3)
+            self.kf.step(t - self.ts[sel], np.asarray(cols["speed_mps"], dtype=float).reshape(-1),
+                         steer, pose[:, 0], pose[:, 1], rows=rows)
+        self.ts[sel] = t
+        self.ident.push(np.asarray(cols["steer_cmd_rad"], dtype=float).reshape(-1), rows=rows)
+        self.ident.observe(steer, rows=rows)
+        self.ks[sel] += 1
         due = idx[self.ks[idx] % self.REIDENTIFY_STEPS == 0]
         if due.size:
             self.chains[due] = self.ident.best_rows(due)
 
     def features_rows(self, rows: Any = None) -> np.ndarray:
         """(len(rows), :data:`N`) float32 features of the rows (``None``: all)."""
+        if self.kf is None:
+            raise ValueError("Estimates built with course=False (the chain only) have no features")
         idx = np.arange(self.n_rows) if rows is None else np.asarray(rows, dtype=np.intp).reshape(-1)
         ch = self.chains[idx]
         f = np.stack([self.kf.xs[idx, 2] / 0.1, ch[:, 0] / 0.5, ch[:, 1] / 1.0, ch[:, 2] / 1.0], axis=-1)
