@@ -3,6 +3,7 @@
 #                      # (--resume: a second make continues or re-reports the run in results/)
 #   make test          # venv + install + the default test suite
 #   make test-zoo      # + the zoo extra, then the rl-zoo3 route (tests marked zoo)
+#   make test-clients  # + the clients extra, then torchrl and skrl on the vector env (marked clients)
 #   make lint          # ruff, and the import contract of the floors (lint-imports, pyproject.toml)
 # Override: PYTHON=python3.11  VENV=.venv  TORCH_SPEC="torch==2.13.0" (e.g. a CUDA build for a GPU box)
 PYTHON ?= python3
@@ -13,7 +14,7 @@ PY = $(VENV)/bin/python
 LEADERBOARD_ARGS ?= --jobs 2 --resume
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-slow test-ray test-zoo leaderboard demo lint bench clean
+.PHONY: setup test test-slow test-ray test-zoo test-clients leaderboard demo lint bench clean
 
 setup: $(VENV)/.tractor-gym-installed
 
@@ -37,6 +38,11 @@ test-ray: setup
 test-zoo: setup
 	$(PIP) install --quiet -c constraints.txt -e ".[zoo]"
 	$(PY) -m pytest -m zoo -p no:xdist $(PYTEST_ARGS)
+
+# TORCH_SPEC rides along so that pip keeps the installed torch (torchrl 0.15 needs torch >= 2.11)
+test-clients: setup
+	$(PIP) install --quiet -c constraints.txt -e ".[clients]" "$(TORCH_SPEC)"
+	$(PY) -m pytest -m clients -p no:xdist $(PYTEST_ARGS)
 
 leaderboard: setup
 	$(PY) -m baselines.leaderboard $(LEADERBOARD_ARGS)

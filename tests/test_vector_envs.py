@@ -180,16 +180,25 @@ def test_train_ppo_eval_env_meets_the_same_val_scenarios_every_evaluation():
 
 
 def test_torchrl_batches_the_step_info():
-    """torchrl's GymEnv with two envs and its default info reader (skipped without torchrl)."""
+    """torchrl's GymWrapper over the native vector env (the route docs/env.md recommends:
+    autoreset disabled, torchrl resets finished sub-envs) with its default info reader, which
+    stacks every step-info key as a typed column (skipped without torchrl; the values, episode
+    ends and torchrl's other routes: tests/test_clients.py, make test-clients)."""
     pytest.importorskip("torchrl")
-    from torchrl.envs import GymEnv
+    import torch
+    from torchrl.envs import GymWrapper
     from torchrl.envs.libs.gym import default_info_dict_reader
 
-    env = GymEnv("tractor_gym:TractorAvoid-v0", num_envs=2)
+    env = GymWrapper(gym.make_vec(ID, num_envs=2, autoreset_mode="disabled"))
     try:
-        env = env.set_info_dict_reader(default_info_dict_reader())
+        env.set_info_dict_reader(default_info_dict_reader())
         rollout = env.rollout(12)
-        assert tuple(rollout.batch_size) == (2, 12)
-        assert rollout["next", "true_lateral_error"].shape[:2] == (2, 12)
     finally:
         env.close()
+    assert tuple(rollout.batch_size) == (2, 12)
+    nxt = rollout["next"]
+    assert nxt["true_lateral_error"].shape == (2, 12) and nxt["t_s"].dtype == torch.float64
+    assert nxt["true_pose"].shape == (2, 12, 3) and nxt["collision"].dtype == torch.bool
+    assert nxt["termination_code"].dtype == torch.int64
+    dt = float(gym.make(ID).reset(seed=0)[1]["control_dt_s"])
+    assert torch.equal(nxt["t_s"][:, 0], torch.full((2,), dt, dtype=torch.float64))
