@@ -6,6 +6,7 @@ envs in SB3's DummyVecEnv), in one run.
 
     PYTHONPATH=. python benchmarks/bench_train_vec.py [--n 256] [--n-steps 32]
         [--batch 8192] [--epochs 4] [--rollouts 3] [--store DIR] [--pool 256]
+        [--recipe configs/ppo-adaptive.yaml]
 
 One core for the measured process (pinned; ``torch.set_num_threads(1)``). Rows, each PPO
 ``learn`` of ``--rollouts`` rollouts timed in CPU and wall seconds, the steady state of a long run
@@ -29,6 +30,10 @@ plan store for every TractorAvoid row):
 * ``raw batched``: the batched env without the interface (the recipe's env config and large-batch
   settings; the policy commands the look-ahead and speed itself, so it drives other episodes:
   not a measure of the interface's own cost, which a profile puts at ~2 % of the batched row).
+
+``--recipe`` measures another recipe's interface the same way (e.g. ``configs/ppo-chain.yaml``:
+the residual on ``chain-pp`` with the estimates and the paired replay of the base, whose first
+replay of each pool scenario is inside the timed window when a sub-env first resets into it).
 
 Quote the ratios (the machine is shared). Nothing is asserted.
 """
@@ -94,8 +99,8 @@ def _pin() -> int:
     return cpus[-1]
 
 
-def _recipe() -> dict:
-    return load_hyperparams(ENV_ID, RECIPE)
+def _recipe(path: Path) -> dict:
+    return load_hyperparams(ENV_ID, path)
 
 
 def _ppo(venv, hp: dict, seed: int = 0, discrete: bool = False):
@@ -144,6 +149,7 @@ def main() -> None:
     ap.add_argument("--shipped-rollouts", type=int, default=2)
     ap.add_argument("--store", default=None)
     ap.add_argument("--pool", type=int, default=256)
+    ap.add_argument("--recipe", type=Path, default=RECIPE, help="hyperparameter YAML (default %(default)s)")
     args = ap.parse_args()
     import torch
 
@@ -157,11 +163,11 @@ def main() -> None:
     )
     os.environ["TRACTOR_GYM_PLAN_STORE"] = store  # every TractorAvoid row reads the warm store
     cpu = _pin()
-    hp = _recipe()
+    hp = _recipe(args.recipe)
     large = {**hp, "n_envs": args.n, "n_steps": args.n_steps, "batch_size": args.batch,
              "n_epochs": args.epochs}
     print(f"measuring on CPU {cpu}, torch threads {torch.get_num_threads()}, load average "
-          f"{os.getloadavg()[0]:.2f}; recipe {RECIPE.name}; large batch: n_steps {args.n_steps} "
+          f"{os.getloadavg()[0]:.2f}; recipe {args.recipe.name}; large batch: n_steps {args.n_steps} "
           f"x {args.n} envs, batch {args.batch}, {args.epochs} epochs, {args.rollouts} rollouts")
     per = args.n_steps * args.n * args.rollouts
     cfg = {**hp["env_config"], "train_pool_size": args.pool, "plan_cache_size": args.pool}
