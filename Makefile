@@ -39,9 +39,10 @@ test-zoo: setup
 	$(PIP) install --quiet -c constraints.txt -e ".[zoo]"
 	$(PY) -m pytest -m zoo -p no:xdist $(PYTEST_ARGS)
 
-# TORCH_SPEC rides along so that pip keeps the installed torch (torchrl 0.15 needs torch >= 2.11)
+# the installed torch is pinned for this install, so pip never replaces it (torchrl 0.15 needs
+# torch >= 2.11: an older one is a conflict, not an upgrade)
 test-clients: setup
-	$(PIP) install --quiet -c constraints.txt -e ".[clients]" "$(TORCH_SPEC)"
+	$(PIP) install --quiet -c constraints.txt -e ".[clients]" "torch==$$($(PY) -c 'import torch; print(torch.__version__)')"
 	$(PY) -m pytest -m clients -p no:xdist $(PYTEST_ARGS)
 
 leaderboard: setup

@@ -65,8 +65,8 @@ def test_torchrl_gym_wrapper_steps_the_native_vector_env(scalar):
     """GymWrapper over ``gym.make_vec(..., autoreset_mode="disabled")`` (torchrl's preferred
     mode: it resets finished sub-envs itself with ``reset(options={"reset_mask": ...})``): one
     rollout of batch size (N, T) through sub-env 0's episode end, every value the scalar env's."""
-    pytest.importorskip("torchrl")
     import torch
+    import torchrl  # noqa: F401  (marked clients: a broken install fails, it is never skipped)
     from torchrl.envs import GymWrapper
     from torchrl.envs.libs.gym import default_info_dict_reader
 
@@ -120,7 +120,7 @@ def test_torchrl_gym_env_num_envs_builds_async_scalar_envs():
     Gymnasium's AsyncVectorEnv over N scalar ``gym.make`` envs in subprocesses, in Gymnasium's
     default NEXT_STEP autoreset mode (which GymWrapper itself refuses). docs/env.md says so; if
     this fails, torchrl changed and the paragraph needs updating."""
-    pytest.importorskip("torchrl")
+    import torchrl  # noqa: F401  (marked clients: a broken install fails, it is never skipped)
     from torchrl.envs import GymEnv
 
     env = GymEnv(ID, num_envs=N, config=CONFIG)
@@ -142,8 +142,8 @@ def test_torchrl_autoreset_routes_stop_at_the_first_episode_end(route):
     never has. A torchrl bug triggered by any env whose reset info has keys the step info lacks
     (docs/env.md gives the workaround, autoreset_mode="disabled", tested above). If this test
     fails, torchrl fixed it: update docs/env.md and test the route's values."""
-    pytest.importorskip("torchrl")
     import torch
+    import torchrl  # noqa: F401  (marked clients: a broken install fails, it is never skipped)
     from torchrl.envs import GymEnv, GymWrapper
 
     if route == "GymEnv(num_envs)":
@@ -184,7 +184,7 @@ def test_skrl_gymnasium_wrapper_steps_the_native_vector_env(scalar):
     once and relies on its autoreset (its trainers take the step's observation as the next
     state), so the env is made with ``autoreset_mode="same_step"``: the step that ends sub-env
     0's episode returns its reset observation, the terminal one is in ``info["final_obs"]``."""
-    pytest.importorskip("skrl")
+    import skrl  # noqa: F401  (marked clients: a broken install fails, it is never skipped)
     import torch
     from skrl.envs.wrappers.torch import wrap_env
 
@@ -220,6 +220,10 @@ def test_skrl_gymnasium_wrapper_steps_the_native_vector_env(scalar):
         np.testing.assert_array_equal(ends[:n, k], ep["end"])
         lateral = [infos[t]["true_lateral_error"][k] for t in range(n - 1)]
         np.testing.assert_array_equal(lateral, ep["lateral"][: n - 1])
+        last = infos[n - 1]  # an episode's last step: its info in final_info, else at the top
+        ended = "_final_obs" in last and bool(last["_final_obs"][k])
+        src = last["final_info"] if ended else last
+        assert src["true_lateral_error"][k] == ep["lateral"][n - 1]
     # sub-env 0's end (step n): the terminal observation and step info in final_obs/final_info,
     # the reset observation in obs; then the new episode's real steps
     n = len(scalar[0]["reward"])
@@ -237,7 +241,7 @@ def test_skrl_under_next_step_records_a_reset_only_step(scalar):
     NEXT_STEP the step after sub-env 0's end only resets it (reward 0, the action ignored), and
     skrl, taking each step's output as a transition, records it. If this fails, skrl now handles
     NEXT_STEP: update docs/env.md."""
-    pytest.importorskip("skrl")
+    import skrl  # noqa: F401  (marked clients: a broken install fails, it is never skipped)
     import torch
     from skrl.envs.wrappers.torch import wrap_env
 

@@ -166,5 +166,14 @@ def test_rows_of_a_bank_equal_single_filters_and_identifiers_bit_for_bit():
     assert np.any(ident.scores[0] != ident.scores[1])  # the rows saw different data
     with pytest.raises(ValueError, match="rows must lie in"):
         ident.observe([0.0], rows=[3])
+    with pytest.raises(ValueError, match="integers"):  # a mask is not a row list
+        kf.predict(0.1, 1.0, 0.0, rows=np.array([True, False, True]))
+    with pytest.raises(ValueError, match="distinct"):
+        ident.push([0.0, 0.0], rows=[1, 1])
+    # all rows at once (rows=None: views of the state) equals the rows named one by one
+    twin = pickle.loads(pickle.dumps(kf))
+    kf.step(0.1, 1.0, 0.02, [0.5, 0.6, 0.7], [0.1, 0.2, 0.3])
+    twin.step([0.1] * 3, [1.0] * 3, [0.02] * 3, [0.5, 0.6, 0.7], [0.1, 0.2, 0.3], rows=[0, 1, 2])
+    assert np.array_equal(kf.xs, twin.xs) and np.array_equal(kf.Ps, twin.Ps)
     with pytest.raises(ValueError, match="dt_s"):
         kf.predict([0.1, 0.0], 1.0, 0.0, rows=[0, 2])

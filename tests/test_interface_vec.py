@@ -152,16 +152,19 @@ def test_batched_interface_with_truth_and_paired_baseline_equals_scalar():
 
 
 def test_batched_chain_pp_base_and_estimates_equal_scalar():
-    """configs/ppo-chain.yaml's interface (the chain-pp residual: one identifier per sub-env
-    stepped on its row of the step's info; the estimates in the observation; the paired
+    """configs/ppo-chain.yaml's interface (the chain-pp residual: one estimator with a row per
+    sub-env stepped on the step's info columns; the estimates in the observation; the paired
     baseline) gives bit-equal base actions (the env actions sent, with wide residuals clipped),
-    observations and rewards on both paths over two episodes per sub-env; and the base actions
-    do move (the identifier changes the look-ahead within the episode)."""
+    observations and rewards on both paths over two episodes per sub-env, and so does the
+    residual without the estimates (the estimator then identifies the chain only); and the base
+    actions do move (the identifier changes the look-ahead within the episode)."""
     hp = _recipe("ppo-chain")
     spec = InterfaceSpec.from_config(hp["interface"])
     assert spec.residual == "chain-pp" and spec.estimates and spec.paired_baseline
     assert batch_unsupported(spec) is None
     _run_both(hp["interface"], _env_config(hp, spec), [31, 32, 33], episodes=2, noise=0.5)
+    _run_both({**hp["interface"], "estimates": False, "paired_baseline": False},
+              _env_config(hp, spec), [34, 35, 36], episodes=2, noise=0.5)
     # a zero residual: the env actions are chain-pp's own, and its look-ahead changes
     env = TractorAvoidVectorEnv(num_envs=2, config=_env_config(hp, spec), autoreset_mode="same_step")
     rec = _RecordVec(env)

@@ -76,8 +76,8 @@ def test_the_residual_base_is_the_fitted_chain_pp_and_runs_batched() -> None:
 
 
 def test_batched_zero_residual_is_chain_pp_step_for_step() -> None:
-    """InterfaceVectorEnv (training's path: one identifier per sub-env on its row of each step's
-    info) with a zero residual sends exactly chain-pp's actions, the agent driving the scalar env
+    """InterfaceVectorEnv (training's path: one estimator with a row per sub-env, stepped on the
+    step's info columns) with a zero residual sends exactly chain-pp's actions, the agent driving the scalar env
     as the evaluator runs it, for whole episodes; and those actions change within the episode."""
     indices = [3, 8]
     vec = TractorAvoidVectorEnv(num_envs=2, config=CFG, autoreset_mode="same_step")

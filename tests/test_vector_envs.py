@@ -200,5 +200,9 @@ def test_torchrl_batches_the_step_info():
     assert nxt["true_lateral_error"].shape == (2, 12) and nxt["t_s"].dtype == torch.float64
     assert nxt["true_pose"].shape == (2, 12, 3) and nxt["collision"].dtype == torch.bool
     assert nxt["termination_code"].dtype == torch.int64
-    dt = float(gym.make(ID).reset(seed=0)[1]["control_dt_s"])
+    one = gym.make(ID)
+    try:
+        dt = float(one.reset(seed=0)[1]["control_dt_s"])
+    finally:
+        one.close()
     assert torch.equal(nxt["t_s"][:, 0], torch.full((2,), dt, dtype=torch.float64))

@@ -31,7 +31,7 @@ import numpy as np
 from tractor_gym.geometry import wrap_angle
 from tractor_gym.kernels import filter_add_noise, filter_predict_rows, identifier_observe
 
-__all__ = ["CourseFilter", "FilterParams", "SteeringIdentifier"]
+__all__ = ["CourseFilter", "FilterParams", "SteeringIdentifier", "row_index"]
 
 
 @dataclass(frozen=True)
@@ -68,16 +68,22 @@ class FilterParams:
                 raise ValueError(f"filter.{name} must be > 0, got {v!r}")
 
 
-def _row_index(rows: Any, n_rows: int, what: str) -> np.ndarray:
+def row_index(rows: Any, n_rows: int, what: str) -> np.ndarray:
     """The row indices ``rows`` (``None``: all ``n_rows``) as an int array; a ValueError naming
     ``what`` when one lies outside [0, n_rows)."""
     if rows is None:
         return np.arange(n_rows)
-    idx = np.asarray(rows, dtype=np.intp).reshape(-1)
+    raw = np.asarray(rows)
+    if raw.size and not np.issubdtype(raw.dtype, np.integer):  # a mask or floats: a caller's slip
+        raise ValueError(f"{what} rows must be row indices (integers), got {raw.dtype}: {rows!r}")
+    idx = raw.astype(np.intp, copy=False).reshape(-1)
     if idx.size:
-        lo, hi = (min(v := idx.tolist()), max(v)) if idx.size <= 32 else (idx.min(), idx.max())
+        v = idx.tolist()
+        lo, hi = (min(v), max(v)) if idx.size <= 32 else (int(idx.min()), int(idx.max()))
         if lo < 0 or hi >= n_rows:
-            raise ValueError(f"{what} rows must lie in [0, {n_rows}), got {idx.tolist()}")
+            raise ValueError(f"{what} rows must lie in [0, {n_rows}), got {v}")
+        if len(set(v)) != len(v):
+            raise ValueError(f"{what} rows must be distinct, got {v}")
     return idx
 
 
@@ -140,7 +146,7 @@ class CourseFilter:
     ) -> None:
         """Start the rows at the sensed pose (heading dead-reckoned from here), course offset 0."""
         p = self.params
-        idx = _row_index(rows, self.n_rows, "filter")
+        idx = row_index(rows, self.n_rows, "filter")
         n = len(idx)
         vals = {}
         for name, v in (
@@ -217,7 +223,7 @@ class CourseFilter:
         writes are views, else the indices)."""
         if rows is None:
             return self._all_rows, slice(None)
-        idx = _row_index(rows, self.n_rows, "filter")
+        idx = row_index(rows, self.n_rows, "filter")
         return idx, idx
 
     def predict(self, dt_s: Any, speed_mps: Any, steer_rad: Any, rows: Any = None) -> None:
@@ -376,7 +382,7 @@ class SteeringIdentifier:
 
     def reset(self, steer_rad: Any, rows: Any = None) -> None:
         """Start of an episode for the rows: the FIFO holds the reset steering angle."""
-        idx = _row_index(rows, self.n_rows, "identifier")
+        idx = row_index(rows, self.n_rows, "identifier")
         steer = _per_row(steer_rad, len(idx), "identifier reset steer_rad")
         self._cmds[idx] = steer[:, None]
         self._delta[idx] = steer
@@ -385,7 +391,7 @@ class SteeringIdentifier:
 
     def push(self, command_rad: Any, rows: Any = None) -> None:
         """The command sent this control step (before the plant applies it), per row."""
-        idx = self._all_rows if rows is None else _row_index(rows, self.n_rows, "identifier")
+        idx = self._all_rows if rows is None else row_index(rows, self.n_rows, "identifier")
         sel = slice(None) if rows is None else idx  # all rows: views, not copies
         cmd = _per_row(command_rad, len(idx), "identifier push command_rad")
         self._cmds[sel, :-1] = self._cmds[sel, 1:]
@@ -393,7 +399,7 @@ class SteeringIdentifier:
 
     def observe(self, steer_rad: Any, rows: Any = None) -> None:
         """The steering angle read one control step after the last :meth:`push`, per row."""
-        idx = self._all_rows if rows is None else _row_index(rows, self.n_rows, "identifier")
+        idx = self._all_rows if rows is None else row_index(rows, self.n_rows, "identifier")
         steer = _per_row(steer_rad, len(idx), "identifier observe steer_rad")
         identifier_observe(idx, self._cmds, self._delta, steer, self._input_index, self._g,
                            self._rs, self.scores, self.forgetting)
@@ -402,7 +408,7 @@ class SteeringIdentifier:
     def best_rows(self, rows: Any = None) -> np.ndarray:
         """(len(rows), 3): per row (dead time s, lag s, rate limit rad/s) that explain its
         readings best (see the class docstring)."""
-        idx = _row_index(rows, self.n_rows, "identifier")
+        idx = row_index(rows, self.n_rows, "identifier")
         sc = self.scores[idx]
         nom = sc[:, self._nominal_i]
         i = np.argmin(sc * self._tie_weight, axis=1)

@@ -451,13 +451,12 @@ class _BatchedBase:
         self.agents = [residual_base(spec.residual, spec.residual_params) for _ in range(n)]
         self.adaptive = spec.residual == "adaptive-pp"
         #: chain-pp: the look-ahead of each row's chain (:meth:`act`'s ``chains``)
-        self.chain = all(isinstance(a, ChainPursuitAgent) for a in self.agents)
+        self.chain = all(type(a) is ChainPursuitAgent for a in self.agents)  # not its truth twin
         # per sub-env: look-ahead bounds (m), target speed (m/s), the action ranges
         self.lo_m, self.hi_m, self.speed_mps = np.zeros(n), np.zeros(n), np.zeros(n)
         self.ranges = np.zeros((n, 4))  # first_low, first_high, speed_low, speed_high
         self.t_la_s = np.array([getattr(a, "t_la_s", 0.0) for a in self.agents])
-        # chain-pp, per sub-env: its rule (intercept, coef, bounds in wheelbases), wheelbase (m)
-        # and nominal speed (m/s)
+        # chain-pp, per sub-env: its rule (intercept, coef, bounds in wheelbases), wheelbase, speed
         self.intercept, self.coef = np.zeros(n), np.zeros((n, len(CHAIN_FEATURES)))
         self.l_lo_wb, self.l_hi_wb = np.zeros(n), np.zeros(n)
         self.wheelbase_m, self.nominal_mps = np.zeros(n), np.zeros(n)
@@ -480,13 +479,8 @@ class _BatchedBase:
             self.ranges[k] = (c.first_low, c.first_high, c.speed_low_mps, c.speed_high_mps)
         return np.asarray(agent.act(obs, dict(info)), np.float32)
 
-    def act(
-        self,
-        prev: np.ndarray,
-        speed_mps: np.ndarray,
-        rows: np.ndarray,
-        chains: np.ndarray | None = None,
-    ) -> None:
+    def act(self, prev: np.ndarray, speed_mps: np.ndarray, rows: np.ndarray,
+            chains: np.ndarray | None = None) -> None:
         """``prev[rows]`` <- the base action at the sensed speeds ``speed_mps`` (N,); chain-pp
         reads ``chains`` (N, 3), each sub-env's identified (dead time s, lag s, rate limit
         rad/s) after this step (what the scalar interface's base identifies from the step)."""

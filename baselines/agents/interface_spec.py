@@ -19,7 +19,7 @@ import numpy as np
 
 from baselines.agents.model_based import nominal_parameters
 from tractor_gym.conditions import DISTRIBUTIONS, REALISM_FIELDS
-from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier
+from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier, row_index
 from tractor_gym.utils import did_you_mean
 
 __all__ = [
@@ -410,12 +410,15 @@ class Estimates:
     def step_rows(self, rows: Any, cols: Mapping[str, Any]) -> None:
         """A step of the rows ``rows`` (indices; ``None``: all) from the step's info columns
         ``cols`` (each key of :data:`STEP_KEYS` one value per row, in the order of ``rows``)."""
-        idx = np.arange(self.n_rows) if rows is None else np.asarray(rows, dtype=np.intp).reshape(-1)
+        idx = row_index(rows, self.n_rows, "Estimates")
         if not idx.size:
             return
         sel = slice(None) if rows is None else idx  # all rows: views, not copies
         t = np.asarray(cols["t_s"], dtype=float).reshape(-1)
         steer = np.asarray(cols["steer_rad"], dtype=float).reshape(-1)
+        if t.size != idx.size or not (np.isfinite(t).all() and (t > self.ts[sel]).all()):
+            raise ValueError(f"Estimates step t_s must be one finite time per row after the row's "
+                             f"last ({self.ts[sel].tolist()}), got {t.tolist()}")
         if self.kf is not None:
             pose = np.asarray(cols["sensed_pose"], dtype=float).reshape(-1, 3)
             self.kf.step(t - self.ts[sel], np.asarray(cols["speed_mps"], dtype=float).reshape(-1),
@@ -432,7 +435,7 @@ class Estimates:
         """(len(rows), :data:`N`) float32 features of the rows (``None``: all)."""
         if self.kf is None:
             raise ValueError("Estimates built with course=False (the chain only) have no features")
-        idx = np.arange(self.n_rows) if rows is None else np.asarray(rows, dtype=np.intp).reshape(-1)
+        idx = row_index(rows, self.n_rows, "Estimates")
         ch = self.chains[idx]
         f = np.stack([self.kf.xs[idx, 2] / 0.1, ch[:, 0] / 0.5, ch[:, 1] / 1.0, ch[:, 2] / 1.0], axis=-1)
         return np.clip(f, -1.0, 1.0).astype(np.float32)
