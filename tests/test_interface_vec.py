@@ -165,6 +165,8 @@ def test_batched_chain_pp_base_and_estimates_equal_scalar():
     _run_both(hp["interface"], _env_config(hp, spec), [31, 32, 33], episodes=2, noise=0.5)
     _run_both({**hp["interface"], "estimates": False, "paired_baseline": False},
               _env_config(hp, spec), [34, 35, 36], episodes=2, noise=0.5)
+    _run_both({**hp["interface"], "residual_lookahead": "lengthen"}, _env_config(hp, spec),
+              [37, 38, 39], episodes=1, noise=0.5)
     # a zero residual: the env actions are chain-pp's own, and its look-ahead changes
     env = TractorAvoidVectorEnv(num_envs=2, config=_env_config(hp, spec), autoreset_mode="same_step")
     rec = _RecordVec(env)

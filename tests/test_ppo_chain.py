@@ -12,6 +12,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from baselines.agents.base import agent_info, strip_info
 from baselines.agents.chain import ChainPursuitAgent
@@ -23,6 +25,7 @@ from baselines.agents.interface import (
     batch_unsupported,
     residual_base,
 )
+from baselines.agents.interface_spec import env_actions
 from baselines.agents.registry import make_agent
 from baselines.evaluation.episodes import run_episode
 from baselines.training.config import ENV_ID
@@ -172,3 +175,32 @@ def test_reset_info_reaches_the_base_as_the_evaluator_gives_it() -> None:
     ref.reset(agent_info(info, ref, env))
     assert agent.wheelbase_m == ref.wheelbase_m and agent.lookahead_m() == ref.lookahead_m()
     assert not any(str(k).startswith("true_") for k in strip_info(info))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-2.0, 2.0, width=32), min_size=4, max_size=4),
+       st.lists(st.floats(-1.0, 1.0, width=32), min_size=4, max_size=4))
+def test_a_lengthen_only_residual_never_shortens_the_base_look_ahead(u, base) -> None:
+    """``residual_lookahead: lengthen``: the look-ahead sent is never below the base's (the
+    short-look-ahead cliff of screens S9-S12), the speed residual is the two-way one, and a
+    residual that lengthens is what the two-way residual sends."""
+    u = np.array(u, np.float32).reshape(2, 2)
+    b = np.array(base, np.float32).reshape(2, 2)
+    both = InterfaceSpec.from_config({"residual": "chain-pp", "residual_scale": 0.25})
+    longer = InterfaceSpec.from_config({"residual": "chain-pp", "residual_scale": 0.25,
+                                        "residual_lookahead": "lengthen"})
+    has = np.zeros(2, bool)
+    _, a2 = env_actions(both, u, None, has, b, 2)
+    _, a1 = env_actions(longer, u, None, has, b, 2)
+    assert np.all(a1[:, 0] >= np.minimum(b[:, 0], 1.0))
+    assert np.array_equal(a1[:, 1], a2[:, 1])
+    pos = np.clip(u[:, 0], -1, 1) >= 0
+    assert np.array_equal(a1[pos, 0], a2[pos, 0])
+    assert np.array_equal(a1[~pos, 0], np.clip(b[~pos, 0], -1, 1))
+
+
+def test_lengthen_needs_a_pursuit_residual() -> None:
+    with pytest.raises(ValueError, match="residual_lookahead must be one of"):
+        InterfaceSpec.from_config({"residual": "chain-pp", "residual_lookahead": "shorten"})
+    with pytest.raises(ValueError, match="needs a pursuit residual"):
+        InterfaceSpec.from_config({"residual": "mpc", "residual_lookahead": "lengthen"})

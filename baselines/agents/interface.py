@@ -20,6 +20,7 @@ action modes are not changed (``tractor_gym/envs`` belongs to another floor and 
   steering chain, :mod:`baselines.agents.chain`, with its own :class:`Estimates`; the
   ``pursuit`` mode) it is two numbers added to the base's look-ahead and speed. The residual is ``residual_scale`` x the action, in the env's
   normalised action units; the base command is part of the policy's observation.
+  ``residual_lookahead: lengthen``: a pursuit residual may only lengthen the base's look-ahead.
 - ``estimates``: the state of an estimator appended (:class:`Estimates`): the Kalman filter's
   course offset (slip, :class:`tractor_gym.estimation.CourseFilter`, the filter of ``mpc``) and
   the steering chain's dead time, lag and rate limit identified from the sensed steering angle

@@ -55,6 +55,7 @@ HISTORY_FIELDS: tuple[str, ...] = (
 #: the true conditions an interface may observe (``truth``): the env's ``true_<name>`` info keys
 TRUTH_FIELDS: tuple[str, ...] = REALISM_FIELDS
 TRUTH_INPUTS = ("actor", "critic")
+RESIDUAL_LOOKAHEADS = ("both", "lengthen")
 STEERING_BASES = ("mpc", "pp-dc")
 #: ``chain-pp`` (baselines.agents.chain): the look-ahead regressed on the identified steering chain
 PURSUIT_BASES = ("adaptive-pp", "best-constant", "rpp", "paper", "chain-pp")
@@ -85,6 +86,9 @@ class InterfaceSpec:
     truth: tuple[str, ...] = ()
     truth_input: str = "actor"
     paired_baseline: bool = False
+    #: a pursuit residual's look-ahead: ``both`` ways, or ``lengthen`` only (``max(0, .)``: the
+    #: policy may lengthen its base's look-ahead, never shorten it below the base's)
+    residual_lookahead: str = "both"
 
     def __post_init__(self) -> None:
         if int(self.history) < 0:
@@ -119,6 +123,16 @@ class InterfaceSpec:
         if self.truth_input not in TRUTH_INPUTS:
             raise ValueError(
                 f"interface.truth_input must be one of {TRUTH_INPUTS}, got {self.truth_input!r}"
+            )
+        if self.residual_lookahead not in RESIDUAL_LOOKAHEADS:
+            raise ValueError(
+                f"interface.residual_lookahead must be one of {RESIDUAL_LOOKAHEADS}, got "
+                f"{self.residual_lookahead!r}"
+            )
+        if self.residual_lookahead != "both" and residual_action_type(self.residual) != "pursuit":
+            raise ValueError(
+                "interface.residual_lookahead 'lengthen' needs a pursuit residual (interface.residual "
+                f"one of {PURSUIT_BASES}), got residual {self.residual!r}"
             )
         if self.paired_baseline and int(self.repeat) != 1:
             raise ValueError("interface.paired_baseline pairs control steps: it needs repeat 1")
@@ -196,7 +210,8 @@ def env_actions(
     smoothed, ``a = s a_prev + (1 - s) u``, on the rows with a previous action (``has_prev``
     (N,) bool; ``a_prev`` (N, A) float32, None: no row has one); with a residual base
     (``base_action`` (N, B) float32, its first ``n_base`` columns moved) ``clip(base +
-    residual_scale a, -1, 1)``. Returns (``a`` float32 (N, A), the env's actions float32)."""
+    residual_scale a, -1, 1)`` (``residual_lookahead: lengthen``: the look-ahead's residual
+    ``max(0, residual_scale a_0)``). Returns (``a`` float32 (N, A), the env's actions float32)."""
     u = np.clip(np.asarray(u, np.float32).reshape(len(has_prev), -1), -1.0, 1.0)
     s = spec.smoothing
     if s == 0.0 or a_prev is None:
@@ -206,7 +221,10 @@ def env_actions(
     if base_action is None:
         return a, a.astype(np.float32)
     act = base_action.copy()
-    act[:, :n_base] = np.clip(act[:, :n_base] + spec.residual_scale * a[:, :n_base], -1.0, 1.0)
+    r = spec.residual_scale * a[:, :n_base]
+    if spec.residual_lookahead == "lengthen":  # the look-ahead column: never below the base's
+        r[:, 0] = np.maximum(r[:, 0], 0.0)
+    act[:, :n_base] = np.clip(act[:, :n_base] + r, -1.0, 1.0)
     return a, act
 
 
