@@ -297,6 +297,25 @@ def test_the_score_reports_clamped_and_unclamped_r2():
         score_rule(doc, rule, features=x, identified={**ident, "split": "val"})
 
 
+def test_the_score_draws_the_rule_against_the_labels(tmp_path, capsys):
+    """``--score --plot PNG``: the figure of docs/ppo.md (the rule against the oracle's labels);
+    ``--plot`` without ``--score`` is an input error (exit 2, one line)."""
+    pytest.importorskip("matplotlib")
+    from baselines.evaluation.chain_rule import score_rule
+
+    doc, x, (a, b) = _oracle(n=30, split="test")
+    ident = {"split": "test", "rows": [
+        {"index": s["index"], "nominal_speed_mps": float(x[k, 3]),
+         "at_start": {"chain": [float(v) for v in x[k, :3]]}}
+        for k, s in enumerate(doc["scenarios"][:20])]}
+    png = tmp_path / "rule.png"
+    out = score_rule(doc, LookaheadRule(a, tuple(b), 0.3, 1.5), features=x, identified=ident, plot=png)
+    assert out["plot"] == str(png) and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert out["identified_at_detour_start"]["n"] == 20
+    assert main([str(tmp_path), "--plot", str(png)]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+
+
 def test_git_dirty_marks_uncommitted_changes(tmp_path):
     """Provenance records ``git_dirty`` beside the 40-hex ``git_commit``: a fit on a tree with
     uncommitted changes does not pass for that commit's."""

@@ -43,6 +43,7 @@ import yaml
 from baselines.agents.base import agent_config_path
 from baselines.agents.chain import CHAIN_FEATURES, CONFIG_NAME, ChainPursuitAgent, LookaheadRule
 from baselines.evaluation.episodes import effective_config, make_env
+from baselines.evaluation.plots import plot_chain_rule
 from tractor_gym.limits import read_json_file, read_yaml_file
 from tractor_gym.utils import atomic_write_text, git_commit, git_dirty, to_plain
 
@@ -224,11 +225,13 @@ def score_rule(
     rule: LookaheadRule,
     features: np.ndarray | None = None,
     identified: Mapping[str, Any] | None = None,
+    plot: Path | None = None,
 ) -> dict[str, Any]:
     """:func:`rule_fit_stats` of ``rule`` on an oracle document's labels (any split: scoring, not
     fitting), fed the scenarios' true chain (``features`` (n, 4); None: read from the env) and,
     with ``identified`` (a ``benchmarks/chain_identification.py --out`` document of the same
-    split), the chain identified at the first detour window's start."""
+    split), the chain identified at the first detour window's start. ``plot``: also draw the
+    rule against the labels there (:func:`baselines.evaluation.plots.plot_chain_rule`, PNG)."""
     idx, lab, _, _ = _labels(oracle)
     split = oracle.get("split")
     x = features if features is not None else scenario_features(
@@ -254,6 +257,14 @@ def score_rule(
                                  "at_start.chain (3 numbers) and nominal_speed_mps, got "
                                  f"{r!r:.80} ({type(exc).__name__}: {exc})") from None
         out["identified_at_detour_start"] = rule_fit_stats(rule, xi, lab[have])
+    if plot is not None:
+        ident_pred = None if identified is None else np.asarray(rule.lookahead_wb(xi))
+        plot_chain_rule(lab, x, np.asarray(rule.lookahead_wb(x)), Path(plot), ident_pred,
+                        None if identified is None else np.array(have),
+                        (rule.l_min_wb, rule.l_max_wb),
+                        f"chain-pp's rule on the {split} oracle labels ({len(idx)} scenarios; "
+                        f"oracle git {str(oracle.get('git_commit'))[:7]})")
+        out["plot"] = str(plot)
     return out
 
 
@@ -274,9 +285,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--identified", default=None, metavar="FILE",
                    help="with --score: also feed the chain identified at the detour's start "
                    "(benchmarks/chain_identification.py --out FILE of the same split)")
+    p.add_argument("--plot", default=None, metavar="PNG",
+                   help="with --score: draw the rule against the labels (and the identified chain's "
+                   "rule with --identified) into PNG")
     a = p.parse_args(argv)
     if a.identified is not None and not a.score:
         print("error: --identified needs --score", file=sys.stderr)
+        return 2
+    if a.plot is not None and not a.score:
+        print("error: --plot needs --score", file=sys.stderr)
         return 2
     if a.score:
         try:
@@ -286,7 +303,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             oracle = read_json_file(Path(a.oracle) / "oracle.json", "oracle file", mapping=True)
             ident = (None if a.identified is None
                      else read_json_file(Path(a.identified), "identification file", mapping=True))
-            res = score_rule(oracle, rule, identified=ident)
+            res = score_rule(oracle, rule, identified=ident,
+                             plot=None if a.plot is None else Path(a.plot))
         except (ValueError, OSError, TypeError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

@@ -21,7 +21,8 @@ from baselines.evaluation import stats
 from baselines.evaluation.records import STRATA_KEYS, episode_collision, episode_values
 from tractor_gym.utils import atomic_write_bytes
 
-__all__ = ["agent_styles", "clip_limit", "plot_gallery", "plot_profile", "plot_strata"]
+__all__ = [
+    "agent_styles", "clip_limit", "plot_chain_rule", "plot_gallery", "plot_profile", "plot_strata"]
 
 #: line styles cycled with the colours, so agents that overlap stay distinguishable
 _LINESTYLES: tuple[Any, ...] = ("-", "--", "-.", ":", (0, (5, 1.5)), (0, (3, 1, 1, 1, 1, 1)))
@@ -359,3 +360,50 @@ def _first_member(group: Sequence[Mapping], agent: str) -> str:
         {r.get("member", "") for r in group if r["agent"] == agent}, key=lambda m: (len(m), m)
     )
     return ms[0] if ms else ""
+
+
+def plot_chain_rule(
+    labels_wb: np.ndarray,
+    x_true: np.ndarray,
+    pred_true_wb: np.ndarray,
+    path: Path,
+    pred_identified_wb: np.ndarray | None = None,
+    identified_rows: np.ndarray | None = None,
+    l_bounds_wb: tuple[float, float] = (0.3, 1.5),
+    title: str = "",
+) -> None:
+    """``chain-pp``'s rule against the oracle's labels, two panels: the per-scenario best
+    constant look-ahead (wb) against the rule's (fed the true chain, and the chain identified at
+    the detour's start for the rows ``identified_rows``), and the best look-ahead against the
+    steering lag (s), coloured by the dead time (s). ``x_true`` (n, 4): the rule's features."""
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6))
+    lo, hi = l_bounds_wb
+    jit = 1.0 + 0.02 * np.random.default_rng(0).standard_normal(len(labels_wb))  # ties on the grid
+    a1.scatter(pred_true_wb, labels_wb * jit, s=14, alpha=0.7, label="rule fed the true chain")
+    if pred_identified_wb is not None and identified_rows is not None:
+        a1.scatter(pred_identified_wb, labels_wb[identified_rows] * jit[identified_rows], s=14,
+                   marker="x", alpha=0.7, label="rule fed the identified chain (detour start)")
+    a1.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="equal")
+    a1.set_xscale("log")
+    a1.set_yscale("log")
+    a1.set_xlabel("rule's look-ahead L / wheelbase")
+    a1.set_ylabel("oracle's best constant L / wheelbase (jittered 2 %)")
+    a1.legend(fontsize=8, loc="upper left")
+    sc = a2.scatter(x_true[:, 1], labels_wb * jit, c=x_true[:, 0], s=16, cmap="viridis")
+    a2.set_yscale("log")
+    a2.minorticks_off()
+    a2.set_xlabel("steering lag tau (s)")
+    a2.set_ylabel("oracle's best constant L / wheelbase")
+    fig.colorbar(sc, ax=a2, label="dead time (s)")
+    ticks = [v for v in (0.3, 0.4, 0.5, 0.6, 0.75, 1.0, 1.5) if lo <= v <= hi]
+    a1.set_xticks(ticks, [f"{v:g}" for v in ticks])
+    a1.minorticks_off()
+    for ax in (a1, a2):
+        ax.set_yticks(ticks, [f"{v:g}" for v in ticks])
+        ax.axhline(lo, color="0.6", lw=0.6)
+        ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+    plt.close(fig)
