@@ -21,7 +21,7 @@ setup: $(VENV)/.tractor-gym-installed
 $(VENV)/.tractor-gym-installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
-	$(PIP) install --quiet "$(TORCH_SPEC)"
+	$(PIP) install --quiet $(TORCH_SPEC)  # unquoted: TORCH_SPEC may carry --index-url URL
 	$(PIP) install --quiet -c constraints.txt -e ".[rl,render,dev]"
 	touch $@
 

@@ -300,8 +300,7 @@ def test_the_score_reports_clamped_and_unclamped_r2():
 def test_the_score_draws_the_rule_against_the_labels(tmp_path, capsys):
     """``--score --plot PNG``: the figure of docs/ppo.md (the rule against the oracle's labels);
     ``--plot`` without ``--score`` is an input error (exit 2, one line)."""
-    pytest.importorskip("matplotlib")
-    from baselines.evaluation.chain_rule import score_rule
+    from baselines.evaluation.chain_rule import score_rule  # matplotlib: the default install
 
     doc, x, (a, b) = _oracle(n=30, split="test")
     ident = {"split": "test", "rows": [
@@ -423,3 +422,16 @@ def test_estimates_rows_share_one_vehicle():
     assert one.chain == (0.3, 0.5, 0.4)
     with pytest.raises(ValueError, match="n_rows"):
         Estimates(0)
+    with pytest.raises(ValueError, match="before any reset"):
+        Estimates(2).step_rows([0], {k: [0.0] for k in Estimates.STEP_KEYS})
+    # a bad column is refused before any row's state changes
+    cols = {"t_s": [0.1, 0.1], "sensed_pose": [(0.1, 0.0, 0.0), (0.1, 0.0, 0.0)],
+            "speed_mps": [1.0, 1.0], "steer_rad": [0.01, 0.01], "steer_cmd_rad": [0.02]}
+    before = (est.kf.xs.copy(), est.ts.copy(), est.ident.scores.copy())
+    with pytest.raises(ValueError, match="steer_cmd_rad must be one finite value per row"):
+        est.step_rows([0, 1], cols)
+    after = (est.kf.xs, est.ts, est.ident.scores)
+    assert all(np.array_equal(b, a) for b, a in zip(before, after))
+    est.step_rows([0, 1], {**cols, "steer_cmd_rad": [0.02, 0.02]})
+    with pytest.raises(ValueError, match="t_s must come after"):
+        est.step_rows([0, 1], {**cols, "steer_cmd_rad": [0.02, 0.02]})

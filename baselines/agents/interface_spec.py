@@ -428,15 +428,22 @@ class Estimates:
     def step_rows(self, rows: Any, cols: Mapping[str, Any]) -> None:
         """A step of the rows ``rows`` (indices; ``None``: all) from the step's info columns
         ``cols`` (each key of :data:`STEP_KEYS` one value per row, in the order of ``rows``)."""
+        if self.ident is None:
+            raise ValueError("Estimates.step before any reset: reset each row with its reset info first")
         idx = row_index(rows, self.n_rows, "Estimates")
         if not idx.size:
             return
         sel = slice(None) if rows is None else idx  # all rows: views, not copies
+        for key in self.STEP_KEYS:  # every column checked before any state changes
+            v = np.asarray(cols[key], dtype=float)
+            if v.size != idx.size * (3 if key == "sensed_pose" else 1) or not np.isfinite(v).all():
+                raise ValueError(f"Estimates step {key} must be one finite value per row "
+                                 f"({idx.size} rows), got {cols[key]!r:.120}")
         t = np.asarray(cols["t_s"], dtype=float).reshape(-1)
         steer = np.asarray(cols["steer_rad"], dtype=float).reshape(-1)
-        if t.size != idx.size or not (np.isfinite(t).all() and (t > self.ts[sel]).all()):
-            raise ValueError(f"Estimates step t_s must be one finite time per row after the row's "
-                             f"last ({self.ts[sel].tolist()}), got {t.tolist()}")
+        if not (t > self.ts[sel]).all():
+            raise ValueError(f"Estimates step t_s must come after each row's last reading "
+                             f"({self.ts[sel].tolist()}), got {t.tolist()}")
         if self.kf is not None:
             pose = np.asarray(cols["sensed_pose"], dtype=float).reshape(-1, 3)
             self.kf.step(t - self.ts[sel], np.asarray(cols["speed_mps"], dtype=float).reshape(-1),

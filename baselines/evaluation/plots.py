@@ -394,7 +394,7 @@ def plot_chain_rule(
     a2.set_yscale("log")
     a2.minorticks_off()
     a2.set_xlabel("steering lag tau (s)")
-    a2.set_ylabel("oracle's best constant L / wheelbase")
+    a2.set_ylabel("oracle's best constant L / wheelbase (jittered 2 %)")
     fig.colorbar(sc, ax=a2, label="dead time (s)")
     ticks = [v for v in (0.3, 0.4, 0.5, 0.6, 0.75, 1.0, 1.5) if lo <= v <= hi]
     a1.set_xticks(ticks, [f"{v:g}" for v in ticks])
