@@ -31,7 +31,7 @@ import numpy as np
 from tractor_gym.geometry import wrap_angle
 from tractor_gym.kernels import filter_add_noise, filter_predict_rows, identifier_observe
 
-__all__ = ["CourseFilter", "FilterParams", "SteeringIdentifier", "row_index"]
+__all__ = ["CourseFilter", "FilterParams", "SteeringIdentifier", "check_n_rows", "row_index", "row_selection"]
 
 
 @dataclass(frozen=True)
@@ -87,6 +87,22 @@ def row_index(rows: Any, n_rows: int, what: str) -> np.ndarray:
     return idx
 
 
+def row_selection(rows: Any, n_rows: int, what: str) -> tuple[np.ndarray, Any]:
+    """(the row indices, what indexes the rows' state arrays): for ``rows=None`` all rows and a
+    slice (reads and writes are views), else :func:`row_index` and those indices."""
+    if rows is None:
+        return np.arange(n_rows), slice(None)
+    idx = row_index(rows, n_rows, what)
+    return idx, idx
+
+
+def check_n_rows(n_rows: Any, what: str) -> int:
+    """``n_rows`` if it is an int >= 1, else a ValueError naming ``what``."""
+    if isinstance(n_rows, bool) or not isinstance(n_rows, int) or n_rows < 1:
+        raise ValueError(f"{what} n_rows must be an int >= 1, got {n_rows!r}")
+    return n_rows
+
+
 def _per_row(value: Any, n: int, name: str) -> np.ndarray:
     """``value`` (a number, or one per row) as a contiguous float64 array of the ``n`` rows."""
     a = np.asarray(value, dtype=float)
@@ -117,13 +133,11 @@ class CourseFilter:
     def __init__(self, wheelbase_m: float, params: FilterParams | None = None, n_rows: int = 1):
         if not (math.isfinite(wheelbase_m) and wheelbase_m > 0):
             raise ValueError(f"wheelbase_m must be finite and > 0, got {wheelbase_m!r}")
-        if isinstance(n_rows, bool) or not isinstance(n_rows, int) or n_rows < 1:
-            raise ValueError(f"n_rows must be an int >= 1, got {n_rows!r}")
+        self.n_rows = check_n_rows(n_rows, "filter")
         self.wheelbase_m = float(wheelbase_m)
         self.params = params if params is not None else FilterParams()
         if not isinstance(self.params, FilterParams):
             raise ValueError(f"params must be FilterParams, got {self.params!r}")
-        self.n_rows = n_rows
         self._H = np.array([[1.0, 0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0, 1.0]])
         self._R = np.eye(2) * self.params.meas_sigma_m**2
         self._eye = np.eye(5)
@@ -132,7 +146,6 @@ class CourseFilter:
         self.headings_dr_rad = np.zeros(n_rows)
         self._v = np.zeros(n_rows)
         self._tan_d = np.zeros(n_rows)
-        self._all_rows = np.arange(n_rows)
 
     # ------------------------------------------------------------------------------------ state
     def reset(
@@ -218,18 +231,10 @@ class CourseFilter:
         return float(self.xs[0, 3]), float(self.xs[0, 4])
 
     # ------------------------------------------------------------------------------------ steps
-    def _select(self, rows: Any) -> tuple[np.ndarray, Any]:
-        """(row indices, what indexes the state arrays: a slice for all rows, whose reads and
-        writes are views, else the indices)."""
-        if rows is None:
-            return self._all_rows, slice(None)
-        idx = row_index(rows, self.n_rows, "filter")
-        return idx, idx
-
     def predict(self, dt_s: Any, speed_mps: Any, steer_rad: Any, rows: Any = None) -> None:
         """Advance the rows ``dt_s`` to the time of the new steering/speed reading (trapezoidal
         in ``v tan(delta)`` and ``v`` between the previous reading and this one)."""
-        idx, sel = self._select(rows)
+        idx, sel = row_selection(rows, self.n_rows, "filter")
         n = len(idx)
         if not n:
             return
@@ -253,7 +258,7 @@ class CourseFilter:
 
     def update(self, x_meas_m: Any, y_meas_m: Any, rows: Any = None) -> None:
         """Correct the rows with a sensed rear-axle position each."""
-        idx, sel = self._select(rows)
+        idx, sel = row_selection(rows, self.n_rows, "filter")
         n = len(idx)
         if not n:
             return
@@ -336,9 +341,7 @@ class SteeringIdentifier:
     ):
         if not (0.0 < forgetting <= 1.0):
             raise ValueError(f"forgetting must be in (0, 1], got {forgetting!r}")
-        if isinstance(n_rows, bool) or not isinstance(n_rows, int) or n_rows < 1:
-            raise ValueError(f"n_rows must be an int >= 1, got {n_rows!r}")
-        self.n_rows = n_rows
+        self.n_rows = check_n_rows(n_rows, "identifier")
         self.physics_dt_s = float(physics_dt_s)
         self.substeps = round(control_dt_s / physics_dt_s)
         d0, t0, r0 = (float(v) for v in nominal)
@@ -360,8 +363,8 @@ class SteeringIdentifier:
         )
         span = np.ptp(arr, axis=0)
         span[span == 0] = 1.0
-        self._dist = np.sqrt((((arr - arr[self._nominal_i]) / span) ** 2).sum(axis=1))
-        self._tie_weight = 1.0 + 1e-3 * self._dist
+        # ties go to the candidate nearest the nominal one (its distance in grid spans)
+        self._tie_weight = 1.0 + 1e-3 * np.sqrt((((arr - arr[self._nominal_i]) / span) ** 2).sum(axis=1))
         self.forgetting = float(forgetting)
         self.ratio = float(ratio)
         self.min_score_rad2 = float(min_score_rad2)
@@ -377,7 +380,6 @@ class SteeringIdentifier:
         self._delta = np.zeros(n_rows)
         self.scores = np.zeros((n_rows, len(arr)))
         self.steps = np.zeros(n_rows, dtype=np.int64)
-        self._all_rows = np.arange(n_rows)
         self.reset(0.0)
 
     def reset(self, steer_rad: Any, rows: Any = None) -> None:
@@ -391,19 +393,18 @@ class SteeringIdentifier:
 
     def push(self, command_rad: Any, rows: Any = None) -> None:
         """The command sent this control step (before the plant applies it), per row."""
-        idx = self._all_rows if rows is None else row_index(rows, self.n_rows, "identifier")
-        sel = slice(None) if rows is None else idx  # all rows: views, not copies
+        idx, sel = row_selection(rows, self.n_rows, "identifier")
         cmd = _per_row(command_rad, len(idx), "identifier push command_rad")
         self._cmds[sel, :-1] = self._cmds[sel, 1:]
         self._cmds[sel, -1] = cmd
 
     def observe(self, steer_rad: Any, rows: Any = None) -> None:
         """The steering angle read one control step after the last :meth:`push`, per row."""
-        idx = self._all_rows if rows is None else row_index(rows, self.n_rows, "identifier")
+        idx, sel = row_selection(rows, self.n_rows, "identifier")
         steer = _per_row(steer_rad, len(idx), "identifier observe steer_rad")
         identifier_observe(idx, self._cmds, self._delta, steer, self._input_index, self._g,
                            self._rs, self.scores, self.forgetting)
-        self.steps[slice(None) if rows is None else idx] += 1
+        self.steps[sel] += 1
 
     def best_rows(self, rows: Any = None) -> np.ndarray:
         """(len(rows), 3): per row (dead time s, lag s, rate limit rad/s) that explain its

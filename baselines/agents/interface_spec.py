@@ -19,7 +19,14 @@ import numpy as np
 
 from baselines.agents.model_based import nominal_parameters
 from tractor_gym.conditions import DISTRIBUTIONS, REALISM_FIELDS
-from tractor_gym.estimation import CourseFilter, FilterParams, SteeringIdentifier, row_index
+from tractor_gym.estimation import (
+    CourseFilter,
+    FilterParams,
+    SteeringIdentifier,
+    check_n_rows,
+    row_index,
+    row_selection,
+)
 from tractor_gym.utils import did_you_mean
 
 __all__ = [
@@ -363,9 +370,7 @@ class Estimates:
     STEP_KEYS: tuple[str, ...] = ("t_s", "sensed_pose", "speed_mps", "steer_rad", "steer_cmd_rad")
 
     def __init__(self, n_rows: int = 1, course: bool = True):
-        if isinstance(n_rows, bool) or not isinstance(n_rows, int) or n_rows < 1:
-            raise ValueError(f"Estimates n_rows must be an int >= 1, got {n_rows!r}")
-        self.n_rows = n_rows
+        self.n_rows = check_n_rows(n_rows, "Estimates")
         self.course = bool(course)
         self._key: tuple | None = None  # the nominal data the filter and identifier were built for
         self.kf: CourseFilter | None = None
@@ -430,27 +435,27 @@ class Estimates:
         ``cols`` (each key of :data:`STEP_KEYS` one value per row, in the order of ``rows``)."""
         if self.ident is None:
             raise ValueError("Estimates.step before any reset: reset each row with its reset info first")
-        idx = row_index(rows, self.n_rows, "Estimates")
+        idx, sel = row_selection(rows, self.n_rows, "Estimates")
         if not idx.size:
             return
-        sel = slice(None) if rows is None else idx  # all rows: views, not copies
-        for key in self.STEP_KEYS:  # every column checked before any state changes
+        c = {}  # every column read once and checked before any state changes
+        for key in self.STEP_KEYS:
             v = np.asarray(cols[key], dtype=float)
             if v.size != idx.size * (3 if key == "sensed_pose" else 1) or not np.isfinite(v).all():
                 raise ValueError(f"Estimates step {key} must be one finite value per row "
                                  f"({idx.size} rows), got {cols[key]!r:.120}")
-        t = np.asarray(cols["t_s"], dtype=float).reshape(-1)
-        steer = np.asarray(cols["steer_rad"], dtype=float).reshape(-1)
+            c[key] = v.reshape(idx.size, 3) if key == "sensed_pose" else v.reshape(idx.size)
+        t = c["t_s"]
         if not (t > self.ts[sel]).all():
             raise ValueError(f"Estimates step t_s must come after each row's last reading "
                              f"({self.ts[sel].tolist()}), got {t.tolist()}")
         if self.kf is not None:
-            pose = np.asarray(cols["sensed_pose"], dtype=float).reshape(-1, 3)
-            self.kf.step(t - self.ts[sel], np.asarray(cols["speed_mps"], dtype=float).reshape(-1),
-                         steer, pose[:, 0], pose[:, 1], rows=rows)
+            pose = c["sensed_pose"]
+            self.kf.step(t - self.ts[sel], c["speed_mps"], c["steer_rad"], pose[:, 0], pose[:, 1],
+                         rows=rows)
         self.ts[sel] = t
-        self.ident.push(np.asarray(cols["steer_cmd_rad"], dtype=float).reshape(-1), rows=rows)
-        self.ident.observe(steer, rows=rows)
+        self.ident.push(c["steer_cmd_rad"], rows=rows)
+        self.ident.observe(c["steer_rad"], rows=rows)
         self.ks[sel] += 1
         due = idx[self.ks[idx] % self.REIDENTIFY_STEPS == 0]
         if due.size:
